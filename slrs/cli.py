@@ -1,0 +1,132 @@
+"""The `slrs` command: build, plan, bench, and (through a plugin) app.
+
+Every subcommand turns library errors (bad scene files, unconnectable roadmaps,
+bad problems) into one clear line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from importlib import import_module
+from importlib.metadata import entry_points
+from typing import Callable
+
+from slrs.progress import TqdmProgress
+
+
+def _lazy(target: str) -> Callable[[argparse.Namespace], int]:
+    """`module:function`, imported only when the subcommand runs (keeps `slrs --help` fast)."""
+    mod, _, fn = target.partition(":")
+    return lambda args: getattr(import_module(mod), fn)(args)
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    from slrs.workspace import load_workspace
+
+    progress = TqdmProgress(disable=args.json)
+    ws = load_workspace(args.scene, progress=progress, use_cache=not args.rebuild)
+    s = ws.summary()
+    if args.json:
+        print(json.dumps(s))
+    else:
+        state = "loaded from cache" if s["cached"] else "built"
+        print(f"scene {s['scene']}: roadmap {state} in {s['load_s']:.2f} s")
+        print(f"  nodes {s['nodes']}, edges {s['edges']}, grasps {s['grasps']} "
+              f"on {s['placements_grasped']}/{s['placements']} placements, connected: {s['connected']}")
+    return 0
+
+
+def _add_build(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("build", help="build (or load) the grasps and PRM roadmap of a scene")
+    p.add_argument("scene", nargs="?", default=None, help="scene file or bundled scene name (default shelf_3x6)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--rebuild", action="store_true", help="ignore the cache")
+    p.set_defaults(func=cmd_build)
+
+
+def _add_plan(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plan", help="solve one rearrangement problem with LRS or sLRS")
+    p.add_argument("scene", nargs="?", default=None)
+    p.add_argument("--seed", type=int, default=None, help="draw a random problem with this seed")
+    p.add_argument("--objects", type=int, default=None, help="number of objects for a random problem")
+    p.add_argument("--start", nargs="+", default=None, help="start placements, one per object (e.g. r0c1 r1c3)")
+    p.add_argument("--goal", nargs="+", default=None, help="goal placements, one per object")
+    p.add_argument("--algorithm", choices=["lrs", "slrs"], default="slrs")
+    p.add_argument("--budget", type=float, default=60.0, help="time budget in seconds")
+    p.add_argument("--out", default=None, help="write the plan file (JSON) here")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_lazy("slrs.plan:cmd_plan"))
+
+
+def _add_bench(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="benchmarks that print ratios against baselines run alongside")
+    bsub = p.add_subparsers(dest="bench", required=True)
+    b = bsub.add_parser("fk", help="batched FK vs yourdfpy, and edge-checking throughput")
+    b.add_argument("scene", nargs="?", default=None)
+    b.add_argument("--configs", type=int, default=10_000)
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(func=_lazy("slrs.bench.fk:run"))
+    b = bsub.add_parser("spite", help="SPITE updates vs exact re-validation and a DRM voxel map")
+    b.add_argument("scene", nargs="?", default=None)
+    b.add_argument("--moves", type=int, default=200, help="random object moves to time")
+    b.add_argument("--scaling", action=argparse.BooleanOptionalAction, default=True,
+                   help="also time roadmaps of ~1k, 10k and 100k edges")
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(func=_lazy("slrs.bench.spite:run"))
+    for name, help_ in (("table1", "the paper's Table I: LRS vs sLRS on random 3-object trials"),
+                        ("density", "sLRS/LRS ratios as the number of objects grows")):
+        b = bsub.add_parser(name, help=help_)
+        b.add_argument("scene", nargs="?", default=None)
+        b.add_argument("--trials", type=int, default=50)
+        b.add_argument("--seed", type=int, default=0)
+        b.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count)")
+        b.add_argument("--dask-scheduler", default=None, help="send trials to this Dask scheduler address")
+        b.add_argument("--budget", type=float, default=30.0, help="time budget per query (s)")
+        b.add_argument("--out", default=None, help="folder for CSV, JSON, Markdown and PNG results")
+        b.add_argument("--json", action="store_true")
+        if name == "density":
+            b.add_argument("--objects", type=int, nargs="+", default=[3, 6, 9])
+            b.add_argument("--large-scene", default="shelf_4x8")
+        b.set_defaults(func=_lazy(f"slrs.bench.table1:run_{name}"))
+
+
+def _add_plugins(sub: argparse._SubParsersAction) -> None:
+    """Subcommands registered by other installed packages (the workbench registers `app`)."""
+    for ep in entry_points(group="slrs.commands"):
+        try:
+            register = ep.load()
+        except ImportError as e:  # a broken plugin must not break the library's own commands
+            print(f"slrs: plugin {ep.name!r} could not be loaded: {e}", file=sys.stderr)
+            continue
+        register(sub)
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="slrs", description="Semi-lazy rearrangement planning on a shelf.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    _add_build(sub)
+    _add_plan(sub)
+    _add_bench(sub)
+    _add_plugins(sub)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    from slrs.errors import USER_ERRORS
+
+    args = parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except USER_ERRORS as e:
+        print(f"slrs: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("slrs: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,243 @@
+"""Exact collision checking of the arm with python-fcl, batched over configurations.
+
+Every robot body (a URDF link's collision mesh) is tested against the static
+shelf boxes, against movable upright cylinders, against the other bodies (minus
+the pairs that can never or always touch), and a held cylinder is tested like
+one more body. A vectorised oriented-box prefilter (exact separating axes)
+decides which pairs fcl has to look at, which is what keeps batches fast:
+most (configuration, body, obstacle) triples are far apart.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+
+from slrs.geometry import Box, Cylinder, obb_aabb, obb_overlaps_aabb, obb_world
+from slrs.robot import Robot, srdf_disabled_pairs
+
+
+@dataclass(frozen=True)
+class Held:
+    """A cylinder carried in the gripper: its pose relative to the tool link."""
+
+    cylinder: Cylinder
+    tool_T_object: np.ndarray  # (4,4)
+
+
+def interpolate(qa: np.ndarray, qb: np.ndarray, resolution: float) -> np.ndarray:
+    """Configurations from qa to qb (both included), no joint moving more than `resolution` per step."""
+    steps = max(1, int(np.ceil(np.max(np.abs(qb - qa)) / resolution - 1e-9)))
+    t = np.linspace(0.0, 1.0, steps + 1)[:, None]
+    return qa + t * (qb - qa)
+
+
+def edge_steps(Qa: np.ndarray, Qb: np.ndarray, resolution: float) -> np.ndarray:
+    """Number of interpolation steps of each edge (E,) at `resolution`."""
+    return np.maximum(1, np.ceil(np.max(np.abs(Qb - Qa), axis=1) / resolution - 1e-9).astype(int))
+
+
+def interpolate_many(Qa: np.ndarray, Qb: np.ndarray, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """Intermediates of many edges, concatenated: configs (M, dof) and owning edge index (M,)."""
+    steps = edge_steps(Qa, Qb, resolution)
+    owner = np.repeat(np.arange(len(steps)), steps + 1)
+    starts = np.concatenate([[0], np.cumsum(steps + 1)[:-1]])
+    t = (np.arange(len(owner)) - starts[owner]) / steps[owner]
+    Q = Qa[owner] + t[:, None] * (Qb[owner] - Qa[owner])
+    return Q, owner
+
+
+def _fcl_transform(T: np.ndarray) -> fcl.Transform:
+    return fcl.Transform(T[:3, :3], T[:3, 3])
+
+
+def _mesh_model(vertices: np.ndarray, faces: np.ndarray) -> fcl.BVHModel:
+    m = fcl.BVHModel()
+    m.beginModel(len(vertices), len(faces))
+    m.addSubModel(np.asarray(vertices, dtype=float), np.asarray(faces, dtype=np.int32))
+    m.endModel()
+    return m
+
+
+class CollisionChecker:
+    """Exact collision queries for one robot in one static environment.
+
+    Movable objects are passed per call as an (M, 3) array of cylinder centres,
+    so the checker holds no arrangement state and can be shared freely.
+    """
+
+    def __init__(self, robot: Robot, static_boxes: list[Box], cylinder: Cylinder,
+                 gripper_links: list[str] | None = None) -> None:
+        self.robot = robot
+        self.static_boxes = static_boxes
+        self.cylinder = cylinder
+        self._bodies = [fcl.CollisionObject(_mesh_model(b.mesh.vertices, b.mesh.faces)) for b in robot.bodies]
+        self._statics = []
+        for box in static_boxes:
+            o = fcl.CollisionObject(fcl.Box(*box.size))
+            o.setTransform(_fcl_transform(box.pose))
+            self._statics.append(o)
+        self._static_aabbs = np.stack([b.aabb() for b in static_boxes]) if static_boxes else np.zeros((0, 2, 3))
+        self._cyl = fcl.CollisionObject(fcl.Cylinder(cylinder.radius, cylinder.height))
+        self._held = fcl.CollisionObject(fcl.Cylinder(cylinder.radius, cylinder.height))
+        self.body_names = [b.link for b in robot.bodies]
+        if gripper_links is None:
+            last = max(b.frame for b in robot.bodies)
+            gripper_links = [b.link for b in robot.bodies if b.frame == last]
+        self.held_excluded = np.array([b.link in gripper_links for b in robot.bodies])
+        self.self_pairs = self._self_pairs()
+
+    # -- set-up -----------------------------------------------------------------------------
+
+    def _self_pairs(self) -> np.ndarray:
+        """Body pairs worth checking: not on the same or adjacent frames, not SRDF-disabled,
+        and not already touching at the zero configuration (those touch by design)."""
+        bodies = self.robot.bodies
+        disabled = srdf_disabled_pairs(self.robot.urdf_path)
+        cand = []
+        for i in range(len(bodies)):
+            for j in range(i + 1, len(bodies)):
+                if abs(bodies[i].frame - bodies[j].frame) <= 1:
+                    continue
+                if frozenset((bodies[i].link, bodies[j].link)) in disabled:
+                    continue
+                cand.append((i, j))
+        pairs = np.array(cand, dtype=int).reshape(-1, 2)
+        if len(pairs):
+            T = self.robot.body_poses(np.zeros((1, self.robot.dof)))[0]
+            touching = np.array([self._pair_hit(T, i, j) for i, j in pairs])
+            pairs = pairs[~touching]
+        return pairs
+
+    def _pair_hit(self, T: np.ndarray, i: int, j: int) -> bool:
+        a, b = self._bodies[i], self._bodies[j]
+        a.setTransform(_fcl_transform(T[i]))
+        b.setTransform(_fcl_transform(T[j]))
+        return fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+
+    # -- geometry helpers -----------------------------------------------------------------
+
+    def body_obbs(self, Tb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World OBBs of every body at every configuration: centres (N,B,3), rots (N,B,3,3), halves (N,B,3)."""
+        n, nb = Tb.shape[:2]
+        cs, rs, hs = [], [], []
+        for k, b in enumerate(self.robot.bodies):
+            c, r, h = obb_world(Tb[:, k], b.obb_centre, b.obb_rot, b.obb_half)
+            cs.append(c)
+            rs.append(r)
+            hs.append(h)
+        return np.stack(cs, 1), np.stack(rs, 1), np.stack(hs, 1)
+
+    def held_pose(self, Tb_tool: np.ndarray, held: Held) -> np.ndarray:
+        return Tb_tool @ held.tool_T_object
+
+    # -- queries ------------------------------------------------------------------------------
+
+    def configs_free(self, Q: np.ndarray, objects: np.ndarray | None = None, held: Held | None = None,
+                     check_self: bool = True, check_static: bool = True) -> np.ndarray:
+        """Which configurations (N, dof) are collision-free: bool (N,).
+
+        objects: (M, 3) centres of movable cylinders (may be empty); held: a cylinder in the gripper.
+        """
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        n = Q.shape[0]
+        free = np.ones(n, dtype=bool)
+        if n == 0:
+            return free
+        Tb = self.robot.body_poses(Q)
+        C, R, H = self.body_obbs(Tb)
+        nb = Tb.shape[1]
+        flatC, flatR, flatH = C.reshape(-1, 3), R.reshape(-1, 3, 3), H.reshape(-1, 3)
+        obstacles: list[tuple[np.ndarray, fcl.CollisionObject, np.ndarray | None]] = []
+        if check_static:
+            obstacles += [(self._static_aabbs[i], o, None) for i, o in enumerate(self._statics)]
+        objects = np.zeros((0, 3)) if objects is None else np.asarray(objects, dtype=float).reshape(-1, 3)
+        for c in objects:
+            obstacles.append((self.cylinder.aabb_at(c), self._cyl, c))
+        held_T = None
+        if held is not None:
+            tool_T = self.robot.tool_pose(Q)
+            held_T = tool_T @ held.tool_T_object
+        for aabb, obj, centre in obstacles:
+            if centre is not None:
+                obj.setTransform(fcl.Transform(centre))
+            hit = obb_overlaps_aabb(flatC, flatR, flatH, aabb).reshape(n, nb)
+            for i, k in zip(*np.nonzero(hit & free[:, None])):
+                if not free[i]:
+                    continue
+                body = self._bodies[k]
+                body.setTransform(_fcl_transform(Tb[i, k]))
+                if fcl.collide(body, obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+                    free[i] = False
+            if held_T is not None:
+                self._held_vs(held_T, held, obj, aabb, free)
+        if check_self and len(self.self_pairs):
+            self._self_check(Tb, free, C, R, H)
+        if held_T is not None and check_self:
+            self._held_vs_bodies(Tb, held_T, held, free, C, R, H)
+        return free
+
+    def _held_vs(self, held_T: np.ndarray, held: Held, obj: fcl.CollisionObject, aabb: np.ndarray,
+                 free: np.ndarray) -> None:
+        half = np.array([held.cylinder.radius, held.cylinder.radius, held.cylinder.height / 2.0])
+        n = len(held_T)
+        hit = obb_overlaps_aabb(held_T[:, :3, 3], held_T[:, :3, :3], np.broadcast_to(half, (n, 3)), aabb)
+        for i in np.nonzero(hit & free)[0]:
+            self._held.setTransform(_fcl_transform(held_T[i]))
+            if fcl.collide(self._held, obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+                free[i] = False
+
+    def _held_vs_bodies(self, Tb: np.ndarray, held_T: np.ndarray, held: Held, free: np.ndarray,
+                        C: np.ndarray, R: np.ndarray, H: np.ndarray) -> None:
+        half = np.array([held.cylinder.radius, held.cylinder.radius, held.cylinder.height / 2.0])
+        ext = np.einsum("nij,j->ni", np.abs(held_T[:, :3, :3]), half)
+        hbox = np.stack([held_T[:, :3, 3] - ext, held_T[:, :3, 3] + ext], 1)
+        for k in np.nonzero(~self.held_excluded)[0]:
+            bb = obb_aabb(C[:, k], R[:, k], H[:, k])
+            near = np.all((bb[:, 0] <= hbox[:, 1]) & (bb[:, 1] >= hbox[:, 0]), axis=1) & free
+            for i in np.nonzero(near)[0]:
+                self._held.setTransform(_fcl_transform(held_T[i]))
+                body = self._bodies[k]
+                body.setTransform(_fcl_transform(Tb[i, k]))
+                if fcl.collide(body, self._held, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+                    free[i] = False
+
+    def _self_check(self, Tb: np.ndarray, free: np.ndarray, C: np.ndarray, R: np.ndarray, H: np.ndarray) -> None:
+        bb = obb_aabb(C.reshape(-1, 3), R.reshape(-1, 3, 3), H.reshape(-1, 3)).reshape(C.shape[0], C.shape[1], 2, 3)
+        a, b = self.self_pairs[:, 0], self.self_pairs[:, 1]
+        near = np.all((bb[:, a, 0] <= bb[:, b, 1]) & (bb[:, a, 1] >= bb[:, b, 0]), axis=-1)  # (N, P)
+        near &= free[:, None]
+        for i, p in zip(*np.nonzero(near)):
+            if free[i] and self._pair_hit(Tb[i], a[p], b[p]):
+                free[i] = False
+
+    def edges_free(self, Qa: np.ndarray, Qb: np.ndarray, resolution: float, objects: np.ndarray | None = None,
+                   held: Held | None = None, check_self: bool = True, check_static: bool = True,
+                   chunk: int = 20_000) -> np.ndarray:
+        """Which straight-line edges Qa[i] -> Qb[i] are free at every intermediate: bool (E,)."""
+        Qa, Qb = np.atleast_2d(Qa), np.atleast_2d(Qb)
+        ok = np.ones(len(Qa), dtype=bool)
+        steps = edge_steps(Qa, Qb, resolution) + 1
+        # Chunk by edges so the intermediates of one chunk stay around `chunk` configurations.
+        bounds = np.searchsorted(np.cumsum(steps), np.arange(chunk, steps.sum() + chunk, chunk))
+        lo = 0
+        for hi in np.unique(np.concatenate([bounds + 1, [len(Qa)]])):
+            hi = min(int(hi), len(Qa))
+            if hi <= lo:
+                continue
+            Q, owner = interpolate_many(Qa[lo:hi], Qb[lo:hi], resolution)
+            f = self.configs_free(Q, objects, held, check_self, check_static)
+            bad = np.unique(owner[~f])
+            ok[lo + bad] = False
+            lo = hi
+        return ok
+
+    def path_free(self, path: np.ndarray, resolution: float, objects: np.ndarray | None = None,
+                  held: Held | None = None) -> bool:
+        """A waypoint path (W, dof), each segment checked at `resolution`."""
+        path = np.atleast_2d(path)
+        if len(path) == 1:
+            return bool(self.configs_free(path, objects, held)[0])
+        return bool(np.all(self.edges_free(path[:-1], path[1:], resolution, objects, held)))

@@ -1,0 +1,346 @@
+"""A serial arm loaded from URDF, with batched numpy forward kinematics.
+
+yourdfpy parses the file once; after that nothing here touches it, because
+its per-configuration scene-graph updates cost ~0.5 ms each. FK is a handful
+of batched 4x4 products, so (N, dof) joint arrays become (N, L, 4, 4) link
+poses in one call.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import site
+import sys
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from slrs.errors import SlrsError
+from slrs.geometry import axis_angle_matrices, transform
+
+
+class RobotError(SlrsError):
+    """The robot description cannot be used (missing file, not a serial arm, ...)."""
+
+
+PACKAGE_PREFIX = "package://"
+
+
+def _share_dirs() -> list[Path]:
+    """Folders where cmeel/ROS-style wheels install `share/<package>`."""
+    roots = [Path(p) for p in site.getsitepackages()] + [Path(site.getusersitepackages())]
+    roots += [Path(p) for p in sys.path if p]
+    out: list[Path] = []
+    for r in roots:
+        for cand in (r / "cmeel.prefix" / "share", r.parent.parent.parent / "share"):
+            if cand.is_dir() and cand not in out:
+                out.append(cand)
+    return out
+
+
+def resolve_uri(uri: str, base_dir: Path | None = None) -> Path:
+    """Turn a `package://pkg/rest`, `file://` or relative URI into a file on disk.
+
+    `package://` URIs are looked up in installed packages (cmeel `share/`
+    folders, then importable Python packages), so robot models come from
+    pip-installed wheels and nothing is downloaded.
+    """
+    if uri.startswith(PACKAGE_PREFIX):
+        pkg, _, rest = uri[len(PACKAGE_PREFIX):].partition("/")
+        for share in _share_dirs():
+            cand = share / pkg / rest
+            if cand.exists():
+                return cand
+        spec = importlib.util.find_spec(pkg) if pkg.isidentifier() else None
+        if spec is not None and spec.submodule_search_locations:
+            for loc in spec.submodule_search_locations:
+                cand = Path(loc) / rest
+                if cand.exists():
+                    return cand
+        if base_dir is not None:
+            # Common layout: the URDF lives inside the package it names.
+            for parent in [base_dir, *base_dir.parents]:
+                if parent.name == pkg and (parent / rest).exists():
+                    return parent / rest
+        raise RobotError(f"cannot resolve {uri!r}: no installed package {pkg!r} contains {rest!r}")
+    if uri.startswith("file://"):
+        uri = uri[len("file://"):]
+    p = Path(uri)
+    if not p.is_absolute() and base_dir is not None:
+        p = base_dir / p
+    if not p.exists():
+        raise RobotError(f"file not found: {p}")
+    return p
+
+
+@dataclass(frozen=True)
+class Body:
+    """Collision geometry of one URDF link, rigidly attached to an FK frame."""
+
+    link: str
+    frame: int  # index into the FK frames (0 = base, j = after actuated joint j)
+    offset: np.ndarray  # (4,4) link pose in that frame
+    mesh: trimesh.Trimesh  # in the link frame
+    obb_centre: np.ndarray  # (3,) in the link frame
+    obb_rot: np.ndarray  # (3,3) in the link frame
+    obb_half: np.ndarray  # (3,)
+
+
+@dataclass
+class Robot:
+    """A serial arm: actuated joints along one chain, and its collision bodies."""
+
+    urdf_path: Path
+    name: str
+    joint_names: list[str]
+    lower: np.ndarray
+    upper: np.ndarray
+    base_pose: np.ndarray  # (4,4) world pose of the URDF root
+    # For FK: per actuated joint j, fixed transform from frame j-1 to the joint, axis, type.
+    joint_fixed: np.ndarray  # (dof, 4, 4)
+    joint_axes: np.ndarray  # (dof, 3)
+    joint_prismatic: np.ndarray  # (dof,) bool
+    link_names: list[str]  # every link on or rigidly attached to the chain
+    link_frame: np.ndarray  # (L,) frame index of each link
+    link_offset: np.ndarray  # (L, 4, 4)
+    bodies: list[Body]
+    tool_link: str
+    file_digest: str = field(default="")
+
+    @property
+    def dof(self) -> int:
+        return len(self.joint_names)
+
+    def link_index(self, name: str) -> int:
+        try:
+            return self.link_names.index(name)
+        except ValueError:
+            raise RobotError(f"robot {self.name!r} has no link {name!r}; links: {', '.join(self.link_names)}") from None
+
+    def frames(self, q: np.ndarray) -> np.ndarray:
+        """FK frames (N, dof+1, 4, 4): the base, then the frame after each actuated joint."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        n = q.shape[0]
+        out = np.empty((n, self.dof + 1, 4, 4))
+        out[:, 0] = self.base_pose
+        for j in range(self.dof):
+            M = np.broadcast_to(self.joint_fixed[j], (n, 4, 4)).copy()
+            if self.joint_prismatic[j]:
+                M[:, :3, 3] += (M[:, :3, :3] @ self.joint_axes[j]) * q[:, j : j + 1]
+            else:
+                M[:, :3, :3] = M[:, :3, :3] @ axis_angle_matrices(self.joint_axes[j], q[:, j])
+            out[:, j + 1] = out[:, j] @ M
+        return out
+
+    def fk(self, q: np.ndarray, links: list[str] | None = None) -> np.ndarray:
+        """World poses (N, L, 4, 4) of `links` (default: all of `link_names`)."""
+        F = self.frames(q)
+        idx = np.arange(len(self.link_names)) if links is None else np.array([self.link_index(l) for l in links])
+        return F[:, self.link_frame[idx]] @ self.link_offset[idx]
+
+    def body_poses(self, q: np.ndarray) -> np.ndarray:
+        """World poses (N, B, 4, 4) of the collision bodies."""
+        F = self.frames(q)
+        fr = np.array([b.frame for b in self.bodies])
+        off = np.stack([b.offset for b in self.bodies])
+        return F[:, fr] @ off
+
+    def tool_pose(self, q: np.ndarray) -> np.ndarray:
+        """World pose (N, 4, 4) of the tool link."""
+        return self.fk(q, [self.tool_link])[:, 0]
+
+    def jacobian(self, q: np.ndarray, tool_offset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Geometric Jacobian (N, 6, dof) of the tool point, and the tool pose (N, 4, 4).
+
+        Rows 0-2 are linear velocity, 3-5 angular velocity, in the world frame.
+        `tool_offset` (4,4) moves the controlled frame relative to the tool link.
+        """
+        F = self.frames(q)
+        ti = self.link_index(self.tool_link)
+        T = F[:, self.link_frame[ti]] @ self.link_offset[ti]
+        if tool_offset is not None:
+            T = T @ tool_offset
+        p = T[:, :3, 3]
+        n = F.shape[0]
+        J = np.zeros((n, 6, self.dof))
+        for j in range(self.dof):
+            # The joint's axis is fixed in its own (post-rotation) frame.
+            z = F[:, j + 1, :3, :3] @ self.joint_axes[j]
+            o = F[:, j + 1, :3, 3]
+            if self.joint_prismatic[j]:
+                J[:, :3, j] = z
+            else:
+                J[:, :3, j] = np.cross(z, p - o)
+                J[:, 3:, j] = z
+        return J, T
+
+    def clip(self, q: np.ndarray) -> np.ndarray:
+        return np.clip(q, self.lower, self.upper)
+
+    def within_limits(self, q: np.ndarray) -> np.ndarray:
+        q = np.atleast_2d(q)
+        return np.all((q >= self.lower - 1e-12) & (q <= self.upper + 1e-12), axis=1)
+
+
+def _origin(el: ET.Element | None) -> np.ndarray:
+    if el is None:
+        return np.eye(4)
+    xyz = np.array([float(v) for v in el.get("xyz", "0 0 0").split()])
+    rpy = np.array([float(v) for v in el.get("rpy", "0 0 0").split()])
+    return transform(xyz, rpy)
+
+
+def _geometry_mesh(geom: ET.Element, base_dir: Path, where: str) -> trimesh.Trimesh:
+    child = next(iter(geom), None)
+    if child is None:
+        raise RobotError(f"{where}: empty <geometry>")
+    if child.tag == "mesh":
+        path = resolve_uri(child.get("filename", ""), base_dir)
+        mesh = trimesh.load(path, force="mesh")
+        scale = child.get("scale")
+        if scale:
+            mesh.apply_scale([float(v) for v in scale.split()])
+        return mesh
+    if child.tag == "box":
+        return trimesh.creation.box(extents=[float(v) for v in child.get("size", "").split()])
+    if child.tag == "cylinder":
+        return trimesh.creation.cylinder(radius=float(child.get("radius")), height=float(child.get("length")), sections=24)
+    if child.tag == "sphere":
+        return trimesh.creation.icosphere(subdivisions=2, radius=float(child.get("radius")))
+    raise RobotError(f"{where}: unsupported geometry <{child.tag}>")
+
+
+def _oriented_box(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A tight oriented bounding box of a mesh: centre, rotation, half extents."""
+    to_origin, extents = trimesh.bounds.oriented_bounds(mesh)
+    T = np.linalg.inv(to_origin)
+    half = np.asarray(extents) / 2.0 + 1e-6
+    return T[:3, 3].copy(), T[:3, :3].copy(), half
+
+
+def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray | None = None) -> Robot:
+    """Parse a URDF into a `Robot`, checking that it is a serial arm ending at `tool_link`."""
+    urdf_path = Path(urdf_path)
+    if not urdf_path.is_file():
+        raise RobotError(f"URDF not found: {urdf_path}")
+    raw = urdf_path.read_bytes()
+    try:
+        root = ET.fromstring(raw)
+    except ET.ParseError as e:
+        raise RobotError(f"{urdf_path}: not valid XML ({e})") from None
+    base_dir = urdf_path.parent
+    links = {l.get("name"): l for l in root.findall("link")}
+    joints = root.findall("joint")
+    parent_of: dict[str, tuple[str, ET.Element]] = {}
+    children: dict[str, list[str]] = {}
+    for j in joints:
+        p, c = j.find("parent").get("link"), j.find("child").get("link")
+        parent_of[c] = (p, j)
+        children.setdefault(p, []).append(c)
+    if tool_link not in links:
+        raise RobotError(f"{urdf_path}: tool link {tool_link!r} not found; links: {', '.join(links)}")
+    roots = [l for l in links if l not in parent_of]
+    if len(roots) != 1:
+        raise RobotError(f"{urdf_path}: expected one root link, found {roots}")
+    # Chain root -> tool.
+    chain = [tool_link]
+    while chain[-1] in parent_of:
+        chain.append(parent_of[chain[-1]][0])
+    chain.reverse()
+    actuated_types = {"revolute", "continuous", "prismatic"}
+    on_chain = set(chain)
+    for j in joints:
+        if j.get("type") in actuated_types and j.find("child").get("link") not in on_chain:
+            raise RobotError(
+                f"{urdf_path}: not a serial arm: actuated joint {j.get('name')!r} is off the chain to {tool_link!r}"
+            )
+    # Walk the chain; frame index increments after each actuated joint.
+    names, lower, upper, fixed, axes, prismatic = [], [], [], [], [], []
+    frame_of: dict[str, int] = {chain[0]: 0}
+    offset_of: dict[str, np.ndarray] = {chain[0]: np.eye(4)}
+    acc = np.eye(4)
+    for child in chain[1:]:
+        _, j = parent_of[child]
+        T = _origin(j.find("origin"))
+        if j.get("type") in actuated_types:
+            names.append(j.get("name"))
+            lim = j.find("limit")
+            if j.get("type") == "continuous" or lim is None:
+                lo, hi = -np.pi, np.pi
+            else:
+                lo, hi = float(lim.get("lower", -np.pi)), float(lim.get("upper", np.pi))
+            lower.append(lo)
+            upper.append(hi)
+            fixed.append(acc @ T)
+            ax = np.array([float(v) for v in (j.find("axis").get("xyz") if j.find("axis") is not None else "1 0 0").split()])
+            axes.append(ax / np.linalg.norm(ax))
+            prismatic.append(j.get("type") == "prismatic")
+            acc = np.eye(4)
+            frame_of[child] = len(names)
+            offset_of[child] = np.eye(4)
+        else:
+            acc = acc @ T
+            frame_of[child] = len(names)
+            offset_of[child] = acc.copy()
+    if len(names) == 0:
+        raise RobotError(f"{urdf_path}: no actuated joints between {chain[0]!r} and {tool_link!r}")
+    # Links hanging off the chain through fixed joints move rigidly with it.
+    stack = list(chain)
+    while stack:
+        l = stack.pop()
+        for c in children.get(l, []):
+            if c in frame_of:
+                continue
+            _, j = parent_of[c]
+            frame_of[c] = frame_of[l]
+            offset_of[c] = offset_of[l] @ _origin(j.find("origin"))
+            stack.append(c)
+    link_names = list(frame_of)
+    bodies = []
+    for lname in link_names:
+        meshes = []
+        for col in links[lname].findall("collision"):
+            geom = col.find("geometry")
+            if geom is None:
+                continue
+            m = _geometry_mesh(geom, base_dir, f"{urdf_path}: link {lname!r}")
+            m.apply_transform(_origin(col.find("origin")))
+            meshes.append(m)
+        if not meshes:
+            continue
+        mesh = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
+        c, R, h = _oriented_box(mesh)
+        bodies.append(Body(lname, frame_of[lname], offset_of[lname], mesh, c, R, h))
+    digest = hashlib.sha256(raw)
+    for b in bodies:
+        digest.update(np.ascontiguousarray(b.mesh.vertices).tobytes())
+    return Robot(
+        urdf_path=urdf_path,
+        name=root.get("name", urdf_path.stem),
+        joint_names=names,
+        lower=np.array(lower),
+        upper=np.array(upper),
+        base_pose=np.eye(4) if base_pose is None else np.asarray(base_pose, dtype=float),
+        joint_fixed=np.stack(fixed),
+        joint_axes=np.stack(axes),
+        joint_prismatic=np.array(prismatic),
+        link_names=link_names,
+        link_frame=np.array([frame_of[l] for l in link_names]),
+        link_offset=np.stack([offset_of[l] for l in link_names]),
+        bodies=bodies,
+        tool_link=tool_link,
+        file_digest=digest.hexdigest(),
+    )
+
+
+def srdf_disabled_pairs(urdf_path: Path) -> set[frozenset[str]]:
+    """Link pairs a sibling `.srdf` file declares never to collide (empty if none)."""
+    srdf = Path(urdf_path).with_suffix(".srdf")
+    if not srdf.is_file():
+        return set()
+    root = ET.parse(srdf).getroot()
+    return {frozenset((d.get("link1"), d.get("link2"))) for d in root.findall("disable_collisions")}

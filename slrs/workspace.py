@@ -1,0 +1,97 @@
+"""Everything planning needs for one scene, built once and cached: robot, checker, grasps, roadmap.
+
+`load_workspace` is the entry point the CLI, the benchmarks and the workbench
+share. Its cache key hashes the scene geometry and planner settings, the
+robot's files and the library version, so any change rebuilds.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import slrs
+from slrs import cache
+from slrs.collision import CollisionChecker, Held
+from slrs.grasps import GraspSet, compute_grasps, held_object, home_config
+from slrs.progress import ProgressFn, no_progress
+from slrs.roadmap import Roadmap, build_roadmap
+from slrs.robot import Robot, load_robot
+from slrs.scene import Scene, load_scene
+
+
+@dataclass
+class Workspace:
+    """A scene with its robot, exact collision checker, grasps and PRM roadmap."""
+
+    scene: Scene
+    robot: Robot
+    checker: CollisionChecker
+    grasps: GraspSet
+    roadmap: Roadmap
+    held: Held
+    cached: bool
+    load_s: float
+    key: str
+
+    @property
+    def home(self) -> np.ndarray:
+        return self.roadmap.nodes[self.roadmap.home_node]
+
+    def summary(self) -> dict:
+        """The `slrs build --json` record."""
+        from slrs.roadmap import _unconnected
+
+        rm = self.roadmap
+        req = np.concatenate([rm.grasp_node, rm.pregrasp_node, [rm.home_node]])
+        return {
+            "scene": self.scene.name,
+            "nodes": int(len(rm.nodes)),
+            "edges": int(len(rm.edges)),
+            "grasps": int(len(self.grasps)),
+            "placements": len(self.scene.placements),
+            "placements_grasped": int(len(np.unique(self.grasps.placement))),
+            "connected": not _unconnected(len(rm.nodes), rm.edges, req),
+            "build_s": round(rm.build_s + float(self.grasps_build_s), 3),
+            "load_s": round(self.load_s, 3),
+            "cached": self.cached,
+        }
+
+    grasps_build_s: float = 0.0
+
+
+def robot_for(scene: Scene) -> Robot:
+    return load_robot(scene.urdf_path, scene.spec.robot.tool_link, scene.base_pose)
+
+
+def workspace_key(scene: Scene, robot: Robot) -> str:
+    return cache.make_key(scene.geometry_digest(), robot.file_digest, slrs.__version__)
+
+
+def load_workspace(scene: Scene | str | Path | None = None, progress: ProgressFn = no_progress,
+                   use_cache: bool = True) -> Workspace:
+    """Load the roadmap and grasps from the cache, or build (and cache) them."""
+    t0 = time.perf_counter()
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    robot = robot_for(scene)
+    checker = CollisionChecker(robot, scene.shelf_boxes, scene.cylinder, scene.spec.robot.gripper_links)
+    key = workspace_key(scene, robot)
+    data = cache.load("workspace", key) if use_cache else None
+    cached = data is not None
+    if data is None:
+        tg = time.perf_counter()
+        grasps = compute_grasps(scene, robot, checker, progress)
+        grasp_s = time.perf_counter() - tg
+        roadmap = build_roadmap(scene, robot, checker, grasps, progress)
+        data = {**grasps.arrays(), **roadmap.arrays(), "grasp_build_s": np.array(grasp_s)}
+        cache.save("workspace", key, data)
+    grasps = GraspSet.from_arrays(data)
+    roadmap = Roadmap.from_arrays(data)
+    ws = Workspace(scene, robot, checker, grasps, roadmap, held_object(scene), cached,
+                   time.perf_counter() - t0, key)
+    ws.grasps_build_s = float(data["grasp_build_s"])
+    return ws

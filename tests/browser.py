@@ -1,0 +1,181 @@
+"""Helpers for driving a viser page in headless Chromium via Playwright (sync API).
+
+Typical use (the fixtures in ``tests/conftest.py`` wrap the first two steps)::
+
+    browser = launch_browser(playwright)
+    page = open_viser_page(browser, f"http://127.0.0.1:{server.get_port()}")
+    wait_for_node(page, "/my_box")
+    hide_toasts(page)
+    screenshot(page, "my_box")
+    x, y = project_to_screen(page, (0.0, 0.0, 0.5))
+    page.mouse.move(x, y)
+
+Coordinates passed to :func:`project_to_screen` are *viser world* coordinates
+(what Python sees, +Z up by default).  viser's three.js scene is +Y up; the
+conversion is the world matrix of the root scene node (``nodeRefFromName[""]``),
+which the helper applies before ``Vector3.project(camera)``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import viser
+from playwright.sync_api import Browser, Page, Playwright
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+ARTIFACTS_DIR = Path(os.environ.get("SLRS_TEST_ARTIFACTS", REPO_ROOT / "test-artifacts"))
+CHROMIUM_PATH = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+VIEWPORT = {"width": 1280, "height": 720}
+
+
+def launch_browser(playwright: Playwright, headless: bool = True) -> Browser:
+    """Launch the system Chromium (never a Playwright-downloaded one)."""
+    return playwright.chromium.launch(
+        executable_path=CHROMIUM_PATH, args=CHROMIUM_ARGS, headless=headless
+    )
+
+
+def server_url(server: viser.ViserServer) -> str:
+    """URL of a running viser server (tests bind it to 127.0.0.1)."""
+    return f"http://127.0.0.1:{server.get_port()}"
+
+
+def open_viser_page(browser: Browser, url: str, timeout_s: float = 30.0) -> Page:
+    """Open ``url`` in a fresh 1280x720 page and wait for the viser client to mount."""
+    page = browser.new_page(viewport=VIEWPORT)
+    page.goto(url, wait_until="domcontentloaded", timeout=timeout_s * 1000)
+    page.wait_for_function(
+        "() => window.__viserMutable != null && window.__viserMutable.camera != null",
+        timeout=timeout_s * 1000,
+    )
+    return page
+
+
+def wait_for_node(page: Page, name: str, timeout_s: float = 15.0) -> None:
+    """Wait until the scene node ``name`` (e.g. ``"/probe_box"``) exists in three.js."""
+    page.wait_for_function(
+        "(name) => window.__viserMutable?.nodeRefFromName?.[name] != null",
+        arg=name,
+        timeout=timeout_s * 1000,
+    )
+
+
+def hide_toasts(page: Page) -> None:
+    """Hide Mantine notification toasts so they don't cover the canvas or screenshots."""
+    page.add_style_tag(
+        content="[class*='mantine-Notifications-root']{display:none!important}"
+    )
+
+
+def wait_stable(page: Page, timeout_s: float = 5.0, interval_s: float = 0.2) -> bytes:
+    """Return a screenshot once two consecutive captures are byte-identical.
+
+    Gives up after ``timeout_s`` and returns the latest capture.
+    """
+    deadline = time.monotonic() + timeout_s
+    prev = page.screenshot()
+    while time.monotonic() < deadline:
+        time.sleep(interval_s)
+        cur = page.screenshot()
+        if cur == prev:
+            return cur
+        prev = cur
+    return prev
+
+
+def screenshot(page: Page, name: str, timeout_s: float = 5.0) -> Path:
+    """Save a settled screenshot to ``test-artifacts/NAME.png`` and return its path."""
+    ARTIFACTS_DIR.mkdir(parents=True, exist_ok=True)
+    path = ARTIFACTS_DIR / f"{name}.png"
+    path.write_bytes(wait_stable(page, timeout_s=timeout_s))
+    return path
+
+
+# Shared JS: three.js-world Vector3 -> [page x, page y, ndc z].
+_TO_PIXELS_JS = """
+  const cam = m.camera;
+  cam.updateMatrixWorld();  // also refreshes matrixWorldInverse, used by project()
+  v.project(cam);  // -> NDC in [-1, 1], +y up
+  const r = m.canvas.getBoundingClientRect();
+  return [r.left + (v.x + 1) / 2 * r.width, r.top + (1 - v.y) / 2 * r.height, v.z];
+"""
+
+_PROJECT_JS = (
+    """
+([x, y, z]) => {
+  const m = window.__viserMutable;
+  // camera.position.clone() is a THREE.Vector3 (THREE is not a page global).
+  const v = m.camera.position.clone().set(x, y, z);
+  // viser world -> three.js world: the root node "" carries the up-direction
+  // rotation (+Z up by default => root quaternion xyzw [-0.5, 0.5, 0.5, 0.5]).
+  const root = m.nodeRefFromName[""];
+  if (root) { root.updateWorldMatrix(true, false); v.applyMatrix4(root.matrixWorld); }
+"""
+    + _TO_PIXELS_JS
+    + "}"
+)
+
+_NODE_JS = (
+    """
+(name) => {
+  const m = window.__viserMutable;
+  const obj = m.nodeRefFromName[name];
+  obj.updateWorldMatrix(true, false);
+  const v = m.camera.position.clone().setFromMatrixPosition(obj.matrixWorld);
+"""
+    + _TO_PIXELS_JS
+    + "}"
+)
+
+
+def _check_depth(what: object, ndc_z: float) -> None:
+    if not -1.0 <= ndc_z <= 1.0:
+        raise ValueError(f"{what} is outside the view frustum (ndc z={ndc_z})")
+
+
+def project_to_screen(page: Page, xyz: Sequence[float]) -> tuple[float, float]:
+    """Project a viser-world point to page pixel coordinates (for ``page.mouse``).
+
+    Raises ``ValueError`` if the point is behind the camera / outside the depth range.
+    """
+    px, py, ndc_z = page.evaluate(_PROJECT_JS, [float(c) for c in xyz])
+    _check_depth(f"point {tuple(xyz)}", ndc_z)
+    return float(px), float(py)
+
+
+def node_to_screen(page: Page, name: str) -> tuple[float, float]:
+    """Page pixel coordinates of scene node ``name``'s origin (as currently rendered)."""
+    px, py, ndc_z = page.evaluate(_NODE_JS, name)
+    _check_depth(f"node {name!r}", ndc_z)
+    return float(px), float(py)
+
+
+def drag(
+    page: Page,
+    start: tuple[float, float],
+    end: tuple[float, float],
+    steps: int = 20,
+    hold_s: float = 0.1,
+) -> None:
+    """Press at ``start``, move to ``end`` in ``steps`` increments, release."""
+    page.mouse.move(*start)
+    time.sleep(hold_s)
+    page.mouse.down()
+    time.sleep(hold_s)
+    page.mouse.move(*end, steps=steps)
+    time.sleep(hold_s)
+    page.mouse.up()
