@@ -23,6 +23,22 @@ def cache_dir() -> Path:
     return Path(os.environ.get("SLRS_CACHE_DIR", Path.home() / ".cache" / "slrs"))
 
 
+def source_digest(*modules: str) -> str:
+    """Hash of the source of the modules that produce a cached artefact.
+
+    Part of every key, so editing the code that built a file invalidates it too.
+    """
+    from importlib.util import find_spec
+
+    h = hashlib.sha256()
+    for m in modules:
+        spec = find_spec(m)
+        if spec is None or spec.origin is None:
+            raise ValueError(f"cannot hash module {m!r}: not found")
+        h.update(Path(spec.origin).read_bytes())
+    return h.hexdigest()
+
+
 def make_key(*parts: str) -> str:
     h = hashlib.sha256(f"format={CACHE_FORMAT}".encode())
     for p in parts:

@@ -35,6 +35,10 @@ def cmd_build(args: argparse.Namespace) -> int:
         print(f"scene {s['scene']}: roadmap {state} in {s['load_s']:.2f} s")
         print(f"  nodes {s['nodes']}, edges {s['edges']}, grasps {s['grasps']} "
               f"on {s['placements_grasped']}/{s['placements']} placements, connected: {s['connected']}")
+        missing = sorted(set(ws.scene.placement_names()) - {ws.scene.placements[p].name for p in ws.grasps.placement})
+        if missing:
+            print(f"  warning: no collision-free side grasp for {', '.join(missing)}; "
+                  "these placements cannot be used in problems", file=sys.stderr)
     return 0
 
 

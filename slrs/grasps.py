@@ -16,11 +16,14 @@ import numpy as np
 
 from slrs.collision import CollisionChecker, Held, interpolate
 from slrs.errors import SlrsError
-from slrs.geometry import transform, translation
+from slrs.geometry import Cylinder, translation
 from slrs.ik import solve_ik
 from slrs.progress import ProgressFn, no_progress
 from slrs.robot import Robot
 from slrs.scene import Scene
+
+
+SUPPORT_CLEARANCE = 0.002  # m
 
 
 @dataclass
@@ -67,7 +70,10 @@ def held_object(scene: Scene) -> Held:
     T = np.eye(4)
     T[:3, :3] = grasp_frame(np.zeros(3), 0.0)[:3, :3].T
     T[:3, 3] = [0.0, dz, off]
-    return Held(scene.cylinder, T)
+    # The carried object slides on the board it stands on: shrink its collision cylinder by
+    # SUPPORT_CLEARANCE at each end so resting contact is not reported as a collision.
+    h = scene.cylinder.height - 2 * SUPPORT_CLEARANCE
+    return Held(Cylinder(scene.cylinder.radius, h), T)
 
 
 def home_config(scene: Scene, robot: Robot) -> np.ndarray:

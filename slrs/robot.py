@@ -128,26 +128,37 @@ class Robot:
         out = np.empty((n, self.dof + 1, 4, 4))
         out[:, 0] = self.base_pose
         for j in range(self.dof):
-            M = np.broadcast_to(self.joint_fixed[j], (n, 4, 4)).copy()
+            parent = _times(out[:, j], self.joint_fixed[j])
+            axis = self.joint_axes[j]
             if self.joint_prismatic[j]:
-                M[:, :3, 3] += (M[:, :3, :3] @ self.joint_axes[j]) * q[:, j : j + 1]
-            else:
-                M[:, :3, :3] = M[:, :3, :3] @ axis_angle_matrices(self.joint_axes[j], q[:, j])
-            out[:, j + 1] = out[:, j] @ M
+                parent[:, :3, 3] += (parent[:, :3, :3] @ axis) * q[:, j : j + 1]
+                out[:, j + 1] = parent
+                continue
+            k = int(np.argmax(np.abs(axis)))
+            if abs(abs(axis[k]) - 1.0) > 1e-12:
+                out[:, j + 1] = parent
+                out[:, j + 1, :, :3] = parent[:, :, :3] @ axis_angle_matrices(axis, q[:, j])
+                continue
+            # Rotation about a frame axis mixes just two columns of the parent frame.
+            c = np.cos(q[:, j])[:, None]
+            s_ = (np.sin(q[:, j]) * np.sign(axis[k]))[:, None]
+            a, b = (k + 1) % 3, (k + 2) % 3
+            dst = out[:, j + 1]
+            dst[:, :, k] = parent[:, :, k]
+            dst[:, :, 3] = parent[:, :, 3]
+            dst[:, :, a] = c * parent[:, :, a] + s_ * parent[:, :, b]
+            dst[:, :, b] = c * parent[:, :, b] - s_ * parent[:, :, a]
         return out
 
     def fk(self, q: np.ndarray, links: list[str] | None = None) -> np.ndarray:
         """World poses (N, L, 4, 4) of `links` (default: all of `link_names`)."""
         F = self.frames(q)
-        idx = np.arange(len(self.link_names)) if links is None else np.array([self.link_index(l) for l in links])
-        return F[:, self.link_frame[idx]] @ self.link_offset[idx]
+        idx = range(len(self.link_names)) if links is None else [self.link_index(l) for l in links]
+        return _attach(F, [int(self.link_frame[i]) for i in idx], [self.link_offset[i] for i in idx])
 
     def body_poses(self, q: np.ndarray) -> np.ndarray:
         """World poses (N, B, 4, 4) of the collision bodies."""
-        F = self.frames(q)
-        fr = np.array([b.frame for b in self.bodies])
-        off = np.stack([b.offset for b in self.bodies])
-        return F[:, fr] @ off
+        return _attach(self.frames(q), [b.frame for b in self.bodies], [b.offset for b in self.bodies])
 
     def tool_pose(self, q: np.ndarray) -> np.ndarray:
         """World pose (N, 4, 4) of the tool link."""
@@ -184,6 +195,24 @@ class Robot:
     def within_limits(self, q: np.ndarray) -> np.ndarray:
         q = np.atleast_2d(q)
         return np.all((q >= self.lower - 1e-12) & (q <= self.upper + 1e-12), axis=1)
+
+
+def _attach(F: np.ndarray, frames: list[int], offsets: list[np.ndarray]) -> np.ndarray:
+    """Poses (N, L, 4, 4) of rigid attachments: frame F[:, frames[l]] times offsets[l].
+
+    One (N,4,4) @ (4,4) product per attachment runs as a single BLAS call, which is far
+    faster than numpy's broadcast matmul over many tiny 4x4 blocks.
+    """
+    out = np.empty((F.shape[0], len(frames), 4, 4))
+    for l, (f, off) in enumerate(zip(frames, offsets)):
+        out[:, l] = F[:, f] if np.array_equal(off, np.eye(4)) else _times(F[:, f], off)
+    return out
+
+
+def _times(A: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """A (N,4,4) @ M (4,4) as one (4N,4) x (4,4) GEMM."""
+    n = A.shape[0]
+    return (np.ascontiguousarray(A).reshape(n * 4, 4) @ M).reshape(n, 4, 4)
 
 
 def _origin(el: ET.Element | None) -> np.ndarray:

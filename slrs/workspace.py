@@ -23,6 +23,10 @@ from slrs.robot import Robot, load_robot
 from slrs.scene import Scene, load_scene
 
 
+# The modules whose code decides what the cached grasps and roadmap contain.
+BUILD_MODULES = ("slrs.geometry", "slrs.robot", "slrs.scene", "slrs.collision", "slrs.ik", "slrs.grasps", "slrs.roadmap")
+
+
 @dataclass
 class Workspace:
     """A scene with its robot, exact collision checker, grasps and PRM roadmap."""
@@ -68,7 +72,8 @@ def robot_for(scene: Scene) -> Robot:
 
 
 def workspace_key(scene: Scene, robot: Robot) -> str:
-    return cache.make_key(scene.geometry_digest(), robot.file_digest, slrs.__version__)
+    code = cache.source_digest(*BUILD_MODULES)
+    return cache.make_key(scene.geometry_digest(), robot.file_digest, slrs.__version__, code)
 
 
 def load_workspace(scene: Scene | str | Path | None = None, progress: ProgressFn = no_progress,

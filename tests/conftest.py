@@ -86,3 +86,11 @@ def page_for(
                 page.screenshot(path=str(ARTIFACTS_DIR / f"FAILED-{slug}-{i}.png"))
         finally:
             page.close()
+
+
+@pytest.fixture(scope="session")
+def ws():
+    """The default scene's workspace (built once, then loaded from the cache)."""
+    from slrs.workspace import load_workspace
+
+    return load_workspace()

@@ -15,7 +15,7 @@ def _yourdfpy_fk(urdf_path: str, joint_names: list[str], links: list[str], Q: np
     from slrs.robot import resolve_uri
 
     u = yourdfpy.URDF.load(urdf_path, load_meshes=False, build_scene_graph=True,
-                           filename_handler=lambda fn: str(resolve_uri(fn)))
+                           filename_handler=lambda fname: str(resolve_uri(fname)))
     out = np.empty((len(Q), len(links), 4, 4))
     for i, q in enumerate(Q):
         u.update_cfg(dict(zip(joint_names, q)))

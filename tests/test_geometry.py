@@ -1,0 +1,45 @@
+"""Box geometry against fcl, the independent reference."""
+
+from __future__ import annotations
+
+import fcl
+import numpy as np
+
+from slrs.geometry import invert, matrix_to_wxyz, obb_overlaps_aabb, rpy_matrix, rotation_error, transform
+
+
+def _random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
+    return np.stack([rpy_matrix(rng.uniform(-np.pi, np.pi, 3)) for _ in range(n)])
+
+
+def test_obb_vs_aabb_separating_axes_agree_with_fcl() -> None:
+    rng = np.random.default_rng(0)
+    n = 3000
+    centres = rng.uniform(-0.3, 0.3, (n, 3))
+    rots = _random_rotations(rng, n)
+    halves = rng.uniform(0.01, 0.2, (n, 3))
+    box = np.array([[-0.1, -0.05, -0.15], [0.12, 0.07, 0.05]])
+    ours = obb_overlaps_aabb(centres, rots, halves, box)
+    ref_box = fcl.CollisionObject(fcl.Box(*(box[1] - box[0])))
+    ref_box.setTransform(fcl.Transform(np.eye(3), (box[0] + box[1]) / 2))
+    ref = np.empty(n, dtype=bool)
+    for i in range(n):
+        o = fcl.CollisionObject(fcl.Box(*(2 * halves[i])))
+        o.setTransform(fcl.Transform(rots[i], centres[i]))
+        ref[i] = fcl.collide(o, ref_box, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+    assert 0.2 < ref.mean() < 0.8  # both answers are well represented
+    assert np.array_equal(ours, ref)
+
+
+def test_transforms_invert_and_rotation_error_is_zero_at_target() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        T = transform(rng.normal(size=3), rng.uniform(-3, 3, 3))
+        np.testing.assert_allclose(invert(T) @ T, np.eye(4), atol=1e-12)
+        assert np.allclose(rotation_error(T[:3, :3], T[:3, :3]), 0)
+        q = matrix_to_wxyz(T[:3, :3])
+        w, x, y, z = q
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+        np.testing.assert_allclose(R, T[:3, :3], atol=1e-9)
