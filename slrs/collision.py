@@ -69,7 +69,7 @@ class CollisionChecker:
     """
 
     def __init__(self, robot: Robot, static_boxes: list[Box], cylinder: Cylinder,
-                 gripper_links: list[str] | None = None) -> None:
+                 gripper_links: list[str] | None = None, home: np.ndarray | None = None) -> None:
         self.robot = robot
         self.static_boxes = static_boxes
         self.cylinder = cylinder
@@ -87,13 +87,13 @@ class CollisionChecker:
             last = max(b.frame for b in robot.bodies)
             gripper_links = [b.link for b in robot.bodies if b.frame == last]
         self.held_excluded = np.array([b.link in gripper_links for b in robot.bodies])
-        self.self_pairs = self._self_pairs()
+        self.self_pairs = self._self_pairs(np.zeros(robot.dof) if home is None else np.asarray(home, dtype=float))
 
     # -- set-up -----------------------------------------------------------------------------
 
-    def _self_pairs(self) -> np.ndarray:
+    def _self_pairs(self, home: np.ndarray) -> np.ndarray:
         """Body pairs worth checking: not on the same or adjacent frames, not SRDF-disabled,
-        and not already touching at the zero configuration (those touch by design)."""
+        and not already touching in the home configuration (those touch by design)."""
         bodies = self.robot.bodies
         disabled = srdf_disabled_pairs(self.robot.urdf_path)
         cand = []
@@ -106,7 +106,7 @@ class CollisionChecker:
                 cand.append((i, j))
         pairs = np.array(cand, dtype=int).reshape(-1, 2)
         if len(pairs):
-            T = self.robot.body_poses(np.zeros((1, self.robot.dof)))[0]
+            T = self.robot.body_poses(home[None])[0]
             touching = np.array([self._pair_hit(T, i, j) for i, j in pairs])
             pairs = pairs[~touching]
         return pairs

@@ -83,7 +83,8 @@ def load_workspace(scene: Scene | str | Path | None = None, progress: ProgressFn
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     robot = robot_for(scene)
-    checker = CollisionChecker(robot, scene.shelf_boxes, scene.cylinder, scene.spec.robot.gripper_links)
+    checker = CollisionChecker(robot, scene.shelf_boxes, scene.cylinder, scene.spec.robot.gripper_links,
+                               home=home_config(scene, robot))
     key = workspace_key(scene, robot)
     data = cache.load("workspace", key) if use_cache else None
     cached = data is not None
