@@ -20,7 +20,7 @@ from slrs.grasps import GraspSet, compute_grasps, held_object, home_config
 from slrs.progress import ProgressFn, no_progress
 from slrs.roadmap import Roadmap, build_roadmap
 from slrs.robot import Robot, load_robot
-from slrs.scene import Scene, load_scene
+from slrs.scene import Scene, SceneError, load_scene
 
 
 # The modules whose code decides what the cached grasps and roadmap contain.
@@ -68,7 +68,22 @@ class Workspace:
 
 
 def robot_for(scene: Scene) -> Robot:
-    return load_robot(scene.urdf_path, scene.spec.robot.tool_link, scene.base_pose)
+    """The scene's robot, with the scene's joint-space fields checked against its joints."""
+    robot = load_robot(scene.urdf_path, scene.spec.robot.tool_link, scene.base_pose)
+    where = str(scene.path) if scene.path else f"scene {scene.name!r}"
+    rs = scene.spec.robot
+    for fld in ("home", "sample_lower", "sample_upper"):
+        val = getattr(rs, fld)
+        if val is not None and len(val) != robot.dof:
+            raise SceneError(f"{where}: field robot.{fld}: {len(val)} values for a robot with {robot.dof} joints "
+                             f"({', '.join(robot.joint_names)}) (value {val})")
+    if rs.home is not None and not robot.within_limits(np.asarray(rs.home))[0]:
+        raise SceneError(f"{where}: field robot.home: outside the joint limits (value {rs.home})")
+    if rs.gripper_links is not None:
+        for link in rs.gripper_links:
+            if link not in robot.link_names:
+                raise SceneError(f"{where}: field robot.gripper_links: {link!r} is not a link of {robot.name!r}")
+    return robot
 
 
 def workspace_key(scene: Scene, robot: Robot) -> str:

@@ -111,3 +111,23 @@ def test_invalid_toml_is_reported_with_the_file(tmp_path: Path) -> None:
     p.write_text("name = [unclosed")
     with pytest.raises(SceneError, match="broken.toml: not valid TOML"):
         load_scene(p)
+
+
+@pytest.mark.parametrize(
+    "field, value, pattern",
+    [
+        ("home", [0.0, 1.0], r"field robot\.home: 2 values for a robot with 6 joints"),
+        ("sample_lower", [0.0] * 7, r"field robot\.sample_lower: 7 values"),
+        ("home", [0.0, 9.0, 0.0, 0.0, 0.0, 0.0], r"field robot\.home: outside the joint limits"),
+        ("gripper_links", ["finger"], r"field robot\.gripper_links: 'finger' is not a link"),
+    ],
+)
+def test_joint_space_fields_are_checked_against_the_robot(tmp_path: Path, field: str, value, pattern: str) -> None:
+    from slrs.workspace import robot_for
+
+    data = _default()
+    data["robot"][field] = value
+    path = tmp_path / "s.toml"
+    path.write_text(_raw_toml(data))
+    with pytest.raises(SceneError, match=pattern):
+        robot_for(load_scene(path))
