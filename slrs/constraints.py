@@ -1,0 +1,111 @@
+"""Reachability constraints (Wang et al. 2022): grasp-level dependencies found without motion planning.
+
+Every grasp knows which placements would block it (GraspSet.pick_blockers for
+the empty arm approaching, place_blockers while carrying). Moving object o from
+its current placement to its goal needs a pick grasp at the current placement
+and a place grasp at the goal that no other object blocks as they stand. LRS's
+two rules, evaluated on the arrangement itself:
+
+- instant check: the move is pruned if every pick grasp or every place grasp is
+  blocked by the other objects now (or the goal is occupied);
+- forward check: the move is pruned if, afterwards, some object not yet at its
+  goal has every grasp at its current placement (or at its goal) blocked by
+  objects already at their goals. In a monotone continuation those objects
+  never move again, so that object would be stuck forever.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from slrs.grasps import GraspSet
+
+Arrangement = tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Violation:
+    """Why a move is pruned, for the event stream and the workbench."""
+
+    rule: str  # "occupied", "pick", "place", "forward-pick", "forward-place"
+    obj: int  # the object whose grasps are blocked (for forward rules: the stuck one)
+    placement: int
+    blockers: tuple[int, ...]  # objects that block it
+
+    def describe(self, names: tuple[str, ...], placement_names: list[str]) -> str:
+        who = ", ".join(names[b] for b in self.blockers)
+        where = placement_names[self.placement]
+        if self.rule == "occupied":
+            return f"goal {where} of {names[self.obj]} is occupied by {who}"
+        kind = "pick" if self.rule.endswith("pick") else "place"
+        if self.rule.startswith("forward"):
+            return f"{names[self.obj]} could never be {kind}ed at {where} again: blocked by {who} at their goals"
+        return f"every {kind} grasp of {names[self.obj]} at {where} is blocked by {who}"
+
+
+class Reachability:
+    """The constraints of one problem; arrangements are tuples of placement indices per object."""
+
+    def __init__(self, grasps: GraspSet, goal: Arrangement) -> None:
+        self.grasps = grasps
+        self.goal = tuple(goal)
+        P = grasps.pick_blockers.shape[1]
+        self._of = [grasps.of_placement(p) for p in range(P)]
+
+    def free_grasps(self, p: int, occupied: np.ndarray | list[int], carrying: bool = False) -> np.ndarray:
+        """Grasps of placement p not blocked by objects on `occupied` placements (in stored order)."""
+        g = self._of[p]
+        table = self.grasps.place_blockers if carrying else self.grasps.pick_blockers
+        occ = np.asarray(list(occupied), dtype=int)
+        if len(occ) == 0 or len(g) == 0:
+            return g
+        return g[~table[np.ix_(g, occ)].any(axis=1)]
+
+    def _blocked(self, o: int, p: int, arr: Arrangement, carrying: bool, only: list[int] | None = None) -> tuple[int, ...] | None:
+        """Objects blocking every grasp of o at p (None if some grasp is free)."""
+        others = [j for j in range(len(arr)) if j != o and (only is None or j in only)]
+        occ = [arr[j] for j in others]
+        if len(self.free_grasps(p, occ, carrying)):
+            return None
+        table = self.grasps.place_blockers if carrying else self.grasps.pick_blockers
+        g = self._of[p]
+        return tuple(j for j in others if len(g) and table[g, arr[j]].any())
+
+    def violates(self, o: int, arr: Arrangement) -> Violation | None:
+        """Is moving object o from arr[o] to its goal pruned? The reason, or None if it may be tried."""
+        goal = self.goal[o]
+        occupant = [j for j in range(len(arr)) if j != o and arr[j] == goal]
+        if occupant:
+            return Violation("occupied", o, goal, tuple(occupant))
+        b = self._blocked(o, arr[o], arr, carrying=False)
+        if b is not None:
+            return Violation("pick", o, arr[o], b)
+        b = self._blocked(o, goal, arr, carrying=True)
+        if b is not None:
+            return Violation("place", o, goal, b)
+        return self.forward(o, arr)
+
+    def forward(self, o: int, arr: Arrangement) -> Violation | None:
+        """After moving o to its goal, is another object stuck behind objects that are all at their goals?"""
+        after = list(arr)
+        after[o] = self.goal[o]
+        at_goal = [j for j in range(len(after)) if after[j] == self.goal[j]]
+        for i in range(len(after)):
+            if i in at_goal:
+                continue
+            b = self._blocked(i, after[i], tuple(after), carrying=False, only=at_goal)
+            if b is not None and o in b:
+                return Violation("forward-pick", i, after[i], b)
+            b = self._blocked(i, self.goal[i], tuple(after), carrying=True, only=at_goal)
+            if b is not None and o in b:
+                return Violation("forward-place", i, self.goal[i], b)
+        return None
+
+    def movable(self, o: int, arr: Arrangement, to: int) -> bool:
+        """Can o be picked where it stands and placed on `to` (a buffer), given the others?"""
+        others = [arr[j] for j in range(len(arr)) if j != o]
+        if to in others:
+            return False
+        return bool(len(self.free_grasps(arr[o], others)) and len(self.free_grasps(to, others, carrying=True)))

@@ -1,0 +1,346 @@
+"""The motion layer: does one pick-and-place action have collision-free roadmap motions?
+
+An action moves object o from placement a to placement b in three motions:
+
+- transit: the empty arm from its current roadmap node to a free pick grasp's
+  pre-grasp, then straight in to the grasp;
+- transfer: carrying o (ws.held) back to the pre-grasp, across the roadmap to a
+  free place grasp's pre-grasp at b, and in to that grasp;
+- retreat: the empty arm back out to the place pre-grasp, where it waits.
+
+Each roadmap path is found by a `PathFinder` and checked exactly against the
+objects as they stand at that step. Two finders share this interface:
+`LazyRoadmap` (LRS: shortest path, exact-check its edges, drop the failures,
+search again) and `SpitePaths` (sLRS: SPITE's `validate_path`, which
+exact-checks only the edges SPITE cannot already prove valid).
+
+The empty arm's roadmap edges are known free of the shelf and of itself, so
+only the movable objects are checked; with a cylinder in the gripper the edge is
+checked against everything, because the roadmap never saw the held object.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from slrs.collision import interpolate
+from slrs.constraints import Arrangement, Reachability
+from slrs.errors import SlrsError
+from slrs.problem import Problem
+from slrs.workspace import Workspace
+
+TRANSIT, TRANSFER, RETREAT = "transit", "transfer", "retreat"
+
+
+class BudgetExceeded(SlrsError):
+    """The query's time budget ran out in the middle of motion validation."""
+
+
+@dataclass
+class Counters:
+    """What motion validation cost: exact edge checks, roadmap searches, seconds."""
+
+    exact_checks: int = 0
+    queries: int = 0
+    seconds: float = 0.0
+
+
+@dataclass
+class Motion:
+    """One arm motion: the roadmap nodes it follows and the dense joint path along them."""
+
+    kind: str  # TRANSIT / TRANSFER / RETREAT
+    nodes: list[int]
+    path: np.ndarray  # (W, dof), consecutive waypoints at most the roadmap resolution apart
+    held: str | None  # name of the carried object, or None
+
+
+@dataclass
+class ActionMotions:
+    """A validated action: o from placement a to b, with its grasps and motions."""
+
+    obj: int
+    from_p: int
+    to_p: int
+    pick_grasp: int
+    place_grasp: int
+    motions: list[Motion]
+
+    @property
+    def end_node(self) -> int:
+        return self.motions[-1].nodes[-1]
+
+
+def dense_path(nodes_q: np.ndarray, resolution: float) -> np.ndarray:
+    """Waypoints through configurations (K, dof), no joint moving more than `resolution` per step."""
+    if len(nodes_q) == 1:
+        return nodes_q.copy()
+    parts = [interpolate(nodes_q[i], nodes_q[i + 1], resolution)[:-1] for i in range(len(nodes_q) - 1)]
+    return np.vstack(parts + [nodes_q[-1:]])
+
+
+def obstacle_centres(ws: Workspace, arr: Arrangement, skip: int | None = None) -> np.ndarray:
+    """(M, 3) centres of the objects standing in arrangement `arr`, except object `skip`."""
+    C = ws.scene.object_centres()
+    idx = [p for j, p in enumerate(arr) if j != skip]
+    return C[idx] if idx else np.zeros((0, 3))
+
+
+class PathFinder(Protocol):
+    """A roadmap path from node a to node b that is collision-free among `arr` (minus `skip`)."""
+
+    def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool, deadline: float) -> list[int] | None:
+        ...
+
+
+class EdgeChecker:
+    """Exact checks of roadmap edges against the objects, counted."""
+
+    def __init__(self, ws: Workspace, counters: Counters) -> None:
+        self.ws = ws
+        self.counters = counters
+
+    def edges_free(self, pairs: np.ndarray, objects: np.ndarray, held: bool) -> np.ndarray:
+        """bool (K,) for node pairs (K, 2)."""
+        pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
+        if len(pairs) == 0:
+            return np.ones(0, dtype=bool)
+        self.counters.exact_checks += len(pairs)
+        Q = self.ws.roadmap.nodes
+        res = self.ws.roadmap.resolution
+        if held:
+            return self.ws.checker.edges_free(Q[pairs[:, 0]], Q[pairs[:, 1]], res, objects, self.ws.held)
+        return self.ws.checker.edges_free(Q[pairs[:, 0]], Q[pairs[:, 1]], res, objects,
+                                          check_self=False, check_static=False)
+
+
+class LazyRoadmap:
+    """LRS's lazy search: shortest roadmap path, exact-check it, remove failed edges, repeat."""
+
+    def __init__(self, ws: Workspace, counters: Counters, max_searches: int = 60) -> None:
+        self.ws = ws
+        self.counters = counters
+        self.checker = EdgeChecker(ws, counters)
+        self.max_searches = max_searches
+        rm = ws.roadmap
+        self._edges = rm.edges
+        self._lengths = rm.lengths
+        self._n = len(rm.nodes)
+
+    def _shortest(self, a: int, b: int, alive: np.ndarray) -> list[int] | None:
+        E, L = self._edges[alive], self._lengths[alive]
+        A = csr_matrix((L, (E[:, 0], E[:, 1])), shape=(self._n, self._n))
+        dist, pred = dijkstra(A, directed=False, indices=a, return_predecessors=True)
+        if not np.isfinite(dist[b]):
+            return None
+        path = [b]
+        while path[-1] != a:
+            path.append(int(pred[path[-1]]))
+        return path[::-1]
+
+    def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool, deadline: float) -> list[int] | None:
+        if a == b:
+            return [a]
+        rm = self.ws.roadmap
+        objects = obstacle_centres(self.ws, arr, skip)
+        alive = np.ones(len(self._edges), dtype=bool)
+        known_free = np.zeros(len(self._edges), dtype=bool)
+        for _ in range(self.max_searches):
+            if time.perf_counter() > deadline:
+                raise BudgetExceeded("time budget exhausted during motion validation")
+            self.counters.queries += 1
+            path = self._shortest(a, b, alive)
+            if path is None:
+                return None
+            idx = np.array([rm.edge_of(u, v) for u, v in zip(path[:-1], path[1:])])
+            todo = idx[~known_free[idx]]
+            ok = self.checker.edges_free(self._edges[todo], objects, held)
+            known_free[todo[ok]] = True
+            if ok.all():
+                return path
+            alive[todo[~ok]] = False
+        return None
+
+
+def sync_spite(spite, centres: dict[str, np.ndarray]) -> None:
+    """Move SPITE's objects to exactly `centres` with the fewest add/update/remove calls."""
+    current = spite.objects
+    for name in [n for n in current if n not in centres]:
+        spite.remove(name)
+    for name, c in centres.items():
+        if name not in current:
+            spite.add(name, c)
+        elif not np.allclose(current[name], c):
+            spite.update(name, c)
+
+
+class SpitePaths:
+    """sLRS's semi-lazy validation: SPITE labels the roadmap; only UNKNOWN edges are exact-checked."""
+
+    def __init__(self, ws: Workspace, problem: Problem, spite, counters: Counters) -> None:
+        self.ws = ws
+        self.problem = problem
+        self.spite = spite
+        self.counters = counters
+
+    def arrange(self, arr: Arrangement, skip: int | None) -> None:
+        C = self.ws.scene.object_centres()
+        sync_spite(self.spite, {n: C[p] for j, (n, p) in enumerate(zip(self.problem.names, arr)) if j != skip})
+
+    def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool, deadline: float) -> list[int] | None:
+        if time.perf_counter() > deadline:
+            raise BudgetExceeded("time budget exhausted during motion validation")
+        if a == b:
+            return [a]
+        self.arrange(arr, skip)
+        v = self.spite.validate_path(a, b, held=held)
+        self.counters.exact_checks += int(v.exact_checks)
+        self.counters.queries += int(v.searches)
+        return None if v.nodes is None else [int(n) for n in v.nodes]
+
+
+@dataclass
+class MotionFailure:
+    """Why an action has no motion: the stage that failed and for which grasps."""
+
+    reason: str
+
+
+@dataclass
+class MotionLayer:
+    """Plans and validates single actions with one PathFinder; shared by LRS and sLRS."""
+
+    ws: Workspace
+    problem: Problem
+    reach: Reachability
+    finder: PathFinder
+    counters: Counters = field(default_factory=Counters)
+
+    def __post_init__(self) -> None:
+        self.edges = EdgeChecker(self.ws, self.counters)
+
+    def _motion(self, kind: str, nodes: list[int], held: str | None) -> Motion:
+        Q = self.ws.roadmap.nodes[nodes]
+        return Motion(kind, list(nodes), dense_path(Q, self.ws.roadmap.resolution), held)
+
+    def _edge_ok(self, u: int, v: int, arr: Arrangement, skip: int | None, held: bool) -> bool:
+        return bool(self.edges.edges_free(np.array([[u, v]]), obstacle_centres(self.ws, arr, skip), held)[0])
+
+    def transit(self, robot: int, arr: Arrangement, g: int, deadline: float) -> list[int] | None:
+        """Empty arm: robot node -> pre-grasp of g -> grasp of g, among all objects in arr."""
+        rm = self.ws.roadmap
+        pre, gr = int(rm.pregrasp_node[g]), int(rm.grasp_node[g])
+        path = self.finder.find(robot, pre, arr, None, False, deadline)
+        if path is None or not self._edge_ok(pre, gr, arr, None, False):
+            return None
+        return path + [gr]
+
+    def transfer(self, o: int, arr: Arrangement, g: int, g2: int, deadline: float) -> list[int] | None:
+        """Carrying o: grasp g -> its pre-grasp -> pre-grasp of g2 -> grasp g2, among the other objects."""
+        rm = self.ws.roadmap
+        gr, pre = int(rm.grasp_node[g]), int(rm.pregrasp_node[g])
+        pre2, gr2 = int(rm.pregrasp_node[g2]), int(rm.grasp_node[g2])
+        if not self._edge_ok(gr, pre, arr, o, True):
+            return None
+        path = self.finder.find(pre, pre2, arr, o, True, deadline)
+        if path is None or not self._edge_ok(pre2, gr2, arr, o, True):
+            return None
+        return [gr] + path + [gr2]
+
+    def move(self, arr: Arrangement, robot: int, o: int, to: int, deadline: float,
+             prefer: tuple[int, int] | None = None) -> ActionMotions | MotionFailure:
+        """Validate moving object o from arr[o] to placement `to`, the arm starting at roadmap node `robot`.
+
+        Grasp pairs are tried in stored order (a preferred pair first); the first that yields all
+        three motions wins.
+        """
+        t0 = time.perf_counter()
+        try:
+            return self._move(arr, robot, o, to, deadline, prefer)
+        finally:
+            self.counters.seconds += time.perf_counter() - t0
+
+    def _move(self, arr: Arrangement, robot: int, o: int, to: int, deadline: float,
+              prefer: tuple[int, int] | None) -> ActionMotions | MotionFailure:
+        others = [p for j, p in enumerate(arr) if j != o]
+        picks = _preferred(self.reach.free_grasps(arr[o], others), None if prefer is None else prefer[0])
+        places = _preferred(self.reach.free_grasps(to, others, carrying=True), None if prefer is None else prefer[1])
+        name = self.problem.names[o]
+        if len(picks) == 0 or len(places) == 0:
+            return MotionFailure(f"no free {'pick' if len(picks) == 0 else 'place'} grasp for {name}")
+        after = tuple(to if j == o else p for j, p in enumerate(arr))
+        transit_ok = False
+        for g in picks:
+            t_nodes = self.transit(robot, arr, int(g), deadline)
+            if t_nodes is None:
+                continue
+            transit_ok = True
+            for g2 in places:
+                c_nodes = self.transfer(o, arr, int(g), int(g2), deadline)
+                if c_nodes is None:
+                    continue
+                rm = self.ws.roadmap
+                gr2, pre2 = int(rm.grasp_node[g2]), int(rm.pregrasp_node[g2])
+                if not self._edge_ok(gr2, pre2, after, None, False):
+                    continue
+                motions = [self._motion(TRANSIT, t_nodes, None), self._motion(TRANSFER, c_nodes, name),
+                           self._motion(RETREAT, [gr2, pre2], None)]
+                return ActionMotions(o, arr[o], to, int(g), int(g2), motions)
+        stage = "transfer" if transit_ok else "transit"
+        return MotionFailure(f"no collision-free {stage} for {name} with any of its free grasps")
+
+
+def _preferred(grasps: np.ndarray, first: int | None) -> np.ndarray:
+    if first is None or first not in grasps:
+        return grasps
+    return np.concatenate([[first], grasps[grasps != first]])
+
+
+def verify_actions(ws: Workspace, problem: Problem, actions: list[ActionMotions]) -> list[str]:
+    """Re-check a whole plan exactly along its dense paths; an empty list means collision-free.
+
+    Independent of how the motions were found: every waypoint is checked against
+    the shelf, the arm itself and the objects as they stand at that step (with the
+    carried object in the gripper during transfers), and the waypoints must be dense,
+    continuous from home, and start/end at grasps of the right placements.
+    """
+    rm, g = ws.roadmap, ws.grasps
+    res = rm.resolution
+    arr = list(problem.start)
+    q_prev = rm.nodes[rm.home_node]
+    errors: list[str] = []
+    for k, act in enumerate(actions):
+        name = problem.names[act.obj]
+        where = f"action {k + 1} ({name})"
+        if arr[act.obj] != act.from_p:
+            errors.append(f"{where}: starts from placement {act.from_p} but the object stands on {arr[act.obj]}")
+        if g.placement[act.pick_grasp] != act.from_p or g.placement[act.place_grasp] != act.to_p:
+            errors.append(f"{where}: grasps do not belong to its placements")
+        if act.to_p in [p for j, p in enumerate(arr) if j != act.obj]:
+            errors.append(f"{where}: placement {act.to_p} is occupied")
+        ends = {TRANSIT: g.q[act.pick_grasp], TRANSFER: g.q[act.place_grasp], RETREAT: g.pre_q[act.place_grasp]}
+        for m in act.motions:
+            P = m.path
+            if np.max(np.abs(P[0] - q_prev)) > 1e-9:
+                errors.append(f"{where}: {m.kind} does not start where the arm is")
+            if len(P) > 1 and np.max(np.abs(np.diff(P, axis=0))) > res + 1e-9:
+                errors.append(f"{where}: {m.kind} has waypoints more than {res} rad apart")
+            if np.max(np.abs(P[-1] - ends[m.kind])) > 1e-9:
+                errors.append(f"{where}: {m.kind} does not end at its grasp configuration")
+            carrying = m.kind == TRANSFER
+            objects = obstacle_centres(ws, tuple(arr), act.obj if carrying else None)
+            free = ws.checker.configs_free(P, objects, ws.held if carrying else None)
+            if not free.all():
+                errors.append(f"{where}: {m.kind} collides at waypoint {int(np.argmin(free))} of {len(P)}")
+            q_prev = P[-1]
+            if carrying:
+                arr[act.obj] = act.to_p
+    if tuple(arr) != tuple(problem.goal):
+        errors.append("the plan does not end in the goal arrangement")
+    return errors
