@@ -1,0 +1,93 @@
+"""`slrs app [SCENE] [--host H] [--port P]`: serve the workbench until Ctrl-C."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from typing import TYPE_CHECKING
+
+import viser
+
+from slrs.progress import ProgressFn
+
+if TYPE_CHECKING:
+    from slrs_app.workbench import Workbench
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `app` subcommand to the `slrs` CLI (called through the `slrs.commands` entry point)."""
+    p = subparsers.add_parser("app", help="open the viser workbench in the browser")
+    p.add_argument("scene", nargs="?", default=None, help="scene file or bundled scene name (default shelf_3x6)")
+    p.add_argument("--host", default="127.0.0.1", help="interface to serve on (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if busy)")
+    p.set_defaults(func=cmd_app)
+
+
+def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, viser.GuiProgressBarHandle, viser.GuiMarkdownHandle]:
+    """A ProgressFn that drives a progress bar and a stage line in the page."""
+    text = server.gui.add_markdown("**Loading the workspace...**")
+    bar = server.gui.add_progress_bar(0.0, animated=True)
+
+    def progress(stage: str, done: int, total: int) -> None:
+        text.content = f"**{stage}** ({done}/{total})"
+        bar.value = 100.0 * done / max(total, 1)
+
+    return progress, bar, text
+
+
+def serve(scene: str | None, host: str = "127.0.0.1", port: int = 8080) -> tuple[viser.ViserServer, Workbench]:
+    """Start the server, load (or build) the workspace with progress shown in the page, and build the workbench."""
+    from slrs.progress import TqdmProgress
+    from slrs.workspace import load_workspace
+
+    from slrs_app.panel import Panel
+
+    server = viser.ViserServer(host=host, port=port, label="slrs workbench", verbose=False)
+    print(f"slrs workbench: http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{server.get_port()}", flush=True)
+    in_page, bar, text = page_progress(server)
+    terminal = TqdmProgress()
+
+    def progress(stage: str, done: int, total: int) -> None:
+        in_page(stage, done, total)
+        terminal(stage, done, total)
+
+    try:
+        ws = load_workspace(scene, progress=progress)
+        from slrs_app.workbench import Workbench
+
+        bench = Workbench(server, ws, progress=progress)
+    except BaseException:
+        server.stop()
+        raise
+    finally:
+        terminal.close()
+        bar.remove()
+        text.remove()
+    Panel(bench)
+    return server, bench
+
+
+def cmd_app(args: argparse.Namespace) -> int:
+    """Serve the workbench on `args.scene` until interrupted."""
+    server, _ = serve(args.scene, args.host, args.port)
+    print("serving; press Ctrl-C to stop", flush=True)
+    try:
+        while True:
+            time.sleep(3600.0)
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        server.stop()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m slrs_app.main [SCENE] [--host H] [--port P]`: the same as `slrs app ...`."""
+    from slrs.cli import main as slrs_main
+
+    return slrs_main(["app", *(sys.argv[1:] if argv is None else argv)])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,149 @@
+"""The physical scene in viser: shelf, robot, cylinders with goal ghosts, and placement markers.
+
+Everything here is server-scoped, so every browser tab sees the same scene.
+The view only draws; deciding where an object may stand is the workbench's job.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import viser
+import yourdfpy
+from viser.extras import ViserUrdf
+
+from slrs.geometry import matrix_to_wxyz
+from slrs.robot import resolve_uri
+from slrs.workspace import Workspace
+
+SHELF_COLOR = (196, 170, 130)
+MARKER_COLOR = (120, 120, 130)
+MARKER_GOAL_COLOR = (250, 250, 250)
+NAMED_COLORS: dict[str, tuple[int, int, int]] = {
+    "red": (220, 50, 47), "green": (60, 170, 70), "blue": (38, 110, 210), "orange": (240, 140, 20),
+    "purple": (150, 80, 190), "teal": (20, 170, 170), "pink": (225, 105, 170), "brown": (140, 90, 50)}
+
+
+def object_colors(ws: Workspace, names: list[str]) -> dict[str, tuple[int, int, int]]:
+    """Each object's colour: the scene file's `objects.colors`, else its name's colour, else a palette entry."""
+    spec = ws.scene.spec.objects
+    given = {n: tuple(c) for n, c in zip(spec.names, spec.colors or [])}
+    palette = list(NAMED_COLORS.values())
+    return {n: given.get(n, NAMED_COLORS.get(n, palette[i % len(palette)])) for i, n in enumerate(names)}
+
+
+def _load_urdf(path: Path) -> yourdfpy.URDF:
+    return yourdfpy.URDF.load(str(path), filename_handler=lambda fname: str(resolve_uri(fname, path.parent)))
+
+
+def _disc(radius: float, segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """A flat disc (vertices, faces) in the xy plane, for the placement markers."""
+    a = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+    rim = np.stack([radius * np.cos(a), radius * np.sin(a), np.zeros_like(a)], axis=1)
+    verts = np.vstack([[0.0, 0.0, 0.0], rim]).astype(np.float32)
+    i = np.arange(segments)
+    faces = np.stack([np.zeros_like(i), 1 + i, 1 + (i + 1) % segments], axis=1).astype(np.uint32)
+    return verts, faces
+
+
+class SceneView:
+    """Server-scoped nodes of the physical scene; `objects` and `ghosts` are keyed by object name."""
+
+    def __init__(self, server: viser.ViserServer, ws: Workspace,
+                 on_marker_click: Callable[[viser.SceneNodePointerEvent], None] | None = None) -> None:
+        self.server = server
+        self.ws = ws
+        self.objects: dict[str, viser.CylinderHandle] = {}
+        self.ghosts: dict[str, viser.CylinderHandle] = {}
+        self.controls: dict[str, viser.TransformControlsHandle] = {}
+        self._draw_shelf()
+        self._draw_markers()
+        if on_marker_click is not None:
+            self.markers.on_click(on_marker_click)
+        self._draw_robot()
+
+    # -- static parts -------------------------------------------------------------------------
+    def _draw_shelf(self) -> None:
+        for box in self.ws.scene.shelf_boxes:
+            # The top board is see-through so the camera can look into the shelf (as in the paper's Fig. 2).
+            opacity = 0.18 if box.name == "top" else None
+            self.server.scene.add_box(
+                f"/shelf/{box.name}", dimensions=tuple(box.size), color=SHELF_COLOR, opacity=opacity,
+                position=box.pose[:3, 3], wxyz=matrix_to_wxyz(box.pose[:3, :3]))
+
+    def _draw_markers(self) -> None:
+        scene = self.ws.scene
+        verts, faces = _disc(scene.cylinder.radius * 1.25)
+        bases = np.stack([p.base for p in scene.placements]) + [0.0, 0.0, 0.001]
+        n = len(bases)
+        self.markers = self.server.scene.add_batched_meshes_simple(
+            "/placements", verts, faces,
+            batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), batched_positions=bases,
+            batched_colors=np.tile(MARKER_COLOR, (n, 1)).astype(np.uint8), lod="off",
+            cast_shadow=False, receive_shadow=False)
+        for p in scene.placements:
+            self.server.scene.add_label(f"/placement_labels/{p.name}", p.name, position=p.base + [0.0, 0.0, 0.002],
+                                        font_size_mode="scene", font_screen_scale=1.0, font_scene_height=0.012)
+
+    def _draw_robot(self) -> None:
+        robot = self.ws.robot
+        self.robot_root = self.server.scene.add_frame(
+            "/robot", show_axes=False, position=robot.base_pose[:3, 3], wxyz=matrix_to_wxyz(robot.base_pose[:3, :3]))
+        self.urdf = ViserUrdf(self.server, _load_urdf(Path(robot.urdf_path)), root_node_name="/robot")
+        self.set_robot(self.ws.home)
+
+    def set_robot(self, q: np.ndarray) -> None:
+        """Pose the robot at joint configuration `q` (in `ws.robot.joint_names` order)."""
+        names = self.urdf.get_actuated_joint_names()
+        by_name = dict(zip(self.ws.robot.joint_names, np.asarray(q, dtype=float)))
+        with self.server.atomic():
+            self.urdf.update_cfg(np.array([by_name[n] for n in names]))
+        self.robot_q = np.asarray(q, dtype=float).copy()
+
+    # -- objects ------------------------------------------------------------------------------
+    def set_objects(self, centres: dict[str, np.ndarray], goals: dict[str, np.ndarray | None],
+                    colors: dict[str, tuple[int, int, int]],
+                    on_drag: Callable[[str, viser.TransformControlsEvent], None]) -> None:
+        """(Re)create every cylinder, its drag gizmo and its goal ghost."""
+        for handles in (self.objects, self.ghosts, self.controls):
+            for h in handles.values():
+                h.remove()
+            handles.clear()
+        cyl = self.ws.scene.cylinder
+        for name, centre in centres.items():
+            tc = self.server.scene.add_transform_controls(
+                f"/objects/{name}", scale=0.12, active_axes=(True, True, False), disable_rotations=True,
+                depth_test=False, position=centre)
+            tc.on_update(lambda ev, name=name: on_drag(name, ev))
+            self.controls[name] = tc
+            self.objects[name] = self.server.scene.add_cylinder(
+                f"/objects/{name}/body", radius=cyl.radius, height=cyl.height, color=colors[name])
+            self.ghosts[name] = self.server.scene.add_cylinder(
+                f"/goals/{name}", radius=cyl.radius * 1.02, height=cyl.height * 1.01, color=colors[name],
+                opacity=0.3, cast_shadow=False, receive_shadow=False,
+                position=goals[name] if goals.get(name) is not None else (0.0, 0.0, 0.0),
+                visible=goals.get(name) is not None)
+
+    def move_object(self, name: str, centre: np.ndarray) -> None:
+        self.controls[name].position = np.asarray(centre, dtype=float)
+
+    def set_goal(self, name: str, centre: np.ndarray | None) -> None:
+        ghost = self.ghosts[name]
+        if centre is None:
+            ghost.visible = False
+        else:
+            ghost.position = np.asarray(centre, dtype=float)
+            ghost.visible = True
+
+    def show_goal_markers(self, goal_placements: list[int]) -> None:
+        """Highlight the markers of placements that are some object's goal."""
+        colors = np.tile(MARKER_COLOR, (len(self.ws.scene.placements), 1)).astype(np.uint8)
+        colors[list(goal_placements)] = MARKER_GOAL_COLOR
+        self.markers.batched_colors = colors
+
+    def attach(self, name: str, tool_T_object: np.ndarray) -> None:
+        """Show object `name` in the gripper at the robot's current pose (for plan replay)."""
+        T = self.ws.robot.tool_pose(self.robot_q)[0] @ tool_T_object
+        self.controls[name].position = T[:3, 3]

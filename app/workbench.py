@@ -1,0 +1,332 @@
+"""The workbench controller: owns the workspace, SPITE and the problem, and keeps the views in step.
+
+All scene state is server-scoped, so every open tab sees (and edits) the same
+scene. Drags go through a `Latest` worker, so a slow SPITE update never
+queues stale poses; every edit either succeeds or is refused with a
+notification and leaves everything as it was.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import viser
+
+from slrs.errors import SlrsError
+from slrs.geometry import aabb_overlap
+from slrs.progress import ProgressFn, no_progress
+from slrs.scene import SceneSpec, scene_to_toml
+from slrs.spite import Spite
+from slrs.workspace import Workspace, load_workspace
+
+from slrs_app.roadmap_view import RoadmapView
+from slrs_app.scene_view import NAMED_COLORS, SceneView, object_colors
+from slrs_app.state import Latest, Layout
+
+CAMERA_POSITION = (-0.35, -0.8, 0.95)
+CAMERA_LOOK_AT = (0.5, 0.05, 0.3)
+CONTACT_TOL = 1e-4  # an object standing on a board touches it; only deeper overlaps count
+
+
+class PoseRefused(SlrsError):
+    """An object cannot stand there (inside a wall, on another object, off the shelf)."""
+
+
+@dataclass
+class _Drag:
+    """One object's drag in progress: where it started, who drags it, whether it has ended."""
+
+    origin: np.ndarray
+    client: viser.ClientHandle | None
+    ended: bool = False
+
+
+class Workbench:
+    """The workbench's state and its views on one viser server."""
+
+    def __init__(self, server: viser.ViserServer, ws: Workspace, spite: Spite | None = None,
+                 progress: ProgressFn = no_progress) -> None:
+        self.server = server
+        self.ws = ws
+        self.free_placement = False
+        self.click_sets_goal = False
+        self.selected: str | None = None
+        self.listeners: list[Callable[[], None]] = []  # called after every labels refresh (the panel's read-outs)
+        self._lock = threading.RLock()  # SPITE and the problem are touched by the drag worker and GUI threads
+        self._drags: dict[str, _Drag] = {}
+        self.drag_worker: Latest[tuple[str, np.ndarray, str]] = Latest(self._process_drag, "slrs-drag")
+        self.last_drag_s = float("nan")
+        self._use(ws, spite if spite is not None else Spite.build(ws, progress=progress))
+
+    def _use(self, ws: Workspace, spite: Spite) -> None:
+        """Show workspace `ws` (with its SPITE) and its scene's problem, replacing whatever was shown."""
+        with self._lock:
+            self.ws, self.spite = ws, spite
+            self._drags.clear()
+            self.server.scene.reset()
+            self.server.initial_camera.position = CAMERA_POSITION
+            self.server.initial_camera.look_at = CAMERA_LOOK_AT
+            self.layout = self._layout_from_scene()
+            self.scene_view = SceneView(self.server, ws, self._on_marker_click)
+            self.roadmap_view = RoadmapView(self.server, ws)
+            self._sync_objects()
+
+    # -- problem <-> SPITE ----------------------------------------------------------------------
+    def _layout_from_scene(self) -> Layout:
+        scene = self.ws.scene
+        names = list(scene.object_names)
+        start = scene.start if scene.start is not None else list(range(len(names)))
+        goal = scene.goal if scene.goal is not None else [None] * len(names)
+        centres = scene.object_centres()
+        return Layout(names, {n: centres[p].copy() for n, p in zip(names, start)},
+                       dict(zip(names, goal)), dict(zip(names, start)))
+
+    def _sync_objects(self) -> None:
+        """Redraw every object from the problem and make SPITE see exactly that arrangement."""
+        p = self.layout
+        self.spite.set_arrangement({n: p.centres[n] for n in p.names})
+        centres = self.ws.scene.object_centres()
+        self.colors = object_colors(self.ws, p.names)
+        self.scene_view.set_objects(
+            p.centres, {n: None if g is None else centres[g] for n, g in p.goals.items()}, self.colors, self._on_drag)
+        self.scene_view.show_goal_markers([g for g in p.goals.values() if g is not None])
+        if self.selected not in p.names:
+            self.selected = p.names[0] if p.names else None
+        self.refresh_labels()
+
+    def refresh_labels(self) -> None:
+        """Send SPITE's current labels to the edge drawing and redo the best-path highlight."""
+        self.roadmap_view.set_labels(self.spite.edge_labels())
+        self.roadmap_view.show_path(self.best_path_edges())
+        for fn in self.listeners:
+            fn()
+
+    # -- editing the problem ----------------------------------------------------------------------
+    def select(self, name: str) -> None:
+        """Make `name` the object whose best path is highlighted (and whose goal clicks set)."""
+        with self._lock:
+            self.selected = name
+            self.refresh_labels()
+
+    def add_object(self) -> str:
+        """Put a new cylinder on the first free placement; returns its name."""
+        with self._lock:
+            p = self.layout
+            taken = {i for i in p.placement_of.values() if i is not None}
+            free = [i for i in range(len(self.ws.scene.placements)) if i not in taken]
+            free = [i for i in free if self._fits(i)]
+            if not free:
+                raise PoseRefused("no free placement left for another object")
+            name = next(n for n in (*NAMED_COLORS, *(f"obj{i}" for i in range(100))) if n not in p.names)
+            p.names.append(name)
+            p.centres[name] = self.ws.scene.object_centres()[free[0]].copy()
+            p.placement_of[name] = free[0]
+            p.goals[name] = None
+            self.selected = name
+            self._sync_objects()
+            return name
+
+    def remove_object(self, name: str) -> None:
+        with self._lock:
+            p = self.layout
+            if name not in p.names:
+                raise PoseRefused(f"no object named {name!r}")
+            p.names.remove(name)
+            for d in (p.centres, p.placement_of, p.goals):
+                d.pop(name, None)
+            self._sync_objects()
+
+    def set_goal(self, name: str, placement: int | None) -> None:
+        """Make `placement` (an index) the goal of `name`; None clears it. Two objects cannot share a goal."""
+        with self._lock:
+            p = self.layout
+            pl = self.ws.scene.placements
+            for other, g in p.goals.items():
+                if other != name and placement is not None and g == placement:
+                    raise PoseRefused(f"{pl[placement].name} is already the goal of {other}")
+            p.goals[name] = placement
+            centre = None if placement is None else self.ws.scene.object_centres()[placement]
+            self.scene_view.set_goal(name, centre)
+            self.scene_view.show_goal_markers([g for g in p.goals.values() if g is not None])
+            self.refresh_labels()
+
+    def _on_marker_click(self, event: viser.SceneNodePointerEvent) -> None:
+        if not self.click_sets_goal or self.selected is None or event.instance_index is None:
+            return
+        try:
+            self.set_goal(self.selected, int(event.instance_index))
+        except SlrsError as e:
+            self.notify("Refused", str(e), event.client, color="red")
+
+    def _fits(self, placement: int) -> bool:
+        centre = self.ws.scene.object_centres()[placement]
+        return all(np.linalg.norm(c[:2] - centre[:2]) >= 2 * self.ws.scene.cylinder.radius
+                   for c in self.layout.centres.values())
+
+    # -- files ----------------------------------------------------------------------------------------
+    def scene_spec(self) -> SceneSpec:
+        """The scene file's spec with the problem as currently edited (objects must stand on placements)."""
+        p = self.layout
+        pl = self.ws.scene.placements
+        off = [n for n in p.names if p.placement_of.get(n) is None]
+        if off:
+            raise PoseRefused(f"cannot save: {', '.join(off)} stand off the placement grid (turn off free placement and drop them on one)")
+        spec = self.ws.scene.spec
+        colors = [list(self.colors[n]) for n in p.names]
+        goals = [p.goals[n] for n in p.names]
+        objects = spec.objects.model_copy(update={
+            "names": list(p.names), "colors": colors,
+            "start": [pl[p.placement_of[n]].name for n in p.names],
+            "goal": None if any(g is None for g in goals) else [pl[g].name for g in goals]})
+        return spec.model_copy(update={"objects": objects})
+
+    def save(self, path: Path) -> Path:
+        """Write the edited scene as TOML to `path` (read back by slrs.scene.load_scene)."""
+        text = scene_to_toml(self.scene_spec())
+        path = Path(path)
+        if path.suffix != ".toml":
+            raise PoseRefused(f"scene files end in .toml, not {path.name!r}")
+        try:
+            path.write_text(text)
+        except OSError as e:
+            raise PoseRefused(f"cannot write {path}: {e.strerror}") from None
+        return path
+
+    def load(self, scene: str | Path, client: viser.ClientHandle | None = None) -> None:
+        """Load another scene (bundled name or file), building its roadmap if needed, with progress shown."""
+        targets = [client] if client is not None else list(self.server.get_clients().values())
+        notes = [c.add_notification("Loading scene", str(scene), loading=True, with_close_button=False) for c in targets]
+
+        def progress(stage: str, done: int, total: int) -> None:
+            for n in notes:
+                n.body = f"{stage}: {done}/{total}"
+
+        try:
+            ws = load_workspace(scene, progress=progress)
+            self._use(ws, Spite.build(ws, progress=progress))
+        finally:
+            for n in notes:
+                n.remove()
+
+    def best_path_edges(self) -> np.ndarray | None:
+        """Edges of SPITE's best transfer path of the selected object from where it stands to its goal."""
+        name = self.selected
+        if name is None or self.layout.goals.get(name) is None:
+            return None
+        src = self.nearest_placement(self.layout.centres[name])
+        dst = self.layout.goals[name]
+        g = self.ws.grasps
+        best = None
+        for a in self.ws.roadmap.grasp_node[g.of_placement(src)]:
+            for b in self.ws.roadmap.grasp_node[g.of_placement(dst)]:
+                if a == b:
+                    continue
+                est = self.spite.best_path(int(a), int(b), held=True)
+                if est is not None and (best is None or est.likelihood > best.likelihood):
+                    best = est
+        return None if best is None else np.asarray(best.edges)
+
+    # -- where an object may stand ---------------------------------------------------------------
+    def nearest_placement(self, centre: np.ndarray, exclude: str | None = None) -> int:
+        """Index of the placement nearest to `centre` (on its level), free of objects but `exclude`'s."""
+        centres = self.ws.scene.object_centres()
+        d = np.linalg.norm(centres - centre, axis=1)
+        if exclude is not None:
+            others = self.layout.others(exclude)
+            if len(others):
+                taken = np.linalg.norm(centres[:, None, :2] - others[None, :, :2], axis=2).min(axis=1)
+                d[taken < 2 * self.ws.scene.cylinder.radius] = np.inf
+        return int(np.argmin(d))
+
+    def check_pose(self, name: str, centre: np.ndarray) -> None:
+        """Raise PoseRefused unless object `name` can stand upright at `centre`."""
+        scene = self.ws.scene
+        cyl = scene.cylinder
+        box = cyl.aabb_at(centre)
+        shrunk = box + np.array([[CONTACT_TOL] * 3, [-CONTACT_TOL] * 3])
+        for b in scene.shelf_boxes:
+            if aabb_overlap(shrunk[None], b.aabb())[0]:
+                raise PoseRefused(f"{name} at ({centre[0]:.3f}, {centre[1]:.3f}) would be inside the {b.name.replace('_', ' ')}")
+        boards = [b.aabb() for b in scene.shelf_boxes if b.name.startswith("board")]
+        bottom = centre[2] - cyl.height / 2.0
+        on_board = any(abs(bottom - bb[1, 2]) < 1e-3 and np.all(centre[:2] >= bb[0, :2]) and np.all(centre[:2] <= bb[1, :2])
+                       for bb in boards)
+        if not on_board:
+            raise PoseRefused(f"{name} at ({centre[0]:.3f}, {centre[1]:.3f}) would be off the shelf")
+        for other in self.layout.names:
+            if other != name and np.linalg.norm(self.layout.centres[other][:2] - centre[:2]) < 2 * cyl.radius:
+                raise PoseRefused(f"{name} would overlap {other}")
+
+    # -- dragging ----------------------------------------------------------------------------------
+    def _on_drag(self, name: str, event: viser.TransformControlsEvent) -> None:
+        self.drag(name, np.array(event.target.position, dtype=float), event.phase, event.client)
+
+    def drag(self, name: str, centre: np.ndarray, phase: str, client: viser.ClientHandle | None = None) -> None:
+        """Handle one drag event ("start", "update" or "end"); tests and the benchmark call this directly."""
+        with self._lock:
+            d = self._drags.get(name)
+            if phase == "update" and d is not None and d.ended:
+                return  # callbacks run on a thread pool: a late update of a drag that has ended
+            if phase == "start" or d is None:
+                d = self._drags[name] = _Drag(self.layout.centres[name].copy(), client)
+            d.ended = phase == "end"
+        self.drag_worker.submit((name, np.asarray(centre, dtype=float), phase))
+
+    def _process_drag(self, item: tuple[str, np.ndarray, str]) -> None:
+        name, centre, phase = item
+        if name not in self.layout.centres:
+            return  # removed meanwhile
+        t0 = time.perf_counter()
+        # The gizmo moves in the board plane; keep the height of the board the object stands on.
+        centre = np.array([centre[0], centre[1], self.layout.centres[name][2]])
+        if phase == "end":
+            self._drop(name, centre)
+        else:
+            with self._lock:
+                try:
+                    self.check_pose(name, centre)
+                    self.spite.update(name, centre)
+                except SlrsError:
+                    return  # mid-drag through an impossible pose: keep the last good labels
+                self.layout.centres[name] = centre
+                self.layout.placement_of[name] = None
+                self.roadmap_view.set_labels(self.spite.edge_labels())
+        self.last_drag_s = time.perf_counter() - t0
+
+    def _drop(self, name: str, centre: np.ndarray) -> None:
+        """Release: snap (unless free placement is on), or refuse and put the object back."""
+        with self._lock:
+            drag = self._drags.get(name)
+            origin = drag.origin if drag else self.layout.centres[name]
+            target, placement = centre, None
+            if not self.free_placement:
+                placement = self.nearest_placement(centre, exclude=name)
+                target = self.ws.scene.object_centres()[placement].copy()
+            try:
+                self.check_pose(name, target)
+                self.spite.update(name, target)
+            except SlrsError as e:
+                self.notify("Move refused", f"{e}; {name} goes back.", drag.client if drag else None, color="red")
+                target = origin
+                placement = self._placement_at(origin)
+                self.spite.update(name, target)
+            self.layout.centres[name] = target
+            self.layout.placement_of[name] = placement if placement is not None else self._placement_at(target)
+            self.scene_view.move_object(name, target)
+            self.refresh_labels()
+
+    def _placement_at(self, centre: np.ndarray) -> int | None:
+        d = np.linalg.norm(self.ws.scene.object_centres() - centre, axis=1)
+        return int(np.argmin(d)) if d.min() < 1e-6 else None
+
+    # -- messages -----------------------------------------------------------------------------------
+    def notify(self, title: str, body: str, client: viser.ClientHandle | None = None, color: str | None = None) -> None:
+        """A notification to `client`, or to every connected tab when the action had no client."""
+        clients = [client] if client is not None else list(self.server.get_clients().values())
+        for c in clients:
+            c.add_notification(title, body, auto_close_seconds=6.0, color=color)
