@@ -6,6 +6,7 @@ catch `SlrsError` and show it as a notification to the tab that clicked.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from functools import wraps
 from pathlib import Path
@@ -14,9 +15,15 @@ import numpy as np
 import viser
 
 from slrs.errors import SlrsError
+from slrs.plan import save_plan
+from slrs.search import Solved, Stats
 from slrs.spite import INVALID, UNKNOWN, VALID
 
+from slrs_app.compare import compare, compare_figure
+from slrs_app.replay import Replay
 from slrs_app.roadmap_view import BEST_PATH_COLOR, LABEL_COLORS, LABEL_NAMES
+from slrs_app.solver_control import SolverControl
+from slrs_app.tree_view import STATUS_COLORS
 from slrs_app.workbench import Workbench
 
 
@@ -48,11 +55,32 @@ def guarded(bench: Workbench) -> Callable[[Callable[[viser.GuiEvent], None]], Ca
     return wrap
 
 
+def tree_legend_html() -> str:
+    items = [f'<span style="color:{_hex(rgb)};font-size:1.2em">&#9679;</span> {status}'
+             for status, rgb in STATUS_COLORS.items()]
+    return '<div style="font-size:0.8em;line-height:1.4;padding:0 0.5em">' + " &nbsp; ".join(items) + "</div>"
+
+
+def stats_markdown(s: Stats | None) -> str:
+    """The paper's Table I counters (and a few more) as a markdown table."""
+    if s is None:
+        return "_no run yet: Step, Next candidate or Run_"
+    rows = [("solved", "yes" if s.solved else ("no: " + s.reason if s.reason else "not yet")),
+            ("reachability prunes", s.reachability_prunes), ("motion prunes", s.motion_prunes),
+            ("perturbations", s.perturbations), ("candidate plans", s.candidates),
+            ("motion validations (edge checks)", s.motion_validations), ("roadmap queries", s.roadmap_queries),
+            ("expansions", s.expansions), ("tree nodes", s.nodes), ("plan length", s.plan_length),
+            ("motion time (s)", f"{s.motion_s:.2f}"), ("total time (s)", f"{s.total_s:.2f}")]
+    return "| metric | value |\n|---|---|\n" + "\n".join(f"| {k} | {v} |" for k, v in rows)
+
+
 class Panel:
-    """Builds the GUI and binds it to a Workbench."""
+    """Builds the GUI and binds it to a Workbench, its solver session and its plan replay."""
 
     def __init__(self, bench: Workbench) -> None:
         self.bench = bench
+        self.control = SolverControl(bench)
+        self.replay = Replay(bench)
         gui = bench.server.gui
         gui.configure_theme(control_width="large", dark_mode=False)
         self.guard = guarded(bench)
@@ -61,8 +89,16 @@ class Panel:
             self._scene_tab(gui)
         with tabs.add_tab("Roadmap", icon=viser.Icon.ROUTE):
             self._roadmap_tab(gui)
+        with tabs.add_tab("Solver", icon=viser.Icon.BINARY_TREE):
+            self._solver_tab(gui)
+        with tabs.add_tab("Replay", icon=viser.Icon.PLAYER_PLAY):
+            self._replay_tab(gui)
         bench.listeners.append(self._on_change)
+        bench.edit_listeners.append(self._on_edit)
+        self.control.listeners.append(self._on_solver)
+        self.replay.on_frame.append(self._on_frame)
         self._on_change()
+        self._on_solver()
 
     # -- Scene tab ---------------------------------------------------------------------------
     def _scene_tab(self, gui: viser.GuiApi) -> None:
@@ -77,6 +113,10 @@ class Panel:
             self.add_obj = gui.add_button("Add object", icon=viser.Icon.PLUS)
             self.remove_obj = gui.add_button("Remove selected", icon=viser.Icon.TRASH, color="red")
             self.clear_goal = gui.add_button("Clear selected goal")
+        with gui.add_folder("Random problem"):
+            self.problem_seed = gui.add_number("Seed", 0, step=1)
+            self.problem_objects = gui.add_number("Objects", max(len(b.layout.names), 1), min=1, max=12, step=1)
+            self.random = gui.add_button("Draw random problem", icon=viser.Icon.DICE)
         with gui.add_folder("File"):
             self.path = gui.add_text("Scene file", str(b.ws.scene.path or b.ws.scene.name))
             self.load = gui.add_button("Load", icon=viser.Icon.FOLDER_OPEN)
@@ -113,6 +153,11 @@ class Panel:
         def _(_: viser.GuiEvent) -> None:
             b.click_sets_goal = self.goal_mode.value
 
+        @self.random.on_click
+        @g
+        def _(event: viser.GuiEvent) -> None:
+            b.random_problem(int(self.problem_seed.value), int(self.problem_objects.value))
+
         @self.load.on_click
         @g
         def _(event: viser.GuiEvent) -> None:
@@ -140,7 +185,156 @@ class Panel:
             b.roadmap_view.set_best_shown(self.show_best.value)
         self.roadmap_info = gui.add_markdown("")
 
+    # -- Solver tab --------------------------------------------------------------------------
+    def _solver_tab(self, gui: viser.GuiApi) -> None:
+        c, g = self.control, self.guard
+        self.algorithm = gui.add_dropdown("Algorithm", ("slrs", "lrs"), initial_value=c.algorithm)
+        self.solver_seed = gui.add_number("Solver seed", c.seed, step=1)
+        self.budget = gui.add_number("Budget (s)", c.budget_s, min=1.0, step=1.0)
+        self.step_btn = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT, hint="one solver event")
+        self.next_btn = gui.add_button("Next candidate plan", icon=viser.Icon.PLAYER_SKIP_FORWARD)
+        self.run_btn = gui.add_button("Run to end", icon=viser.Icon.PLAYER_PLAY)
+        self.reset_btn = gui.add_button("Reset", icon=viser.Icon.REFRESH, color="gray")
+        self.tree_legend = gui.add_html(tree_legend_html())
+        self.stats_md = gui.add_markdown(stats_markdown(None))
+        with gui.add_folder("Event log", expand_by_default=False):
+            self.log_md = gui.add_markdown("")
+        with gui.add_folder("LRS vs sLRS", expand_by_default=False):
+            self.compare_btn = gui.add_button("Compare on this problem", icon=viser.Icon.CHART_BAR)
+            self.compare_plot = gui.add_plotly(compare_figure(None), aspect=1.2)
+
+        def settings() -> None:
+            c.algorithm = self.algorithm.value
+            c.seed = int(self.solver_seed.value)
+            c.budget_s = float(self.budget.value)
+
+        for h in (self.algorithm, self.solver_seed, self.budget):
+            h.on_update(lambda _: (c.reset(), settings()))
+
+        @self.step_btn.on_click
+        @g
+        def _(event: viser.GuiEvent) -> None:
+            settings()
+            c.step()
+
+        @self.next_btn.on_click
+        @g
+        def _(event: viser.GuiEvent) -> None:
+            settings()
+            c.next_candidate()
+
+        @self.run_btn.on_click
+        @g
+        def _(event: viser.GuiEvent) -> None:
+            settings()
+            c.run_in_background()
+
+        @self.reset_btn.on_click
+        def _(_: viser.GuiEvent) -> None:
+            c.reset()
+
+        @self.compare_btn.on_click
+        @g
+        def _(event: viser.GuiEvent) -> None:
+            problem = self.bench.solver_problem()
+            self.compare_btn.disabled = True
+            note = self._progress_note(event.client, "Comparing LRS and sLRS", problem.describe())
+
+            def work() -> None:
+                try:
+                    results = compare(self.bench.ws, problem, float(self.budget.value), int(self.solver_seed.value))
+                    self.compare_plot.figure = compare_figure(results)
+                finally:
+                    self.compare_btn.disabled = False
+                    if note is not None:
+                        note.remove()
+
+            threading.Thread(target=work, name="slrs-compare", daemon=True).start()
+
+    def _progress_note(self, client: viser.ClientHandle | None, title: str, body: str) -> viser.NotificationHandle | None:
+        return None if client is None else client.add_notification(title, body, loading=True, with_close_button=False)
+
+    # -- Replay tab --------------------------------------------------------------------------
+    def _replay_tab(self, gui: viser.GuiApi) -> None:
+        r, g = self.replay, self.guard
+        self.replay_info = gui.add_markdown("_solve a problem first (Solver tab)_")
+        self.play_btn = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY, disabled=True)
+        self.pause_btn = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE, disabled=True)
+        self.scrub = gui.add_slider("Frame", 0, 1, 1, 0, disabled=True)
+        self.speed = gui.add_slider("Frames per second", 5, 120, 5, 30)
+        with gui.add_folder("Export"):
+            self.plan_path = gui.add_text("Plan file", "plan.json")
+            self.export_btn = gui.add_button("Export plan", icon=viser.Icon.DOWNLOAD, disabled=True)
+        self._scrubbing_from_replay = False
+
+        @self.play_btn.on_click
+        def _(_: viser.GuiEvent) -> None:
+            r.fps = float(self.speed.value)
+            r.play()
+
+        @self.pause_btn.on_click
+        def _(_: viser.GuiEvent) -> None:
+            r.pause()
+
+        @self.speed.on_update
+        def _(_: viser.GuiEvent) -> None:
+            r.fps = float(self.speed.value)
+
+        @self.scrub.on_update
+        def _(_: viser.GuiEvent) -> None:
+            if not self._scrubbing_from_replay:
+                r.pause()
+                r.show(int(self.scrub.value))
+
+        @self.export_btn.on_click
+        @g
+        def _(event: viser.GuiEvent) -> None:
+            res = self.control.result
+            if not isinstance(res, Solved):
+                raise SlrsError("no solved plan to export")
+            try:
+                path = save_plan(Path(self.plan_path.value), self.bench.ws, res.plan, res.stats)
+            except OSError as e:
+                raise SlrsError(f"cannot write {self.plan_path.value}: {e.strerror}") from None
+            self.bench.notify("Plan exported", str(path), event.client)
+            if event.client is not None:
+                event.client.send_file_download(path.name, path.read_bytes())
+
+    def _on_frame(self, k: int) -> None:
+        self._scrubbing_from_replay = True
+        try:
+            self.scrub.value = k
+        finally:
+            self._scrubbing_from_replay = False
+
     # -- refresh -----------------------------------------------------------------------------
+    def _on_edit(self) -> None:
+        """The problem changed: the search and any plan belong to the old one."""
+        self.replay.load(None)
+        self.control.reset()
+
+    def _on_solver(self) -> None:
+        c = self.control
+        self.stats_md.content = stats_markdown(c.stats())
+        self.log_md.content = "\n".join(f"- {line}" for line in c.log[-15:][::-1]) or "_empty_"
+        busy = c.running
+        for h in (self.step_btn, self.next_btn, self.run_btn):
+            h.disabled = busy or c.finished
+        solved = isinstance(c.result, Solved)
+        if solved and self.replay.plan is not c.result.plan:
+            self.replay.load(c.result.plan)
+            n = len(self.replay.timeline)
+            self.scrub.max = max(n - 1, 1)
+            self.replay_info.content = (f"plan: {len(c.result.plan.actions)} actions, {n} frames  \n"
+                                        f"{c.result.plan.problem.describe()}")
+        elif not solved and self.replay.plan is not None:
+            self.replay.load(None)
+        if not solved:
+            self.replay_info.content = "_solve a problem first (Solver tab)_"
+        for h in (self.play_btn, self.pause_btn, self.scrub, self.export_btn):
+            h.disabled = not solved
+
+
     def _on_change(self) -> None:
         """Keep read-outs in step with the workbench (called after every labels refresh)."""
         b = self.bench

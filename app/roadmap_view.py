@@ -18,7 +18,7 @@ from slrs.workspace import Workspace
 
 LABEL_COLORS: dict[int, tuple[int, int, int]] = {
     VALID: (150, 205, 160),  # light, so the thousands of free edges recede behind the interesting ones
-    UNKNOWN: (240, 150, 0),
+    UNKNOWN: (225, 125, 0),
     INVALID: (220, 30, 30),
 }
 LABEL_NAMES: dict[int, str] = {VALID: "valid", UNKNOWN: "unknown", INVALID: "invalid"}
@@ -61,9 +61,10 @@ class RoadmapView:
         self._palette = np.zeros((256, 3), dtype=np.uint8)  # indexed by the label's byte, so negatives work
         for label, rgb in LABEL_COLORS.items():
             self._palette[np.uint8(label % 256)] = rgb
+        # Created empty: the first `set_labels` sends only the segments that are shown.
         self.edges = server.scene.add_line_segments(
-            "/roadmap/edges", self.points, self._colors(self.labels, slice(None)),
-            thickness=1.5, thickness_units="screen")
+            "/roadmap/edges", np.zeros((1, 2, 3), np.float32), LABEL_COLORS[UNKNOWN],
+            thickness=1.2, thickness_units="screen", visible=False)
         self.best = server.scene.add_line_segments(
             "/roadmap/best", np.zeros((1, 2, 3), np.float32), BEST_PATH_COLOR,
             thickness=5.0, thickness_units="screen", visible=False)
@@ -90,7 +91,12 @@ class RoadmapView:
 
     def _send(self) -> None:
         if all(self.shown.values()):
-            self.edges.colors = self._colors(self.labels, slice(None))
+            if len(self.edges.points) != len(self.points):
+                with self.server.atomic():
+                    self.edges.points = self.points
+                    self.edges.colors = self._colors(self.labels, slice(None))
+            else:
+                self.edges.colors = self._colors(self.labels, slice(None))
         else:
             rows = np.nonzero(np.isin(self.labels[self.owner], [k for k, v in self.shown.items() if v]))[0]
             if len(rows) == 0:

@@ -83,9 +83,6 @@ class SceneView:
             batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), batched_positions=bases,
             batched_colors=np.tile(MARKER_COLOR, (n, 1)).astype(np.uint8), lod="off",
             cast_shadow=False, receive_shadow=False)
-        for p in scene.placements:
-            self.server.scene.add_label(f"/placement_labels/{p.name}", p.name, position=p.base + [0.0, 0.0, 0.002],
-                                        font_size_mode="scene", font_screen_scale=1.0, font_scene_height=0.012)
 
     def _draw_robot(self) -> None:
         robot = self.ws.robot

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,18 +19,28 @@ import viser
 
 from slrs.errors import SlrsError
 from slrs.geometry import aabb_overlap
+from slrs.problem import Problem, problem_from_names, random_problem
 from slrs.progress import ProgressFn, no_progress
 from slrs.scene import SceneSpec, scene_to_toml
+from slrs.search import TreeNode
 from slrs.spite import Spite
 from slrs.workspace import Workspace, load_workspace
 
 from slrs_app.roadmap_view import RoadmapView
+from slrs_app.tree_view import TreeView
 from slrs_app.scene_view import NAMED_COLORS, SceneView, object_colors
 from slrs_app.state import Latest, Layout
 
-CAMERA_POSITION = (-0.35, -0.8, 0.95)
-CAMERA_LOOK_AT = (0.5, 0.05, 0.3)
+CAMERA_POSITION = (-0.52, -0.82, 0.92)
+CAMERA_LOOK_AT = (0.4, -0.3, 0.42)
 CONTACT_TOL = 1e-4  # an object standing on a board touches it; only deeper overlaps count
+
+
+def tree_origin(ws: Workspace) -> np.ndarray:
+    """Where the search tree's root goes: above and to the left (+y) of the shelf, facing the robot."""
+    lo = np.min([b.aabb()[0] for b in ws.scene.shelf_boxes], axis=0)
+    hi = np.max([b.aabb()[1] for b in ws.scene.shelf_boxes], axis=0)
+    return np.array([(lo[0] + hi[0]) / 2.0, hi[1] + 0.55, hi[2] + 0.45])
 
 
 class PoseRefused(SlrsError):
@@ -57,7 +67,8 @@ class Workbench:
         self.click_sets_goal = False
         self.selected: str | None = None
         self.listeners: list[Callable[[], None]] = []  # called after every labels refresh (the panel's read-outs)
-        self._lock = threading.RLock()  # SPITE and the problem are touched by the drag worker and GUI threads
+        self.edit_listeners: list[Callable[[], None]] = []  # called when the problem changes (the solver resets)
+        self.lock = threading.RLock()  # SPITE and the problem are touched by the drag worker and GUI threads
         self._drags: dict[str, _Drag] = {}
         self.drag_worker: Latest[tuple[str, np.ndarray, str]] = Latest(self._process_drag, "slrs-drag")
         self.last_drag_s = float("nan")
@@ -65,7 +76,7 @@ class Workbench:
 
     def _use(self, ws: Workspace, spite: Spite) -> None:
         """Show workspace `ws` (with its SPITE) and its scene's problem, replacing whatever was shown."""
-        with self._lock:
+        with self.lock:
             self.ws, self.spite = ws, spite
             self._drags.clear()
             self.server.scene.reset()
@@ -74,6 +85,9 @@ class Workbench:
             self.layout = self._layout_from_scene()
             self.scene_view = SceneView(self.server, ws, self._on_marker_click)
             self.roadmap_view = RoadmapView(self.server, ws)
+            self.tree_view = TreeView(self.server, tree_origin(ws), on_click=self._on_tree_click)
+            self.preview: TreeNode | None = None
+            self.tree_problem: Problem | None = None  # the problem whose tree is drawn (for previews)
             self._sync_objects()
 
     # -- problem <-> SPITE ----------------------------------------------------------------------
@@ -90,6 +104,7 @@ class Workbench:
         """Redraw every object from the problem and make SPITE see exactly that arrangement."""
         p = self.layout
         self.spite.set_arrangement({n: p.centres[n] for n in p.names})
+        self.preview = None
         centres = self.ws.scene.object_centres()
         self.colors = object_colors(self.ws, p.names)
         self.scene_view.set_objects(
@@ -109,13 +124,13 @@ class Workbench:
     # -- editing the problem ----------------------------------------------------------------------
     def select(self, name: str) -> None:
         """Make `name` the object whose best path is highlighted (and whose goal clicks set)."""
-        with self._lock:
+        with self.lock:
             self.selected = name
             self.refresh_labels()
 
     def add_object(self) -> str:
         """Put a new cylinder on the first free placement; returns its name."""
-        with self._lock:
+        with self.lock:
             p = self.layout
             taken = {i for i in p.placement_of.values() if i is not None}
             free = [i for i in range(len(self.ws.scene.placements)) if i not in taken]
@@ -129,10 +144,11 @@ class Workbench:
             p.goals[name] = None
             self.selected = name
             self._sync_objects()
-            return name
+        self._edited()
+        return name
 
     def remove_object(self, name: str) -> None:
-        with self._lock:
+        with self.lock:
             p = self.layout
             if name not in p.names:
                 raise PoseRefused(f"no object named {name!r}")
@@ -140,10 +156,11 @@ class Workbench:
             for d in (p.centres, p.placement_of, p.goals):
                 d.pop(name, None)
             self._sync_objects()
+        self._edited()
 
     def set_goal(self, name: str, placement: int | None) -> None:
         """Make `placement` (an index) the goal of `name`; None clears it. Two objects cannot share a goal."""
-        with self._lock:
+        with self.lock:
             p = self.layout
             pl = self.ws.scene.placements
             for other, g in p.goals.items():
@@ -154,6 +171,54 @@ class Workbench:
             self.scene_view.set_goal(name, centre)
             self.scene_view.show_goal_markers([g for g in p.goals.values() if g is not None])
             self.refresh_labels()
+        self._edited()
+
+    def random_problem(self, seed: int, n_objects: int | None = None) -> None:
+        """Replace the problem by a random one (slrs.problem.random_problem), keeping the object names."""
+        names = list(self.layout.names)
+        n = n_objects or len(names) or 3
+        names = (names + [c for c in NAMED_COLORS if c not in names])[:n]
+        prob = random_problem(self.ws, n, seed, names=names)
+        self._set_problem(prob.names, prob.start, prob.goal)
+
+    def _set_problem(self, names: Sequence[str], start: Sequence[int], goal: Sequence[int | None]) -> None:
+        with self.lock:
+            centres = self.ws.scene.object_centres()
+            self.layout = Layout(list(names), {n: centres[p].copy() for n, p in zip(names, start)},
+                                 dict(zip(names, goal)), dict(zip(names, start)))
+            self._sync_objects()
+        self._edited()
+
+    def solver_problem(self) -> Problem:
+        """The edited problem as slrs sees it; every object must stand on a placement and have a goal."""
+        p, pl = self.layout, self.ws.scene.placements
+        for n in p.names:
+            if p.placement_of.get(n) is None:
+                raise PoseRefused(f"{n} stands off the placement grid; drop it on a placement to plan")
+            if p.goals.get(n) is None:
+                raise PoseRefused(f"{n} has no goal; tick 'Click sets goal' and click a placement")
+        return problem_from_names(self.ws, [pl[p.placement_of[n]].name for n in p.names],
+                                  [pl[p.goals[n]].name for n in p.names], list(p.names))
+
+    def resync(self) -> None:
+        """Put SPITE, the objects and the robot back on the edited problem (after the solver or a replay moved them)."""
+        with self.lock:
+            self.spite.set_arrangement({n: self.layout.centres[n] for n in self.layout.names})
+            self.show_centres({n: self.layout.centres[n] for n in self.layout.names})
+            self.scene_view.set_robot(self.ws.home)
+            self.preview = None
+            self.refresh_labels()
+
+    def show_centres(self, centres: dict[str, np.ndarray]) -> None:
+        """Draw the objects at `centres` without changing the problem (tree-node previews, plan replay)."""
+        with self.server.atomic():
+            for name, c in centres.items():
+                if name in self.scene_view.controls:
+                    self.scene_view.move_object(name, c)
+
+    def _edited(self) -> None:
+        for fn in self.edit_listeners:
+            fn()
 
     def _on_marker_click(self, event: viser.SceneNodePointerEvent) -> None:
         if not self.click_sets_goal or self.selected is None or event.instance_index is None:
@@ -212,6 +277,23 @@ class Workbench:
         finally:
             for n in notes:
                 n.remove()
+        self._edited()
+
+    def _on_tree_click(self, node: TreeNode, event: viser.SceneNodePointerEvent) -> None:
+        self.preview_node(node)
+
+    def preview_node(self, node: TreeNode) -> None:
+        """Show a search-tree node's arrangement on the shelf, with SPITE's labels for it (the problem is kept)."""
+        prob = self.tree_problem
+        if prob is None:
+            return
+        with self.lock:
+            C = self.ws.scene.object_centres()
+            centres = {n: C[p] for n, p in zip(prob.names, node.arrangement)}
+            self.spite.set_arrangement(centres)
+            self.show_centres(centres)
+            self.preview = node
+            self.refresh_labels()
 
     def best_path_edges(self) -> np.ndarray | None:
         """Edges of SPITE's best transfer path of the selected object from where it stands to its goal."""
@@ -268,7 +350,7 @@ class Workbench:
 
     def drag(self, name: str, centre: np.ndarray, phase: str, client: viser.ClientHandle | None = None) -> None:
         """Handle one drag event ("start", "update" or "end"); tests and the benchmark call this directly."""
-        with self._lock:
+        with self.lock:
             d = self._drags.get(name)
             if phase == "update" and d is not None and d.ended:
                 return  # callbacks run on a thread pool: a late update of a drag that has ended
@@ -287,10 +369,10 @@ class Workbench:
         if phase == "end":
             self._drop(name, centre)
         else:
-            with self._lock:
+            with self.lock:
                 try:
                     self.check_pose(name, centre)
-                    self.spite.update(name, centre)
+                    self._place_in_spite(name, centre)
                 except SlrsError:
                     return  # mid-drag through an impossible pose: keep the last good labels
                 self.layout.centres[name] = centre
@@ -300,25 +382,31 @@ class Workbench:
 
     def _drop(self, name: str, centre: np.ndarray) -> None:
         """Release: snap (unless free placement is on), or refuse and put the object back."""
-        with self._lock:
+        with self.lock:
             drag = self._drags.get(name)
             origin = drag.origin if drag else self.layout.centres[name]
             target, placement = centre, None
-            if not self.free_placement:
-                placement = self.nearest_placement(centre, exclude=name)
-                target = self.ws.scene.object_centres()[placement].copy()
             try:
-                self.check_pose(name, target)
-                self.spite.update(name, target)
+                self.check_pose(name, centre)  # the pose it was let go at must be possible, snapped or not
+                if not self.free_placement:
+                    placement = self.nearest_placement(centre, exclude=name)
+                    target = self.ws.scene.object_centres()[placement].copy()
+                    self.check_pose(name, target)
+                self._place_in_spite(name, target)
             except SlrsError as e:
                 self.notify("Move refused", f"{e}; {name} goes back.", drag.client if drag else None, color="red")
                 target = origin
                 placement = self._placement_at(origin)
-                self.spite.update(name, target)
+                self._place_in_spite(name, target)
             self.layout.centres[name] = target
             self.layout.placement_of[name] = placement if placement is not None else self._placement_at(target)
             self.scene_view.move_object(name, target)
             self.refresh_labels()
+        self._edited()
+
+    def _place_in_spite(self, name: str, centre: np.ndarray) -> None:
+        # The solver moves SPITE's objects around; set the whole arrangement so SPITE matches the layout.
+        self.spite.set_arrangement({**{n: self.layout.centres[n] for n in self.layout.names}, name: centre})
 
     def _placement_at(self, centre: np.ndarray) -> int | None:
         d = np.linalg.norm(self.ws.scene.object_centres() - centre, axis=1)

@@ -1,0 +1,129 @@
+"""A solved plan as a timeline of frames: robot configuration and every object's centre.
+
+The plan's motions carry dense joint paths and which object is held; objects
+not held stand on their placements, a held one rides on the tool at the
+workspace's grasp transform. Frames are precomputed once, so scrubbing is a
+lookup.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from slrs.search import Plan
+from slrs.workspace import Workspace
+
+if TYPE_CHECKING:
+    from slrs_app.workbench import Workbench
+
+
+@dataclass
+class Timeline:
+    """Frame k: robot at `q[k]`, object j at `centres[k, j]`; `held[k]` is the carried object's index or -1."""
+
+    names: list[str]
+    q: np.ndarray  # (F, dof)
+    centres: np.ndarray  # (F, n, 3)
+    held: np.ndarray  # (F,)
+    action: np.ndarray  # (F,) index of the plan action each frame belongs to
+
+    def __len__(self) -> int:
+        return len(self.q)
+
+
+def plan_timeline(ws: Workspace, plan: Plan) -> Timeline:
+    """Frames of every motion of every action, in order."""
+    names = list(plan.problem.names)
+    placed = ws.scene.object_centres()
+    arr = list(plan.problem.start)
+    qs, centres, held, action = [], [], [], []
+    for k, act in enumerate(plan.actions):
+        for motion in act.motions:
+            path = np.asarray(motion.path, dtype=float)
+            c = np.repeat(placed[arr][None], len(path), axis=0)
+            h = -1 if motion.held is None else names.index(motion.held)
+            if h >= 0:
+                T = ws.robot.tool_pose(path) @ ws.held.tool_T_object
+                c[:, h] = T[:, :3, 3]
+            qs.append(path)
+            centres.append(c)
+            held.append(np.full(len(path), h))
+            action.append(np.full(len(path), k))
+        arr[act.obj] = act.to_p
+    if not qs:
+        home = ws.home[None]
+        return Timeline(names, home, placed[arr][None], np.array([-1]), np.array([0]))
+    return Timeline(names, np.vstack(qs), np.concatenate(centres), np.concatenate(held), np.concatenate(action))
+
+
+class Replay:
+    """Plays a timeline on the workbench's robot and objects: `show(k)` for scrubbing, `play`/`pause`."""
+
+    def __init__(self, bench: "Workbench", fps: float = 30.0) -> None:
+        self.bench = bench
+        self.fps = fps
+        self.timeline: Timeline | None = None
+        self.plan: Plan | None = None
+        self.frame = 0
+        self.on_frame: list[Callable[[int], None]] = []  # the panel's slider follows playback
+        self._playing = threading.Event()
+        self._generation = 0
+        self._lock = threading.Lock()
+
+    @property
+    def playing(self) -> bool:
+        return self._playing.is_set()
+
+    def load(self, plan: Plan | None) -> None:
+        """Use `plan` (None clears), shown at its first frame."""
+        self.pause()
+        self.plan = plan
+        self.timeline = None if plan is None else plan_timeline(self.bench.ws, plan)
+        self.frame = 0
+        if self.timeline is not None:
+            self.show(0)
+
+    def show(self, k: int) -> None:
+        """Pose the robot and objects at frame k (clamped)."""
+        tl = self.timeline
+        if tl is None:
+            return
+        with self._lock:
+            self.frame = k = int(np.clip(k, 0, len(tl) - 1))
+            b = self.bench
+            with b.server.atomic():
+                b.scene_view.set_robot(tl.q[k])
+                b.show_centres(dict(zip(tl.names, tl.centres[k])))
+        for fn in self.on_frame:
+            fn(k)
+
+    def play(self) -> None:
+        if self.timeline is None or self.playing:
+            return
+        if self.frame >= len(self.timeline) - 1:
+            self.frame = 0
+        self._playing.set()
+        self._generation += 1
+        gen = self._generation
+
+        def loop() -> None:
+            while self._playing.is_set() and gen == self._generation and self.timeline is not None:
+                t0 = time.monotonic()
+                if self.frame >= len(self.timeline) - 1:
+                    break
+                self.show(self.frame + 1)
+                time.sleep(max(0.0, 1.0 / self.fps - (time.monotonic() - t0)))
+            if gen == self._generation:
+                self._playing.clear()
+
+        threading.Thread(target=loop, name="slrs-replay", daemon=True).start()
+
+    def pause(self) -> None:
+        self._playing.clear()
+        self._generation += 1

@@ -1,0 +1,205 @@
+"""Driving LRS/sLRS from the workbench: one event at a time, to the next candidate plan, or to the end.
+
+The solver shares the workbench's SPITE, so the edge colours follow the
+arrangements it weighs. Each step runs under the workbench lock, so a drag or a
+click never sees SPITE half-updated; a run to the end happens on a background
+thread that takes the lock step by step and refreshes the views at most a few
+times a second, so the page never freezes.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+
+from slrs.errors import SlrsError
+from slrs.search import (ActionFailed, ActionValidated, CandidatePlan, Event, Expanded, Failed, Perturbation,
+                         ReachabilityPruned, Solved, Solver, Stats, Weighted)
+
+from slrs_app.workbench import Workbench
+
+REFRESH_S = 0.25  # view refresh period while running in the background
+LOG_LINES = 200
+
+
+class SolverControl:
+    """One solver session on the workbench's current problem; `reset` starts a fresh one."""
+
+    def __init__(self, bench: Workbench) -> None:
+        self.bench = bench
+        self.algorithm = "slrs"
+        self.budget_s = 120.0
+        self.seed = 0
+        self.solver: Solver | None = None
+        self._events: Iterator[Event] | None = None
+        self.log: list[str] = []
+        self.result: Solved | Failed | None = None
+        self.last_event: Event | None = None
+        self.listeners: list[Callable[[], None]] = []  # the panel's read-outs and the tree view
+        self._thread: threading.Thread | None = None
+        self._generation = 0  # bumped by reset: a background run of an older generation stops at its next step
+
+    # -- session ---------------------------------------------------------------------------
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def finished(self) -> bool:
+        return self.result is not None
+
+    def reset(self) -> None:
+        """Forget the current search (a background run stops at its next step) and show the edited problem again.
+
+        Never waits for the background thread, so it is safe to call from any callback, lock held or not.
+        """
+        with self.bench.lock:
+            self._generation += 1
+            self.solver, self._events, self.result, self.last_event = None, None, None, None
+            self.log.clear()
+            self._thread = None
+            self.bench.resync()
+        self._notify()
+
+    def _ensure(self) -> Iterator[Event]:
+        if self._events is None:
+            problem = self.bench.solver_problem()
+            self.solver = Solver(self.bench.ws, problem, self.algorithm, self.budget_s, self.seed,
+                                 spite=self.bench.spite if self.algorithm == "slrs" else None)
+            self._events = self.solver.events()
+            self.log.append(f"{self.algorithm.upper()} on {problem.describe()}")
+        return self._events
+
+    # -- stepping --------------------------------------------------------------------------
+    def step(self) -> Event | None:
+        """Advance one event (None when the run has already ended)."""
+        ev = self._advance(self._generation)
+        self._notify()
+        return ev
+
+    def next_candidate(self) -> Event | None:
+        """Advance until a candidate plan is proposed (or the run ends)."""
+        ev, gen = None, self._generation
+        while True:
+            ev = self._advance(gen)
+            if ev is None or isinstance(ev, (CandidatePlan, Solved, Failed)):
+                break
+        self._notify()
+        return ev
+
+    def run_in_background(self, on_done: Callable[[], None] | None = None) -> None:
+        """Run to the end on a daemon thread (Reset or a new Run stops it)."""
+        if self.running or self.finished:
+            return
+
+        gen = self._generation
+
+        def loop() -> None:
+            last = time.monotonic()
+            while gen == self._generation:
+                if self._advance(gen) is None or self.finished:
+                    break
+                if time.monotonic() - last > REFRESH_S:
+                    self._notify()
+                    last = time.monotonic()
+            self._notify()
+            if on_done is not None:
+                on_done()
+
+        self._thread = threading.Thread(target=loop, name="slrs-solver", daemon=True)
+        self._thread.start()
+
+    def wait(self, timeout: float = 120.0) -> bool:
+        """Block until a background run ends (tests)."""
+        t = self._thread
+        if t is not None:
+            t.join(timeout)
+        return not self.running
+
+    def _advance(self, generation: int) -> Event | None:
+        with self.bench.lock:
+            if self.finished or generation != self._generation:
+                return None
+            try:
+                ev = next(self._ensure())
+            except StopIteration:
+                return None
+            except SlrsError as e:  # a bad problem (no goal, ungraspable placement): end the session with it
+                self.result = Failed(str(e), Stats(self.algorithm, reason=str(e)), 0.0)
+                self.log.append(f"error: {e}")
+                return None
+            if isinstance(ev, (Solved, Failed)):
+                self.result = ev
+            self.log.append(self.describe(ev))
+            del self.log[:-LOG_LINES]
+            self.last_event = ev
+        return ev
+
+    def _notify(self) -> None:
+        """Redraw the tree and the labels SPITE now has, then tell the panel."""
+        b = self.bench
+        with b.lock:
+            b.tree_problem = None if self.solver is None else self.solver.problem
+            b.tree_view.set_nodes([] if self.solver is None else self.solver.tree())
+            if self.solver is not None:
+                b.roadmap_view.set_labels(b.spite.edge_labels())
+                path = self.weighted_path(self.last_event)
+                if path is not None:
+                    b.roadmap_view.show_path(path)
+        for fn in self.listeners:
+            fn()
+
+    # -- read-outs -------------------------------------------------------------------------
+    def stats(self) -> Stats | None:
+        """The run's statistics so far (final ones once it has ended)."""
+        if self.result is not None:
+            return self.result.stats
+        if self.solver is None:
+            return None
+        s, c = self.solver.stats, self.solver.counters
+        s.motion_validations, s.roadmap_queries, s.motion_s = c.exact_checks, c.queries, c.seconds
+        s.nodes = len(self.solver.nodes)
+        return s
+
+    def describe(self, ev: Event) -> str:
+        """One log line for an event, with object and placement names."""
+        names = self.bench.ws.scene.placement_names()
+        objs = self.solver.problem.names if self.solver else ()
+
+        def move(n) -> str:
+            if n.moved is None:
+                return f"#{n.id} root"
+            return f"#{n.id} {objs[n.moved]} {names[n.from_p]}->{names[n.to_p]}"
+
+        if isinstance(ev, Expanded):
+            return f"expand {move(ev.node)}"
+        if isinstance(ev, ReachabilityPruned):
+            return f"reach-prune {move(ev.node)}: {ev.reason}"
+        if isinstance(ev, Weighted):
+            lik = "" if ev.likelihood is None else f" (likelihood {ev.likelihood:.2f})"
+            return f"weigh {move(ev.node)}: {ev.weight:.2f}{lik}"
+        if isinstance(ev, CandidatePlan):
+            return f"candidate plan through {len(ev.nodes) - 1} actions"
+        if isinstance(ev, ActionValidated):
+            return f"validated {move(ev.node)}"
+        if isinstance(ev, ActionFailed):
+            return f"motion-prune {move(ev.node)}: {ev.reason} ({len(ev.pruned)} nodes)"
+        if isinstance(ev, Perturbation):
+            if ev.node is None:
+                return f"perturb {objs[ev.obj]} from #{ev.source}: {ev.reason}"
+            return f"perturb {objs[ev.obj]} from #{ev.source} to buffer {names[ev.buffer]}"
+        if isinstance(ev, Solved):
+            return f"SOLVED: {len(ev.plan.actions)} actions in {ev.stats.total_s:.2f} s"
+        if isinstance(ev, Failed):
+            return f"FAILED: {ev.reason}"
+        return type(ev).__name__
+
+    def weighted_path(self, ev: Event) -> np.ndarray | None:
+        """Roadmap edges of SPITE's transfer path in a Weighted event (sLRS), for the highlight."""
+        if not isinstance(ev, Weighted) or not ev.path or len(ev.path) < 2:
+            return None
+        rm = self.bench.ws.roadmap
+        return np.array([rm.edge_of(a, b) for a, b in zip(ev.path[:-1], ev.path[1:])])
