@@ -202,7 +202,7 @@ class Solver:
     """One LRS or sLRS query. Deterministic given the seed (unless the budget cuts it short)."""
 
     def __init__(self, ws: Workspace, problem: Problem, algorithm: str = "slrs", budget_s: float = 30.0,
-                 seed: int = 0, spite=None, max_perturbations: int = 40, progress: ProgressFn = no_progress) -> None:
+                 seed: int = 0, spite=None, max_perturbations: int = 100, progress: ProgressFn = no_progress) -> None:
         if algorithm not in ALGORITHMS:
             raise SlrsError(f"unknown algorithm {algorithm!r} (choose one of {', '.join(ALGORITHMS)})")
         if budget_s <= 0:
@@ -437,11 +437,8 @@ class Solver:
         n = pool[int(self._rng.integers(len(pool)))]
         if not n.actual and not (yield from self._validate(n, candidate=False)):
             return
-        movable = [o for o in range(self.problem.n) if n.arr[o] != self.problem.goal[o]]
-        o = int(movable[int(self._rng.integers(len(movable)))])
-        buffers = [b for b in range(len(self.ws.scene.placements))
-                   if b not in n.arr and b != self.problem.goal[o] and self.reach.movable(o, n.arr, b)]
-        tries = [int(b) for b in self._rng.permutation(buffers)[:2]] if buffers else []
+        o = self._perturbed_object(n.arr)
+        tries = self._buffers(n.arr, o)
         reason = "no reachable free buffer placement" if not tries else "no motion to either buffer"
         for b in tries:
             arr = tuple(b if j == o else p for j, p in enumerate(n.arr))
@@ -456,6 +453,28 @@ class Solver:
             yield Perturbation(n.id, o, m.snapshot(), b, "", self._t())
             return
         yield Perturbation(n.id, o, None, None, reason, self._t())
+
+    def _perturbed_object(self, arr: Arrangement) -> int:
+        """A random object not at its goal, preferring those that block another object's grasps or goal
+        (LRS's heuristic level 1 ranks objects by such constraints)."""
+        goal = self.problem.goal
+        movable = [o for o in range(self.problem.n) if arr[o] != goal[o]]
+        blocking = set()
+        for i in movable:
+            v = self.reach.violates(i, arr)
+            if v is not None and not v.rule.startswith("forward"):
+                blocking.update(b for b in v.blockers if arr[b] != goal[b])
+        pool = sorted(blocking) or movable
+        return int(pool[int(self._rng.integers(len(pool)))])
+
+    def _buffers(self, arr: Arrangement, o: int) -> list[int]:
+        """Up to two random free placements o can be moved to, preferring ones that are nobody's goal."""
+        goals = set(self.problem.goal)
+        free = [b for b in range(len(self.ws.scene.placements))
+                if b not in arr and b != self.problem.goal[o] and self.reach.movable(o, arr, b)]
+        preferred = [b for b in free if b not in goals]
+        pool = preferred if len(preferred) >= 2 else free
+        return [int(b) for b in self._rng.permutation(pool)[:2]] if pool else []
 
     # -- the end ----------------------------------------------------------------------------
 

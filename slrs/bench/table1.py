@@ -1,0 +1,379 @@
+"""`slrs bench table1` and `slrs bench density`: the paper's experiment (Sec. III, Table I) and a density sweep.
+
+Each trial draws a random problem (distinct random starts and goals among the
+graspable placements) and runs LRS and then sLRS on it in the same process, so
+both see the same problem and the same machine load. Trials run in parallel
+processes, or on an existing Dask cluster. Results: per-trial rows (CSV and
+JSON), the table (Markdown) and a plot (PNG) in the output folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import statistics
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Iterable, Iterator
+
+from slrs.errors import SlrsError
+
+ALGORITHMS = ("lrs", "slrs")
+# (metric key, label in the table); the first four are the paper's Table I rows.
+METRICS = [
+    ("reachability_prunes", "Reachability prunes"),
+    ("motion_prunes", "Motion prunes"),
+    ("perturbations", "Perturbations"),
+    ("total_s", "Time taken (s)"),
+    ("motion_validations", "Motion validations (exact edge checks)"),
+    ("roadmap_queries", "Roadmap queries"),
+    ("plan_length", "Plan length (actions, solved trials)"),
+]
+PAPER_TABLE1 = {  # Markowicz et al., Table I: (LRS median, LRS mean, sLRS median, sLRS mean)
+    "reachability_prunes": (5, 18.42, 4, 18.36),
+    "motion_prunes": (0.5, 2.17, 0, 1.85),
+    "perturbations": (0.5, 3.17, 0, 3.17),
+    "total_s": (8.75, 17.20, 8.68, 16.12),
+}
+ROW_FIELDS = ["scene", "placements", "objects", "density", "trial", "seed", "algorithm", "solved", "reason",
+              "reachability_prunes", "motion_prunes", "perturbations", "motion_validations", "roadmap_queries",
+              "expansions", "candidates", "nodes", "plan_length", "search_s", "motion_s", "total_s", "start", "goal"]
+
+
+class BenchError(SlrsError):
+    """A benchmark that cannot run as asked (bad options, unreachable Dask scheduler, unwritable folder)."""
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One random problem, solved by every algorithm in `algorithms`."""
+
+    scene: str | None
+    objects: int
+    trial: int
+    seed: int
+    budget: float
+    algorithms: tuple[str, ...] = ALGORITHMS
+
+
+_RESOURCES: dict = {}  # per process: scene -> (workspace, SPITE), loaded once
+
+
+def _resources(scene: str | None):
+    if scene not in _RESOURCES:
+        from slrs.spite import Spite
+        from slrs.workspace import load_workspace
+
+        ws = load_workspace(scene)
+        _RESOURCES[scene] = (ws, Spite.build(ws))
+    return _RESOURCES[scene]
+
+
+def _fresh(spite):
+    """A SPITE with no objects and no remembered exact checks, sharing the built volumes.
+
+    Every trial starts from the same state, so results do not depend on which
+    worker ran which trials before.
+    """
+    return type(spite)(spite.ws, spite.vol, spite.build_s, spite.cached)
+
+
+def run_trial(trial: Trial) -> list[dict]:
+    """Solve one trial's problem with each algorithm; one row per algorithm."""
+    from slrs.problem import random_problem, usable_placements
+    from slrs.search import Solver
+
+    ws, spite = _resources(trial.scene)
+    problem = random_problem(ws, trial.objects, trial.seed)
+    P = len(usable_placements(ws))
+    rows = []
+    for alg in trial.algorithms:
+        end = Solver(ws, problem, alg, trial.budget, seed=trial.seed,
+                     spite=_fresh(spite) if alg == "slrs" else None).run()
+        s = end.stats.to_dict()
+        rows.append({"scene": ws.scene.name, "placements": P, "objects": trial.objects,
+                     "density": round(trial.objects / P, 4), "trial": trial.trial, "seed": trial.seed,
+                     **{k: s[k] for k in ROW_FIELDS if k in s and k != "reason"},
+                     "algorithm": alg, "reason": s["reason"],
+                     "start": " ".join(problem.placement_names(problem.start)),
+                     "goal": " ".join(problem.placement_names(problem.goal))})
+    return rows
+
+
+def _map(tasks: list[Trial], workers: int | None, scheduler: str | None) -> Iterator[list[dict]]:
+    """Results of run_trial over tasks, in completion order."""
+    if scheduler:
+        try:
+            from dask.distributed import Client, as_completed as dask_completed
+        except ImportError:
+            raise BenchError("--dask-scheduler needs dask[distributed] installed") from None
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as e:
+            raise BenchError(f"cannot reach the Dask scheduler at {scheduler!r}: {e}") from None
+        try:
+            futures = client.map(run_trial, tasks, pure=False)
+            for fut in dask_completed(futures):
+                yield fut.result()
+        finally:
+            client.close()
+        return
+    workers = workers or os.cpu_count() or 1
+    if workers < 1:
+        raise BenchError(f"--workers must be at least 1, got {workers}")
+    if workers == 1 or len(tasks) == 1:
+        for t in tasks:
+            yield run_trial(t)
+        return
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        for fut in as_completed([pool.submit(run_trial, t) for t in tasks]):
+            yield fut.result()
+
+
+def run_trials(tasks: list[Trial], workers: int | None, scheduler: str | None, quiet: bool) -> list[dict]:
+    """Run every task with a progress bar; rows sorted by scene, objects, trial, algorithm."""
+    from tqdm import tqdm
+
+    rows: list[dict] = []
+    with tqdm(total=len(tasks), desc="trials", unit="trial", disable=quiet, dynamic_ncols=True) as bar:
+        for result in _map(tasks, workers, scheduler):
+            rows.extend(result)
+            bar.update(1)
+    order = {a: i for i, a in enumerate(ALGORITHMS)}
+    return sorted(rows, key=lambda r: (r["scene"], r["objects"], r["trial"], order.get(r["algorithm"], 9)))
+
+
+def _prepare(scene: str | None, quiet: bool) -> None:
+    """Build (or load) the workspace and SPITE once here, so workers only ever read the cache."""
+    from slrs.progress import TqdmProgress
+    from slrs.spite import Spite
+    from slrs.workspace import load_workspace
+
+    progress = TqdmProgress(disable=quiet)
+    ws = load_workspace(scene, progress=progress)
+    Spite.build(ws, progress=progress)
+
+
+def _tasks(scene: str | None, objects: int, trials: int, seed: int, budget: float) -> list[Trial]:
+    from slrs.problem import random_problem
+    from slrs.workspace import load_workspace
+
+    if trials < 1:
+        raise BenchError(f"--trials must be at least 1, got {trials}")
+    if budget <= 0:
+        raise BenchError(f"--budget must be positive, got {budget}")
+    ws = load_workspace(scene)
+    random_problem(ws, objects, seed)  # fails here, once, with a clear message if impossible
+    return [Trial(scene, objects, t, seed * 100_003 + t, budget) for t in range(trials)]
+
+
+# -- aggregation and output -------------------------------------------------------------------
+
+
+def aggregate(rows: Iterable[dict]) -> dict[str, dict]:
+    """Per algorithm: trials, success rate, and median/mean of every metric (plan length over solved trials)."""
+    out = {}
+    rows = list(rows)
+    for alg in ALGORITHMS:
+        mine = [r for r in rows if r["algorithm"] == alg]
+        if not mine:
+            continue
+        agg = {"trials": len(mine), "solved": sum(bool(r["solved"]) for r in mine)}
+        agg["success_rate"] = agg["solved"] / len(mine)
+        for key, _ in METRICS:
+            vals = [float(r[key]) for r in mine if key != "plan_length" or r["solved"]]
+            agg[key] = {"median": statistics.median(vals) if vals else None,
+                        "mean": statistics.fmean(vals) if vals else None}
+        out[alg] = agg
+    return out
+
+
+def ratios(agg: dict[str, dict]) -> dict[str, float | None]:
+    """sLRS / LRS of mean motion validations, motion prunes and time."""
+    def r(key: str) -> float | None:
+        if "lrs" not in agg or "slrs" not in agg:
+            return None
+        a, b = agg["lrs"][key]["mean"], agg["slrs"][key]["mean"]
+        return None if not a else b / a
+
+    return {"motion_validations": r("motion_validations"), "motion_prunes": r("motion_prunes"), "time": r("total_s")}
+
+
+def _fmt(x: float | None) -> str:
+    if x is None:
+        return "-"
+    return f"{x:.0f}" if float(x).is_integer() and abs(x) >= 1 else f"{x:.2f}"
+
+
+def table1_markdown(agg: dict[str, dict], title: str) -> str:
+    lines = [f"# {title}", "", "| Metric | LRS median | LRS mean | sLRS median | sLRS mean |", "|---|---|---|---|---|"]
+    for key, label in METRICS:
+        cells = [_fmt(agg.get(a, {}).get(key, {}).get(s)) for a in ALGORITHMS for s in ("median", "mean")]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines.append("| Success rate | " + " | ".join(
+        f"{agg[a]['solved']}/{agg[a]['trials']}" if a in agg else "-" for a in ALGORITHMS for _ in (0, 1)) + " |")
+    rat = ratios(agg)
+    lines += ["", "sLRS / LRS: mean motion validations " + _fmt(rat["motion_validations"])
+              + ", mean motion prunes " + _fmt(rat["motion_prunes"]) + ", mean time " + _fmt(rat["time"]) + ".",
+              "", "Paper (Markowicz et al., Table I; a different machine and planner library):", "",
+              "| Metric | LRS median | LRS mean | sLRS median | sLRS mean |", "|---|---|---|---|---|"]
+    for key, label in METRICS:
+        if key in PAPER_TABLE1:
+            lines.append(f"| {label} | " + " | ".join(_fmt(v) for v in PAPER_TABLE1[key]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_rows(out: Path, stem: str, rows: list[dict], summary: dict) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with open(out / f"{stem}_trials.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=ROW_FIELDS)
+            w.writeheader()
+            w.writerows(rows)
+        (out / f"{stem}_trials.json").write_text(json.dumps({"summary": summary, "rows": rows}, indent=1))
+    except OSError as e:
+        raise BenchError(f"{out}: cannot write results ({e.strerror})") from None
+
+
+def plot_table1(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 4, figsize=(15, 7))
+    keys = METRICS + [("solved", "Solved (share of trials)")]
+    for ax, (key, label) in zip(axes.ravel(), keys):
+        data = [[float(r[key]) for r in rows if r["algorithm"] == a and (key != "plan_length" or r["solved"])]
+                for a in ALGORITHMS]
+        if key == "solved":
+            ax.bar(["LRS", "sLRS"], [sum(d) / max(1, len(d)) for d in data], color=["#888", "#2a7ab9"])
+            ax.set_ylim(0, 1.05)
+        else:
+            ax.boxplot(data, showmeans=True)
+            ax.set_xticks([1, 2], ["LRS", "sLRS"])
+        ax.set_title(label, fontsize=10)
+    n = len({r["trial"] for r in rows})
+    fig.suptitle(f"LRS vs sLRS on {n} random trials ({rows[0]['objects']} objects, {rows[0]['scene']}); "
+                 "triangles are means")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _out_dir(args: argparse.Namespace, name: str) -> Path:
+    return Path(args.out) if args.out else Path("benchmarks") / "results" / name
+
+
+def run_table1(args: argparse.Namespace) -> int:
+    """`slrs bench table1`: LRS and sLRS on the same random 3-object trials; the paper's Table I."""
+    scene = args.scene
+    _prepare(scene, args.json)
+    tasks = _tasks(scene, 3, args.trials, args.seed, args.budget)
+    rows = run_trials(tasks, args.workers, args.dask_scheduler, args.json)
+    agg = aggregate(rows)
+    summary = {"scene": rows[0]["scene"], "objects": 3, "trials": args.trials, "seed": args.seed,
+               "budget_s": args.budget, "aggregates": agg, "ratios_slrs_over_lrs": ratios(agg)}
+    out = _out_dir(args, "table1")
+    write_rows(out, "table1", rows, summary)
+    md = table1_markdown(agg, f"Table I: LRS vs sLRS, {args.trials} trials, 3 objects on {rows[0]['scene']} "
+                              f"(seed {args.seed}, budget {args.budget:g} s)")
+    (out / "table1.md").write_text(md)
+    plot_table1(rows, out / "table1.png")
+    if args.json:
+        print(json.dumps({**summary, "out": str(out), "rows": rows}))
+    else:
+        print(md)
+        print(f"results in {out}/ (table1_trials.csv, table1_trials.json, table1.md, table1.png)")
+    return 0
+
+
+# -- density sweep ----------------------------------------------------------------------------
+
+
+def density_summary(rows: list[dict]) -> list[dict]:
+    """One record per (scene, objects): density, success, mean motion validations and time, and the ratios."""
+    out = []
+    for scene, objects in sorted({(r["scene"], r["objects"]) for r in rows}):
+        mine = [r for r in rows if r["scene"] == scene and r["objects"] == objects]
+        agg = aggregate(mine)
+        rat = ratios(agg)
+        out.append({"scene": scene, "objects": objects, "placements": mine[0]["placements"],
+                    "density": mine[0]["density"], "trials": agg["lrs"]["trials"],
+                    **{f"{a}_solved": agg[a]["solved"] for a in ALGORITHMS},
+                    **{f"{a}_mean_motion_validations": agg[a]["motion_validations"]["mean"] for a in ALGORITHMS},
+                    **{f"{a}_mean_motion_prunes": agg[a]["motion_prunes"]["mean"] for a in ALGORITHMS},
+                    **{f"{a}_mean_time_s": agg[a]["total_s"]["mean"] for a in ALGORITHMS},
+                    "ratio_motion_validations": rat["motion_validations"], "ratio_time": rat["time"]})
+    return out
+
+
+def density_markdown(summary: list[dict], title: str) -> str:
+    lines = [f"# {title}", "",
+             "| Scene | Objects | Density | Solved LRS / sLRS | Mean motion validations LRS / sLRS | "
+             "sLRS/LRS validations | Mean motion prunes LRS / sLRS | Mean time (s) LRS / sLRS | sLRS/LRS time |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for s in summary:
+        lines.append(
+            f"| {s['scene']} | {s['objects']} | {s['density']:.2f} | {s['lrs_solved']}/{s['trials']} / "
+            f"{s['slrs_solved']}/{s['trials']} | {_fmt(s['lrs_mean_motion_validations'])} / "
+            f"{_fmt(s['slrs_mean_motion_validations'])} | {_fmt(s['ratio_motion_validations'])} | "
+            f"{_fmt(s['lrs_mean_motion_prunes'])} / {_fmt(s['slrs_mean_motion_prunes'])} | "
+            f"{_fmt(s['lrs_mean_time_s'])} / {_fmt(s['slrs_mean_time_s'])} | {_fmt(s['ratio_time'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_density(summary: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for scene in sorted({s["scene"] for s in summary}):
+        mine = sorted((s for s in summary if s["scene"] == scene), key=lambda s: s["density"])
+        x = [s["density"] for s in mine]
+        for ax, key in zip(axes, ("ratio_motion_validations", "ratio_time")):
+            ax.plot(x, [s[key] if s[key] is not None else float("nan") for s in mine], "o-", label=scene)
+            for s in mine:
+                ax.annotate(str(s["objects"]), (s["density"], s[key] or 0), textcoords="offset points",
+                            xytext=(4, 4), fontsize=8)
+    for ax, label in zip(axes, ("sLRS / LRS mean motion validations", "sLRS / LRS mean time")):
+        ax.axhline(1.0, color="#999", lw=0.8, ls="--")
+        ax.set_xlabel("objects / graspable placements")
+        ax.set_title(label)
+        ax.legend()
+    fig.suptitle("Does sLRS's advantage grow with density? (labels: number of objects; below 1 = sLRS better)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run_density(args: argparse.Namespace) -> int:
+    """`slrs bench density`: the Table I comparison for several object counts, on the default and a larger grid."""
+    scenes = [args.scene] + ([args.large_scene] if args.large_scene else [])
+    for scene in scenes:
+        _prepare(scene, args.json)
+    tasks = []
+    for scene in scenes:
+        for n in args.objects:
+            tasks += _tasks(scene, n, args.trials, args.seed, args.budget)
+    rows = run_trials(tasks, args.workers, args.dask_scheduler, args.json)
+    summary = density_summary(rows)
+    out = _out_dir(args, "density")
+    write_rows(out, "density", rows, {"configs": summary, "trials": args.trials, "seed": args.seed,
+                                      "budget_s": args.budget})
+    md = density_markdown(summary, f"Density sweep: {args.trials} trials per row (seed {args.seed}, "
+                                   f"budget {args.budget:g} s)")
+    (out / "density.md").write_text(md)
+    plot_density(summary, out / "density.png")
+    if args.json:
+        print(json.dumps({"configs": summary, "out": str(out), "rows": rows}))
+    else:
+        print(md)
+        print(f"results in {out}/ (density_trials.csv, density_trials.json, density.md, density.png)")
+    return 0
