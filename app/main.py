@@ -1,19 +1,23 @@
-"""`slrs app [SCENE] [--host H] [--port P]`: serve the workbench until Ctrl-C."""
+"""`slrs app [SCENE] [--host H] [--port P]`: serve the workbench until Ctrl-C.
+
+Imported by every `slrs` invocation (the CLI loads its plugins to build the
+parser), so viser and the workbench are imported only when `app` runs.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
 import time
-
+from collections.abc import Callable
 from typing import TYPE_CHECKING
-
-import viser
 
 from slrs.progress import ProgressFn
 
 if TYPE_CHECKING:
-    from slrs_app.workbench import Workbench
+    import viser
+
+    from slrs_app.panel import Panel
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -25,8 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_app)
 
 
-def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, viser.GuiProgressBarHandle, viser.GuiMarkdownHandle]:
-    """A ProgressFn that drives a progress bar and a stage line in the page."""
+def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, Callable[[], None]]:
+    """A ProgressFn that drives a progress bar and a stage line in the page, and a function removing them."""
     text = server.gui.add_markdown("**Loading the workspace...**")
     bar = server.gui.add_progress_bar(0.0, animated=True)
 
@@ -34,19 +38,26 @@ def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, viser.GuiProgr
         text.content = f"**{stage}** ({done}/{total})"
         bar.value = 100.0 * done / max(total, 1)
 
-    return progress, bar, text
+    def remove() -> None:
+        bar.remove()
+        text.remove()
+
+    return progress, remove
 
 
-def serve(scene: str | None, host: str = "127.0.0.1", port: int = 8080) -> tuple[viser.ViserServer, Workbench]:
-    """Start the server, load (or build) the workspace with progress shown in the page, and build the workbench."""
+def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080) -> tuple[viser.ViserServer, Panel]:
+    """Start the server, load (or build) the workspace with progress in the page and the terminal, build the workbench."""
+    import viser
+
     from slrs.progress import TqdmProgress
     from slrs.workspace import load_workspace
-
     from slrs_app.panel import Panel
+    from slrs_app.workbench import Workbench
 
     server = viser.ViserServer(host=host, port=port, label="slrs workbench", verbose=False)
-    print(f"slrs workbench: http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{server.get_port()}", flush=True)
-    in_page, bar, text = page_progress(server)
+    shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
+    print(f"slrs workbench: http://{shown}:{server.get_port()}", flush=True)
+    in_page, remove = page_progress(server)
     terminal = TqdmProgress()
 
     def progress(stage: str, done: int, total: int) -> None:
@@ -55,18 +66,14 @@ def serve(scene: str | None, host: str = "127.0.0.1", port: int = 8080) -> tuple
 
     try:
         ws = load_workspace(scene, progress=progress)
-        from slrs_app.workbench import Workbench
-
-        bench = Workbench(server, ws, progress=progress)
+        panel = Panel(Workbench(server, ws, progress=progress))
     except BaseException:
         server.stop()
         raise
     finally:
         terminal.close()
-        bar.remove()
-        text.remove()
-    Panel(bench)
-    return server, bench
+        remove()
+    return server, panel
 
 
 def cmd_app(args: argparse.Namespace) -> int:

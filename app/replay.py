@@ -55,6 +55,8 @@ def plan_timeline(ws: Workspace, plan: Plan) -> Timeline:
             centres.append(c)
             held.append(np.full(len(path), h))
             action.append(np.full(len(path), k))
+            if h >= 0:
+                arr[h] = act.to_p  # put down at the end of the carrying motion, before the retreat
         arr[act.obj] = act.to_p
     if not qs:
         home = ws.home[None]

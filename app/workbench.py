@@ -67,6 +67,7 @@ class Workbench:
         self.click_sets_goal = False
         self.selected: str | None = None
         self.listeners: list[Callable[[], None]] = []  # called after every labels refresh (the panel's read-outs)
+        self.messages: list[tuple[str, str]] = []  # recent notifications (title, body), newest last
         self.edit_listeners: list[Callable[[], None]] = []  # called when the problem changes (the solver resets)
         self.lock = threading.RLock()  # SPITE and the problem are touched by the drag worker and GUI threads
         self._drags: dict[str, _Drag] = {}
@@ -415,6 +416,8 @@ class Workbench:
     # -- messages -----------------------------------------------------------------------------------
     def notify(self, title: str, body: str, client: viser.ClientHandle | None = None, color: str | None = None) -> None:
         """A notification to `client`, or to every connected tab when the action had no client."""
+        self.messages.append((title, body))
+        del self.messages[:-50]
         clients = [client] if client is not None else list(self.server.get_clients().values())
         for c in clients:
             c.add_notification(title, body, auto_close_seconds=6.0, color=color)

@@ -1,0 +1,213 @@
+"""Server-side tests of the workbench: drive GUI handles and drag callbacks, then read the scene state.
+
+No browser: GUI buttons fire their callbacks synchronously when their value is
+assigned, and drags go through the same entry point the gizmo callback uses.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+import viser
+
+from slrs.scene import load_scene
+from slrs.search import Solved
+from slrs.spite import VALID, Spite
+from slrs.workspace import Workspace, load_workspace
+from slrs_app.panel import Panel
+from slrs_app.roadmap_view import LABEL_COLORS, edge_polylines
+from slrs_app.state import Latest
+from slrs_app.workbench import Workbench
+
+
+@pytest.fixture(scope="module")
+def ws() -> Workspace:
+    return load_workspace()
+
+
+@pytest.fixture(scope="module")
+def spite(ws: Workspace) -> Spite:
+    return Spite.build(ws)
+
+
+@pytest.fixture
+def panel(ws: Workspace, spite: Spite) -> Iterator[Panel]:
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        yield Panel(Workbench(server, ws, spite))
+    finally:
+        server.stop()
+
+
+def click(button: viser.GuiButtonHandle) -> None:
+    button.value = True  # runs the on_click callbacks synchronously, as a click would (with no client)
+
+
+def drag(bench: Workbench, name: str, points: list[np.ndarray]) -> None:
+    """A whole gizmo drag: start at the object, updates through `points`, release at the last one."""
+    bench.drag(name, bench.layout.centres[name], "start")
+    for p in points:
+        bench.drag(name, p, "update")
+    bench.drag(name, points[-1], "end")
+    assert bench.drag_worker.wait_idle(10.0)
+
+
+def free_spot(bench: Workbench, name: str) -> int:
+    """A placement no object stands on, as far as possible from `name` (so the move changes many labels)."""
+    C = bench.ws.scene.object_centres()
+    taken = {p for n, p in bench.layout.placement_of.items()}
+    free = [i for i in range(len(C)) if i not in taken]
+    return max(free, key=lambda i: np.linalg.norm(C[i] - bench.layout.centres[name]))
+
+
+def test_drag_recolours_edges_and_gripper_paths_through_the_object_are_not_valid(panel: Panel) -> None:
+    bench = panel.bench
+    rv = bench.roadmap_view
+    panel.toggles[VALID].value = True  # draw every edge (valid ones start hidden)
+    assert len(rv.edges.points) == rv.segment_count
+    before = rv.edge_colors().copy()
+    sends = rv.sends
+    target = free_spot(bench, "red")
+    C = bench.ws.scene.object_centres()
+    path = [bench.layout.centres["red"] + t * (C[target] - bench.layout.centres["red"]) for t in np.linspace(0.1, 1, 8)]
+    drag(bench, "red", path)
+    after = rv.edge_colors()
+    assert rv.sends > sends
+    assert np.any(np.any(after != before, axis=1)), "no edge changed colour after the drag"
+    np.testing.assert_allclose(bench.layout.centres["red"], C[target])
+    # Independent geometry: an edge whose gripper point passes inside the cylinder cannot be VALID.
+    cyl = bench.ws.scene.cylinder
+    pts, owner = edge_polylines(bench.ws, np.arange(len(bench.ws.roadmap.edges)), 64)
+    d = pts[:, 0] - C[target]
+    inside = (np.hypot(d[:, 0], d[:, 1]) < cyl.radius) & (np.abs(d[:, 2]) < cyl.height / 2)
+    through = np.unique(owner[inside])
+    assert len(through) > 0
+    seg_colors = after[np.isin(rv.owner, through)]
+    assert not np.any(np.all(seg_colors == LABEL_COLORS[VALID], axis=1))
+
+
+def test_drop_snaps_to_the_nearest_free_placement(panel: Panel) -> None:
+    bench = panel.bench
+    C = bench.ws.scene.object_centres()
+    target = free_spot(bench, "green")
+    off = C[target] + [0.03, -0.02, 0.0]
+    drag(bench, "green", [off])
+    np.testing.assert_allclose(bench.layout.centres["green"], C[target])
+    np.testing.assert_allclose(bench.scene_view.controls["green"].position, C[target])
+    np.testing.assert_allclose(bench.spite.objects["green"], C[target])
+    assert bench.layout.placement_of["green"] == target
+
+
+def test_free_placement_keeps_the_release_pose(panel: Panel) -> None:
+    bench = panel.bench
+    panel.free.value = True
+    C = bench.ws.scene.object_centres()
+    off = C[free_spot(bench, "green")] + [0.03, -0.02, 0.0]
+    drag(bench, "green", [off])
+    np.testing.assert_allclose(bench.layout.centres["green"], off)
+    assert bench.layout.placement_of["green"] is None
+
+
+@pytest.mark.parametrize("where", ["wall", "other object", "off the shelf"])
+def test_impossible_drops_are_refused_and_the_object_returns(panel: Panel, where: str) -> None:
+    bench = panel.bench
+    origin = bench.layout.centres["blue"].copy()
+    labels = bench.spite.edge_labels().copy()
+    wall = next(b for b in bench.ws.scene.shelf_boxes if b.name == "wall_left")
+    pose = {"wall": np.array([origin[0], wall.pose[1, 3], origin[2]]),
+            "other object": bench.layout.centres["red"] + [0.01, 0.0, 0.0],
+            "off the shelf": np.array([0.2, 0.0, origin[2]])}[where]
+    drag(bench, "blue", [origin + 0.3 * (pose - origin), pose])
+    np.testing.assert_allclose(bench.layout.centres["blue"], origin)
+    np.testing.assert_allclose(bench.scene_view.controls["blue"].position, origin)
+    np.testing.assert_allclose(bench.spite.objects["blue"], origin)
+    np.testing.assert_array_equal(bench.spite.edge_labels(), labels)
+    assert bench.messages and bench.messages[-1][0] == "Move refused"
+    assert {"wall": "wall", "other object": "overlap", "off the shelf": "off the shelf"}[where] in bench.messages[-1][1]
+
+
+def test_latest_drops_stale_values_and_processes_the_newest() -> None:
+    seen: list[int] = []
+    gate = threading.Event()
+
+    def slow(v: int) -> None:
+        gate.wait(5.0)
+        seen.append(v)
+
+    worker: Latest[int] = Latest(slow)
+    for i in range(20):
+        worker.submit(i)
+        time.sleep(0.001)
+    gate.set()
+    assert worker.wait_idle(5.0)
+    assert seen[-1] == 19 and len(seen) < 20 and seen == sorted(seen)
+
+
+def test_step_adds_tree_nodes_and_run_solves_and_replay_moves_the_robot(panel: Panel) -> None:
+    bench, tree = panel.bench, panel.bench.tree_view
+    assert len(tree.nodes) == 0
+    click(panel.step_btn)
+    n1 = len(tree.nodes)
+    click(panel.step_btn)
+    click(panel.step_btn)
+    assert n1 >= 1 and len(tree.nodes) > n1
+    assert len(tree.colors()) == len(tree.nodes)
+    click(panel.run_btn)
+    assert panel.control.wait(120.0)
+    res = panel.control.result
+    assert isinstance(res, Solved), res
+    assert not panel.play_btn.disabled and panel.scrub.max > 1
+    # Scrub to the middle of the first carrying motion: robot moved, the held object rides on the tool.
+    tl = panel.replay.timeline
+    k = int(np.flatnonzero(tl.held >= 0)[len(np.flatnonzero(tl.held >= 0)) // 2])
+    panel.scrub.value = k
+    np.testing.assert_allclose(bench.scene_view.robot_q, tl.q[k])
+    assert not np.allclose(tl.q[k], bench.ws.home)
+    held = tl.names[tl.held[k]]
+    tool = bench.ws.robot.fk(tl.q[k][None], [bench.ws.robot.tool_link])[0, 0]
+    np.testing.assert_allclose(bench.scene_view.controls[held].position, (tool @ bench.ws.held.tool_T_object)[:3, 3],
+                               atol=1e-9)
+    # The last frame puts every object on its goal.
+    panel.scrub.value = len(tl) - 1
+    C = bench.ws.scene.object_centres()
+    for name, goal in zip(res.plan.problem.names, res.plan.problem.goal):
+        np.testing.assert_allclose(bench.scene_view.controls[name].position, C[goal], atol=1e-9)
+    # Reset empties the tree and puts the objects back on the edited problem.
+    click(panel.reset_btn)
+    assert len(tree.nodes) == 0
+    for name in bench.layout.names:
+        np.testing.assert_allclose(bench.scene_view.controls[name].position, bench.layout.centres[name])
+
+
+def test_goals_random_problem_and_scene_file_round_trip(panel: Panel, tmp_path) -> None:
+    bench = panel.bench
+    bench.select("red")
+    taken = bench.layout.goals["green"]
+    with pytest.raises(Exception, match="already the goal of green"):
+        bench.set_goal("red", taken)
+    panel.problem_seed.value = 7
+    click(panel.random)
+    first = dict(bench.layout.placement_of), dict(bench.layout.goals)
+    click(panel.random)
+    assert (dict(bench.layout.placement_of), dict(bench.layout.goals)) == first  # same seed, same problem
+    panel.path.value = str(tmp_path / "edited.toml")
+    click(panel.save)
+    scene = load_scene(tmp_path / "edited.toml")
+    pl = bench.ws.scene.placements
+    assert scene.object_names == bench.layout.names
+    assert [pl[i].name for i in scene.start] == [pl[bench.layout.placement_of[n]].name for n in bench.layout.names]
+    assert [pl[i].name for i in scene.goal] == [pl[bench.layout.goals[n]].name for n in bench.layout.names]
+
+
+def test_add_and_remove_objects_reach_spite(panel: Panel) -> None:
+    bench = panel.bench
+    click(panel.add_obj)
+    name = bench.selected
+    assert name not in ("red", "green", "blue") and name in bench.spite.objects
+    assert name in bench.scene_view.objects
+    click(panel.remove_obj)
+    assert name not in bench.spite.objects and name not in bench.layout.names
