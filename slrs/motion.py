@@ -44,8 +44,9 @@ class BudgetExceeded(SlrsError):
 
 @dataclass
 class Counters:
-    """What motion validation cost: exact edge checks, roadmap searches, seconds."""
+    """What motion validation cost: actions validated, exact edge checks, roadmap searches, seconds."""
 
+    actions: int = 0
     exact_checks: int = 0
     queries: int = 0
     seconds: float = 0.0
@@ -261,6 +262,7 @@ class MotionLayer:
         three motions wins.
         """
         t0 = time.perf_counter()
+        self.counters.actions += 1
         try:
             return self._move(arr, robot, o, to, deadline, prefer)
         finally:

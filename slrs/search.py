@@ -69,6 +69,7 @@ class Stats:
     motion_prunes: int = 0
     perturbations: int = 0
     motion_validations: int = 0  # exact edge checks
+    action_validations: int = 0  # actions (pick-and-place moves) sent to the motion layer
     roadmap_queries: int = 0
     expansions: int = 0
     candidates: int = 0
@@ -191,6 +192,11 @@ class _Node:
                         self.status, self.weight)
 
 
+def _pairs(n: int, m: int, limit: int) -> list[tuple[int, int]]:
+    """Up to `limit` index pairs of an n x m grid, earliest grasps first (i + j ascending)."""
+    return sorted(((i, j) for i in range(n) for j in range(m)), key=lambda ij: (ij[0] + ij[1], ij))[:limit]
+
+
 class _Done(Exception):
     """Raised inside the generator to end the run with a final event."""
 
@@ -209,6 +215,7 @@ class Solver:
             raise SlrsError(f"time budget must be positive, got {budget_s}")
         self.ws, self.problem, self.algorithm = ws, problem, algorithm
         self.budget_s, self.seed, self.max_perturbations = float(budget_s), int(seed), int(max_perturbations)
+        self.weigh_pairs = 6  # sLRS: (pick, place) grasp pairs whose transfer paths SPITE estimates per action
         self.reach = Reachability(ws.grasps, problem.goal)
         self.counters = Counters()
         self.spite = None
@@ -267,6 +274,7 @@ class Solver:
     def _finish_stats(self) -> Stats:
         s = self.stats
         s.motion_validations = self.counters.exact_checks
+        s.action_validations = self.counters.actions
         s.roadmap_queries = self.counters.queries
         s.motion_s = self.counters.seconds
         s.total_s = self._t()
@@ -363,13 +371,11 @@ class Solver:
         sync_spite(self.spite, {name: C[p] for j, (name, p) in enumerate(zip(self.problem.names, n.arr)) if j != o})
         rm = self.ws.roadmap
         best = (0.0, None, None)
-        for g in picks:
-            for g2 in places:
-                est = self.spite.best_path(int(rm.pregrasp_node[g]), int(rm.pregrasp_node[g2]), held=True)
-                if est is not None and est.likelihood > best[0]:
-                    best = (float(est.likelihood), tuple(int(x) for x in est.nodes), (int(g), int(g2)))
-                if best[0] >= 1.0:
-                    break
+        for i, j in _pairs(len(picks), len(places), self.weigh_pairs):
+            g, g2 = int(picks[i]), int(places[j])
+            est = self.spite.best_path(int(rm.pregrasp_node[g]), int(rm.pregrasp_node[g2]), held=True)
+            if est is not None and est.likelihood > best[0]:
+                best = (float(est.likelihood), tuple(int(x) for x in est.nodes), (g, g2))
             if best[0] >= 1.0:
                 break
         lik, path, prefer = best

@@ -30,6 +30,7 @@ METRICS = [
     ("perturbations", "Perturbations"),
     ("total_s", "Time taken (s)"),
     ("motion_validations", "Motion validations (exact edge checks)"),
+    ("action_validations", "Actions motion-validated"),
     ("roadmap_queries", "Roadmap queries"),
     ("plan_length", "Plan length (actions, solved trials)"),
 ]
@@ -40,7 +41,8 @@ PAPER_TABLE1 = {  # Markowicz et al., Table I: (LRS median, LRS mean, sLRS media
     "total_s": (8.75, 17.20, 8.68, 16.12),
 }
 ROW_FIELDS = ["scene", "placements", "objects", "density", "trial", "seed", "algorithm", "solved", "reason",
-              "reachability_prunes", "motion_prunes", "perturbations", "motion_validations", "roadmap_queries",
+              "reachability_prunes", "motion_prunes", "perturbations", "motion_validations", "action_validations",
+              "roadmap_queries",
               "expansions", "candidates", "nodes", "plan_length", "search_s", "motion_s", "total_s", "start", "goal"]
 
 
@@ -193,14 +195,15 @@ def aggregate(rows: Iterable[dict]) -> dict[str, dict]:
 
 
 def ratios(agg: dict[str, dict]) -> dict[str, float | None]:
-    """sLRS / LRS of mean motion validations, motion prunes and time."""
+    """sLRS / LRS of mean motion validations (edge checks and actions), motion prunes and time."""
     def r(key: str) -> float | None:
         if "lrs" not in agg or "slrs" not in agg:
             return None
         a, b = agg["lrs"][key]["mean"], agg["slrs"][key]["mean"]
         return None if not a else b / a
 
-    return {"motion_validations": r("motion_validations"), "motion_prunes": r("motion_prunes"), "time": r("total_s")}
+    return {"motion_validations": r("motion_validations"), "action_validations": r("action_validations"),
+            "motion_prunes": r("motion_prunes"), "time": r("total_s")}
 
 
 def _fmt(x: float | None) -> str:
@@ -218,7 +221,7 @@ def table1_markdown(agg: dict[str, dict], title: str) -> str:
         f"{agg[a]['solved']}/{agg[a]['trials']}" if a in agg else "-" for a in ALGORITHMS for _ in (0, 1)) + " |")
     rat = ratios(agg)
     lines += ["", "sLRS / LRS: mean motion validations " + _fmt(rat["motion_validations"])
-              + ", mean motion prunes " + _fmt(rat["motion_prunes"]) + ", mean time " + _fmt(rat["time"]) + ".",
+              + " (edge checks), " + _fmt(rat["action_validations"]) + " (actions), mean motion prunes " + _fmt(rat["motion_prunes"]) + ", mean time " + _fmt(rat["time"]) + ".",
               "", "Paper (Markowicz et al., Table I; a different machine and planner library):", "",
               "| Metric | LRS median | LRS mean | sLRS median | sLRS mean |", "|---|---|---|---|---|"]
     for key, label in METRICS:
@@ -245,7 +248,7 @@ def plot_table1(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 4, figsize=(15, 7))
+    fig, axes = plt.subplots(3, 3, figsize=(13, 10))
     keys = METRICS + [("solved", "Solved (share of trials)")]
     for ax, (key, label) in zip(axes.ravel(), keys):
         data = [[float(r[key]) for r in rows if r["algorithm"] == a and (key != "plan_length" or r["solved"])]
@@ -308,20 +311,23 @@ def density_summary(rows: list[dict]) -> list[dict]:
                     **{f"{a}_mean_motion_validations": agg[a]["motion_validations"]["mean"] for a in ALGORITHMS},
                     **{f"{a}_mean_motion_prunes": agg[a]["motion_prunes"]["mean"] for a in ALGORITHMS},
                     **{f"{a}_mean_time_s": agg[a]["total_s"]["mean"] for a in ALGORITHMS},
-                    "ratio_motion_validations": rat["motion_validations"], "ratio_time": rat["time"]})
+                    "ratio_motion_validations": rat["motion_validations"],
+                    "ratio_action_validations": rat["action_validations"], "ratio_time": rat["time"]})
     return out
 
 
 def density_markdown(summary: list[dict], title: str) -> str:
     lines = [f"# {title}", "",
              "| Scene | Objects | Density | Solved LRS / sLRS | Mean motion validations LRS / sLRS | "
-             "sLRS/LRS validations | Mean motion prunes LRS / sLRS | Mean time (s) LRS / sLRS | sLRS/LRS time |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "sLRS/LRS validations | sLRS/LRS actions validated | Mean motion prunes LRS / sLRS | "
+             "Mean time (s) LRS / sLRS | sLRS/LRS time |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for s in summary:
         lines.append(
             f"| {s['scene']} | {s['objects']} | {s['density']:.2f} | {s['lrs_solved']}/{s['trials']} / "
             f"{s['slrs_solved']}/{s['trials']} | {_fmt(s['lrs_mean_motion_validations'])} / "
             f"{_fmt(s['slrs_mean_motion_validations'])} | {_fmt(s['ratio_motion_validations'])} | "
+            f"{_fmt(s['ratio_action_validations'])} | "
             f"{_fmt(s['lrs_mean_motion_prunes'])} / {_fmt(s['slrs_mean_motion_prunes'])} | "
             f"{_fmt(s['lrs_mean_time_s'])} / {_fmt(s['slrs_mean_time_s'])} | {_fmt(s['ratio_time'])} |")
     return "\n".join(lines) + "\n"
