@@ -247,6 +247,8 @@ def _problem(ws: Workspace, args: argparse.Namespace):
     if args.start is not None or args.goal is not None:
         if args.start is None or args.goal is None:
             raise ProblemError("--start and --goal must be given together")
+        if args.objects is not None and args.objects != len(args.start):
+            raise ProblemError(f"--objects {args.objects} does not match the {len(args.start)} --start placements")
         return problem_from_names(ws, args.start, args.goal)
     if args.seed is not None:
         n = args.objects if args.objects is not None else len(ws.scene.object_names) or 3

@@ -242,18 +242,35 @@ class Solver:
     # -- public ----------------------------------------------------------------------------
 
     def events(self) -> Iterator[Event]:
-        """The solver's work, one event at a time; the last event is Solved or Failed."""
+        """The solver's work, one event at a time; the last event is Solved or Failed.
+
+        Time spent by the caller between events (a user stepping in the workbench) does not
+        count against the budget or in the statistics.
+        """
         if self._started:
             raise SlrsError("a Solver runs once; make a new one for another query")
         self._started = True
         self._t0 = time.perf_counter()
         self._deadline = self._t0 + self.budget_s
-        try:
-            yield from self._search()
-        except _Done as d:
-            yield d.event
-        except BudgetExceeded:
-            yield self._failed(NO_PLAN)
+        inner = self._search()
+        while True:
+            try:
+                event = next(inner)
+            except StopIteration:
+                return
+            except _Done as d:
+                yield d.event
+                return
+            except BudgetExceeded:
+                yield self._failed(NO_PLAN)
+                return
+            paused = time.perf_counter()
+            yield event
+            if isinstance(event, (Solved, Failed)):
+                return
+            away = time.perf_counter() - paused
+            self._t0 += away
+            self._deadline += away
 
     def run(self) -> Solved | Failed:
         """Drive the search to the end and return its final event."""

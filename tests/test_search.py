@@ -113,3 +113,16 @@ def test_event_stream_describes_a_consistent_tree(ws, spite, algorithm) -> None:
     assert set(events[-1].plan.node_ids) - validated <= {n.id for n in tree.values() if n.status == "perturbation"}
     assert stats.motion_validations > 0 and stats.roadmap_queries > 0
     assert stats.total_s == pytest.approx(stats.search_s + stats.motion_s, abs=1e-6)
+
+
+def test_time_between_events_does_not_count_against_the_budget(ws) -> None:
+    import time
+
+    problem = problem_from_names(ws, ["r1c2", "r0c2"], ["r0c0", "r0c5"], names=["A", "B"])
+    stream = Solver(ws, problem, "lrs", budget_s=1.0).events()
+    events = []
+    for e in stream:
+        events.append(e)
+        time.sleep(0.15)  # a user stepping slowly: > 1 s in total
+    assert len(events) * 0.15 > 1.0
+    assert isinstance(events[-1], Solved) and events[-1].stats.total_s < 1.0
