@@ -62,20 +62,41 @@ class AABBTree:
             return np.zeros(0, np.int64)
         box = np.asarray(box, dtype=np.float64)
         dt = self.lo.dtype.type
-        q6 = np.concatenate([_round(box[1], dt, down=False), -_round(box[0], dt, down=True)])
-        b6 = self._box6
-        fn = np.zeros(1, dtype=np.int64)
+        # One ulp outwards after the cast: never narrower than the float64 box.
+        q6 = np.nextafter(np.concatenate([box[1], -box[0]]).astype(dt), dt(np.inf))
+        b6, wide, is_leaf = self._box6, self._wide, self._is_leaf
+        fn = np.zeros(1, dtype=np.int32)
         leaves = []
         while len(fn):
             fn = fn[(b6[fn] <= q6).all(axis=1)]
-            ch = self.children[fn]
-            leaf = ch[:, 0] < 0
+            leaf = is_leaf[fn]
             leaves.append(fn[leaf])
-            fn = ch[~leaf].ravel()
+            ch = wide[fn[~leaf]].ravel()
+            fn = ch[ch >= 0]
         ln = np.concatenate(leaves)
         pos, _ = expand_ranges(self.start[ln], self.stop[ln])
-        pos = pos[(self._item6[pos] <= q6).all(axis=1)]
+        pos = pos[(np.take(self._item6, pos, axis=0) <= q6).all(axis=1)]
         return self.order[pos]
+
+    @cached_property
+    def _is_leaf(self) -> np.ndarray:
+        return self.children[:, 0] < 0
+
+    @cached_property
+    def _wide(self) -> np.ndarray:
+        """(K, 4) grandchildren (a leaf child stands for itself; -1 pads): the query descends
+        two binary levels per step, halving the number of numpy rounds."""
+        ch = self.children
+        out = np.full((len(ch), 4), -1, dtype=np.int32)
+        inner = ~self._is_leaf
+        for s in (0, 1):
+            c = np.where(inner, ch[:, s], 0)
+            leaf_child = inner & self._is_leaf[c]
+            deep = inner & ~leaf_child
+            out[leaf_child, 2 * s] = c[leaf_child]
+            out[deep, 2 * s] = ch[c[deep], 0]
+            out[deep, 2 * s + 1] = ch[c[deep], 1]
+        return out
 
     @cached_property
     def _box6(self) -> np.ndarray:

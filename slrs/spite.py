@@ -48,7 +48,9 @@ if TYPE_CHECKING:
 
 VALID, UNKNOWN, INVALID = 0, 1, 2
 
-CHUNK = 4  # samples per tree leaf item: smaller = tighter boxes but more items
+CHUNK = 8  # samples per tree leaf item: smaller = tighter boxes but more items
+SUBSTEPS = 2  # volume samples per roadmap-resolution step: more = thinner inflation, more boxes
+LEAF_SIZE = 16  # tree items per leaf (measured best for chunked swept volumes)
 UNKNOWN_PENALTY = 4.0  # best_path cost of an unknown edge: length * (1 + penalty)
 WORKSPACE_MARGIN = 1.0  # m beyond the swept volumes' bounds where an object centre is still accepted
 PAD = 1e-5  # m added to every half extent: covers float32 storage and rounding
@@ -98,11 +100,12 @@ class Parts:
 def robot_parts(ws: "Workspace") -> Parts:
     """Arm bodies plus the held cylinder, with configuration-independent reach bounds per joint."""
     robot = ws.robot
-    frames = [b.frame for b in robot.bodies]
-    offsets = [b.offset for b in robot.bodies]
-    centres = [b.obb_centre for b in robot.bodies]
-    rots = [b.obb_rot for b in robot.bodies]
-    halves = [b.obb_half for b in robot.bodies]
+    bodies = _uncovered(robot.bodies, ws.checker.held_excluded)
+    frames = [robot.bodies[k].frame for k in bodies]
+    offsets = [robot.bodies[k].offset for k in bodies]
+    centres = [robot.bodies[k].obb_centre for k in bodies]
+    rots = [robot.bodies[k].obb_rot for k in bodies]
+    halves = [robot.bodies[k].obb_half for k in bodies]
     tool = robot.link_index(robot.tool_link)
     cyl = ws.held.cylinder
     frames.append(int(robot.link_frame[tool]))
@@ -124,9 +127,41 @@ def robot_parts(ws: "Workspace") -> Parts:
             # Joint j's axis passes through the origin of frame j+1; the part hangs off frame frames[p].
             chain = link_len[j + 1 : frames[p]].sum() + travel[j + 1 : frames[p]].sum()
             reach[j, p] = chain + local
-    held_ok = np.append(ws.checker.held_excluded, True)
+    held_ok = np.append(ws.checker.held_excluded[bodies], True)
     return Parts(np.array(frames), np.stack(offsets), np.stack(centres), np.stack(rots), np.stack(halves),
                  reach, held_ok)
+
+
+_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+
+
+def _box_inside(inner, outer) -> bool:
+    """Is body `inner`'s box inside body `outer`'s box (both in the frame they hang off)?"""
+    def placed(b):
+        return b.offset[:3, :3] @ b.obb_centre + b.offset[:3, 3], b.offset[:3, :3] @ b.obb_rot
+
+    ci, Ri = placed(inner)
+    co, Ro = placed(outer)
+    corners = ci + (_CORNERS * inner.obb_half) @ Ri.T
+    return bool(np.all(np.abs((corners - co) @ Ro) <= outer.obb_half))
+
+
+def _uncovered(bodies: list, held_excluded: np.ndarray) -> list[int]:
+    """Bodies whose box is not inside the box of another body on the same frame.
+
+    A covered body needs no volumes of its own: the covering box, with its own (larger)
+    inflation, contains everything the covered one sweeps. The cover must be at least as
+    strict about touching a held object; of two identical boxes the first is kept.
+    """
+    keep = []
+    for k, b in enumerate(bodies):
+        covered = any(
+            m != k and o.frame == b.frame and not (held_excluded[m] and not held_excluded[k])
+            and _box_inside(b, o) and (m < k or not _box_inside(o, b))
+            for m, o in enumerate(bodies))
+        if not covered:
+            keep.append(k)
+    return keep
 
 
 def part_obbs(F: np.ndarray, parts: Parts) -> tuple[np.ndarray, np.ndarray]:
@@ -145,27 +180,29 @@ def part_obbs(F: np.ndarray, parts: Parts) -> tuple[np.ndarray, np.ndarray]:
 
 def axis_distances(F: np.ndarray, C: np.ndarray, R: np.ndarray, parts: Parts, axes: np.ndarray,
                    prismatic: np.ndarray) -> np.ndarray:
-    """(N, dof, P): the largest distance of part p's box from joint j's axis at each configuration.
+    """(N, dof, P): a bound on the distance of any point of part p's box from joint j's axis.
 
-    The box contains the part and distance to a line is convex, so a corner attains the
-    maximum. It is 0 where joint j does not move part p, and 1 for slides (which move
-    every point by exactly |dq|).
+    Centre distance plus, per box axis k, h_k times the length of that axis' component
+    perpendicular to the joint axis (the triangle inequality over the box's three half
+    edges). 0 where joint j does not move part p; 1 for slides, which move every point by |dq|.
     """
     N, dof, P = F.shape[0], len(axes), parts.count
-    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
-    corners = C[:, :, None, :] + np.einsum("pnij,kj,pj->pnki", R, signs, parts.obb_half)  # (P, N, 8, 3)
     out = np.zeros((N, dof, P))
     for j in range(dof):
-        moved = parts.frame > j
+        moved = np.nonzero(parts.frame > j)[0]
+        if len(moved) == 0:
+            continue
         if prismatic[j]:
             out[:, j, moved] = 1.0
             continue
         o = F[:, j + 1, :3, 3]
-        z = F[:, j + 1, :3, :3] @ axes[j]
-        v = corners[moved] - o[None, :, None, :]
-        along = np.einsum("pnki,ni->pnk", v, z)
-        d2 = np.einsum("pnki,pnki->pnk", v, v) - along**2
-        out[:, j, moved] = np.sqrt(np.maximum(d2, 0.0)).max(axis=2).T
+        z = F[:, j + 1, :3, :3] @ axes[j]  # (N, 3)
+        v = C[moved] - o  # (m, N, 3)
+        along = (v * z).sum(axis=2)
+        d = np.sqrt(np.maximum((v * v).sum(axis=2) - along**2, 0.0))
+        rz = (R[moved] * z[None, :, :, None]).sum(axis=2)  # (m, N, 3): each box axis . z
+        perp = np.sqrt(np.maximum(1.0 - rz**2, 0.0))
+        out[:, j, moved] = (d + (perp * parts.obb_half[moved][:, None, :]).sum(axis=2)).T
     return out
 
 
@@ -182,6 +219,8 @@ def obbs_meet_box(obb: np.ndarray, box: np.ndarray) -> np.ndarray:
     1-D arrays: the 3 world axes first (the boxes' own AABB test), then the other
     12 only on the boxes that survive. Touching counts as overlap.
     """
+    if len(obb) == 0:
+        return np.zeros(0, bool)
     dt = obb.dtype.type
     bc = ((box[0] + box[1]) / 2.0).astype(dt)
     bh = ((box[1] - box[0]) / 2.0).astype(dt)
@@ -256,10 +295,12 @@ class Volumes:
     tree: AABBTree
     samples: int  # S
     parts: int  # P
+    tree_s: float = 0.0  # time spent building the tree (the rest of a build is the boxes)
 
     def arrays(self) -> dict[str, np.ndarray]:
         d = {k: getattr(self, k) for k in ("obb", "chunk_start", "chunk_stop", "chunk_elem", "held_static")}
         d["shape"] = np.array([self.samples, self.parts])
+        d["tree_s"] = np.array(self.tree_s)
         d.update(self.tree.arrays("tree_"))
         return d
 
@@ -267,17 +308,18 @@ class Volumes:
     def from_arrays(cls, d: dict[str, np.ndarray]) -> "Volumes":
         S, P = (int(x) for x in d["shape"])
         return cls(d["obb"], d["chunk_start"], d["chunk_stop"], d["chunk_elem"],
-                   d["held_static"], AABBTree.from_arrays(d, "tree_"), S, P)
+                   d["held_static"], AABBTree.from_arrays(d, "tree_"), S, P, float(d["tree_s"]))
 
 
-def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no_progress) -> Volumes:
+def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no_progress,
+                  substeps: int = SUBSTEPS) -> Volumes:
     """Inflated per-sample part boxes for every edge and node, their chunks, and the AABB tree over chunks."""
     rm, robot = ws.roadmap, ws.robot
     parts = robot_parts(ws)
     P = parts.count
     E, N = len(rm.edges), len(rm.nodes)
     Qa, Qb = rm.nodes[rm.edges[:, 0]], rm.nodes[rm.edges[:, 1]]
-    steps = edge_steps(Qa, Qb, rm.resolution) if E else np.zeros(0, int)
+    steps = edge_steps(Qa, Qb, rm.resolution / substeps) if E else np.zeros(0, int)
     counts = np.concatenate([steps + 1, np.ones(N, int)])  # samples per element
     S = int(counts.sum())
     elem_first = np.concatenate([[0], np.cumsum(counts)[:-1]])
@@ -307,9 +349,9 @@ def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no
         F = robot.frames(Q)
         C, R = part_obbs(F, parts)
         r = axis_distances(F, C, R, parts, robot.joint_axes, robot.joint_prismatic)  # (n, dof, P)
-        grow = 0.5 * np.einsum("nj,njp->np", dq[owner], r + drift[owner]) + PAD
+        grow = 0.5 * (dq[owner][:, :, None] * (r + drift[owner])).sum(axis=1) + PAD
         H = parts.obb_half[:, None, :] + grow.T[:, :, None]  # (P, n, 3)
-        ext = np.einsum("pnij,pnj->pni", np.abs(R), H)
+        ext = (np.abs(R) * H[:, :, None, :]).sum(axis=3)
         for p in range(P):
             at = slice(p * S + rows.start, p * S + rows.stop)
             obb[at] = pack_obbs(C[p], R[p], H[p])
@@ -330,9 +372,10 @@ def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no
         ilo[p * K:(p + 1) * K] = np.minimum.reduceat(box_lo[p * S:(p + 1) * S], chunk_start, axis=0)
         ihi[p * K:(p + 1) * K] = np.maximum.reduceat(box_hi[p * S:(p + 1) * S], chunk_start, axis=0)
     progress("spite: AABB tree", 0, 1)
-    tree = build_tree(ilo, ihi)
+    t0 = time.perf_counter()
+    tree = build_tree(ilo, ihi, leaf_size=LEAF_SIZE)
     progress("spite: AABB tree", 1, 1)
-    return Volumes(obb, chunk_start, chunk_stop, chunk_elem, held_static, tree, S, P)
+    return Volumes(obb, chunk_start, chunk_stop, chunk_elem, held_static, tree, S, P, time.perf_counter() - t0)
 
 
 def _element_samples(nodes: np.ndarray, edges: np.ndarray, steps: np.ndarray, counts: np.ndarray,
@@ -423,6 +466,7 @@ class Spite:
         self._verified = [np.zeros(n_el, bool), np.zeros(n_el, bool)]
         self._static_invalid_held = np.zeros(n_el, bool)
         self._lengths = rm.lengths
+        self._scratch = np.zeros(2 * (self.E + self.N), bool)  # blocked_by_box's marks, kept all False between calls
         self._cyl = ws.scene.cylinder
         root = np.stack([vol.tree.lo[0], vol.tree.hi[0]]).astype(float) if vol.tree.size else np.zeros((2, 3))
         self.bounds = root + np.array([[-WORKSPACE_MARGIN], [WORKSPACE_MARGIN]])
@@ -434,14 +478,14 @@ class Spite:
 
     @classmethod
     def build(cls, ws: "Workspace", progress: ProgressFn = no_progress, use_cache: bool = True,
-              chunk: int = CHUNK) -> "Spite":
+              chunk: int = CHUNK, substeps: int = SUBSTEPS) -> "Spite":
         """Build (or load from the cache, keyed on the workspace) the swept volumes and the tree."""
         t0 = time.perf_counter()
-        key = cache.make_key(ws.key, _module_digest(), f"chunk={chunk}")
+        key = cache.make_key(ws.key, _module_digest(), f"chunk={chunk}", f"substeps={substeps}")
         data = cache.load("spite", key) if use_cache else None
         if data is not None:
             return cls(ws, Volumes.from_arrays(data), float(data["build_s"]), True)
-        vol = build_volumes(ws, chunk, progress)
+        vol = build_volumes(ws, chunk, progress, substeps)
         build_s = time.perf_counter() - t0
         if use_cache:
             cache.save("spite", key, {**vol.arrays(), "build_s": np.array(build_s)})
@@ -536,19 +580,35 @@ class Spite:
             marks[1][blk.held] = False
 
     def blocked_by_box(self, box: np.ndarray) -> _Blocked:
-        """Elements whose arm boxes, and whose held-cylinder boxes, meet an axis-aligned box (2, 3)."""
+        """Elements whose arm boxes, and whose held-cylinder boxes, meet an axis-aligned box (2, 3).
+
+        Two rounds, because an element blocked by one box needs no more tests: first the
+        middle box of every candidate chunk, then the other boxes of the chunks whose
+        (element, arm-or-held) is still unblocked.
+        """
         vol = self.vol
+        box = np.asarray(box, dtype=float)
         items = vol.tree.query(box)
         K, S, h = len(vol.chunk_elem), vol.samples, vol.parts - 1
         part, ch = items // K, items % K
-        rows, owner = expand_ranges(part * S + vol.chunk_start[ch], part * S + vol.chunk_stop[ch])
-        hit = obbs_meet_box(vol.obb[rows], np.asarray(box, dtype=float))
-        hit_items = np.unique(owner[hit])
-        elems = vol.chunk_elem[ch[hit_items]]
-        is_held = part[hit_items] == h
+        key = vol.chunk_elem[ch] * 2 + (part == h)  # (element, arm 0 / held 1)
+        start, stop = part * S + vol.chunk_start[ch], part * S + vol.chunk_stop[ch]
+        mid = (start + stop - 1) // 2
+        hit1 = obbs_meet_box(np.take(vol.obb, mid, axis=0), box)
+        mark = self._scratch
+        mark[key[hit1]] = True
+        rest = ~mark[key]
+        rows, owner = expand_ranges(start[rest], stop[rest])
+        if len(rows):
+            keep = rows != mid[rest][owner]
+            rows, owner = rows[keep], owner[keep]
+        hit2 = obbs_meet_box(np.take(vol.obb, rows, axis=0), box)
+        mark[key[rest][owner[hit2]]] = True
+        blocked = np.flatnonzero(mark)
+        mark[blocked] = False
         self.stats["candidates"] = int(len(items))
-        self.stats["boxes_tested"] = int(len(rows))
-        return _Blocked(np.unique(elems[~is_held]), np.unique(elems[is_held]))
+        self.stats["boxes_tested"] = int(len(items) + len(rows))
+        return _Blocked(blocked[blocked % 2 == 0] // 2, blocked[blocked % 2 == 1] // 2)
 
     # -- labels ---------------------------------------------------------------------------------
 

@@ -1,0 +1,173 @@
+"""The DRM baseline (Leven & Hutchinson 2002): a voxel map from workspace cells to roadmap elements.
+
+Every cell of a regular grid lists the edges and nodes whose swept volume
+occupies it; an object move voxelises the object's box and blocks everything
+listed in the cells it touches. We voxelise exactly the same inflated
+per-sample boxes SPITE builds (slrs.spite.Volumes), so both are equally
+conservative and the comparison isolates the data structure: a grid lookup
+against SPITE's tree query plus exact box test. A cell is occupied when a
+separating-axis test says the box meets it, so the map is sound; its price is
+that an object blocks whatever shares a cell with it, hence more false unknowns
+as cells grow, and a build cost that grows with the cube of 1/cell size.
+
+Objects can only stand inside the shelf, so the grid covers the shelf's bounds
+(plus a margin) rather than the whole reach of the arm: a choice in DRM's favour.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from slrs.bvh import expand_ranges
+from slrs.errors import SlrsError
+from slrs.progress import ProgressFn, no_progress
+from slrs.spite import Volumes, obbs_overlap
+
+
+class DrmError(SlrsError):
+    """Bad input to the voxel map (bad cell size, unknown or duplicate object, centre outside the grid)."""
+
+
+PAIR_BATCH = 2_000_000  # (box, cell) pairs tested per batch while building
+
+
+@dataclass
+class VoxelMap:
+    """Cells of size `h` from `origin`, `dims` per axis; cell c lists elements elems[start[c]:start[c+1]]."""
+
+    origin: np.ndarray
+    h: float
+    dims: np.ndarray
+    start: np.ndarray  # (cells + 1,) int64
+    elems: np.ndarray  # (nnz,) int32: edge e, or E + node n
+    build_s: float
+
+    @property
+    def cells(self) -> int:
+        return int(np.prod(self.dims))
+
+    def cell_range(self, box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Inclusive integer cell bounds (2, 3) of the cells an axis-aligned box (2, 3) touches, clipped."""
+        lo = np.floor((box[0] - self.origin) / self.h).astype(int)
+        hi = np.floor((box[1] - self.origin) / self.h).astype(int)
+        return np.clip(lo, 0, self.dims - 1), np.clip(hi, 0, self.dims - 1)
+
+    def elements_in(self, box: np.ndarray) -> np.ndarray:
+        """Elements listed in any cell the box touches (unique, sorted)."""
+        lo, hi = self.cell_range(box)
+        ix = [np.arange(lo[a], hi[a] + 1) for a in range(3)]
+        cells = ((ix[0][:, None, None] * self.dims[1] + ix[1][None, :, None]) * self.dims[2]
+                 + ix[2][None, None, :]).ravel()
+        pos, _ = expand_ranges(self.start[cells], self.start[cells + 1])
+        return np.unique(self.elems[pos])
+
+
+def build_voxel_map(vol: Volumes, region: np.ndarray, h: float, progress: ProgressFn = no_progress) -> VoxelMap:
+    """Voxelise the arm boxes of `vol` (not the held cylinder's) over `region` (2, 3) at cell size h."""
+    if not (np.isfinite(h) and h > 0):
+        raise DrmError(f"voxel size must be a positive number of metres, got {h!r}")
+    t0 = time.perf_counter()
+    region = np.asarray(region, dtype=float)
+    dims = np.maximum(1, np.ceil((region[1] - region[0]) / h - 1e-9).astype(int))
+    origin = region[0]
+    S, P = vol.samples, vol.parts
+    arm = vol.obb[: (P - 1) * S]
+    sample_elem = np.repeat(vol.chunk_elem, vol.chunk_stop - vol.chunk_start)  # element of each sample
+    C = arm[:, :3].astype(float)
+    R = arm[:, 3:12].reshape(-1, 3, 3).astype(float)
+    H = arm[:, 12:15].astype(float)
+    ext = np.einsum("nij,nj->ni", np.abs(R), H)
+    lo = np.floor((C - ext - origin) / h).astype(np.int64)
+    hi = np.floor((C + ext - origin) / h).astype(np.int64)
+    inside = np.all((hi >= 0) & (lo < dims), axis=1)
+    box_ids = np.nonzero(inside)[0]
+    lo, hi = np.clip(lo[inside], 0, dims - 1), np.clip(hi[inside], 0, dims - 1)
+    span = hi - lo + 1
+    n_cells = span.prod(axis=1)
+    pairs_cell, pairs_elem = [], []
+    # Batches of boxes whose candidate cells add up to about PAIR_BATCH.
+    cuts = np.searchsorted(np.cumsum(n_cells), np.arange(PAIR_BATCH, n_cells.sum() + PAIR_BATCH, PAIR_BATCH)) + 1
+    bounds = np.unique(np.clip(np.concatenate([[0], cuts, [len(box_ids)]]), 0, len(box_ids)))
+    half_cell = np.full(3, h / 2.0)
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        sl = slice(a, b)
+        k, owner = expand_ranges(np.zeros(b - a, np.int64), n_cells[sl])
+        sp = span[sl][owner]
+        off = np.stack([k // (sp[:, 1] * sp[:, 2]), (k // sp[:, 2]) % sp[:, 1], k % sp[:, 2]], axis=1)
+        ijk = lo[sl][owner] + off
+        ids = box_ids[sl][owner]
+        centre = origin + (ijk + 0.5) * h
+        n = len(ids)
+        hit = obbs_overlap(C[ids], R[ids], H[ids], centre, np.broadcast_to(np.eye(3), (n, 3, 3)),
+                           np.broadcast_to(half_cell, (n, 3)))
+        cell = (ijk[hit, 0] * dims[1] + ijk[hit, 1]) * dims[2] + ijk[hit, 2]
+        key = np.unique(cell * (len(vol.held_static) + 1) + sample_elem[ids[hit] % S])
+        pairs_cell.append(key // (len(vol.held_static) + 1))
+        pairs_elem.append(key % (len(vol.held_static) + 1))
+        progress(f"drm {h * 100:g} cm: voxelise", int(b), len(box_ids))
+    cell = np.concatenate(pairs_cell) if pairs_cell else np.zeros(0, np.int64)
+    elem = np.concatenate(pairs_elem) if pairs_elem else np.zeros(0, np.int64)
+    order = np.lexsort((elem, cell))
+    cell, elem = cell[order], elem[order]
+    keep = np.ones(len(cell), bool)
+    keep[1:] = (cell[1:] != cell[:-1]) | (elem[1:] != elem[:-1])
+    cell, elem = cell[keep], elem[keep]
+    start = np.searchsorted(cell, np.arange(int(dims.prod()) + 1)).astype(np.int64)
+    return VoxelMap(origin, float(h), dims, start, elem.astype(np.int32), time.perf_counter() - t0)
+
+
+class Drm:
+    """Dynamic roadmap labels from a voxel map: the same object interface as slrs.spite.Spite (empty arm only)."""
+
+    def __init__(self, vmap: VoxelMap, n_edges: int, n_nodes: int, cylinder) -> None:
+        self.vmap = vmap
+        self.E, self.N = n_edges, n_nodes
+        self._cyl = cylinder
+        self._count = np.zeros(n_edges + n_nodes, np.int32)
+        self._blocked: dict[str, np.ndarray] = {}
+        self._objects: dict[str, np.ndarray] = {}
+        self.stats = {"updates": 0, "cells": vmap.cells, "entries": len(vmap.elems), "build_s": vmap.build_s}
+
+    def _centre(self, name: str, centre: np.ndarray) -> np.ndarray:
+        c = np.asarray(centre, dtype=float)
+        if c.shape != (3,) or not np.all(np.isfinite(c)):
+            raise DrmError(f"object {name!r}: centre must be 3 finite numbers, got {centre!r}")
+        box = self._cyl.aabb_at(c)
+        top = self.vmap.origin + self.vmap.dims * self.vmap.h
+        if np.any(box[0] < self.vmap.origin) or np.any(box[1] > top):
+            raise DrmError(f"object {name!r}: centre {np.round(c, 3).tolist()} is outside the voxel grid "
+                           f"{np.round([self.vmap.origin, top], 3).tolist()}")
+        return c
+
+    def add(self, name: str, centre: np.ndarray) -> None:
+        if name in self._objects:
+            raise DrmError(f"object {name!r} already exists; use update() to move it")
+        c = self._centre(name, centre)
+        self._place(name, c)
+
+    def update(self, name: str, centre: np.ndarray) -> None:
+        if name not in self._objects:
+            raise DrmError(f"no object named {name!r}")
+        c = self._centre(name, centre)
+        self._count[self._blocked.pop(name)] -= 1
+        self._place(name, c)
+
+    def remove(self, name: str) -> None:
+        if name not in self._objects:
+            raise DrmError(f"no object named {name!r}")
+        self._count[self._blocked.pop(name)] -= 1
+        del self._objects[name]
+
+    def _place(self, name: str, c: np.ndarray) -> None:
+        blk = self.vmap.elements_in(self._cyl.aabb_at(c))
+        self._count[blk] += 1
+        self._blocked[name] = blk
+        self._objects[name] = c
+        self.stats["updates"] += 1
+
+    def edge_blocked(self) -> np.ndarray:
+        """(E,) bool: edges listed in a cell some object touches (DRM's 'unknown')."""
+        return self._count[: self.E] > 0
