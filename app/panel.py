@@ -109,6 +109,8 @@ class Panel:
         self.free = gui.add_checkbox("Free placement", False, hint="Drop objects anywhere instead of snapping to the grid")
         self.goal_mode = gui.add_checkbox("Click sets goal", False,
                                           hint="Clicking a placement marker makes it the selected object's goal")
+        self.detailed = gui.add_checkbox("Detailed robot", False,
+                                         hint="The URDF's visual meshes (slow without a GPU) instead of its collision meshes")
         with gui.add_folder("Objects"):
             self.add_obj = gui.add_button("Add object", icon=viser.Icon.PLUS)
             self.remove_obj = gui.add_button("Remove selected", icon=viser.Icon.TRASH, color="red")
@@ -148,6 +150,10 @@ class Panel:
         def _(event: viser.GuiEvent) -> None:
             if b.selected is not None:
                 b.set_goal(b.selected, None)
+
+        @self.detailed.on_update
+        def _(_: viser.GuiEvent) -> None:
+            b.scene_view.set_detailed_robot(self.detailed.value)
 
         @self.goal_mode.on_update
         def _(_: viser.GuiEvent) -> None:

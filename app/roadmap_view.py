@@ -62,11 +62,11 @@ class RoadmapView:
         for label, rgb in LABEL_COLORS.items():
             self._palette[np.uint8(label % 256)] = rgb
         # Created empty: the first `set_labels` sends only the segments that are shown.
+        one = np.zeros((1, 2, 3), np.float32)
         self.edges = server.scene.add_line_segments(
-            "/roadmap/edges", np.zeros((1, 2, 3), np.float32), LABEL_COLORS[UNKNOWN],
-            thickness=1.2, thickness_units="screen", visible=False)
+            "/roadmap/edges", one, np.zeros((1, 2, 3), np.uint8), thickness=1.2, thickness_units="screen", visible=False)
         self.best = server.scene.add_line_segments(
-            "/roadmap/best", np.zeros((1, 2, 3), np.float32), BEST_PATH_COLOR,
+            "/roadmap/best", one, np.tile(np.array(BEST_PATH_COLOR, np.uint8), (1, 2, 1)),
             thickness=5.0, thickness_units="screen", visible=False)
         self.best_shown = True
         self.has_path = False

@@ -20,6 +20,7 @@ from slrs.workspace import Workspace
 
 SHELF_COLOR = (196, 170, 130)
 MARKER_COLOR = (120, 120, 130)
+ROBOT_COLOR = (0.68, 0.71, 0.76)
 MARKER_GOAL_COLOR = (250, 250, 250)
 NAMED_COLORS: dict[str, tuple[int, int, int]] = {
     "red": (220, 50, 47), "green": (60, 170, 70), "blue": (38, 110, 210), "orange": (240, 140, 20),
@@ -34,8 +35,10 @@ def object_colors(ws: Workspace, names: list[str]) -> dict[str, tuple[int, int, 
     return {n: given.get(n, NAMED_COLORS.get(n, palette[i % len(palette)])) for i, n in enumerate(names)}
 
 
-def _load_urdf(path: Path) -> yourdfpy.URDF:
-    return yourdfpy.URDF.load(str(path), filename_handler=lambda fname: str(resolve_uri(fname, path.parent)))
+def _load_urdf(path: Path, collision: bool) -> yourdfpy.URDF:
+    return yourdfpy.URDF.load(str(path), filename_handler=lambda fname: str(resolve_uri(fname, path.parent)),
+                              load_meshes=not collision, build_scene_graph=not collision,
+                              load_collision_meshes=collision, build_collision_scene_graph=collision)
 
 
 def _disc(radius: float, segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
@@ -88,8 +91,24 @@ class SceneView:
         robot = self.ws.robot
         self.robot_root = self.server.scene.add_frame(
             "/robot", show_axes=False, position=robot.base_pose[:3, 3], wxyz=matrix_to_wxyz(robot.base_pose[:3, :3]))
-        self.urdf = ViserUrdf(self.server, _load_urdf(Path(robot.urdf_path)), root_node_name="/robot")
-        self.set_robot(self.ws.home)
+        self.urdf: ViserUrdf | None = None
+        self.robot_q = np.asarray(self.ws.home, dtype=float).copy()
+        self.set_detailed_robot(False)
+
+    def set_detailed_robot(self, detailed: bool) -> None:
+        """Draw the robot with the URDF's visual meshes (detailed) or its collision meshes (what the checks use).
+
+        The visual meshes (~100k triangles) render ~40x slower than the collision meshes (~5k) in software
+        WebGL, so the light ones are the default. viser's ViserUrdf poses only one of the two sets, so
+        switching rebuilds it.
+        """
+        if self.urdf is not None:
+            self.urdf.remove()
+        path = Path(self.ws.robot.urdf_path)
+        self.urdf = ViserUrdf(self.server, _load_urdf(path, collision=not detailed), root_node_name="/robot",
+                              load_meshes=detailed, load_collision_meshes=not detailed,
+                              collision_mesh_color_override=None if detailed else ROBOT_COLOR)
+        self.set_robot(self.robot_q)
 
     def set_robot(self, q: np.ndarray) -> None:
         """Pose the robot at joint configuration `q` (in `ws.robot.joint_names` order)."""

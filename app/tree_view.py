@@ -117,8 +117,11 @@ class TreeView:
                 seg = np.stack([pos[[a for a, _ in links]], pos[[b for _, b in links]]], axis=1).astype(np.float32)
                 if self._links is not None:
                     self._links.remove()
+                # Per-segment colours, never one colour: in viser 1.1.1's client a single-colour line node
+                # turned every other line node's colours grey.
                 self._links = self.server.scene.add_line_segments(
-                    "/tree/links", seg, LINK_COLOR, thickness=1.5, thickness_units="screen")
+                    "/tree/links", seg, np.tile(np.array(LINK_COLOR, np.uint8), (len(seg), 2, 1)),
+                    thickness=1.5, thickness_units="screen")
 
     def _clicked(self, event: viser.SceneNodePointerEvent) -> None:
         i = event.instance_index

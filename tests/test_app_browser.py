@@ -1,0 +1,114 @@
+"""The workbench in a real headless Chromium: it loads, a mouse drag of a cylinder recolours edges, Step grows the tree.
+
+Screenshots go to test-artifacts/ (workbench_loaded, workbench_after_drag, workbench_tree).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+import viser
+from playwright.sync_api import Page
+
+from slrs.spite import Spite
+from slrs.workspace import load_workspace
+from slrs_app.panel import Panel
+from slrs_app.workbench import Workbench
+from tests.browser import drag, hide_toasts, project_to_screen, screenshot, wait_for_node
+
+pytestmark = pytest.mark.browser
+
+GIZMO_SCALE = 0.12  # SceneView's transform-control size: arrow length in world units
+SCENE_NODES = ("/shelf/board", "/robot", "/roadmap/edges", "/objects/red/body", "/goals/red", "/placements")
+
+# A cheap fingerprint of a node's props as the page holds them (changes when new arrays arrive).
+PROPS_SUM_JS = """([name, key]) => {
+  const s = window.__viserSceneTree.getState()[name];
+  if (!s) return null;
+  const a = s.message.props[key];
+  let t = a.length;
+  for (let i = 0; i < a.length; i += 7) t += a[i] * ((i % 13) + 1);
+  return t;
+}"""
+
+
+@pytest.fixture(scope="module")
+def panel() -> Iterator[Panel]:
+    ws = load_workspace()
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        yield Panel(Workbench(server, ws, Spite.build(ws)))
+    finally:
+        server.stop()
+
+
+def open_workbench(page_for: Callable[[viser.ViserServer], Page], panel: Panel) -> Page:
+    page = page_for(panel.bench.server)
+    for name in SCENE_NODES:
+        wait_for_node(page, name, timeout_s=60.0)
+    hide_toasts(page)
+    return page
+
+
+def wait_until(cond: Callable[[], bool], timeout_s: float = 15.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.05)
+    return cond()
+
+
+def test_page_loads_and_shows_the_scene(page_for: Callable[[viser.ViserServer], Page], panel: Panel) -> None:
+    page = open_workbench(page_for, panel)
+    # The page holds the edges SPITE does not call valid, exactly as the server sent them.
+    n_floats = page.evaluate("() => window.__viserSceneTree.getState()['/roadmap/edges'].message.props.points.length")
+    assert n_floats == np.asarray(panel.bench.roadmap_view.edges.points).size > 0
+    assert page.get_by_role("tab", name="Solver").is_visible()
+    png = screenshot(page, "workbench_loaded")
+    assert png.stat().st_size > 30_000, "screenshot suspiciously small (blank canvas?)"
+
+
+def test_mouse_drag_of_a_cylinder_recolours_edges(page_for: Callable[[viser.ViserServer], Page], panel: Panel) -> None:
+    bench = panel.bench
+    page = open_workbench(page_for, panel)
+    name = "red"
+    start_place = bench.layout.placement_of[name]
+    c = bench.layout.centres[name].copy()
+    before_server = np.asarray(bench.roadmap_view.edges.points).copy()
+    before_page = page.evaluate(PROPS_SUM_JS, ["/roadmap/edges", "points"])
+    # Grab the gizmo's +y arrow near its tip and pull it 0.1 m further along y (one placement over).
+    grab = c + [0.0, 0.8 * GIZMO_SCALE, 0.0]
+    drag(page, project_to_screen(page, grab), project_to_screen(page, grab + [0.0, 0.1, 0.0]), steps=25)
+    assert wait_until(lambda: bench.layout.placement_of[name] not in (None, start_place)), \
+        f"the drop never arrived: {name} still at {bench.layout.centres[name]}"
+    assert bench.drag_worker.wait_idle(10.0)
+    moved = bench.layout.centres[name]
+    assert moved[1] > c[1] + 0.05 and abs(moved[0] - c[0]) < 1e-9, moved
+    after_server = np.asarray(bench.roadmap_view.edges.points)
+    assert after_server.shape != before_server.shape or not np.array_equal(after_server, before_server)
+    # ... and the page received them.
+    page.wait_for_function(f"(a) => ({PROPS_SUM_JS})(a) !== {before_page}", arg=["/roadmap/edges", "points"],
+                           timeout=15_000)
+    pos = page.evaluate(f"() => window.__viserMutable.nodeRefFromName['/objects/{name}'].position.toArray()")
+    np.testing.assert_allclose(pos, moved, atol=1e-6)
+    screenshot(page, "workbench_after_drag")
+
+
+def test_step_button_grows_the_tree(page_for: Callable[[viser.ViserServer], Page], panel: Panel) -> None:
+    page = open_workbench(page_for, panel)
+    page.get_by_role("tab", name="Solver").click()
+    step = page.get_by_role("button", name="Step", exact=True)
+    counts = []
+    for _ in range(3):
+        step.click()
+        n = len(panel.bench.tree_view.nodes)
+        page.wait_for_function(
+            "(n) => { const s = window.__viserSceneTree.getState()['/tree/nodes'];"
+            " return s != null && s.message.props.batched_positions.length === 3 * n; }", arg=n, timeout=15_000)
+        counts.append(n)
+    assert counts[0] >= 1 and counts[-1] > counts[0], counts
+    screenshot(page, "workbench_tree")
