@@ -1,0 +1,309 @@
+"""SPITE's contract: an edge labelled VALID never collides, checked by an independent dense fcl check.
+
+The reference here builds its own fcl objects from the URDF collision meshes
+(robot.bodies[k].mesh), object cylinders and shelf boxes; it shares nothing
+with slrs.collision. Poses come from slrs FK, which tests/test_robot.py checks
+against yourdfpy.
+"""
+
+from __future__ import annotations
+
+import fcl
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from slrs.collision import interpolate
+from slrs.geometry import obb_overlaps_aabb
+from slrs.spite import INVALID, UNKNOWN, VALID, Spite, SpiteError, obbs_meet_box, obbs_overlap, pack_obbs
+from slrs.workspace import load_workspace
+
+
+@pytest.fixture(scope="module")
+def ws():
+    return load_workspace()
+
+
+@pytest.fixture(scope="module")
+def sp(ws):
+    return Spite.build(ws)
+
+
+class DenseReference:
+    """Exact collision checks with fcl objects made here, sampled at resolution/4."""
+
+    def __init__(self, ws) -> None:
+        self.ws = ws
+        self.robot = ws.robot
+        self.bodies = []
+        self.radius = []  # bounding-sphere radius of each mesh about its link origin, for a cheap prefilter
+        for b in ws.robot.bodies:
+            m = fcl.BVHModel()
+            m.beginModel(len(b.mesh.vertices), len(b.mesh.faces))
+            m.addSubModel(np.asarray(b.mesh.vertices, float), np.asarray(b.mesh.faces, np.int32))
+            m.endModel()
+            self.bodies.append(fcl.CollisionObject(m))
+            self.radius.append(float(np.linalg.norm(b.mesh.vertices, axis=1).max()))
+        self.radius = np.array(self.radius)
+        cyl = ws.scene.cylinder
+        self.obj_r = float(np.hypot(cyl.radius, cyl.height / 2))
+        self.cyl = cyl
+        hc = ws.held.cylinder
+        self.held = fcl.CollisionObject(fcl.Cylinder(hc.radius, hc.height))
+        self.held_r = float(np.hypot(hc.radius, hc.height / 2))
+        self.shelf = []
+        for box in ws.scene.shelf_boxes:
+            o = fcl.CollisionObject(fcl.Box(*box.size))
+            o.setTransform(fcl.Transform(box.pose[:3, :3], box.pose[:3, 3]))
+            self.shelf.append((o, box.pose[:3, 3], float(np.linalg.norm(box.half))))
+        self.gripper = np.array([b.link in (ws.scene.spec.robot.gripper_links or []) for b in ws.robot.bodies])
+        if not self.gripper.any():
+            last = max(b.frame for b in ws.robot.bodies)
+            self.gripper = np.array([b.frame == last for b in ws.robot.bodies])
+
+    @staticmethod
+    def _hit(a: fcl.CollisionObject, b: fcl.CollisionObject) -> bool:
+        return fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+
+    def edge_collides(self, qa: np.ndarray, qb: np.ndarray, centres: np.ndarray, held: bool) -> bool:
+        """Arm vs objects; if held, also the held cylinder vs objects, shelf and non-gripper links.
+        (Arm vs shelf and arm vs arm are the roadmap's guarantee, not SPITE's.)"""
+        Q = interpolate(qa, qb, self.ws.roadmap.resolution / 4.0)
+        T = self.robot.body_poses(Q)
+        objs = []
+        for c in centres:
+            o = fcl.CollisionObject(fcl.Cylinder(self.cyl.radius, self.cyl.height))
+            o.setTransform(fcl.Transform(np.asarray(c, float)))
+            objs.append((o, np.asarray(c, float)))
+        HT = self.robot.tool_pose(Q) @ self.ws.held.tool_T_object if held else None
+        for i in range(len(Q)):
+            for k, body in enumerate(self.bodies):
+                p = T[i, k, :3, 3]
+                near = [o for o, c in objs if np.linalg.norm(p - c) <= self.radius[k] + self.obj_r]
+                if near:
+                    body.setTransform(fcl.Transform(T[i, k, :3, :3], p))
+                    if any(self._hit(body, o) for o in near):
+                        return True
+            if held:
+                hp = HT[i, :3, 3]
+                self.held.setTransform(fcl.Transform(HT[i, :3, :3], hp))
+                others = [o for o, c in objs if np.linalg.norm(hp - c) <= self.held_r + self.obj_r]
+                others += [o for o, c, r in self.shelf if np.linalg.norm(hp - c) <= self.held_r + r]
+                if any(self._hit(self.held, o) for o in others):
+                    return True
+                for k in np.nonzero(~self.gripper)[0]:
+                    if np.linalg.norm(T[i, k, :3, 3] - hp) <= self.radius[k] + self.held_r:
+                        self.bodies[k].setTransform(fcl.Transform(T[i, k, :3, :3], T[i, k, :3, 3]))
+                        if self._hit(self.bodies[k], self.held):
+                            return True
+        return False
+
+
+@pytest.fixture(scope="module")
+def ref(ws):
+    return DenseReference(ws)
+
+
+def _near_edges(ws, edges: np.ndarray, centres: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Half the edges whose endpoint tool positions come closest to an object, half random (all distinct)."""
+    if len(edges) <= n:
+        return edges
+    rm = ws.roadmap
+    tip = ws.robot.tool_pose(rm.nodes)[:, :3, 3]
+    d = np.linalg.norm(tip[rm.edges[edges]][:, :, None, :] - centres[None, None], axis=-1).min(axis=(1, 2))
+    close = edges[np.argsort(d)[: n // 2]]
+    rest = np.setdiff1d(edges, close)
+    return np.concatenate([close, rng.choice(rest, n - len(close), replace=False)])
+
+
+poses = st.lists(st.tuples(st.integers(0, 15), st.floats(-0.04, 0.04), st.floats(-0.04, 0.04),
+                           st.floats(0.0, 0.05)), min_size=1, max_size=4)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(poses=poses, held=st.booleans(), seed=st.integers(0, 2**31 - 1))
+def test_valid_edges_are_collision_free_under_a_dense_independent_check(ws, sp, ref, poses, held, seed):
+    base = ws.scene.object_centres()
+    centres = np.stack([base[p % len(base)] + [dx, dy, dz] for p, dx, dy, dz in poses])
+    sp.set_arrangement({f"o{i}": c for i, c in enumerate(centres)})
+    lab = sp.edge_labels(held)
+    valid = np.nonzero(lab == VALID)[0]
+    rng = np.random.default_rng(seed)
+    sample = _near_edges(ws, valid, centres, 24, rng)
+    rm = ws.roadmap
+    bad = [int(e) for e in sample if ref.edge_collides(rm.nodes[rm.edges[e, 0]], rm.nodes[rm.edges[e, 1]], centres, held)]
+    assert bad == [], f"edges labelled VALID collide: {bad} (objects {centres.tolist()}, held={held})"
+    # Not vacuous: something near the objects is unknown.
+    assert (lab == UNKNOWN).any()
+
+
+def test_swept_boxes_contain_every_mesh_vertex_between_samples(ws, sp):
+    """The inflation bound itself: at 8 points per volume step, every (sub-sampled) vertex of every body
+    lies in a box of its frame at the nearest volume sample."""
+    vol = sp.vol
+    rm = ws.roadmap
+    rng = np.random.default_rng(3)
+    edges = rng.choice(len(rm.edges), 30, replace=False)
+    S = vol.samples
+    starts = {}
+    for k, e in zip(vol.chunk_start, vol.chunk_elem):
+        starts.setdefault(int(e), int(k))
+    from slrs.spite import robot_parts
+
+    parts = robot_parts(ws)
+    for e in edges:
+        qa, qb = rm.nodes[rm.edges[e, 0]], rm.nodes[rm.edges[e, 1]]
+        s0 = starts[int(e)]
+        n_samples = int(vol.chunk_stop[vol.chunk_elem == e].max() - s0)
+        t = np.linspace(0.0, 1.0, 8 * (n_samples - 1) + 1)
+        Q = qa + t[:, None] * (qb - qa)
+        T = ws.robot.body_poses(Q)
+        nearest = s0 + np.rint(t * (n_samples - 1)).astype(int)
+        for k, body in enumerate(ws.robot.bodies):
+            verts = body.mesh.vertices[:: max(1, len(body.mesh.vertices) // 60)]
+            W = np.einsum("nij,vj->nvi", T[:, k, :3, :3], verts) + T[:, k, None, :3, 3]
+            same = np.nonzero(parts.frame[:-1] == body.frame)[0]
+            inside = np.zeros(W.shape[:2], bool)
+            for p in same:
+                X = vol.obb[p * S + nearest].astype(float)
+                c, R, h = X[:, :3], X[:, 3:12].reshape(-1, 3, 3), X[:, 12:15]
+                local = np.einsum("nij,nvi->nvj", R, W - c[:, None])
+                inside |= np.all(np.abs(local) <= h[:, None] + 1e-7, axis=2)
+            assert inside.all(), f"edge {e}, body {body.link}: {np.sum(~inside)} vertex positions outside the boxes"
+        # The held cylinder: points on its rims and axis, in its frame, then carried by the tool.
+        cyl = ws.held.cylinder
+        a = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+        rim = np.concatenate([np.stack([cyl.radius * np.cos(a), cyl.radius * np.sin(a), np.full(16, z)], 1)
+                              for z in (-cyl.height / 2, 0.0, cyl.height / 2)])
+        H = ws.robot.tool_pose(Q) @ ws.held.tool_T_object
+        W = np.einsum("nij,vj->nvi", H[:, :3, :3], rim) + H[:, None, :3, 3]
+        X = vol.obb[(parts.count - 1) * S + nearest].astype(float)
+        local = np.einsum("nij,nvi->nvj", X[:, 3:12].reshape(-1, 3, 3), W - X[:, None, :3])
+        assert np.all(np.abs(local) <= X[:, None, 12:15] + 1e-7), f"edge {e}: held cylinder outside its boxes"
+
+
+def _random_boxes(rng, n):
+    from scipy.spatial.transform import Rotation
+
+    c = rng.uniform(-0.3, 0.3, (n, 3))
+    R = Rotation.random(n, random_state=int(rng.integers(1 << 30))).as_matrix()
+    h = rng.uniform(0.005, 0.2, (n, 3))
+    return c, R, h
+
+
+def _fcl_box(c, R, h):
+    o = fcl.CollisionObject(fcl.Box(*(2 * h)))
+    o.setTransform(fcl.Transform(R, c))
+    return o
+
+
+def test_box_tests_agree_with_fcl():
+    rng = np.random.default_rng(0)
+    c, R, h = _random_boxes(rng, 400)
+    lo = rng.uniform(-0.15, 0.0, 3)
+    box = np.stack([lo, lo + rng.uniform(0.02, 0.2, 3)])
+    ref = np.array([fcl.collide(_fcl_box(c[i], R[i], h[i]), _fcl_box((box[0] + box[1]) / 2, np.eye(3), (box[1] - box[0]) / 2),
+                                fcl.CollisionRequest(), fcl.CollisionResult()) > 0 for i in range(len(c))])
+    assert 0.1 < ref.mean() < 0.9
+    got = obbs_meet_box(pack_obbs(c, R, h, np.float64), box)
+    assert np.array_equal(got, ref)
+    assert np.array_equal(obb_overlaps_aabb(c, R, h, box), ref)
+    c2, R2, h2 = _random_boxes(rng, 400)
+    ref2 = np.array([fcl.collide(_fcl_box(c[i], R[i], h[i]), _fcl_box(c2[i], R2[i], h2[i]), fcl.CollisionRequest(),
+                                 fcl.CollisionResult()) > 0 for i in range(len(c))])
+    assert np.array_equal(obbs_overlap(c, R, h, c2, R2, h2), ref2)
+
+
+def test_moving_an_object_away_restores_the_labels(ws, sp):
+    base = ws.scene.object_centres()
+    sp.set_arrangement({})
+    assert np.all(sp.edge_labels() == VALID)
+    empty_held = sp.edge_labels(held=True).copy()
+    sp.add("a", base[3])
+    blocked = sp.edge_labels() == UNKNOWN
+    assert blocked.any()
+    sp.add("b", base[9])
+    sp.update("a", base[14])
+    sp.update("a", base[3])
+    sp.remove("b")
+    assert np.array_equal(sp.edge_labels() == UNKNOWN, blocked)
+    sp.remove("a")
+    assert np.all(sp.edge_labels() == VALID) and np.all(sp.node_labels() == VALID)
+    assert np.array_equal(sp.edge_labels(held=True), empty_held)
+
+
+def test_labels_do_not_depend_on_the_order_of_moves(ws, sp):
+    base = ws.scene.object_centres()
+    sp.set_arrangement({"x": base[0], "y": base[5], "z": base[10]})
+    sp.update("x", base[7])
+    sp.update("z", base[1])
+    a = sp.edge_labels(), sp.node_labels(True)
+    fresh = Spite(ws, sp.vol, 0.0, True)
+    fresh.set_arrangement({"z": base[1], "x": base[7], "y": base[5]})
+    assert np.array_equal(fresh.edge_labels(), a[0]) and np.array_equal(fresh.node_labels(True), a[1])
+
+
+def test_semi_lazy_validation_marks_invalid_and_clears_it_when_the_object_moves(ws, sp, ref):
+    """Known answer from the grasp tables: an object at p blocks the approach edge of grasp g."""
+    rm, gs = ws.roadmap, ws.grasps
+    base = ws.scene.object_centres()
+    g, p = (int(x[0]) for x in np.nonzero(gs.pick_blockers))
+    pre, grasp = int(rm.pregrasp_node[g]), int(rm.grasp_node[g])
+    e = rm.edge_of(pre, grasp)
+    assert ref.edge_collides(rm.nodes[pre], rm.nodes[grasp], base[p][None], False)
+    sp.set_arrangement({"blocker": base[p]})
+    assert sp.edge_labels()[e] == UNKNOWN
+    res = sp.validate_path(pre, grasp)
+    assert res.exact_checks >= 1 and res.searches >= 2
+    assert sp.edge_labels()[e] == INVALID
+    if res.nodes is not None:
+        assert res.nodes[0] == pre and res.nodes[-1] == grasp
+        for u, v in zip(res.nodes[:-1], res.nodes[1:]):
+            assert not ref.edge_collides(rm.nodes[u], rm.nodes[v], base[p][None], False)
+    assert sp.best_path(pre, grasp) is None or e not in sp.best_path(pre, grasp).edges
+    far = int(np.argmax(np.linalg.norm(base - base[p], axis=1)))
+    sp.update("blocker", base[far])
+    assert sp.edge_labels()[e] != INVALID
+
+
+def test_best_path_prefers_valid_edges_and_reports_the_ratio(ws, sp):
+    rm = ws.roadmap
+    base = ws.scene.object_centres()
+    sp.set_arrangement({"a": base[2], "b": base[8]})
+    a, b = int(rm.home_node), int(rm.pregrasp_node[len(rm.pregrasp_node) // 2])
+    est = sp.best_path(a, b)
+    assert est is not None and est.nodes[0] == a and est.nodes[-1] == b
+    lab = sp.edge_labels()
+    assert np.array_equal(est.labels, lab[est.edges])
+    assert est.likelihood == pytest.approx(np.mean(lab[est.edges] == VALID))
+    assert [rm.edge_of(u, v) for u, v in zip(est.nodes[:-1], est.nodes[1:])] == est.edges
+    same = sp.best_path(a, a)
+    assert same.nodes == [a] and same.edges == [] and same.likelihood == 1.0
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda s: s.update("ghost", np.zeros(3)), "no object named 'ghost'"),
+    (lambda s: s.remove("ghost"), "no object named 'ghost'"),
+    (lambda s: s.add("a", np.array([0.5, 0.0, 0.3])), "already exists"),
+    (lambda s: s.update("a", np.array([np.nan, 0.0, 0.3])), "not finite"),
+    (lambda s: s.add("c", np.array([0.5, np.inf, 0.3])), "not finite"),
+    (lambda s: s.update("a", np.array([50.0, 0.0, 0.3])), "far outside the workspace"),
+    (lambda s: s.update("a", np.zeros(2)), r"shape \(3,\)"),
+    (lambda s: s.set_arrangement({"a": np.array([0.5, 0.0, 0.3]), "b": np.array([0.0, 0.0, -40.0])}), "far outside"),
+    (lambda s: s.best_path(0, 10**7), "not a roadmap node"),
+])
+def test_bad_input_raises_and_leaves_labels_unchanged(ws, sp, call, match):
+    base = ws.scene.object_centres()
+    sp.set_arrangement({"a": base[6]})
+    before = sp.edge_labels().copy(), sp.edge_labels(True).copy(), sp.objects
+    with pytest.raises(SpiteError, match=match):
+        call(sp)
+    assert np.array_equal(sp.edge_labels(), before[0]) and np.array_equal(sp.edge_labels(True), before[1])
+    assert sp.objects.keys() == before[2].keys() and np.array_equal(sp.objects["a"], before[2]["a"])
+
+
+def test_build_is_cached_on_the_workspace_key(ws, sp):
+    again = Spite.build(ws)
+    assert again.cached
+    assert np.array_equal(again.vol.obb, sp.vol.obb)
