@@ -467,6 +467,13 @@ class Spite:
         self._static_invalid_held = np.zeros(n_el, bool)
         self._lengths = rm.lengths
         self._scratch = np.zeros(2 * (self.E + self.N), bool)  # blocked_by_box's marks, kept all False between calls
+        # Search graph: the CSR structure is fixed, each search only rewrites the weights.
+        e = rm.edges
+        both = np.concatenate([np.arange(self.E), np.arange(self.E)])
+        g = csr_matrix((both + 1.0, (np.concatenate([e[:, 0], e[:, 1]]), np.concatenate([e[:, 1], e[:, 0]]))),
+                       shape=(self.N, self.N))
+        self._graph = g
+        self._graph_edge = (g.data - 1.0).astype(np.int64)  # edge row of each stored entry
         self._cyl = ws.scene.cylinder
         root = np.stack([vol.tree.lo[0], vol.tree.hi[0]]).astype(float) if vol.tree.size else np.zeros((2, 3))
         self.bounds = root + np.array([[-WORKSPACE_MARGIN], [WORKSPACE_MARGIN]])
@@ -651,12 +658,11 @@ class Spite:
         known = elab == VALID
         if trust_verified:
             known = known | self._verified[int(held)][: self.E]
-        w = self._lengths * np.where(known, 1.0, 1.0 + UNKNOWN_PENALTY)
-        # csgraph treats stored zeros as missing edges; keep a tiny positive cost instead.
-        w = np.maximum(w, 1e-12)[ok]
-        e = self.ws.roadmap.edges[ok]
-        g = csr_matrix((np.concatenate([w, w]), (np.concatenate([e[:, 0], e[:, 1]]),
-                                                  np.concatenate([e[:, 1], e[:, 0]]))), shape=(self.N, self.N))
+        # csgraph drops stored zeros (keep a tiny positive cost) and never relaxes through inf.
+        w = np.maximum(self._lengths * np.where(known, 1.0, 1.0 + UNKNOWN_PENALTY), 1e-12)
+        w[~ok] = np.inf
+        g = self._graph
+        g.data = w[self._graph_edge]
         self.stats["searches"] += 1
         if a == b:
             return PathEstimate([a], [], 1.0, np.zeros(0, np.int8))
