@@ -486,7 +486,10 @@ class Spite:
     @classmethod
     def build(cls, ws: "Workspace", progress: ProgressFn = no_progress, use_cache: bool = True,
               chunk: int = CHUNK, substeps: int = SUBSTEPS) -> "Spite":
-        """Build (or load from the cache, keyed on the workspace) the swept volumes and the tree."""
+        """Build (or load from the cache, keyed on the workspace) the swept volumes and the tree.
+
+        use_cache=False rebuilds without looking, and refreshes the cache with the result.
+        """
         t0 = time.perf_counter()
         key = cache.make_key(ws.key, _module_digest(), f"chunk={chunk}", f"substeps={substeps}")
         data = cache.load("spite", key) if use_cache else None
@@ -494,8 +497,7 @@ class Spite:
             return cls(ws, Volumes.from_arrays(data), float(data["build_s"]), True)
         vol = build_volumes(ws, chunk, progress, substeps)
         build_s = time.perf_counter() - t0
-        if use_cache:
-            cache.save("spite", key, {**vol.arrays(), "build_s": np.array(build_s)})
+        cache.save("spite", key, {**vol.arrays(), "build_s": np.array(build_s)})
         return cls(ws, vol, build_s, False)
 
     # -- objects --------------------------------------------------------------------------------

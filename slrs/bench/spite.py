@@ -90,7 +90,6 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
     t0 = time.perf_counter()
     sp = Spite.build(ws, progress=progress, use_cache=False)
     spite_build_s = time.perf_counter() - t0
-    Spite.build(ws)  # leave the cache warm for everyone else (a no-op when already stored)
     drms = {h: Drm(load_or_build_drm(sp, ws, h, progress), sp.E, sp.N, ws.scene.cylinder) for h in VOXELS}
     names = list(ws.scene.object_names) or ["obj0", "obj1", "obj2"]
     start, seq = random_moves(ws, names, moves, seed)
