@@ -333,8 +333,8 @@ class Solver:
             self._check_time()
             if not self._heap:
                 if self.stats.perturbations >= self.max_perturbations:
-                    raise _Done(self._failed(f"no plan: the search is exhausted after "
-                                             f"{self.stats.perturbations} perturbations"))
+                    raise _Done(self._failed(f"{NO_PLAN} (the search is exhausted after the limit of "
+                                             f"{self.max_perturbations} perturbations)"))
                 yield from self._perturb()
                 continue
             _, _, nid = heapq.heappop(self._heap)
