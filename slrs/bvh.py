@@ -84,19 +84,16 @@ class AABBTree:
 
     @cached_property
     def _wide(self) -> np.ndarray:
-        """(K, 4) grandchildren (a leaf child stands for itself; -1 pads): the query descends
-        two binary levels per step, halving the number of numpy rounds."""
-        ch = self.children
-        out = np.full((len(ch), 4), -1, dtype=np.int32)
-        inner = ~self._is_leaf
-        for s in (0, 1):
-            c = np.where(inner, ch[:, s], 0)
-            leaf_child = inner & self._is_leaf[c]
-            deep = inner & ~leaf_child
-            out[leaf_child, 2 * s] = c[leaf_child]
-            out[deep, 2 * s] = ch[c[deep], 0]
-            out[deep, 2 * s + 1] = ch[c[deep], 1]
-        return out
+        """(K, 8) descendants three binary levels down (a leaf on the way stands for itself; -1 pads):
+        the query descends three levels per numpy round."""
+        ch, leaf = self.children, self._is_leaf
+        cur = np.where(leaf[:, None], -1, ch)
+        for _ in range(2):
+            c = np.maximum(cur, 0)
+            stop = (cur < 0) | leaf[c]
+            nxt = np.stack([np.where(stop, cur, ch[c, 0]), np.where(stop, -1, ch[c, 1])], axis=2)
+            cur = nxt.reshape(len(ch), -1)
+        return np.ascontiguousarray(cur, dtype=np.int32)
 
     @cached_property
     def _box6(self) -> np.ndarray:

@@ -462,8 +462,8 @@ class Spite:
         self._arm_count = np.zeros(n_el, np.int32)
         self._held_count = np.zeros(n_el, np.int32)
         # Exact-check results, per mode (0: empty arm, 1: holding): INVALID marks and checked-free marks.
-        self._invalid = [np.zeros(n_el, bool), np.zeros(n_el, bool)]
-        self._verified = [np.zeros(n_el, bool), np.zeros(n_el, bool)]
+        self._invalid = np.zeros((2, n_el), bool)
+        self._verified = np.zeros((2, n_el), bool)
         self._static_invalid_held = np.zeros(n_el, bool)
         self._lengths = rm.lengths
         self._scratch = np.zeros(2 * (self.E + self.N), bool)  # blocked_by_box's marks, kept all False between calls
@@ -571,9 +571,8 @@ class Spite:
         self._arm_count[blk.arm] += 1
         self._held_count[blk.held] += 1
         # A new blocker may collide with what was checked free before.
-        self._verified[0][blk.arm] = False
-        self._verified[1][blk.arm] = False
-        self._verified[1][blk.held] = False
+        self._verified[:, blk.arm] = False
+        self._verified[1, blk.held] = False
         self._blocked[name] = blk
         self._objects[name] = c
         self.stats["updates"] += 1
@@ -584,9 +583,8 @@ class Spite:
         self._held_count[blk.held] -= 1
         # Exact results on elements this object blocked may have been due to it.
         for marks in (self._invalid, self._verified):
-            marks[0][blk.arm] = False
-            marks[1][blk.arm] = False
-            marks[1][blk.held] = False
+            marks[:, blk.arm] = False
+            marks[1, blk.held] = False
 
     def blocked_by_box(self, box: np.ndarray) -> _Blocked:
         """Elements whose arm boxes, and whose held-cylinder boxes, meet an axis-aligned box (2, 3).

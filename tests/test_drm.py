@@ -1,0 +1,88 @@
+"""The DRM baseline must be as sound as SPITE (it voxelises the same boxes) and only coarser."""
+
+from __future__ import annotations
+
+import fcl
+import numpy as np
+import pytest
+
+from slrs.drm import Drm, DrmError, build_voxel_map
+from slrs.spite import Spite, Volumes, pack_obbs
+from slrs.bvh import build_tree
+from slrs.workspace import load_workspace
+
+
+@pytest.fixture(scope="module")
+def ws():
+    return load_workspace()
+
+
+@pytest.fixture(scope="module")
+def sp(ws):
+    return Spite.build(ws)
+
+
+def _region(ws, pad=0.03):
+    boxes = np.stack([ws.scene.cylinder.aabb_at(c) for c in ws.scene.object_centres()])
+    return np.stack([boxes[:, 0].min(0) - pad, boxes[:, 1].max(0) + pad])
+
+
+def test_drm_blocks_everything_spite_blocks(ws, sp):
+    vm = build_voxel_map(sp.vol, _region(ws), 0.04)
+    rng = np.random.default_rng(0)
+    base = ws.scene.object_centres()
+    more = 0
+    for _ in range(30):
+        c = base[rng.integers(len(base))] + [*rng.uniform(-0.02, 0.02, 2), 0.0]
+        box = ws.scene.cylinder.aabb_at(c)
+        spite = sp.blocked_by_box(box).arm
+        drm = vm.elements_in(box)
+        assert np.all(np.isin(spite, drm)), "DRM missed an element SPITE's exact test blocks"
+        more += len(drm) - len(spite)
+    assert more > 0  # the voxels are coarser, so DRM blocks strictly more somewhere
+
+
+def test_voxelisation_marks_exactly_the_cells_a_box_meets():
+    """One tilted box, one element: the occupied cells are those fcl says the box touches."""
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_euler("xyz", [0.3, -0.5, 0.9]).as_matrix()
+    c, h = np.array([0.13, 0.07, 0.11]), np.array([0.06, 0.02, 0.03])
+    obb = np.concatenate([pack_obbs(c[None], R[None], h[None]), pack_obbs(c[None], R[None], h[None])])
+    lo = c - 0.1
+    tree = build_tree(np.array([lo, lo]), np.array([lo + 0.2, lo + 0.2]))
+    # Two parts (arm, held) x one sample of one element (a node): the held row is ignored.
+    vol = Volumes(obb, np.array([0]), np.array([1]), np.array([0]), np.zeros(1, bool), tree, 1, 2)
+    step = 0.02
+    vm = build_voxel_map(vol, np.array([[0.0, 0.0, 0.0], [0.26, 0.2, 0.22]]), step)
+    box = fcl.CollisionObject(fcl.Box(*(2 * h)))
+    box.setTransform(fcl.Transform(R, c))
+    want = []
+    for i in range(vm.dims[0]):
+        for j in range(vm.dims[1]):
+            for k in range(vm.dims[2]):
+                cell = fcl.CollisionObject(fcl.Box(step, step, step))
+                cell.setTransform(fcl.Transform((np.array([i, j, k]) + 0.5) * step))
+                if fcl.collide(box, cell, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+                    want.append((i * vm.dims[1] + j) * vm.dims[2] + k)
+    got = np.nonzero(np.diff(vm.start) > 0)[0]
+    assert len(want) > 10
+    assert np.array_equal(got, np.array(sorted(want)))
+
+
+def test_drm_interface_errors(ws, sp):
+    vm = build_voxel_map(sp.vol, _region(ws), 0.08)
+    d = Drm(vm, sp.E, sp.N, ws.scene.cylinder)
+    c = ws.scene.object_centres()[0]
+    d.add("a", c)
+    assert d.edge_blocked().any()
+    with pytest.raises(DrmError, match="already exists"):
+        d.add("a", c)
+    with pytest.raises(DrmError, match="outside the voxel grid"):
+        d.update("a", c + [1.0, 0, 0])
+    with pytest.raises(DrmError, match="no object named"):
+        d.remove("b")
+    with pytest.raises(DrmError, match="positive"):
+        build_voxel_map(sp.vol, _region(ws), 0.0)
+    d.remove("a")
+    assert not d.edge_blocked().any()
