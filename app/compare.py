@@ -23,17 +23,15 @@ def compare(ws: Workspace, problem: Problem, budget_s: float, seed: int) -> dict
     return {alg: Solver(ws, problem, alg, budget_s, seed).run().stats for alg in ("lrs", "slrs")}
 
 
-def compare_figure(results: dict[str, Stats] | None) -> go.Figure:
-    """One bar pair per metric (each with its own scale); an empty, titled figure before the first run."""
+def compare_figure(results: dict[str, Stats]) -> go.Figure:
+    """One bar pair per metric, each with its own scale."""
     fig = make_subplots(rows=1, cols=len(METRICS), subplot_titles=[label for _, label in METRICS])
     for col, (field, _) in enumerate(METRICS, start=1):
-        for alg, stats in (results or {}).items():
+        for alg, stats in results.items():
             fig.add_trace(go.Bar(x=[alg.upper()], y=[getattr(stats, field)], marker_color=ALGORITHM_COLORS[alg],
                                  name=alg.upper(), showlegend=False), row=1, col=col)
-    title = "LRS vs sLRS on this problem" if results else "press Compare to run LRS and sLRS"
-    if results:
-        solved = ", ".join(f"{a.upper()}: {'solved' if s.solved else 'failed'}" for a, s in results.items())
-        title += f" ({solved})"
+    solved = ", ".join(f"{a.upper()}: {'solved' if s.solved else 'failed'}" for a, s in results.items())
+    title = f"LRS vs sLRS on this problem ({solved})"
     fig.update_layout(title=dict(text=title, font=dict(size=12)), margin=dict(l=20, r=10, t=60, b=20),
                       height=260, font=dict(size=10))
     fig.update_annotations(font_size=10)

@@ -54,7 +54,7 @@ def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080) -
     from slrs_app.panel import Panel
     from slrs_app.workbench import Workbench
 
-    server = viser.ViserServer(host=host, port=port, label="slrs workbench", verbose=False)
+    server = viser.ViserServer(host=host, port=port, verbose=False)
     shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
     print(f"slrs workbench: http://{shown}:{server.get_port()}", flush=True)
     in_page, remove = page_progress(server)

@@ -205,9 +205,10 @@ class Panel:
         self.stats_md = gui.add_markdown(stats_markdown(None))
         with gui.add_folder("Event log", expand_by_default=False):
             self.log_md = gui.add_markdown("")
-        with gui.add_folder("LRS vs sLRS", expand_by_default=False):
+        with gui.add_folder("LRS vs sLRS", expand_by_default=False) as self.compare_folder:
             self.compare_btn = gui.add_button("Compare on this problem", icon=viser.Icon.CHART_BAR)
-            self.compare_plot = gui.add_plotly(compare_figure(None), aspect=1.2)
+        # Added with the first result: a plot element makes every page load plotly.js, slowing it by seconds.
+        self.compare_plot: viser.GuiPlotlyHandle | None = None
 
         def settings() -> None:
             c.algorithm = self.algorithm.value
@@ -217,23 +218,15 @@ class Panel:
         for h in (self.algorithm, self.solver_seed, self.budget):
             h.on_update(lambda _: (c.reset(), settings()))
 
-        @self.step_btn.on_click
-        @g
-        def _(event: viser.GuiEvent) -> None:
-            settings()
-            c.step()
+        def advance(action: Callable[[], object]) -> Callable[[viser.GuiEvent], None]:
+            def run(event: viser.GuiEvent) -> None:
+                settings()
+                action()
+            return g(run)
 
-        @self.next_btn.on_click
-        @g
-        def _(event: viser.GuiEvent) -> None:
-            settings()
-            c.next_candidate()
-
-        @self.run_btn.on_click
-        @g
-        def _(event: viser.GuiEvent) -> None:
-            settings()
-            c.run_in_background()
+        self.step_btn.on_click(advance(c.step))
+        self.next_btn.on_click(advance(c.next_candidate))
+        self.run_btn.on_click(advance(c.run_in_background))
 
         @self.reset_btn.on_click
         def _(_: viser.GuiEvent) -> None:
@@ -249,7 +242,11 @@ class Panel:
             def work() -> None:
                 try:
                     results = compare(self.bench.ws, problem, float(self.budget.value), int(self.solver_seed.value))
-                    self.compare_plot.figure = compare_figure(results)
+                    if self.compare_plot is None:
+                        with self.compare_folder:
+                            self.compare_plot = gui.add_plotly(compare_figure(results), aspect=1.2)
+                    else:
+                        self.compare_plot.figure = compare_figure(results)
                 finally:
                     self.compare_btn.disabled = False
                     if note is not None:

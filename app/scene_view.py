@@ -103,7 +103,9 @@ class SceneView:
         switching rebuilds it.
         """
         if self.urdf is not None:
-            self.urdf.remove()
+            # Removing the mesh set's root frame takes its subtree along (ViserUrdf.remove() would then
+            # warn about each child it finds already removed).
+            self.server.scene.remove_by_name("/robot/collision" if self.urdf.show_collision else "/robot/visual")
         path = Path(self.ws.robot.urdf_path)
         self.urdf = ViserUrdf(self.server, _load_urdf(path, collision=not detailed), root_node_name="/robot",
                               load_meshes=detailed, load_collision_meshes=not detailed,

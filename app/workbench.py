@@ -62,6 +62,7 @@ class Workbench:
     def __init__(self, server: viser.ViserServer, ws: Workspace, spite: Spite | None = None,
                  progress: ProgressFn = no_progress) -> None:
         self.server = server
+        server.gui.set_panel_label("slrs workbench")
         self.ws = ws
         self.free_placement = False
         self.click_sets_goal = False

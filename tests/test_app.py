@@ -211,3 +211,28 @@ def test_add_and_remove_objects_reach_spite(panel: Panel) -> None:
     assert name in bench.scene_view.objects
     click(panel.remove_obj)
     assert name not in bench.spite.objects and name not in bench.layout.names
+
+
+def test_clicking_a_tree_node_shows_its_arrangement(panel: Panel) -> None:
+    bench = panel.bench
+    for _ in range(4):
+        click(panel.step_btn)
+    node = next(n for n in reversed(bench.tree_view.nodes) if n.moved is not None)
+    bench.preview_node(node)
+    C = bench.ws.scene.object_centres()
+    for name, p in zip(panel.control.solver.problem.names, node.arrangement):
+        np.testing.assert_allclose(bench.scene_view.controls[name].position, C[p])
+        np.testing.assert_allclose(bench.spite.objects[name], C[p])
+    moved = panel.control.solver.problem.names[node.moved]
+    assert not np.allclose(bench.scene_view.controls[moved].position, bench.layout.centres[moved])
+
+
+def test_compare_plots_both_algorithms(panel: Panel) -> None:
+    click(panel.compare_btn)
+    deadline = time.monotonic() + 120.0
+    while panel.compare_plot is None and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert panel.compare_plot is not None
+    fig = panel.compare_plot.figure
+    assert {tuple(t.x)[0] for t in fig.data} == {"LRS", "SLRS"}
+    assert "solved" in fig.layout.title.text

@@ -72,8 +72,10 @@ def test_page_loads_and_shows_the_scene(page_for: Callable[[viser.ViserServer], 
     assert png.stat().st_size > 30_000, "screenshot suspiciously small (blank canvas?)"
 
 
-def test_mouse_drag_of_a_cylinder_recolours_edges(page_for: Callable[[viser.ViserServer], Page], panel: Panel) -> None:
+def test_mouse_drag_of_a_cylinder_recolours_edges_in_every_tab(page_for: Callable[[viser.ViserServer], Page],
+                                                                 panel: Panel) -> None:
     bench = panel.bench
+    other_tab = open_workbench(page_for, panel)
     page = open_workbench(page_for, panel)
     name = "red"
     start_place = bench.layout.placement_of[name]
@@ -90,11 +92,11 @@ def test_mouse_drag_of_a_cylinder_recolours_edges(page_for: Callable[[viser.Vise
     assert moved[1] > c[1] + 0.05 and abs(moved[0] - c[0]) < 1e-9, moved
     after_server = np.asarray(bench.roadmap_view.edges.points)
     assert after_server.shape != before_server.shape or not np.array_equal(after_server, before_server)
-    # ... and the page received them.
-    page.wait_for_function(f"(a) => ({PROPS_SUM_JS})(a) !== {before_page}", arg=["/roadmap/edges", "points"],
-                           timeout=15_000)
-    pos = page.evaluate(f"() => window.__viserMutable.nodeRefFromName['/objects/{name}'].position.toArray()")
-    np.testing.assert_allclose(pos, moved, atol=1e-6)
+    for tab in (page, other_tab):  # the scene is server-scoped: the other tab sees the same move
+        tab.wait_for_function(f"(a) => ({PROPS_SUM_JS})(a) !== {before_page}", arg=["/roadmap/edges", "points"],
+                              timeout=15_000)
+        pos = tab.evaluate(f"() => window.__viserMutable.nodeRefFromName['/objects/{name}'].position.toArray()")
+        np.testing.assert_allclose(pos, moved, atol=1e-6)
     screenshot(page, "workbench_after_drag")
 
 

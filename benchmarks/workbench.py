@@ -1,0 +1,204 @@
+"""Workbench latency on the default roadmap: drag update -> new edge colours sent, and time to a ready page.
+
+    python benchmarks/workbench.py [--scene shelf_3x6] [--moves 60] [--pages 3] [--screenshot static/workbench.png]
+
+Drag: the workbench's real pipeline (pose check, SPITE update, labels, colours
+assigned to the line node, i.e. queued for the websocket), timed per update
+with the worker idle in between, so each number is one update's latency.
+Baselines measured in the same run: SPITE's update + labels alone (the floor),
+and re-adding the whole edge drawing on every update (what a naive view does).
+
+Page: a fresh headless Chromium page until every scene node exists in three.js
+and a frame has rendered, with the default (collision-mesh) robot and with the
+detailed visual meshes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import viser
+
+from slrs.spite import VALID, Spite
+from slrs.workspace import load_workspace
+from slrs_app.panel import Panel
+from slrs_app.roadmap_view import LABEL_COLORS
+from slrs_app.workbench import Workbench
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+DRAG_TARGET_MS = 50.0
+PAGE_TARGET_S = 5.0
+READY_NODES = ("/shelf/board", "/robot", "/roadmap/edges", "/objects/red/body", "/goals/red", "/placements")
+
+
+def drag_path(bench: Workbench, name: str, n: int) -> list[np.ndarray]:
+    """`n` poses sweeping `name` back and forth across the front row of the board (all possible poses)."""
+    C = bench.ws.scene.object_centres()
+    c = bench.layout.centres[name]
+    row = C[np.abs(C[:, 0] - c[0]) < 1e-9]
+    lo, hi = row[:, 1].min(), row[:, 1].max()
+    ys = lo + (hi - lo) * (0.5 - 0.5 * np.cos(np.linspace(0, 4 * np.pi, n)))
+    poses = [np.array([c[0], y, c[2]]) for y in ys]
+    others = bench.layout.others(name)
+    r2 = 2 * bench.ws.scene.cylinder.radius
+    return [p for p in poses if len(others) == 0 or np.min(np.linalg.norm(others[:, :2] - p[:2], axis=1)) >= r2]
+
+
+def time_drags(bench: Workbench, poses: list[np.ndarray], name: str = "red") -> list[float]:
+    """Per-update latency (ms): submit -> colours assigned to the line node."""
+    rv = bench.roadmap_view
+    out = []
+    bench.drag(name, bench.layout.centres[name], "start")
+    assert bench.drag_worker.wait_idle(10.0)
+    for p in poses:
+        sends = rv.sends
+        t0 = time.perf_counter()
+        bench.drag(name, p, "update")
+        assert bench.drag_worker.wait_idle(10.0)
+        if rv.sends > sends:
+            out.append((time.perf_counter() - t0) * 1e3)
+    bench.drag(name, bench.layout.centres[name], "end")
+    bench.drag_worker.wait_idle(10.0)
+    return out
+
+
+def time_spite_only(spite: Spite, bench: Workbench, poses: list[np.ndarray], name: str = "red") -> list[float]:
+    out = []
+    for p in poses:
+        t0 = time.perf_counter()
+        spite.update(name, p)
+        spite.edge_labels()
+        out.append((time.perf_counter() - t0) * 1e3)
+    spite.update(name, bench.layout.centres[name])
+    return out
+
+
+def time_naive_readd(server: viser.ViserServer, bench: Workbench, spite: Spite, poses: list[np.ndarray],
+                     name: str = "red") -> list[float]:
+    """Baseline: on every update recompute labels and re-add one node with every edge, coloured."""
+    rv = bench.roadmap_view
+    palette = {k: np.array(v, np.uint8) for k, v in LABEL_COLORS.items()}
+    out = []
+    for p in poses:
+        t0 = time.perf_counter()
+        spite.update(name, p)
+        lab = spite.edge_labels()
+        colors = np.zeros((len(rv.owner), 2, 3), np.uint8)
+        for k, rgb in palette.items():
+            colors[lab[rv.owner] == k] = rgb
+        server.scene.add_line_segments("/bench/naive", rv.points, colors, thickness=1.0, thickness_units="screen")
+        out.append((time.perf_counter() - t0) * 1e3)
+    server.scene.remove_by_name("/bench/naive")
+    spite.update(name, bench.layout.centres[name])
+    return out
+
+
+def summary(ms: list[float]) -> str:
+    return f"median {statistics.median(ms):7.2f} ms   p90 {np.percentile(ms, 90):7.2f} ms   (n={len(ms)})"
+
+
+def page_ready_s(browser, url: str) -> float:
+    from tests.browser import open_viser_page, wait_for_node
+
+    t0 = time.perf_counter()
+    page = open_viser_page(browser, url, timeout_s=120.0)
+    for n in READY_NODES:
+        wait_for_node(page, n, timeout_s=120.0)
+    page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    dt = time.perf_counter() - t0
+    page.close()
+    return dt
+
+
+def readme_screenshot(browser, url: str, panel: Panel, out: Path) -> None:
+    """The README picture: a solved default problem's tree beside the shelf, labels of the edited problem,
+    the Roadmap tab with its legend."""
+    from tests.browser import hide_toasts, open_viser_page, wait_for_node, wait_stable
+
+    c = panel.control
+    c.run_in_background()
+    c.wait(120.0)
+    panel.bench.resync()
+    page = open_viser_page(browser, url, timeout_s=120.0)
+    for n in READY_NODES + ("/tree/nodes",):
+        wait_for_node(page, n, timeout_s=120.0)
+    hide_toasts(page)
+    page.get_by_role("tab", name="Roadmap").click()
+    time.sleep(1.5)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_bytes(wait_stable(page, timeout_s=8.0))
+    page.close()
+    print(f"screenshot: {out}")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scene", default=None)
+    ap.add_argument("--moves", type=int, default=60)
+    ap.add_argument("--pages", type=int, default=3, help="page loads to time per robot style (0: skip)")
+    ap.add_argument("--screenshot", type=Path, default=None, help="also write the README screenshot here")
+    args = ap.parse_args()
+
+    ws = load_workspace(args.scene)
+    spite = Spite.build(ws)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        panel = Panel(Workbench(server, ws, spite))
+        bench, rv = panel.bench, panel.bench.roadmap_view
+        if args.pages or args.screenshot:
+            from playwright.sync_api import sync_playwright
+
+            from tests.browser import launch_browser
+
+            url = f"http://127.0.0.1:{server.get_port()}"
+            with sync_playwright() as pw:
+                browser = launch_browser(pw)
+                if args.screenshot:
+                    readme_screenshot(browser, url, panel, args.screenshot)
+                    panel.control.reset()
+                if args.pages:
+                    light = [page_ready_s(browser, url) for _ in range(args.pages)]
+                    bench.scene_view.set_detailed_robot(True)
+                    detailed = [page_ready_s(browser, url) for _ in range(args.pages)]
+                    bench.scene_view.set_detailed_robot(False)
+                    ml, md = statistics.median(light), statistics.median(detailed)
+                    print("time to a ready page (headless Chromium, software WebGL)")
+                    print(f"  default robot (collision meshes)  median {ml:5.2f} s  runs {[round(x, 2) for x in light]}")
+                    print(f"  detailed robot (visual meshes)    median {md:5.2f} s  runs {[round(x, 2) for x in detailed]}")
+                    print(f"  default: {ml:.2f} s vs target {PAGE_TARGET_S:.0f} s -> {'OK' if ml <= PAGE_TARGET_S else 'MISSED'}"
+                          f" ({md / ml:.2f}x faster than detailed)")
+                browser.close()
+        print(f"load average while measuring: {', '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
+        poses = drag_path(bench, "red", args.moves)
+        print(f"scene {ws.scene.name}: {len(ws.roadmap.edges)} edges, {rv.segment_count} gripper-path segments")
+        floor = time_spite_only(spite, bench, poses)
+        shown = time_drags(bench, poses)
+        print(f"  drawn edges per update: ~{len(rv.edges.points)} segments (valid edges hidden, the default)")
+        panel.toggles[VALID].value = True
+        every = time_drags(bench, poses)
+        panel.toggles[VALID].value = False
+        naive = time_naive_readd(server, bench, spite, poses)
+        m = statistics.median(shown)
+        print("drag update -> new edge colours sent (server side)")
+        print(f"  SPITE update + labels only (floor) {summary(floor)}")
+        print(f"  workbench, default view            {summary(shown)}")
+        print(f"  workbench, every edge drawn        {summary(every)}")
+        print(f"  baseline: re-add all edges          {summary(naive)}")
+        print(f"  default view: {m:.1f} ms vs target {DRAG_TARGET_MS:.0f} ms -> {'OK' if m <= DRAG_TARGET_MS else 'MISSED'}"
+              f" ({DRAG_TARGET_MS / m:.1f}x headroom); every edge: {statistics.median(every):.1f} ms;"
+              f" {statistics.median(naive) / m:.1f}x faster than re-adding")
+    finally:
+        server.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
