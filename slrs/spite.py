@@ -566,6 +566,12 @@ class Spite:
                 self._release(name)
                 self._place(name, c)
 
+    def blocked(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Elements (edges e, nodes E + n) object `name` blocks: by arm boxes, and by held-cylinder boxes."""
+        self._check_name(name, present=True)
+        blk = self._blocked[name]
+        return blk.arm.copy(), blk.held.copy()
+
     def _place(self, name: str, c: np.ndarray) -> None:
         blk = self.blocked_by_box(self._cyl.aabb_at(c))
         self._arm_count[blk.arm] += 1

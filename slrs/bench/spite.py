@@ -32,7 +32,7 @@ JITTER = 0.02  # m, uniform in x and y around a placement
 VOXELS = (0.04, 0.02, 0.01)  # m, DRM cell sizes
 EXACT_MOVES = 5  # moves timed for exact re-validation
 QUALITY_EVERY = 50  # moves between label-quality checks
-SCALING_SAMPLES = (150, 15_000)  # PRM samples for the ~1k and ~100k edge roadmaps (10k is the scene's own)
+SCALING_SAMPLES = (150, 1_500, 15_000)  # plain-PRM samples for roadmaps of about 1k, 10k and 100k edges
 SCALING_MOVES = 100
 
 
@@ -215,11 +215,11 @@ def scaling_workspace(ws, samples: int, seed: int, progress: ProgressFn):
 
 
 def scaling(ws, seed: int, progress: ProgressFn, moves: int = SCALING_MOVES) -> list[dict]:
-    """Update time against roadmap size: ~1k, ~10k (the scene's own roadmap) and ~100k edges."""
+    """Update time against roadmap size, on plain PRMs of ~1k, ~10k and ~100k edges built the same way
+    (the scene's own roadmap is denser around the grasps, so it would not compare)."""
     rows = []
-    spaces = [scaling_workspace(ws, SCALING_SAMPLES[0], seed, progress), ws,
-              scaling_workspace(ws, SCALING_SAMPLES[1], seed, progress)]
-    for w in spaces:
+    for samples in SCALING_SAMPLES:
+        w = scaling_workspace(ws, samples, seed, progress)
         t = time.perf_counter()
         sp = Spite.build(w, progress=progress)
         load_s = time.perf_counter() - t
@@ -227,15 +227,16 @@ def scaling(ws, seed: int, progress: ProgressFn, moves: int = SCALING_MOVES) -> 
         start, seq = random_moves(w, names, moves, seed)
         for n, c in start.items():
             sp.add(n, c)
-        ts = []
+        ts, blocked = [], []
         for n, c in seq:
             t = time.perf_counter()
             sp.update(n, c)
             ts.append(time.perf_counter() - t)
+            blocked.append(sum(len(x) for x in sp.blocked(n)))
         m, p = _ms(ts)
         rows.append({"edges": sp.E, "nodes": sp.N, "boxes": int(len(sp.vol.obb)), "tree_items": sp.vol.tree.size,
                      "build_s": sp.build_s, "load_s": load_s, "cached": sp.cached,
-                     "update_ms_median": m, "update_ms_p95": p,
+                     "update_ms_median": m, "update_ms_p95": p, "blocked_per_update": float(np.mean(blocked)),
                      "unknown_share": float(np.mean(sp.edge_labels() == UNKNOWN))})
         del sp
     return rows
@@ -249,7 +250,7 @@ def run(args: argparse.Namespace) -> int:
     res = compare(ws, args.moves, args.seed, progress)
     if args.scaling:
         res["scaling"] = scaling(ws, args.seed, progress)
-        big, mid = res["scaling"][-1], res["scaling"][1]
+        big, mid = res["scaling"][2], res["scaling"][1]
         res["scaling_update_growth"] = big["update_ms_median"] / mid["update_ms_median"]
         res["scaling_edge_growth"] = big["edges"] / mid["edges"]
     if args.json:
@@ -282,5 +283,6 @@ def _print(r: dict) -> None:
         print("  scaling (same scene, plain PRMs):")
         for s in r["scaling"]:
             print(f"    {s['edges']:7d} edges, {s['boxes']:>11,} boxes: build {s['build_s']:6.1f} s, "
-                  f"update {s['update_ms_median']:.3f} ms median ({s['update_ms_p95']:.3f} p95)")
+                  f"update {s['update_ms_median']:.3f} ms median ({s['update_ms_p95']:.3f} p95), "
+                  f"{s['blocked_per_update']:.0f} elements blocked per move")
         print(f"    {r['scaling_edge_growth']:.1f}x the edges -> {r['scaling_update_growth']:.2f}x the update time")
