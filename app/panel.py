@@ -315,6 +315,10 @@ class Panel:
         """The problem changed: the search and any plan belong to the old one."""
         self.replay.load(None)
         self.control.reset()
+        rv = self.bench.roadmap_view  # a loaded scene brings a new view: keep the panel's toggles
+        for label, box in self.toggles.items():
+            if rv.shown[label] != box.value:
+                rv.set_shown(label, box.value)
 
     def _on_solver(self) -> None:
         c = self.control

@@ -106,12 +106,17 @@ def summary(ms: list[float]) -> str:
 
 
 def page_ready_s(browser, url: str) -> float:
-    from tests.browser import open_viser_page, wait_for_node
+    """Seconds from navigation until every scene node exists in three.js and a frame has been drawn.
+
+    Polls on a 100 ms timer: Playwright's default polls once per animation frame, and in software WebGL
+    a frame of this scene can take long enough to inflate the number severalfold.
+    """
+    from tests.browser import open_viser_page
 
     t0 = time.perf_counter()
     page = open_viser_page(browser, url, timeout_s=120.0)
-    for n in READY_NODES:
-        wait_for_node(page, n, timeout_s=120.0)
+    page.wait_for_function("(ns) => ns.every(n => window.__viserMutable?.nodeRefFromName?.[n] != null)",
+                           arg=list(READY_NODES), polling=100, timeout=120_000)
     page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
     dt = time.perf_counter() - t0
     page.close()
@@ -143,7 +148,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scene", default=None)
     ap.add_argument("--moves", type=int, default=60)
-    ap.add_argument("--pages", type=int, default=3, help="page loads to time per robot style (0: skip)")
+    ap.add_argument("--pages", type=int, default=5, help="page loads to time per robot style (0: skip)")
     ap.add_argument("--screenshot", type=Path, default=None, help="also write the README screenshot here")
     args = ap.parse_args()
 
@@ -181,9 +186,13 @@ def main() -> int:
         print(f"scene {ws.scene.name}: {len(ws.roadmap.edges)} edges, {rv.segment_count} gripper-path segments")
         floor = time_spite_only(spite, bench, poses)
         shown = time_drags(bench, poses)
-        print(f"  drawn edges per update: ~{len(rv.edges.points)} segments (valid edges hidden, the default)")
+        kb = (np.asarray(rv.edges.points).nbytes + np.asarray(rv.edges.colors).nbytes) / 1e3
+        print(f"  default view sends ~{len(rv.edges.points)} segments per update (points + colours, {kb:.0f} kB):"
+              f" valid edges hidden")
         panel.toggles[VALID].value = True
         every = time_drags(bench, poses)
+        print(f"  every edge drawn: colours of {rv.segment_count} segments per update"
+              f" ({np.asarray(rv.edges.colors).nbytes / 1e3:.0f} kB)")
         panel.toggles[VALID].value = False
         naive = time_naive_readd(server, bench, spite, poses)
         m = statistics.median(shown)

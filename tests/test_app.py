@@ -236,3 +236,20 @@ def test_compare_plots_both_algorithms(panel: Panel) -> None:
     fig = panel.compare_plot.figure
     assert {tuple(t.x)[0] for t in fig.data} == {"LRS", "SLRS"}
     assert "solved" in fig.layout.title.text
+
+
+def test_loading_a_scene_rebuilds_the_views_and_bad_files_are_refused(panel: Panel, tmp_path) -> None:
+    bench = panel.bench
+    drag(bench, "red", [bench.ws.scene.object_centres()[free_spot(bench, "red")]])
+    panel.toggles[VALID].value = True
+    panel.path.value = "shelf_3x6"
+    click(panel.load)
+    scene = bench.ws.scene
+    assert bench.layout.placement_of == dict(zip(scene.object_names, scene.start))  # the file's problem again
+    assert len(bench.roadmap_view.edges.points) == bench.roadmap_view.segment_count  # toggles kept
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\n[grid]\nrows = 0\n')
+    panel.path.value = str(bad)
+    before = bench.ws
+    click(panel.load)  # refused with a notification (no client here), nothing replaced
+    assert bench.ws is before

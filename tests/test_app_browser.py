@@ -17,7 +17,7 @@ from slrs.spite import Spite
 from slrs.workspace import load_workspace
 from slrs_app.panel import Panel
 from slrs_app.workbench import Workbench
-from tests.browser import drag, hide_toasts, project_to_screen, screenshot, wait_for_node
+from tests.browser import drag, hide_toasts, project_to_screen, screenshot
 
 pytestmark = pytest.mark.browser
 
@@ -47,8 +47,9 @@ def panel() -> Iterator[Panel]:
 
 def open_workbench(page_for: Callable[[viser.ViserServer], Page], panel: Panel) -> Page:
     page = page_for(panel.bench.server)
-    for name in SCENE_NODES:
-        wait_for_node(page, name, timeout_s=60.0)
+    # A timer, not Playwright's per-animation-frame polling: software-WebGL frames of this scene are slow.
+    page.wait_for_function("(ns) => ns.every(n => window.__viserMutable?.nodeRefFromName?.[n] != null)",
+                           arg=list(SCENE_NODES), polling=100, timeout=60_000)
     hide_toasts(page)
     return page
 
@@ -72,10 +73,9 @@ def test_page_loads_and_shows_the_scene(page_for: Callable[[viser.ViserServer], 
     assert png.stat().st_size > 30_000, "screenshot suspiciously small (blank canvas?)"
 
 
-def test_mouse_drag_of_a_cylinder_recolours_edges_in_every_tab(page_for: Callable[[viser.ViserServer], Page],
-                                                                 panel: Panel) -> None:
+def test_mouse_drag_of_a_cylinder_recolours_edges_and_other_tabs_see_it(
+        page_for: Callable[[viser.ViserServer], Page], panel: Panel) -> None:
     bench = panel.bench
-    other_tab = open_workbench(page_for, panel)
     page = open_workbench(page_for, panel)
     name = "red"
     start_place = bench.layout.placement_of[name]
@@ -84,7 +84,7 @@ def test_mouse_drag_of_a_cylinder_recolours_edges_in_every_tab(page_for: Callabl
     before_page = page.evaluate(PROPS_SUM_JS, ["/roadmap/edges", "points"])
     # Grab the gizmo's +y arrow near its tip and pull it 0.1 m further along y (one placement over).
     grab = c + [0.0, 0.8 * GIZMO_SCALE, 0.0]
-    drag(page, project_to_screen(page, grab), project_to_screen(page, grab + [0.0, 0.1, 0.0]), steps=25)
+    drag(page, project_to_screen(page, grab), project_to_screen(page, grab + [0.0, 0.1, 0.0]), steps=10)
     assert wait_until(lambda: bench.layout.placement_of[name] not in (None, start_place)), \
         f"the drop never arrived: {name} still at {bench.layout.centres[name]}"
     assert bench.drag_worker.wait_idle(10.0)
@@ -92,12 +92,17 @@ def test_mouse_drag_of_a_cylinder_recolours_edges_in_every_tab(page_for: Callabl
     assert moved[1] > c[1] + 0.05 and abs(moved[0] - c[0]) < 1e-9, moved
     after_server = np.asarray(bench.roadmap_view.edges.points)
     assert after_server.shape != before_server.shape or not np.array_equal(after_server, before_server)
-    for tab in (page, other_tab):  # the scene is server-scoped: the other tab sees the same move
-        tab.wait_for_function(f"(a) => ({PROPS_SUM_JS})(a) !== {before_page}", arg=["/roadmap/edges", "points"],
-                              timeout=15_000)
-        pos = tab.evaluate(f"() => window.__viserMutable.nodeRefFromName['/objects/{name}'].position.toArray()")
-        np.testing.assert_allclose(pos, moved, atol=1e-6)
+    page.wait_for_function(f"(a) => ({PROPS_SUM_JS})(a) !== {before_page}", arg=["/roadmap/edges", "points"],
+                           polling=100, timeout=15_000)
+    mine = page.evaluate(PROPS_SUM_JS, ["/roadmap/edges", "points"])
     screenshot(page, "workbench_after_drag")
+    page.close()
+    # The scene is server-scoped: a tab opened now shows the same move and the same edges. (Keeping two
+    # tabs open during the drag made this test several times slower in software WebGL.)
+    other_tab = open_workbench(page_for, panel)
+    assert other_tab.evaluate(PROPS_SUM_JS, ["/roadmap/edges", "points"]) == mine
+    pos = other_tab.evaluate(f"() => window.__viserMutable.nodeRefFromName['/objects/{name}'].position.toArray()")
+    np.testing.assert_allclose(pos, moved, atol=1e-6)
 
 
 def test_step_button_grows_the_tree(page_for: Callable[[viser.ViserServer], Page], panel: Panel) -> None:
@@ -110,7 +115,8 @@ def test_step_button_grows_the_tree(page_for: Callable[[viser.ViserServer], Page
         n = len(panel.bench.tree_view.nodes)
         page.wait_for_function(
             "(n) => { const s = window.__viserSceneTree.getState()['/tree/nodes'];"
-            " return s != null && s.message.props.batched_positions.length === 3 * n; }", arg=n, timeout=15_000)
+            " return s != null && s.message.props.batched_positions.length === 3 * n; }", arg=n, polling=100,
+            timeout=15_000)
         counts.append(n)
     assert counts[0] >= 1 and counts[-1] > counts[0], counts
     screenshot(page, "workbench_tree")
