@@ -6,20 +6,10 @@ import fcl
 import numpy as np
 import pytest
 
-from slrs.drm import Drm, DrmError, build_voxel_map
-from slrs.spite import Spite, Volumes, pack_obbs
 from slrs.bvh import build_tree
-from slrs.workspace import load_workspace
-
-
-@pytest.fixture(scope="module")
-def ws():
-    return load_workspace()
-
-
-@pytest.fixture(scope="module")
-def sp(ws):
-    return Spite.build(ws)
+from slrs.drm import Drm, DrmError, build_voxel_map
+from slrs.spite import Volumes, pack_obbs
+from tests.test_spite import sp, ws  # noqa: F401  (shared module fixtures: the cached workspace and SPITE)
 
 
 def _region(ws, pad=0.03):
