@@ -81,7 +81,7 @@ class TreeView:
         self._mesh: viser.BatchedMeshHandle | None = None
         self._links: viser.LineSegmentsHandle | None = None
         self.title = server.scene.add_label("/tree/title", "search tree", position=self.origin + [0.0, 0.0, 0.08],
-                                            anchor="bottom-center")
+                                            anchor="bottom-center", visible=False)
 
     def clear(self) -> None:
         self.set_nodes([])
@@ -90,6 +90,7 @@ class TreeView:
         """Redraw the whole tree from node snapshots (any order; parents are looked up by id)."""
         self.nodes = sorted(nodes, key=lambda n: n.id)
         n = len(self.nodes)
+        self.title.visible = n > 0
         if n == 0:
             for h in (self._mesh, self._links):
                 if h is not None:
