@@ -81,7 +81,7 @@ class CollisionChecker:
             self._statics.append(o)
         self._static_aabbs = np.stack([b.aabb() for b in static_boxes]) if static_boxes else np.zeros((0, 2, 3))
         self._cyl = fcl.CollisionObject(fcl.Cylinder(cylinder.radius, cylinder.height))
-        self._held = fcl.CollisionObject(fcl.Cylinder(cylinder.radius, cylinder.height))
+        self._held_objects: dict[tuple[float, float], fcl.CollisionObject] = {}
         self.body_names = [b.link for b in robot.bodies]
         if gripper_links is None:
             last = max(b.frame for b in robot.bodies)
@@ -130,8 +130,12 @@ class CollisionChecker:
             hs.append(h)
         return np.stack(cs, 1), np.stack(rs, 1), np.stack(hs, 1)
 
-    def held_pose(self, Tb_tool: np.ndarray, held: Held) -> np.ndarray:
-        return Tb_tool @ held.tool_T_object
+    def _held_object(self, held: Held) -> fcl.CollisionObject:
+        """The fcl cylinder of a held object, sized as the Held says (one per size)."""
+        key = (held.cylinder.radius, held.cylinder.height)
+        if key not in self._held_objects:
+            self._held_objects[key] = fcl.CollisionObject(fcl.Cylinder(*key))
+        return self._held_objects[key]
 
     # -- queries ------------------------------------------------------------------------------
 
@@ -184,24 +188,26 @@ class CollisionChecker:
         half = np.array([held.cylinder.radius, held.cylinder.radius, held.cylinder.height / 2.0])
         n = len(held_T)
         hit = obb_overlaps_aabb(held_T[:, :3, 3], held_T[:, :3, :3], np.broadcast_to(half, (n, 3)), aabb)
+        cyl = self._held_object(held)
         for i in np.nonzero(hit & free)[0]:
-            self._held.setTransform(_fcl_transform(held_T[i]))
-            if fcl.collide(self._held, obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+            cyl.setTransform(_fcl_transform(held_T[i]))
+            if fcl.collide(cyl, obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
                 free[i] = False
 
     def _held_vs_bodies(self, Tb: np.ndarray, held_T: np.ndarray, held: Held, free: np.ndarray,
                         C: np.ndarray, R: np.ndarray, H: np.ndarray) -> None:
         half = np.array([held.cylinder.radius, held.cylinder.radius, held.cylinder.height / 2.0])
+        cyl = self._held_object(held)
         ext = np.einsum("nij,j->ni", np.abs(held_T[:, :3, :3]), half)
         hbox = np.stack([held_T[:, :3, 3] - ext, held_T[:, :3, 3] + ext], 1)
         for k in np.nonzero(~self.held_excluded)[0]:
             bb = obb_aabb(C[:, k], R[:, k], H[:, k])
             near = np.all((bb[:, 0] <= hbox[:, 1]) & (bb[:, 1] >= hbox[:, 0]), axis=1) & free
             for i in np.nonzero(near)[0]:
-                self._held.setTransform(_fcl_transform(held_T[i]))
+                cyl.setTransform(_fcl_transform(held_T[i]))
                 body = self._bodies[k]
                 body.setTransform(_fcl_transform(Tb[i, k]))
-                if fcl.collide(body, self._held, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+                if fcl.collide(body, cyl, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
                     free[i] = False
 
     def _self_check(self, Tb: np.ndarray, free: np.ndarray, C: np.ndarray, R: np.ndarray, H: np.ndarray) -> None:

@@ -108,3 +108,18 @@ def test_edges_free_agrees_with_configs_free_on_each_intermediate(ws) -> None:
     got = ws.checker.edges_free(a, b, rm.resolution, objects=objects)
     want = [ws.checker.configs_free(interpolate(x, y, rm.resolution), objects=objects).all() for x, y in zip(a, b)]
     assert list(got) == want
+
+
+def test_held_cylinder_is_checked_at_its_own_size(ws) -> None:
+    """A fatter carried cylinder reaches a neighbouring object that the scene's cylinder does not."""
+    from slrs.collision import Held
+    from slrs.geometry import Cylinder
+
+    sc = ws.scene
+    g = int(ws.grasps.of_placement(sc.placement("r0c2").index)[0])
+    neighbour = sc.object_centres()[sc.placement("r0c3").index][None]
+    q = ws.grasps.q[g][None]
+    thin = ws.held
+    fat = Held(Cylinder(0.085, thin.cylinder.height), thin.tool_T_object)
+    assert ws.checker.configs_free(q, objects=neighbour, held=thin)[0]
+    assert not ws.checker.configs_free(q, objects=neighbour, held=fat)[0]
