@@ -31,6 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, Callable[[], None]]:
     """A ProgressFn that drives a progress bar and a stage line in the page, and a function removing them."""
+    server.gui.set_panel_label("slrs workbench")
     text = server.gui.add_markdown("**Loading the workspace...**")
     bar = server.gui.add_progress_bar(0.0, animated=True)
 
