@@ -306,8 +306,8 @@ class Workbench:
         dst = self.layout.goals[name]
         g = self.ws.grasps
         best = None
-        for a in self.ws.roadmap.grasp_node[g.of_placement(src)]:
-            for b in self.ws.roadmap.grasp_node[g.of_placement(dst)]:
+        for a in self.ws.roadmap.pregrasp_node[g.of_placement(src)]:
+            for b in self.ws.roadmap.pregrasp_node[g.of_placement(dst)]:
                 if a == b:
                     continue
                 est = self.spite.best_path(int(a), int(b), held=True)
