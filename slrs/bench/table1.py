@@ -112,7 +112,7 @@ def _map(tasks: list[Trial], workers: int | None, scheduler: str | None) -> Iter
         try:
             from dask.distributed import Client, as_completed as dask_completed
         except ImportError:
-            raise BenchError("--dask-scheduler needs dask[distributed] installed") from None
+            raise BenchError("--dask-scheduler needs dask: pip install 'slrs[dask]'") from None
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as e:
