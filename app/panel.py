@@ -16,12 +16,13 @@ import viser
 
 from slrs.errors import SlrsError
 from slrs.plan import save_plan
-from slrs.search import Solved, Stats
+from slrs.search import (CANDIDATE, EXPANDED, MOTION_PRUNED, OPEN, PERTURBATION, REACH_PRUNED, VALIDATED, Solved,
+                         Stats)
 from slrs.spite import INVALID, UNKNOWN, VALID
 
 from slrs_app.compare import compare, compare_figure
 from slrs_app.replay import Replay
-from slrs_app.roadmap_view import BEST_PATH_COLOR, LABEL_COLORS, LABEL_NAMES
+from slrs_app.roadmap_view import BEST_PATH_SHOWN, LABEL_NAMES, SHOWN_COLORS
 from slrs_app.solver_control import SolverControl
 from slrs_app.tree_view import STATUS_COLORS
 from slrs_app.workbench import Workbench
@@ -32,13 +33,14 @@ def _hex(rgb: tuple[int, int, int]) -> str:
 
 
 def legend_html(counts: dict[int, int] | None = None) -> str:
-    """Colour legend of the edge labels (with edge counts when given) and of the best path."""
+    """Colour legend of the edge labels (with edge counts when given) and of the best path, in the colours the
+    lines really render as."""
     rows = []
     for label in (VALID, UNKNOWN, INVALID):
         n = "" if counts is None else f" &nbsp;<b>{counts.get(label, 0)}</b>"
-        rows.append(f'<span style="color:{_hex(LABEL_COLORS[label])};font-size:1.3em">&#9632;</span> '
+        rows.append(f'<span style="color:{_hex(SHOWN_COLORS[label])};font-size:1.3em">&#9632;</span> '
                     f"{LABEL_NAMES[label]}{n}")
-    rows.append(f'<span style="color:{_hex(BEST_PATH_COLOR)};font-size:1.3em">&#9632;</span> best path of the selected object')
+    rows.append(f'<span style="color:{_hex(BEST_PATH_SHOWN)};font-size:1.3em">&#9632;</span> best path of the selected object')
     return '<div style="font-size:0.85em;line-height:1.5;padding:0 0.5em">' + "<br>".join(rows) + "</div>"
 
 
@@ -55,10 +57,19 @@ def guarded(bench: Workbench) -> Callable[[Callable[[viser.GuiEvent], None]], Ca
     return wrap
 
 
+TREE_STATUS_TEXT = {
+    OPEN: "open (not expanded yet)", EXPANDED: "expanded", REACH_PRUNED: "reachability-pruned",
+    MOTION_PRUNED: "motion-pruned (a motion failed)", CANDIDATE: "on a candidate plan",
+    VALIDATED: "validated (motions checked)", PERTURBATION: "perturbation (object to a buffer)"}
+
+
 def tree_legend_html() -> str:
-    items = [f'<span style="color:{_hex(rgb)};font-size:1.2em">&#9679;</span> {status}'
-             for status, rgb in STATUS_COLORS.items()]
-    return '<div style="font-size:0.8em;line-height:1.4;padding:0 0.5em">' + " &nbsp; ".join(items) + "</div>"
+    """Colour legend of the search tree's node statuses (the spheres beside the shelf; click one to preview it)."""
+    rows = [f'<span style="color:{_hex(rgb)};font-size:1.3em">&#9632;</span> {TREE_STATUS_TEXT.get(status, status)}'
+            for status, rgb in STATUS_COLORS.items()]
+    head = "<b>Search tree</b> (beside the shelf; click a node to show its arrangement)"
+    return ('<div style="font-size:0.85em;line-height:1.5;padding:0 0.5em">' + head + "<br>"
+            + "<br>".join(rows) + "</div>")
 
 
 def stats_markdown(s: Stats | None) -> str:

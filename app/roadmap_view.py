@@ -16,13 +16,23 @@ from slrs.collision import edge_steps
 from slrs.spite import INVALID, UNKNOWN, VALID
 from slrs.workspace import Workspace
 
+from slrs_app.colors import line_rgb, shown_unlit
+
+# The colours the edges should show as (sRGB); LINE_COLORS is what gets sent so that they do (see colors.py).
 LABEL_COLORS: dict[int, tuple[int, int, int]] = {
     VALID: (150, 205, 160),  # light, so the thousands of free edges recede behind the interesting ones
-    UNKNOWN: (225, 125, 0),
+    UNKNOWN: (240, 160, 70),  # a light orange: the bundles round the objects must not hide them
     INVALID: (220, 30, 30),
 }
 LABEL_NAMES: dict[int, str] = {VALID: "valid", UNKNOWN: "unknown", INVALID: "invalid"}
-BEST_PATH_COLOR = (20, 200, 255)
+BEST_PATH_COLOR = (30, 150, 235)
+LINE_COLORS: dict[int, tuple[int, int, int]] = {k: line_rgb(v) for k, v in LABEL_COLORS.items()}
+BEST_PATH_LINE = line_rgb(BEST_PATH_COLOR)
+# What the legend shows: the colour the sent value really renders as (bright colours are only approached).
+SHOWN_COLORS: dict[int, tuple[int, int, int]] = {k: shown_unlit(v) for k, v in LINE_COLORS.items()}
+BEST_PATH_SHOWN = shown_unlit(BEST_PATH_LINE)
+EDGE_THICKNESS_PX = 1.0  # thin enough that the shelf and the objects show through a bundle of edges
+BEST_PATH_THICKNESS_PX = 4.0
 MAX_SEGMENTS_PER_EDGE = 4
 
 
@@ -59,15 +69,16 @@ class RoadmapView:
         # shows is what the objects change (unknown and invalid edges) and the best path.
         self.shown = {VALID: False, UNKNOWN: True, INVALID: True}
         self._palette = np.zeros((256, 3), dtype=np.uint8)  # indexed by the label's byte, so negatives work
-        for label, rgb in LABEL_COLORS.items():
+        for label, rgb in LINE_COLORS.items():
             self._palette[np.uint8(label % 256)] = rgb
         # Created empty: the first `set_labels` sends only the segments that are shown.
         one = np.zeros((1, 2, 3), np.float32)
         self.edges = server.scene.add_line_segments(
-            "/roadmap/edges", one, np.zeros((1, 2, 3), np.uint8), thickness=1.2, thickness_units="screen", visible=False)
+            "/roadmap/edges", one, np.zeros((1, 2, 3), np.uint8), thickness=EDGE_THICKNESS_PX, thickness_units="screen",
+            visible=False)
         self.best = server.scene.add_line_segments(
-            "/roadmap/best", one, np.tile(np.array(BEST_PATH_COLOR, np.uint8), (1, 2, 1)),
-            thickness=5.0, thickness_units="screen", visible=False)
+            "/roadmap/best", one, np.tile(np.array(BEST_PATH_LINE, np.uint8), (1, 2, 1)),
+            thickness=BEST_PATH_THICKNESS_PX, thickness_units="screen", visible=False)
         self.best_shown = True
         self.has_path = False
         self.sends = 0  # how many times new edge colours went out (tests and the benchmark read it)
@@ -123,7 +134,7 @@ class RoadmapView:
         pts, _ = edge_polylines(self.ws, np.asarray(edges), max_segments=64)
         with self.server.atomic():
             self.best.points = pts
-            self.best.colors = np.tile(np.array(BEST_PATH_COLOR, np.uint8), (len(pts), 2, 1))
+            self.best.colors = np.tile(np.array(BEST_PATH_LINE, np.uint8), (len(pts), 2, 1))
             self.best.visible = self.best_shown
 
     def set_best_shown(self, shown: bool) -> None:

@@ -17,6 +17,8 @@ import viser
 
 from slrs.search import CANDIDATE, EXPANDED, MOTION_PRUNED, OPEN, PERTURBATION, REACH_PRUNED, VALIDATED, TreeNode
 
+from slrs_app.colors import instance_rgb, line_rgb
+
 STATUS_COLORS: dict[str, tuple[int, int, int]] = {
     OPEN: (160, 160, 160),
     EXPANDED: (60, 120, 220),
@@ -26,7 +28,9 @@ STATUS_COLORS: dict[str, tuple[int, int, int]] = {
     VALIDATED: (40, 170, 70),
     PERTURBATION: (20, 175, 175),
 }
-LINK_COLOR = (120, 120, 120)
+LINK_COLOR = (110, 110, 110)
+LINK_LINE = line_rgb(LINK_COLOR)
+LINK_THICKNESS_PX = 2.0
 
 
 def layered_layout(nodes: Sequence[TreeNode]) -> np.ndarray:
@@ -62,48 +66,64 @@ def layered_layout(nodes: Sequence[TreeNode]) -> np.ndarray:
 
 
 class TreeView:
-    """The search tree in a vertical plane: `origin` is the root's world position, leaves spread `width` along
-    the horizontal unit vector `across`, depth goes down by `level_height` per level."""
+    """The search tree in a vertical plane beside the shelf.
+
+    `origin` is where the root goes (top centre of the tree's area); leaves spread over `width` along the
+    horizontal unit vector `across` and depth goes down, at most `level_height` per level and never below
+    `height` in all, so a deep tree is squeezed rather than pushed into the floor. Nodes shrink as the tree
+    widens but never below `min_radius` (they stay clickable).
+    """
 
     def __init__(self, server: viser.ViserServer, origin: np.ndarray, across: np.ndarray = (0.0, -1.0, 0.0),
-                 width: float = 0.9, level_height: float = 0.1,
-                 on_click: Callable[[TreeNode, viser.SceneNodePointerEvent], None] | None = None) -> None:
+                 width: float = 0.9, level_height: float = 0.1, height: float = 0.6,
+                 on_click: Callable[[TreeNode, viser.SceneNodePointerEvent], None] | None = None,
+                 max_radius: float = 0.018, min_radius: float = 0.006) -> None:
         self.server = server
         self.origin = np.asarray(origin, dtype=float)
         self.across = np.asarray(across, dtype=float)
         self.width = width
         self.level_height = level_height
+        self.height = height
+        self.max_radius, self.min_radius = max_radius, min_radius
         self.on_click = on_click
         self.nodes: list[TreeNode] = []
         self.positions = np.zeros((0, 3))
+        self.radius = max_radius
         sphere = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
         self._verts, self._faces = sphere.vertices.astype(np.float32), sphere.faces.astype(np.uint32)
         self._mesh: viser.BatchedMeshHandle | None = None
         self._links: viser.LineSegmentsHandle | None = None
-        self.title = server.scene.add_label("/tree/title", "search tree", position=self.origin + [0.0, 0.0, 0.08],
-                                            anchor="bottom-center", visible=False)
 
     def clear(self) -> None:
         self.set_nodes([])
+
+    def layout(self, nodes: Sequence[TreeNode]) -> tuple[np.ndarray, float]:
+        """World positions (N, 3) of `nodes` (sorted by id) and the node radius for a tree of this shape."""
+        lay = layered_layout(nodes)
+        depth = max(float(lay[:, 1].max()), 1.0)
+        dz = min(self.level_height, self.height / depth)
+        parents = {t.parent for t in nodes}
+        leaves = sum(t.id not in parents for t in nodes)
+        dx = self.width / max(leaves - 1, 1)
+        pos = (self.origin + (lay[:, :1] - 0.5) * self.width * self.across
+               + np.outer(-lay[:, 1] * dz, [0.0, 0.0, 1.0]))
+        radius = float(np.clip(0.4 * min(dx, dz), self.min_radius, self.max_radius))
+        return pos, radius
 
     def set_nodes(self, nodes: Sequence[TreeNode]) -> None:
         """Redraw the whole tree from node snapshots (any order; parents are looked up by id)."""
         self.nodes = sorted(nodes, key=lambda n: n.id)
         n = len(self.nodes)
-        self.title.visible = n > 0
         if n == 0:
             for h in (self._mesh, self._links):
                 if h is not None:
                     h.visible = False
             self.positions = np.zeros((0, 3))
             return
-        lay = layered_layout(self.nodes)
-        pos = (self.origin + (lay[:, :1] - 0.5) * self.width * self.across
-               + np.outer(-lay[:, 1] * self.level_height, [0.0, 0.0, 1.0]))
+        pos, self.radius = self.layout(self.nodes)
         self.positions = pos
-        colors = np.array([STATUS_COLORS.get(t.status, (0, 0, 0)) for t in self.nodes], dtype=np.uint8)
-        radius = float(np.clip(0.35 * self.width / max(np.sqrt(n) * 2.0, 1.0), 0.004, 0.02))
-        scales = np.full(n, radius, dtype=np.float32)
+        colors = instance_rgb(np.array([STATUS_COLORS.get(t.status, (0, 0, 0)) for t in self.nodes]))
+        scales = np.full(n, self.radius, dtype=np.float32)
         with self.server.atomic():
             if self._mesh is not None:
                 self._mesh.remove()  # the instance count changed: re-add rather than resize in place
@@ -114,15 +134,16 @@ class TreeView:
             self._mesh.on_click(self._clicked)
             index = {t.id: i for i, t in enumerate(self.nodes)}
             links = [(index[t.parent], i) for i, t in enumerate(self.nodes) if t.parent in index]
+            if self._links is not None:
+                self._links.remove()
+                self._links = None
             if links:
                 seg = np.stack([pos[[a for a, _ in links]], pos[[b for _, b in links]]], axis=1).astype(np.float32)
-                if self._links is not None:
-                    self._links.remove()
                 # Per-segment colours, never one colour: in viser 1.1.1's client a single-colour line node
                 # turned every other line node's colours grey.
                 self._links = self.server.scene.add_line_segments(
-                    "/tree/links", seg, np.tile(np.array(LINK_COLOR, np.uint8), (len(seg), 2, 1)),
-                    thickness=1.5, thickness_units="screen")
+                    "/tree/links", seg, np.tile(np.array(LINK_LINE, np.uint8), (len(seg), 2, 1)),
+                    thickness=LINK_THICKNESS_PX, thickness_units="screen")
 
     def _clicked(self, event: viser.SceneNodePointerEvent) -> None:
         i = event.instance_index

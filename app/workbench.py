@@ -31,16 +31,59 @@ from slrs_app.tree_view import TreeView
 from slrs_app.scene_view import NAMED_COLORS, SceneView, object_colors
 from slrs_app.state import Latest, Layout
 
-CAMERA_POSITION = (-0.52, -0.82, 0.92)
-CAMERA_LOOK_AT = (0.4, -0.3, 0.42)
+# The initial view, tuned on 1280x720 screenshots (benchmarks/workbench.py --screenshot).
+CAMERA_DIRECTION = (-1.0, 0.6, 1.0)  # from the scene towards the camera: front (-x), left (+y), above
+CAMERA_DISTANCE = 1.45
+CAMERA_FOV_DEG = 50.0
+CAMERA_PAN = 0.34  # metres the view is panned right, so the scene clears the panel on the right of the canvas
+TREE_WIDTH = 0.45  # metres the tree's leaves spread over
+TREE_GAP = 0.04  # between the shelf and the tree, on screen
+TREE_ABOVE = 0.15  # the root's height above the shelf's top
 CONTACT_TOL = 1e-4  # an object standing on a board touches it; only deeper overlaps count
 
 
-def tree_origin(ws: Workspace) -> np.ndarray:
-    """Where the search tree's root goes: above and to the left (+y) of the shelf, facing the robot."""
-    lo = np.min([b.aabb()[0] for b in ws.scene.shelf_boxes], axis=0)
-    hi = np.max([b.aabb()[1] for b in ws.scene.shelf_boxes], axis=0)
-    return np.array([(lo[0] + hi[0]) / 2.0, hi[1] + 0.55, hi[2] + 0.45])
+def shelf_bounds(ws: Workspace) -> np.ndarray:
+    """The shelf's axis-aligned bounds (2, 3): min and max corners over its boards and walls."""
+    return np.array([np.min([b.aabb()[0] for b in ws.scene.shelf_boxes], axis=0),
+                     np.max([b.aabb()[1] for b in ws.scene.shelf_boxes], axis=0)])
+
+
+def view_axes() -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors of the initial view: towards the camera from what it looks at, and the screen's right
+    (horizontal)."""
+    back = np.asarray(CAMERA_DIRECTION, dtype=float)
+    back = back / np.linalg.norm(back)
+    right = np.cross(-back, [0.0, 0.0, 1.0])
+    return back, right / np.linalg.norm(right)
+
+
+def tree_frame(ws: Workspace) -> dict[str, object]:
+    """Where the search tree stands (TreeView keyword arguments): a vertical plane facing the initial camera,
+    just left of the shelf as the camera sees it (the arm comes in from the right, and the panel covers the
+    canvas' right edge), its root a little above the shelf's top."""
+    lo, hi = shelf_bounds(ws)
+    centre = (lo + hi) / 2.0
+    _, right = view_axes()
+    corners = np.array(np.meshgrid(*zip(lo, hi))).reshape(3, -1).T
+    reach = float(np.max((corners - centre) @ -right))  # the shelf's extent to the left on screen
+    origin = centre - right * (reach + TREE_GAP + TREE_WIDTH / 2.0)
+    origin[2] = hi[2] + TREE_ABOVE
+    return {"origin": origin, "across": right, "width": TREE_WIDTH,
+            "height": origin[2] - lo[2], "level_height": 0.12}
+
+
+def camera_pose(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
+    """Initial camera (position, look_at): from the front-left and above the shelf (as in the paper's Fig. 4),
+    at the middle of the arm, shelf and tree, panned so they sit in the part of the canvas the panel leaves free."""
+    lo, hi = shelf_bounds(ws)
+    tree = tree_frame(ws)
+    back, right = view_axes()
+    ends = [tree["origin"] + side * right * TREE_WIDTH / 2.0 for side in (-1.0, 1.0)]
+    points = np.vstack([lo, hi, ws.robot.base_pose[:3, 3], *ends])
+    target = (points.min(axis=0) + points.max(axis=0)) / 2.0
+    target[2] = (points[:, 2].min() + hi[2]) / 2.0  # from the robot's base to the shelf's top
+    look_at = target + right * CAMERA_PAN
+    return look_at + back * CAMERA_DISTANCE, look_at
 
 
 class PoseRefused(SlrsError):
@@ -82,12 +125,13 @@ class Workbench:
             self.ws, self.spite = ws, spite
             self._drags.clear()
             self.server.scene.reset()
-            self.server.initial_camera.position = CAMERA_POSITION
-            self.server.initial_camera.look_at = CAMERA_LOOK_AT
+            position, look_at = camera_pose(ws)
+            cam = self.server.initial_camera
+            cam.position, cam.look_at, cam.fov = position, look_at, np.deg2rad(CAMERA_FOV_DEG)
             self.layout = self._layout_from_scene()
             self.scene_view = SceneView(self.server, ws, self._on_marker_click)
             self.roadmap_view = RoadmapView(self.server, ws)
-            self.tree_view = TreeView(self.server, tree_origin(ws), on_click=self._on_tree_click)
+            self.tree_view = TreeView(self.server, on_click=self._on_tree_click, **tree_frame(ws))
             self.preview: TreeNode | None = None
             self.tree_problem: Problem | None = None  # the problem whose tree is drawn (for previews)
             self._sync_objects()

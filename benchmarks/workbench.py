@@ -25,10 +25,11 @@ from pathlib import Path
 import numpy as np
 import viser
 
+from slrs.search import Solved
 from slrs.spite import VALID, Spite
 from slrs.workspace import load_workspace
 from slrs_app.panel import Panel
-from slrs_app.roadmap_view import LABEL_COLORS
+from slrs_app.roadmap_view import LINE_COLORS
 from slrs_app.workbench import Workbench
 
 REPO = Path(__file__).resolve().parent.parent
@@ -85,7 +86,7 @@ def time_naive_readd(server: viser.ViserServer, bench: Workbench, spite: Spite, 
                      name: str = "red") -> list[float]:
     """Baseline: on every update recompute labels and re-add one node with every edge, coloured."""
     rv = bench.roadmap_view
-    palette = {k: np.array(v, np.uint8) for k, v in LABEL_COLORS.items()}
+    palette = {k: np.array(v, np.uint8) for k, v in LINE_COLORS.items()}
     out = []
     for p in poses:
         t0 = time.perf_counter()
@@ -123,25 +124,41 @@ def page_ready_s(browser, url: str) -> float:
     return dt
 
 
-def readme_screenshot(browser, url: str, panel: Panel, out: Path) -> None:
-    """The README picture: a solved default problem's tree beside the shelf, labels of the edited problem,
-    the Roadmap tab with its legend."""
-    from tests.browser import hide_toasts, open_viser_page, wait_for_node, wait_stable
-
+def stage_mid_replay(panel: Panel) -> int:
+    """Solve the scene's problem with sLRS and scrub the replay to just after the first lift (arm carrying a
+    cylinder, the other objects in clear view), with the carried object selected (its best transfer path
+    highlighted); returns the frame shown."""
     c = panel.control
     c.run_in_background()
     c.wait(120.0)
-    panel.bench.resync()
+    if not isinstance(c.result, Solved):
+        raise SystemExit(f"screenshot: the scene's problem was not solved ({c.result})")
+    tl = panel.replay.timeline
+    held = np.flatnonzero(tl.held >= 0)
+    breaks = np.flatnonzero(np.diff(held) > 1)
+    first = held[: breaks[0] + 1] if len(breaks) else held
+    k = int(first[int(0.12 * len(first))])
+    panel.bench.select(tl.names[tl.held[k]])
+    panel.scrub.value = k
+    return k
+
+
+def readme_screenshot(browser, url: str, panel: Panel, out: Path) -> None:
+    """The README picture: sLRS's run on the default problem, mid-replay (the arm carrying a cylinder), its tree
+    beside the shelf, the unknown/invalid edges and the carried object's best path, the Solver tab's legend."""
+    from tests.browser import hide_toasts, open_viser_page, wait_for_node, wait_stable
+
+    k = stage_mid_replay(panel)
     page = open_viser_page(browser, url, timeout_s=120.0)
-    for n in READY_NODES + ("/tree/nodes",):
+    for n in READY_NODES + ("/tree/nodes", "/roadmap/best"):
         wait_for_node(page, n, timeout_s=120.0)
     hide_toasts(page)
-    page.get_by_role("tab", name="Roadmap").click()
+    page.get_by_role("tab", name="Solver").click()
     time.sleep(1.5)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_bytes(wait_stable(page, timeout_s=8.0))
     page.close()
-    print(f"screenshot: {out}")
+    print(f"screenshot: {out} (replay frame {k} of {len(panel.replay.timeline)}, {len(panel.bench.tree_view.nodes)} tree nodes)")
 
 
 def main() -> int:

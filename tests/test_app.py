@@ -19,7 +19,7 @@ from slrs.search import Solved
 from slrs.spite import VALID, Spite
 from slrs.workspace import Workspace, load_workspace
 from slrs_app.panel import Panel
-from slrs_app.roadmap_view import LABEL_COLORS, edge_polylines
+from slrs_app.roadmap_view import LINE_COLORS, edge_polylines
 from slrs_app.state import Latest
 from slrs_app.workbench import Workbench
 
@@ -87,7 +87,7 @@ def test_drag_recolours_edges_and_gripper_paths_through_the_object_are_not_valid
     through = np.unique(owner[inside])
     assert len(through) > 0
     seg_colors = after[np.isin(rv.owner, through)]
-    assert not np.any(np.all(seg_colors == LABEL_COLORS[VALID], axis=1))
+    assert not np.any(np.all(seg_colors == LINE_COLORS[VALID], axis=1))
 
 
 def test_drop_snaps_to_the_nearest_free_placement(panel: Panel) -> None:
@@ -253,3 +253,15 @@ def test_loading_a_scene_rebuilds_the_views_and_bad_files_are_refused(panel: Pan
     before = bench.ws
     click(panel.load)  # refused with a notification (no client here), nothing replaced
     assert bench.ws is before
+
+
+def test_line_colours_are_sent_so_they_render_as_the_legend_says() -> None:
+    from slrs_app.colors import line_rgb, shown_unlit
+    from slrs_app.roadmap_view import LABEL_COLORS
+
+    # Pixels measured in headless Chromium (viser 1.1.1) for 20 px line segments sent with these colours.
+    for sent, pixel in [((225, 125, 0), (227, 197, 59)), ((128, 0, 127), (202, 0, 194)), ((255, 0, 0), (250, 16, 20)),
+                        ((32, 0, 223), (103, 0, 222))]:
+        assert np.abs(np.subtract(shown_unlit(sent), pixel)).max() <= 1, (sent, shown_unlit(sent), pixel)
+    for rgb in LABEL_COLORS.values():  # reachable colours come back (almost) exactly
+        assert np.abs(np.subtract(shown_unlit(line_rgb(rgb)), rgb)).max() <= 2, rgb
