@@ -29,7 +29,7 @@ from slrs.progress import ProgressFn, TqdmProgress, no_progress
 from slrs.spite import UNKNOWN, VALID, Spite, _module_digest
 
 JITTER = 0.02  # m, uniform in x and y around a placement
-VOXELS = (0.04, 0.02, 0.01)  # m, DRM cell sizes
+VOXELS = (0.02, 0.01, 0.005)  # m, DRM cell sizes (5 mm: ~10 min to build the first time, cached after)
 EXACT_MOVES = 5  # moves timed for exact re-validation
 QUALITY_EVERY = 50  # moves between label-quality checks
 SCALING_SAMPLES = (150, 1_500, 15_000)  # plain-PRM samples for roadmaps of about 1k, 10k and 100k edges
@@ -273,10 +273,10 @@ def _print(r: dict) -> None:
           "checked densely (resolution/4)")
     print("  DRM (same boxes, voxelised):")
     for d in r["drm"]:
-        print(f"    {d['voxel_m'] * 100:4.0f} cm: voxelise {d['build_s']:7.1f} s, update {d['update_ms_median']:.3f} ms "
+        print(f"    {d['voxel_m'] * 100:4.1f} cm: voxelise {d['build_s']:7.1f} s, update {d['update_ms_median']:.3f} ms "
               f"median ({d['update_ms_p95']:.3f} p95), false unknowns {d['false_unknown_rate']:.1%}, "
               f"{d['entries']:,} entries")
-    print(f"  vs DRM at {r['drm_voxel_m'] * 100:g} cm (the finest, still {r['drm_false_unknown_rate']:.1%} false "
+    print(f"  vs DRM at {r['drm_voxel_m'] * 100:g} cm (the most accurate, still {r['drm_false_unknown_rate']:.1%} false "
           f"unknowns): SPITE update x{r['spite_update_over_drm']:.2f} of DRM's, DRM build "
           f"{r['drm_build_s']:.1f} s = {r['drm_build_over_spite']:.1f}x SPITE's")
     if "scaling" in r:
