@@ -2,8 +2,8 @@
 
 Nodes are one batched icosphere mesh (one instance per tree node, coloured by
 status, clickable), the parent links one line-segments node. The layout is a
-tidy layered one: depth goes down, leaves are spread evenly in DFS order and
-each parent sits above the middle of its children, so it stays readable as the
+tidy layered one: depth goes sideways, leaves are spread evenly in DFS order and
+each parent sits level with the middle of its children, so it stays readable as the
 tree grows and is recomputed whole on every refresh (cheap for thousands of nodes).
 """
 
@@ -66,24 +66,26 @@ def layered_layout(nodes: Sequence[TreeNode]) -> np.ndarray:
 
 
 class TreeView:
-    """The search tree in a vertical plane beside the shelf.
+    """The search tree in a vertical plane beside the shelf, growing sideways: the root on the left, each level
+    one step further right (along the horizontal unit vector `across`), leaves stacked downwards; a shallow
+    tree is centred left to right in its area.
 
-    `origin` is where the root goes (top centre of the tree's area); leaves spread over `width` along the
-    horizontal unit vector `across` and depth goes down, at most `level_height` per level and never below
-    `height` in all, so a deep tree is squeezed rather than pushed into the floor. Nodes shrink as the tree
-    widens but never below `min_radius` (they stay clickable).
+    The plane beside the shelf is tall and narrow on screen and search trees are far wider than deep (every
+    expansion fans out into reachability-pruned leaves), so leaves go down the tall side. `origin` is the
+    area's top-left corner. Levels are at most `level_step` apart and fit in `width`; leaves are at most
+    `leaf_step` apart and fit in `height`. Nodes shrink as the tree grows but never below `min_radius`, so
+    they stay clickable.
     """
 
     def __init__(self, server: viser.ViserServer, origin: np.ndarray, across: np.ndarray = (0.0, -1.0, 0.0),
-                 width: float = 0.9, level_height: float = 0.1, height: float = 0.6,
+                 width: float = 0.45, height: float = 0.9, level_step: float = 0.1, leaf_step: float = 0.08,
                  on_click: Callable[[TreeNode, viser.SceneNodePointerEvent], None] | None = None,
-                 max_radius: float = 0.018, min_radius: float = 0.006) -> None:
+                 max_radius: float = 0.018, min_radius: float = 0.005) -> None:
         self.server = server
         self.origin = np.asarray(origin, dtype=float)
         self.across = np.asarray(across, dtype=float)
-        self.width = width
-        self.level_height = level_height
-        self.height = height
+        self.width, self.height = width, height
+        self.level_step, self.leaf_step = level_step, leaf_step
         self.max_radius, self.min_radius = max_radius, min_radius
         self.on_click = on_click
         self.nodes: list[TreeNode] = []
@@ -101,13 +103,14 @@ class TreeView:
         """World positions (N, 3) of `nodes` (sorted by id) and the node radius for a tree of this shape."""
         lay = layered_layout(nodes)
         depth = max(float(lay[:, 1].max()), 1.0)
-        dz = min(self.level_height, self.height / depth)
+        dx = min(self.level_step, self.width / depth)
         parents = {t.parent for t in nodes}
-        leaves = sum(t.id not in parents for t in nodes)
-        dx = self.width / max(leaves - 1, 1)
-        pos = (self.origin + (lay[:, :1] - 0.5) * self.width * self.across
-               + np.outer(-lay[:, 1] * dz, [0.0, 0.0, 1.0]))
-        radius = float(np.clip(0.4 * min(dx, dz), self.min_radius, self.max_radius))
+        gaps = max(sum(t.id not in parents for t in nodes) - 1, 1)
+        dz = min(self.leaf_step, self.height / gaps)
+        shift = (self.width - depth * dx) / 2.0  # a shallow tree stands in the middle of its area
+        pos = (self.origin + np.outer(shift + lay[:, 1] * dx, self.across)
+               + np.outer(-lay[:, 0] * gaps * dz, [0.0, 0.0, 1.0]))
+        radius = float(np.clip(0.42 * min(dx, dz), self.min_radius, self.max_radius))
         return pos, radius
 
     def set_nodes(self, nodes: Sequence[TreeNode]) -> None:

@@ -35,8 +35,9 @@ from slrs_app.state import Latest, Layout
 CAMERA_DIRECTION = (-1.0, 0.6, 1.0)  # from the scene towards the camera: front (-x), left (+y), above
 CAMERA_DISTANCE = 1.45
 CAMERA_FOV_DEG = 50.0
-CAMERA_PAN = 0.34  # metres the view is panned right, so the scene clears the panel on the right of the canvas
-TREE_WIDTH = 0.45  # metres the tree's leaves spread over
+CAMERA_PAN = 0.30  # metres the view is panned right, so the scene clears the panel on the right of the canvas
+TREE_WIDTH = 0.42  # metres the tree's levels spread over (left to right)
+TREE_HEIGHT = 1.05  # metres its leaves spread over (top to bottom)
 TREE_GAP = 0.04  # between the shelf and the tree, on screen
 TREE_ABOVE = 0.15  # the root's height above the shelf's top
 CONTACT_TOL = 1e-4  # an object standing on a board touches it; only deeper overlaps count
@@ -60,16 +61,15 @@ def view_axes() -> tuple[np.ndarray, np.ndarray]:
 def tree_frame(ws: Workspace) -> dict[str, object]:
     """Where the search tree stands (TreeView keyword arguments): a vertical plane facing the initial camera,
     just left of the shelf as the camera sees it (the arm comes in from the right, and the panel covers the
-    canvas' right edge), its root a little above the shelf's top."""
+    canvas' right edge), from a little above the shelf's top down to below its bottom board."""
     lo, hi = shelf_bounds(ws)
     centre = (lo + hi) / 2.0
     _, right = view_axes()
     corners = np.array(np.meshgrid(*zip(lo, hi))).reshape(3, -1).T
     reach = float(np.max((corners - centre) @ -right))  # the shelf's extent to the left on screen
-    origin = centre - right * (reach + TREE_GAP + TREE_WIDTH / 2.0)
+    origin = centre - right * (reach + TREE_GAP + TREE_WIDTH)
     origin[2] = hi[2] + TREE_ABOVE
-    return {"origin": origin, "across": right, "width": TREE_WIDTH,
-            "height": origin[2] - lo[2], "level_height": 0.12}
+    return {"origin": origin, "across": right, "width": TREE_WIDTH, "height": TREE_HEIGHT}
 
 
 def camera_pose(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
@@ -78,7 +78,7 @@ def camera_pose(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = shelf_bounds(ws)
     tree = tree_frame(ws)
     back, right = view_axes()
-    ends = [tree["origin"] + side * right * TREE_WIDTH / 2.0 for side in (-1.0, 1.0)]
+    ends = [tree["origin"], tree["origin"] + right * TREE_WIDTH]
     points = np.vstack([lo, hi, ws.robot.base_pose[:3, 3], *ends])
     target = (points.min(axis=0) + points.max(axis=0)) / 2.0
     target[2] = (points[:, 2].min() + hi[2]) / 2.0  # from the robot's base to the shelf's top
