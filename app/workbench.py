@@ -125,9 +125,7 @@ class Workbench:
             self.ws, self.spite = ws, spite
             self._drags.clear()
             self.server.scene.reset()
-            position, look_at = camera_pose(ws)
-            cam = self.server.initial_camera
-            cam.position, cam.look_at, cam.fov = position, look_at, np.deg2rad(CAMERA_FOV_DEG)
+            self._frame_view(ws)
             self.layout = self._layout_from_scene()
             self.scene_view = SceneView(self.server, ws, self._on_marker_click)
             self.roadmap_view = RoadmapView(self.server, ws)
@@ -135,6 +133,13 @@ class Workbench:
             self.preview: TreeNode | None = None
             self.tree_problem: Problem | None = None  # the problem whose tree is drawn (for previews)
             self._sync_objects()
+
+    def _frame_view(self, ws: Workspace) -> None:
+        """Point the initial camera at this workspace. viser moves tabs whose camera nobody has touched yet,
+        including tabs opened while the workspace loaded; tabs whose view was moved keep it."""
+        position, look_at = camera_pose(ws)
+        cam = self.server.initial_camera
+        cam.position, cam.look_at, cam.fov = position, look_at, float(np.deg2rad(CAMERA_FOV_DEG))
 
     # -- problem <-> SPITE ----------------------------------------------------------------------
     def _layout_from_scene(self) -> Layout:

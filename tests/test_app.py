@@ -265,3 +265,42 @@ def test_line_colours_are_sent_so_they_render_as_the_legend_says() -> None:
         assert np.abs(np.subtract(shown_unlit(sent), pixel)).max() <= 1, (sent, shown_unlit(sent), pixel)
     for rgb in LABEL_COLORS.values():  # reachable colours come back (almost) exactly
         assert np.abs(np.subtract(shown_unlit(line_rgb(rgb)), rgb)).max() <= 2, rgb
+
+
+def _random_tree(n: int, seed: int) -> list:
+    from slrs.search import OPEN, TreeNode
+
+    rng = np.random.default_rng(seed)
+    depth = [0]
+    nodes = [TreeNode(0, None, (0,), None, None, None, 0, OPEN, 0.0)]
+    for i in range(1, n):
+        parent = int(rng.integers(0, i)) if rng.random() < 0.5 else i - 1  # bushy and deep at once
+        depth.append(depth[parent] + 1)
+        nodes.append(TreeNode(i, parent, (0,), None, None, None, depth[-1], OPEN, 0.0))
+    return nodes
+
+
+@pytest.mark.parametrize("n", [7, 60, 200])
+def test_tree_nodes_stay_apart_and_inside_the_trees_area_beside_the_shelf(panel: Panel, n: int) -> None:
+    from slrs_app.workbench import shelf_bounds
+
+    tree = panel.bench.tree_view
+    nodes = _random_tree(n, seed=n)
+    tree.set_nodes(nodes)
+    pos, r = tree.positions, tree.radius
+    assert r >= tree.min_radius
+    # Inside the area: between the origin and `width` along `across`, at most `height` below the top.
+    along = (pos - tree.origin) @ tree.across
+    assert along.min() >= -1e-9 and along.max() <= tree.width + 1e-9
+    assert pos[:, 2].max() <= tree.origin[2] + 1e-9 and pos[:, 2].min() >= tree.origin[2] - tree.height - 1e-9
+    # Beside the shelf, not in it: no node inside the shelf's bounds.
+    lo, hi = shelf_bounds(panel.bench.ws)
+    assert not np.any(np.all((pos >= lo) & (pos <= hi), axis=1))
+    # No two spheres overlap when the leaves fit at the smallest radius (the generated trees' do).
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=2) + np.eye(n) * 1e9
+    leaves = n - len({t.parent for t in nodes if t.parent is not None})
+    if tree.height / max(leaves - 1, 1) >= 2.4 * tree.min_radius:
+        assert d.min() >= 2 * r - 1e-9, (d.min(), r)
+    # Each node sits at its parent's right, one level further along.
+    i = np.array([t.parent for t in nodes[1:]])
+    assert np.all(along[1:] > along[i])

@@ -120,3 +120,23 @@ def test_step_button_grows_the_tree(page_for: Callable[[viser.ViserServer], Page
         counts.append(n)
     assert counts[0] >= 1 and counts[-1] > counts[0], counts
     screenshot(page, "workbench_tree")
+
+
+def test_the_page_shows_the_workbench_view_even_if_opened_while_the_workspace_loads(
+        page_for: Callable[[viser.ViserServer], Page], viser_server: viser.ViserServer, panel: Panel) -> None:
+    from slrs_app.workbench import camera_pose
+
+    page = page_for(viser_server)  # connected before the workbench exists: viser's default view
+    ws = panel.bench.ws
+    position, look_at = camera_pose(ws)
+    assert project_to_screen(page, look_at) != pytest.approx((640.0, 360.0), abs=20.0)
+    Workbench(viser_server, ws, Spite.build(ws))
+    # The workbench's look-at point comes to the middle of the canvas, seen from the workbench's distance.
+    deadline = time.monotonic() + 15.0
+    while time.monotonic() < deadline and project_to_screen(page, look_at) != pytest.approx((640.0, 360.0), abs=2.0):
+        time.sleep(0.1)
+    assert project_to_screen(page, look_at) == pytest.approx((640.0, 360.0), abs=2.0)
+    dist = page.evaluate("""() => { const m = window.__viserMutable; const root = m.nodeRefFromName[""];
+        root.updateWorldMatrix(true, false);
+        const p = m.camera.position.clone().applyMatrix4(root.matrixWorld.clone().invert()); return p.toArray(); }""")
+    np.testing.assert_allclose(dist, position, atol=1e-3)
