@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import hashlib
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -431,7 +431,8 @@ def _held_meets_static(C: np.ndarray, R: np.ndarray, H: np.ndarray, rel: np.ndar
     return out
 
 
-def _module_digest() -> str:
+def source_digest() -> str:
+    """Hash of the code that builds the volumes and the tree: part of every cache key made from them."""
     h = hashlib.sha256()
     for f in (Path(__file__), Path(__file__).with_name("bvh.py")):
         h.update(f.read_bytes())
@@ -491,7 +492,7 @@ class Spite:
         use_cache=False rebuilds without looking, and refreshes the cache with the result.
         """
         t0 = time.perf_counter()
-        key = cache.make_key(ws.key, _module_digest(), f"chunk={chunk}", f"substeps={substeps}")
+        key = cache.make_key(ws.key, source_digest(), f"chunk={chunk}", f"substeps={substeps}")
         data = cache.load("spite", key) if use_cache else None
         if data is not None:
             return cls(ws, Volumes.from_arrays(data), float(data["build_s"]), True)

@@ -26,7 +26,7 @@ import numpy as np
 from slrs import cache
 from slrs.drm import Drm, VoxelMap, build_voxel_map
 from slrs.progress import ProgressFn, TqdmProgress, no_progress
-from slrs.spite import UNKNOWN, VALID, Spite, _module_digest
+from slrs.spite import UNKNOWN, VALID, Spite, source_digest
 
 JITTER = 0.02  # m, uniform in x and y around a placement
 VOXELS = (0.02, 0.01, 0.005)  # m, DRM cell sizes (5 mm: ~10 min to build the first time, cached after)
@@ -63,7 +63,7 @@ def drm_region(ws) -> np.ndarray:
 def load_or_build_drm(sp: Spite, ws, h: float, progress: ProgressFn) -> VoxelMap:
     """The voxel map at cell size h, from the cache when the volumes and region are unchanged."""
     region = drm_region(ws)
-    key = cache.make_key(ws.key, _module_digest(), "drm", f"{h:.5f}", np.round(region, 6).tobytes().hex())
+    key = cache.make_key(ws.key, source_digest(), "drm", f"{h:.5f}", np.round(region, 6).tobytes().hex())
     name = f"drm{int(round(h * 1000))}mm"
     d = cache.load(name, key)
     if d is not None:
