@@ -33,9 +33,10 @@ from slrs_app.state import Latest, Layout
 
 # The initial view, tuned on 1280x720 screenshots (benchmarks/workbench.py --screenshot).
 CAMERA_DIRECTION = (-1.0, 0.6, 1.0)  # from the scene towards the camera: front (-x), left (+y), above
-CAMERA_DISTANCE = 1.45
+CAMERA_DISTANCE = 1.45  # for a scene of CAMERA_FRAMED's size; scaled for others
 CAMERA_FOV_DEG = 50.0
 CAMERA_PAN = 0.30  # metres the view is panned right, so the scene clears the panel on the right of the canvas
+CAMERA_FRAMED = (1.29, 0.72)  # the width and height (m) that CAMERA_DISTANCE frames (those of shelf_3x6's view)
 TREE_WIDTH = 0.42  # metres the tree's levels spread over (left to right)
 TREE_HEIGHT = 1.05  # metres its leaves spread over (top to bottom)
 TREE_GAP = 0.04  # between the shelf and the tree, on screen
@@ -74,16 +75,18 @@ def tree_frame(ws: Workspace) -> dict[str, object]:
 
 def camera_pose(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
     """Initial camera (position, look_at): from the front-left and above the shelf (as in the paper's Fig. 4),
-    at the middle of the arm, shelf and tree, panned so they sit in the part of the canvas the panel leaves free."""
+    at the middle of the arm, shelf and tree, panned so they sit in the part of the canvas the panel leaves free.
+    The distance grows with the scene (wider or taller shelves) so everything stays in view."""
     lo, hi = shelf_bounds(ws)
     tree = tree_frame(ws)
     back, right = view_axes()
-    ends = [tree["origin"], tree["origin"] + right * TREE_WIDTH]
-    points = np.vstack([lo, hi, ws.robot.base_pose[:3, 3], *ends])
+    corners = np.array(np.meshgrid(*zip(lo, hi))).reshape(3, -1).T
+    points = np.vstack([corners, ws.robot.base_pose[:3, 3], tree["origin"], tree["origin"] + right * TREE_WIDTH])
     target = (points.min(axis=0) + points.max(axis=0)) / 2.0
     target[2] = (points[:, 2].min() + hi[2]) / 2.0  # from the robot's base to the shelf's top
-    look_at = target + right * CAMERA_PAN
-    return look_at + back * CAMERA_DISTANCE, look_at
+    scale = max(np.ptp(points @ right) / CAMERA_FRAMED[0], np.ptp(points[:, 2]) / CAMERA_FRAMED[1])
+    look_at = target + right * CAMERA_PAN * scale
+    return look_at + back * CAMERA_DISTANCE * scale, look_at
 
 
 class PoseRefused(SlrsError):
