@@ -18,8 +18,10 @@ from slrs.geometry import matrix_to_wxyz
 from slrs.robot import resolve_uri
 from slrs.workspace import Workspace
 
+from slrs_app.colors import instance_rgb
+
 SHELF_COLOR = (196, 170, 130)
-MARKER_COLOR = (120, 120, 130)
+MARKER_COLOR = (150, 150, 160)
 ROBOT_COLOR = (0.68, 0.71, 0.76)
 MARKER_GOAL_COLOR = (250, 250, 250)
 NAMED_COLORS: dict[str, tuple[int, int, int]] = {
@@ -84,7 +86,7 @@ class SceneView:
         self.markers = self.server.scene.add_batched_meshes_simple(
             "/placements", verts, faces,
             batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), batched_positions=bases,
-            batched_colors=np.tile(MARKER_COLOR, (n, 1)).astype(np.uint8), lod="off",
+            batched_colors=instance_rgb(np.tile(MARKER_COLOR, (n, 1))), lod="off",
             cast_shadow=False, receive_shadow=False)
 
     def _draw_robot(self) -> None:
@@ -157,9 +159,9 @@ class SceneView:
 
     def show_goal_markers(self, goal_placements: list[int]) -> None:
         """Highlight the markers of placements that are some object's goal."""
-        colors = np.tile(MARKER_COLOR, (len(self.ws.scene.placements), 1)).astype(np.uint8)
+        colors = np.tile(MARKER_COLOR, (len(self.ws.scene.placements), 1))
         colors[list(goal_placements)] = MARKER_GOAL_COLOR
-        self.markers.batched_colors = colors
+        self.markers.batched_colors = instance_rgb(colors)  # batched colours are linear (see colors.py)
 
     def attach(self, name: str, tool_T_object: np.ndarray) -> None:
         """Show object `name` in the gripper at the robot's current pose (for plan replay)."""
