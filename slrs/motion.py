@@ -26,8 +26,6 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from slrs.collision import interpolate
 from slrs.constraints import Arrangement, Reachability
@@ -132,18 +130,9 @@ class LazyRoadmap:
         rm = ws.roadmap
         self._edges = rm.edges
         self._lengths = rm.lengths
-        self._n = len(rm.nodes)
 
     def _shortest(self, a: int, b: int, alive: np.ndarray) -> list[int] | None:
-        E, L = self._edges[alive], self._lengths[alive]
-        A = csr_matrix((L, (E[:, 0], E[:, 1])), shape=(self._n, self._n))
-        dist, pred = dijkstra(A, directed=False, indices=a, return_predecessors=True)
-        if not np.isfinite(dist[b]):
-            return None
-        path = [b]
-        while path[-1] != a:
-            path.append(int(pred[path[-1]]))
-        return path[::-1]
+        return self.ws.roadmap.shortest_path(a, b, np.where(alive, self._lengths, np.inf))
 
     def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool, deadline: float) -> list[int] | None:
         if a == b:

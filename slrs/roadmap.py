@@ -14,6 +14,8 @@ from functools import cached_property
 
 import networkx as nx
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from slrs.collision import CollisionChecker
@@ -65,6 +67,36 @@ class Roadmap:
 
     def edge_of(self, a: int, b: int) -> int:
         return self.edge_index[(min(a, b), max(a, b))]
+
+    @cached_property
+    def _csr(self) -> tuple[csr_matrix, np.ndarray]:
+        """Symmetric adjacency built once, and the edge row behind each stored entry."""
+        E, N = len(self.edges), len(self.nodes)
+        rows = np.concatenate([self.edges[:, 0], self.edges[:, 1]])
+        cols = np.concatenate([self.edges[:, 1], self.edges[:, 0]])
+        ids = np.concatenate([np.arange(E), np.arange(E)])
+        g = csr_matrix((ids + 1.0, (rows, cols)), shape=(N, N))
+        return g, (g.data - 1.0).astype(np.int64)
+
+    def shortest_path(self, a: int, b: int, weights: np.ndarray) -> list[int] | None:
+        """Cheapest node path a -> b under per-edge `weights` (E,); inf removes an edge.
+
+        Every search reuses one sparse structure with fresh weights (no shared
+        state is written, so concurrent searches are safe). None if b is unreachable.
+        """
+        if a == b:
+            return [a]
+        g, entry_edge = self._csr
+        # csgraph ignores stored zeros, so keep every finite cost strictly positive.
+        w = np.maximum(np.asarray(weights, dtype=float), 1e-12)[entry_edge]
+        graph = csr_matrix((w, g.indices, g.indptr), shape=g.shape)
+        dist, pred = dijkstra(graph, indices=a, return_predecessors=True)
+        if not np.isfinite(dist[b]):
+            return None
+        path = [b]
+        while path[-1] != a:
+            path.append(int(pred[path[-1]]))
+        return path[::-1]
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {"rm_nodes": self.nodes, "rm_edges": self.edges, "rm_kind": self.kind,

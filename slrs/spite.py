@@ -34,8 +34,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from slrs import cache
 from slrs.bvh import AABBTree, build_tree, expand_ranges
@@ -468,13 +466,6 @@ class Spite:
         self._static_invalid_held = np.zeros(n_el, bool)
         self._lengths = rm.lengths
         self._scratch = np.zeros(2 * (self.E + self.N), bool)  # blocked_by_box's marks, kept all False between calls
-        # Search graph: the CSR structure is fixed, each search only rewrites the weights.
-        e = rm.edges
-        both = np.concatenate([np.arange(self.E), np.arange(self.E)])
-        g = csr_matrix((both + 1.0, (np.concatenate([e[:, 0], e[:, 1]]), np.concatenate([e[:, 1], e[:, 0]]))),
-                       shape=(self.N, self.N))
-        self._graph = g
-        self._graph_edge = (g.data - 1.0).astype(np.int64)  # edge row of each stored entry
         self._cyl = ws.scene.cylinder
         root = np.stack([vol.tree.lo[0], vol.tree.hi[0]]).astype(float) if vol.tree.size else np.zeros((2, 3))
         self.bounds = root + np.array([[-WORKSPACE_MARGIN], [WORKSPACE_MARGIN]])
@@ -665,22 +656,15 @@ class Spite:
         known = elab == VALID
         if trust_verified:
             known = known | self._verified[int(held)][: self.E]
-        # csgraph drops stored zeros (keep a tiny positive cost) and never relaxes through inf.
-        w = np.maximum(self._lengths * np.where(known, 1.0, 1.0 + UNKNOWN_PENALTY), 1e-12)
+        w = self._lengths * np.where(known, 1.0, 1.0 + UNKNOWN_PENALTY)
         w[~ok] = np.inf
-        g = self._graph
-        g.data = w[self._graph_edge]
         self.stats["searches"] += 1
         if a == b:
             return PathEstimate([a], [], 1.0, np.zeros(0, np.int8))
-        dist, pred = dijkstra(g, indices=a, return_predecessors=True, min_only=False)
-        if not np.isfinite(dist[b]):
-            return None
-        path = [b]
-        while path[-1] != a:
-            path.append(int(pred[path[-1]]))
-        path.reverse()
         rm = self.ws.roadmap
+        path = rm.shortest_path(a, b, w)
+        if path is None:
+            return None
         edges = [rm.edge_of(u, v) for u, v in zip(path[:-1], path[1:])]
         labels = elab[edges]
         return PathEstimate(path, edges, float(np.mean(labels == VALID)), labels)
