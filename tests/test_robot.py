@@ -85,3 +85,4 @@ def test_missing_tool_link_and_missing_file_are_named(tmp_path: Path) -> None:
     bad.write_text("<robot><link")
     with pytest.raises(RobotError, match="not valid XML"):
         load_robot(bad)
+
