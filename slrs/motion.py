@@ -158,18 +158,6 @@ class LazyRoadmap:
         return None
 
 
-def sync_spite(spite, centres: dict[str, np.ndarray]) -> None:
-    """Move SPITE's objects to exactly `centres` with the fewest add/update/remove calls."""
-    current = spite.objects
-    for name in [n for n in current if n not in centres]:
-        spite.remove(name)
-    for name, c in centres.items():
-        if name not in current:
-            spite.add(name, c)
-        elif not np.allclose(current[name], c):
-            spite.update(name, c)
-
-
 class SpitePaths:
     """sLRS's semi-lazy validation: SPITE labels the roadmap; only UNKNOWN edges are exact-checked."""
 
@@ -180,8 +168,9 @@ class SpitePaths:
         self.counters = counters
 
     def arrange(self, arr: Arrangement, skip: int | None) -> None:
+        """Put SPITE's objects where `arr` has them, leaving out object `skip` (the carried one)."""
         C = self.ws.scene.object_centres()
-        sync_spite(self.spite, {n: C[p] for j, (n, p) in enumerate(zip(self.problem.names, arr)) if j != skip})
+        self.spite.set_arrangement({n: C[p] for j, (n, p) in enumerate(zip(self.problem.names, arr)) if j != skip})
 
     def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool, deadline: float) -> list[int] | None:
         if time.perf_counter() > deadline:

@@ -33,7 +33,7 @@ import numpy as np
 from slrs.constraints import Arrangement, Reachability
 from slrs.errors import SlrsError
 from slrs.motion import (ActionMotions, BudgetExceeded, Counters, LazyRoadmap, MotionFailure, MotionLayer,
-                         SpitePaths, sync_spite, verify_actions)
+                         SpitePaths, verify_actions)
 from slrs.problem import Problem
 from slrs.progress import ProgressFn, no_progress
 from slrs.workspace import Workspace
@@ -225,7 +225,7 @@ class Solver:
 
                 spite = Spite.build(ws, progress=progress, use_cache=True)
             self.spite = spite
-            finder = SpitePaths(ws, problem, spite, self.counters)
+            finder = self._spite_paths = SpitePaths(ws, problem, spite, self.counters)
         else:
             finder = LazyRoadmap(ws, self.counters)
         self.motion = MotionLayer(ws, problem, self.reach, finder, self.counters)
@@ -384,8 +384,7 @@ class Solver:
         others = [p for j, p in enumerate(n.arr) if j != o]
         picks = self.reach.free_grasps(n.arr[o], others)
         places = self.reach.free_grasps(self.problem.goal[o], others, carrying=True)
-        C = self.ws.scene.object_centres()
-        sync_spite(self.spite, {name: C[p] for j, (name, p) in enumerate(zip(self.problem.names, n.arr)) if j != o})
+        self._spite_paths.arrange(n.arr, o)
         rm = self.ws.roadmap
         best = (0.0, None, None)
         for i, j in _pairs(len(picks), len(places), self.weigh_pairs):
