@@ -37,7 +37,7 @@ import numpy as np
 
 from slrs import cache
 from slrs.bvh import AABBTree, build_tree, expand_ranges
-from slrs.collision import edge_steps
+from slrs.collision import edge_steps, interpolate_many
 from slrs.errors import SlrsError
 from slrs.progress import ProgressFn, no_progress
 
@@ -341,7 +341,7 @@ def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no
     bounds = np.unique(np.clip(np.concatenate([[0], cuts, [E + N]]), 0, E + N))
     for lo_e, hi_e in zip(bounds[:-1], bounds[1:]):
         el = np.arange(lo_e, hi_e)
-        Q, owner = _element_samples(rm.nodes, rm.edges, steps, counts, el)
+        Q, owner = _element_samples(rm.nodes, rm.edges, rm.resolution / substeps, el)
         s0 = int(elem_first[lo_e])
         rows = slice(s0, s0 + len(Q))
         F = robot.frames(Q)
@@ -376,20 +376,12 @@ def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no
     return Volumes(obb, chunk_start, chunk_stop, chunk_elem, held_static, tree, S, P, time.perf_counter() - t0)
 
 
-def _element_samples(nodes: np.ndarray, edges: np.ndarray, steps: np.ndarray, counts: np.ndarray,
-                     el: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Samples of elements `el` (edges 0..E-1, then nodes) in order, with the owning element of each."""
+def _element_samples(nodes: np.ndarray, edges: np.ndarray, resolution: float, el: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Samples of the consecutive elements `el` (edges 0..E-1, then nodes) in order, with the owning element of each."""
     E = len(edges)
-    owner = np.repeat(el, counts[el])
-    k = np.arange(len(owner)) - np.repeat(np.cumsum(counts[el]) - counts[el], counts[el])
-    is_edge = owner < E
-    Q = np.empty((len(owner), nodes.shape[1]))
-    e = owner[is_edge]
-    t = (k[is_edge] / steps[e])[:, None]
-    qa, qb = nodes[edges[e, 0]], nodes[edges[e, 1]]
-    Q[is_edge] = qa + t * (qb - qa)
-    Q[~is_edge] = nodes[owner[~is_edge] - E]
-    return Q, owner
+    e, v = el[el < E], el[el >= E]
+    Qe, oe = interpolate_many(nodes[edges[e, 0]], nodes[edges[e, 1]], resolution)
+    return np.vstack([Qe, nodes[v - E]]), np.concatenate([e[oe], v])
 
 
 def _relative_growth(dq: np.ndarray, r: np.ndarray, drift: np.ndarray, parts: Parts) -> np.ndarray:
