@@ -69,6 +69,13 @@ class Layout:
     goals: dict[str, int | None]
     placement_of: dict[str, int | None] = field(default_factory=dict)  # None while off the placement grid
 
+    def overlapping(self, centre: np.ndarray, min_gap: float, exclude: str | None = None) -> str | None:
+        """The first object (but `exclude`) whose centre is closer than `min_gap` to `centre` on the board, or None."""
+        for n in self.names:
+            if n != exclude and np.linalg.norm(self.centres[n][:2] - centre[:2]) < min_gap:
+                return n
+        return None
+
     def others(self, name: str) -> np.ndarray:
         """Centres (M, 3) of every object but `name`."""
         rest = [self.centres[n] for n in self.names if n != name]

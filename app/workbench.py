@@ -284,8 +284,7 @@ class Workbench:
 
     def _fits(self, placement: int) -> bool:
         centre = self.ws.scene.object_centres()[placement]
-        return all(np.linalg.norm(c[:2] - centre[:2]) >= 2 * self.ws.scene.cylinder.radius
-                   for c in self.layout.centres.values())
+        return self.layout.overlapping(centre, 2 * self.ws.scene.cylinder.radius) is None
 
     # -- files ----------------------------------------------------------------------------------------
     def scene_spec(self) -> SceneSpec:
@@ -394,9 +393,9 @@ class Workbench:
                        for bb in boards)
         if not on_board:
             raise PoseRefused(f"{name} at ({centre[0]:.3f}, {centre[1]:.3f}) would be off the shelf")
-        for other in self.layout.names:
-            if other != name and np.linalg.norm(self.layout.centres[other][:2] - centre[:2]) < 2 * cyl.radius:
-                raise PoseRefused(f"{name} would overlap {other}")
+        other = self.layout.overlapping(centre, 2 * cyl.radius, exclude=name)
+        if other is not None:
+            raise PoseRefused(f"{name} would overlap {other}")
 
     # -- dragging ----------------------------------------------------------------------------------
     def _on_drag(self, name: str, event: viser.TransformControlsEvent) -> None:
