@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import viser
 
-from slrs.collision import edge_steps
+from slrs.collision import interpolate_many
 from slrs.spite import INVALID, UNKNOWN, VALID
 from slrs.workspace import Workspace
 
@@ -45,15 +45,10 @@ def tool_points(ws: Workspace, Q: np.ndarray) -> np.ndarray:
 def edge_polylines(ws: Workspace, edges: np.ndarray, max_segments: int) -> tuple[np.ndarray, np.ndarray]:
     """Tool-point segments (M, 2, 3) of roadmap `edges` (rows into roadmap.edges) and each one's edge (M,)."""
     rm = ws.roadmap
-    Qa, Qb = rm.nodes[rm.edges[edges, 0]], rm.nodes[rm.edges[edges, 1]]
-    segs = np.minimum(edge_steps(Qa, Qb, rm.resolution), max_segments)
-    owner = np.repeat(np.arange(len(edges)), segs + 1)
-    first = np.concatenate([[0], np.cumsum(segs + 1)[:-1]])
-    t = (np.arange(len(owner)) - first[owner]) / segs[owner]
-    P = tool_points(ws, Qa[owner] + t[:, None] * (Qb[owner] - Qa[owner]))
-    keep = np.ones(len(owner), dtype=bool)
-    keep[first + segs] = False  # every point but an edge's last starts a segment
-    starts = np.nonzero(keep)[0]
+    Q, owner = interpolate_many(rm.nodes[rm.edges[edges, 0]], rm.nodes[rm.edges[edges, 1]], rm.resolution,
+                                max_steps=max_segments)
+    P = tool_points(ws, Q)
+    starts = np.nonzero(owner[1:] == owner[:-1])[0]  # every point but an edge's last starts a segment
     return np.stack([P[starts], P[starts + 1]], axis=1).astype(np.float32), edges[owner[starts]]
 
 

@@ -39,9 +39,15 @@ def edge_steps(Qa: np.ndarray, Qb: np.ndarray, resolution: float) -> np.ndarray:
     return np.maximum(1, np.ceil(np.max(np.abs(Qb - Qa), axis=1) / resolution - 1e-9).astype(int))
 
 
-def interpolate_many(Qa: np.ndarray, Qb: np.ndarray, resolution: float) -> tuple[np.ndarray, np.ndarray]:
-    """Intermediates of many edges, concatenated: configs (M, dof) and owning edge index (M,)."""
+def interpolate_many(Qa: np.ndarray, Qb: np.ndarray, resolution: float,
+                     max_steps: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Intermediates of many edges, concatenated: configs (M, dof) and owning edge index (M,).
+
+    `max_steps` caps the steps per edge (evenly spaced, coarser than `resolution`), for drawing.
+    """
     steps = edge_steps(Qa, Qb, resolution)
+    if max_steps is not None:
+        steps = np.minimum(steps, max_steps)
     owner = np.repeat(np.arange(len(steps)), steps + 1)
     starts = np.concatenate([[0], np.cumsum(steps + 1)[:-1]])
     t = (np.arange(len(owner)) - starts[owner]) / steps[owner]
