@@ -9,9 +9,10 @@ from __future__ import annotations
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from slrs.problem import Problem
-from slrs.search import Solver, Stats
-from slrs.workspace import Workspace
+from slrs.rearrange.events import Stats
+from slrs.rearrange.problem import Problem
+from slrs.rearrange.solver import Solver
+from slrs.roadmap.workspace import Workspace
 
 ALGORITHM_COLORS = {"lrs": "#8c8c8c", "slrs": "#1f77b4"}
 METRICS = (("motion_validations", "edge checks"), ("candidates", "candidate plans"),

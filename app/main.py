@@ -12,11 +12,10 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from slrs.progress import ProgressFn
+from slrs.core.progress import ProgressFn
 
 if TYPE_CHECKING:
     import viser
-
     from slrs_app.panel import Panel
 
 
@@ -49,11 +48,11 @@ def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, Callable[[], N
 def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080) -> tuple[viser.ViserServer, Panel]:
     """Start the server, load (or build) the workspace with progress in the page and the terminal, build the workbench."""
     import viser
-
-    from slrs.progress import TqdmProgress
-    from slrs.workspace import load_workspace
     from slrs_app.panel import Panel
     from slrs_app.workbench import Workbench
+
+    from slrs.core.progress import TqdmProgress
+    from slrs.roadmap.workspace import load_workspace
 
     server = viser.ViserServer(host=host, port=port, verbose=False)
     shown = "127.0.0.1" if host in ("0.0.0.0", "") else host

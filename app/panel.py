@@ -13,19 +13,26 @@ from pathlib import Path
 
 import numpy as np
 import viser
-
-from slrs.errors import SlrsError
-from slrs.plan import save_plan
-from slrs.search import (CANDIDATE, EXPANDED, MOTION_PRUNED, OPEN, PERTURBATION, REACH_PRUNED, VALIDATED, Solved,
-                         Stats)
-from slrs.spite import INVALID, UNKNOWN, VALID
-
 from slrs_app.compare import compare, compare_figure
 from slrs_app.replay import Replay
 from slrs_app.roadmap_view import BEST_PATH_SHOWN, LABEL_NAMES, SHOWN_COLORS
 from slrs_app.solver_control import SolverControl
 from slrs_app.tree_view import STATUS_COLORS
 from slrs_app.workbench import Workbench
+
+from slrs.core.errors import SlrsError
+from slrs.rearrange.events import Solved, Stats
+from slrs.rearrange.plan_file import save_plan
+from slrs.rearrange.solver import (
+    CANDIDATE,
+    EXPANDED,
+    MOTION_PRUNED,
+    OPEN,
+    PERTURBATION,
+    REACH_PRUNED,
+    VALIDATED,
+)
+from slrs.spite.labels import INVALID, UNKNOWN, VALID
 
 
 def _hex(rgb: tuple[int, int, int]) -> str:

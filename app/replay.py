@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from slrs.search import Plan
-from slrs.workspace import Workspace
+from slrs.rearrange.events import Plan
+from slrs.roadmap.workspace import Workspace
 
 if TYPE_CHECKING:
     from slrs_app.workbench import Workbench

@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 import viser
-
-from slrs.collision import interpolate_many
-from slrs.spite import INVALID, UNKNOWN, VALID
-from slrs.workspace import Workspace
-
 from slrs_app.colors import line_rgb, shown_unlit
+
+from slrs.roadmap.workspace import Workspace
+from slrs.spite.labels import INVALID, UNKNOWN, VALID
+from slrs.validity.interpolation import interpolate_many
 
 # The colours the edges should show as (sRGB); LINE_COLORS is what gets sent so that they do (see colors.py).
 LABEL_COLORS: dict[int, tuple[int, int, int]] = {

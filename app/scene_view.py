@@ -12,13 +12,12 @@ from pathlib import Path
 import numpy as np
 import viser
 import yourdfpy
+from slrs_app.colors import instance_rgb
 from viser.extras import ViserUrdf
 
-from slrs.geometry import matrix_to_wxyz
-from slrs.robot import resolve_uri
-from slrs.workspace import Workspace
-
-from slrs_app.colors import instance_rgb
+from slrs.geometry.transforms import matrix_to_wxyz
+from slrs.model.robot import resolve_uri
+from slrs.roadmap.workspace import Workspace
 
 SHELF_COLOR = (196, 170, 130)
 MARKER_COLOR = (150, 150, 160)

@@ -14,12 +14,23 @@ import time
 from collections.abc import Callable, Iterator
 
 import numpy as np
-
-from slrs.errors import SlrsError
-from slrs.search import (ActionFailed, ActionValidated, CandidatePlan, Event, Expanded, Failed, Perturbation,
-                         ReachabilityPruned, Solved, Solver, Stats, Weighted)
-
 from slrs_app.workbench import Workbench
+
+from slrs.core.errors import SlrsError
+from slrs.rearrange.events import (
+    ActionFailed,
+    ActionValidated,
+    CandidatePlan,
+    Event,
+    Expanded,
+    Failed,
+    Perturbation,
+    ReachabilityPruned,
+    Solved,
+    Stats,
+    Weighted,
+)
+from slrs.rearrange.solver import Solver
 
 REFRESH_S = 0.25  # view refresh period while running in the background
 LOG_LINES = 200

@@ -14,10 +14,18 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import trimesh
 import viser
-
-from slrs.search import CANDIDATE, EXPANDED, MOTION_PRUNED, OPEN, PERTURBATION, REACH_PRUNED, VALIDATED, TreeNode
-
 from slrs_app.colors import instance_rgb, line_rgb
+
+from slrs.rearrange.events import TreeNode
+from slrs.rearrange.solver import (
+    CANDIDATE,
+    EXPANDED,
+    MOTION_PRUNED,
+    OPEN,
+    PERTURBATION,
+    REACH_PRUNED,
+    VALIDATED,
+)
 
 STATUS_COLORS: dict[str, tuple[int, int, int]] = {
     OPEN: (160, 160, 160),

@@ -16,20 +16,19 @@ from pathlib import Path
 
 import numpy as np
 import viser
-
-from slrs.errors import SlrsError
-from slrs.geometry import aabb_overlap
-from slrs.problem import Problem, problem_from_names, random_problem
-from slrs.progress import ProgressFn, no_progress
-from slrs.scene import SceneSpec, scene_to_toml
-from slrs.search import TreeNode
-from slrs.spite import Spite
-from slrs.workspace import Workspace, load_workspace
-
 from slrs_app.roadmap_view import RoadmapView
-from slrs_app.tree_view import TreeView
 from slrs_app.scene_view import NAMED_COLORS, SceneView, object_colors
 from slrs_app.state import Latest, Layout
+from slrs_app.tree_view import TreeView
+
+from slrs.core.errors import SlrsError
+from slrs.core.progress import ProgressFn, no_progress
+from slrs.geometry.obb import aabb_overlap
+from slrs.model.scene import SceneSpec, scene_to_toml
+from slrs.rearrange.events import TreeNode
+from slrs.rearrange.problem import Problem, problem_from_names, random_problem
+from slrs.roadmap.workspace import Workspace, load_workspace
+from slrs.spite.labels import Spite
 
 # The initial view, tuned on 1280x720 screenshots (benchmarks/workbench.py --screenshot).
 CAMERA_DIRECTION = (-1.0, 0.6, 1.0)  # from the scene towards the camera: front (-x), left (+y), above

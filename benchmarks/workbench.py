@@ -24,13 +24,13 @@ from pathlib import Path
 
 import numpy as np
 import viser
-
-from slrs.search import Solved
-from slrs.spite import VALID, Spite
-from slrs.workspace import load_workspace
 from slrs_app.panel import Panel
 from slrs_app.roadmap_view import LINE_COLORS
 from slrs_app.workbench import Workbench
+
+from slrs.rearrange.events import Solved
+from slrs.roadmap.workspace import load_workspace
+from slrs.spite.labels import VALID, Spite
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))

@@ -18,22 +18,22 @@ from typing import Any
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "load_scene": "slrs.scene",
-    "Scene": "slrs.scene",
-    "load_workspace": "slrs.workspace",
-    "Workspace": "slrs.workspace",
-    "Spite": "slrs.spite",
-    "VALID": "slrs.spite",
-    "UNKNOWN": "slrs.spite",
-    "INVALID": "slrs.spite",
-    "Solver": "slrs.search",
-    "random_problem": "slrs.problem",
-    "problem_from_names": "slrs.problem",
-    "problem_from_scene": "slrs.problem",
-    "save_plan": "slrs.plan",
-    "load_plan": "slrs.plan",
-    "check_plan": "slrs.plan",
-    "SlrsError": "slrs.errors",
+    "load_scene": "slrs.model.scene",
+    "Scene": "slrs.model.scene",
+    "load_workspace": "slrs.roadmap.workspace",
+    "Workspace": "slrs.roadmap.workspace",
+    "Spite": "slrs.spite.labels",
+    "VALID": "slrs.spite.labels",
+    "UNKNOWN": "slrs.spite.labels",
+    "INVALID": "slrs.spite.labels",
+    "Solver": "slrs.rearrange.solver",
+    "random_problem": "slrs.rearrange.problem",
+    "problem_from_names": "slrs.rearrange.problem",
+    "problem_from_scene": "slrs.rearrange.problem",
+    "save_plan": "slrs.rearrange.plan_file",
+    "load_plan": "slrs.rearrange.plan_file",
+    "check_plan": "slrs.rearrange.plan_file",
+    "SlrsError": "slrs.core.errors",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -13,7 +13,7 @@ from importlib import import_module
 from importlib.metadata import entry_points
 from typing import Callable
 
-from slrs.progress import TqdmProgress
+from slrs.core.progress import TqdmProgress
 
 
 def _lazy(target: str) -> Callable[[argparse.Namespace], int]:
@@ -23,7 +23,7 @@ def _lazy(target: str) -> Callable[[argparse.Namespace], int]:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    from slrs.workspace import load_workspace
+    from slrs.roadmap.workspace import load_workspace
 
     progress = TqdmProgress(disable=args.json)
     ws = load_workspace(args.scene, progress=progress, use_cache=not args.rebuild)
@@ -61,7 +61,7 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--budget", type=float, default=60.0, help="time budget in seconds")
     p.add_argument("--out", default=None, help="write the plan file (JSON) here")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_lazy("slrs.plan:cmd_plan"))
+    p.set_defaults(func=_lazy("slrs.rearrange.plan_file:cmd_plan"))
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
@@ -119,7 +119,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from slrs.errors import USER_ERRORS
+    from slrs.core.errors import USER_ERRORS
 
     args = parser().parse_args(argv)
     try:

@@ -91,6 +91,6 @@ def page_for(
 @pytest.fixture(scope="session")
 def ws():
     """The default scene's workspace (built once, then loaded from the cache)."""
-    from slrs.workspace import load_workspace
+    from slrs.roadmap.workspace import load_workspace
 
     return load_workspace()

@@ -13,7 +13,7 @@ import fcl
 import numpy as np
 import yourdfpy
 
-from slrs.robot import resolve_uri
+from slrs.model.robot import resolve_uri
 
 
 def load_urdf(path: Path, collision: bool = False) -> yourdfpy.URDF:

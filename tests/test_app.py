@@ -13,15 +13,15 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 import viser
-
-from slrs.scene import load_scene
-from slrs.search import Solved
-from slrs.spite import VALID, Spite
-from slrs.workspace import Workspace, load_workspace
 from slrs_app.panel import Panel
 from slrs_app.roadmap_view import LINE_COLORS, edge_polylines
 from slrs_app.state import Latest
 from slrs_app.workbench import Workbench
+
+from slrs.model.scene import load_scene
+from slrs.rearrange.events import Solved
+from slrs.roadmap.workspace import Workspace, load_workspace
+from slrs.spite.labels import VALID, Spite
 
 
 @pytest.fixture(scope="module")
@@ -268,7 +268,8 @@ def test_line_colours_are_sent_so_they_render_as_the_legend_says() -> None:
 
 
 def _random_tree(n: int, seed: int) -> list:
-    from slrs.search import OPEN, TreeNode
+    from slrs.rearrange.events import TreeNode
+    from slrs.rearrange.solver import OPEN
 
     rng = np.random.default_rng(seed)
     depth = [0]

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 import viser
 from playwright.sync_api import Page
-
-from slrs.spite import Spite
-from slrs.workspace import load_workspace
 from slrs_app.panel import Panel
 from slrs_app.workbench import Workbench
+
+from slrs.roadmap.workspace import load_workspace
+from slrs.spite.labels import Spite
 from tests.browser import drag, hide_toasts, project_to_screen, screenshot
 
 pytestmark = pytest.mark.browser

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from slrs.bvh import build_tree, brute_force_query, expand_ranges
+from slrs.geometry.bvh import brute_force_query, build_tree, expand_ranges
 
 
 def _boxes(rng: np.random.Generator, n: int, spread: float = 1.0) -> tuple[np.ndarray, np.ndarray]:

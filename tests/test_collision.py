@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slrs.collision import interpolate, interpolate_many
-from slrs.grasps import sampling_bounds
+from slrs.grasping.grasps import sampling_bounds
+from slrs.validity.interpolation import interpolate, interpolate_many
 from tests.independent import ReferenceArm, fcl_box, fcl_cylinder
 
 
@@ -16,9 +16,9 @@ def ref(ws) -> ReferenceArm:
 
 
 def test_home_is_free_and_a_gripper_sunk_into_the_board_is_not(ws, ref) -> None:
-    from slrs.geometry import translation
-    from slrs.grasps import grasp_frame
-    from slrs.ik import solve_ik
+    from slrs.geometry.transforms import translation
+    from slrs.grasping.grasps import grasp_frame
+    from slrs.grasping.ik import solve_ik
 
     ch = ws.checker
     assert ch.configs_free(ws.home[None])[0]
@@ -79,7 +79,7 @@ def test_held_cylinder_is_checked_against_the_shelf(ws) -> None:
     assert any(collide(cyl, s, CollisionRequest(), CollisionResult()) for s in shelf)
     moved = ws.held.tool_T_object.copy()
     moved[:3, 3] += (T[0, :3, :3].T @ np.array([0, 0, -0.03]))
-    from slrs.collision import Held
+    from slrs.validity.collision import Held
 
     assert not ws.checker.configs_free(q[None], held=Held(ws.held.cylinder, moved), check_self=False)[0]
 
@@ -112,8 +112,8 @@ def test_edges_free_agrees_with_configs_free_on_each_intermediate(ws) -> None:
 
 def test_held_cylinder_is_checked_at_its_own_size(ws) -> None:
     """A fatter carried cylinder reaches a neighbouring object that the scene's cylinder does not."""
-    from slrs.collision import Held
-    from slrs.geometry import Cylinder
+    from slrs.geometry.shapes import Cylinder
+    from slrs.validity.collision import Held
 
     sc = ws.scene
     g = int(ws.grasps.of_placement(sc.placement("r0c2").index)[0])

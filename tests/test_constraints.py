@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from slrs.collision import interpolate
-from slrs.constraints import Reachability
+from slrs.rearrange.constraints import Reachability
+from slrs.validity.interpolation import interpolate
 
 # Placement indices on shelf_3x6 (row-major, back corners excluded).
 R0C0, R0C2, R0C5, R1C0, R1C2, R2C2 = 0, 2, 5, 6, 8, 13

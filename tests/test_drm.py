@@ -6,9 +6,10 @@ import fcl
 import numpy as np
 import pytest
 
-from slrs.bvh import build_tree
-from slrs.drm import Drm, DrmError, build_voxel_map
-from slrs.spite import Volumes, pack_obbs
+from slrs.geometry.bvh import build_tree
+from slrs.geometry.obb import pack_obbs
+from slrs.spite.drm import Drm, DrmError, build_voxel_map
+from slrs.spite.volumes import Volumes
 from tests.test_spite import sp, ws  # noqa: F401  (shared module fixtures: the cached workspace and SPITE)
 
 

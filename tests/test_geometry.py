@@ -5,7 +5,14 @@ from __future__ import annotations
 import fcl
 import numpy as np
 
-from slrs.geometry import invert, matrix_to_wxyz, obb_overlaps_aabb, rpy_matrix, rotation_error, transform
+from slrs.geometry.obb import obb_overlaps_aabb
+from slrs.geometry.transforms import (
+    invert,
+    matrix_to_wxyz,
+    rotation_error,
+    rpy_matrix,
+    transform,
+)
 
 
 def _random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from slrs.collision import interpolate
-from slrs.geometry import translation
-from slrs.grasps import grasp_frame
+from slrs.geometry.transforms import translation
+from slrs.grasping.grasps import grasp_frame
+from slrs.validity.interpolation import interpolate
 from tests.independent import ReferenceArm, fcl_box, fcl_cylinder
 
 

@@ -10,9 +10,17 @@ import numpy as np
 import pytest
 
 from slrs.cli import main
-from slrs.plan import PlanFileError, check_plan, load_plan, parse_plan, plan_to_dict, save_plan
-from slrs.problem import problem_from_names
-from slrs.search import Solved, Solver
+from slrs.rearrange.events import Solved
+from slrs.rearrange.plan_file import (
+    PlanFileError,
+    check_plan,
+    load_plan,
+    parse_plan,
+    plan_to_dict,
+    save_plan,
+)
+from slrs.rearrange.problem import problem_from_names
+from slrs.rearrange.solver import Solver
 from tests.independent import ReferenceArm, fcl_box, fcl_cylinder
 
 
@@ -52,7 +60,7 @@ def independent_replay(data: dict) -> list[str]:
 
 @pytest.fixture(scope="module")
 def solved(ws):
-    from slrs.spite import Spite
+    from slrs.spite.labels import Spite
 
     problem = problem_from_names(ws, ["r1c2", "r0c2", "r1c4"], ["r0c2", "r2c2", "r0c0"])
     end = Solver(ws, problem, "slrs", spite=Spite.build(ws), seed=1).run()

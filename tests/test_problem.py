@@ -7,8 +7,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from slrs.grasps import GraspSet
-from slrs.problem import ProblemError, problem_from_names, problem_from_scene, random_problem, usable_placements
+from slrs.grasping.grasps import GraspSet
+from slrs.rearrange.problem import (
+    ProblemError,
+    problem_from_names,
+    problem_from_scene,
+    random_problem,
+    usable_placements,
+)
 
 
 def test_scene_problem_matches_the_scene_file(ws) -> None:

@@ -10,10 +10,11 @@ import tomllib
 import numpy as np
 import pytest
 
-from slrs import cache
-from slrs.roadmap import GRASP, PREGRASP, RoadmapError
-from slrs.scene import SCENES_DIR, scene_from_dict
-from slrs.workspace import load_workspace
+from slrs.core import cache
+from slrs.model.scene import SCENES_DIR, scene_from_dict
+from slrs.roadmap.graph import RoadmapError
+from slrs.roadmap.prm import GRASP, PREGRASP
+from slrs.roadmap.workspace import load_workspace
 from tests.independent import ReferenceArm, fcl_box
 
 
@@ -28,7 +29,7 @@ def test_every_grasp_is_in_one_connected_component(ws) -> None:
 
 
 def test_roadmap_edges_are_free_of_the_shelf_by_an_independent_check(ws) -> None:
-    from slrs.collision import interpolate
+    from slrs.validity.interpolation import interpolate
 
     rm = ws.roadmap
     ref = ReferenceArm(ws.robot.urdf_path, ws.scene.base_pose, ws.robot.joint_names)

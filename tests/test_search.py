@@ -4,16 +4,25 @@ from __future__ import annotations
 
 import pytest
 
-from slrs.errors import SlrsError
-from slrs.motion import verify_actions
-from slrs.problem import problem_from_names, random_problem
-from slrs.search import (NO_PLAN, ActionValidated, CandidatePlan, Expanded, Failed, Perturbation,
-                         ReachabilityPruned, Solved, Solver, Weighted)
+from slrs.core.errors import SlrsError
+from slrs.rearrange.events import (
+    ActionValidated,
+    CandidatePlan,
+    Expanded,
+    Failed,
+    Perturbation,
+    ReachabilityPruned,
+    Solved,
+    Weighted,
+)
+from slrs.rearrange.motion import verify_actions
+from slrs.rearrange.problem import problem_from_names, random_problem
+from slrs.rearrange.solver import NO_PLAN, Solver
 
 
 @pytest.fixture(scope="module")
 def spite(ws):
-    from slrs.spite import Spite
+    from slrs.spite.labels import Spite
 
     return Spite.build(ws)
 

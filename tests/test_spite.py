@@ -14,10 +14,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from slrs.collision import interpolate
-from slrs.geometry import obb_overlaps_aabb
-from slrs.spite import INVALID, UNKNOWN, VALID, Spite, SpiteError, obbs_meet_box, obbs_overlap, pack_obbs
-from slrs.workspace import load_workspace
+from slrs.geometry.obb import obb_overlaps_aabb, obbs_meet_box, obbs_overlap, pack_obbs
+from slrs.roadmap.workspace import load_workspace
+from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite, SpiteError
+from slrs.validity.interpolation import interpolate
 
 
 @pytest.fixture(scope="module")
@@ -149,7 +149,7 @@ def test_swept_boxes_contain_every_mesh_vertex_between_samples(ws, sp):
     starts = {}
     for k, e in zip(vol.chunk_start, vol.chunk_elem):
         starts.setdefault(int(e), int(k))
-    from slrs.spite import robot_parts
+    from slrs.spite.volumes import robot_parts
 
     parts = robot_parts(ws)
     for e in edges:

@@ -12,7 +12,7 @@ import numpy as np
 def _yourdfpy_fk(urdf_path: str, joint_names: list[str], links: list[str], Q: np.ndarray) -> np.ndarray:
     import yourdfpy
 
-    from slrs.robot import resolve_uri
+    from slrs.model.robot import resolve_uri
 
     u = yourdfpy.URDF.load(urdf_path, load_meshes=False, build_scene_graph=True,
                            filename_handler=lambda fname: str(resolve_uri(fname)))
@@ -25,8 +25,8 @@ def _yourdfpy_fk(urdf_path: str, joint_names: list[str], links: list[str], Q: np
 
 
 def run(args: argparse.Namespace) -> int:
-    from slrs.grasps import sampling_bounds
-    from slrs.workspace import load_workspace
+    from slrs.grasping.grasps import sampling_bounds
+    from slrs.roadmap.workspace import load_workspace
 
     ws = load_workspace(args.scene)
     robot = ws.robot

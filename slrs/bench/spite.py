@@ -23,10 +23,11 @@ import time
 
 import numpy as np
 
-from slrs import cache
-from slrs.drm import Drm, VoxelMap, build_voxel_map
-from slrs.progress import ProgressFn, TqdmProgress, no_progress
-from slrs.spite import UNKNOWN, VALID, Spite, source_digest
+from slrs.core import cache
+from slrs.core.progress import ProgressFn, TqdmProgress, no_progress
+from slrs.spite.drm import Drm, VoxelMap, build_voxel_map
+from slrs.spite.labels import UNKNOWN, VALID, Spite
+from slrs.spite.volumes import source_digest
 
 JITTER = 0.02  # m, uniform in x and y around a placement
 VOXELS = (0.02, 0.01, 0.005)  # m, DRM cell sizes (5 mm: ~10 min to build the first time, cached after)
@@ -183,8 +184,8 @@ def scaling_workspace(ws, samples: int, seed: int, progress: ProgressFn):
     """The scene's workspace with a plain PRM of `samples` shelf-free samples (k nearest, shelf-free edges)."""
     from scipy.spatial import cKDTree
 
-    from slrs.grasps import sampling_bounds
-    from slrs.roadmap import Roadmap
+    from slrs.grasping.grasps import sampling_bounds
+    from slrs.roadmap.graph import Roadmap
 
     spec = ws.scene.planner
     key = cache.make_key(ws.key, "scaling-prm", str(samples), str(spec.k), str(seed))
@@ -243,7 +244,7 @@ def scaling(ws, seed: int, progress: ProgressFn, moves: int = SCALING_MOVES) -> 
 
 
 def run(args: argparse.Namespace) -> int:
-    from slrs.workspace import load_workspace
+    from slrs.roadmap.workspace import load_workspace
 
     progress = TqdmProgress(disable=args.json) if not args.json else no_progress
     ws = load_workspace(args.scene, progress=progress)

@@ -20,7 +20,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Iterable, Iterator
 
-from slrs.errors import SlrsError
+from slrs.core.errors import SlrsError
 
 ALGORITHMS = ("lrs", "slrs")
 # (metric key, label in the table); the first four are the paper's Table I rows.
@@ -67,8 +67,8 @@ _RESOURCES: dict = {}  # per process: scene -> (workspace, SPITE), loaded once
 
 def _resources(scene: str | None):
     if scene not in _RESOURCES:
-        from slrs.spite import Spite
-        from slrs.workspace import load_workspace
+        from slrs.roadmap.workspace import load_workspace
+        from slrs.spite.labels import Spite
 
         ws = load_workspace(scene)
         _RESOURCES[scene] = (ws, Spite.build(ws))
@@ -86,8 +86,8 @@ def _fresh(spite):
 
 def run_trial(trial: Trial) -> list[dict]:
     """Solve one trial's problem with each algorithm; one row per algorithm."""
-    from slrs.problem import random_problem, usable_placements
-    from slrs.search import Solver
+    from slrs.rearrange.problem import random_problem, usable_placements
+    from slrs.rearrange.solver import Solver
 
     ws, spite = _resources(trial.scene)
     problem = random_problem(ws, trial.objects, trial.seed)
@@ -110,7 +110,8 @@ def _map(tasks: list[Trial], workers: int | None, scheduler: str | None) -> Iter
     """Results of run_trial over tasks, in completion order."""
     if scheduler:
         try:
-            from dask.distributed import Client, as_completed as dask_completed
+            from dask.distributed import Client
+            from dask.distributed import as_completed as dask_completed
         except ImportError:
             raise BenchError("--dask-scheduler needs dask: pip install 'slrs[dask]'") from None
         try:
@@ -151,9 +152,9 @@ def run_trials(tasks: list[Trial], workers: int | None, scheduler: str | None, q
 
 def _prepare(scene: str | None, quiet: bool) -> None:
     """Build (or load) the workspace and SPITE once here, so workers only ever read the cache."""
-    from slrs.progress import TqdmProgress
-    from slrs.spite import Spite
-    from slrs.workspace import load_workspace
+    from slrs.core.progress import TqdmProgress
+    from slrs.roadmap.workspace import load_workspace
+    from slrs.spite.labels import Spite
 
     progress = TqdmProgress(disable=quiet)
     ws = load_workspace(scene, progress=progress)
@@ -161,8 +162,8 @@ def _prepare(scene: str | None, quiet: bool) -> None:
 
 
 def _tasks(scene: str | None, objects: int, trials: int, seed: int, budget: float) -> list[Trial]:
-    from slrs.problem import random_problem
-    from slrs.workspace import load_workspace
+    from slrs.rearrange.problem import random_problem
+    from slrs.roadmap.workspace import load_workspace
 
     if trials < 1:
         raise BenchError(f"--trials must be at least 1, got {trials}")

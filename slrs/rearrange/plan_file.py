@@ -18,9 +18,9 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from slrs.errors import SlrsError
-from slrs.search import Failed, Plan, Solved, Stats
-from slrs.workspace import Workspace
+from slrs.core.errors import SlrsError
+from slrs.rearrange.events import Failed, Plan, Solved, Stats
+from slrs.roadmap.workspace import Workspace
 
 FORMAT = "slrs-plan"
 VERSION = 1
@@ -176,9 +176,9 @@ def check_plan(plan: PlanFile, tolerance: float = 1e-6) -> list[str]:
     step (the carried one in the gripper), that waypoints are at most `resolution` apart and
     continuous, and that each transfer picks the object where it stands and puts it at `to`.
     """
-    from slrs.collision import CollisionChecker, Held
-    from slrs.geometry import Box, Cylinder
-    from slrs.robot import RobotError, load_robot
+    from slrs.geometry.shapes import Box, Cylinder
+    from slrs.model.robot import RobotError, load_robot
+    from slrs.validity.collision import CollisionChecker, Held
 
     r = plan.robot
     try:
@@ -242,7 +242,12 @@ def check_plan(plan: PlanFile, tolerance: float = 1e-6) -> list[str]:
 
 
 def _problem(ws: Workspace, args: argparse.Namespace):
-    from slrs.problem import ProblemError, problem_from_names, problem_from_scene, random_problem
+    from slrs.rearrange.problem import (
+        ProblemError,
+        problem_from_names,
+        problem_from_scene,
+        random_problem,
+    )
 
     if args.start is not None or args.goal is not None:
         if args.start is None or args.goal is None:
@@ -275,9 +280,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     Exit 0 with a plan, 1 without one (out of budget), 2 for bad input.
     """
-    from slrs.progress import TqdmProgress
-    from slrs.search import Solver
-    from slrs.workspace import load_workspace
+    from slrs.core.progress import TqdmProgress
+    from slrs.rearrange.solver import Solver
+    from slrs.roadmap.workspace import load_workspace
 
     progress = TqdmProgress(disable=args.json)
     ws = load_workspace(args.scene, progress=progress)

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slrs.geometry import rotation_error
-from slrs.robot import Robot
+from slrs.geometry.transforms import rotation_error
+from slrs.model.robot import Robot
 
 
 @dataclass(frozen=True)

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slrs.errors import SlrsError
-from slrs.scene import Scene
-from slrs.workspace import Workspace
+from slrs.core.errors import SlrsError
+from slrs.model.scene import Scene
+from slrs.roadmap.workspace import Workspace
 
 
 class ProblemError(SlrsError):

@@ -25,148 +25,46 @@ from __future__ import annotations
 
 import heapq
 import time
-from dataclasses import asdict, dataclass, field
-from typing import Iterator, Union
+from dataclasses import dataclass, field
+from typing import Iterator
 
 import numpy as np
 
-from slrs.constraints import Arrangement, Reachability
-from slrs.errors import SlrsError
-from slrs.motion import (ActionMotions, BudgetExceeded, Counters, LazyRoadmap, MotionFailure, MotionLayer,
-                         SpitePaths, verify_actions)
-from slrs.problem import Problem
-from slrs.progress import ProgressFn, no_progress
-from slrs.workspace import Workspace
+from slrs.core.errors import SlrsError
+from slrs.core.progress import ProgressFn, no_progress
+from slrs.rearrange.constraints import Arrangement, Reachability
+from slrs.rearrange.events import (
+    ActionFailed,
+    ActionValidated,
+    CandidatePlan,
+    Event,
+    Expanded,
+    Failed,
+    Perturbation,
+    Plan,
+    ReachabilityPruned,
+    Solved,
+    Stats,
+    TreeNode,
+    Weighted,
+)
+from slrs.rearrange.motion import (
+    ActionMotions,
+    BudgetExceeded,
+    Counters,
+    LazyRoadmap,
+    MotionFailure,
+    MotionLayer,
+    SpitePaths,
+    verify_actions,
+)
+from slrs.rearrange.problem import Problem
+from slrs.roadmap.workspace import Workspace
 
 OPEN, EXPANDED, REACH_PRUNED, MOTION_PRUNED = "open", "expanded", "reachability-pruned", "motion-pruned"
 CANDIDATE, VALIDATED, PERTURBATION = "candidate", "validated", "perturbation"
 ALGORITHMS = ("lrs", "slrs")
 NO_PLAN = "no plan within budget"
-
-
-@dataclass(frozen=True)
-class TreeNode:
-    """A snapshot of one search-tree node. `moved`/`from_p`/`to_p` describe the action into it."""
-
-    id: int
-    parent: int | None
-    arrangement: Arrangement
-    moved: int | None
-    from_p: int | None
-    to_p: int | None
-    depth: int
-    status: str
-    weight: float
-
-
-@dataclass
-class Stats:
-    """Per-run statistics (the paper's Table I metrics and more)."""
-
-    algorithm: str
-    solved: bool = False
-    reachability_prunes: int = 0
-    motion_prunes: int = 0
-    perturbations: int = 0
-    motion_validations: int = 0  # exact edge checks
-    action_validations: int = 0  # actions (pick-and-place moves) sent to the motion layer
-    roadmap_queries: int = 0
-    expansions: int = 0
-    candidates: int = 0
-    nodes: int = 0
-    plan_length: int = 0
-    search_s: float = 0.0
-    motion_s: float = 0.0
-    total_s: float = 0.0
-    reason: str = ""
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-@dataclass(frozen=True)
-class Expanded:
-    node: TreeNode
-    t: float
-
-
-@dataclass(frozen=True)
-class ReachabilityPruned:
-    node: TreeNode
-    reason: str
-    t: float
-
-
-@dataclass(frozen=True)
-class Weighted:
-    """The weight given to an open node; `path` is SPITE's best transfer path (sLRS) or None (LRS)."""
-
-    node: TreeNode
-    weight: float
-    likelihood: float | None
-    path: tuple[int, ...] | None
-    t: float
-
-
-@dataclass(frozen=True)
-class CandidatePlan:
-    nodes: tuple[int, ...]  # ids from the root to the goal leaf
-    t: float
-
-
-@dataclass(frozen=True)
-class ActionValidated:
-    node: TreeNode
-    action: ActionMotions
-    t: float
-
-
-@dataclass(frozen=True)
-class ActionFailed:
-    node: TreeNode
-    reason: str
-    pruned: tuple[int, ...]  # the node and its subtree, now motion-pruned
-    t: float
-
-
-@dataclass(frozen=True)
-class Perturbation:
-    """An object moved to a buffer from tree node `source`; `node` is None if no buffer could be reached."""
-
-    source: int
-    obj: int
-    node: TreeNode | None
-    buffer: int | None
-    reason: str
-    t: float
-
-
-@dataclass
-class Plan:
-    """A validated, re-checked plan: the actions in order."""
-
-    problem: Problem
-    algorithm: str
-    actions: list[ActionMotions]
-    node_ids: list[int]
-
-
-@dataclass(frozen=True)
-class Solved:
-    plan: Plan
-    stats: Stats
-    t: float
-
-
-@dataclass(frozen=True)
-class Failed:
-    reason: str
-    stats: Stats
-    t: float
-
-
-Event = Union[Expanded, ReachabilityPruned, Weighted, CandidatePlan, ActionValidated, ActionFailed,
-              Perturbation, Solved, Failed]
 
 
 @dataclass
@@ -221,7 +119,7 @@ class Solver:
         self.spite = None
         if algorithm == "slrs":
             if spite is None:
-                from slrs.spite import Spite
+                from slrs.spite.labels import Spite
 
                 spite = Spite.build(ws, progress=progress, use_cache=True)
             self.spite = spite

@@ -27,11 +27,11 @@ from typing import Protocol
 
 import numpy as np
 
-from slrs.collision import interpolate
-from slrs.constraints import Arrangement, Reachability
-from slrs.errors import SlrsError
-from slrs.problem import Problem
-from slrs.workspace import Workspace
+from slrs.core.errors import SlrsError
+from slrs.rearrange.constraints import Arrangement, Reachability
+from slrs.rearrange.problem import Problem
+from slrs.roadmap.workspace import Workspace
+from slrs.validity.interpolation import interpolate
 
 TRANSIT, TRANSFER, RETREAT = "transit", "transfer", "retreat"
 

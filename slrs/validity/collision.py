@@ -15,8 +15,10 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
-from slrs.geometry import Box, Cylinder, obb_aabb, obb_overlaps_aabb, obb_world
-from slrs.robot import Robot, srdf_disabled_pairs
+from slrs.geometry.obb import obb_aabb, obb_overlaps_aabb, obb_world
+from slrs.geometry.shapes import Box, Cylinder
+from slrs.model.robot import Robot, srdf_disabled_pairs
+from slrs.validity.interpolation import edge_steps, interpolate_many
 
 
 @dataclass(frozen=True)
@@ -25,34 +27,6 @@ class Held:
 
     cylinder: Cylinder
     tool_T_object: np.ndarray  # (4,4)
-
-
-def interpolate(qa: np.ndarray, qb: np.ndarray, resolution: float) -> np.ndarray:
-    """Configurations from qa to qb (both included), no joint moving more than `resolution` per step."""
-    steps = max(1, int(np.ceil(np.max(np.abs(qb - qa)) / resolution - 1e-9)))
-    t = np.linspace(0.0, 1.0, steps + 1)[:, None]
-    return qa + t * (qb - qa)
-
-
-def edge_steps(Qa: np.ndarray, Qb: np.ndarray, resolution: float) -> np.ndarray:
-    """Number of interpolation steps of each edge (E,) at `resolution`."""
-    return np.maximum(1, np.ceil(np.max(np.abs(Qb - Qa), axis=1) / resolution - 1e-9).astype(int))
-
-
-def interpolate_many(Qa: np.ndarray, Qb: np.ndarray, resolution: float,
-                     max_steps: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Intermediates of many edges, concatenated: configs (M, dof) and owning edge index (M,).
-
-    `max_steps` caps the steps per edge (evenly spaced, coarser than `resolution`), for drawing.
-    """
-    steps = edge_steps(Qa, Qb, resolution)
-    if max_steps is not None:
-        steps = np.minimum(steps, max_steps)
-    owner = np.repeat(np.arange(len(steps)), steps + 1)
-    starts = np.concatenate([[0], np.cumsum(steps + 1)[:-1]])
-    t = (np.arange(len(owner)) - starts[owner]) / steps[owner]
-    Q = Qa[owner] + t[:, None] * (Qb[owner] - Qa[owner])
-    return Q, owner
 
 
 def _fcl_transform(T: np.ndarray) -> fcl.Transform:

@@ -3,7 +3,7 @@
 Every cell of a regular grid lists the edges and nodes whose swept volume
 occupies it; an object move voxelises the object's box and blocks everything
 listed in the cells it touches. We voxelise exactly the same inflated
-per-sample boxes SPITE builds (slrs.spite.Volumes), so both are equally
+per-sample boxes SPITE builds (slrs.spite.volumes.Volumes), so both are equally
 conservative and the comparison isolates the data structure: a grid lookup
 against SPITE's tree query plus exact box test. A cell is occupied when a
 separating-axis test says the box meets it, so the map is sound; its price is
@@ -21,10 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slrs.bvh import expand_ranges
-from slrs.errors import SlrsError
-from slrs.progress import ProgressFn, no_progress
-from slrs.spite import Volumes, obbs_overlap
+from slrs.core.errors import SlrsError
+from slrs.core.progress import ProgressFn, no_progress
+from slrs.geometry.bvh import expand_ranges
+from slrs.geometry.obb import obbs_overlap
+from slrs.spite.volumes import Volumes
 
 
 class DrmError(SlrsError):
@@ -120,7 +121,7 @@ def build_voxel_map(vol: Volumes, region: np.ndarray, h: float, progress: Progre
 
 
 class Drm:
-    """Dynamic roadmap labels from a voxel map: the same object interface as slrs.spite.Spite (empty arm only)."""
+    """Dynamic roadmap labels from a voxel map: the same object interface as slrs.spite.labels.Spite (empty arm only)."""
 
     def __init__(self, vmap: VoxelMap, n_edges: int, n_nodes: int, cylinder) -> None:
         self.vmap = vmap

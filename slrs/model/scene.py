@@ -18,10 +18,11 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from slrs.errors import SlrsError
-from slrs.geometry import Box, Cylinder, transform
+from slrs.core.errors import SlrsError
+from slrs.geometry.shapes import Box, Cylinder
+from slrs.geometry.transforms import transform
 
-SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
+SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
 DEFAULT_SCENE = "shelf_3x6"
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
@@ -285,7 +286,7 @@ def _format_validation(e: ValidationError, where: str) -> str:
 
 def scene_from_dict(data: dict[str, Any], path: Path | None = None) -> Scene:
     """Validate a scene given as a dict (as parsed from TOML)."""
-    from slrs.robot import RobotError, resolve_uri
+    from slrs.model.robot import RobotError, resolve_uri
 
     where = str(path) if path else "<scene>"
     try:

@@ -1,12 +1,9 @@
-"""Rigid transforms and box geometry: the bottom layer every other module builds on.
+"""Rigid transforms and rotations: the bottom layer every other module builds on.
 
 Arrays in, arrays out. Homogeneous transforms are (..., 4, 4) float64 arrays.
-Oriented boxes are stored as (centre (…,3), rotation (…,3,3), half extents (…,3)).
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -94,86 +91,3 @@ def rotation_error(R_current: np.ndarray, R_target: np.ndarray) -> np.ndarray:
     return v * scale[..., None]
 
 
-@dataclass(frozen=True)
-class Box:
-    """An oriented box: a pose (4x4, box centre) and full side lengths."""
-
-    name: str
-    size: np.ndarray
-    pose: np.ndarray
-
-    @property
-    def half(self) -> np.ndarray:
-        return np.asarray(self.size, dtype=float) / 2.0
-
-    def aabb(self) -> np.ndarray:
-        """Axis-aligned bounds (2, 3): [min, max]."""
-        ext = np.abs(self.pose[:3, :3]) @ self.half
-        c = self.pose[:3, 3]
-        return np.stack([c - ext, c + ext])
-
-
-@dataclass(frozen=True)
-class Cylinder:
-    """An upright cylinder (axis along world z), centred at `centre`."""
-
-    radius: float
-    height: float
-
-    def aabb_at(self, centre: np.ndarray) -> np.ndarray:
-        half = np.array([self.radius, self.radius, self.height / 2.0])
-        c = np.asarray(centre, dtype=float)
-        return np.stack([c - half, c + half])
-
-
-def obb_world(T: np.ndarray, centre: np.ndarray, rot: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Place a box given in a link frame into the world.
-
-    T: (N, 4, 4) link poses; centre (3,), rot (3,3), half (3,) in the link frame.
-    Returns centres (N,3), rotations (N,3,3) and the half extents broadcast to (N,3).
-    """
-    R = T[:, :3, :3]
-    c = np.einsum("nij,j->ni", R, centre) + T[:, :3, 3]
-    return c, R @ rot, np.broadcast_to(half, c.shape).copy()
-
-
-def obb_aabb(centres: np.ndarray, rots: np.ndarray, halves: np.ndarray) -> np.ndarray:
-    """Axis-aligned bounds of oriented boxes: (N, 2, 3)."""
-    ext = np.einsum("nij,nj->ni", np.abs(rots), halves)
-    return np.stack([centres - ext, centres + ext], axis=1)
-
-
-def obb_overlaps_aabb(centres: np.ndarray, rots: np.ndarray, halves: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Separating-axis test of N oriented boxes against one axis-aligned box (2,3).
-
-    Exact for boxes (all 15 candidate axes); touching counts as overlap, so the
-    test errs on the conservative side. Returns a bool array (N,).
-    """
-    b_c = (box[0] + box[1]) / 2.0
-    b_h = (box[1] - box[0]) / 2.0
-    d = centres - b_c  # (N,3)
-    A = rots  # columns are the OBB axes in the world
-    absA = np.abs(A)
-    # World axes (the AABB's faces).
-    sep = np.any(np.abs(d) > b_h + np.einsum("nij,nj->ni", absA, halves), axis=1)
-    # OBB face axes: project onto A[:, :, k].
-    dA = np.einsum("ni,nik->nk", d, A)
-    rb = np.einsum("i,nik->nk", b_h, absA)
-    sep |= np.any(np.abs(dA) > halves + rb, axis=1)
-    # Cross products e_i x a_k.
-    eps = 1e-9
-    for i in range(3):
-        i1, i2 = (i + 1) % 3, (i + 2) % 3
-        for k in range(3):
-            k1, k2 = (k + 1) % 3, (k + 2) % 3
-            # axis L = e_i x a_k ; |d.L| vs projections.
-            dist = np.abs(d[:, i2] * A[:, i1, k] - d[:, i1] * A[:, i2, k])
-            ra = b_h[i1] * absA[:, i2, k] + b_h[i2] * absA[:, i1, k]
-            rb_ = halves[:, k1] * absA[:, i, k2] + halves[:, k2] * absA[:, i, k1]
-            sep |= dist > ra + rb_ + eps
-    return ~sep
-
-
-def aabb_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Overlap of AABBs a (N,2,3) with one AABB b (2,3): bool (N,)."""
-    return np.all((a[:, 0] <= b[1]) & (a[:, 1] >= b[0]), axis=1)

@@ -14,14 +14,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slrs.collision import CollisionChecker, Held, interpolate
-from slrs.errors import SlrsError
-from slrs.geometry import Cylinder, translation
-from slrs.ik import solve_ik
-from slrs.progress import ProgressFn, no_progress
-from slrs.robot import Robot
-from slrs.scene import Scene
-
+from slrs.core.errors import SlrsError
+from slrs.core.progress import ProgressFn, no_progress
+from slrs.geometry.shapes import Cylinder
+from slrs.geometry.transforms import translation
+from slrs.grasping.ik import solve_ik
+from slrs.model.robot import Robot
+from slrs.model.scene import Scene
+from slrs.validity.collision import CollisionChecker, Held
+from slrs.validity.interpolation import interpolate
 
 SUPPORT_CLEARANCE = 0.002  # m
 

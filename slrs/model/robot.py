@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from slrs.errors import SlrsError
-from slrs.geometry import axis_angle_matrices, transform
+from slrs.core.errors import SlrsError
+from slrs.geometry.transforms import axis_angle_matrices, transform
 
 
 class RobotError(SlrsError):

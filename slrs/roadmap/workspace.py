@@ -14,17 +14,19 @@ from pathlib import Path
 import numpy as np
 
 import slrs
-from slrs import cache
-from slrs.collision import CollisionChecker, Held
-from slrs.grasps import GraspSet, compute_grasps, held_object, home_config
-from slrs.progress import ProgressFn, no_progress
-from slrs.roadmap import Roadmap, build_roadmap
-from slrs.robot import Robot, load_robot
-from slrs.scene import Scene, SceneError, load_scene
-
+from slrs.core import cache
+from slrs.core.progress import ProgressFn, no_progress
+from slrs.grasping.grasps import GraspSet, compute_grasps, held_object, home_config
+from slrs.model.robot import Robot, load_robot
+from slrs.model.scene import Scene, SceneError, load_scene
+from slrs.roadmap.graph import Roadmap
+from slrs.roadmap.prm import build_roadmap
+from slrs.validity.collision import CollisionChecker, Held
 
 # The modules whose code decides what the cached grasps and roadmap contain.
-BUILD_MODULES = ("slrs.geometry", "slrs.robot", "slrs.scene", "slrs.collision", "slrs.ik", "slrs.grasps", "slrs.roadmap")
+BUILD_MODULES = ("slrs.geometry.transforms", "slrs.geometry.obb", "slrs.geometry.shapes", "slrs.model.robot",
+                 "slrs.model.scene", "slrs.validity.interpolation", "slrs.validity.collision", "slrs.grasping.ik",
+                 "slrs.grasping.grasps", "slrs.roadmap.graph", "slrs.roadmap.prm")
 
 
 @dataclass
@@ -47,7 +49,7 @@ class Workspace:
 
     def summary(self) -> dict:
         """The `slrs build --json` record."""
-        from slrs.roadmap import _unconnected
+        from slrs.roadmap.prm import _unconnected
 
         rm = self.roadmap
         req = np.concatenate([rm.grasp_node, rm.pregrasp_node, [rm.home_node]])

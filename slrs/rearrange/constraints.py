@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slrs.grasps import GraspSet
+from slrs.grasping.grasps import GraspSet
 
 Arrangement = tuple[int, ...]
 

@@ -1,0 +1,355 @@
+"""SPITE dynamic roadmap (Ashur et al., WAFR 2024): live validity labels for every roadmap edge and node.
+
+The swept volumes it queries are built by slrs.spite.volumes.
+
+Update, per object move: the tree gives the chunks whose bounds meet the
+object's box, an exact vectorised separating-axis test of their oriented boxes
+against that box decides which elements the object blocks, and per-object
+blocker lists plus per-element counters make moving an object away restore
+what it blocked. Labels:
+
+- VALID: no object meets the element's outer approximation (guaranteed free of objects);
+- UNKNOWN: some object meets it (may or may not collide);
+- INVALID: an exact fcl check found a collision; cleared when an object that
+  blocked it at the time moves or is removed.
+
+With `held=True` the labels are for carrying the held cylinder: the held part's
+boxes count too, and edges whose held boxes meet the shelf or the arm itself
+(precomputed once) are UNKNOWN until exact-checked, because the roadmap was
+validated without a held object.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from slrs.core import cache
+from slrs.core.errors import SlrsError
+from slrs.core.progress import ProgressFn, no_progress
+from slrs.geometry.bvh import expand_ranges
+from slrs.geometry.obb import obbs_meet_box
+from slrs.spite.volumes import CHUNK, SUBSTEPS, Volumes, build_volumes, source_digest
+
+if TYPE_CHECKING:
+    from slrs.roadmap.workspace import Workspace
+
+VALID, UNKNOWN, INVALID = 0, 1, 2
+
+UNKNOWN_PENALTY = 4.0  # best_path cost of an unknown edge: length * (1 + penalty)
+WORKSPACE_MARGIN = 1.0  # m beyond the swept volumes' bounds where an object centre is still accepted
+class SpiteError(SlrsError):
+    """Bad input to the dynamic roadmap (unknown or duplicate object, bad centre, bad node)."""
+
+
+@dataclass
+class PathEstimate:
+    """A roadmap path and how much of it is known to be free."""
+
+    nodes: list[int]
+    edges: list[int]
+    likelihood: float  # valid edges / edges on the path (1.0 for a zero-edge path)
+    labels: np.ndarray  # label of each edge on the path
+
+
+@dataclass
+class ValidatedPath:
+    """The result of semi-lazy validation."""
+
+    nodes: list[int] | None  # a fully validated path, or None if none exists
+    exact_checks: int  # edges exact-checked with fcl during this call
+    searches: int  # roadmap searches run
+
+
+@dataclass
+class _Blocked:
+    """What one object blocks: elements met by arm boxes, and by held-cylinder boxes."""
+
+    arm: np.ndarray
+    held: np.ndarray
+
+
+class Spite:
+    """The dynamic roadmap over one workspace's roadmap; objects are upright cylinders named by the caller."""
+
+    def __init__(self, ws: "Workspace", vol: Volumes, build_s: float, cached: bool) -> None:
+        self.ws = ws
+        self.vol = vol
+        self.build_s = build_s
+        self.cached = cached
+        rm = ws.roadmap
+        self.E, self.N = len(rm.edges), len(rm.nodes)
+        self._objects: dict[str, np.ndarray] = {}
+        self._blocked: dict[str, _Blocked] = {}
+        n_el = self.E + self.N
+        self._arm_count = np.zeros(n_el, np.int32)
+        self._held_count = np.zeros(n_el, np.int32)
+        # Exact-check results, per mode (0: empty arm, 1: holding): INVALID marks and checked-free marks.
+        self._invalid = np.zeros((2, n_el), bool)
+        self._verified = np.zeros((2, n_el), bool)
+        self._static_invalid_held = np.zeros(n_el, bool)
+        self._lengths = rm.lengths
+        self._scratch = np.zeros(2 * (self.E + self.N), bool)  # blocked_by_box's marks, kept all False between calls
+        self._cyl = ws.scene.cylinder
+        root = np.stack([vol.tree.lo[0], vol.tree.hi[0]]).astype(float) if vol.tree.size else np.zeros((2, 3))
+        self.bounds = root + np.array([[-WORKSPACE_MARGIN], [WORKSPACE_MARGIN]])
+        self.stats: dict = {"updates": 0, "exact_checks": 0, "searches": 0, "candidates": 0, "boxes_tested": 0,
+                            "build_s": build_s, "cached": cached, "tree_items": vol.tree.size,
+                            "tree_nodes": vol.tree.nodes, "boxes": len(vol.obb)}
+
+    # -- construction ---------------------------------------------------------------------------
+
+    @classmethod
+    def build(cls, ws: "Workspace", progress: ProgressFn = no_progress, use_cache: bool = True,
+              chunk: int = CHUNK, substeps: int = SUBSTEPS) -> "Spite":
+        """Build (or load from the cache, keyed on the workspace) the swept volumes and the tree.
+
+        use_cache=False rebuilds without looking, and refreshes the cache with the result.
+        """
+        t0 = time.perf_counter()
+        key = cache.make_key(ws.key, source_digest(), f"chunk={chunk}", f"substeps={substeps}")
+        data = cache.load("spite", key) if use_cache else None
+        if data is not None:
+            return cls(ws, Volumes.from_arrays(data), float(data["build_s"]), True)
+        vol = build_volumes(ws, chunk, progress, substeps)
+        build_s = time.perf_counter() - t0
+        cache.save("spite", key, {**vol.arrays(), "build_s": np.array(build_s)})
+        return cls(ws, vol, build_s, False)
+
+    # -- objects --------------------------------------------------------------------------------
+
+    @property
+    def objects(self) -> dict[str, np.ndarray]:
+        """Current objects: name -> cylinder centre (3,) (a copy)."""
+        return {k: v.copy() for k, v in self._objects.items()}
+
+    def _check_centre(self, name: str, centre: np.ndarray) -> np.ndarray:
+        try:
+            c = np.asarray(centre, dtype=float)
+        except (TypeError, ValueError):
+            raise SpiteError(f"object {name!r}: centre {centre!r} is not a 3-vector of numbers") from None
+        if c.shape != (3,):
+            raise SpiteError(f"object {name!r}: centre must have shape (3,), got {c.shape}")
+        if not np.all(np.isfinite(c)):
+            raise SpiteError(f"object {name!r}: centre {c.tolist()} is not finite")
+        if np.any(c < self.bounds[0]) or np.any(c > self.bounds[1]):
+            raise SpiteError(
+                f"object {name!r}: centre {np.round(c, 3).tolist()} is far outside the workspace "
+                f"(bounds {np.round(self.bounds, 2).tolist()})")
+        return c
+
+    def _check_name(self, name: str, present: bool) -> None:
+        if not isinstance(name, str):
+            raise SpiteError(f"object name must be a string, got {name!r}")
+        if present and name not in self._objects:
+            known = ", ".join(sorted(self._objects)) or "none"
+            raise SpiteError(f"no object named {name!r} (objects: {known})")
+        if not present and name in self._objects:
+            raise SpiteError(f"object {name!r} already exists; use update() to move it")
+
+    def add(self, name: str, centre: np.ndarray) -> None:
+        """Place a new object and block the elements whose volumes it meets."""
+        self._check_name(name, present=False)
+        c = self._check_centre(name, centre)
+        self._place(name, c)
+
+    def update(self, name: str, centre: np.ndarray) -> None:
+        """Move an object: release what it blocked, then block what it meets at the new centre."""
+        self._check_name(name, present=True)
+        c = self._check_centre(name, centre)
+        self._release(name)
+        self._place(name, c)
+
+    def remove(self, name: str) -> None:
+        """Take an object away, restoring the elements only it blocked."""
+        self._check_name(name, present=True)
+        self._release(name)
+        del self._objects[name]
+
+    def set_arrangement(self, centres: dict[str, np.ndarray]) -> None:
+        """Add, move and remove objects so that exactly `centres` are present (all checked before any change)."""
+        checked = {}
+        for name, c in centres.items():
+            if not isinstance(name, str):
+                raise SpiteError(f"object name must be a string, got {name!r}")
+            checked[name] = self._check_centre(name, c)
+        for name in [n for n in self._objects if n not in checked]:
+            self.remove(name)
+        for name, c in checked.items():
+            if name not in self._objects:
+                self._place(name, c)
+            elif not np.array_equal(self._objects[name], c):
+                self._release(name)
+                self._place(name, c)
+
+    def blocked(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Elements (edges e, nodes E + n) object `name` blocks: by arm boxes, and by held-cylinder boxes."""
+        self._check_name(name, present=True)
+        blk = self._blocked[name]
+        return blk.arm.copy(), blk.held.copy()
+
+    def _place(self, name: str, c: np.ndarray) -> None:
+        blk = self.blocked_by_box(self._cyl.aabb_at(c))
+        self._arm_count[blk.arm] += 1
+        self._held_count[blk.held] += 1
+        # A new blocker may collide with what was checked free before.
+        self._verified[:, blk.arm] = False
+        self._verified[1, blk.held] = False
+        self._blocked[name] = blk
+        self._objects[name] = c
+        self.stats["updates"] += 1
+
+    def _release(self, name: str) -> None:
+        blk = self._blocked.pop(name)
+        self._arm_count[blk.arm] -= 1
+        self._held_count[blk.held] -= 1
+        # Exact results on elements this object blocked may have been due to it.
+        for marks in (self._invalid, self._verified):
+            marks[:, blk.arm] = False
+            marks[1, blk.held] = False
+
+    def blocked_by_box(self, box: np.ndarray) -> _Blocked:
+        """Elements whose arm boxes, and whose held-cylinder boxes, meet an axis-aligned box (2, 3).
+
+        Two rounds, because an element blocked by one box needs no more tests: first the
+        middle box of every candidate chunk, then the other boxes of the chunks whose
+        (element, arm-or-held) is still unblocked.
+        """
+        vol = self.vol
+        box = np.asarray(box, dtype=float)
+        items = vol.tree.query(box)
+        K, S, h = len(vol.chunk_elem), vol.samples, vol.parts - 1
+        part, ch = items // K, items % K
+        key = vol.chunk_elem[ch] * 2 + (part == h)  # (element, arm 0 / held 1)
+        start, stop = part * S + vol.chunk_start[ch], part * S + vol.chunk_stop[ch]
+        mid = (start + stop - 1) // 2
+        hit1 = obbs_meet_box(np.take(vol.obb, mid, axis=0), box)
+        mark = self._scratch
+        mark[key[hit1]] = True
+        rest = ~mark[key]
+        rows, owner = expand_ranges(start[rest], stop[rest])
+        if len(rows):
+            keep = rows != mid[rest][owner]
+            rows, owner = rows[keep], owner[keep]
+        hit2 = obbs_meet_box(np.take(vol.obb, rows, axis=0), box)
+        mark[key[rest][owner[hit2]]] = True
+        blocked = np.flatnonzero(mark)
+        mark[blocked] = False
+        self.stats["candidates"] = int(len(items))
+        self.stats["boxes_tested"] = int(len(items) + len(rows))
+        return _Blocked(blocked[blocked % 2 == 0] // 2, blocked[blocked % 2 == 1] // 2)
+
+    # -- labels ---------------------------------------------------------------------------------
+
+    def _labels(self, held: bool) -> np.ndarray:
+        m = int(bool(held))
+        blocked = self._arm_count > 0
+        if held:
+            blocked = blocked | (self._held_count > 0) | self.vol.held_static
+        lab = np.where(blocked, UNKNOWN, VALID).astype(np.int8)
+        invalid = self._invalid[m] | (self._static_invalid_held if held else False)
+        lab[invalid] = INVALID
+        return lab
+
+    def edge_labels(self, held: bool = False) -> np.ndarray:
+        """(E,) int8 label of every roadmap edge (for carrying the held cylinder if `held`)."""
+        return self._labels(held)[: self.E]
+
+    def node_labels(self, held: bool = False) -> np.ndarray:
+        """(N,) int8 label of every roadmap node."""
+        return self._labels(held)[self.E:]
+
+    def likelihood(self, edges: list[int] | np.ndarray, held: bool = False) -> float:
+        """Share of VALID edges among `edges` (1.0 for none): the paper's feasibility estimate."""
+        edges = np.asarray(edges, dtype=int)
+        if len(edges) == 0:
+            return 1.0
+        return float(np.mean(self.edge_labels(held)[edges] == VALID))
+
+    # -- queries --------------------------------------------------------------------------------
+
+    def _check_node(self, v: int, what: str) -> int:
+        if not isinstance(v, (int, np.integer)) or not 0 <= int(v) < self.N:
+            raise SpiteError(f"{what} node {v!r} is not a roadmap node (0..{self.N - 1})")
+        return int(v)
+
+    def _search(self, a: int, b: int, held: bool, trust_verified: bool) -> PathEstimate | None:
+        lab = self._labels(held)
+        elab = lab[: self.E]
+        ok = elab != INVALID
+        known = elab == VALID
+        if trust_verified:
+            known = known | self._verified[int(held)][: self.E]
+        w = self._lengths * np.where(known, 1.0, 1.0 + UNKNOWN_PENALTY)
+        w[~ok] = np.inf
+        self.stats["searches"] += 1
+        if a == b:
+            return PathEstimate([a], [], 1.0, np.zeros(0, np.int8))
+        rm = self.ws.roadmap
+        path = rm.shortest_path(a, b, w)
+        if path is None:
+            return None
+        edges = [rm.edge_of(u, v) for u, v in zip(path[:-1], path[1:])]
+        labels = elab[edges]
+        return PathEstimate(path, edges, float(np.mean(labels == VALID)), labels)
+
+    def best_path(self, a: int, b: int, held: bool = False) -> PathEstimate | None:
+        """The cheapest roadmap path a -> b, unknown edges costing (1 + UNKNOWN_PENALTY) x their length,
+        invalid edges excluded; None if a and b are disconnected without the invalid edges."""
+        a, b = self._check_node(a, "start"), self._check_node(b, "goal")
+        return self._search(a, b, held, trust_verified=False)
+
+    def validate_path(self, a: int, b: int, held: bool = False) -> ValidatedPath:
+        """Semi-lazy validation: exact-check only the unknown edges of the best path, mark failures INVALID,
+        search again, until a path is fully validated or none is left."""
+        a, b = self._check_node(a, "start"), self._check_node(b, "goal")
+        m = int(bool(held))
+        checks = searches = 0
+        while True:
+            est = self._search(a, b, held, trust_verified=True)
+            searches += 1
+            if est is None:
+                return ValidatedPath(None, checks, searches)
+            if not est.edges:
+                if self._node_free(a, held):
+                    return ValidatedPath(est.nodes, checks, searches)
+                return ValidatedPath(None, checks, searches)
+            edges = np.asarray(est.edges)
+            todo = edges[(est.labels == UNKNOWN) & ~self._verified[m][edges]]
+            if len(todo) == 0:
+                return ValidatedPath(est.nodes, checks, searches)
+            free = self.exact_edges_free(todo, held)
+            checks += len(todo)
+            self._mark(todo, free, held)
+
+    def exact_edges_free(self, edges: np.ndarray, held: bool = False) -> np.ndarray:
+        """fcl check of roadmap edges against the current objects (and, if held, the held cylinder vs everything)."""
+        rm, ws = self.ws.roadmap, self.ws
+        edges = np.asarray(edges, dtype=int)
+        objs = np.stack(list(self._objects.values())) if self._objects else np.zeros((0, 3))
+        self.stats["exact_checks"] += len(edges)
+        return ws.checker.edges_free(rm.nodes[rm.edges[edges, 0]], rm.nodes[rm.edges[edges, 1]], rm.resolution,
+                                     objects=objs, held=ws.held if held else None,
+                                     check_self=held, check_static=held)
+
+    def _node_free(self, v: int, held: bool) -> bool:
+        if self._labels(held)[self.E + v] == VALID:
+            return True
+        objs = np.stack(list(self._objects.values())) if self._objects else np.zeros((0, 3))
+        return bool(self.ws.checker.configs_free(self.ws.roadmap.nodes[v][None], objs, self.ws.held if held else None,
+                                                 check_self=held, check_static=held)[0])
+
+    def _mark(self, edges: np.ndarray, free: np.ndarray, held: bool) -> None:
+        m = int(bool(held))
+        self._verified[m][edges[free]] = True
+        bad = edges[~free]
+        by_object = (self._arm_count[bad] > 0) | ((self._held_count[bad] > 0) if held else False)
+        self._invalid[m][bad[by_object]] = True
+        if held:
+            # Held cylinder against the shelf or the arm: no object move can fix it.
+            self._static_invalid_held[bad[~by_object]] = True
+        else:
+            self._invalid[m][bad[~by_object]] = True
