@@ -5,7 +5,7 @@ from __future__ import annotations
 import fcl
 import numpy as np
 
-from slrs.geometry.obb import obb_overlaps_aabb
+from slrs.geometry.obb import obbs_meet_box, pack_obbs
 from slrs.geometry.transforms import (
     invert,
     matrix_to_wxyz,
@@ -26,7 +26,7 @@ def test_obb_vs_aabb_separating_axes_agree_with_fcl() -> None:
     rots = _random_rotations(rng, n)
     halves = rng.uniform(0.01, 0.2, (n, 3))
     box = np.array([[-0.1, -0.05, -0.15], [0.12, 0.07, 0.05]])
-    ours = obb_overlaps_aabb(centres, rots, halves, box)
+    ours = obbs_meet_box(pack_obbs(centres, rots, halves, np.float64), box)
     ref_box = fcl.CollisionObject(fcl.Box(*(box[1] - box[0])))
     ref_box.setTransform(fcl.Transform(np.eye(3), (box[0] + box[1]) / 2))
     ref = np.empty(n, dtype=bool)

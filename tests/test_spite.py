@@ -14,7 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from slrs.geometry.obb import obb_overlaps_aabb, obbs_meet_box, obbs_overlap, pack_obbs
+from slrs.geometry.obb import obbs_meet_box, obbs_overlap, pack_obbs
 from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite, SpiteError
 from slrs.validity.interpolation import interpolate
@@ -208,7 +208,13 @@ def test_box_tests_agree_with_fcl():
     assert 0.1 < ref.mean() < 0.9
     got = obbs_meet_box(pack_obbs(c, R, h, np.float64), box)
     assert np.array_equal(got, ref)
-    assert np.array_equal(obb_overlaps_aabb(c, R, h, box), ref)
+    # One box per oriented box (the DRM build's form): each against its own cell.
+    lo = rng.uniform(-0.15, 0.0, (len(c), 3))
+    boxes = np.stack([lo, lo + rng.uniform(0.02, 0.2, (len(c), 3))], axis=1)
+    ref_rows = np.array([fcl.collide(_fcl_box(c[i], R[i], h[i]), _fcl_box(boxes[i].mean(0), np.eye(3), (boxes[i, 1] - boxes[i, 0]) / 2),
+                                     fcl.CollisionRequest(), fcl.CollisionResult()) > 0 for i in range(len(c))])
+    assert 0.1 < ref_rows.mean() < 0.9
+    assert np.array_equal(obbs_meet_box(pack_obbs(c, R, h, np.float64), boxes), ref_rows)
     c2, R2, h2 = _random_boxes(rng, 400)
     ref2 = np.array([fcl.collide(_fcl_box(c[i], R[i], h[i]), _fcl_box(c2[i], R2[i], h2[i]), fcl.CollisionRequest(),
                                  fcl.CollisionResult()) > 0 for i in range(len(c))])

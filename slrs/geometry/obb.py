@@ -26,37 +26,6 @@ def obb_aabb(centres: np.ndarray, rots: np.ndarray, halves: np.ndarray) -> np.nd
     return np.stack([centres - ext, centres + ext], axis=1)
 
 
-def obb_overlaps_aabb(centres: np.ndarray, rots: np.ndarray, halves: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Separating-axis test of N oriented boxes against one axis-aligned box (2,3).
-
-    Exact for boxes (all 15 candidate axes); touching counts as overlap, so the
-    test errs on the conservative side. Returns a bool array (N,).
-    """
-    b_c = (box[0] + box[1]) / 2.0
-    b_h = (box[1] - box[0]) / 2.0
-    d = centres - b_c  # (N,3)
-    A = rots  # columns are the OBB axes in the world
-    absA = np.abs(A)
-    # World axes (the AABB's faces).
-    sep = np.any(np.abs(d) > b_h + np.einsum("nij,nj->ni", absA, halves), axis=1)
-    # OBB face axes: project onto A[:, :, k].
-    dA = np.einsum("ni,nik->nk", d, A)
-    rb = np.einsum("i,nik->nk", b_h, absA)
-    sep |= np.any(np.abs(dA) > halves + rb, axis=1)
-    # Cross products e_i x a_k.
-    eps = 1e-9
-    for i in range(3):
-        i1, i2 = (i + 1) % 3, (i + 2) % 3
-        for k in range(3):
-            k1, k2 = (k + 1) % 3, (k + 2) % 3
-            # axis L = e_i x a_k ; |d.L| vs projections.
-            dist = np.abs(d[:, i2] * A[:, i1, k] - d[:, i1] * A[:, i2, k])
-            ra = b_h[i1] * absA[:, i2, k] + b_h[i2] * absA[:, i1, k]
-            rb_ = halves[:, k1] * absA[:, i, k2] + halves[:, k2] * absA[:, i, k1]
-            sep |= dist > ra + rb_ + eps
-    return ~sep
-
-
 def aabb_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Overlap of AABBs a (N,2,3) with one AABB b (2,3): bool (N,)."""
     return np.all((a[:, 0] <= b[1]) & (a[:, 1] >= b[0]), axis=1)
@@ -68,45 +37,74 @@ def pack_obbs(centres: np.ndarray, rots: np.ndarray, halves: np.ndarray, dtype: 
     return np.concatenate([centres.reshape(n, 3), rots.reshape(n, 9), halves.reshape(n, 3)], axis=1).astype(dtype)
 
 
-def obbs_meet_box(obb: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Separating-axis test of packed oriented boxes (N, 15) against one axis-aligned box (2, 3): bool (N,).
+def world_axes_apart(d0, d1, d2, a00, a01, a02, a10, a11, a12, a20, a21, a22, h0, h1, h2, b0, b1, b2):
+    """Do the AABB's own 3 face axes separate an oriented box from it?
 
-    The 15 axes of obb_overlaps_aabb, evaluated column by column on
-    1-D arrays: the 3 world axes first (the boxes' own AABB test), then the other
-    12 only on the boxes that survive. Touching counts as overlap.
+    d: OBB centre minus AABB centre; a_ik = |R_ik| (R's columns are the OBB's axes in the world);
+    h: OBB half extents; b: AABB half extents. Written with arithmetic only, so it runs elementwise
+    on numpy arrays (obbs_meet_box) and on scalars inside compiled loops (slrs.spite.kernel): the
+    one OBB-vs-AABB kernel, whichever engine drives it. Touching is not apart.
+    """
+    return ((abs(d0) > b0 + a00 * h0 + a01 * h1 + a02 * h2)
+            | (abs(d1) > b1 + a10 * h0 + a11 * h1 + a12 * h2)
+            | (abs(d2) > b2 + a20 * h0 + a21 * h1 + a22 * h2))
+
+
+def other_axes_apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2, eps):
+    """Do the OBB's 3 face axes or the 9 edge-pair axes e_i x a_k separate it from the AABB?
+
+    Same arguments as world_axes_apart but with the signed rotation r; eps widens the 9 cross-product
+    tests so a near-degenerate axis (edges almost parallel) never separates boxes that meet.
+    """
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = (abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), abs(r12),
+                                                   abs(r20), abs(r21), abs(r22))
+    # OBB face axes a_k: |d . a_k| against h_k + sum_i b_i |R_ik|.
+    apart = ((abs(d0 * r00 + d1 * r10 + d2 * r20) > h0 + b0 * a00 + b1 * a10 + b2 * a20)
+             | (abs(d0 * r01 + d1 * r11 + d2 * r21) > h1 + b0 * a01 + b1 * a11 + b2 * a21)
+             | (abs(d0 * r02 + d1 * r12 + d2 * r22) > h2 + b0 * a02 + b1 * a12 + b2 * a22))
+    # e_0 x a_k: |d2 R_1k - d1 R_2k| against b1 |R_2k| + b2 |R_1k| + h_k1 |R_0k2| + h_k2 |R_0k1|.
+    apart = apart | (abs(d2 * r10 - d1 * r20) > b1 * a20 + b2 * a10 + h1 * a02 + h2 * a01 + eps)
+    apart = apart | (abs(d2 * r11 - d1 * r21) > b1 * a21 + b2 * a11 + h2 * a00 + h0 * a02 + eps)
+    apart = apart | (abs(d2 * r12 - d1 * r22) > b1 * a22 + b2 * a12 + h0 * a01 + h1 * a00 + eps)
+    # e_1 x a_k: |d0 R_2k - d2 R_0k| against b2 |R_0k| + b0 |R_2k| + h_k1 |R_1k2| + h_k2 |R_1k1|.
+    apart = apart | (abs(d0 * r20 - d2 * r00) > b2 * a00 + b0 * a20 + h1 * a12 + h2 * a11 + eps)
+    apart = apart | (abs(d0 * r21 - d2 * r01) > b2 * a01 + b0 * a21 + h2 * a10 + h0 * a12 + eps)
+    apart = apart | (abs(d0 * r22 - d2 * r02) > b2 * a02 + b0 * a22 + h0 * a11 + h1 * a10 + eps)
+    # e_2 x a_k: |d1 R_0k - d0 R_1k| against b0 |R_1k| + b1 |R_0k| + h_k1 |R_2k2| + h_k2 |R_2k1|.
+    apart = apart | (abs(d1 * r00 - d0 * r10) > b0 * a10 + b1 * a00 + h1 * a22 + h2 * a21 + eps)
+    apart = apart | (abs(d1 * r01 - d0 * r11) > b0 * a11 + b1 * a01 + h2 * a20 + h0 * a22 + eps)
+    apart = apart | (abs(d1 * r02 - d0 * r12) > b0 * a12 + b1 * a02 + h0 * a21 + h1 * a20 + eps)
+    return apart
+
+
+def obbs_meet_box(obb: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Separating-axis test of packed oriented boxes (N, 15) against axis-aligned boxes: bool (N,).
+
+    box is one box (2, 3) for all, or one per oriented box (N, 2, 3). Exact for boxes (all 15
+    candidate axes; agrees with fcl); touching counts as overlap, so the test errs on the
+    conservative side. The 3 world axes first (the boxes' own AABB test), then the other 12
+    only on the boxes that survive. Used by collision prefiltering, SPITE and the DRM build.
     """
     if len(obb) == 0:
         return np.zeros(0, bool)
     dt = obb.dtype.type
-    bc = ((box[0] + box[1]) / 2.0).astype(dt)
-    bh = ((box[1] - box[0]) / 2.0).astype(dt)
+    box = np.asarray(box)
+    bc = ((box[..., 0, :] + box[..., 1, :]) / 2.0).astype(dt)
+    bh = ((box[..., 1, :] - box[..., 0, :]) / 2.0).astype(dt)
+    per_row = box.ndim == 3
     X = obb.T
-    d = [X[i] - bc[i] for i in range(3)]
-    a = [[np.abs(X[3 + 3 * i + k]) for k in range(3)] for i in range(3)]
-    h = [X[12 + k] for k in range(3)]
-    ok = np.ones(len(obb), bool)
-    for i in range(3):
-        ok &= np.abs(d[i]) <= bh[i] + a[i][0] * h[0] + a[i][1] * h[1] + a[i][2] * h[2]
+    d = [X[i] - (bc[:, i] if per_row else bc[i]) for i in range(3)]
+    b = [bh[:, i] if per_row else bh[i] for i in range(3)]
+    a = [np.abs(X[3 + i]) for i in range(9)]
+    ok = ~world_axes_apart(*d, *a, X[12], X[13], X[14], *b)
     idx = np.nonzero(ok)[0]
     if len(idx) == 0:
         return ok
     X = X[:, idx]
     d = [v[idx] for v in d]
-    r = [[X[3 + 3 * i + k] for k in range(3)] for i in range(3)]
-    a = [[np.abs(r[i][k]) for k in range(3)] for i in range(3)]
-    h = [X[12 + k] for k in range(3)]
-    keep = np.ones(len(idx), bool)
-    for k in range(3):
-        proj = d[0] * r[0][k] + d[1] * r[1][k] + d[2] * r[2][k]
-        keep &= np.abs(proj) <= h[k] + bh[0] * a[0][k] + bh[1] * a[1][k] + bh[2] * a[2][k]
-    eps = dt(1e-6)
-    for i in range(3):
-        i1, i2 = (i + 1) % 3, (i + 2) % 3
-        for k in range(3):
-            k1, k2 = (k + 1) % 3, (k + 2) % 3
-            dist = np.abs(d[i2] * r[i1][k] - d[i1] * r[i2][k])
-            keep &= dist <= bh[i1] * a[i2][k] + bh[i2] * a[i1][k] + h[k1] * a[i][k2] + h[k2] * a[i][k1] + eps
-    ok[idx] = keep
+    if per_row:
+        b = [v[idx] for v in b]
+    ok[idx] = ~other_axes_apart(*d, *X[3:12], X[12], X[13], X[14], *b, dt(1e-6))
     return ok
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from slrs.core.errors import SlrsError
 from slrs.core.progress import ProgressFn, no_progress
 from slrs.geometry.bvh import expand_ranges
-from slrs.geometry.obb import obbs_overlap
+from slrs.geometry.obb import obbs_meet_box
 from slrs.spite.volumes import Volumes
 
 
@@ -75,11 +75,11 @@ def build_voxel_map(vol: Volumes, region: np.ndarray, h: float, progress: Progre
     dims = np.maximum(1, np.ceil((region[1] - region[0]) / h - 1e-9).astype(int))
     origin = region[0]
     S, P = vol.samples, vol.parts
-    arm = vol.obb[: (P - 1) * S]
+    arm = vol.obb[: (P - 1) * S].astype(float)
     sample_elem = np.repeat(vol.chunk_elem, vol.chunk_stop - vol.chunk_start)  # element of each sample
-    C = arm[:, :3].astype(float)
-    R = arm[:, 3:12].reshape(-1, 3, 3).astype(float)
-    H = arm[:, 12:15].astype(float)
+    C = arm[:, :3]
+    R = arm[:, 3:12].reshape(-1, 3, 3)
+    H = arm[:, 12:15]
     ext = np.einsum("nij,nj->ni", np.abs(R), H)
     lo = np.floor((C - ext - origin) / h).astype(np.int64)
     hi = np.floor((C + ext - origin) / h).astype(np.int64)
@@ -92,7 +92,6 @@ def build_voxel_map(vol: Volumes, region: np.ndarray, h: float, progress: Progre
     # Batches of boxes whose candidate cells add up to about PAIR_BATCH.
     cuts = np.searchsorted(np.cumsum(n_cells), np.arange(PAIR_BATCH, n_cells.sum() + PAIR_BATCH, PAIR_BATCH)) + 1
     bounds = np.unique(np.clip(np.concatenate([[0], cuts, [len(box_ids)]]), 0, len(box_ids)))
-    half_cell = np.full(3, h / 2.0)
     for a, b in zip(bounds[:-1], bounds[1:]):
         sl = slice(a, b)
         k, owner = expand_ranges(np.zeros(b - a, np.int64), n_cells[sl])
@@ -100,10 +99,8 @@ def build_voxel_map(vol: Volumes, region: np.ndarray, h: float, progress: Progre
         off = np.stack([k // (sp[:, 1] * sp[:, 2]), (k // sp[:, 2]) % sp[:, 1], k % sp[:, 2]], axis=1)
         ijk = lo[sl][owner] + off
         ids = box_ids[sl][owner]
-        centre = origin + (ijk + 0.5) * h
-        n = len(ids)
-        hit = obbs_overlap(C[ids], R[ids], H[ids], centre, np.broadcast_to(np.eye(3), (n, 3, 3)),
-                           np.broadcast_to(half_cell, (n, 3)))
+        cell_lo = origin + ijk * h
+        hit = obbs_meet_box(arm[ids], np.stack([cell_lo, cell_lo + h], axis=1))
         cell = (ijk[hit, 0] * dims[1] + ijk[hit, 1]) * dims[2] + ijk[hit, 2]
         key = np.unique(cell * (len(vol.held_static) + 1) + sample_elem[ids[hit] % S])
         pairs_cell.append(key // (len(vol.held_static) + 1))

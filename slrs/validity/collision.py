@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
-from slrs.geometry.obb import obb_aabb, obb_overlaps_aabb, obb_world
+from slrs.geometry.obb import obb_aabb, obb_world, obbs_meet_box, pack_obbs
 from slrs.geometry.shapes import Box, Cylinder
 from slrs.model.robot import Robot, srdf_disabled_pairs
 from slrs.validity.interpolation import edge_steps, interpolate_many
@@ -133,7 +133,7 @@ class CollisionChecker:
         Tb = self.robot.body_poses(Q)
         C, R, H = self.body_obbs(Tb)
         nb = Tb.shape[1]
-        flatC, flatR, flatH = C.reshape(-1, 3), R.reshape(-1, 3, 3), H.reshape(-1, 3)
+        packed = pack_obbs(C.reshape(-1, 3), R.reshape(-1, 3, 3), H.reshape(-1, 3), np.float64)
         obstacles: list[tuple[np.ndarray, fcl.CollisionObject, np.ndarray | None]] = []
         if check_static:
             obstacles += [(self._static_aabbs[i], o, None) for i, o in enumerate(self._statics)]
@@ -147,7 +147,7 @@ class CollisionChecker:
         for aabb, obj, centre in obstacles:
             if centre is not None:
                 obj.setTransform(fcl.Transform(centre))
-            hit = obb_overlaps_aabb(flatC, flatR, flatH, aabb).reshape(n, nb)
+            hit = obbs_meet_box(packed, aabb).reshape(n, nb)
             for i, k in zip(*np.nonzero(hit & free[:, None])):
                 if not free[i]:
                     continue
@@ -167,7 +167,7 @@ class CollisionChecker:
                  free: np.ndarray) -> None:
         half = np.array([held.cylinder.radius, held.cylinder.radius, held.cylinder.height / 2.0])
         n = len(held_T)
-        hit = obb_overlaps_aabb(held_T[:, :3, 3], held_T[:, :3, :3], np.broadcast_to(half, (n, 3)), aabb)
+        hit = obbs_meet_box(pack_obbs(held_T[:, :3, 3], held_T[:, :3, :3], np.broadcast_to(half, (n, 3)), np.float64), aabb)
         cyl = self._held_object(held)
         for i in np.nonzero(hit & free)[0]:
             cyl.setTransform(_fcl_transform(held_T[i]))
