@@ -21,7 +21,10 @@ METRICS = (("motion_validations", "edge checks"), ("candidates", "candidate plan
 
 def compare(ws: Workspace, problem: Problem, budget_s: float, seed: int) -> dict[str, Stats]:
     """Final statistics of LRS and of sLRS on `problem`."""
-    return {alg: Solver(ws, problem, alg, budget_s, seed).run().stats for alg in ("lrs", "slrs")}
+    from slrs.spite.labels import Spite
+
+    spite = Spite.build(ws)  # its own SPITE (from the cache), so the workbench's labels are untouched
+    return {alg: Solver(ws, problem, alg, budget_s, seed, spite=spite).run().stats for alg in ("lrs", "slrs")}
 
 
 def compare_figure(results: dict[str, Stats]) -> go.Figure:

@@ -170,10 +170,7 @@ class SolverControl:
             return self.result.stats
         if self.solver is None:
             return None
-        s, c = self.solver.stats, self.solver.counters
-        s.motion_validations, s.roadmap_queries, s.motion_s = c.exact_checks, c.queries, c.seconds
-        s.nodes = len(self.solver.nodes)
-        return s
+        return self.solver.stats()
 
     def describe(self, ev: Event) -> str:
         """One log line for an event, with object and placement names."""

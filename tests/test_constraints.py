@@ -72,4 +72,4 @@ def test_a_move_passes_exactly_when_both_ends_have_a_free_grasp_and_nobody_gets_
         if not ok:
             assert v is not None and v.rule in ("occupied", "pick", "place")
         else:
-            assert v is None or v.rule.startswith("forward")
+            assert v is None or v.rule.forward

@@ -63,10 +63,12 @@ def _small_scene(samples: int = 600, rounds: int = 8, k: int = 8, small_grid: bo
 def test_cache_hit_stale_and_corrupt(tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("SLRS_CACHE_DIR", str(tmp_path))
     sc = _small_scene()
-    cold = load_workspace(sc)
-    assert not cold.cached
-    warm = load_workspace(sc)
-    assert warm.cached and warm.load_s < 2.0
+    built: list[tuple] = []
+    cold = load_workspace(sc, progress=lambda *step: built.append(step))
+    assert not cold.cached and built  # building reports its progress
+    rebuilt: list[tuple] = []
+    warm = load_workspace(sc, progress=lambda *step: rebuilt.append(step))
+    assert warm.cached and rebuilt == []  # loaded from the cache: nothing was built again
     np.testing.assert_array_equal(warm.roadmap.edges, cold.roadmap.edges)
     # A corrupted file is detected and rebuilt, never trusted.
     path = cache.path_for("workspace", cold.key)

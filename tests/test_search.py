@@ -128,10 +128,54 @@ def test_time_between_events_does_not_count_against_the_budget(ws) -> None:
     import time
 
     problem = problem_from_names(ws, ["r1c2", "r0c2"], ["r0c0", "r0c5"], names=["A", "B"])
-    stream = Solver(ws, problem, "lrs", budget_s=1.0).events()
-    events = []
-    for e in stream:
+    solver = Solver(ws, problem, "lrs", budget_s=1.0)
+    events, slept = [], 0.0
+    t0 = time.perf_counter()
+    for e in solver.events():
         events.append(e)
-        time.sleep(0.15)  # a user stepping slowly: > 1 s in total
-    assert len(events) * 0.15 > 1.0
-    assert isinstance(events[-1], Solved) and events[-1].stats.total_s < 1.0
+        during = solver.stats()
+        time.sleep(0.15)  # a user stepping slowly: > 1 s in total, more than the whole budget
+        slept += 0.15
+        assert solver.stats().total_s == during.total_s  # the snapshot does not run on while paused
+    wall = time.perf_counter() - t0
+    assert slept > solver.budget_s
+    # Solved, although the wall time exceeds the budget: the pauses were not charged.
+    assert isinstance(events[-1], Solved), events[-1]
+    assert events[-1].stats.total_s <= wall - slept
+    assert solver.stats() == events[-1].stats
+
+
+@pytest.mark.parametrize("algorithm", ["lrs", "slrs"])
+def test_both_algorithms_validate_paths_with_the_one_lazy_loop(ws, spite, algorithm, monkeypatch) -> None:
+    import slrs.rearrange.motion
+    import slrs.roadmap.lazy
+    import slrs.spite.labels
+
+    real = slrs.roadmap.lazy.lazy_shortest_path
+    asked: list[int] = []
+
+    def spy(*args, check, **kw):
+        def counted(edges):
+            asked.append(len(edges))
+            return check(edges)
+        return real(*args, check=counted, **kw)
+
+    for module in (slrs.rearrange.motion, slrs.spite.labels):
+        monkeypatch.setattr(module, "lazy_shortest_path", spy)
+    problem = problem_from_names(ws, ["r1c2", "r0c2"], ["r0c0", "r0c5"], names=["A", "B"])
+    solver, events = solve(ws, _fresh(spite), problem, algorithm)
+    assert isinstance(events[-1], Solved)
+    stats = solver.stats()
+    assert asked and stats.roadmap_queries >= len(asked)
+    # The validator counted the loop's exact checks, plus the straight grasp approaches checked beside it.
+    assert sum(asked) < stats.motion_validations == events[-1].stats.motion_validations
+
+
+def _fresh(spite):
+    return type(spite)(spite.ws, spite.vol, spite.build_s, spite.cached)
+
+
+def test_slrs_needs_an_explicit_spite(ws) -> None:
+    problem = random_problem(ws, 2, 1)
+    with pytest.raises(SlrsError, match="sLRS needs a SPITE"):
+        Solver(ws, problem, "slrs")

@@ -15,6 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from slrs.geometry.obb import obbs_meet_box, obbs_overlap, pack_obbs
+from slrs.roadmap.lazy import EdgeValidator
 from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite, SpiteError
 from slrs.validity.interpolation import interpolate
@@ -260,8 +261,9 @@ def test_semi_lazy_validation_marks_invalid_and_clears_it_when_the_object_moves(
     assert ref.edge_collides(rm.nodes[pre], rm.nodes[grasp], base[p][None], False)
     sp.set_arrangement({"blocker": base[p]})
     assert sp.edge_labels()[e] == UNKNOWN
-    res = sp.validate_path(pre, grasp)
-    assert res.exact_checks >= 1 and res.searches >= 2
+    validator = EdgeValidator(ws)
+    res = sp.validate_path(pre, grasp, validator)
+    assert validator.checks >= 1 and res.searches >= 2
     assert sp.edge_labels()[e] == INVALID
     if res.nodes is not None:
         assert res.nodes[0] == pre and res.nodes[-1] == grasp

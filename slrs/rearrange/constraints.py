@@ -17,6 +17,7 @@ two rules, evaluated on the arrangement itself:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
@@ -25,11 +26,30 @@ from slrs.grasping.grasps import GraspSet
 Arrangement = tuple[int, ...]
 
 
+class Rule(StrEnum):
+    """The reachability rule a pruned move breaks."""
+
+    OCCUPIED = "occupied"  # another object stands on the goal
+    PICK = "pick"  # instant check: every pick grasp is blocked now
+    PLACE = "place"  # instant check: every place grasp at the goal is blocked now
+    FORWARD_PICK = "forward-pick"  # forward check: another object could never be picked again
+    FORWARD_PLACE = "forward-place"  # forward check: another object could never be placed at its goal
+
+    @property
+    def forward(self) -> bool:
+        return self in (Rule.FORWARD_PICK, Rule.FORWARD_PLACE)
+
+    @property
+    def grasp(self) -> str:
+        """Which grasps are blocked: "pick" or "place" ("" for OCCUPIED)."""
+        return {Rule.PICK: "pick", Rule.FORWARD_PICK: "pick", Rule.PLACE: "place", Rule.FORWARD_PLACE: "place"}.get(self, "")
+
+
 @dataclass(frozen=True)
 class Violation:
     """Why a move is pruned, for the event stream and the workbench."""
 
-    rule: str  # "occupied", "pick", "place", "forward-pick", "forward-place"
+    rule: Rule
     obj: int  # the object whose grasps are blocked (for forward rules: the stuck one)
     placement: int
     blockers: tuple[int, ...]  # objects that block it
@@ -37,10 +57,10 @@ class Violation:
     def describe(self, names: tuple[str, ...], placement_names: list[str]) -> str:
         who = ", ".join(names[b] for b in self.blockers)
         where = placement_names[self.placement]
-        if self.rule == "occupied":
+        if self.rule == Rule.OCCUPIED:
             return f"goal {where} of {names[self.obj]} is occupied by {who}"
-        kind = "pick" if self.rule.endswith("pick") else "place"
-        if self.rule.startswith("forward"):
+        kind = self.rule.grasp
+        if self.rule.forward:
             return f"{names[self.obj]} could never be {kind}ed at {where} again: blocked by {who} at their goals"
         return f"every {kind} grasp of {names[self.obj]} at {where} is blocked by {who}"
 
@@ -78,13 +98,13 @@ class Reachability:
         goal = self.goal[o]
         occupant = [j for j in range(len(arr)) if j != o and arr[j] == goal]
         if occupant:
-            return Violation("occupied", o, goal, tuple(occupant))
+            return Violation(Rule.OCCUPIED, o, goal, tuple(occupant))
         b = self._blocked(o, arr[o], arr, carrying=False)
         if b is not None:
-            return Violation("pick", o, arr[o], b)
+            return Violation(Rule.PICK, o, arr[o], b)
         b = self._blocked(o, goal, arr, carrying=True)
         if b is not None:
-            return Violation("place", o, goal, b)
+            return Violation(Rule.PLACE, o, goal, b)
         return self.forward(o, arr)
 
     def forward(self, o: int, arr: Arrangement) -> Violation | None:
@@ -97,10 +117,10 @@ class Reachability:
                 continue
             b = self._blocked(i, after[i], tuple(after), carrying=False, only=at_goal)
             if b is not None and o in b:
-                return Violation("forward-pick", i, after[i], b)
+                return Violation(Rule.FORWARD_PICK, i, after[i], b)
             b = self._blocked(i, self.goal[i], tuple(after), carrying=True, only=at_goal)
             if b is not None and o in b:
-                return Violation("forward-place", i, self.goal[i], b)
+                return Violation(Rule.FORWARD_PLACE, i, self.goal[i], b)
         return None
 
     def movable(self, o: int, arr: Arrangement, to: int) -> bool:

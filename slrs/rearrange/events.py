@@ -4,11 +4,49 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from enum import StrEnum
 from typing import Union
 
 from slrs.rearrange.constraints import Arrangement
 from slrs.rearrange.motion import ActionMotions
 from slrs.rearrange.problem import Problem
+
+
+class Algorithm(StrEnum):
+    """The two solvers (the CLI's --algorithm values, and `algorithm` in plans and statistics)."""
+
+    LRS = "lrs"
+    SLRS = "slrs"
+
+
+class NodeStatus(StrEnum):
+    """A search-tree node's status (the values the workbench colours and plans record)."""
+
+    OPEN = "open"  # created, not expanded yet
+    EXPANDED = "expanded"
+    REACH_PRUNED = "reachability-pruned"  # its action breaks a reachability constraint
+    MOTION_PRUNED = "motion-pruned"  # its action, or one above it, has no collision-free motion
+    CANDIDATE = "candidate"  # the goal leaf of a candidate plan
+    VALIDATED = "validated"  # its action has validated motions
+    PERTURBATION = "perturbation"  # an object moved to a buffer (validated on creation)
+
+
+class FailureKind(StrEnum):
+    """Why the solver ended without a plan."""
+
+    BUDGET = "budget"  # the time budget ran out
+    EXHAUSTED = "exhausted"  # nothing left to expand after the perturbation limit
+    FINAL_CHECK = "final-check"  # the plan failed the final exact re-check
+
+
+class PerturbationFailure(StrEnum):
+    """Why a perturbation moved nothing."""
+
+    NO_BUFFER = "no reachable free buffer placement"
+    NO_MOTION = "no motion to either buffer"
+
+
+NO_PLAN = "no plan within budget"  # Failed.reason when the budget ran out
 
 
 @dataclass(frozen=True)
@@ -22,7 +60,7 @@ class TreeNode:
     from_p: int | None
     to_p: int | None
     depth: int
-    status: str
+    status: NodeStatus
     weight: float
 
 
@@ -30,7 +68,7 @@ class TreeNode:
 class Stats:
     """Per-run statistics (the paper's Table I metrics and more)."""
 
-    algorithm: str
+    algorithm: Algorithm
     solved: bool = False
     reachability_prunes: int = 0
     motion_prunes: int = 0
@@ -104,7 +142,7 @@ class Perturbation:
     obj: int
     node: TreeNode | None
     buffer: int | None
-    reason: str
+    reason: PerturbationFailure | str  # "" when an object was moved
     t: float
 
 
@@ -113,7 +151,7 @@ class Plan:
     """A validated, re-checked plan: the actions in order."""
 
     problem: Problem
-    algorithm: str
+    algorithm: Algorithm
     actions: list[ActionMotions]
     node_ids: list[int]
 
@@ -130,6 +168,7 @@ class Failed:
     reason: str
     stats: Stats
     t: float
+    kind: FailureKind | None = None  # None: ended outside the search (a bad problem, a failed replay)
 
 
 Event = Union[Expanded, ReachabilityPruned, Weighted, CandidatePlan, ActionValidated, ActionFailed,

@@ -9,10 +9,12 @@ An action moves object o from placement a to placement b in three motions:
 - retreat: the empty arm back out to the place pre-grasp, where it waits.
 
 Each roadmap path is found by a `PathFinder` and checked exactly against the
-objects as they stand at that step. Two finders share this interface:
-`LazyRoadmap` (LRS: shortest path, exact-check its edges, drop the failures,
-search again) and `SpitePaths` (sLRS: SPITE's `validate_path`, which
-exact-checks only the edges SPITE cannot already prove valid).
+objects as they stand at that step. Two finders share this interface, and both
+run the one lazy loop of slrs.roadmap.lazy: `LazyRoadmap` (LRS: shortest path,
+exact-check its edges, drop the failures, search again) and `SpitePaths` (sLRS:
+SPITE's `validate_path`, which exact-checks only the edges SPITE cannot already
+prove valid). All exact edge checks of one solver go through one `EdgeValidator`,
+which counts them.
 
 The empty arm's roadmap edges are known free of the shelf and of itself, so
 only the movable objects are checked; with a cylinder in the gripper the edge is
@@ -22,18 +24,33 @@ checked against everything, because the roadmap never saw the held object.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Protocol
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from slrs.core.errors import SlrsError
 from slrs.rearrange.constraints import Arrangement, Reachability
 from slrs.rearrange.problem import Problem
+from slrs.roadmap.lazy import EdgeMarks, EdgeValidator, lazy_shortest_path
 from slrs.roadmap.workspace import Workspace
 from slrs.validity.interpolation import interpolate
 
-TRANSIT, TRANSFER, RETREAT = "transit", "transfer", "retreat"
+if TYPE_CHECKING:
+    from slrs.spite.labels import Spite
+
+
+class MotionKind(StrEnum):
+    """The three motions of an action (the plan file's `kind` values)."""
+
+    TRANSIT = "transit"
+    TRANSFER = "transfer"
+    RETREAT = "retreat"
+
+
+TRANSIT, TRANSFER, RETREAT = MotionKind.TRANSIT, MotionKind.TRANSFER, MotionKind.RETREAT
 
 
 class BudgetExceeded(SlrsError):
@@ -41,20 +58,10 @@ class BudgetExceeded(SlrsError):
 
 
 @dataclass
-class Counters:
-    """What motion validation cost: actions validated, exact edge checks, roadmap searches, seconds."""
-
-    actions: int = 0
-    exact_checks: int = 0
-    queries: int = 0
-    seconds: float = 0.0
-
-
-@dataclass
 class Motion:
     """One arm motion: the roadmap nodes it follows and the dense joint path along them."""
 
-    kind: str  # TRANSIT / TRANSFER / RETREAT
+    kind: MotionKind
     nodes: list[int]
     path: np.ndarray  # (W, dof), consecutive waypoints at most the roadmap resolution apart
     held: str | None  # name of the carried object, or None
@@ -92,124 +99,117 @@ def obstacle_centres(ws: Workspace, arr: Arrangement, skip: int | None = None) -
 
 
 class PathFinder(Protocol):
-    """A roadmap path from node a to node b that is collision-free among `arr` (minus `skip`)."""
+    """A roadmap path from node a to node b that is collision-free among `arr` (minus `skip`).
+
+    `searches` counts the roadmap searches it has run; exact checks are counted by its validator.
+    """
+
+    searches: int
 
     def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool, deadline: float) -> list[int] | None:
         ...
 
 
-class EdgeChecker:
-    """Exact checks of roadmap edges against the objects, counted."""
-
-    def __init__(self, ws: Workspace, counters: Counters) -> None:
-        self.ws = ws
-        self.counters = counters
-
-    def edges_free(self, pairs: np.ndarray, objects: np.ndarray, held: bool) -> np.ndarray:
-        """bool (K,) for node pairs (K, 2)."""
-        pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
-        if len(pairs) == 0:
-            return np.ones(0, dtype=bool)
-        self.counters.exact_checks += len(pairs)
-        Q = self.ws.roadmap.nodes
-        res = self.ws.roadmap.resolution
-        if held:
-            return self.ws.checker.edges_free(Q[pairs[:, 0]], Q[pairs[:, 1]], res, objects, self.ws.held)
-        return self.ws.checker.edges_free(Q[pairs[:, 0]], Q[pairs[:, 1]], res, objects,
-                                          check_self=False, check_static=False)
+def _deadline_check(deadline: float) -> Callable[[], None]:
+    def check() -> None:
+        if time.perf_counter() > deadline:
+            raise BudgetExceeded("time budget exhausted during motion validation")
+    return check
 
 
 class LazyRoadmap:
     """LRS's lazy search: shortest roadmap path, exact-check it, remove failed edges, repeat."""
 
-    def __init__(self, ws: Workspace, counters: Counters, max_searches: int = 60) -> None:
+    def __init__(self, ws: Workspace, validator: EdgeValidator, max_searches: int = 60) -> None:
         self.ws = ws
-        self.counters = counters
-        self.checker = EdgeChecker(ws, counters)
+        self.validator = validator
         self.max_searches = max_searches
-        rm = ws.roadmap
-        self._edges = rm.edges
-        self._lengths = rm.lengths
-
-    def _shortest(self, a: int, b: int, alive: np.ndarray) -> list[int] | None:
-        return self.ws.roadmap.shortest_path(a, b, np.where(alive, self._lengths, np.inf))
+        self.searches = 0
+        self._lengths = ws.roadmap.lengths
 
     def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool, deadline: float) -> list[int] | None:
         if a == b:
             return [a]
-        rm = self.ws.roadmap
         objects = obstacle_centres(self.ws, arr, skip)
-        alive = np.ones(len(self._edges), dtype=bool)
-        known_free = np.zeros(len(self._edges), dtype=bool)
-        for _ in range(self.max_searches):
-            if time.perf_counter() > deadline:
-                raise BudgetExceeded("time budget exhausted during motion validation")
-            self.counters.queries += 1
-            path = self._shortest(a, b, alive)
-            if path is None:
-                return None
-            idx = np.array([rm.edge_of(u, v) for u, v in zip(path[:-1], path[1:])])
-            todo = idx[~known_free[idx]]
-            ok = self.checker.edges_free(self._edges[todo], objects, held)
-            known_free[todo[ok]] = True
-            if ok.all():
-                return path
-            alive[todo[~ok]] = False
-        return None
+        marks = EdgeMarks.fresh(self._lengths)  # per query: the objects differ from one query to the next
+        res = lazy_shortest_path(self.ws.roadmap, a, b, weights=lambda: marks.weights, known_free=lambda: marks.known,
+                                 check=lambda edges: self.validator.edges_free(edges, objects, held),
+                                 record=marks.record, max_searches=self.max_searches,
+                                 before_search=_deadline_check(deadline))
+        self.searches += res.searches
+        return res.nodes
 
 
 class SpitePaths:
     """sLRS's semi-lazy validation: SPITE labels the roadmap; only UNKNOWN edges are exact-checked."""
 
-    def __init__(self, ws: Workspace, problem: Problem, spite, counters: Counters) -> None:
+    def __init__(self, ws: Workspace, problem: Problem, spite: Spite, validator: EdgeValidator) -> None:
         self.ws = ws
         self.problem = problem
         self.spite = spite
-        self.counters = counters
+        self.validator = validator
+        self.searches = 0
 
     def arrange(self, arr: Arrangement, skip: int | None) -> None:
         """Put SPITE's objects where `arr` has them, leaving out object `skip` (the carried one)."""
-        C = self.ws.scene.object_centres()
-        self.spite.set_arrangement({n: C[p] for j, (n, p) in enumerate(zip(self.problem.names, arr)) if j != skip})
+        arrange_spite(self.ws, self.spite, self.problem.names, arr, skip)
 
     def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool, deadline: float) -> list[int] | None:
-        if time.perf_counter() > deadline:
-            raise BudgetExceeded("time budget exhausted during motion validation")
+        _deadline_check(deadline)()
         if a == b:
             return [a]
         self.arrange(arr, skip)
-        v = self.spite.validate_path(a, b, held=held)
-        self.counters.exact_checks += int(v.exact_checks)
-        self.counters.queries += int(v.searches)
-        return None if v.nodes is None else [int(n) for n in v.nodes]
+        res = self.spite.validate_path(a, b, self.validator, held=held)
+        self.searches += res.searches
+        return res.nodes
+
+
+def arrange_spite(ws: Workspace, spite: Spite, names: tuple[str, ...] | list[str], arr: Arrangement,
+                  skip: int | None = None) -> None:
+    """Put SPITE's objects (named `names`) where `arr` has them, leaving out object `skip` (a carried one)."""
+    C = ws.scene.object_centres()
+    spite.set_arrangement({n: C[p] for j, (n, p) in enumerate(zip(names, arr)) if j != skip})
+
+
+class MotionStage(StrEnum):
+    """Where an action's motion search gave up."""
+
+    NO_PICK_GRASP = "pick grasp"  # every pick grasp is blocked by the other objects
+    NO_PLACE_GRASP = "place grasp"  # every place grasp is blocked
+    TRANSIT = "transit"  # no collision-free transit with any free pick grasp
+    TRANSFER = "transfer"  # transits exist, but no transfer (and retreat) with any free place grasp
 
 
 @dataclass
 class MotionFailure:
-    """Why an action has no motion: the stage that failed and for which grasps."""
+    """Why an action has no motion: the stage that failed, and a sentence naming the object."""
 
+    stage: MotionStage
     reason: str
 
 
 @dataclass
 class MotionLayer:
-    """Plans and validates single actions with one PathFinder; shared by LRS and sLRS."""
+    """Plans and validates single actions with one PathFinder and one EdgeValidator; shared by LRS and sLRS.
+
+    It counts the actions it validated and the seconds it spent; the validator counts exact
+    edge checks and the finder roadmap searches.
+    """
 
     ws: Workspace
     problem: Problem
     reach: Reachability
     finder: PathFinder
-    counters: Counters = field(default_factory=Counters)
+    validator: EdgeValidator
+    actions: int = 0
+    seconds: float = 0.0
 
-    def __post_init__(self) -> None:
-        self.edges = EdgeChecker(self.ws, self.counters)
-
-    def _motion(self, kind: str, nodes: list[int], held: str | None) -> Motion:
+    def _motion(self, kind: MotionKind, nodes: list[int], held: str | None) -> Motion:
         Q = self.ws.roadmap.nodes[nodes]
         return Motion(kind, list(nodes), dense_path(Q, self.ws.roadmap.resolution), held)
 
     def _edge_ok(self, u: int, v: int, arr: Arrangement, skip: int | None, held: bool) -> bool:
-        return bool(self.edges.edges_free(np.array([[u, v]]), obstacle_centres(self.ws, arr, skip), held)[0])
+        return bool(self.validator.pairs_free(np.array([[u, v]]), obstacle_centres(self.ws, arr, skip), held)[0])
 
     def transit(self, robot: int, arr: Arrangement, g: int, deadline: float) -> list[int] | None:
         """Empty arm: robot node -> pre-grasp of g -> grasp of g, among all objects in arr."""
@@ -240,11 +240,11 @@ class MotionLayer:
         three motions wins.
         """
         t0 = time.perf_counter()
-        self.counters.actions += 1
+        self.actions += 1
         try:
             return self._move(arr, robot, o, to, deadline, prefer)
         finally:
-            self.counters.seconds += time.perf_counter() - t0
+            self.seconds += time.perf_counter() - t0
 
     def _move(self, arr: Arrangement, robot: int, o: int, to: int, deadline: float,
               prefer: tuple[int, int] | None) -> ActionMotions | MotionFailure:
@@ -252,8 +252,10 @@ class MotionLayer:
         picks = _preferred(self.reach.free_grasps(arr[o], others), None if prefer is None else prefer[0])
         places = _preferred(self.reach.free_grasps(to, others, carrying=True), None if prefer is None else prefer[1])
         name = self.problem.names[o]
-        if len(picks) == 0 or len(places) == 0:
-            return MotionFailure(f"no free {'pick' if len(picks) == 0 else 'place'} grasp for {name}")
+        if len(picks) == 0:
+            return MotionFailure(MotionStage.NO_PICK_GRASP, f"no free pick grasp for {name}")
+        if len(places) == 0:
+            return MotionFailure(MotionStage.NO_PLACE_GRASP, f"no free place grasp for {name}")
         after = tuple(to if j == o else p for j, p in enumerate(arr))
         transit_ok = False
         for g in picks:
@@ -272,8 +274,8 @@ class MotionLayer:
                 motions = [self._motion(TRANSIT, t_nodes, None), self._motion(TRANSFER, c_nodes, name),
                            self._motion(RETREAT, [gr2, pre2], None)]
                 return ActionMotions(o, arr[o], to, int(g), int(g2), motions)
-        stage = "transfer" if transit_ok else "transit"
-        return MotionFailure(f"no collision-free {stage} for {name} with any of its free grasps")
+        stage = MotionStage.TRANSFER if transit_ok else MotionStage.TRANSIT
+        return MotionFailure(stage, f"no collision-free {stage} for {name} with any of its free grasps")
 
 
 def _preferred(grasps: np.ndarray, first: int | None) -> np.ndarray:

@@ -287,7 +287,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
     progress = TqdmProgress(disable=args.json)
     ws = load_workspace(args.scene, progress=progress)
     problem = _problem(ws, args)
-    solver = Solver(ws, problem, args.algorithm, args.budget, seed=args.seed or 0, progress=progress)
+    spite = None
+    if args.algorithm == "slrs":
+        from slrs.spite.labels import Spite
+
+        spite = Spite.build(ws, progress=progress)
+    solver = Solver(ws, problem, args.algorithm, args.budget, seed=args.seed or 0, spite=spite)
     end = solver.run()
     out = None
     if isinstance(end, Solved):

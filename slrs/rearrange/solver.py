@@ -18,29 +18,36 @@ Both algorithms run the same code; only `_weigh` differs:
   continues below it; at most `max_perturbations`.
 
 `Solver.events()` yields one typed event per step, so a caller (the workbench)
-can drive it one event at a time; `Solver.run()` drives it to the end.
+can drive it one event at a time; `Solver.run()` drives it to the end, and
+`Solver.stats()` is a snapshot of the statistics at any point. sLRS needs a
+SPITE built by the caller (`Spite.build(ws)`), which it then updates.
 """
 
 from __future__ import annotations
 
 import heapq
 import time
-from dataclasses import dataclass, field
-from typing import Iterator
+from collections.abc import Generator, Iterator
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from slrs.core.errors import SlrsError
-from slrs.core.progress import ProgressFn, no_progress
 from slrs.rearrange.constraints import Arrangement, Reachability
 from slrs.rearrange.events import (
+    NO_PLAN,
     ActionFailed,
     ActionValidated,
+    Algorithm,
     CandidatePlan,
     Event,
     Expanded,
     Failed,
+    FailureKind,
+    NodeStatus,
     Perturbation,
+    PerturbationFailure,
     Plan,
     ReachabilityPruned,
     Solved,
@@ -51,20 +58,27 @@ from slrs.rearrange.events import (
 from slrs.rearrange.motion import (
     ActionMotions,
     BudgetExceeded,
-    Counters,
     LazyRoadmap,
     MotionFailure,
     MotionLayer,
+    PathFinder,
     SpitePaths,
     verify_actions,
 )
 from slrs.rearrange.problem import Problem
+from slrs.rearrange.weighting import MAX_PAIRS, transfer_estimate
+from slrs.roadmap.lazy import EdgeValidator
 from slrs.roadmap.workspace import Workspace
 
-OPEN, EXPANDED, REACH_PRUNED, MOTION_PRUNED = "open", "expanded", "reachability-pruned", "motion-pruned"
-CANDIDATE, VALIDATED, PERTURBATION = "candidate", "validated", "perturbation"
-ALGORITHMS = ("lrs", "slrs")
-NO_PLAN = "no plan within budget"
+if TYPE_CHECKING:
+    from slrs.spite.labels import Spite
+
+# The statuses under their old names (the workbench imports these).
+OPEN, EXPANDED, REACH_PRUNED, MOTION_PRUNED = (NodeStatus.OPEN, NodeStatus.EXPANDED, NodeStatus.REACH_PRUNED,
+                                               NodeStatus.MOTION_PRUNED)
+CANDIDATE, VALIDATED, PERTURBATION = NodeStatus.CANDIDATE, NodeStatus.VALIDATED, NodeStatus.PERTURBATION
+ALGORITHMS = tuple(a.value for a in Algorithm)
+_PRUNED = (NodeStatus.MOTION_PRUNED, NodeStatus.REACH_PRUNED)
 
 
 @dataclass
@@ -76,7 +90,7 @@ class _Node:
     from_p: int | None
     to_p: int | None
     depth: int
-    status: str = OPEN
+    status: NodeStatus = NodeStatus.OPEN
     weight: float = 1.0
     queued: bool = False
     actual: bool = False  # its action has validated motions (or it is the root)
@@ -90,44 +104,36 @@ class _Node:
                         self.status, self.weight)
 
 
-def _pairs(n: int, m: int, limit: int) -> list[tuple[int, int]]:
-    """Up to `limit` index pairs of an n x m grid, earliest grasps first (i + j ascending)."""
-    return sorted(((i, j) for i in range(n) for j in range(m)), key=lambda ij: (ij[0] + ij[1], ij))[:limit]
-
-
-class _Done(Exception):
-    """Raised inside the generator to end the run with a final event."""
-
-    def __init__(self, event: Event) -> None:
-        self.event = event
-
-
 class Solver:
-    """One LRS or sLRS query. Deterministic given the seed (unless the budget cuts it short)."""
+    """One LRS or sLRS query. Deterministic given the seed (unless the budget cuts it short).
+
+    sLRS needs `spite`, a SPITE of the same workspace (`Spite.build(ws)`); the solver moves its
+    objects as it goes. LRS ignores it.
+    """
 
     def __init__(self, ws: Workspace, problem: Problem, algorithm: str = "slrs", budget_s: float = 30.0,
-                 seed: int = 0, spite=None, max_perturbations: int = 100, progress: ProgressFn = no_progress) -> None:
+                 seed: int = 0, spite: Spite | None = None, max_perturbations: int = 100) -> None:
         if algorithm not in ALGORITHMS:
             raise SlrsError(f"unknown algorithm {algorithm!r} (choose one of {', '.join(ALGORITHMS)})")
         if budget_s <= 0:
             raise SlrsError(f"time budget must be positive, got {budget_s}")
-        self.ws, self.problem, self.algorithm = ws, problem, algorithm
+        self.algorithm = Algorithm(algorithm)
+        if self.algorithm == Algorithm.SLRS and spite is None:
+            raise SlrsError("sLRS needs a SPITE of the workspace: Solver(ws, problem, 'slrs', spite=Spite.build(ws))")
+        self.ws, self.problem = ws, problem
         self.budget_s, self.seed, self.max_perturbations = float(budget_s), int(seed), int(max_perturbations)
-        self.weigh_pairs = 6  # sLRS: (pick, place) grasp pairs whose transfer paths SPITE estimates per action
+        self.weigh_pairs = MAX_PAIRS  # sLRS: (pick, place) grasp pairs whose transfer paths SPITE estimates per action
         self.reach = Reachability(ws.grasps, problem.goal)
-        self.counters = Counters()
-        self.spite = None
-        if algorithm == "slrs":
-            if spite is None:
-                from slrs.spite.labels import Spite
-
-                spite = Spite.build(ws, progress=progress, use_cache=True)
-            self.spite = spite
-            finder = self._spite_paths = SpitePaths(ws, problem, spite, self.counters)
+        self.validator = EdgeValidator(ws)  # counts every exact edge check of this query
+        self.spite = spite if self.algorithm == Algorithm.SLRS else None
+        finder: PathFinder
+        if self.spite is not None:
+            finder = SpitePaths(ws, problem, self.spite, self.validator)
         else:
-            finder = LazyRoadmap(ws, self.counters)
-        self.motion = MotionLayer(ws, problem, self.reach, finder, self.counters)
-        self.stats = Stats(algorithm)
+            finder = LazyRoadmap(ws, self.validator)
+        self.motion = MotionLayer(ws, problem, self.reach, finder, self.validator)
+        self._stats = Stats(self.algorithm)  # the search's own counts; the rest is read from its parts
+        self._final: Stats | None = None
         self.nodes: dict[int, _Node] = {}
         self._heap: list[tuple] = []
         self._alive: dict[Arrangement, int] = {}
@@ -135,6 +141,7 @@ class Solver:
         self._rng = np.random.default_rng(self.seed)
         self._t0 = 0.0
         self._deadline = 0.0
+        self._paused: float | None = None  # when the caller took the current event
         self._started = False
 
     # -- public ----------------------------------------------------------------------------
@@ -154,19 +161,16 @@ class Solver:
         while True:
             try:
                 event = next(inner)
-            except StopIteration:
-                return
-            except _Done as d:
-                yield d.event
+            except StopIteration as end:  # the search returned its final event
+                yield self._end(end.value)
                 return
             except BudgetExceeded:
-                yield self._failed(NO_PLAN)
+                yield self._end(self._failed(NO_PLAN, FailureKind.BUDGET))
                 return
-            paused = time.perf_counter()
+            self._paused = time.perf_counter()
             yield event
-            if isinstance(event, (Solved, Failed)):
-                return
-            away = time.perf_counter() - paused
+            away = time.perf_counter() - self._paused
+            self._paused = None
             self._t0 += away
             self._deadline += away
 
@@ -181,28 +185,34 @@ class Solver:
         """Snapshots of every node created so far, by id."""
         return [n.snapshot() for n in self.nodes.values()]
 
+    def stats(self) -> Stats:
+        """The statistics so far (a copy): while the run is paused between events, or final once it ended.
+
+        Times count only the solver's own work, not the caller's pauses.
+        """
+        if self._final is not None:
+            return replace(self._final)
+        motion = self.motion
+        total = self._t() if self._started else 0.0
+        return replace(self._stats, motion_validations=self.validator.checks, action_validations=motion.actions,
+                       roadmap_queries=motion.finder.searches, motion_s=motion.seconds, total_s=total,
+                       search_s=max(0.0, total - motion.seconds), nodes=len(self.nodes))
+
     # -- bookkeeping -----------------------------------------------------------------------
 
     def _t(self) -> float:
-        return time.perf_counter() - self._t0
+        now = time.perf_counter() if self._paused is None else self._paused
+        return now - self._t0
 
-    def _finish_stats(self) -> Stats:
-        s = self.stats
-        s.motion_validations = self.counters.exact_checks
-        s.action_validations = self.counters.actions
-        s.roadmap_queries = self.counters.queries
-        s.motion_s = self.counters.seconds
-        s.total_s = self._t()
-        s.search_s = max(0.0, s.total_s - s.motion_s)
-        s.nodes = len(self.nodes)
-        return s
+    def _end(self, final: Solved | Failed) -> Solved | Failed:
+        self._final = final.stats
+        return final
 
-    def _failed(self, reason: str) -> Failed:
-        s = self._finish_stats()
-        s.solved, s.reason = False, reason
-        return Failed(reason, s, self._t())
+    def _failed(self, reason: str, kind: FailureKind) -> Failed:
+        s = replace(self.stats(), solved=False, reason=reason)
+        return Failed(reason, s, s.total_s, kind)
 
-    def _new(self, parent: _Node | None, arr: Arrangement, moved: int | None, status: str) -> _Node:
+    def _new(self, parent: _Node | None, arr: Arrangement, moved: int | None, status: NodeStatus) -> _Node:
         n = _Node(len(self.nodes), None if parent is None else parent.id, arr, moved,
                   None if parent is None or moved is None else parent.arr[moved],
                   None if moved is None else arr[moved], 0 if parent is None else parent.depth + 1, status)
@@ -218,39 +228,39 @@ class Solver:
 
     def _check_time(self) -> None:
         if time.perf_counter() > self._deadline:
-            raise _Done(self._failed(NO_PLAN))
+            raise BudgetExceeded("time budget exhausted during the search")
 
     # -- the search ----------------------------------------------------------------------
 
-    def _search(self) -> Iterator[Event]:
-        root = self._new(None, tuple(self.problem.start), None, OPEN)
+    def _search(self) -> Generator[Event, None, Solved | Failed]:
+        """The events of the search; returns the final one (a BudgetExceeded ends it from anywhere)."""
+        root = self._new(None, tuple(self.problem.start), None, NodeStatus.OPEN)
         root.actual, root.robot = True, int(self.ws.roadmap.home_node)
         self._push(root)
         goal = tuple(self.problem.goal)
         while True:
             self._check_time()
             if not self._heap:
-                if self.stats.perturbations >= self.max_perturbations:
-                    raise _Done(self._failed(f"{NO_PLAN} (the search is exhausted after the limit of "
-                                             f"{self.max_perturbations} perturbations)"))
+                if self._stats.perturbations >= self.max_perturbations:
+                    return self._failed(f"{NO_PLAN} (the search is exhausted after the limit of "
+                                        f"{self.max_perturbations} perturbations)", FailureKind.EXHAUSTED)
                 yield from self._perturb()
                 continue
             _, _, nid = heapq.heappop(self._heap)
             n = self.nodes[nid]
-            if not n.queued or n.status in (MOTION_PRUNED, REACH_PRUNED):
+            if not n.queued or n.status in _PRUNED:
                 continue
             n.queued = False
             if n.arr == goal:
                 if (yield from self._validate(n, candidate=True)):
-                    yield self._solved(n)
-                    return
+                    return self._solved(n)
                 continue
             yield from self._expand(n)
 
     def _expand(self, n: _Node) -> Iterator[Event]:
-        if n.status == OPEN:
-            n.status = EXPANDED
-        self.stats.expansions += 1
+        if n.status == NodeStatus.OPEN:
+            n.status = NodeStatus.EXPANDED
+        self._stats.expansions += 1
         yield Expanded(n.snapshot(), self._t())
         for o in range(self.problem.n):
             if n.arr[o] != self.problem.goal[o]:
@@ -261,11 +271,11 @@ class Solver:
         if arr in self._alive:
             self._skipped.setdefault(arr, []).append((n.id, o))
             return
-        c = self._new(n, arr, o, OPEN)
+        c = self._new(n, arr, o, NodeStatus.OPEN)
         v = self.reach.violates(o, n.arr)
         if v is not None:
-            c.status = REACH_PRUNED
-            self.stats.reachability_prunes += 1
+            c.status = NodeStatus.REACH_PRUNED
+            self._stats.reachability_prunes += 1
             names = [p.name for p in self.ws.scene.placements]
             yield ReachabilityPruned(c.snapshot(), v.describe(self.problem.names, names), self._t())
             return
@@ -279,21 +289,9 @@ class Solver:
         """(weight, likelihood, SPITE path, preferred grasp pair). The one place LRS and sLRS differ."""
         if self.spite is None:
             return 1.0, None, None, None
-        others = [p for j, p in enumerate(n.arr) if j != o]
-        picks = self.reach.free_grasps(n.arr[o], others)
-        places = self.reach.free_grasps(self.problem.goal[o], others, carrying=True)
-        self._spite_paths.arrange(n.arr, o)
-        rm = self.ws.roadmap
-        best = (0.0, None, None)
-        for i, j in _pairs(len(picks), len(places), self.weigh_pairs):
-            g, g2 = int(picks[i]), int(places[j])
-            est = self.spite.best_path(int(rm.pregrasp_node[g]), int(rm.pregrasp_node[g2]), held=True)
-            if est is not None and est.likelihood > best[0]:
-                best = (float(est.likelihood), tuple(int(x) for x in est.nodes), (g, g2))
-            if best[0] >= 1.0:
-                break
-        lik, path, prefer = best
-        return (1.0 / lik if lik > 0 else float("inf")), lik, path, prefer
+        est = transfer_estimate(self.ws, self.spite, self.problem.names, n.arr, o, self.problem.goal[o],
+                                self.reach, self.weigh_pairs)
+        return est.weight, est.likelihood, est.nodes, est.grasps
 
     # -- motion validation -----------------------------------------------------------------
 
@@ -307,8 +305,8 @@ class Solver:
         """Validate the branch to n from its nearest actual ancestor. True if every action has motions."""
         branch = self._branch(n)
         if candidate:
-            self.stats.candidates += 1
-            n.status = CANDIDATE
+            self._stats.candidates += 1
+            n.status = NodeStatus.CANDIDATE
             yield CandidatePlan(tuple(b.id for b in branch), self._t())
         for c in branch:
             if c.actual:
@@ -322,17 +320,17 @@ class Solver:
                     yield from self._revive(arr)
                 return False
             c.actual, c.robot, c.action = True, res.end_node, res
-            c.status = VALIDATED
+            c.status = NodeStatus.VALIDATED
             yield ActionValidated(c.snapshot(), res, self._t())
         return True
 
     def _motion_prune(self, c: _Node) -> list[int]:
-        self.stats.motion_prunes += 1
+        self._stats.motion_prunes += 1
         stack, out = [c.id], []
         while stack:
             k = self.nodes[stack.pop()]
-            if k.status != REACH_PRUNED:
-                k.status, k.queued = MOTION_PRUNED, False
+            if k.status != NodeStatus.REACH_PRUNED:
+                k.status, k.queued = NodeStatus.MOTION_PRUNED, False
                 if self._alive.get(k.arr) == k.id:
                     del self._alive[k.arr]
             out.append(k.id)
@@ -343,15 +341,15 @@ class Solver:
         """Children skipped as duplicates of a now-pruned arrangement get their chance."""
         for pid, o in self._skipped.pop(arr, []):
             p = self.nodes[pid]
-            if p.status not in (MOTION_PRUNED, REACH_PRUNED) and arr not in self._alive:
+            if p.status not in _PRUNED and arr not in self._alive:
                 yield from self._child(p, o)
 
     # -- perturbations (non-monotone problems) ---------------------------------------------
 
     def _perturb(self) -> Iterator[Event]:
-        self.stats.perturbations += 1
-        pool = [k for k in self.nodes.values() if k.status in (EXPANDED, VALIDATED, PERTURBATION, CANDIDATE)
-                and k.arr != tuple(self.problem.goal)]
+        self._stats.perturbations += 1
+        grown = (NodeStatus.EXPANDED, NodeStatus.VALIDATED, NodeStatus.PERTURBATION, NodeStatus.CANDIDATE)
+        pool = [k for k in self.nodes.values() if k.status in grown and k.arr != tuple(self.problem.goal)]
         if not pool:
             pool = [self.nodes[0]]
         n = pool[int(self._rng.integers(len(pool)))]
@@ -359,7 +357,7 @@ class Solver:
             return
         o = self._perturbed_object(n.arr)
         tries = self._buffers(n.arr, o)
-        reason = "no reachable free buffer placement" if not tries else "no motion to either buffer"
+        reason = PerturbationFailure.NO_MOTION if tries else PerturbationFailure.NO_BUFFER
         for b in tries:
             arr = tuple(b if j == o else p for j, p in enumerate(n.arr))
             if arr in self._alive:
@@ -367,7 +365,7 @@ class Solver:
             res = self.motion.move(n.arr, n.robot, o, b, self._deadline)
             if isinstance(res, MotionFailure):
                 continue
-            m = self._new(n, arr, o, PERTURBATION)
+            m = self._new(n, arr, o, NodeStatus.PERTURBATION)
             m.actual, m.robot, m.action = True, res.end_node, res
             self._push(m)
             yield Perturbation(n.id, o, m.snapshot(), b, "", self._t())
@@ -382,7 +380,7 @@ class Solver:
         blocking = set()
         for i in movable:
             v = self.reach.violates(i, arr)
-            if v is not None and not v.rule.startswith("forward"):
+            if v is not None and not v.rule.forward:
                 blocking.update(b for b in v.blockers if arr[b] != goal[b])
         pool = sorted(blocking) or movable
         return int(pool[int(self._rng.integers(len(pool)))])
@@ -403,7 +401,7 @@ class Solver:
         actions = [b.action for b in branch]
         errors = verify_actions(self.ws, self.problem, actions)
         if errors:
-            return self._failed("the plan failed the final exact check: " + "; ".join(errors[:3]))
-        s = self._finish_stats()
-        s.solved, s.plan_length = True, len(actions)
-        return Solved(Plan(self.problem, self.algorithm, actions, [b.id for b in branch]), s, self._t())
+            return self._failed("the plan failed the final exact check: " + "; ".join(errors[:3]),
+                                FailureKind.FINAL_CHECK)
+        s = replace(self.stats(), solved=True, plan_length=len(actions))
+        return Solved(Plan(self.problem, self.algorithm, actions, [b.id for b in branch]), s, s.total_s)

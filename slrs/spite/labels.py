@@ -32,6 +32,7 @@ from slrs.core.errors import SlrsError
 from slrs.core.progress import ProgressFn, no_progress
 from slrs.geometry.bvh import expand_ranges
 from slrs.geometry.obb import obbs_meet_box
+from slrs.roadmap.lazy import EdgeValidator, LazyPath, lazy_shortest_path, path_edges
 from slrs.spite.volumes import CHUNK, SUBSTEPS, Volumes, build_volumes, source_digest
 
 if TYPE_CHECKING:
@@ -53,15 +54,6 @@ class PathEstimate:
     edges: list[int]
     likelihood: float  # valid edges / edges on the path (1.0 for a zero-edge path)
     labels: np.ndarray  # label of each edge on the path
-
-
-@dataclass
-class ValidatedPath:
-    """The result of semi-lazy validation."""
-
-    nodes: list[int] | None  # a fully validated path, or None if none exists
-    exact_checks: int  # edges exact-checked with fcl during this call
-    searches: int  # roadmap searches run
 
 
 @dataclass
@@ -96,9 +88,6 @@ class Spite:
         self._cyl = ws.scene.cylinder
         root = np.stack([vol.tree.lo[0], vol.tree.hi[0]]).astype(float) if vol.tree.size else np.zeros((2, 3))
         self.bounds = root + np.array([[-WORKSPACE_MARGIN], [WORKSPACE_MARGIN]])
-        self.stats: dict = {"updates": 0, "exact_checks": 0, "searches": 0, "candidates": 0, "boxes_tested": 0,
-                            "build_s": build_s, "cached": cached, "tree_items": vol.tree.size,
-                            "tree_nodes": vol.tree.nodes, "boxes": len(vol.obb)}
 
     # -- construction ---------------------------------------------------------------------------
 
@@ -200,7 +189,6 @@ class Spite:
         self._verified[1, blk.held] = False
         self._blocked[name] = blk
         self._objects[name] = c
-        self.stats["updates"] += 1
 
     def _release(self, name: str) -> None:
         blk = self._blocked.pop(name)
@@ -238,8 +226,6 @@ class Spite:
         mark[key[rest][owner[hit2]]] = True
         blocked = np.flatnonzero(mark)
         mark[blocked] = False
-        self.stats["candidates"] = int(len(items))
-        self.stats["boxes_tested"] = int(len(items) + len(rows))
         return _Blocked(blocked[blocked % 2 == 0] // 2, blocked[blocked % 2 == 1] // 2)
 
     # -- labels ---------------------------------------------------------------------------------
@@ -262,13 +248,6 @@ class Spite:
         """(N,) int8 label of every roadmap node."""
         return self._labels(held)[self.E:]
 
-    def likelihood(self, edges: list[int] | np.ndarray, held: bool = False) -> float:
-        """Share of VALID edges among `edges` (1.0 for none): the paper's feasibility estimate."""
-        edges = np.asarray(edges, dtype=int)
-        if len(edges) == 0:
-            return 1.0
-        return float(np.mean(self.edge_labels(held)[edges] == VALID))
-
     # -- queries --------------------------------------------------------------------------------
 
     def _check_node(self, v: int, what: str) -> int:
@@ -276,70 +255,64 @@ class Spite:
             raise SpiteError(f"{what} node {v!r} is not a roadmap node (0..{self.N - 1})")
         return int(v)
 
-    def _search(self, a: int, b: int, held: bool, trust_verified: bool) -> PathEstimate | None:
-        lab = self._labels(held)
-        elab = lab[: self.E]
-        ok = elab != INVALID
+    def _costs(self, held: bool, trust_verified: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Search weights (E,), known-free marks (E,) and labels (E,) for the current objects.
+
+        An unknown edge costs (1 + UNKNOWN_PENALTY) x its length, an invalid one is excluded;
+        with `trust_verified` an edge exact-checked free since the objects last changed counts as known.
+        """
+        elab = self._labels(held)[: self.E]
         known = elab == VALID
         if trust_verified:
             known = known | self._verified[int(held)][: self.E]
         w = self._lengths * np.where(known, 1.0, 1.0 + UNKNOWN_PENALTY)
-        w[~ok] = np.inf
-        self.stats["searches"] += 1
-        if a == b:
-            return PathEstimate([a], [], 1.0, np.zeros(0, np.int8))
-        rm = self.ws.roadmap
-        path = rm.shortest_path(a, b, w)
-        if path is None:
-            return None
-        edges = [rm.edge_of(u, v) for u, v in zip(path[:-1], path[1:])]
-        labels = elab[edges]
-        return PathEstimate(path, edges, float(np.mean(labels == VALID)), labels)
+        w[elab == INVALID] = np.inf
+        return w, known, elab
 
     def best_path(self, a: int, b: int, held: bool = False) -> PathEstimate | None:
         """The cheapest roadmap path a -> b, unknown edges costing (1 + UNKNOWN_PENALTY) x their length,
         invalid edges excluded; None if a and b are disconnected without the invalid edges."""
         a, b = self._check_node(a, "start"), self._check_node(b, "goal")
-        return self._search(a, b, held, trust_verified=False)
+        if a == b:
+            return PathEstimate([a], [], 1.0, np.zeros(0, np.int8))
+        w, _, elab = self._costs(held, trust_verified=False)
+        rm = self.ws.roadmap
+        path = rm.shortest_path(a, b, w)
+        if path is None:
+            return None
+        edges = path_edges(rm, path).tolist()
+        labels = elab[edges]
+        return PathEstimate(path, edges, float(np.mean(labels == VALID)), labels)
 
-    def validate_path(self, a: int, b: int, held: bool = False) -> ValidatedPath:
-        """Semi-lazy validation: exact-check only the unknown edges of the best path, mark failures INVALID,
-        search again, until a path is fully validated or none is left."""
+    def validate_path(self, a: int, b: int, validator: EdgeValidator, held: bool = False) -> LazyPath:
+        """Semi-lazy validation on the shared lazy loop: exact-check (with `validator`, which counts
+        the checks) only the edges of the best path that are neither VALID nor already checked free,
+        mark failures INVALID, search again, until a path is fully known free or none is left."""
         a, b = self._check_node(a, "start"), self._check_node(b, "goal")
-        m = int(bool(held))
-        checks = searches = 0
-        while True:
-            est = self._search(a, b, held, trust_verified=True)
-            searches += 1
-            if est is None:
-                return ValidatedPath(None, checks, searches)
-            if not est.edges:
-                if self._node_free(a, held):
-                    return ValidatedPath(est.nodes, checks, searches)
-                return ValidatedPath(None, checks, searches)
-            edges = np.asarray(est.edges)
-            todo = edges[(est.labels == UNKNOWN) & ~self._verified[m][edges]]
-            if len(todo) == 0:
-                return ValidatedPath(est.nodes, checks, searches)
-            free = self.exact_edges_free(todo, held)
-            checks += len(todo)
-            self._mark(todo, free, held)
+        if a == b:
+            return LazyPath([a] if self._node_free(a, held) else None, 0)
+        objects = self._object_array()
+        known: list[np.ndarray] = []
 
-    def exact_edges_free(self, edges: np.ndarray, held: bool = False) -> np.ndarray:
-        """fcl check of roadmap edges against the current objects (and, if held, the held cylinder vs everything)."""
-        rm, ws = self.ws.roadmap, self.ws
-        edges = np.asarray(edges, dtype=int)
-        objs = np.stack(list(self._objects.values())) if self._objects else np.zeros((0, 3))
-        self.stats["exact_checks"] += len(edges)
-        return ws.checker.edges_free(rm.nodes[rm.edges[edges, 0]], rm.nodes[rm.edges[edges, 1]], rm.resolution,
-                                     objects=objs, held=ws.held if held else None,
-                                     check_self=held, check_static=held)
+        def weights() -> np.ndarray:
+            w, k, _ = self._costs(held, trust_verified=True)
+            known[:] = [k]
+            return w
+
+        return lazy_shortest_path(
+            self.ws.roadmap, a, b, weights=weights, known_free=lambda: known[0],
+            check=lambda edges: validator.edges_free(edges, objects, held),
+            record=lambda edges, free: self._mark(edges, free, held),
+            search_until_known=True)  # weights follow the marks: search again after they change
+
+    def _object_array(self) -> np.ndarray:
+        return np.stack(list(self._objects.values())) if self._objects else np.zeros((0, 3))
 
     def _node_free(self, v: int, held: bool) -> bool:
         if self._labels(held)[self.E + v] == VALID:
             return True
-        objs = np.stack(list(self._objects.values())) if self._objects else np.zeros((0, 3))
-        return bool(self.ws.checker.configs_free(self.ws.roadmap.nodes[v][None], objs, self.ws.held if held else None,
+        return bool(self.ws.checker.configs_free(self.ws.roadmap.nodes[v][None], self._object_array(),
+                                                 self.ws.held if held else None,
                                                  check_self=held, check_static=held)[0])
 
     def _mark(self, edges: np.ndarray, free: np.ndarray, held: bool) -> None:
