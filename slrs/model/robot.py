@@ -189,9 +189,6 @@ class Robot:
                 J[:, 3:, j] = z
         return J, T
 
-    def clip(self, q: np.ndarray) -> np.ndarray:
-        return np.clip(q, self.lower, self.upper)
-
     def within_limits(self, q: np.ndarray) -> np.ndarray:
         q = np.atleast_2d(q)
         return np.all((q >= self.lower - 1e-12) & (q <= self.upper + 1e-12), axis=1)

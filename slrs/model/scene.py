@@ -177,12 +177,6 @@ class Scene:
         d.pop("name", None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
-    def with_problem(self, start: list[int], goal: list[int], names: list[str] | None = None) -> "Scene":
-        """A copy with other start/goal placements (indices into `placements`)."""
-        names = names or [f"obj{i}" for i in range(len(start))]
-        return Scene(self.spec, self.path, self.urdf_path, self.base_pose, self.shelf_boxes,
-                     self.placements, self.excluded, self.cylinder, list(start), list(goal), list(names))
-
 
 def placement_name(level: int, row: int, col: int) -> str:
     return f"r{row}c{col}" if level == 0 else f"l{level}r{row}c{col}"

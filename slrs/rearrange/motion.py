@@ -150,15 +150,11 @@ class SpitePaths:
         self.validator = validator
         self.searches = 0
 
-    def arrange(self, arr: Arrangement, skip: int | None) -> None:
-        """Put SPITE's objects where `arr` has them, leaving out object `skip` (the carried one)."""
-        arrange_spite(self.ws, self.spite, self.problem.names, arr, skip)
-
     def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool, deadline: float) -> list[int] | None:
         _deadline_check(deadline)()
         if a == b:
             return [a]
-        self.arrange(arr, skip)
+        arrange_spite(self.ws, self.spite, self.problem.names, arr, skip)
         res = self.spite.validate_path(a, b, self.validator, held=held)
         self.searches += res.searches
         return res.nodes

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import networkx as nx
@@ -30,7 +30,6 @@ class Roadmap:
     home_node: int
     resolution: float
     build_s: float = 0.0
-    stats: dict = field(default_factory=dict)
 
     @property
     def lengths(self) -> np.ndarray:

@@ -58,7 +58,6 @@ def build_roadmap(scene: Scene, robot: Robot, checker: CollisionChecker, grasps:
     # The approach edges were already checked when the grasps were made.
     edges = [np.stack([grasp_node, pre_node], 1)]
     tried: set[tuple[int, int]] = {(int(a), int(b)) for a, b in edges[0]}
-    checked = attempted = 0
     for rnd in range(spec.max_rounds):
         want = spec.samples if rnd == 0 else spec.samples // 2
         new = _sample_free(checker, lo, hi, want, rng, nodes, grasp_node if rnd > 0 else None)
@@ -70,8 +69,6 @@ def build_roadmap(scene: Scene, robot: Robot, checker: CollisionChecker, grasps:
         tried.update((int(a), int(b)) for a, b in cand)
         ok = _check_edges(checker, nodes, cand, spec.resolution, progress, f"edges (round {rnd + 1})")
         edges.append(cand[ok])
-        checked += int(ok.sum())
-        attempted += len(cand)
         E = np.vstack(edges)
         missing = _unconnected(len(nodes), E, np.concatenate([grasp_node, pre_node, [home_node]]))
         if not missing:
@@ -84,8 +81,7 @@ def build_roadmap(scene: Scene, robot: Robot, checker: CollisionChecker, grasps:
         )
     E = np.vstack(edges)
     return Roadmap(nodes, E, kind, grasp_node, pre_node, home_node, spec.resolution,
-                   build_s=time.perf_counter() - t0,
-                   stats={"rounds": rnd + 1, "candidate_edges": attempted, "free_edges": checked})
+                   build_s=time.perf_counter() - t0)
 
 
 def _sample_free(checker: CollisionChecker, lo: np.ndarray, hi: np.ndarray, n: int, rng: np.random.Generator,

@@ -127,7 +127,6 @@ class Drm:
         self._count = np.zeros(n_edges + n_nodes, np.int32)
         self._blocked: dict[str, np.ndarray] = {}
         self._objects: dict[str, np.ndarray] = {}
-        self.stats = {"updates": 0, "cells": vmap.cells, "entries": len(vmap.elems), "build_s": vmap.build_s}
 
     def _centre(self, name: str, centre: np.ndarray) -> np.ndarray:
         c = np.asarray(centre, dtype=float)
@@ -164,7 +163,6 @@ class Drm:
         self._count[blk] += 1
         self._blocked[name] = blk
         self._objects[name] = c
-        self.stats["updates"] += 1
 
     def edge_blocked(self) -> np.ndarray:
         """(E,) bool: edges listed in a cell some object touches (DRM's 'unknown')."""

@@ -219,11 +219,3 @@ class CollisionChecker:
             ok[lo + bad] = False
             lo = hi
         return ok
-
-    def path_free(self, path: np.ndarray, resolution: float, objects: np.ndarray | None = None,
-                  held: Held | None = None) -> bool:
-        """A waypoint path (W, dof), each segment checked at `resolution`."""
-        path = np.atleast_2d(path)
-        if len(path) == 1:
-            return bool(self.configs_free(path, objects, held)[0])
-        return bool(np.all(self.edges_free(path[:-1], path[1:], resolution, objects, held)))
