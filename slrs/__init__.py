@@ -5,7 +5,8 @@ The public API, importable from the package root (loaded on first use, so
 
 - `load_scene(name_or_path)` -> Scene, `load_workspace(scene)` -> Workspace (robot, checker, grasps, roadmap)
 - `Spite.build(ws)`: the dynamic roadmap; `VALID`, `UNKNOWN`, `INVALID` labels
-- `Solver(ws, problem, algorithm="lrs"|"slrs")`: the search as an event stream
+- `Solver(ws, problem, "lrs")` / `Solver(ws, problem, "slrs", spite=Spite.build(ws))`: the search as an
+  event stream (`events()`, `run()`, `stats()`)
 - `random_problem`, `problem_from_names`, `problem_from_scene`; `save_plan`, `load_plan`, `check_plan`
 - `SlrsError`: the base class of every input error
 """
