@@ -179,3 +179,59 @@ def test_slrs_needs_an_explicit_spite(ws) -> None:
     problem = random_problem(ws, 2, 1)
     with pytest.raises(SlrsError, match="sLRS needs a SPITE"):
         Solver(ws, problem, "slrs")
+
+
+
+def test_transfer_estimate_picks_the_grasp_pair_whose_path_is_most_known_free(ws) -> None:
+    import numpy as np
+
+    from slrs.rearrange.constraints import Reachability
+    from slrs.rearrange.weighting import grasp_pairs, transfer_estimate
+    from slrs.spite.labels import PathEstimate
+
+    problem = problem_from_names(ws, ["r1c2", "r0c2"], ["r0c0", "r0c5"], names=["A", "B"])
+    rm, reach = ws.roadmap, Reachability(ws.grasps, problem.goal)
+    picks = reach.free_grasps(problem.start[1], [problem.start[0]])
+    places = reach.free_grasps(problem.goal[1], [problem.start[0]], carrying=True)
+    pairs = grasp_pairs(len(picks), len(places), 6)
+    assert len(pairs) >= 3
+    chosen = pairs[2]  # the third pair tried has the most VALID edges: it must win
+
+    class FakeSpite:
+        """Stands in for SPITE: a fixed likelihood per (pick pre-grasp, place pre-grasp)."""
+
+        def __init__(self) -> None:
+            self.likelihood = {(int(rm.pregrasp_node[picks[i]]), int(rm.pregrasp_node[places[j]])):
+                               (0.75 if (i, j) == chosen else 0.25) for i, j in pairs}
+            self.asked, self.objects = [], None
+
+        def set_arrangement(self, centres) -> None:
+            self.objects = set(centres)
+
+        def best_path(self, a, b, held=False):
+            assert held
+            self.asked.append((a, b))
+            return PathEstimate([a, b], [rm.edge_of(a, b)] if (min(a, b), max(a, b)) in rm.edge_index else [],
+                                self.likelihood[(a, b)], np.zeros(0, np.int8))
+
+    fake = FakeSpite()
+    est = transfer_estimate(ws, fake, problem.names, problem.start, 1, problem.goal[1], reach)
+    assert est.grasps == (int(picks[chosen[0]]), int(places[chosen[1]]))
+    assert est.likelihood == 0.75 and est.weight == pytest.approx(4 / 3)
+    assert est.nodes == (int(rm.pregrasp_node[est.grasps[0]]), int(rm.pregrasp_node[est.grasps[1]]))
+    assert len(fake.asked) == len(pairs) and fake.objects == {"A"}  # B is carried, so SPITE holds only A
+    # A fully known path ends the search over pairs early.
+    fake.likelihood[fake.asked[1]] = 1.0
+    fake.asked.clear()
+    est = transfer_estimate(ws, fake, problem.names, problem.start, 1, problem.goal[1], reach)
+    assert est.likelihood == 1.0 and len(fake.asked) == 2 and est.weight == 1.0
+
+
+def test_slrs_weighs_with_transfer_estimate(ws, spite) -> None:
+    from slrs.rearrange.weighting import transfer_estimate
+
+    problem = problem_from_names(ws, ["r1c2", "r0c2"], ["r0c0", "r0c5"], names=["A", "B"])
+    est = transfer_estimate(ws, _fresh(spite), problem.names, problem.start, 1, problem.goal[1])
+    events = list(Solver(ws, problem, "slrs", spite=_fresh(spite)).events())
+    first = next(e for e in events if isinstance(e, Weighted) and e.node.moved == 1 and e.node.parent == 0)
+    assert (first.weight, first.likelihood, first.path) == (est.weight, est.likelihood, est.nodes)
