@@ -8,6 +8,7 @@ derived geometry (shelf boxes, placement coordinates) computed once.
 from __future__ import annotations
 
 import hashlib
+import importlib.resources
 import json
 import re
 import tomllib
@@ -22,7 +23,21 @@ from slrs.core.errors import SlrsError
 from slrs.geometry.shapes import Box, Cylinder
 from slrs.geometry.transforms import transform
 
-SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
+
+def _bundled_scenes_dir() -> Path:
+    """The bundled scenes: the top-level scenes/ folder, installed as the data package `slrs.scenes`.
+
+    Found through importlib.resources, so a checkout, an editable install and a wheel all work. pip
+    unpacks wheels, so this is a real folder (relative paths inside scene files resolve against it).
+    """
+    try:
+        return Path(str(importlib.resources.files("slrs.scenes")))
+    except ModuleNotFoundError:  # an install made before scenes/ became package data
+        raise SlrsError("slrs is installed without its bundled scenes (no package slrs.scenes): "
+                        "reinstall it, e.g. python3 -m pip install -e .") from None
+
+
+SCENES_DIR = _bundled_scenes_dir()
 DEFAULT_SCENE = "shelf_3x6"
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]

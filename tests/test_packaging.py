@@ -1,0 +1,71 @@
+"""Packaging: the wheel carries every package and the bundled scenes, and works outside a checkout."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tomllib
+import venv
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
+
+
+def _source_packages() -> set[str]:
+    """Every Python package in the source tree, named as it is installed."""
+    out = {"slrs.scenes", "slrs_app"}
+    for init in (ROOT / "slrs").rglob("__init__.py"):
+        out.add(".".join(init.parent.relative_to(ROOT).parts))
+    for init in (ROOT / "app").rglob("__init__.py"):
+        out.add(".".join(("slrs_app", *init.parent.relative_to(ROOT / "app").parts)))
+    return out
+
+
+def test_pyproject_lists_every_package() -> None:
+    # setuptools installs only the packages listed; a new sub-package left out would be missing from the wheel.
+    listed = set(PYPROJECT["tool"]["setuptools"]["packages"])
+    assert listed == _source_packages(), "update [tool.setuptools] packages in pyproject.toml"
+
+
+@pytest.mark.slow
+def test_wheel_installs_and_builds_the_default_scene_outside_the_checkout(tmp_path: Path) -> None:
+    # Build from a copy so the checkout gets no build/ or egg-info folders.
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, src / name)
+    for name in ("slrs", "app", "scenes"):
+        shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
+    dist = tmp_path / "dist"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(dist), str(src)],
+                   check=True, cwd=tmp_path)
+    (wheel,) = dist.glob("slrs-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for scene in (ROOT / "scenes").glob("*.toml"):
+        assert f"slrs/scenes/{scene.name}" in names
+
+    # The dependencies come from this environment (no downloads); slrs itself must be the wheel's.
+    env_dir = tmp_path / "venv"
+    venv.create(env_dir, system_site_packages=True, with_pip=True)
+    py = env_dir / "bin" / "python"
+    subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--no-deps", "--force-reinstall", str(wheel)],
+                   check=True, cwd=tmp_path)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    where = subprocess.run(
+        [str(py), "-c", "import slrs, slrs_app, slrs.model.scene as s; print(slrs.__file__, slrs_app.__file__, s.SCENES_DIR)"],
+        check=True, cwd=tmp_path, env=env, capture_output=True, text=True).stdout.split()
+    for p in where:
+        assert Path(p).resolve().is_relative_to(env_dir.resolve()), f"{p} is not the wheel's copy"
+
+    out = subprocess.run([str(env_dir / "bin" / "slrs"), "build", "--json"], cwd=tmp_path, env=env,
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert summary["scene"] == "shelf_3x6" and summary["connected"] and summary["nodes"] > 0
