@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+from slrs.core.extras import require
 from slrs.core.progress import ProgressFn
 
 if TYPE_CHECKING:
@@ -47,6 +48,7 @@ def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, Callable[[], N
 
 def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080) -> tuple[viser.ViserServer, Panel]:
     """Start the server, load (or build) the workspace with progress in the page and the terminal, build the workbench."""
+    require("app", "slrs app")
     import viser
     from slrs_app.panel import Panel
     from slrs_app.workbench import Workbench

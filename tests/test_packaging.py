@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -32,6 +33,46 @@ def test_pyproject_lists_every_package() -> None:
     # setuptools installs only the packages listed; a new sub-package left out would be missing from the wheel.
     listed = set(PYPROJECT["tool"]["setuptools"]["packages"])
     assert listed == _source_packages(), "update [tool.setuptools] packages in pyproject.toml"
+
+
+def test_the_extras_hint_names_what_pyproject_installs() -> None:
+    from slrs.core.extras import EXTRAS
+
+    declared = PYPROJECT["project"]["optional-dependencies"]
+    for extra, modules in EXTRAS.items():
+        names = set()
+        for req in declared[extra]:
+            name, _, rest = re.split(r"[<>=!~;\s]", req, maxsplit=1)[0].partition("[")
+            names |= {name, *rest.rstrip("]").split(",")} - {""}
+        assert set(modules) <= names, (extra, names)
+    assert {"slrs[app,bench]"} <= set(declared["test"])
+
+
+# Runs with the optional extras made unimportable (sys.modules[name] = None makes `import` and find_spec fail).
+_WITHOUT_EXTRAS = """
+import contextlib, importlib, io, json, pkgutil, sys
+for m in ("viser", "plotly", "matplotlib", "dask", "distributed"):
+    sys.modules[m] = None
+import slrs, slrs_app.main
+for m in pkgutil.walk_packages(slrs.__path__, "slrs."):
+    importlib.import_module(m.name)
+from slrs.cli import main
+out = {}
+for command in ("app", "bench table1", "bench density"):
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        out[command] = [main(command.split()), err.getvalue()]
+print(json.dumps(out))
+"""
+
+
+def test_the_library_imports_without_the_extras_and_commands_name_the_missing_one(tmp_path: Path) -> None:
+    run = subprocess.run([sys.executable, "-c", _WITHOUT_EXTRAS], cwd=tmp_path, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    for command, extra in (("app", "app"), ("bench table1", "bench"), ("bench density", "bench")):
+        rc, err = out[command]
+        assert rc == 2 and err.count("\n") == 1 and f"pip install 'slrs[{extra}]'" in err, (command, err)
 
 
 @pytest.mark.slow

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 from slrs.core.errors import SlrsError
+from slrs.core.extras import require
 
 ALGORITHMS = ("lrs", "slrs")
 # (metric key, label in the table); the first four are the paper's Table I rows.
@@ -109,11 +110,9 @@ def run_trial(trial: Trial) -> list[dict]:
 def _map(tasks: list[Trial], workers: int | None, scheduler: str | None) -> Iterator[list[dict]]:
     """Results of run_trial over tasks, in completion order."""
     if scheduler:
-        try:
-            from dask.distributed import Client
-            from dask.distributed import as_completed as dask_completed
-        except ImportError:
-            raise BenchError("--dask-scheduler needs dask: pip install 'slrs[dask]'") from None
+        from dask.distributed import Client  # the callers checked the extra is installed
+        from dask.distributed import as_completed as dask_completed
+
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as e:
@@ -269,12 +268,20 @@ def plot_table1(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+def _require_extras(args: argparse.Namespace, name: str) -> None:
+    """Fail before running any trial if the plot or the Dask client could not be made."""
+    require("bench", f"slrs bench {name} (its plot)", ["matplotlib"])
+    if args.dask_scheduler:
+        require("bench", "--dask-scheduler", ["dask", "distributed"])
+
+
 def _out_dir(args: argparse.Namespace, name: str) -> Path:
     return Path(args.out) if args.out else Path("benchmarks") / "results" / name
 
 
 def run_table1(args: argparse.Namespace) -> int:
     """`slrs bench table1`: LRS and sLRS on the same random 3-object trials; the paper's Table I."""
+    _require_extras(args, "table1")
     scene = args.scene
     _prepare(scene, args.json)
     tasks = _tasks(scene, 3, args.trials, args.seed, args.budget)
@@ -362,6 +369,7 @@ def plot_density(summary: list[dict], path: Path) -> None:
 
 def run_density(args: argparse.Namespace) -> int:
     """`slrs bench density`: the Table I comparison for several object counts, on the default and a larger grid."""
+    _require_extras(args, "density")
     scenes = [args.scene] + ([args.large_scene] if args.large_scene else [])
     for scene in scenes:
         _prepare(scene, args.json)
