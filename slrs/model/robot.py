@@ -1,7 +1,8 @@
 """A serial arm loaded from URDF, with batched numpy forward kinematics.
 
-yourdfpy parses the file once; after that nothing here touches it, because
-its per-configuration scene-graph updates cost ~0.5 ms each. FK is a handful
+yourdfpy reads the file once (after checks that turn what its parser would
+crash on, and kinematic loops, into one-line errors); after that nothing here
+touches it, because its per-configuration scene-graph updates cost ~0.5 ms each. FK is a handful
 of batched 4x4 products, so (N, dof) joint arrays become (N, L, 4, 4) link
 poses in one call.
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import io
 import site
 import sys
 import xml.etree.ElementTree as ET
@@ -18,9 +20,11 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+import yourdfpy
+from lxml import etree
 
 from slrs.core.errors import SlrsError
-from slrs.geometry.transforms import axis_angle_matrices, transform
+from slrs.geometry.transforms import axis_angle_matrices
 
 
 class RobotError(SlrsError):
@@ -212,32 +216,85 @@ def _times(A: np.ndarray, M: np.ndarray) -> np.ndarray:
     return (np.ascontiguousarray(A).reshape(n * 4, 4) @ M).reshape(n, 4, 4)
 
 
-def _origin(el: ET.Element | None) -> np.ndarray:
-    if el is None:
-        return np.eye(4)
-    xyz = np.array([float(v) for v in el.get("xyz", "0 0 0").split()])
-    rpy = np.array([float(v) for v in el.get("rpy", "0 0 0").split()])
-    return transform(xyz, rpy)
+# The attributes each collision shape needs (yourdfpy's parser raises a bare KeyError without them).
+_SHAPE_ATTRIBUTES = {"box": ("size",), "cylinder": ("radius", "length"), "sphere": ("radius",), "mesh": ("filename",)}
+_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
+_ACTUATED = ("revolute", "continuous", "prismatic")
 
 
-def _geometry_mesh(geom: ET.Element, base_dir: Path, where: str) -> trimesh.Trimesh:
-    child = next(iter(geom), None)
-    if child is None:
-        raise RobotError(f"{where}: empty <geometry>")
-    if child.tag == "mesh":
-        path = resolve_uri(child.get("filename", ""), base_dir)
-        mesh = trimesh.load(path, force="mesh")
-        scale = child.get("scale")
-        if scale:
-            mesh.apply_scale([float(v) for v in scale.split()])
+def _check_elements(urdf_path: Path, root: etree._Element) -> None:
+    """Refuse, naming the element, what yourdfpy's parser would crash on with an anonymous exception."""
+    if root.tag != "robot":
+        raise RobotError(f"{urdf_path}: the root element is <{root.tag}>, not <robot>")
+    if not root.get("name"):
+        raise RobotError(f"{urdf_path}: <robot> has no name attribute")
+    declared = set()
+    for i, link in enumerate(root.iterfind("link")):
+        name = link.get("name")
+        if not name:
+            raise RobotError(f"{urdf_path}: <link> number {i + 1} has no name attribute")
+        declared.add(name)
+        for col in link.iterfind("collision"):
+            geom = col.find("geometry")
+            if geom is None:
+                raise RobotError(f"{urdf_path}: link {name!r}: <collision> without <geometry>")
+            shapes = [c for c in geom if isinstance(c.tag, str)]  # skip comments
+            if not shapes:
+                raise RobotError(f"{urdf_path}: link {name!r}: empty <geometry>")
+            shape = shapes[0]
+            if shape.tag not in _SHAPE_ATTRIBUTES:
+                raise RobotError(f"{urdf_path}: link {name!r}: unsupported geometry <{shape.tag}>")
+            for attr in _SHAPE_ATTRIBUTES[shape.tag]:
+                if shape.get(attr) is None:
+                    raise RobotError(f"{urdf_path}: link {name!r}: <{shape.tag}> has no {attr!r} attribute")
+    for i, joint in enumerate(root.iterfind("joint")):
+        name = joint.get("name")
+        if not name:
+            raise RobotError(f"{urdf_path}: <joint> number {i + 1} has no name attribute")
+        if joint.get("type") not in _JOINT_TYPES:
+            raise RobotError(f"{urdf_path}: joint {name!r} has type {joint.get('type')!r}; "
+                             f"slrs supports {', '.join(_JOINT_TYPES)} joints")
+        for end in ("parent", "child"):
+            el = joint.find(end)
+            link = None if el is None else el.get("link")
+            if not link:
+                raise RobotError(f"{urdf_path}: joint {name!r} has no <{end} link=\"...\"/>")
+            if link not in declared:
+                raise RobotError(f"{urdf_path}: joint {name!r}: {end} link {link!r} is not declared")
+
+
+def _read_urdf(urdf_path: Path, raw: bytes) -> yourdfpy.Robot:
+    """The links and joints of a URDF file, as yourdfpy reads them (no meshes, no scene graph)."""
+    try:
+        # Strict: yourdfpy alone would fall back to lxml's recovering parser and accept broken files.
+        root = etree.fromstring(raw, etree.XMLParser(resolve_entities=False, no_network=True))
+    except etree.XMLSyntaxError as e:
+        raise RobotError(f"{urdf_path}: not valid XML ({e})") from None
+    _check_elements(urdf_path, root)
+    try:
+        urdf = yourdfpy.URDF.load(io.BytesIO(raw), build_scene_graph=False, build_collision_scene_graph=False,
+                                  load_meshes=False, load_collision_meshes=False)
+    except (KeyError, AttributeError, IndexError, TypeError, ValueError) as e:  # e.g. a number that is not one
+        raise RobotError(f"{urdf_path}: malformed URDF ({type(e).__name__}: {e})") from None
+    return urdf.robot
+
+
+def _origin(T: np.ndarray | None) -> np.ndarray:
+    return np.eye(4) if T is None else np.asarray(T, dtype=float)
+
+
+def _geometry_mesh(geom: yourdfpy.Geometry, base_dir: Path) -> trimesh.Trimesh:
+    """A collision shape as a mesh in its link frame."""
+    if geom.mesh is not None:
+        mesh = trimesh.load(resolve_uri(geom.mesh.filename, base_dir), force="mesh")
+        if geom.mesh.scale is not None:
+            mesh.apply_scale(geom.mesh.scale)
         return mesh
-    if child.tag == "box":
-        return trimesh.creation.box(extents=[float(v) for v in child.get("size", "").split()])
-    if child.tag == "cylinder":
-        return trimesh.creation.cylinder(radius=float(child.get("radius")), height=float(child.get("length")), sections=24)
-    if child.tag == "sphere":
-        return trimesh.creation.icosphere(subdivisions=2, radius=float(child.get("radius")))
-    raise RobotError(f"{where}: unsupported geometry <{child.tag}>")
+    if geom.box is not None:
+        return trimesh.creation.box(extents=geom.box.size)
+    if geom.cylinder is not None:
+        return trimesh.creation.cylinder(radius=geom.cylinder.radius, height=geom.cylinder.length, sections=24)
+    return trimesh.creation.icosphere(subdivisions=2, radius=geom.sphere.radius)
 
 
 def _oriented_box(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -248,63 +305,72 @@ def _oriented_box(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.nda
     return T[:3, 3].copy(), T[:3, :3].copy(), half
 
 
+def _chain(urdf_path: Path, tool_link: str, parent_of: dict[str, yourdfpy.Joint]) -> list[str]:
+    """The links from the root down to `tool_link`; a kinematic loop is an error naming a joint on it."""
+    chain = [tool_link]
+    seen = {tool_link}
+    while chain[-1] in parent_of:
+        j = parent_of[chain[-1]]
+        if j.parent in seen:
+            raise RobotError(f"{urdf_path}: kinematic loop: joint {j.name!r} makes {j.parent!r} its own descendant")
+        seen.add(j.parent)
+        chain.append(j.parent)
+    chain.reverse()
+    return chain
+
+
 def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray | None = None) -> Robot:
-    """Parse a URDF into a `Robot`, checking that it is a serial arm ending at `tool_link`."""
+    """Read a URDF into a `Robot`, checking that it is a serial arm ending at `tool_link`."""
     urdf_path = Path(urdf_path)
     if not urdf_path.is_file():
         raise RobotError(f"URDF not found: {urdf_path}")
     raw = urdf_path.read_bytes()
-    try:
-        root = ET.fromstring(raw)
-    except ET.ParseError as e:
-        raise RobotError(f"{urdf_path}: not valid XML ({e})") from None
+    robot = _read_urdf(urdf_path, raw)
     base_dir = urdf_path.parent
-    links = {l.get("name"): l for l in root.findall("link")}
-    joints = root.findall("joint")
-    parent_of: dict[str, tuple[str, ET.Element]] = {}
+    links = {link.name: link for link in robot.links}
+    joints = robot.joints
+    parent_of: dict[str, yourdfpy.Joint] = {}
     children: dict[str, list[str]] = {}
     for j in joints:
-        p, c = j.find("parent").get("link"), j.find("child").get("link")
-        parent_of[c] = (p, j)
-        children.setdefault(p, []).append(c)
+        if j.child in parent_of:
+            raise RobotError(f"{urdf_path}: kinematic loop: link {j.child!r} is the child of both "
+                             f"joint {parent_of[j.child].name!r} and joint {j.name!r}")
+        parent_of[j.child] = j
+        children.setdefault(j.parent, []).append(j.child)
     if tool_link not in links:
         raise RobotError(f"{urdf_path}: tool link {tool_link!r} not found; links: {', '.join(links)}")
-    roots = [l for l in links if l not in parent_of]
+    chain = _chain(urdf_path, tool_link, parent_of)
+    roots = [name for name in links if name not in parent_of]
     if len(roots) != 1:
         raise RobotError(f"{urdf_path}: expected one root link, found {roots}")
-    # Chain root -> tool.
-    chain = [tool_link]
-    while chain[-1] in parent_of:
-        chain.append(parent_of[chain[-1]][0])
-    chain.reverse()
-    actuated_types = {"revolute", "continuous", "prismatic"}
     on_chain = set(chain)
     for j in joints:
-        if j.get("type") in actuated_types and j.find("child").get("link") not in on_chain:
-            raise RobotError(
-                f"{urdf_path}: not a serial arm: actuated joint {j.get('name')!r} is off the chain to {tool_link!r}"
-            )
+        if j.type in _ACTUATED and j.child not in on_chain:
+            raise RobotError(f"{urdf_path}: not a serial arm: actuated joint {j.name!r} is off the chain to {tool_link!r}")
     # Walk the chain; frame index increments after each actuated joint.
     names, lower, upper, fixed, axes, prismatic = [], [], [], [], [], []
     frame_of: dict[str, int] = {chain[0]: 0}
     offset_of: dict[str, np.ndarray] = {chain[0]: np.eye(4)}
     acc = np.eye(4)
     for child in chain[1:]:
-        _, j = parent_of[child]
-        T = _origin(j.find("origin"))
-        if j.get("type") in actuated_types:
-            names.append(j.get("name"))
-            lim = j.find("limit")
-            if j.get("type") == "continuous" or lim is None:
+        j = parent_of[child]
+        T = _origin(j.origin)
+        if j.type in _ACTUATED:
+            names.append(j.name)
+            lim = j.limit
+            if j.type == "continuous" or lim is None:
                 lo, hi = -np.pi, np.pi
             else:
-                lo, hi = float(lim.get("lower", -np.pi)), float(lim.get("upper", np.pi))
+                lo = -np.pi if lim.lower is None else float(lim.lower)
+                hi = np.pi if lim.upper is None else float(lim.upper)
             lower.append(lo)
             upper.append(hi)
             fixed.append(acc @ T)
-            ax = np.array([float(v) for v in (j.find("axis").get("xyz") if j.find("axis") is not None else "1 0 0").split()])
+            ax = np.asarray(j.axis, dtype=float)
+            if ax.shape != (3,) or not np.linalg.norm(ax) > 0:
+                raise RobotError(f"{urdf_path}: joint {j.name!r}: axis {ax.tolist()} is not a nonzero 3-vector")
             axes.append(ax / np.linalg.norm(ax))
-            prismatic.append(j.get("type") == "prismatic")
+            prismatic.append(j.type == "prismatic")
             acc = np.eye(4)
             frame_of[child] = len(names)
             offset_of[child] = np.eye(4)
@@ -317,24 +383,20 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
     # Links hanging off the chain through fixed joints move rigidly with it.
     stack = list(chain)
     while stack:
-        l = stack.pop()
-        for c in children.get(l, []):
+        parent = stack.pop()
+        for c in children.get(parent, []):
             if c in frame_of:
                 continue
-            _, j = parent_of[c]
-            frame_of[c] = frame_of[l]
-            offset_of[c] = offset_of[l] @ _origin(j.find("origin"))
+            frame_of[c] = frame_of[parent]
+            offset_of[c] = offset_of[parent] @ _origin(parent_of[c].origin)
             stack.append(c)
     link_names = list(frame_of)
     bodies = []
     for lname in link_names:
         meshes = []
-        for col in links[lname].findall("collision"):
-            geom = col.find("geometry")
-            if geom is None:
-                continue
-            m = _geometry_mesh(geom, base_dir, f"{urdf_path}: link {lname!r}")
-            m.apply_transform(_origin(col.find("origin")))
+        for col in links[lname].collisions:
+            m = _geometry_mesh(col.geometry, base_dir)
+            m.apply_transform(_origin(col.origin))
             meshes.append(m)
         if not meshes:
             continue
@@ -346,7 +408,7 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
         digest.update(np.ascontiguousarray(b.mesh.vertices).tobytes())
     return Robot(
         urdf_path=urdf_path,
-        name=root.get("name", urdf_path.stem),
+        name=robot.name,
         joint_names=names,
         lower=np.array(lower),
         upper=np.array(upper),
@@ -355,8 +417,8 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
         joint_axes=np.stack(axes),
         joint_prismatic=np.array(prismatic),
         link_names=link_names,
-        link_frame=np.array([frame_of[l] for l in link_names]),
-        link_offset=np.stack([offset_of[l] for l in link_names]),
+        link_frame=np.array([frame_of[name] for name in link_names]),
+        link_offset=np.stack([offset_of[name] for name in link_names]),
         bodies=bodies,
         tool_link=tool_link,
         file_digest=digest.hexdigest(),
@@ -368,5 +430,16 @@ def srdf_disabled_pairs(urdf_path: Path) -> set[frozenset[str]]:
     srdf = Path(urdf_path).with_suffix(".srdf")
     if not srdf.is_file():
         return set()
-    root = ET.parse(srdf).getroot()
-    return {frozenset((d.get("link1"), d.get("link2"))) for d in root.findall("disable_collisions")}
+    try:
+        root = ET.parse(srdf).getroot()
+    except ET.ParseError as e:
+        raise RobotError(f"{srdf}: not valid XML ({e})") from None
+    if root.tag != "robot":
+        raise RobotError(f"{srdf}: the root element is <{root.tag}>, not <robot>")
+    pairs = set()
+    for d in root.findall("disable_collisions"):
+        a, b = d.get("link1"), d.get("link2")
+        if not a or not b:
+            raise RobotError(f"{srdf}: <disable_collisions> needs link1 and link2 (got {a!r} and {b!r})")
+        pairs.add(frozenset((a, b)))
+    return pairs
