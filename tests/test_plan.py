@@ -5,7 +5,6 @@ from __future__ import annotations
 import copy
 import json
 
-import fcl
 import numpy as np
 import pytest
 
@@ -21,41 +20,7 @@ from slrs.rearrange.plan_file import (
 )
 from slrs.rearrange.problem import problem_from_names
 from slrs.rearrange.solver import Solver
-from tests.independent import ReferenceArm, fcl_box, fcl_cylinder
-
-
-def _hit(a: fcl.CollisionObject, b: fcl.CollisionObject) -> bool:
-    return fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
-
-
-def independent_replay(data: dict) -> list[str]:
-    """Replay a plan file with fcl objects made here and yourdfpy kinematics; list the collisions."""
-    r = data["robot"]
-    base = np.array(r["base_pose"])
-    arm = ReferenceArm(r["urdf"], base, r["joint_names"])
-    boxes = [fcl_box(np.array(b["size"]), np.array(b["pose"])) for b in data["static_boxes"]]
-    where = {o["name"]: np.array(o["start_pose"])[:3, 3] for o in data["objects"]}
-    cyl = {o["name"]: (o["radius"], o["height"]) for o in data["objects"]}
-    found = []
-    for k, act in enumerate(data["actions"]):
-        for m in act["motions"]:
-            standing = [fcl_cylinder(*cyl[n], c) for n, c in where.items() if n != m["held"]]
-            for i, q in enumerate(np.array(m["path"])):
-                links = arm.posed(q)
-                if any(_hit(o, x) for _, o in links for x in boxes + standing):
-                    found.append((k, m["kind"], i, "arm"))
-                    continue
-                if m["held"] is None:
-                    continue
-                arm.urdf.update_cfg(dict(zip(r["joint_names"], q)))
-                T = base @ arm.urdf.get_transform(r["tool_link"]) @ np.array(m["tool_T_object"])
-                held = fcl_cylinder(data["held"]["radius"], data["held"]["height"], T[:3, 3], T[:3, :3])
-                others = [o for link, o in links if link not in r["gripper_links"]]
-                if any(_hit(held, x) for x in boxes + standing + others):
-                    found.append((k, m["kind"], i, "held"))
-            if m["held"] is not None:
-                where[m["held"]] = np.array(act["to_pose"])[:3, 3]
-    return found
+from tests.independent import ReferenceArm, plan_replay
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +40,7 @@ def test_plan_file_round_trips_and_replays_collision_free_independently(ws, solv
     assert len(plan.actions) == solved.stats.plan_length >= 4  # non-monotone: a buffer visit
     assert plan.model_dump(by_alias=True)["actions"][0]["from"] == data["actions"][0]["from"]
     assert check_plan(plan) == []
-    assert independent_replay(data) == []
+    assert plan_replay(data) == []
     # The held object's pose in the gripper frame puts it on its placements at both ends of each transfer.
     arm = ReferenceArm(data["robot"]["urdf"], np.array(data["robot"]["base_pose"]), data["robot"]["joint_names"])
     res = data["resolution"]
@@ -100,7 +65,7 @@ def test_both_checkers_catch_a_corrupted_plan(ws, solved) -> None:
     other = next(o for o in bad["objects"] if o["name"] != first["object"])
     other["start_pose"] = first["to_pose"]
     assert any("collides" in e for e in check_plan(parse_plan(bad)))
-    assert independent_replay(bad)
+    assert plan_replay(bad, first=True)
     # Dropping waypoints breaks the density guarantee.
     sparse = copy.deepcopy(data)
     m = sparse["actions"][0]["motions"][0]

@@ -137,3 +137,94 @@ def test_joint_space_fields_are_checked_against_the_robot(tmp_path: Path, field:
     path.write_text(_raw_toml(data))
     with pytest.raises(SceneError, match=pattern):
         robot_for(load_scene(path))
+
+
+# -- shapes, obstacles, named placements, MoveIt import -------------------------------------------------
+
+
+def _write(tmp_path: Path, data: dict, name: str = "s.toml") -> Path:
+    import tomli_w
+
+    path = tmp_path / name
+    path.write_text(tomli_w.dumps(data))
+    return path
+
+
+def test_new_bundled_scenes_use_shapes_obstacles_and_named_placements() -> None:
+    mixed = load_scene("shelf_mixed")
+    assert [s.type for s in mixed.shapes] == ["cylinder", "cylinder", "box"]
+    assert [mixed.shapes[s].type for s in mixed.object_shapes] == ["cylinder", "cylinder", "box", "cylinder"]
+    # Each object stands on the board with its own height.
+    for s, sh in enumerate(mixed.shapes):
+        assert mixed.object_pose(0, s)[2, 3] == pytest.approx(mixed.placements[0].base[2] + sh.height / 2)
+    obst = load_scene("shelf_obstacle")
+    assert {o.name for o in obst.obstacles} == {"post", "block"}
+    assert all(p.row == -1 for p in obst.placements)
+    turned = obst.placement("middle_left")
+    assert turned.yaw == pytest.approx(np.deg2rad(15.0))
+    box = obst.shape_index(next(s for s in obst.shapes if s.type == "box"))
+    R = obst.object_pose(turned.index, box)[:3, :3]
+    assert np.arctan2(R[1, 0], R[0, 0]) == pytest.approx(np.deg2rad(15.0))
+
+
+def test_toml_round_trip_with_shapes_obstacles_and_placements() -> None:
+    sc = load_scene("shelf_obstacle")
+    text = scene_to_toml(sc.spec)
+    assert "[[obstacles]]" in text and "[[placements]]" in text and "[shapes.crate]" in text
+    assert scene_from_dict(tomllib.loads(text), sc.path).spec == sc.spec
+
+
+@pytest.mark.parametrize(
+    "change, pattern",
+    [
+        (lambda d: d.update(shapes={"big": {"type": "cone", "radius": 1}}), r"field shapes\.big\.type: unknown shape type 'cone'"),
+        (lambda d: d.update(shapes={"ball": {"type": "sphere", "radius": 0.02}}), r"field shapes\.ball\.type: a sphere can only be a static"),
+        (lambda d: d.update(shapes={"b": {"type": "box", "size": [0.04, 0.04]}}), r"field shapes\.b\.size: .*\[0\.04, 0\.04\]"),
+        (lambda d: d["objects"].update(shapes=["default", "nope", "default"]), r"field objects\.shapes: 'nope' is not a shape"),
+        (lambda d: d["objects"].update(shapes=["default"]), r"field objects\.shapes: 1 shapes for 3 objects"),
+        (lambda d: d.update(shapes={"wide": {"type": "box", "size": [0.12, 0.04, 0.1]}}),
+         r"field shapes\.wide: a box .* neighbouring placements overlap"),
+        (lambda d: d.update(obstacles=[{"name": "post", "type": "cylinder", "radius": 0.02, "height": 0.2,
+                                        "frame": "shelf", "xyz": [0.18, 0.05, 0.1]}]),
+         r"field grid: an object .* on placement 'r1c3' would overlap obstacle 'post' \(exclude it"),
+        (lambda d: d.update(obstacles=[{"name": "board", "type": "sphere", "radius": 0.1, "xyz": [1, 1, 1]}]),
+         r"field obstacles: two static obstacles are named 'board'"),
+        (lambda d: d.update(obstacles=[{"name": "m", "type": "mesh", "file": "missing.stl"}]),
+         r"field obstacles\.0: mesh file not found .*missing\.stl"),
+        (lambda d: d.update(placements=[{"name": "edge", "xy": [0.1, 0.34]}]),
+         r"field placements\.0 \(edge\)\.xy: a cylinder .* does not fit on the shelf board"),
+        (lambda d: d.update(placements=[{"name": "r0c0", "xy": [0.2, 0.1]}]), r"two placements are named 'r0c0'"),
+        (lambda d: d.update(placements=[{"name": "p", "xy": [0.2, 0.1], "on": "table"}]),
+         r"field placements\.0 \(p\)\.on: 'table' is neither 'shelf' nor a box obstacle"),
+        (lambda d: (d.pop("grid"), d.update(placements=[{"name": "a", "xy": [0.1, 0.0]}, {"name": "b", "xy": [0.1, 0.03]}]),
+                    d["objects"].update(start=None, goal=None)) and None,
+         r"field placements: objects on placements 'a' and 'b' would overlap"),
+    ],
+)
+def test_bad_shapes_obstacles_and_placements_are_named(tmp_path: Path, change, pattern: str) -> None:
+    data = _default()
+    change(data)
+    for k in ("start", "goal"):
+        if data["objects"].get(k) is None:
+            data["objects"].pop(k, None)
+    with pytest.raises(SceneError, match=pattern) as e:
+        load_scene(_write(tmp_path, data, "bad.toml"))
+    assert str(e.value).startswith(str(tmp_path / "bad.toml")) and "\n" not in str(e.value)
+
+
+def test_named_placements_on_a_box_obstacle_and_mesh_obstacles_from_files(tmp_path: Path) -> None:
+    import trimesh
+
+    trimesh.creation.icosphere(radius=0.05).export(tmp_path / "rock.obj")
+    data = _default()
+    data["obstacles"] = [
+        {"name": "table", "type": "box", "size": [0.3, 0.4, 0.02], "xyz": [0.5, 0.6, 0.2], "rpy": [0, 0, 0.3]},
+        {"name": "rock", "type": "mesh", "file": "rock.obj", "frame": "shelf", "xyz": [0.3, 0.3, 0.05]},
+    ]
+    data["placements"] = [{"name": "t1", "xy": [0.05, -0.1], "on": "table", "yaw_deg": 10.0}]
+    sc = load_scene(_write(tmp_path, data))
+    t1 = sc.placement("t1")
+    assert t1.base[2] == pytest.approx(0.21) and t1.yaw == pytest.approx(0.3 + np.deg2rad(10.0))
+    assert len(sc.placements) == 17 and sc.placements[-1].name == "t1"
+    rock = next(o for o in sc.obstacles if o.name == "rock")
+    assert rock.aabb()[1, 2] == pytest.approx(0.25 + 0.1, abs=1e-3)

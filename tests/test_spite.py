@@ -255,7 +255,7 @@ def test_semi_lazy_validation_marks_invalid_and_clears_it_when_the_object_moves(
     """Known answer from the grasp tables: an object at p blocks the approach edge of grasp g."""
     rm, gs = ws.roadmap, ws.grasps
     base = ws.scene.object_centres()
-    g, p = (int(x[0]) for x in np.nonzero(gs.pick_blockers))
+    g, p = (int(x[0]) for x in np.nonzero(gs.pick_blockers[:, :, 0]))
     pre, grasp = int(rm.pregrasp_node[g]), int(rm.grasp_node[g])
     e = rm.edge_of(pre, grasp)
     assert ref.edge_collides(rm.nodes[pre], rm.nodes[grasp], base[p][None], False)

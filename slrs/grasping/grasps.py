@@ -1,11 +1,18 @@
-"""Side grasps from the front for every placement, and the reachability data LRS prunes with.
+"""Side grasps from the front for every placement and object shape, and the reachability data LRS prunes with.
 
 A grasp is a pair of configurations: the pre-grasp (retreated along the
-approach) and the grasp itself, found by IK, checked against the shelf and
-the arm itself, and joined by a short straight joint-space edge. For each
-grasp we record which other placements an object would have to occupy to
-block it: once with the empty arm (picking) and once carrying the object
+approach) and the grasp itself, found by IK, checked against the static
+obstacles, the arm itself and the grasped object, and joined by a short
+straight joint-space edge. Each object shape proposes its own side grasps
+(`Shape.side_grasps`), so grasps belong to a (placement, shape). For each grasp
+we record which other placements an object of each shape would have to occupy
+to block it: once with the empty arm (picking) and once carrying the object
 (placing). Those tables are what reachability constraints are built from.
+
+How a grasp holds its object (`held_object`) depends on the shape and on the
+object's yaw relative to the approach, reduced by the shape's symmetry: grasps
+with equal (shape, held yaw) hold the object the same way, so one can pick what
+the other places.
 """
 
 from __future__ import annotations
@@ -16,7 +23,7 @@ import numpy as np
 
 from slrs.core.errors import SlrsError
 from slrs.core.progress import ProgressFn, no_progress
-from slrs.geometry.shapes import Cylinder
+from slrs.geometry.shapes import SUPPORT_CLEARANCE
 from slrs.geometry.transforms import translation
 from slrs.grasping.ik import solve_ik
 from slrs.model.robot import Robot
@@ -24,32 +31,56 @@ from slrs.model.scene import Scene
 from slrs.validity.collision import CollisionChecker, Held
 from slrs.validity.interpolation import interpolate
 
-SUPPORT_CLEARANCE = 0.002  # m
+_FIELDS = ("placement", "yaw", "q", "pre_q", "pick_blockers", "place_blockers", "shape", "held_yaw")
 
 
 @dataclass
 class GraspSet:
-    """All grasps of a scene, as parallel arrays (G = number of grasps, P = placements)."""
+    """All grasps of a scene, as parallel arrays (G = grasps, P = placements, S = object shapes)."""
 
     placement: np.ndarray  # (G,) placement index
     yaw: np.ndarray  # (G,) approach yaw (rad)
     q: np.ndarray  # (G, dof) grasp configuration
     pre_q: np.ndarray  # (G, dof) pre-grasp configuration
-    pick_blockers: np.ndarray  # (G, P) bool: an object at p blocks this grasp for the empty arm
-    place_blockers: np.ndarray  # (G, P) bool: ... while carrying the object to its placement
+    pick_blockers: np.ndarray  # (G, P, S) bool: an object of shape s at p blocks this grasp for the empty arm
+    place_blockers: np.ndarray  # (G, P, S) bool: ... while carrying this grasp's object to its placement
+    shape: np.ndarray | None = None  # (G,) shape of the grasped object (default all 0)
+    held_yaw: np.ndarray | None = None  # (G,) object yaw relative to the approach, reduced (Shape.held_yaw)
+
+    def __post_init__(self) -> None:
+        G = len(self.placement)
+        if self.shape is None:
+            self.shape = np.zeros(G, dtype=np.int64)
+        if self.held_yaw is None:
+            self.held_yaw = np.zeros(G)
+        for k in ("pick_blockers", "place_blockers"):
+            t = getattr(self, k)
+            if t.ndim == 2:  # one object shape
+                setattr(self, k, t[:, :, None])
 
     def __len__(self) -> int:
         return len(self.placement)
 
-    def of_placement(self, p: int) -> np.ndarray:
-        return np.nonzero(self.placement == p)[0]
+    def of_placement(self, p: int, shape: int | None = None) -> np.ndarray:
+        """Grasps of placement p (for objects of one shape, if given), in stored order."""
+        if shape is None:
+            return np.nonzero(self.placement == p)[0]
+        return np.nonzero((self.placement == p) & (self.shape == shape))[0]
+
+    def held_key(self, g: int) -> tuple[int, float]:
+        """(shape, held yaw) of grasp g: grasps with equal keys hold their object the same way."""
+        return int(self.shape[g]), float(self.held_yaw[g])
+
+    def same_hold(self, g: int) -> np.ndarray:
+        """bool (G,): the grasps that hold an object as grasp g does (so can place what g picked)."""
+        return (self.shape == self.shape[g]) & (self.held_yaw == self.held_yaw[g])
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {f"grasp_{k}": getattr(self, k) for k in ("placement", "yaw", "q", "pre_q", "pick_blockers", "place_blockers")}
+        return {f"grasp_{k}": getattr(self, k) for k in _FIELDS}
 
     @classmethod
     def from_arrays(cls, d: dict[str, np.ndarray]) -> "GraspSet":
-        return cls(**{k: d[f"grasp_{k}"] for k in ("placement", "yaw", "q", "pre_q", "pick_blockers", "place_blockers")})
+        return cls(**{k: d[f"grasp_{k}"] for k in _FIELDS if f"grasp_{k}" in d})
 
 
 def grasp_frame(point: np.ndarray, yaw: float) -> np.ndarray:
@@ -63,18 +94,21 @@ def grasp_frame(point: np.ndarray, yaw: float) -> np.ndarray:
     return T
 
 
-def held_object(scene: Scene) -> Held:
-    """How a grasped cylinder sits in the tool frame (the same for every side grasp)."""
+def held_object(scene: Scene, shape: int = 0, held_yaw: float = 0.0) -> Held:
+    """How a grasped object of shape `shape` sits in the tool frame, for grasps of that held yaw."""
+    sh = scene.shapes[shape]
     off = scene.spec.robot.grasp_offset
-    dz = scene.cylinder.height / 2.0 - scene.grasp_height
+    dz = sh.resting_offset - scene.grasp_height_of(shape)
     # Tool frame at yaw 0: x = world y, y = world z, z = world x.
     T = np.eye(4)
     T[:3, :3] = grasp_frame(np.zeros(3), 0.0)[:3, :3].T
+    if held_yaw != 0.0:
+        c, s = np.cos(held_yaw), np.sin(held_yaw)
+        T[:3, :3] = T[:3, :3] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     T[:3, 3] = [0.0, dz, off]
-    # The carried object slides on the board it stands on: shrink its collision cylinder by
+    # The carried object slides on the board it stands on: shrink its collision shape by
     # SUPPORT_CLEARANCE at each end so resting contact is not reported as a collision.
-    h = scene.cylinder.height - 2 * SUPPORT_CLEARANCE
-    return Held(Cylinder(scene.cylinder.radius, h), T)
+    return Held(sh.shrunk(SUPPORT_CLEARANCE), T)
 
 
 def home_config(scene: Scene, robot: Robot) -> np.ndarray:
@@ -98,7 +132,7 @@ def _best(candidates: np.ndarray, ref: np.ndarray) -> np.ndarray:
 
 def compute_grasps(scene: Scene, robot: Robot, checker: CollisionChecker,
                    progress: ProgressFn = no_progress) -> GraspSet:
-    """IK every (placement, yaw) side grasp, keep the collision-free ones, and label blockers."""
+    """IK every (placement, shape, side grasp), keep the collision-free ones, and label blockers."""
     spec = scene.spec
     rng = np.random.default_rng(spec.planner.seed)
     lo, hi = sampling_bounds(scene, robot)
@@ -107,68 +141,81 @@ def compute_grasps(scene: Scene, robot: Robot, checker: CollisionChecker,
     res = spec.planner.resolution
     d = spec.planner.pregrasp_distance
     rows = []
-    P = len(scene.placements)
-    total = P * len(spec.planner.grasp_yaws_deg)
-    done = 0
-    for p in scene.placements:
-        point = p.base + np.array([0.0, 0.0, scene.grasp_height])
-        prev = None
-        for yaw_deg in spec.planner.grasp_yaws_deg:
-            done += 1
-            progress("grasps", done, total)
-            yaw = np.deg2rad(yaw_deg)
-            target = grasp_frame(point, yaw)
-            seeds = rng.uniform(lo, hi, (spec.planner.ik_seeds, robot.dof))
-            seeds[0] = home
-            if prev is not None:
-                seeds[1] = prev
-            sol = solve_ik(robot, target, seeds, tool_offset)
-            if len(sol.q) == 0:
+    yaws = np.deg2rad(spec.planner.grasp_yaws_deg)
+    todo = [(p, s, point, yaw) for p in scene.placements for s, sh in enumerate(scene.shapes)
+            for point, yaw in sh.side_grasps(p.pose, yaws, scene.grasp_height_of(s))]
+    prev: np.ndarray | None = None
+    last: tuple[int, int] | None = None
+    for done, (p, s, point, yaw) in enumerate(todo, 1):
+        progress("grasps", done, len(todo))
+        if last != (p.index, s):  # IK seeds from the previous yaw's solution of the same placement and shape
+            prev, last = None, (p.index, s)
+        target = grasp_frame(point, yaw)
+        seeds = rng.uniform(lo, hi, (spec.planner.ik_seeds, robot.dof))
+        seeds[0] = home
+        if prev is not None:
+            seeds[1] = prev
+        sol = solve_ik(robot, target, seeds, tool_offset)
+        if len(sol.q) == 0:
+            continue
+        qs = sol.q[np.all((sol.q >= lo) & (sol.q <= hi), axis=1)]
+        qs = qs[checker.configs_free(qs)] if len(qs) else qs
+        if len(qs) == 0:
+            continue
+        # Prefer solutions near home so the roadmap connects grasps through one family of arm poses.
+        order = np.argsort(np.linalg.norm(qs - home, axis=1))
+        for q in qs[order[:4]]:
+            pre_target = target @ translation([0.0, 0.0, -d])
+            pre = solve_ik(robot, pre_target, np.vstack([q, q + rng.normal(0, 0.05, (3, robot.dof))]), tool_offset)
+            if len(pre.q) == 0:
                 continue
-            qs = sol.q[np.all((sol.q >= lo) & (sol.q <= hi), axis=1)]
-            qs = qs[checker.configs_free(qs)] if len(qs) else qs
-            if len(qs) == 0:
+            pq = _best(pre.q, q)
+            path = interpolate(pq, q, res)
+            if np.max(np.abs(pq - q)) > 0.6 or not checker.configs_free(path).all():
                 continue
-            # Prefer solutions near home so the roadmap connects grasps through one family of arm poses.
-            order = np.argsort(np.linalg.norm(qs - home, axis=1))
-            for q in qs[order[:4]]:
-                pre_target = target @ translation([0.0, 0.0, -d])
-                pre = solve_ik(robot, pre_target, np.vstack([q, q + rng.normal(0, 0.05, (3, robot.dof))]), tool_offset)
-                if len(pre.q) == 0:
-                    continue
-                pq = _best(pre.q, q)
-                path = interpolate(pq, q, res)
-                if np.max(np.abs(pq - q)) > 0.6 or not checker.configs_free(path).all():
-                    continue
-                rows.append((p.index, yaw, q, pq))
-                prev = q
-                break
+            # The fingers must straddle the object itself, not run into it.
+            if not checker.configs_free(path, [scene.placed(p.index, s)], check_self=False, check_static=False).all():
+                continue
+            rows.append((p.index, yaw, q, pq, s, scene.shapes[s].held_yaw(p.yaw, yaw)))
+            prev = q
+            break
     if not rows:
         raise SlrsError(f"scene {scene.name!r}: no placement can be grasped; check the shelf pose and the robot base")
     placement = np.array([r[0] for r in rows])
-    yaws = np.array([r[1] for r in rows])
+    approach = np.array([r[1] for r in rows])
     Q = np.stack([r[2] for r in rows])
     PQ = np.stack([r[3] for r in rows])
-    pick, place = blocker_tables(scene, checker, placement, Q, PQ, progress)
-    return GraspSet(placement, yaws, Q, PQ, pick, place)
+    shape = np.array([r[4] for r in rows], dtype=np.int64)
+    held_yaw = np.array([r[5] for r in rows], dtype=float)
+    pick, place = blocker_tables(scene, checker, placement, Q, PQ, progress, shape, held_yaw)
+    return GraspSet(placement, approach, Q, PQ, pick, place, shape, held_yaw)
 
 
 def blocker_tables(scene: Scene, checker: CollisionChecker, placement: np.ndarray, Q: np.ndarray,
-                   PQ: np.ndarray, progress: ProgressFn = no_progress) -> tuple[np.ndarray, np.ndarray]:
-    """(G, P) tables: does an object at placement p collide with the approach of grasp g?"""
+                   PQ: np.ndarray, progress: ProgressFn = no_progress, shape: np.ndarray | None = None,
+                   held_yaw: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(G, P, S) tables: does an object of shape s at placement p collide with the approach of grasp g?
+
+    Picking: the empty arm's approach. Placing: also the approach carrying grasp g's object.
+    """
     res = scene.planner.resolution
-    centres = scene.object_centres()
-    held = held_object(scene)
-    G, P = len(Q), len(centres)
-    pick = np.zeros((G, P), dtype=bool)
-    place = np.zeros((G, P), dtype=bool)
+    G, P, S = len(Q), len(scene.placements), len(scene.shapes)
+    shape = np.zeros(G, np.int64) if shape is None else shape
+    held_yaw = np.zeros(G) if held_yaw is None else held_yaw
+    helds: dict[tuple[int, float], Held] = {}
+    pick = np.zeros((G, P, S), dtype=bool)
+    place = np.zeros((G, P, S), dtype=bool)
     for g in range(G):
         progress("reachability", g + 1, G)
+        key = (int(shape[g]), float(held_yaw[g]))
+        held = helds.setdefault(key, held_object(scene, *key))
         path = interpolate(PQ[g], Q[g], res)
-        for p in range(P):
-            if p == placement[g]:
-                continue
-            obj = centres[p : p + 1]
-            pick[g, p] = not checker.configs_free(path, obj, check_self=False, check_static=False).all()
-            place[g, p] = pick[g, p] or not checker.configs_free(path, obj, held, check_self=False, check_static=False).all()
+        for s in range(S):
+            for p in range(P):
+                if p == placement[g]:
+                    continue
+                obj = [scene.placed(p, s)]
+                pick[g, p, s] = not checker.configs_free(path, obj, check_self=False, check_static=False).all()
+                place[g, p, s] = pick[g, p, s] or not checker.configs_free(path, obj, held, check_self=False,
+                                                                           check_static=False).all()
     return pick, place

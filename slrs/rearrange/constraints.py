@@ -1,7 +1,9 @@
 """Reachability constraints (Wang et al. 2022): grasp-level dependencies found without motion planning.
 
-Every grasp knows which placements would block it (GraspSet.pick_blockers for
-the empty arm approaching, place_blockers while carrying). Moving object o from
+Every grasp knows which placements would block it, per shape of the object
+standing there (GraspSet.pick_blockers for the empty arm approaching,
+place_blockers while carrying); each object uses the grasps of its own shape,
+and is blocked by the others according to theirs. Moving object o from
 its current placement to its goal needs a pick grasp at the current placement
 and a place grasp at the goal that no other object blocks as they stand. LRS's
 two rules, evaluated on the arrangement itself:
@@ -66,32 +68,45 @@ class Violation:
 
 
 class Reachability:
-    """The constraints of one problem; arrangements are tuples of placement indices per object."""
+    """The constraints of one problem; arrangements are tuples of placement indices per object.
 
-    def __init__(self, grasps: GraspSet, goal: Arrangement) -> None:
+    `shapes[i]` is object i's shape index (GraspSet.shape); all 0 when omitted.
+    """
+
+    def __init__(self, grasps: GraspSet, goal: Arrangement, shapes: tuple[int, ...] | None = None) -> None:
         self.grasps = grasps
         self.goal = tuple(goal)
-        P = grasps.pick_blockers.shape[1]
-        self._of = [grasps.of_placement(p) for p in range(P)]
+        self.shapes = tuple(int(s) for s in shapes) if shapes else (0,) * len(self.goal)
+        _, P, S = grasps.pick_blockers.shape
+        self._of = [[grasps.of_placement(p, s) for s in range(S)] for p in range(P)]
 
-    def free_grasps(self, p: int, occupied: np.ndarray | list[int], carrying: bool = False) -> np.ndarray:
-        """Grasps of placement p not blocked by objects on `occupied` placements (in stored order)."""
-        g = self._of[p]
+    def free_grasps(self, p: int, occupied: np.ndarray | list[int], carrying: bool = False, shape: int = 0,
+                    occupied_shapes: np.ndarray | list[int] | None = None) -> np.ndarray:
+        """Grasps of placement p for an object of `shape`, not blocked by objects on `occupied` placements
+        (of `occupied_shapes`, default 0), in stored order."""
+        g = self._of[p][shape]
         table = self.grasps.place_blockers if carrying else self.grasps.pick_blockers
         occ = np.asarray(list(occupied), dtype=int)
         if len(occ) == 0 or len(g) == 0:
             return g
-        return g[~table[np.ix_(g, occ)].any(axis=1)]
+        occ_s = np.zeros(len(occ), int) if occupied_shapes is None else np.asarray(list(occupied_shapes), dtype=int)
+        return g[~table[g[:, None], occ[None, :], occ_s[None, :]].any(axis=1)]
+
+    def object_grasps(self, o: int, p: int, arr: Arrangement, carrying: bool = False) -> np.ndarray:
+        """Grasps of object o (its shape) at placement p not blocked by the other objects as they stand in arr."""
+        others = [j for j in range(len(arr)) if j != o]
+        return self.free_grasps(p, [arr[j] for j in others], carrying, self.shapes[o],
+                                [self.shapes[j] for j in others])
 
     def _blocked(self, o: int, p: int, arr: Arrangement, carrying: bool, only: list[int] | None = None) -> tuple[int, ...] | None:
         """Objects blocking every grasp of o at p (None if some grasp is free)."""
         others = [j for j in range(len(arr)) if j != o and (only is None or j in only)]
         occ = [arr[j] for j in others]
-        if len(self.free_grasps(p, occ, carrying)):
+        if len(self.free_grasps(p, occ, carrying, self.shapes[o], [self.shapes[j] for j in others])):
             return None
         table = self.grasps.place_blockers if carrying else self.grasps.pick_blockers
-        g = self._of[p]
-        return tuple(j for j in others if len(g) and table[g, arr[j]].any())
+        g = self._of[p][self.shapes[o]]
+        return tuple(j for j in others if len(g) and table[g, arr[j], self.shapes[j]].any())
 
     def violates(self, o: int, arr: Arrangement) -> Violation | None:
         """Is moving object o from arr[o] to its goal pruned? The reason, or None if it may be tried."""
@@ -128,4 +143,4 @@ class Reachability:
         others = [arr[j] for j in range(len(arr)) if j != o]
         if to in others:
             return False
-        return bool(len(self.free_grasps(arr[o], others)) and len(self.free_grasps(to, others, carrying=True)))
+        return bool(len(self.object_grasps(o, arr[o], arr)) and len(self.object_grasps(o, to, arr, carrying=True)))

@@ -4,7 +4,7 @@ An action moves object o from placement a to placement b in three motions:
 
 - transit: the empty arm from its current roadmap node to a free pick grasp's
   pre-grasp, then straight in to the grasp;
-- transfer: carrying o (ws.held) back to the pre-grasp, across the roadmap to a
+- transfer: carrying o (held as its pick grasp holds it) back to the pre-grasp, across the roadmap to a
   free place grasp's pre-grasp at b, and in to that grasp;
 - retreat: the empty arm back out to the place pre-grasp, where it waits.
 
@@ -17,8 +17,11 @@ prove valid). All exact edge checks of one solver go through one `EdgeValidator`
 which counts them.
 
 The empty arm's roadmap edges are known free of the shelf and of itself, so
-only the movable objects are checked; with a cylinder in the gripper the edge is
+only the movable objects are checked; with an object in the gripper the edge is
 checked against everything, because the roadmap never saw the held object.
+Every object is checked with its own shape at its placed pose; the carried one
+is held as its pick grasp holds it (`Workspace.held_of`), and only place grasps
+that hold it the same way can put it down.
 """
 
 from __future__ import annotations
@@ -32,10 +35,12 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from slrs.core.errors import SlrsError
+from slrs.geometry.shapes import Placed
 from slrs.rearrange.constraints import Arrangement, Reachability
 from slrs.rearrange.problem import Problem
 from slrs.roadmap.lazy import EdgeMarks, EdgeValidator, lazy_shortest_path
 from slrs.roadmap.workspace import Workspace
+from slrs.validity.collision import Held
 from slrs.validity.interpolation import interpolate
 
 if TYPE_CHECKING:
@@ -91,22 +96,35 @@ def dense_path(nodes_q: np.ndarray, resolution: float) -> np.ndarray:
     return np.vstack(parts + [nodes_q[-1:]])
 
 
-def obstacle_centres(ws: Workspace, arr: Arrangement, skip: int | None = None) -> np.ndarray:
-    """(M, 3) centres of the objects standing in arrangement `arr`, except object `skip`."""
-    C = ws.scene.object_centres()
-    idx = [p for j, p in enumerate(arr) if j != skip]
-    return C[idx] if idx else np.zeros((0, 3))
+def placed_objects(ws: Workspace, names: tuple[str, ...] | list[str], shapes: tuple[int, ...] | list[int] | None,
+                   arr: Arrangement, skip: int | None = None) -> list[Placed]:
+    """Objects `names` (of scene shapes `shapes`, default Scene.shapes_for) standing in arrangement `arr`,
+    except object `skip`: each its shape at its placed pose."""
+    scene = ws.scene
+    shapes = scene.shapes_for(list(names)) if shapes is None else shapes
+    return [Placed(scene.shapes[s], scene.object_pose(p, s), n)
+            for j, (n, s, p) in enumerate(zip(names, shapes, arr)) if j != skip]
+
+
+def obstacles(ws: Workspace, problem: Problem | None, arr: Arrangement, skip: int | None = None) -> list[Placed]:
+    """The objects of `problem` standing in arrangement `arr`, except object `skip` (without a problem: the
+    scene's first shape for all)."""
+    if problem is None:
+        return placed_objects(ws, [""] * len(arr), [0] * len(arr), arr, skip)
+    return placed_objects(ws, problem.names, problem.shapes, arr, skip)
 
 
 class PathFinder(Protocol):
     """A roadmap path from node a to node b that is collision-free among `arr` (minus `skip`).
 
+    held: False for the empty arm, or how the arm holds the carried object (True: ws.held).
     `searches` counts the roadmap searches it has run; exact checks are counted by its validator.
     """
 
     searches: int
 
-    def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool, deadline: float) -> list[int] | None:
+    def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool | Held,
+             deadline: float) -> list[int] | None:
         ...
 
 
@@ -120,17 +138,20 @@ def _deadline_check(deadline: float) -> Callable[[], None]:
 class LazyRoadmap:
     """LRS's lazy search: shortest roadmap path, exact-check it, remove failed edges, repeat."""
 
-    def __init__(self, ws: Workspace, validator: EdgeValidator, max_searches: int = 60) -> None:
+    def __init__(self, ws: Workspace, validator: EdgeValidator, max_searches: int = 60,
+                 problem: Problem | None = None) -> None:
         self.ws = ws
+        self.problem = problem
         self.validator = validator
         self.max_searches = max_searches
         self.searches = 0
         self._lengths = ws.roadmap.lengths
 
-    def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool, deadline: float) -> list[int] | None:
+    def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool | Held,
+             deadline: float) -> list[int] | None:
         if a == b:
             return [a]
-        objects = obstacle_centres(self.ws, arr, skip)
+        objects = obstacles(self.ws, self.problem, arr, skip)
         marks = EdgeMarks.fresh(self._lengths)  # per query: the objects differ from one query to the next
         res = lazy_shortest_path(self.ws.roadmap, a, b, weights=lambda: marks.weights, known_free=lambda: marks.known,
                                  check=lambda edges: self.validator.edges_free(edges, objects, held),
@@ -150,21 +171,22 @@ class SpitePaths:
         self.validator = validator
         self.searches = 0
 
-    def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool, deadline: float) -> list[int] | None:
+    def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool | Held,
+             deadline: float) -> list[int] | None:
         _deadline_check(deadline)()
         if a == b:
             return [a]
-        arrange_spite(self.ws, self.spite, self.problem.names, arr, skip)
+        arrange_spite(self.ws, self.spite, self.problem.names, arr, skip, self.problem.shapes)
         res = self.spite.validate_path(a, b, self.validator, held=held)
         self.searches += res.searches
         return res.nodes
 
 
 def arrange_spite(ws: Workspace, spite: Spite, names: tuple[str, ...] | list[str], arr: Arrangement,
-                  skip: int | None = None) -> None:
-    """Put SPITE's objects (named `names`) where `arr` has them, leaving out object `skip` (a carried one)."""
-    C = ws.scene.object_centres()
-    spite.set_arrangement({n: C[p] for j, (n, p) in enumerate(zip(names, arr)) if j != skip})
+                  skip: int | None = None, shapes: tuple[int, ...] | list[int] | None = None) -> None:
+    """Put SPITE's objects (named `names`, of scene shapes `shapes`, default Scene.shapes_for) where `arr`
+    has them, leaving out object `skip` (a carried one)."""
+    spite.set_arrangement({o.name: o for o in placed_objects(ws, names, shapes, arr, skip)})
 
 
 class MotionStage(StrEnum):
@@ -204,8 +226,9 @@ class MotionLayer:
         Q = self.ws.roadmap.nodes[nodes]
         return Motion(kind, list(nodes), dense_path(Q, self.ws.roadmap.resolution), held)
 
-    def _edge_ok(self, u: int, v: int, arr: Arrangement, skip: int | None, held: bool) -> bool:
-        return bool(self.validator.pairs_free(np.array([[u, v]]), obstacle_centres(self.ws, arr, skip), held)[0])
+    def _edge_ok(self, u: int, v: int, arr: Arrangement, skip: int | None, held: bool | Held) -> bool:
+        objects = obstacles(self.ws, self.problem, arr, skip)
+        return bool(self.validator.pairs_free(np.array([[u, v]]), objects, held)[0])
 
     def transit(self, robot: int, arr: Arrangement, g: int, deadline: float) -> list[int] | None:
         """Empty arm: robot node -> pre-grasp of g -> grasp of g, among all objects in arr."""
@@ -217,14 +240,15 @@ class MotionLayer:
         return path + [gr]
 
     def transfer(self, o: int, arr: Arrangement, g: int, g2: int, deadline: float) -> list[int] | None:
-        """Carrying o: grasp g -> its pre-grasp -> pre-grasp of g2 -> grasp g2, among the other objects."""
+        """Carrying o as grasp g holds it: grasp g -> its pre-grasp -> pre-grasp of g2 -> grasp g2, among the others."""
         rm = self.ws.roadmap
         gr, pre = int(rm.grasp_node[g]), int(rm.pregrasp_node[g])
         pre2, gr2 = int(rm.pregrasp_node[g2]), int(rm.grasp_node[g2])
-        if not self._edge_ok(gr, pre, arr, o, True):
+        held = self.ws.held_of(g)
+        if not self._edge_ok(gr, pre, arr, o, held):
             return None
-        path = self.finder.find(pre, pre2, arr, o, True, deadline)
-        if path is None or not self._edge_ok(pre2, gr2, arr, o, True):
+        path = self.finder.find(pre, pre2, arr, o, held, deadline)
+        if path is None or not self._edge_ok(pre2, gr2, arr, o, held):
             return None
         return [gr] + path + [gr2]
 
@@ -244,9 +268,8 @@ class MotionLayer:
 
     def _move(self, arr: Arrangement, robot: int, o: int, to: int, deadline: float,
               prefer: tuple[int, int] | None) -> ActionMotions | MotionFailure:
-        others = [p for j, p in enumerate(arr) if j != o]
-        picks = _preferred(self.reach.free_grasps(arr[o], others), None if prefer is None else prefer[0])
-        places = _preferred(self.reach.free_grasps(to, others, carrying=True), None if prefer is None else prefer[1])
+        picks = _preferred(self.reach.object_grasps(o, arr[o], arr), None if prefer is None else prefer[0])
+        places = _preferred(self.reach.object_grasps(o, to, arr, carrying=True), None if prefer is None else prefer[1])
         name = self.problem.names[o]
         if len(picks) == 0:
             return MotionFailure(MotionStage.NO_PICK_GRASP, f"no free pick grasp for {name}")
@@ -259,7 +282,10 @@ class MotionLayer:
             if t_nodes is None:
                 continue
             transit_ok = True
+            same = self.ws.grasps.same_hold(int(g))
             for g2 in places:
+                if not same[g2]:
+                    continue  # this place grasp would hold the object another way
                 c_nodes = self.transfer(o, arr, int(g), int(g2), deadline)
                 if c_nodes is None:
                     continue
@@ -300,6 +326,9 @@ def verify_actions(ws: Workspace, problem: Problem, actions: list[ActionMotions]
             errors.append(f"{where}: starts from placement {act.from_p} but the object stands on {arr[act.obj]}")
         if g.placement[act.pick_grasp] != act.from_p or g.placement[act.place_grasp] != act.to_p:
             errors.append(f"{where}: grasps do not belong to its placements")
+        if (g.shape[act.pick_grasp] != problem.shapes[act.obj]
+                or g.held_key(act.pick_grasp) != g.held_key(act.place_grasp)):
+            errors.append(f"{where}: its grasps are not both grasps of its shape holding it the same way")
         if act.to_p in [p for j, p in enumerate(arr) if j != act.obj]:
             errors.append(f"{where}: placement {act.to_p} is occupied")
         ends = {TRANSIT: g.q[act.pick_grasp], TRANSFER: g.q[act.place_grasp], RETREAT: g.pre_q[act.place_grasp]}
@@ -312,8 +341,8 @@ def verify_actions(ws: Workspace, problem: Problem, actions: list[ActionMotions]
             if np.max(np.abs(P[-1] - ends[m.kind])) > 1e-9:
                 errors.append(f"{where}: {m.kind} does not end at its grasp configuration")
             carrying = m.kind == TRANSFER
-            objects = obstacle_centres(ws, tuple(arr), act.obj if carrying else None)
-            free = ws.checker.configs_free(P, objects, ws.held if carrying else None)
+            objects = obstacles(ws, problem, tuple(arr), act.obj if carrying else None)
+            free = ws.checker.configs_free(P, objects, ws.held_of(act.pick_grasp) if carrying else None)
             if not free.all():
                 errors.append(f"{where}: {m.kind} collides at waypoint {int(np.argmin(free))} of {len(P)}")
             q_prev = P[-1]

@@ -1,11 +1,17 @@
 """Plan files: a solved rearrangement as one self-contained JSON document, and `slrs plan`.
 
 The file holds everything another tool needs to replay and check the plan
-without slrs' scene or roadmap: the static boxes, the objects, the robot (URDF,
-base pose, joint order), and every action's motions as dense joint paths with
-the carried object's pose in the gripper frame. `check_plan` replays a loaded
-file from its own contents only (robot from the URDF, boxes and cylinders from
-the file) and reports every collision or inconsistency it finds.
+without slrs' scene or roadmap: the static obstacles, the objects with their
+shapes and placed poses, the robot (URDF, base pose, joint order), and every
+action's motions as dense joint paths with the carried object's pose in the
+gripper frame and its shape as collision-checked. `check_plan` replays a loaded
+file from its own contents only (robot from the URDF, shapes and poses from the
+file) and reports every collision or inconsistency it finds.
+
+Version 2 (written now) gives every object a `shape` and full poses, puts
+statics that are not boxes in `static_obstacles`, and gives each carrying motion
+its `held_shape`. Version 1 files (identical upright cylinders, one top-level
+`held` cylinder) still load and replay.
 """
 
 from __future__ import annotations
@@ -13,20 +19,21 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from slrs.core.errors import SlrsError
 from slrs.rearrange.events import Failed, Plan, Solved, Stats
 from slrs.roadmap.workspace import Workspace
 
 FORMAT = "slrs-plan"
-VERSION = 1
+VERSION = 2
 
 Matrix4 = Annotated[list[Annotated[list[float], Field(min_length=4, max_length=4)]], Field(min_length=4, max_length=4)]
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+ShapeDict = dict[str, Any]  # {"type": ..., parameters}: see slrs.geometry.shapes
 
 
 class PlanFileError(SlrsError):
@@ -51,10 +58,17 @@ class BoxEntry(_Strict):
     pose: Matrix4
 
 
+class ObstacleEntry(_Strict):
+    name: str
+    shape: ShapeDict
+    pose: Matrix4
+
+
 class ObjectEntry(_Strict):
     name: str
-    radius: float = Field(gt=0)
-    height: float = Field(gt=0)
+    shape: ShapeDict | None = None  # version 2
+    radius: float | None = Field(default=None, gt=0)  # version 1 (and version 2 cylinders, for old readers)
+    height: float | None = Field(default=None, gt=0)
     start: str
     goal: str
     start_pose: Matrix4
@@ -70,6 +84,7 @@ class MotionEntry(_Strict):
     kind: Literal["transit", "transfer", "retreat"]
     held: str | None
     tool_T_object: Matrix4 | None
+    held_shape: ShapeDict | None = None  # version 2: the carried shape as collision-checked
     path: list[list[float]] = Field(min_length=1)
 
 
@@ -86,17 +101,36 @@ class ActionEntry(_Strict):
 
 class PlanFile(_Strict):
     format: Literal["slrs-plan"]
-    version: Literal[1]
+    version: Literal[1, 2]
     scene: str
     algorithm: str
     units: dict[str, str]
     resolution: float = Field(gt=0)
     robot: RobotEntry
     static_boxes: list[BoxEntry]
+    static_obstacles: list[ObstacleEntry] = []
     objects: list[ObjectEntry]
-    held: HeldEntry
+    held: HeldEntry | None = None  # version 1
     actions: list[ActionEntry]
     stats: dict
+
+    @model_validator(mode="after")
+    def _versioned(self) -> "PlanFile":
+        if self.version == 1:
+            if self.held is None:
+                raise ValueError("version 1 needs 'held' (radius, height)")
+            for o in self.objects:
+                if o.radius is None or o.height is None:
+                    raise ValueError(f"version 1: object {o.name!r} needs radius and height")
+        else:
+            for o in self.objects:
+                if o.shape is None:
+                    raise ValueError(f"object {o.name!r} has no shape")
+            for a in self.actions:
+                for m in a.motions:
+                    if m.held is not None and m.held_shape is None:
+                        raise ValueError(f"action {a.object!r}: the {m.kind} carries {m.held!r} without held_shape")
+        return self
 
 
 def _pose(centre: np.ndarray) -> list[list[float]]:
@@ -106,18 +140,36 @@ def _pose(centre: np.ndarray) -> list[list[float]]:
 
 
 def plan_to_dict(ws: Workspace, plan: Plan, stats: Stats) -> dict:
-    """The plan file's JSON object."""
+    """The plan file's JSON object (version 2)."""
+    from slrs.geometry.shapes import Box, Cylinder
+
     problem, scene = plan.problem, ws.scene
-    C = scene.object_centres()
     pname = [p.name for p in scene.placements]
     gripper = [n for n, ex in zip(ws.checker.body_names, ws.checker.held_excluded) if ex]
+
+    def pose(i: int, p: int) -> list[list[float]]:
+        return scene.object_pose(p, problem.shapes[i]).tolist()
+
     actions = []
     for act in plan.actions:
+        held = ws.held_of(act.pick_grasp)
         motions = [{"kind": m.kind, "held": m.held,
-                    "tool_T_object": ws.held.tool_T_object.tolist() if m.held else None,
+                    "tool_T_object": held.tool_T_object.tolist() if m.held else None,
+                    "held_shape": held.shape.to_dict() if m.held else None,
                     "path": m.path.tolist()} for m in act.motions]
         actions.append({"object": problem.names[act.obj], "from": pname[act.from_p], "to": pname[act.to_p],
-                        "from_pose": _pose(C[act.from_p]), "to_pose": _pose(C[act.to_p]), "motions": motions})
+                        "from_pose": pose(act.obj, act.from_p), "to_pose": pose(act.obj, act.to_p),
+                        "motions": motions})
+    objects = []
+    for i, (n, s, g) in enumerate(zip(problem.names, problem.start, problem.goal)):
+        shape = scene.shapes[problem.shapes[i]]
+        o: dict[str, Any] = {"name": n, "shape": shape.to_dict()}
+        if isinstance(shape, Cylinder):
+            o.update(radius=shape.radius, height=shape.height)
+        o.update(start=pname[s], goal=pname[g], start_pose=pose(i, s), goal_pose=pose(i, g))
+        objects.append(o)
+    boxes = [b for b in scene.statics if isinstance(b.shape, Box)]
+    others = [b for b in scene.statics if not isinstance(b.shape, Box)]
     return {
         "format": FORMAT, "version": VERSION, "scene": scene.name, "algorithm": plan.algorithm,
         "units": {"length": "m", "angle": "rad"},
@@ -125,12 +177,10 @@ def plan_to_dict(ws: Workspace, plan: Plan, stats: Stats) -> dict:
         "robot": {"urdf": str(ws.robot.urdf_path), "base_pose": scene.base_pose.tolist(),
                   "joint_names": list(ws.robot.joint_names), "tool_link": scene.spec.robot.tool_link,
                   "gripper_links": gripper},
-        "static_boxes": [{"name": b.name, "size": np.asarray(b.size).tolist(), "pose": b.pose.tolist()}
-                         for b in scene.shelf_boxes],
-        "objects": [{"name": n, "radius": scene.cylinder.radius, "height": scene.cylinder.height,
-                     "start": pname[s], "goal": pname[g], "start_pose": _pose(C[s]), "goal_pose": _pose(C[g])}
-                    for n, s, g in zip(problem.names, problem.start, problem.goal)],
-        "held": {"radius": ws.held.cylinder.radius, "height": ws.held.cylinder.height},
+        "static_boxes": [{"name": b.name, "size": list(b.shape.size), "pose": b.shape.geometry_pose(b.pose).tolist()}
+                         for b in boxes],
+        "static_obstacles": [{"name": b.name, "shape": b.shape.to_dict(), "pose": b.pose.tolist()} for b in others],
+        "objects": objects,
         "actions": actions,
         "stats": stats.to_dict(),
     }
@@ -148,13 +198,44 @@ def save_plan(path: str | Path, ws: Workspace, plan: Plan, stats: Stats) -> Path
 
 
 def parse_plan(data: dict, where: str = "<plan>") -> PlanFile:
-    """Validate a plan file's JSON object."""
+    """Validate a plan file's JSON object (shapes included)."""
     try:
-        return PlanFile.model_validate(data)
+        plan = PlanFile.model_validate(data)
     except ValidationError as e:
         err = e.errors()[0]
         loc = ".".join(str(x) for x in err["loc"]) or "(top level)"
         raise PlanFileError(f"{where}: field {loc}: {err['msg']} ({len(e.errors())} problem(s))") from None
+    _shapes(plan, where)
+    return plan
+
+
+def _shapes(plan: PlanFile, where: str):
+    """Statics, object shapes and held shapes of a validated plan, built (and so checked) once."""
+    from slrs.geometry.shapes import Box, Cylinder, Placed, ShapeError, shape_from_dict
+
+    try:
+        statics = [Placed(Box(tuple(b.size)), np.array(b.pose), b.name) for b in plan.static_boxes]
+        statics += [Placed(shape_from_dict(b.shape, where, f"static_obstacles.{i}.shape"), np.array(b.pose), b.name)
+                    for i, b in enumerate(plan.static_obstacles)]
+        objects = {}
+        for i, o in enumerate(plan.objects):
+            if plan.version == 1:
+                objects[o.name] = Cylinder(float(o.radius), float(o.height))
+            else:
+                objects[o.name] = shape_from_dict(o.shape, where, f"objects.{i}.shape", movable=True)
+        held = {}
+        for k, a in enumerate(plan.actions):
+            for j, m in enumerate(a.motions):
+                if m.held is None:
+                    continue
+                if plan.version == 1:
+                    held[(k, j)] = Cylinder(plan.held.radius, plan.held.height)
+                else:
+                    held[(k, j)] = shape_from_dict(m.held_shape, where, f"actions.{k}.motions.{j}.held_shape",
+                                                   movable=True)
+    except ShapeError as e:
+        raise PlanFileError(str(e)) from None
+    return statics, objects, held
 
 
 def load_plan(path: str | Path) -> PlanFile:
@@ -169,14 +250,35 @@ def load_plan(path: str | Path) -> PlanFile:
     return parse_plan(data, str(path))
 
 
+def _same_place(shape, a: np.ndarray, b: np.ndarray, tol: float) -> float | None:
+    """None if `shape` at poses a and b fills the same space (up to its symmetry about its axis), else the offset (m).
+
+    tol bounds the distance (m) and, in radians, the tilt and turn.
+    """
+    from slrs.geometry.shapes import pose_yaw
+
+    d = float(np.linalg.norm(a[:3, 3] - b[:3, 3]))
+    if d > tol:
+        return d
+    if float(a[:3, 2] @ b[:3, 2]) < np.cos(tol):
+        return tol  # tilted against each other
+    period = shape.symmetry
+    if period > 0:
+        r = (pose_yaw(a) - pose_yaw(b)) % period
+        if min(r, period - r) > tol:
+            return tol  # turned against each other
+    return None
+
+
 def check_plan(plan: PlanFile, tolerance: float = 1e-6) -> list[str]:
     """Replay a plan file from its own contents; a list of problems (empty: collision-free and consistent).
 
-    Checks every waypoint against the boxes, the arm itself and the objects standing at that
-    step (the carried one in the gripper), that waypoints are at most `resolution` apart and
-    continuous, and that each transfer picks the object where it stands and puts it at `to`.
+    Checks every waypoint against the static obstacles, the arm itself and the objects standing
+    at that step (each with its own shape; the carried one in the gripper), that waypoints are at
+    most `resolution` apart and continuous, and that each transfer picks the object where it
+    stands and puts it at `to`.
     """
-    from slrs.geometry.shapes import Box, Cylinder
+    from slrs.geometry.shapes import Placed
     from slrs.model.robot import RobotError, load_robot
     from slrs.validity.collision import CollisionChecker, Held
 
@@ -189,12 +291,10 @@ def check_plan(plan: PlanFile, tolerance: float = 1e-6) -> list[str]:
         return [f"robot: joint names {r.joint_names} do not match the URDF's {list(robot.joint_names)}"]
     if not plan.objects:
         return ["the plan has no objects"]
-    boxes = [Box(b.name, np.array(b.size), np.array(b.pose)) for b in plan.static_boxes]
-    cyl = Cylinder(plan.objects[0].radius, plan.objects[0].height)
-    checker = CollisionChecker(robot, boxes, cyl, r.gripper_links)
-    held_cyl = Cylinder(plan.held.radius, plan.held.height)
-    where = {o.name: np.array(o.start_pose)[:3, 3] for o in plan.objects}
-    goal = {o.name: np.array(o.goal_pose)[:3, 3] for o in plan.objects}
+    statics, shapes, held_shapes = _shapes(plan, "<plan>")
+    checker = CollisionChecker(robot, statics, shapes[plan.objects[0].name], r.gripper_links)
+    where = {o.name: np.array(o.start_pose) for o in plan.objects}
+    goal = {o.name: np.array(o.goal_pose) for o in plan.objects}
     errors: list[str] = []
     prev = None
     for k, act in enumerate(plan.actions):
@@ -202,9 +302,10 @@ def check_plan(plan: PlanFile, tolerance: float = 1e-6) -> list[str]:
         if act.object not in where:
             errors.append(f"{tag}: unknown object")
             continue
-        if np.linalg.norm(where[act.object] - np.array(act.from_pose)[:3, 3]) > 1e-6:
+        shape = shapes[act.object]
+        if _same_place(shape, where[act.object], np.array(act.from_pose), 1e-6) is not None:
             errors.append(f"{tag}: the object is not standing at from_pose")
-        for m in act.motions:
+        for j, m in enumerate(act.motions):
             P = np.array(m.path, dtype=float)
             if P.ndim != 2 or P.shape[1] != robot.dof:
                 errors.append(f"{tag}: {m.kind} path is not a list of {robot.dof}-joint configurations")
@@ -214,26 +315,26 @@ def check_plan(plan: PlanFile, tolerance: float = 1e-6) -> list[str]:
             if len(P) > 1 and np.max(np.abs(np.diff(P, axis=0))) > plan.resolution + tolerance:
                 errors.append(f"{tag}: {m.kind} has waypoints more than {plan.resolution} rad apart")
             held = None
-            others = [c for n, c in where.items() if n != (m.held or "")]
+            others = [Placed(shapes[n], T, n) for n, T in where.items() if n != (m.held or "")]
             if m.held is not None:
                 if m.held != act.object or m.tool_T_object is None:
                     errors.append(f"{tag}: {m.kind} carries {m.held!r} without its pose in the gripper")
                     continue
-                held = Held(held_cyl, np.array(m.tool_T_object))
-                for i, expect in ((0, where[act.object]), (-1, np.array(act.to_pose)[:3, 3])):
-                    at = (robot.tool_pose(P[i][None])[0] @ held.tool_T_object)[:3, 3]
-                    if np.linalg.norm(at - expect) > 1e-3:
-                        errors.append(f"{tag}: the carried object is {np.linalg.norm(at - expect):.4f} m away from "
+                held = Held(held_shapes[(k, j)], np.array(m.tool_T_object))
+                for i, expect in ((0, where[act.object]), (-1, np.array(act.to_pose))):
+                    at = robot.tool_pose(P[i][None])[0] @ held.tool_T_object
+                    off = _same_place(shape, at, expect, 1e-3)
+                    if off is not None:
+                        errors.append(f"{tag}: the carried object is {off:.4f} m away from (or turned against) "
                                       f"{'its placement' if i == 0 else 'to_pose'} at the {'start' if i == 0 else 'end'}")
-            objects = np.array(others).reshape(-1, 3)
-            free = checker.configs_free(P, objects, held)
+            free = checker.configs_free(P, others, held)
             if not free.all():
                 errors.append(f"{tag}: {m.kind} collides at waypoint {int(np.argmin(free))} of {len(P)}")
             prev = P[-1]
             if m.held is not None:
-                where[act.object] = np.array(act.to_pose)[:3, 3]
-    for n, c in where.items():
-        if np.linalg.norm(c - goal[n]) > 1e-6:
+                where[act.object] = np.array(act.to_pose)
+    for n, T in where.items():
+        if _same_place(shapes[n], T, goal[n], 1e-6) is not None:
             errors.append(f"object {n} does not end at its goal")
     return errors
 

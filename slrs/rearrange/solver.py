@@ -123,14 +123,14 @@ class Solver:
         self.ws, self.problem = ws, problem
         self.budget_s, self.seed, self.max_perturbations = float(budget_s), int(seed), int(max_perturbations)
         self.weigh_pairs = MAX_PAIRS  # sLRS: (pick, place) grasp pairs whose transfer paths SPITE estimates per action
-        self.reach = Reachability(ws.grasps, problem.goal)
+        self.reach = Reachability(ws.grasps, problem.goal, problem.shapes)
         self.validator = EdgeValidator(ws)  # counts every exact edge check of this query
         self.spite = spite if self.algorithm == Algorithm.SLRS else None
         finder: PathFinder
         if self.spite is not None:
             finder = SpitePaths(ws, problem, self.spite, self.validator)
         else:
-            finder = LazyRoadmap(ws, self.validator)
+            finder = LazyRoadmap(ws, self.validator, problem=problem)
         self.motion = MotionLayer(ws, problem, self.reach, finder, self.validator)
         self._stats = Stats(self.algorithm)  # the search's own counts; the rest is read from its parts
         self._final: Stats | None = None
@@ -290,7 +290,7 @@ class Solver:
         if self.spite is None:
             return 1.0, None, None, None
         est = transfer_estimate(self.ws, self.spite, self.problem.names, n.arr, o, self.problem.goal[o],
-                                self.reach, self.weigh_pairs)
+                                self.reach, self.weigh_pairs, self.problem.shapes)
         return est.weight, est.likelihood, est.nodes, est.grasps
 
     # -- motion validation -----------------------------------------------------------------

@@ -3,7 +3,8 @@
 For moving object o from its placement to placement `to`, SPITE holds the other
 objects (o is in the gripper), and the cheapest roadmap path between a free pick
 grasp's pre-grasp and a free place grasp's pre-grasp is estimated for the first
-few grasp pairs (earliest grasps first). The best one, by its share of VALID
+few grasp pairs (earliest grasps first; only pairs that hold o the same way, with
+o held as the pick grasp holds it). The best one, by its share of VALID
 edges, is the transfer path; the action weighs 1 / that share. The solver weighs
 actions with it and the workbench highlights the same path.
 """
@@ -45,22 +46,26 @@ def grasp_pairs(n: int, m: int, limit: int) -> list[tuple[int, int]]:
 
 def transfer_estimate(ws: Workspace, spite: Spite, names: tuple[str, ...] | list[str], arr: Arrangement,
                       o: int, to: int, reach: Reachability | None = None,
-                      max_pairs: int = MAX_PAIRS) -> TransferEstimate:
+                      max_pairs: int = MAX_PAIRS, shapes: tuple[int, ...] | list[int] | None = None) -> TransferEstimate:
     """The transfer path for moving object o (of objects `names` standing on `arr`) to placement `to`.
 
+    `shapes` are the objects' scene shapes (default: those of `reach`, else Scene.shapes_for(names)).
     Side effect: SPITE's objects become `arr` without o (as while carrying o); a caller that
     shows its own arrangement in SPITE sets it back afterwards (Spite.set_arrangement is incremental).
     """
-    reach = reach if reach is not None else Reachability(ws.grasps, arr)  # free_grasps ignores the goal
-    others = [p for j, p in enumerate(arr) if j != o]
-    picks = reach.free_grasps(arr[o], others)
-    places = reach.free_grasps(to, others, carrying=True)
-    arrange_spite(ws, spite, names, arr, o)
-    rm = ws.roadmap
+    if shapes is None:
+        shapes = reach.shapes if reach is not None else tuple(ws.scene.shapes_for(list(names)))
+    reach = reach if reach is not None else Reachability(ws.grasps, arr, shapes)  # the goal is not used here
+    picks = reach.object_grasps(o, arr[o], arr)
+    places = reach.object_grasps(o, to, arr, carrying=True)
+    arrange_spite(ws, spite, names, arr, o, shapes)
+    rm, grasps = ws.roadmap, ws.grasps
     best = TransferEstimate(0.0, None, None, None)
-    for i, j in grasp_pairs(len(picks), len(places), max_pairs):
+    pairs = [(i, j) for i, j in grasp_pairs(len(picks), len(places), len(picks) * len(places))
+             if grasps.held_key(int(picks[i])) == grasps.held_key(int(places[j]))][:max_pairs]
+    for i, j in pairs:
         g, g2 = int(picks[i]), int(places[j])
-        est = spite.best_path(int(rm.pregrasp_node[g]), int(rm.pregrasp_node[g2]), held=True)
+        est = spite.best_path(int(rm.pregrasp_node[g]), int(rm.pregrasp_node[g2]), held=ws.held_of(g))
         if est is not None and est.likelihood > best.likelihood:
             best = TransferEstimate(float(est.likelihood), tuple(int(x) for x in est.nodes),
                                     tuple(int(e) for e in est.edges), (g, g2))

@@ -25,6 +25,7 @@ import numpy as np
 
 from slrs.roadmap.graph import Roadmap
 from slrs.roadmap.workspace import Workspace
+from slrs.validity.collision import Held, Objects, held_or_none
 
 
 @dataclass
@@ -99,16 +100,17 @@ class EdgeMarks:
 class EdgeValidator:
     """Exact checks of roadmap edges against movable objects, counting every edge checked.
 
-    With `held` the carried object (ws.held) is checked against everything, because the
-    roadmap was validated without it; without, only the objects are checked, because
-    roadmap edges are already known free of the shelf and of the arm itself.
+    With `held` (True: ws.held, or how the arm holds the carried object) the carried object is
+    checked against everything, because the roadmap was validated without it; without, only the
+    objects are checked, because roadmap edges are already known free of the shelf and of the
+    arm itself. Objects are placed shapes (or centres of the scene's first shape).
     """
 
     def __init__(self, ws: Workspace) -> None:
         self.ws = ws
         self.checks = 0  # edges checked so far
 
-    def pairs_free(self, pairs: np.ndarray, objects: np.ndarray, held: bool) -> np.ndarray:
+    def pairs_free(self, pairs: np.ndarray, objects: Objects, held: bool | Held) -> np.ndarray:
         """bool (K,) for straight edges between roadmap node pairs (K, 2)."""
         pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
         if len(pairs) == 0:
@@ -116,9 +118,10 @@ class EdgeValidator:
         self.checks += len(pairs)
         rm = self.ws.roadmap
         Q = rm.nodes
+        h = held_or_none(held, self.ws.held)
         return self.ws.checker.edges_free(Q[pairs[:, 0]], Q[pairs[:, 1]], rm.resolution, objects,
-                                          self.ws.held if held else None, check_self=held, check_static=held)
+                                          h, check_self=h is not None, check_static=h is not None)
 
-    def edges_free(self, edges: np.ndarray, objects: np.ndarray, held: bool) -> np.ndarray:
+    def edges_free(self, edges: np.ndarray, objects: Objects, held: bool | Held) -> np.ndarray:
         """bool (K,) for roadmap edge rows (K,)."""
         return self.pairs_free(self.ws.roadmap.edges[np.asarray(edges, dtype=int)], objects, held)

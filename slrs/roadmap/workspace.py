@@ -8,7 +8,7 @@ robot's files and the library version, so any change rebuilds.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -24,8 +24,10 @@ from slrs.roadmap.prm import build_roadmap
 from slrs.validity.collision import CollisionChecker, Held
 
 # The modules whose code decides what the cached grasps and roadmap contain.
-BUILD_MODULES = ("slrs.geometry.transforms", "slrs.geometry.obb", "slrs.geometry.shapes", "slrs.model.robot",
-                 "slrs.model.scene", "slrs.validity.interpolation", "slrs.validity.collision", "slrs.grasping.ik",
+BUILD_MODULES = ("slrs.geometry.transforms", "slrs.geometry.obb", "slrs.geometry.shapes.base",
+                 "slrs.geometry.shapes.cylinder", "slrs.geometry.shapes.box", "slrs.geometry.shapes.sphere",
+                 "slrs.geometry.shapes.mesh", "slrs.model.robot", "slrs.model.scene", "slrs.model.scene_spec",
+                 "slrs.model.moveit", "slrs.validity.interpolation", "slrs.validity.collision", "slrs.grasping.ik",
                  "slrs.grasping.grasps", "slrs.roadmap.graph", "slrs.roadmap.prm")
 
 
@@ -38,14 +40,30 @@ class Workspace:
     checker: CollisionChecker
     grasps: GraspSet
     roadmap: Roadmap
-    held: Held
+    held: Held  # how the first shape's grasps hold their object (every grasp's, with one object shape)
     cached: bool
     load_s: float
     key: str
+    _helds: dict[tuple[int, float], Held] = field(default_factory=dict, repr=False)
 
     @property
     def home(self) -> np.ndarray:
         return self.roadmap.nodes[self.roadmap.home_node]
+
+    def held_of(self, g: int) -> Held:
+        """How grasp g holds its object (shape as collision-checked, pose in the tool frame)."""
+        return self.held_for(*self.grasps.held_key(int(g)))
+
+    def held_for(self, shape: int, held_yaw: float = 0.0) -> Held:
+        key = (int(shape), float(held_yaw))
+        if key not in self._helds:
+            self._helds[key] = self.held if key == (0, 0.0) else held_object(self.scene, *key)
+        return self._helds[key]
+
+    def held_kinds(self) -> list[Held]:
+        """Every distinct way the grasps hold an object, in (shape, held yaw) order."""
+        keys = sorted({self.grasps.held_key(g) for g in range(len(self.grasps))})
+        return [self.held_for(*k) for k in keys] or [self.held]
 
     def summary(self) -> dict:
         """The `slrs build --json` record."""
@@ -100,7 +118,7 @@ def load_workspace(scene: Scene | str | Path | None = None, progress: ProgressFn
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     robot = robot_for(scene)
-    checker = CollisionChecker(robot, scene.shelf_boxes, scene.cylinder, scene.spec.robot.gripper_links,
+    checker = CollisionChecker(robot, scene.statics, scene.shapes[0], scene.spec.robot.gripper_links,
                                home=home_config(scene, robot))
     key = workspace_key(scene, robot)
     data = cache.load("workspace", key) if use_cache else None

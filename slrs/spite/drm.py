@@ -25,6 +25,7 @@ from slrs.core.errors import SlrsError
 from slrs.core.progress import ProgressFn, no_progress
 from slrs.geometry.bvh import expand_ranges
 from slrs.geometry.obb import obbs_meet_box
+from slrs.geometry.shapes import Placed, Shape, as_pose
 from slrs.spite.volumes import Volumes
 
 
@@ -67,7 +68,7 @@ class VoxelMap:
 
 
 def build_voxel_map(vol: Volumes, region: np.ndarray, h: float, progress: ProgressFn = no_progress) -> VoxelMap:
-    """Voxelise the arm boxes of `vol` (not the held cylinder's) over `region` (2, 3) at cell size h."""
+    """Voxelise the arm boxes of `vol` (not the held object's) over `region` (2, 3) at cell size h."""
     if not (np.isfinite(h) and h > 0):
         raise DrmError(f"voxel size must be a positive number of metres, got {h!r}")
     t0 = time.perf_counter()
@@ -118,37 +119,44 @@ def build_voxel_map(vol: Volumes, region: np.ndarray, h: float, progress: Progre
 
 
 class Drm:
-    """Dynamic roadmap labels from a voxel map: the same object interface as slrs.spite.labels.Spite (empty arm only)."""
+    """Dynamic roadmap labels from a voxel map: the same object interface as slrs.spite.labels.Spite (empty arm only).
 
-    def __init__(self, vmap: VoxelMap, n_edges: int, n_nodes: int, cylinder) -> None:
+    An object is voxelised by its shape's bounding box at its pose; `shape` is the default for
+    objects given by a centre or pose alone.
+    """
+
+    def __init__(self, vmap: VoxelMap, n_edges: int, n_nodes: int, shape: Shape) -> None:
         self.vmap = vmap
         self.E, self.N = n_edges, n_nodes
-        self._cyl = cylinder
+        self._shape = shape
         self._count = np.zeros(n_edges + n_nodes, np.int32)
         self._blocked: dict[str, np.ndarray] = {}
-        self._objects: dict[str, np.ndarray] = {}
+        self._objects: dict[str, Placed] = {}
 
-    def _centre(self, name: str, centre: np.ndarray) -> np.ndarray:
+    def _centre(self, name: str, centre: np.ndarray | Placed, shape: Shape | None = None) -> Placed:
+        if isinstance(centre, Placed):
+            shape, centre = centre.shape, centre.pose
         c = np.asarray(centre, dtype=float)
-        if c.shape != (3,) or not np.all(np.isfinite(c)):
-            raise DrmError(f"object {name!r}: centre must be 3 finite numbers, got {centre!r}")
-        box = self._cyl.aabb_at(c)
+        if c.shape not in ((3,), (4, 4)) or not np.all(np.isfinite(c)):
+            raise DrmError(f"object {name!r}: centre must be 3 finite numbers (or a 4x4 pose), got {centre!r}")
+        obj = Placed(shape or self._shape, as_pose(c), name)
+        box = obj.aabb()
         top = self.vmap.origin + self.vmap.dims * self.vmap.h
         if np.any(box[0] < self.vmap.origin) or np.any(box[1] > top):
-            raise DrmError(f"object {name!r}: centre {np.round(c, 3).tolist()} is outside the voxel grid "
+            raise DrmError(f"object {name!r}: centre {np.round(obj.pose[:3, 3], 3).tolist()} is outside the voxel grid "
                            f"{np.round([self.vmap.origin, top], 3).tolist()}")
-        return c
+        return obj
 
-    def add(self, name: str, centre: np.ndarray) -> None:
+    def add(self, name: str, centre: np.ndarray | Placed, shape: Shape | None = None) -> None:
         if name in self._objects:
             raise DrmError(f"object {name!r} already exists; use update() to move it")
-        c = self._centre(name, centre)
+        c = self._centre(name, centre, shape)
         self._place(name, c)
 
-    def update(self, name: str, centre: np.ndarray) -> None:
+    def update(self, name: str, centre: np.ndarray | Placed, shape: Shape | None = None) -> None:
         if name not in self._objects:
             raise DrmError(f"no object named {name!r}")
-        c = self._centre(name, centre)
+        c = self._centre(name, centre, shape or self._objects[name].shape)
         self._count[self._blocked.pop(name)] -= 1
         self._place(name, c)
 
@@ -158,8 +166,8 @@ class Drm:
         self._count[self._blocked.pop(name)] -= 1
         del self._objects[name]
 
-    def _place(self, name: str, c: np.ndarray) -> None:
-        blk = self.vmap.elements_in(self._cyl.aabb_at(c))
+    def _place(self, name: str, c: Placed) -> None:
+        blk = self.vmap.elements_in(c.aabb())
         self._count[blk] += 1
         self._blocked[name] = blk
         self._objects[name] = c

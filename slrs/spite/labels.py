@@ -13,10 +13,16 @@ what it blocked. Labels:
 - INVALID: an exact fcl check found a collision; cleared when an object that
   blocked it at the time moves or is removed.
 
-With `held=True` the labels are for carrying the held cylinder: the held part's
-boxes count too, and edges whose held boxes meet the shelf or the arm itself
-(precomputed once) are UNKNOWN until exact-checked, because the roadmap was
-validated without a held object.
+With `held=True` (or a `Held`: how the arm holds the carried object) the labels
+are for carrying: the held part's boxes count too, and edges whose held boxes
+meet a static obstacle or the arm itself (precomputed once) are UNKNOWN until
+exact-checked, because the roadmap was validated without a held object. Exact
+results are kept per way of holding, since a free check with one held shape
+says nothing about another.
+
+Objects have shapes: each is queried with its shape's bounding box at its pose
+(`add(name, pose_or_centre, shape)`, or a `Placed`); a bare centre means the
+scene's first shape, upright.
 """
 
 from __future__ import annotations
@@ -32,7 +38,9 @@ from slrs.core.errors import SlrsError
 from slrs.core.progress import ProgressFn, no_progress
 from slrs.geometry.bvh import expand_ranges
 from slrs.geometry.obb import obbs_meet_box
+from slrs.geometry.shapes import Placed, Shape
 from slrs.roadmap.lazy import EdgeValidator, LazyPath, lazy_shortest_path, path_edges
+from slrs.validity.collision import Held, held_or_none
 from slrs.spite.volumes import CHUNK, SUBSTEPS, Volumes, build_volumes, source_digest
 
 if TYPE_CHECKING:
@@ -58,14 +66,14 @@ class PathEstimate:
 
 @dataclass
 class _Blocked:
-    """What one object blocks: elements met by arm boxes, and by held-cylinder boxes."""
+    """What one object blocks: elements met by arm boxes, and by held-object boxes."""
 
     arm: np.ndarray
     held: np.ndarray
 
 
 class Spite:
-    """The dynamic roadmap over one workspace's roadmap; objects are upright cylinders named by the caller."""
+    """The dynamic roadmap over one workspace's roadmap; objects are placed shapes named by the caller."""
 
     def __init__(self, ws: "Workspace", vol: Volumes, build_s: float, cached: bool) -> None:
         self.ws = ws
@@ -74,18 +82,20 @@ class Spite:
         self.cached = cached
         rm = ws.roadmap
         self.E, self.N = len(rm.edges), len(rm.nodes)
-        self._objects: dict[str, np.ndarray] = {}
+        self._objects: dict[str, Placed] = {}
         self._blocked: dict[str, _Blocked] = {}
         n_el = self.E + self.N
         self._arm_count = np.zeros(n_el, np.int32)
         self._held_count = np.zeros(n_el, np.int32)
-        # Exact-check results, per mode (0: empty arm, 1: holding): INVALID marks and checked-free marks.
+        # Exact-check results, per mode (0: empty arm, 1, 2, ...: holding, one per way of holding):
+        # INVALID marks, checked-free marks, and held-object-vs-static failures.
+        self._modes: dict[tuple, int] = {self._hold_key(ws.held): 1}
         self._invalid = np.zeros((2, n_el), bool)
         self._verified = np.zeros((2, n_el), bool)
-        self._static_invalid_held = np.zeros(n_el, bool)
+        self._static_invalid_held = np.zeros((2, n_el), bool)
         self._lengths = rm.lengths
         self._scratch = np.zeros(2 * (self.E + self.N), bool)  # blocked_by_box's marks, kept all False between calls
-        self._cyl = ws.scene.cylinder
+        self._default_shape = ws.scene.shapes[0]
         root = np.stack([vol.tree.lo[0], vol.tree.hi[0]]).astype(float) if vol.tree.size else np.zeros((2, 3))
         self.bounds = root + np.array([[-WORKSPACE_MARGIN], [WORKSPACE_MARGIN]])
 
@@ -112,23 +122,38 @@ class Spite:
 
     @property
     def objects(self) -> dict[str, np.ndarray]:
-        """Current objects: name -> cylinder centre (3,) (a copy)."""
-        return {k: v.copy() for k, v in self._objects.items()}
+        """Current objects: name -> centre (3,) (a copy)."""
+        return {k: v.pose[:3, 3].copy() for k, v in self._objects.items()}
 
-    def _check_centre(self, name: str, centre: np.ndarray) -> np.ndarray:
+    @property
+    def placed(self) -> dict[str, Placed]:
+        """Current objects: name -> placed shape."""
+        return dict(self._objects)
+
+    def _check_centre(self, name: str, centre: np.ndarray | Placed, shape: Shape | None = None) -> Placed:
+        """The object as a placed shape, from a centre (3,), a pose (4, 4) or a Placed; checked to be finite and near."""
+        if isinstance(centre, Placed):
+            shape, centre = centre.shape, centre.pose
         try:
             c = np.asarray(centre, dtype=float)
         except (TypeError, ValueError):
             raise SpiteError(f"object {name!r}: centre {centre!r} is not a 3-vector of numbers") from None
-        if c.shape != (3,):
-            raise SpiteError(f"object {name!r}: centre must have shape (3,), got {c.shape}")
+        if c.shape not in ((3,), (4, 4)):
+            raise SpiteError(f"object {name!r}: centre must have shape (3,) (or a pose (4, 4)), got {c.shape}")
         if not np.all(np.isfinite(c)):
             raise SpiteError(f"object {name!r}: centre {c.tolist()} is not finite")
-        if np.any(c < self.bounds[0]) or np.any(c > self.bounds[1]):
+        T = c if c.shape == (4, 4) else None
+        if T is None:
+            T = np.eye(4)
+            T[:3, 3] = c
+        elif not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6) or np.any(T[3] != [0, 0, 0, 1]):
+            raise SpiteError(f"object {name!r}: pose is not a rigid transform")
+        t = T[:3, 3]
+        if np.any(t < self.bounds[0]) or np.any(t > self.bounds[1]):
             raise SpiteError(
-                f"object {name!r}: centre {np.round(c, 3).tolist()} is far outside the workspace "
+                f"object {name!r}: centre {np.round(t, 3).tolist()} is far outside the workspace "
                 f"(bounds {np.round(self.bounds, 2).tolist()})")
-        return c
+        return Placed(self._default_shape if shape is None else shape, T, name)
 
     def _check_name(self, name: str, present: bool) -> None:
         if not isinstance(name, str):
@@ -139,16 +164,17 @@ class Spite:
         if not present and name in self._objects:
             raise SpiteError(f"object {name!r} already exists; use update() to move it")
 
-    def add(self, name: str, centre: np.ndarray) -> None:
-        """Place a new object and block the elements whose volumes it meets."""
+    def add(self, name: str, centre: np.ndarray | Placed, shape: Shape | None = None) -> None:
+        """Place a new object (a centre, a pose, or a Placed; default shape: the scene's first) and block
+        the elements whose volumes it meets."""
         self._check_name(name, present=False)
-        c = self._check_centre(name, centre)
+        c = self._check_centre(name, centre, shape)
         self._place(name, c)
 
-    def update(self, name: str, centre: np.ndarray) -> None:
-        """Move an object: release what it blocked, then block what it meets at the new centre."""
+    def update(self, name: str, centre: np.ndarray | Placed, shape: Shape | None = None) -> None:
+        """Move an object (keeping its shape unless given): release what it blocked, then block what it meets."""
         self._check_name(name, present=True)
-        c = self._check_centre(name, centre)
+        c = self._check_centre(name, centre, shape or self._objects[name].shape)
         self._release(name)
         self._place(name, c)
 
@@ -158,35 +184,38 @@ class Spite:
         self._release(name)
         del self._objects[name]
 
-    def set_arrangement(self, centres: dict[str, np.ndarray]) -> None:
-        """Add, move and remove objects so that exactly `centres` are present (all checked before any change)."""
+    def set_arrangement(self, centres: dict[str, np.ndarray | Placed]) -> None:
+        """Add, move and remove objects so that exactly `centres` are present (all checked before any change).
+
+        Values are centres, poses or placed shapes (a centre or pose keeps the object's shape, or is the default)."""
         checked = {}
         for name, c in centres.items():
             if not isinstance(name, str):
                 raise SpiteError(f"object name must be a string, got {name!r}")
-            checked[name] = self._check_centre(name, c)
+            keep = self._objects[name].shape if name in self._objects else None
+            checked[name] = self._check_centre(name, c, keep)
         for name in [n for n in self._objects if n not in checked]:
             self.remove(name)
         for name, c in checked.items():
             if name not in self._objects:
                 self._place(name, c)
-            elif not np.array_equal(self._objects[name], c):
+            elif not (np.array_equal(self._objects[name].pose, c.pose) and self._objects[name].shape == c.shape):
                 self._release(name)
                 self._place(name, c)
 
     def blocked(self, name: str) -> tuple[np.ndarray, np.ndarray]:
-        """Elements (edges e, nodes E + n) object `name` blocks: by arm boxes, and by held-cylinder boxes."""
+        """Elements (edges e, nodes E + n) object `name` blocks: by arm boxes, and by held-object boxes."""
         self._check_name(name, present=True)
         blk = self._blocked[name]
         return blk.arm.copy(), blk.held.copy()
 
     def _place(self, name: str, c: np.ndarray) -> None:
-        blk = self.blocked_by_box(self._cyl.aabb_at(c))
+        blk = self.blocked_by_box(c.aabb())
         self._arm_count[blk.arm] += 1
         self._held_count[blk.held] += 1
         # A new blocker may collide with what was checked free before.
         self._verified[:, blk.arm] = False
-        self._verified[1, blk.held] = False
+        self._verified[1:, blk.held] = False
         self._blocked[name] = blk
         self._objects[name] = c
 
@@ -197,10 +226,10 @@ class Spite:
         # Exact results on elements this object blocked may have been due to it.
         for marks in (self._invalid, self._verified):
             marks[:, blk.arm] = False
-            marks[1, blk.held] = False
+            marks[1:, blk.held] = False
 
     def blocked_by_box(self, box: np.ndarray) -> _Blocked:
-        """Elements whose arm boxes, and whose held-cylinder boxes, meet an axis-aligned box (2, 3).
+        """Elements whose arm boxes, and whose held-object boxes, meet an axis-aligned box (2, 3).
 
         Two rounds, because an element blocked by one box needs no more tests: first the
         middle box of every candidate chunk, then the other boxes of the chunks whose
@@ -230,21 +259,38 @@ class Spite:
 
     # -- labels ---------------------------------------------------------------------------------
 
-    def _labels(self, held: bool) -> np.ndarray:
-        m = int(bool(held))
+    @staticmethod
+    def _hold_key(h: Held) -> tuple:
+        return (h.shape, h.tool_T_object.tobytes())
+
+    def _mode(self, held: bool | Held | None) -> int:
+        """0 for the empty arm; else the row of exact results for this way of holding (added on first use)."""
+        h = held_or_none(held, self.ws.held)
+        if h is None:
+            return 0
+        key = self._hold_key(h)
+        if key not in self._modes:
+            self._modes[key] = len(self._modes) + 1
+            for k in ("_invalid", "_verified", "_static_invalid_held"):
+                a = getattr(self, k)
+                setattr(self, k, np.vstack([a, np.zeros((1, a.shape[1]), bool)]))
+        return self._modes[key]
+
+    def _labels(self, held: bool | Held) -> np.ndarray:
+        m = self._mode(held)
         blocked = self._arm_count > 0
-        if held:
+        if m:
             blocked = blocked | (self._held_count > 0) | self.vol.held_static
         lab = np.where(blocked, UNKNOWN, VALID).astype(np.int8)
-        invalid = self._invalid[m] | (self._static_invalid_held if held else False)
+        invalid = self._invalid[m] | (self._static_invalid_held[m] if m else False)
         lab[invalid] = INVALID
         return lab
 
-    def edge_labels(self, held: bool = False) -> np.ndarray:
-        """(E,) int8 label of every roadmap edge (for carrying the held cylinder if `held`)."""
+    def edge_labels(self, held: bool | Held = False) -> np.ndarray:
+        """(E,) int8 label of every roadmap edge (for carrying an object if `held`: True or how it is held)."""
         return self._labels(held)[: self.E]
 
-    def node_labels(self, held: bool = False) -> np.ndarray:
+    def node_labels(self, held: bool | Held = False) -> np.ndarray:
         """(N,) int8 label of every roadmap node."""
         return self._labels(held)[self.E:]
 
@@ -255,7 +301,7 @@ class Spite:
             raise SpiteError(f"{what} node {v!r} is not a roadmap node (0..{self.N - 1})")
         return int(v)
 
-    def _costs(self, held: bool, trust_verified: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _costs(self, held: bool | Held, trust_verified: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Search weights (E,), known-free marks (E,) and labels (E,) for the current objects.
 
         An unknown edge costs (1 + UNKNOWN_PENALTY) x its length, an invalid one is excluded;
@@ -264,12 +310,12 @@ class Spite:
         elab = self._labels(held)[: self.E]
         known = elab == VALID
         if trust_verified:
-            known = known | self._verified[int(held)][: self.E]
+            known = known | self._verified[self._mode(held)][: self.E]
         w = self._lengths * np.where(known, 1.0, 1.0 + UNKNOWN_PENALTY)
         w[elab == INVALID] = np.inf
         return w, known, elab
 
-    def best_path(self, a: int, b: int, held: bool = False) -> PathEstimate | None:
+    def best_path(self, a: int, b: int, held: bool | Held = False) -> PathEstimate | None:
         """The cheapest roadmap path a -> b, unknown edges costing (1 + UNKNOWN_PENALTY) x their length,
         invalid edges excluded; None if a and b are disconnected without the invalid edges."""
         a, b = self._check_node(a, "start"), self._check_node(b, "goal")
@@ -284,7 +330,7 @@ class Spite:
         labels = elab[edges]
         return PathEstimate(path, edges, float(np.mean(labels == VALID)), labels)
 
-    def validate_path(self, a: int, b: int, validator: EdgeValidator, held: bool = False) -> LazyPath:
+    def validate_path(self, a: int, b: int, validator: EdgeValidator, held: bool | Held = False) -> LazyPath:
         """Semi-lazy validation on the shared lazy loop: exact-check (with `validator`, which counts
         the checks) only the edges of the best path that are neither VALID nor already checked free,
         mark failures INVALID, search again, until a path is fully known free or none is left."""
@@ -305,24 +351,25 @@ class Spite:
             record=lambda edges, free: self._mark(edges, free, held),
             search_until_known=True)  # weights follow the marks: search again after they change
 
-    def _object_array(self) -> np.ndarray:
-        return np.stack(list(self._objects.values())) if self._objects else np.zeros((0, 3))
+    def _object_array(self) -> list[Placed]:
+        """The current objects, for exact checks (each with its shape at its pose)."""
+        return list(self._objects.values())
 
-    def _node_free(self, v: int, held: bool) -> bool:
+    def _node_free(self, v: int, held: bool | Held) -> bool:
         if self._labels(held)[self.E + v] == VALID:
             return True
-        return bool(self.ws.checker.configs_free(self.ws.roadmap.nodes[v][None], self._object_array(),
-                                                 self.ws.held if held else None,
-                                                 check_self=held, check_static=held)[0])
+        h = held_or_none(held, self.ws.held)
+        return bool(self.ws.checker.configs_free(self.ws.roadmap.nodes[v][None], self._object_array(), h,
+                                                 check_self=h is not None, check_static=h is not None)[0])
 
-    def _mark(self, edges: np.ndarray, free: np.ndarray, held: bool) -> None:
-        m = int(bool(held))
+    def _mark(self, edges: np.ndarray, free: np.ndarray, held: bool | Held) -> None:
+        m = self._mode(held)
         self._verified[m][edges[free]] = True
         bad = edges[~free]
-        by_object = (self._arm_count[bad] > 0) | ((self._held_count[bad] > 0) if held else False)
+        by_object = (self._arm_count[bad] > 0) | ((self._held_count[bad] > 0) if m else False)
         self._invalid[m][bad[by_object]] = True
-        if held:
-            # Held cylinder against the shelf or the arm: no object move can fix it.
-            self._static_invalid_held[bad[~by_object]] = True
+        if m:
+            # Held object against a static obstacle or the arm: no object move can fix it.
+            self._static_invalid_held[m][bad[~by_object]] = True
         else:
             self._invalid[m][bad[~by_object]] = True

@@ -2,7 +2,8 @@
 
 Build, once per roadmap: every edge is sampled at the roadmap's resolution and
 each collision body of the arm (plus the object it may be holding, as one
-more "part") gets an oriented box at every sample. Each box is inflated by
+more "part": the bounding box of every way the grasps hold an object, so one
+set of volumes serves objects of every shape) gets an oriented box at every sample. Each box is inflated by
 half a bound on how far any point of that part moves between consecutive
 samples, so the boxes of an edge contain the part's whole continuous sweep, not
 just the samples. Boxes are grouped into chunks of consecutive samples per
@@ -36,7 +37,7 @@ BUILD_CONFIGS = 40_000  # configurations per build batch (bounds peak memory)
 
 @dataclass
 class Parts:
-    """The rigid parts SPITE bounds: arm collision bodies, then the held cylinder (last)."""
+    """The rigid parts SPITE bounds: arm collision bodies, then the held object (last)."""
 
     frame: np.ndarray  # (P,) FK frame index
     offset: np.ndarray  # (P, 4, 4) part pose in that frame
@@ -44,15 +45,31 @@ class Parts:
     obb_rot: np.ndarray  # (P, 3, 3)
     obb_half: np.ndarray  # (P, 3)
     reach: np.ndarray  # (dof, P): bound on the distance of any point of part p from joint j's axis
-    held_ok: np.ndarray  # (P,) parts allowed to touch the held cylinder (the gripper, and itself)
+    held_ok: np.ndarray  # (P,) parts allowed to touch the held object (the gripper, and itself)
 
     @property
     def count(self) -> int:
         return len(self.frame)
 
 
+def held_part(ws: "Workspace") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The held part in the tool frame: (tool_T_part (4, 4), centre, rotation, half extents) of its box.
+
+    With one way of holding (one object shape), the held shape's own bounding box; with
+    several, the tool-aligned box around all of their bounding boxes, so it contains any
+    object the arm may carry.
+    """
+    kinds = ws.held_kinds()
+    if len(kinds) == 1:
+        c, R, h = kinds[0].shape.local_box()
+        return kinds[0].tool_T_object, c, R, h
+    corners = np.vstack([k.shape.corners(k.tool_T_object) for k in kinds])  # in the tool frame
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    return np.eye(4), (lo + hi) / 2.0, np.eye(3), (hi - lo) / 2.0
+
+
 def robot_parts(ws: "Workspace") -> Parts:
-    """Arm bodies plus the held cylinder, with configuration-independent reach bounds per joint."""
+    """Arm bodies plus the held object, with configuration-independent reach bounds per joint."""
     robot = ws.robot
     bodies = _uncovered(robot.bodies, ws.checker.held_excluded)
     frames = [robot.bodies[k].frame for k in bodies]
@@ -61,12 +78,12 @@ def robot_parts(ws: "Workspace") -> Parts:
     rots = [robot.bodies[k].obb_rot for k in bodies]
     halves = [robot.bodies[k].obb_half for k in bodies]
     tool = robot.link_index(robot.tool_link)
-    cyl = ws.held.cylinder
+    tool_T_part, c, R, h = held_part(ws)
     frames.append(int(robot.link_frame[tool]))
-    offsets.append(robot.link_offset[tool] @ ws.held.tool_T_object)
-    centres.append(np.zeros(3))
-    rots.append(np.eye(3))
-    halves.append(np.array([cyl.radius, cyl.radius, cyl.height / 2.0]))
+    offsets.append(robot.link_offset[tool] @ tool_T_part)
+    centres.append(np.asarray(c, dtype=float))
+    rots.append(np.asarray(R, dtype=float))
+    halves.append(np.asarray(h, dtype=float))
     P, dof = len(frames), robot.dof
     link_len = np.linalg.norm(robot.joint_fixed[:, :3, 3], axis=1)
     # A prismatic joint between joint j and the part lengthens the chain by up to its travel.
@@ -216,10 +233,10 @@ def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no
     box_lo = np.empty((P * S, 3))
     box_hi = np.empty((P * S, 3))
     held_static = np.zeros(E + N, bool)
-    shelf = ws.scene.shelf_boxes
-    shelf_c = np.stack([b.pose[:3, 3] for b in shelf]) if shelf else np.zeros((0, 3))
-    shelf_r = np.stack([b.pose[:3, :3] for b in shelf]) if shelf else np.zeros((0, 3, 3))
-    shelf_h = np.stack([b.half for b in shelf]) if shelf else np.zeros((0, 3))
+    statics = [b.obb() for b in ws.scene.statics]  # bounding boxes of the shelf's boxes and the other obstacles
+    shelf_c = np.stack([b[0] for b in statics]) if statics else np.zeros((0, 3))
+    shelf_r = np.stack([b[1] for b in statics]) if statics else np.zeros((0, 3, 3))
+    shelf_h = np.stack([b[2] for b in statics]) if statics else np.zeros((0, 3))
     # Batches of whole elements, about BUILD_CONFIGS samples each.
     cuts = np.searchsorted(np.cumsum(counts), np.arange(BUILD_CONFIGS, S + BUILD_CONFIGS, BUILD_CONFIGS)) + 1
     bounds = np.unique(np.clip(np.concatenate([[0], cuts, [E + N]]), 0, E + N))
@@ -271,7 +288,7 @@ def _element_samples(nodes: np.ndarray, edges: np.ndarray, resolution: float, el
 def _relative_growth(dq: np.ndarray, r: np.ndarray, drift: np.ndarray, parts: Parts) -> np.ndarray:
     """(P, n): inflation of the held box for testing it against part p in p's own frame.
 
-    Relative to part p only the joints after p's frame move the held cylinder, so
+    Relative to part p only the joints after p's frame move the held object, so
     this is much smaller than the held box's inflation in the world.
     """
     h = parts.count - 1
@@ -285,10 +302,11 @@ def _relative_growth(dq: np.ndarray, r: np.ndarray, drift: np.ndarray, parts: Pa
 def _held_meets_static(C: np.ndarray, R: np.ndarray, H: np.ndarray, rel: np.ndarray, parts: Parts,
                        shelf: tuple[np.ndarray, np.ndarray, np.ndarray], local_owner: np.ndarray,
                        n_el: int) -> np.ndarray:
-    """Per element of a batch: may the held cylinder meet the shelf or a non-gripper arm part?
+    """Per element of a batch: may the held object meet a static obstacle or a non-gripper arm part?
 
-    Shelf: the held boxes inflated for world motion (they contain the continuous sweep).
-    Arm part p: in p's frame p is still and the held cylinder sweeps within its box
+    Statics (the shelf and the other obstacles, by their bounding boxes): the held boxes inflated
+    for world motion (they contain the continuous sweep).
+    Arm part p: in p's frame p is still and the held object sweeps within its box
     inflated by `rel[p]`, so that box against p's plain box decides.
     """
     h = parts.count - 1

@@ -1,8 +1,9 @@
 """Exact collision checking of the arm with python-fcl, batched over configurations.
 
 Every robot body (a URDF link's collision mesh) is tested against the static
-shelf boxes, against movable upright cylinders, against the other bodies (minus
-the pairs that can never or always touch), and a held cylinder is tested like
+obstacles (the shelf's boxes and any other shapes), against the movable
+objects (each with its own shape and pose), against the other bodies (minus
+the pairs that can never or always touch), and a held object is tested like
 one more body. A vectorised oriented-box prefilter (exact separating axes)
 decides which pairs fcl has to look at, which is what keeps batches fast:
 most (configuration, body, obstacle) triples are far apart.
@@ -10,27 +11,49 @@ most (configuration, body, obstacle) triples are far apart.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import fcl
 import numpy as np
 
 from slrs.geometry.obb import obb_aabb, obb_world, obbs_meet_box, pack_obbs
-from slrs.geometry.shapes import Box, Cylinder
+from slrs.geometry.shapes import Cylinder, Placed, Shape
 from slrs.model.robot import Robot, srdf_disabled_pairs
 from slrs.validity.interpolation import edge_steps, interpolate_many
+
+Objects = np.ndarray | Sequence[Placed] | None  # (M, 3) centres of default-shape objects, or placed shapes
 
 
 @dataclass(frozen=True)
 class Held:
-    """A cylinder carried in the gripper: its pose relative to the tool link."""
+    """An object carried in the gripper: its shape (as collision-checked) and its pose relative to the tool link."""
 
-    cylinder: Cylinder
+    shape: Shape
     tool_T_object: np.ndarray  # (4,4)
+
+    @property
+    def cylinder(self) -> Shape:
+        """The held shape (the name from when every object was a cylinder)."""
+        return self.shape
+
+
+def held_or_none(held: "bool | Held | None", default: Held) -> Held | None:
+    """A carrying argument as a Held: None for the empty arm (False/None), `default` for True."""
+    if held is None or isinstance(held, (bool, np.bool_)):
+        return default if held else None
+    return held
 
 
 def _fcl_transform(T: np.ndarray) -> fcl.Transform:
     return fcl.Transform(T[:3, :3], T[:3, 3])
+
+
+def _object_transform(T: np.ndarray) -> fcl.Transform:
+    """fcl transform of a movable object's geometry: a pure translation when it is not rotated."""
+    if T[0, 0] == 1.0 and T[1, 1] == 1.0 and T[2, 2] == 1.0:
+        return fcl.Transform(T[:3, 3])
+    return _fcl_transform(T)
 
 
 def _mesh_model(vertices: np.ndarray, faces: np.ndarray) -> fcl.BVHModel:
@@ -44,24 +67,26 @@ def _mesh_model(vertices: np.ndarray, faces: np.ndarray) -> fcl.BVHModel:
 class CollisionChecker:
     """Exact collision queries for one robot in one static environment.
 
-    Movable objects are passed per call as an (M, 3) array of cylinder centres,
-    so the checker holds no arrangement state and can be shared freely.
+    Movable objects are passed per call, as placed shapes (or as an (M, 3) array of
+    centres of `default_shape` objects, upright and unrotated), so the checker holds
+    no arrangement state and can be shared freely.
     """
 
-    def __init__(self, robot: Robot, static_boxes: list[Box], cylinder: Cylinder,
+    def __init__(self, robot: Robot, statics: Sequence[Placed], default_shape: Shape | None = None,
                  gripper_links: list[str] | None = None, home: np.ndarray | None = None) -> None:
         self.robot = robot
-        self.static_boxes = static_boxes
-        self.cylinder = cylinder
+        self.statics = list(statics)
+        self.default_shape = Cylinder(0.02, 0.12) if default_shape is None else default_shape
         self._bodies = [fcl.CollisionObject(_mesh_model(b.mesh.vertices, b.mesh.faces)) for b in robot.bodies]
         self._statics = []
-        for box in static_boxes:
-            o = fcl.CollisionObject(fcl.Box(*box.size))
-            o.setTransform(_fcl_transform(box.pose))
+        for ob in self.statics:
+            o = fcl.CollisionObject(ob.shape.fcl_geometry())
+            o.setTransform(_fcl_transform(ob.shape.geometry_pose(ob.pose)))
             self._statics.append(o)
-        self._static_aabbs = np.stack([b.aabb() for b in static_boxes]) if static_boxes else np.zeros((0, 2, 3))
-        self._cyl = fcl.CollisionObject(fcl.Cylinder(cylinder.radius, cylinder.height))
-        self._held_objects: dict[tuple[float, float], fcl.CollisionObject] = {}
+        self._static_aabbs = np.stack([b.aabb() for b in self.statics]) if self.statics else np.zeros((0, 2, 3))
+        # One fcl object per movable shape (moved to each pose in turn), and per held shape.
+        self._movable: dict[Shape, fcl.CollisionObject] = {}
+        self._held_objects: dict[Shape, fcl.CollisionObject] = {}
         self.body_names = [b.link for b in robot.bodies]
         if gripper_links is None:
             last = max(b.frame for b in robot.bodies)
@@ -111,19 +136,50 @@ class CollisionChecker:
         return np.stack(cs, 1), np.stack(rs, 1), np.stack(hs, 1)
 
     def _held_object(self, held: Held) -> fcl.CollisionObject:
-        """The fcl cylinder of a held object, sized as the Held says (one per size)."""
-        key = (held.cylinder.radius, held.cylinder.height)
-        if key not in self._held_objects:
-            self._held_objects[key] = fcl.CollisionObject(fcl.Cylinder(*key))
-        return self._held_objects[key]
+        """The fcl object of a held shape (one per shape)."""
+        if held.shape not in self._held_objects:
+            self._held_objects[held.shape] = fcl.CollisionObject(held.shape.fcl_geometry())
+        return self._held_objects[held.shape]
+
+    def _movable_object(self, shape: Shape) -> fcl.CollisionObject:
+        if shape not in self._movable:
+            self._movable[shape] = fcl.CollisionObject(shape.fcl_geometry())
+        return self._movable[shape]
+
+    def _object_obstacles(self, objects: Objects) -> list[tuple[np.ndarray, fcl.CollisionObject, np.ndarray]]:
+        """(AABB, fcl object, geometry pose) of every movable object."""
+        if objects is None:
+            return []
+        if isinstance(objects, np.ndarray) or (len(objects) and not isinstance(objects[0], Placed)):
+            shape = self.default_shape
+            C = np.asarray(objects, dtype=float).reshape(-1, 3)
+            out = []
+            for c in C:
+                T = np.eye(4)
+                T[:3, 3] = c
+                out.append((shape.aabb(T), self._movable_object(shape), shape.geometry_pose(T)))
+            return out
+        return [(o.aabb(), self._movable_object(o.shape), o.shape.geometry_pose(o.pose)) for o in objects]
+
+    @staticmethod
+    def _held_obbs(held: Held, held_T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World bounding boxes of the held shape at frames held_T (N, 4, 4): centres, rotations, half extents (3,)."""
+        c, R, h = held.shape.local_box()
+        C, Rw = held_T[:, :3, 3], held_T[:, :3, :3]
+        if np.any(c != 0.0):
+            C = np.einsum("nij,j->ni", Rw, c) + C
+        if not np.array_equal(R, np.eye(3)):
+            Rw = Rw @ R
+        return C, Rw, h
 
     # -- queries ------------------------------------------------------------------------------
 
-    def configs_free(self, Q: np.ndarray, objects: np.ndarray | None = None, held: Held | None = None,
+    def configs_free(self, Q: np.ndarray, objects: Objects = None, held: Held | None = None,
                      check_self: bool = True, check_static: bool = True) -> np.ndarray:
         """Which configurations (N, dof) are collision-free: bool (N,).
 
-        objects: (M, 3) centres of movable cylinders (may be empty); held: a cylinder in the gripper.
+        objects: the movable objects (placed shapes, or (M, 3) centres of default-shape objects;
+        may be empty); held: an object in the gripper.
         """
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
         n = Q.shape[0]
@@ -137,16 +193,14 @@ class CollisionChecker:
         obstacles: list[tuple[np.ndarray, fcl.CollisionObject, np.ndarray | None]] = []
         if check_static:
             obstacles += [(self._static_aabbs[i], o, None) for i, o in enumerate(self._statics)]
-        objects = np.zeros((0, 3)) if objects is None else np.asarray(objects, dtype=float).reshape(-1, 3)
-        for c in objects:
-            obstacles.append((self.cylinder.aabb_at(c), self._cyl, c))
+        obstacles += self._object_obstacles(objects)
         held_T = None
         if held is not None:
             tool_T = self.robot.tool_pose(Q)
             held_T = tool_T @ held.tool_T_object
-        for aabb, obj, centre in obstacles:
-            if centre is not None:
-                obj.setTransform(fcl.Transform(centre))
+        for aabb, obj, pose in obstacles:
+            if pose is not None:
+                obj.setTransform(_object_transform(pose))
             hit = obbs_meet_box(packed, aabb).reshape(n, nb)
             for i, k in zip(*np.nonzero(hit & free[:, None])):
                 if not free[i]:
@@ -165,26 +219,25 @@ class CollisionChecker:
 
     def _held_vs(self, held_T: np.ndarray, held: Held, obj: fcl.CollisionObject, aabb: np.ndarray,
                  free: np.ndarray) -> None:
-        half = np.array([held.cylinder.radius, held.cylinder.radius, held.cylinder.height / 2.0])
-        n = len(held_T)
-        hit = obbs_meet_box(pack_obbs(held_T[:, :3, 3], held_T[:, :3, :3], np.broadcast_to(half, (n, 3)), np.float64), aabb)
+        hc, hr, half = self._held_obbs(held, held_T)
+        hit = obbs_meet_box(pack_obbs(hc, hr, np.broadcast_to(half, (len(held_T), 3)), np.float64), aabb)
         cyl = self._held_object(held)
         for i in np.nonzero(hit & free)[0]:
-            cyl.setTransform(_fcl_transform(held_T[i]))
+            cyl.setTransform(_fcl_transform(held.shape.geometry_pose(held_T[i])))
             if fcl.collide(cyl, obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
                 free[i] = False
 
     def _held_vs_bodies(self, Tb: np.ndarray, held_T: np.ndarray, held: Held, free: np.ndarray,
                         C: np.ndarray, R: np.ndarray, H: np.ndarray) -> None:
-        half = np.array([held.cylinder.radius, held.cylinder.radius, held.cylinder.height / 2.0])
         cyl = self._held_object(held)
-        ext = np.einsum("nij,j->ni", np.abs(held_T[:, :3, :3]), half)
-        hbox = np.stack([held_T[:, :3, 3] - ext, held_T[:, :3, 3] + ext], 1)
+        hc, hr, half = self._held_obbs(held, held_T)
+        ext = np.einsum("nij,j->ni", np.abs(hr), half)
+        hbox = np.stack([hc - ext, hc + ext], 1)
         for k in np.nonzero(~self.held_excluded)[0]:
             bb = obb_aabb(C[:, k], R[:, k], H[:, k])
             near = np.all((bb[:, 0] <= hbox[:, 1]) & (bb[:, 1] >= hbox[:, 0]), axis=1) & free
             for i in np.nonzero(near)[0]:
-                cyl.setTransform(_fcl_transform(held_T[i]))
+                cyl.setTransform(_fcl_transform(held.shape.geometry_pose(held_T[i])))
                 body = self._bodies[k]
                 body.setTransform(_fcl_transform(Tb[i, k]))
                 if fcl.collide(body, cyl, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
@@ -199,7 +252,7 @@ class CollisionChecker:
             if free[i] and self._pair_hit(Tb[i], a[p], b[p]):
                 free[i] = False
 
-    def edges_free(self, Qa: np.ndarray, Qb: np.ndarray, resolution: float, objects: np.ndarray | None = None,
+    def edges_free(self, Qa: np.ndarray, Qb: np.ndarray, resolution: float, objects: Objects = None,
                    held: Held | None = None, check_self: bool = True, check_static: bool = True,
                    chunk: int = 20_000) -> np.ndarray:
         """Which straight-line edges Qa[i] -> Qb[i] are free at every intermediate: bool (E,)."""

@@ -1,0 +1,28 @@
+"""Shapes of movable objects and static obstacles (see base.py for the abstraction, one module per shape type).
+
+To add a shape type: write a module here with a frozen dataclass subclassing
+`Shape`, decorated with `register_shape`, import it below, and add its tests to
+tests/test_shapes.py (the generic fcl checks there run over every registered type).
+"""
+
+from slrs.geometry.shapes.base import (
+    SHAPE_TYPES,
+    SUPPORT_CLEARANCE,
+    Placed,
+    Shape,
+    ShapeError,
+    as_pose,
+    pose_yaw,
+    register_shape,
+    shape_from_dict,
+    yaw_matrix,
+)
+from slrs.geometry.shapes.box import Box
+from slrs.geometry.shapes.cylinder import Cylinder
+from slrs.geometry.shapes.mesh import Mesh, load_mesh
+from slrs.geometry.shapes.sphere import Sphere
+
+__all__ = [
+    "SHAPE_TYPES", "SUPPORT_CLEARANCE", "Box", "Cylinder", "Mesh", "Placed", "Shape", "ShapeError", "Sphere",
+    "as_pose", "load_mesh", "pose_yaw", "register_shape", "shape_from_dict", "yaw_matrix",
+]

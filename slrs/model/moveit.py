@@ -1,0 +1,187 @@
+"""Static obstacles from a MoveIt planning scene written as YAML (a moveit_msgs/PlanningScene message).
+
+What is read: `world.collision_objects`, each with an `id`, an optional object
+`pose`, `primitives` (shape_msgs/SolidPrimitive: type BOX=1, SPHERE=2,
+CYLINDER=3, or their names) with one `primitive_poses` entry each, and `meshes`
+(shape_msgs/Mesh: `vertices` as x/y/z, `triangles` as `vertex_indices`) with
+one `mesh_poses` entry each. Part poses are relative to the object pose (as
+in MoveIt since Noetic); a missing object pose, like an all-zero quaternion, is the identity. Every pose is
+in the planning scene's frame, which the scene file places in the world.
+
+Each primitive or mesh becomes one obstacle named after its object (`id`, or
+`id/k` for the k-th part of an object with several). Cones, planes and any
+other type are errors naming the object, as are missing or mismatched poses.
+Everything else in the message (robot state, octomap, colours) is ignored.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from slrs.geometry.shapes import Box, Cylinder, Placed, ShapeError, Sphere
+from slrs.geometry.shapes.mesh import MAX_FACES, mesh_from_arrays
+from slrs.model.scene_spec import SceneError
+
+BOX, SPHERE, CYLINDER, CONE = 1, 2, 3, 4
+PRIMITIVE_NAMES = {"box": BOX, "sphere": SPHERE, "cylinder": CYLINDER, "cone": CONE}
+MAX_FILE_BYTES = 50_000_000
+ADD, APPEND = 0, 2  # CollisionObject.operation values that describe objects present in the scene
+
+
+def load_planning_scene(path: Path, where: str, world_T: np.ndarray | None = None, prefix: str = "") -> list[Placed]:
+    """Read a planning-scene YAML file; `where` names the scene file field that points to it, for errors."""
+    if not path.is_file():
+        raise SceneError(f"{where}: file not found (value {str(path)!r})")
+    if path.stat().st_size > MAX_FILE_BYTES:
+        raise SceneError(f"{where}: {str(path)!r} is larger than {MAX_FILE_BYTES // 1_000_000} MB")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        raise SceneError(f"{path}: not valid YAML{at} ({getattr(e, 'problem', None) or e})") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise SceneError(f"{where}: cannot read {str(path)!r} ({e})") from None
+    return planning_scene_obstacles(data, str(path), np.eye(4) if world_T is None else world_T, prefix)
+
+
+def planning_scene_obstacles(data: Any, where: str, world_T: np.ndarray, prefix: str = "") -> list[Placed]:
+    """The obstacles of a parsed planning scene, placed in the world by `world_T` (the scene frame's pose)."""
+    world = data.get("world") if isinstance(data, dict) else None
+    objects = world.get("collision_objects") if isinstance(world, dict) else None
+    if not isinstance(objects, list):
+        raise SceneError(f"{where}: field world.collision_objects: missing or not a list "
+                         "(expected a moveit_msgs/PlanningScene in YAML)")
+    out: list[Placed] = []
+    frame = None
+    total_faces = 0
+    for i, obj in enumerate(objects):
+        at = f"world.collision_objects.{i}"
+        if not isinstance(obj, dict) or not isinstance(obj.get("id"), str) or not obj["id"]:
+            raise SceneError(f"{where}: field {at}.id: every collision object needs a non-empty id")
+        oid = obj["id"]
+        tag = f"{where}: object {oid!r} ({at})"
+        fid = (obj.get("header") or {}).get("frame_id") if isinstance(obj.get("header"), dict) else None
+        if fid:
+            fid = str(fid).lstrip("/")
+            if frame is None:
+                frame = fid
+            elif fid != frame:
+                raise SceneError(f"{tag}: field header.frame_id: {fid!r} differs from {frame!r}; all objects "
+                                 "must be given in one frame")
+        op = obj.get("operation", ADD)
+        if op not in (ADD, APPEND):
+            raise SceneError(f"{tag}: field operation: {op!r} does not add the object (use ADD = 0)")
+        for key in ("planes", "plane_poses"):
+            if obj.get(key):
+                raise SceneError(f"{tag}: field {key}: planes are not supported (use a thin box)")
+        T_obj = world_T @ _pose(obj.get("pose"), f"{tag}: field pose")
+        parts = []
+        prims = obj.get("primitives") or []
+        poses = obj.get("primitive_poses") or []
+        if not isinstance(prims, list) or not isinstance(poses, list) or len(prims) != len(poses):
+            raise SceneError(f"{tag}: fields primitives and primitive_poses: {_len(prims)} primitives but "
+                             f"{_len(poses)} poses")
+        for k, (prim, pose) in enumerate(zip(prims, poses)):
+            shape = _primitive(prim, f"{tag}: field primitives.{k}")
+            parts.append((shape, T_obj @ _pose(pose, f"{tag}: field primitive_poses.{k}")))
+        meshes = obj.get("meshes") or []
+        mposes = obj.get("mesh_poses") or []
+        if not isinstance(meshes, list) or not isinstance(mposes, list) or len(meshes) != len(mposes):
+            raise SceneError(f"{tag}: fields meshes and mesh_poses: {_len(meshes)} meshes but {_len(mposes)} poses")
+        for k, (mesh, pose) in enumerate(zip(meshes, mposes)):
+            shape = _mesh(mesh, f"{tag}: field meshes.{k}")
+            total_faces += len(shape.faces)
+            if total_faces > MAX_FACES:
+                raise SceneError(f"{tag}: field meshes.{k}: the planning scene's meshes have more than "
+                                 f"{MAX_FACES} triangles in all")
+            parts.append((shape, T_obj @ _pose(pose, f"{tag}: field mesh_poses.{k}")))
+        if not parts:
+            raise SceneError(f"{tag}: has no primitives and no meshes")
+        for k, (shape, T) in enumerate(parts):
+            name = f"{prefix}{oid}" if len(parts) == 1 else f"{prefix}{oid}/{k}"
+            out.append(Placed(shape, T, name))
+    return out
+
+
+def _len(x: Any) -> int | str:
+    return len(x) if isinstance(x, list) else "no list of"
+
+
+def _primitive(prim: Any, at: str):
+    """A SolidPrimitive as a shape: BOX [x, y, z], SPHERE [radius], CYLINDER [height, radius] (axis along z)."""
+    if not isinstance(prim, dict):
+        raise SceneError(f"{at}: not a primitive (value {prim!r})")
+    kind = prim.get("type")
+    code = PRIMITIVE_NAMES.get(kind.lower()) if isinstance(kind, str) else kind
+    if code not in (BOX, SPHERE, CYLINDER):
+        name = "cone" if code == CONE else repr(kind)
+        raise SceneError(f"{at}.type: primitive type {name} is not supported (box = 1, sphere = 2, cylinder = 3)")
+    dims = prim.get("dimensions")
+    want = {BOX: 3, SPHERE: 1, CYLINDER: 2}[code]
+    if (not isinstance(dims, list) or len(dims) < want
+            or not all(isinstance(d, (int, float)) and not isinstance(d, bool) for d in dims[:want])):
+        raise SceneError(f"{at}.dimensions: a {_type_name(code)} needs {want} numbers (value {dims!r})")
+    d = [float(x) for x in dims[:want]]
+    if not all(np.isfinite(x) and x > 0 for x in d):
+        raise SceneError(f"{at}.dimensions: sizes must be positive (value {dims!r})")
+    try:
+        if code == BOX:
+            return Box.from_params({"size": d}, at)
+        if code == SPHERE:
+            return Sphere.from_params({"radius": d[0]}, at)
+        return Cylinder.from_params({"radius": d[1], "height": d[0]}, at)
+    except ShapeError as e:
+        raise SceneError(str(e)) from None
+
+
+def _type_name(code: int) -> str:
+    return {BOX: "box", SPHERE: "sphere", CYLINDER: "cylinder"}[code]
+
+
+def _mesh(mesh: Any, at: str):
+    if not isinstance(mesh, dict):
+        raise SceneError(f"{at}: not a mesh (value {mesh!r})")
+    try:
+        V = np.array([[float(v[c]) for c in "xyz"] for v in mesh.get("vertices") or []], dtype=float)
+        F = np.array([list(t["vertex_indices"]) for t in mesh.get("triangles") or []], dtype=np.int64)
+    except (KeyError, TypeError, ValueError):
+        raise SceneError(f"{at}: vertices need x, y, z and triangles need vertex_indices") from None
+    try:
+        return mesh_from_arrays(V.reshape(-1, 3), F.reshape(-1, 3) if F.size % 3 == 0 else F, at)
+    except ShapeError as e:
+        raise SceneError(str(e)) from None
+
+
+def _pose(p: Any, at: str) -> np.ndarray:
+    """A geometry_msgs/Pose (position x/y/z, orientation quaternion x/y/z/w) as a 4x4; missing means identity."""
+    T = np.eye(4)
+    if p is None:
+        return T
+    if not isinstance(p, dict):
+        raise SceneError(f"{at}: not a pose (value {p!r})")
+    pos, rot = p.get("position") or {}, p.get("orientation")
+    try:
+        T[:3, 3] = [float(pos.get(c, 0.0)) for c in "xyz"]
+        if rot is not None:
+            q = np.array([float(rot.get(c, 0.0)) for c in "wxyz"])
+        else:
+            q = np.array([1.0, 0.0, 0.0, 0.0])
+    except (AttributeError, TypeError, ValueError):
+        raise SceneError(f"{at}: position and orientation must be numbers (value {p!r})") from None
+    if not np.all(np.isfinite(T[:3, 3])) or not np.all(np.isfinite(q)):
+        raise SceneError(f"{at}: not finite (value {p!r})")
+    n = np.linalg.norm(q)
+    if n < 1e-9:
+        return T  # an all-zero quaternion is the neutral orientation, as MoveIt reads it
+    w, x, y, z = q / n
+    T[:3, :3] = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ]
+    return T

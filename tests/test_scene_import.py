@@ -1,0 +1,155 @@
+"""Scenes users bring: a MoveIt planning scene as the static obstacles, objects of mixed shapes, plans that
+replay clean in check_plan and in an independent fcl replay, and version-1 plan files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomli_w
+import yaml
+
+from slrs.geometry.shapes import Box, Cylinder, Mesh, Sphere
+from slrs.model.moveit import load_planning_scene
+from slrs.model.scene import SceneError, load_scene
+from slrs.rearrange.events import Solved
+from slrs.rearrange.plan_file import check_plan, load_plan, parse_plan, plan_to_dict
+from slrs.rearrange.problem import problem_from_scene
+from slrs.rearrange.solver import Solver
+from tests.independent import plan_replay
+
+HALF_TURN_Z = {"x": 0.0, "y": 0.0, "z": 1.0, "w": 0.0}  # 180 degrees about z
+
+
+def _pose(xyz, q=None) -> dict:
+    return {"position": dict(zip("xyz", xyz)), "orientation": q or {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+
+
+def planning_scene() -> dict:
+    """A moveit_msgs/PlanningScene as MoveIt writes it: ids, object poses, primitives with their poses, a mesh."""
+    tetra = {"vertices": [{"x": 0.0, "y": 0.0, "z": 0.0}, {"x": 0.04, "y": 0.0, "z": 0.0},
+                          {"x": 0.0, "y": 0.04, "z": 0.0}, {"x": 0.0, "y": 0.0, "z": 0.04}],
+             "triangles": [{"vertex_indices": t} for t in ([0, 1, 2], [0, 1, 3], [1, 2, 3], [0, 2, 3])]}
+    return {
+        "name": "lab",
+        "robot_state": {"joint_state": {"name": [], "position": []}},
+        "world": {"collision_objects": [
+            # A bottle on the board's back right corner: object pose + a primitive pose above it.
+            {"header": {"frame_id": "world"}, "id": "bottle", "pose": _pose([0.72, -0.25, 0.25]),
+             "primitives": [{"type": 3, "dimensions": [0.16, 0.02]}], "primitive_poses": [_pose([0.0, 0.0, 0.08])],
+             "operation": 0},
+            # A wall behind the shelf, and a ball beside it (names as strings, no object pose).
+            {"header": {"frame_id": "world"}, "id": "backdrop",
+             "primitives": [{"type": "box", "dimensions": [0.02, 0.9, 0.6]}, {"type": "SPHERE", "dimensions": [0.05]}],
+             "primitive_poses": [_pose([0.9, 0.0, 0.5]), _pose([0.6, 0.55, 0.6])]},
+            # A small mesh on the board's back left, turned half around.
+            {"header": {"frame_id": "world"}, "id": "rock", "pose": _pose([0.72, 0.26, 0.25], HALF_TURN_Z),
+             "meshes": [tetra], "mesh_poses": [_pose([0.0, 0.0, 0.0])]},
+        ]},
+    }
+
+
+def small_scene(tmp: Path) -> Path:
+    """A 2 x 3 grid on the default shelf with a tall cylinder, a short one and a box; obstacles from MoveIt."""
+    (tmp / "lab.scene.yaml").write_text(yaml.safe_dump(planning_scene()))
+    scene = {
+        "name": "moveit_mixed",
+        "robot": {"home": [0.0, -2.2, 2.4, -0.2, 1.5708, 0.0],
+                  "sample_lower": [-2.0, -3.1416, -3.1416, -3.1416, -3.1416, -1.5708],
+                  "sample_upper": [2.0, 0.0, 3.1416, 3.1416, 3.1416, 1.5708]},
+        "grid": {"rows": 2, "cols": 3, "row_spacing": 0.10, "col_spacing": 0.12, "front_margin": 0.08},
+        "objects": {"names": ["tall", "short", "crate"], "shapes": ["default", "short", "crate"],
+                    "start": ["r0c0", "r1c1", "r0c2"], "goal": ["r1c1", "r0c2", "r0c0"]},
+        "shapes": {"short": {"type": "cylinder", "radius": 0.015, "height": 0.09},
+                   "crate": {"type": "box", "size": [0.04, 0.04, 0.1]}},
+        "moveit": {"file": "lab.scene.yaml"},
+        "planner": {"samples": 400, "grasp_yaws_deg": [-15.0, 0.0, 15.0], "ik_seeds": 24},
+    }
+    path = tmp / "moveit_mixed.toml"
+    path.write_text(tomli_w.dumps(scene))
+    return path
+
+
+def test_moveit_collision_objects_map_to_obstacles(tmp_path: Path) -> None:
+    sc = load_scene(small_scene(tmp_path))
+    by = {o.name: o for o in sc.obstacles}
+    assert sorted(by) == ["backdrop/0", "backdrop/1", "bottle", "rock"]
+    bottle = by["bottle"]
+    assert bottle.shape == Cylinder(0.02, 0.16)  # CYLINDER dimensions are [height, radius]
+    assert np.allclose(bottle.pose[:3, 3], [0.72, -0.25, 0.33])  # object pose @ primitive pose
+    assert by["backdrop/0"].shape == Box((0.02, 0.9, 0.6)) and isinstance(by["backdrop/1"].shape, Sphere)
+    rock = by["rock"]
+    assert isinstance(rock.shape, Mesh) and len(rock.shape.faces) == 4
+    assert np.allclose(rock.pose[:3, :3], np.diag([-1.0, -1.0, 1.0]))
+    # A frame offset in the scene file moves everything.
+    moved = load_planning_scene(tmp_path / "lab.scene.yaml", "x", np.array(
+        [[1, 0, 0, 0.1], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], float))
+    assert np.allclose(moved[0].pose[:3, 3], [0.82, -0.25, 0.33])
+
+
+@pytest.mark.parametrize("kind, name", [(4, "cone"), ("torus", "'torus'")])
+def test_unknown_primitive_types_are_errors_naming_the_object(tmp_path: Path, kind, name: str) -> None:
+    ps = planning_scene()
+    ps["world"]["collision_objects"][1]["primitives"][1]["type"] = kind
+    path = tmp_path / "bad.scene.yaml"
+    path.write_text(yaml.safe_dump(ps))
+    with pytest.raises(SceneError, match=rf"bad\.scene\.yaml: object 'backdrop' .*primitives\.1\.type: "
+                                         rf"primitive type {name} is not supported") as e:
+        load_planning_scene(path, "s.toml: field moveit.file")
+    assert "\n" not in str(e.value)
+    path.write_text("world: {collision_objects: [ {id: x, primitives: [}")
+    with pytest.raises(SceneError, match=r"bad\.scene\.yaml: not valid YAML at line 1"):
+        load_planning_scene(path, "s.toml: field moveit.file")
+
+
+@pytest.fixture(scope="module")
+def small_ws(tmp_path_factory):
+    from slrs.roadmap.workspace import load_workspace
+
+    return load_workspace(load_scene(small_scene(tmp_path_factory.mktemp("moveit"))))
+
+
+@pytest.mark.parametrize("algorithm", ["lrs", "slrs"])
+def test_mixed_objects_among_moveit_obstacles_plan_and_replay_clean_independently(small_ws, algorithm) -> None:
+    ws = small_ws
+    summary = ws.summary()
+    assert summary["connected"] and summary["placements_grasped"] == 6
+    problem = problem_from_scene(ws)
+    assert [ws.scene.shapes[s].type for s in problem.shapes] == ["cylinder", "cylinder", "box"]
+    spite = None
+    if algorithm == "slrs":
+        from slrs.spite.labels import Spite
+
+        spite = Spite.build(ws)
+    end = Solver(ws, problem, algorithm, budget_s=120.0, seed=0, spite=spite).run()
+    assert isinstance(end, Solved), end
+    data = json.loads(json.dumps(plan_to_dict(ws, end.plan, end.stats)))
+    assert data["version"] == 2 and {o["shape"]["type"] for o in data["objects"]} == {"cylinder", "box"}
+    assert {b["shape"]["type"] for b in data["static_obstacles"]} == {"cylinder", "sphere", "mesh"}
+    moved = {a["object"] for a in data["actions"]}
+    assert moved == {"tall", "short", "crate"}
+    assert check_plan(parse_plan(data)) == []
+    assert plan_replay(data) == []
+    # The replay sees each object's own shape: the crate standing in the tall cylinder's way collides.
+    bad = json.loads(json.dumps(data))
+    crate = next(o for o in bad["objects"] if o["name"] == "crate")
+    first = bad["actions"][0]
+    crate["start_pose"] = first["to_pose"] if first["object"] != "crate" else bad["actions"][1]["to_pose"]
+    assert any("collides" in e for e in check_plan(parse_plan(bad)))
+    assert plan_replay(bad, first=True)
+
+
+def test_version_1_plan_files_still_load_and_replay(ws) -> None:
+    """A plan written by the version-1 code (two identical cylinders on the default scene)."""
+    data = json.loads((Path(__file__).parent / "data" / "plan_v1.json").read_text())
+    data["robot"]["urdf"] = str(ws.robot.urdf_path)  # the file names the URDF on the machine that wrote it
+    plan = parse_plan(data)
+    assert plan.version == 1 and plan.held is not None
+    assert check_plan(plan) == []
+    assert plan_replay(data) == []
+    # Each object's own size counts (version 1 files could not say so; check_plan now reads every object's).
+    data["objects"][1]["radius"] = 0.07
+    assert any("collides" in e for e in check_plan(parse_plan(data)))
+    assert plan_replay(data, first=True)
