@@ -150,6 +150,13 @@ def _write(tmp_path: Path, data: dict, name: str = "s.toml") -> Path:
     return path
 
 
+def _two_close_placements(d: dict) -> None:
+    """Only named placements (no grid), two of them 3 cm apart: cylinders of radius 2 cm overlap."""
+    d.pop("grid")
+    d["placements"] = [{"name": "a", "xy": [0.1, 0.0]}, {"name": "b", "xy": [0.1, 0.03]}]
+    d["objects"].update(start=None, goal=None)
+
+
 def test_new_bundled_scenes_use_shapes_obstacles_and_named_placements() -> None:
     mixed = load_scene("shelf_mixed")
     assert [s.type for s in mixed.shapes] == ["cylinder", "cylinder", "box"]
@@ -196,8 +203,7 @@ def test_toml_round_trip_with_shapes_obstacles_and_placements() -> None:
         (lambda d: d.update(placements=[{"name": "r0c0", "xy": [0.2, 0.1]}]), r"two placements are named 'r0c0'"),
         (lambda d: d.update(placements=[{"name": "p", "xy": [0.2, 0.1], "on": "table"}]),
          r"field placements\.0 \(p\)\.on: 'table' is neither 'shelf' nor a box obstacle"),
-        (lambda d: (d.pop("grid"), d.update(placements=[{"name": "a", "xy": [0.1, 0.0]}, {"name": "b", "xy": [0.1, 0.03]}]),
-                    d["objects"].update(start=None, goal=None)) and None,
+        (_two_close_placements,
          r"field placements: objects on placements 'a' and 'b' would overlap"),
     ],
 )

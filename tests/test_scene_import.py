@@ -15,7 +15,7 @@ from slrs.geometry.shapes import Box, Cylinder, Mesh, Sphere
 from slrs.model.moveit import load_planning_scene
 from slrs.model.scene import SceneError, load_scene
 from slrs.rearrange.events import Solved
-from slrs.rearrange.plan_file import check_plan, load_plan, parse_plan, plan_to_dict
+from slrs.rearrange.plan_file import check_plan, parse_plan, plan_to_dict
 from slrs.rearrange.problem import problem_from_scene
 from slrs.rearrange.solver import Solver
 from tests.independent import plan_replay

@@ -40,8 +40,8 @@ from slrs.geometry.bvh import expand_ranges
 from slrs.geometry.obb import obbs_meet_box
 from slrs.geometry.shapes import Placed, Shape
 from slrs.roadmap.lazy import EdgeValidator, LazyPath, lazy_shortest_path, path_edges
-from slrs.validity.collision import Held, held_or_none
 from slrs.spite.volumes import CHUNK, SUBSTEPS, Volumes, build_volumes, source_digest
+from slrs.validity.collision import Held, held_or_none
 
 if TYPE_CHECKING:
     from slrs.roadmap.workspace import Workspace

@@ -37,10 +37,10 @@ class ShapeParams(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-SHAPE_TYPES: dict[str, type["Shape"]] = {}
+SHAPE_TYPES: dict[str, type[Shape]] = {}
 
 
-def register_shape(cls: type["Shape"]) -> type["Shape"]:
+def register_shape(cls: type[Shape]) -> type[Shape]:
     """Class decorator: make a shape type known to scene and plan files under `cls.type`."""
     SHAPE_TYPES[cls.type] = cls
     return cls
@@ -102,7 +102,7 @@ class Shape(ABC):
         """The parameters `from_params` takes back (plain JSON/TOML values)."""
 
     @classmethod
-    def from_params(cls, params: dict[str, Any], where: str, field: str = "", base_dir: Path | None = None) -> "Shape":
+    def from_params(cls, params: dict[str, Any], where: str, field: str = "", base_dir: Path | None = None) -> Shape:
         """Validate parameters as read from a file; errors name the file (`where`), the field and the value."""
         p = validate_params(cls.Params, params, where, field)
         return cls(**p.model_dump())
@@ -184,7 +184,7 @@ class Shape(ABC):
         """Smallest rotation about the vertical axis that maps the shape onto itself (0: any rotation)."""
         return 2 * np.pi
 
-    def shrunk(self, clearance: float) -> "Shape":
+    def shrunk(self, clearance: float) -> Shape:
         """The shape `2 * clearance` shorter (its top and bottom each moved in by `clearance`)."""
         raise ShapeError(f"a {self.type} cannot be carried, so it has no shortened form")
 

@@ -48,7 +48,7 @@ class Box(Shape):
         object.__setattr__(self, "size", tuple(float(s) for s in self.size))
 
     @classmethod
-    def from_params(cls, params: dict[str, Any], where: str, field: str = "", base_dir=None) -> "Box":
+    def from_params(cls, params: dict[str, Any], where: str, field: str = "", base_dir=None) -> Box:
         p = validate_params(cls.Params, params, where, field)
         return cls(tuple(p.size), float(np.deg2rad(p.yaw_deg)))
 
@@ -98,5 +98,5 @@ class Box(Shape):
         point = support[:3, 3] + np.array([0.0, 0.0, grasp_height])
         return [(point, float(a)) for a in normals if lo <= a <= hi]
 
-    def shrunk(self, clearance: float) -> "Box":
+    def shrunk(self, clearance: float) -> Box:
         return Box((self.size[0], self.size[1], self.size[2] - 2 * clearance), self.yaw)

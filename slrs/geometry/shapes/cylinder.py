@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Annotated, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import fcl
 import numpy as np
@@ -65,5 +65,5 @@ class Cylinder(Shape):
     def symmetry(self) -> float:
         return 0.0
 
-    def shrunk(self, clearance: float) -> "Cylinder":
+    def shrunk(self, clearance: float) -> Cylinder:
         return Cylinder(self.radius, self.height - 2 * clearance)

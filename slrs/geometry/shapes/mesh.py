@@ -11,7 +11,13 @@ import numpy as np
 import trimesh
 from pydantic import Field
 
-from slrs.geometry.shapes.base import Shape, ShapeError, ShapeParams, register_shape, validate_params
+from slrs.geometry.shapes.base import (
+    Shape,
+    ShapeError,
+    ShapeParams,
+    register_shape,
+    validate_params,
+)
 
 MAX_FACES = 50_000  # triangles per mesh: keeps fcl's BVH build and the plan file small
 MAX_FILE_BYTES = 20_000_000
@@ -39,7 +45,7 @@ class Mesh(Shape):
     Params: ClassVar[type[ShapeParams]] = MeshParams
 
     @classmethod
-    def from_params(cls, params: dict[str, Any], where: str, field: str = "", base_dir: Path | None = None) -> "Mesh":
+    def from_params(cls, params: dict[str, Any], where: str, field: str = "", base_dir: Path | None = None) -> Mesh:
         p = validate_params(cls.Params, params, where, field)
         at = f"{where}: field {field or 'mesh'}"
         if (p.file is None) == (p.vertices is None):
@@ -109,7 +115,7 @@ def load_mesh(path: Path, where: str, scale: float = 1.0) -> Mesh:
         raise ShapeError(f"{where}: {str(path)!r} is larger than {MAX_FILE_BYTES // 1_000_000} MB")
     try:
         m = trimesh.load(str(path), force="mesh", process=False)
-    except Exception as e:  # trimesh raises many types for malformed files
+    except Exception as e:  # noqa: BLE001 -- trimesh raises many types for malformed files
         raise ShapeError(f"{where}: cannot read {str(path)!r} as a mesh ({type(e).__name__}: {e})") from None
     if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
         raise ShapeError(f"{where}: {str(path)!r} holds no triangles")
