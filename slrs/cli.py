@@ -35,10 +35,13 @@ def cmd_build(args: argparse.Namespace) -> int:
         print(f"scene {s['scene']}: roadmap {state} in {s['load_s']:.2f} s")
         print(f"  nodes {s['nodes']}, edges {s['edges']}, grasps {s['grasps']} "
               f"on {s['placements_grasped']}/{s['placements']} placements, connected: {s['connected']}")
-        missing = sorted(set(ws.scene.placement_names()) - {ws.scene.placements[p].name for p in ws.grasps.placement})
-        if missing:
-            print(f"  warning: no collision-free side grasp for {', '.join(missing)}; "
-                  "these placements cannot be used in problems", file=sys.stderr)
+        g, sc = ws.grasps, ws.scene
+        for k, name in enumerate(sc.shape_names):
+            kind = "" if len(sc.shapes) == 1 else f" of shape {name} ({sc.shapes[k].describe()})"
+            missing = sorted(set(sc.placement_names()) - {sc.placements[p].name for p in g.placement[g.shape == k]})
+            if missing:
+                print(f"  warning: no collision-free side grasp for objects{kind} on {', '.join(missing)}; "
+                      "they cannot stand there in problems", file=sys.stderr)
     return 0
 
 

@@ -82,6 +82,10 @@ class Workspace:
             "build_s": round(rm.build_s + float(self.grasps_build_s), 3),
             "load_s": round(self.load_s, 3),
             "cached": self.cached,
+            "obstacles": len(self.scene.obstacles),
+            "shapes": [{"name": n, **sh.to_dict(), "grasps": int(np.sum(self.grasps.shape == s)),
+                        "placements_grasped": int(len(np.unique(self.grasps.placement[self.grasps.shape == s])))}
+                       for s, (n, sh) in enumerate(zip(self.scene.shape_names, self.scene.shapes))],
         }
 
     grasps_build_s: float = 0.0
