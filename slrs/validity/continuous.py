@@ -1,0 +1,533 @@
+"""Continuous-time checks of straight joint-space motions: free along the whole segment, with a safety margin.
+
+A motion q(t) = qa + t (qb - qa), 0 <= t <= 1, is free when every configuration on it,
+not only sampled ones, keeps `margin` metres from the shelf and the movable objects
+and does not touch the arm itself. Conservative advancement decides it:
+
+- the segment starts as samples at the joint resolution, sample i answering for
+  the interval [t_i - rho, t_i + rho] around it (rho = half the spacing);
+- at a sample, slrs.validity.sweep bounds how far any point of every part (each
+  link body, and a held object) can move within rho; a cheap oriented-box test
+  clears every (part, obstacle) pair whose boxes are farther apart than that bound
+  plus the margin, and fcl's distance query measures the pairs it cannot clear;
+- a sample closer than the margin (or touching, for self-contact) makes the motion
+  not free; a sample whose measured clearance covers only part of its interval
+  answers for what it covers, and the rest is sampled again (as densely as that
+  sample's clearance suggests), until everything is covered, or a piece shorter than FLOOR
+  radians (or more than MAX_SAMPLES samples per segment) is still uncovered,
+  which counts as not free.
+
+So `segments_free` answering True is a proof (up to fcl's distance tolerance,
+DIST_TOL) that the whole motion keeps the margin; the resolution only decides how
+much work it takes. A held object may rest on its support: against the boxes named
+in `supports` it keeps no margin, only non-contact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import fcl
+import numpy as np
+
+import trimesh
+
+from slrs.geometry.obb import obbs_overlap
+from slrs.validity.collision import CollisionChecker, Held, Obstacle
+from slrs.validity.interpolation import edge_steps
+from slrs.validity.sweep import (
+    axis_distances,
+    certified_step,
+    chain_reach,
+    step_bound_terms,
+    tail_sums,
+    velocity_bound,
+)
+
+DIST_TOL = 1e-6  # m taken off every fcl distance (its GJK tolerance), so a measured gap is never overstated
+FLOOR = 1e-6  # rad: an interval this short that still cannot be certified counts as a collision
+MAX_SAMPLES = 4096  # samples per segment; a segment needing more counts as not free (bounded work)
+BATCH = 20_000  # configurations evaluated per batch (bounds memory)
+SPLIT = 16  # at most this many new samples per uncovered interval and round
+PIECES_GAIN = 0.8  # split a body into its connected pieces' hulls when they fill less than this share of its hull
+
+
+@dataclass
+class Piece:
+    """A convex fcl object containing part of a body, and its oriented box, in the body's frame."""
+
+    obj: fcl.CollisionObject
+    centre: np.ndarray  # (3,)
+    rot: np.ndarray  # (3, 3)
+    half: np.ndarray  # (3,)
+
+
+def convex_pieces(mesh: trimesh.Trimesh) -> tuple[list[Piece], bool]:
+    """Convex pieces whose union contains a mesh: its hull, or its connected parts' hulls when those are
+    much tighter (a gripper's fingers); and whether they are the mesh exactly (every part convex).
+
+    Distances to the pieces never exceed the mesh's, and fcl measures them with GJK, ~50x faster
+    than between meshes; the mesh is consulted only when a piece comes within the margin.
+    """
+    hulls = [mesh.convex_hull]
+    comps = mesh.split(only_watertight=False) if len(mesh.faces) else []
+    if len(comps) > 1:
+        pieces = [c.convex_hull for c in comps]
+        if sum(h.volume for h in pieces) < PIECES_GAIN * hulls[0].volume:
+            hulls = pieces
+    vol = abs(float(mesh.volume)) if mesh.is_watertight else 0.0
+    exact = vol > 0 and abs(sum(h.volume for h in hulls) - vol) <= 1e-9 * max(vol, 1e-12) + 1e-15
+    out = []
+    for h in hulls:
+        faces = np.hstack([np.full((len(h.faces), 1), 3), h.faces]).astype(np.int32).ravel()
+        obj = fcl.CollisionObject(fcl.Convex(np.asarray(h.vertices, dtype=float), len(h.faces), faces))
+        to_origin, extents = trimesh.bounds.oriented_bounds(h)
+        T = np.linalg.inv(to_origin)
+        out.append(Piece(obj, T[:3, 3].copy(), T[:3, :3].copy(), np.asarray(extents) / 2.0 + 1e-6))
+    return out, bool(exact)
+
+
+@dataclass
+class CheckStats:
+    """What continuous checking cost: segments asked about, configurations evaluated, fcl distance calls."""
+
+    segments: int = 0
+    samples: int = 0
+    refined: int = 0  # samples added beyond the initial ones at the resolution
+    distance_queries: int = 0
+    mesh_queries: int = 0  # of those, against a body's full mesh (a piece came within the margin)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class _Parts:
+    """The rigid parts checked: the arm's bodies, then (optionally) the held object, each on an FK frame,
+    with their convex pieces flattened (piece q belongs to part piece_part[q])."""
+
+    frame: np.ndarray  # (P,)
+    offset: np.ndarray  # (P, 4, 4) part frame in its FK frame
+    centre: np.ndarray  # (P, 3) enclosing box in the part frame
+    rot: np.ndarray  # (P, 3, 3)
+    half: np.ndarray  # (P, 3)
+    reach: np.ndarray  # (dof, P)
+    objs: list  # (P,) fcl objects of the exact geometry (meshes; the held primitive)
+    exact: np.ndarray  # (P,) the pieces are the exact geometry
+    piece_part: np.ndarray  # (Q,)
+    piece_obj: list  # (Q,)
+    piece_centre: np.ndarray  # (Q, 3)
+    piece_rot: np.ndarray  # (Q, 3, 3)
+    piece_half: np.ndarray  # (Q, 3)
+    held: int | None = None  # index of the held part
+
+    @property
+    def count(self) -> int:
+        return len(self.frame)
+
+    def pieces_of(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For parts p (H,): the pieces of each, flattened (piece index, position in p)."""
+        first = np.searchsorted(self.piece_part, np.arange(self.count + 1))
+        counts = (first[1:] - first[:-1])[p]
+        owner = np.repeat(np.arange(len(p)), counts)
+        start = np.repeat(first[p], counts)
+        within = np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts)
+        return start + within, owner
+
+
+@dataclass
+class _Env:
+    """One query's obstacles and pairs: per obstacle the margin each part keeps, and the part pairs to keep apart."""
+
+    obstacles: list[Obstacle]
+    margins: np.ndarray  # (O, P)
+    pairs: np.ndarray  # (K, 2) part pairs (self-collision, held vs arm), the first on the earlier frame
+
+
+@dataclass
+class _Bounds:
+    """Two displacement bounds per sample, (A, B) each (n, dof+1, P): a point of part p moves at most
+    A s + B s^2 seen from frame f during a step s; the smaller bound (larger certified step) is used."""
+
+    A1: np.ndarray
+    B1: np.ndarray
+    A2: np.ndarray
+    B2: np.ndarray
+
+    def need(self, rho: np.ndarray, f: np.ndarray | int, p: np.ndarray | slice) -> np.ndarray:
+        """(n, len(p)) displacement bound over a step rho (n,), relative to frame(s) f."""
+        r = rho[:, None]
+        one = self.A1[:, f, p] * r + self.B1[:, f, p] * r * r
+        two = self.A2[:, f, p] * r + self.B2[:, f, p] * r * r
+        return np.minimum(one, two)
+
+    def step(self, i: np.ndarray, f: np.ndarray, p: np.ndarray, room: np.ndarray) -> np.ndarray:
+        """Certified step of sample i for part p relative to frame f, given the room to the margin."""
+        return np.maximum(certified_step(self.A1[i, f, p], self.B1[i, f, p], room),
+                          certified_step(self.A2[i, f, p], self.B2[i, f, p], room))
+
+
+class MotionChecker:
+    """Continuous-time validity of straight joint-space motions for one robot and shelf, with a safety margin.
+
+    Wraps a CollisionChecker (its fcl objects, shelf, self-collision pairs and gripper links).
+    `stats` counts the work; `checks` is the number of segments checked so far.
+    """
+
+    def __init__(self, checker: CollisionChecker, margin: float = 0.0, supports: tuple[str, ...] | list[str] = (),
+                 resolution: float = 0.05) -> None:
+        if not (np.isfinite(margin) and margin >= 0):
+            raise ValueError(f"safety margin must be a finite distance >= 0, got {margin!r}")
+        if not (np.isfinite(resolution) and resolution > 0):
+            raise ValueError(f"resolution must be a positive number of radians, got {resolution!r}")
+        self.checker = checker
+        self.robot = checker.robot
+        self.margin = float(margin)
+        self.supports = frozenset(supports)
+        self.resolution = float(resolution)
+        self.stats = CheckStats()
+        self._pieces = [convex_pieces(b.mesh) for b in self.robot.bodies]
+        self._parts_cache: dict[tuple | None, _Parts] = {}
+
+    @property
+    def checks(self) -> int:
+        """Segments checked so far."""
+        return self.stats.segments
+
+    # -- set-up per query --------------------------------------------------------------------
+
+    def _parts(self, held: Held | None) -> _Parts:
+        key = None if held is None else (held.cylinder.radius, held.cylinder.height, held.tool_T_object.tobytes())
+        if key in self._parts_cache:
+            return self._parts_cache[key]
+        robot, ch = self.robot, self.checker
+        frame = [b.frame for b in robot.bodies]
+        offset = [b.offset for b in robot.bodies]
+        centre = [b.obb_centre for b in robot.bodies]
+        rot = [b.obb_rot for b in robot.bodies]
+        half = [b.obb_half for b in robot.bodies]
+        objs = [ch.body_object(k) for k in range(len(robot.bodies))]
+        exact = [ex for _, ex in self._pieces]
+        pieces = [(k, pc) for k, (pcs, _) in enumerate(self._pieces) for pc in pcs]
+        held_index = None
+        if held is not None:
+            tool = robot.link_index(robot.tool_link)
+            obj, c, h = ch.held_geometry(held)
+            held_index = len(frame)
+            frame.append(int(robot.link_frame[tool]))
+            offset.append(robot.link_offset[tool] @ held.tool_T_object)
+            centre.append(c)
+            rot.append(np.eye(3))
+            half.append(h)
+            objs.append(obj)
+            exact.append(True)
+            pieces.append((held_index, Piece(obj, c, np.eye(3), h)))
+        frame_a, offset_a, centre_a, half_a = np.array(frame), np.stack(offset), np.stack(centre), np.stack(half)
+        parts = _Parts(frame_a, offset_a, centre_a, np.stack(rot), half_a,
+                       chain_reach(robot, frame_a, offset_a, centre_a, half_a), objs, np.array(exact),
+                       np.array([k for k, _ in pieces]), [pc.obj for _, pc in pieces],
+                       np.stack([pc.centre for _, pc in pieces]), np.stack([pc.rot for _, pc in pieces]),
+                       np.stack([pc.half for _, pc in pieces]), held_index)
+        self._parts_cache[key] = parts
+        return parts
+
+    def _env(self, parts: _Parts, objects: np.ndarray | None, check_self: bool, check_static: bool) -> _Env:
+        obstacles = self.checker.obstacles(objects, check_static)
+        margins = np.full((len(obstacles), parts.count), self.margin)
+        if parts.held is not None:
+            for i, ob in enumerate(obstacles):
+                if ob.static and ob.name in self.supports:
+                    margins[i, parts.held] = 0.0
+        pairs = [tuple(int(x) for x in p) for p in self.checker.self_pairs] if check_self else []
+        if check_self and parts.held is not None:
+            pairs += [(int(k), parts.held) for k in np.nonzero(~self.checker.held_excluded)[0]]
+        pairs = [(a, b) if parts.frame[a] <= parts.frame[b] else (b, a) for a, b in pairs]
+        return _Env(obstacles, margins, np.array(pairs, dtype=int).reshape(-1, 2))
+
+    # -- queries ------------------------------------------------------------------------------
+
+    def segments_free(self, Qa: np.ndarray, Qb: np.ndarray, objects: np.ndarray | None = None,
+                      held: Held | None = None, check_self: bool = True, check_static: bool = True,
+                      resolution: float | None = None) -> np.ndarray:
+        """Which straight motions Qa[i] -> Qb[i] (E, dof) keep the margin at every instant: bool (E,).
+
+        objects: (M, 3) centres of movable cylinders; held: an object in the gripper (checked
+        against everything but the gripper links); check_self / check_static: include self-contact
+        and the shelf. `resolution` (default: the checker's) is the initial sample spacing only.
+        """
+        Qa = np.atleast_2d(np.asarray(Qa, dtype=float))
+        Qb = np.atleast_2d(np.asarray(Qb, dtype=float))
+        E = len(Qa)
+        ok = np.ones(E, dtype=bool)
+        if E == 0:
+            return ok
+        self.stats.segments += E
+        parts = self._parts(held)
+        env = self._env(parts, objects, check_self, check_static)
+        res = self.resolution if resolution is None else float(resolution)
+        steps = edge_steps(Qa, Qb, res)
+        cum = np.cumsum(steps + 1)
+        lo = 0
+        while lo < E:
+            base = cum[lo] - (steps[lo] + 1)
+            hi = max(int(np.searchsorted(cum, base + BATCH, side="right")), lo + 1)
+            ok[lo:hi] = self._segments(Qa[lo:hi], Qb[lo:hi], steps[lo:hi], parts, env)
+            lo = hi
+        return ok
+
+    def path_free(self, path: np.ndarray, objects: np.ndarray | None = None, held: Held | None = None,
+                  check_self: bool = True, check_static: bool = True) -> bool:
+        """Is the waypoint path (W, dof) free along every straight segment (a single waypoint: at that configuration)?"""
+        path = np.atleast_2d(np.asarray(path, dtype=float))
+        if len(path) == 1:
+            return bool(self.configs_clear(path, objects, held, check_self, check_static)[0])
+        return bool(self.segments_free(path[:-1], path[1:], objects, held, check_self, check_static).all())
+
+    def configs_clear(self, Q: np.ndarray, objects: np.ndarray | None = None, held: Held | None = None,
+                      check_self: bool = True, check_static: bool = True) -> np.ndarray:
+        """Which configurations (N, dof) keep the margin (and touch nothing): bool (N,)."""
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        parts = self._parts(held)
+        env = self._env(parts, objects, check_self, check_static)
+        out = np.ones(len(Q), dtype=bool)
+        for s in range(0, len(Q), BATCH):
+            q = Q[s:s + BATCH]
+            _, blocked = self._evaluate(q, np.zeros_like(q), np.zeros(len(q)), parts, env)
+            out[s:s + BATCH] = ~blocked
+        return out
+
+    # -- the advancement ------------------------------------------------------------------------
+
+    def _segments(self, Qa: np.ndarray, Qb: np.ndarray, steps: np.ndarray, parts: _Parts, env: _Env) -> np.ndarray:
+        E = len(Qa)
+        ok = np.ones(E, dtype=bool)
+        delta = Qb - Qa
+        span = np.max(np.abs(delta), axis=1)
+        owner = np.repeat(np.arange(E), steps + 1)
+        first = np.concatenate([[0], np.cumsum(steps + 1)[:-1]])
+        t = (np.arange(len(owner)) - first[owner]) / steps[owner]
+        rho = 0.5 / steps[owner]
+        used = steps + 1
+        initial = True
+        while len(owner):
+            s = np.empty(len(owner))
+            blocked = np.empty(len(owner), dtype=bool)
+            for b in range(0, len(owner), BATCH):
+                sl = slice(b, b + BATCH)
+                o = owner[sl]
+                Q = Qa[o] + t[sl, None] * delta[o]
+                s[sl], blocked[sl] = self._evaluate(Q, delta[o], rho[sl], parts, env)
+            self.stats.samples += len(owner)
+            if not initial:
+                self.stats.refined += len(owner)
+            initial = False
+            ok[owner[blocked]] = False
+            short = (s < rho) & ok[owner]
+            if not short.any():
+                break
+            o, ts, ss, rs = owner[short], t[short], s[short], rho[short]
+            # The uncovered pieces left and right of each short sample, clipped to the segment, each
+            # resampled as densely as the sample's own clearance suggests (the gap is similar nearby).
+            lo = np.concatenate([np.maximum(ts - rs, 0.0), ts + ss])
+            hi = np.concatenate([ts - ss, np.minimum(ts + rs, 1.0)])
+            o = np.concatenate([o, o])
+            ss = np.concatenate([ss, ss])
+            keep = hi > lo
+            lo, hi, o, ss = lo[keep], hi[keep], o[keep], ss[keep]
+            k = np.clip(np.ceil((hi - lo) / np.maximum(2.0 * ss, 1e-300)), 1, SPLIT).astype(int)
+            piece = np.repeat(np.arange(len(k)), k)
+            j = np.arange(len(piece)) - np.repeat(np.cumsum(k) - k, k)
+            width = (hi - lo) / k
+            rho_new = (width / 2.0)[piece]
+            t_new = lo[piece] + (j + 0.5) * width[piece]
+            o = o[piece]
+            ok[o[rho_new * span[o] < FLOOR]] = False
+            used += np.bincount(o, minlength=E)
+            ok[used > MAX_SAMPLES] = False
+            live = ok[o]
+            owner, t, rho = o[live], t_new[live], rho_new[live]
+        return ok
+
+    def _evaluate(self, Q: np.ndarray, delta: np.ndarray, rho: np.ndarray, parts: _Parts,
+                  env: _Env) -> tuple[np.ndarray, np.ndarray]:
+        """At configurations Q (n, dof) on segments with joint motion delta (n, dof): the certified radius
+        (in the segment's t, at most rho) and whether the configuration itself violates the margin."""
+        robot = self.robot
+        n, P = len(Q), parts.count
+        F = robot.frames(Q)
+        T = np.empty((P, n, 4, 4))
+        C = np.empty((P, n, 3))
+        R = np.empty((P, n, 3, 3))
+        for p in range(P):
+            Fp = np.ascontiguousarray(F[:, parts.frame[p]])
+            T[p] = (Fp.reshape(n * 4, 4) @ parts.offset[p]).reshape(n, 4, 4)
+            rot = np.ascontiguousarray(T[p, :, :3, :3]).reshape(n * 3, 3)
+            C[p] = (rot @ parts.centre[p]).reshape(n, 3) + T[p, :, :3, 3]
+            R[p] = (rot @ parts.rot[p]).reshape(n, 3, 3)
+        s = rho.astype(float).copy()
+        blocked = np.zeros(n, dtype=bool)
+        act = self._screen(C, R, parts, env, delta, rho)
+        if len(act) == 0:
+            return s, blocked
+        F, T, C, R, delta, rho = F[act], T[:, act], C[:, act], R[:, act], delta[act], rho[act]
+        r = axis_distances(F, C, R, parts.frame, parts.half, robot.joint_axes, robot.joint_prismatic)
+        a, b = step_bound_terms(delta, r, parts.reach)
+        A2, B2 = velocity_bound(F, C, R, parts.frame, parts.half, robot.joint_axes, robot.joint_prismatic, delta,
+                                parts.reach)
+        bounds = _Bounds(tail_sums(a), tail_sums(b), A2, B2)
+        sub_blocked = np.zeros(len(act), dtype=bool)
+        shrink: list[tuple[np.ndarray, ...]] = []  # (sample, frame, part, room) to certify steps from
+        if len(env.obstacles):
+            self._obstacles(T, C, R, parts, env, bounds.need(rho, 0, slice(None)), sub_blocked, shrink)
+        if len(env.pairs):
+            self._pairs(T, C, R, parts, env.pairs, bounds, rho, sub_blocked, shrink)
+        blocked[act] = sub_blocked
+        if shrink:
+            i, f, p, room = (np.concatenate(x) for x in zip(*shrink))
+            live = ~sub_blocked[i]
+            np.minimum.at(s, act[i[live]], bounds.step(i[live], f[live].astype(int), p[live].astype(int), room[live]))
+        return s, blocked
+
+    def _screen(self, C: np.ndarray, R: np.ndarray, parts: _Parts, env: _Env, delta: np.ndarray,
+                rho: np.ndarray) -> np.ndarray:
+        """Samples where some part may come within its margin of an obstacle (or another part) within rho,
+        by a bound that needs no per-sample kinematics: |delta| . reach per part (and its second order)."""
+        d = np.abs(delta)
+        Ag = d @ parts.reach  # (n, P)
+        need = Ag * rho[:, None] * (1.0 + 0.5 * d.sum(axis=1) * rho)[:, None]
+        Rn = np.abs(R.transpose(1, 0, 2, 3))  # (n, P, 3, 3)
+        ext0 = (Rn @ parts.half[None, :, :, None])[..., 0]  # (n, P, 3) plain box extents
+        ctr = C.transpose(1, 0, 2)
+        act = np.zeros(len(C[0]), dtype=bool)
+        if len(env.obstacles):
+            grow = need + env.margins.max(axis=0)[None]
+            lo, hi = ctr - ext0 - grow[..., None], ctr + ext0 + grow[..., None]
+            for ob in env.obstacles:
+                act |= np.any(np.all((lo <= ob.aabb[1]) & (hi >= ob.aabb[0]), axis=2), axis=1)
+        if len(env.pairs):
+            a, b = env.pairs[:, 0], env.pairs[:, 1]
+            g = (need[:, a] + need[:, b])[..., None]  # (n, K, 1): both parts may move
+            lo, hi = ctr - ext0, ctr + ext0
+            act |= np.any(np.all((lo[:, a] - g <= hi[:, b]) & (hi[:, a] + g >= lo[:, b]), axis=2), axis=1)
+        return np.nonzero(act)[0]
+
+    def _obstacles(self, T: np.ndarray, C: np.ndarray, R: np.ndarray, parts: _Parts, env: _Env, need: np.ndarray,
+                   blocked: np.ndarray, shrink: list) -> None:
+        """Parts against the shelf and the objects, each keeping its margin: boxes first, then pieces, then fcl.
+
+        All (obstacle, sample, part) triples at once: world extents, then the separating-axis test of the
+        grown part box, then of each grown piece box, and fcl only for the pieces left.
+        """
+        P, n = C.shape[:2]
+        boxes = np.stack([ob.aabb for ob in env.obstacles])  # (O, 2, 3)
+        grown = parts.half[None] + (need + env.margins.max(axis=0)[None])[:, :, None]  # (n, P, 3)
+        ext = (np.abs(R.transpose(1, 0, 2, 3)) @ grown[..., None])[..., 0]
+        ctr = C.transpose(1, 0, 2)
+        lo, hi = ctr - ext, ctr + ext
+        cand = np.all((lo[None] <= boxes[:, None, None, 1]) & (hi[None] >= boxes[:, None, None, 0]), axis=3)
+        cand &= ~blocked[None, :, None]
+        oo, ii, pp = np.nonzero(cand)
+        if len(oo) == 0:
+            return
+        m = env.margins[oo, pp]
+        clear = need[ii, pp] + m
+        bc, bh = (boxes[oo, 0] + boxes[oo, 1]) / 2.0, (boxes[oo, 1] - boxes[oo, 0]) / 2.0
+        eye = np.broadcast_to(np.eye(3), (len(oo), 3, 3))
+        hit = obbs_overlap(C[pp, ii], R[pp, ii], parts.half[pp] + clear[:, None], bc, eye, bh)
+        oo, ii, pp, m, clear, bc, bh = oo[hit], ii[hit], pp[hit], m[hit], clear[hit], bc[hit], bh[hit]
+        if len(oo) == 0:
+            return
+        q, h = parts.pieces_of(pp)
+        Tq = T[pp[h], ii[h]]
+        cq = np.einsum("nij,nj->ni", Tq[:, :3, :3], parts.piece_centre[q]) + Tq[:, :3, 3]
+        rq = Tq[:, :3, :3] @ parts.piece_rot[q]
+        near = obbs_overlap(cq, rq, parts.piece_half[q] + clear[h][:, None], bc[h],
+                            np.broadcast_to(np.eye(3), (len(q), 3, 3)), bh[h])
+        dmin = np.full(len(oo), np.inf)
+        obstacles = env.obstacles
+        for k in np.nonzero(near)[0]:
+            j = h[k]
+            if blocked[ii[j]]:
+                continue
+            d = self._distance(parts.piece_obj[q[k]], Tq[k], obstacles[oo[j]].obj)
+            if d < dmin[j]:
+                dmin[j] = d
+            if d <= m[j] and parts.exact[pp[j]]:
+                blocked[ii[j]] = True
+        close = np.isfinite(dmin) & ~blocked[ii]
+        for j in np.nonzero(close & (dmin <= m))[0]:
+            if blocked[ii[j]]:
+                continue
+            # A piece within the margin: the body's own mesh decides.
+            self.stats.mesh_queries += 1
+            dmin[j] = self._distance(parts.objs[pp[j]], T[pp[j], ii[j]], obstacles[oo[j]].obj)
+            if dmin[j] <= m[j]:
+                blocked[ii[j]] = True
+        close &= ~blocked[ii] & (dmin < clear)
+        if close.any():
+            shrink.append((ii[close], np.zeros(int(close.sum()), int), pp[close], dmin[close] - m[close]))
+
+    def _pairs(self, T: np.ndarray, C: np.ndarray, R: np.ndarray, parts: _Parts, pairs: np.ndarray,
+               bounds: _Bounds, rho: np.ndarray, blocked: np.ndarray, shrink: list) -> None:
+        """Self-contact (and held object vs arm): no margin, only non-contact. Seen from the first part's
+        frame that part holds still and only the joints after it move the second, which bounds the gap's change."""
+        a, b = pairs[:, 0], pairs[:, 1]
+        f = parts.frame[a]
+        clear = bounds.need(rho, f, b)  # (n, K)
+        ext = (np.abs(R) @ parts.half[:, None, :, None])[..., 0]  # (P, n, 3)
+        lo, hi = C - ext, C + ext
+        g = clear.T[..., None]
+        cand = np.all((lo[a] - g <= hi[b]) & (hi[a] + g >= lo[b]), axis=2).T & ~blocked[:, None]  # (n, K)
+        ii, kk = np.nonzero(cand)
+        if len(ii) == 0:
+            return
+        pa, pb = a[kk], b[kk]
+        hit = obbs_overlap(C[pa, ii], R[pa, ii], parts.half[pa] + clear[ii, kk][:, None],
+                           C[pb, ii], R[pb, ii], parts.half[pb])
+        ii, kk, pa, pb = ii[hit], kk[hit], pa[hit], pb[hit]
+        if len(ii) == 0:
+            return
+        # Piece pairs of each candidate: pieces of the first part x pieces of the second.
+        qa, ha = parts.pieces_of(pa)
+        qb_all, hb = parts.pieces_of(pb)
+        nb = np.bincount(hb, minlength=len(ii))
+        sa = np.repeat(qa, nb[ha])  # each piece of the first part, once per piece of the second
+        owner = np.repeat(ha, nb[ha])
+        first_b = np.concatenate([[0], np.cumsum(nb)[:-1]])
+        within = np.arange(len(sa)) - np.repeat(np.cumsum(nb[ha]) - nb[ha], nb[ha])
+        sb = qb_all[first_b[owner] + within]
+        Ta, Tb = T[pa[owner], ii[owner]], T[pb[owner], ii[owner]]
+        ca = np.einsum("nij,nj->ni", Ta[:, :3, :3], parts.piece_centre[sa]) + Ta[:, :3, 3]
+        cb = np.einsum("nij,nj->ni", Tb[:, :3, :3], parts.piece_centre[sb]) + Tb[:, :3, 3]
+        near = obbs_overlap(ca, Ta[:, :3, :3] @ parts.piece_rot[sa], parts.piece_half[sa] + clear[ii, kk][owner][:, None],
+                            cb, Tb[:, :3, :3] @ parts.piece_rot[sb], parts.piece_half[sb])
+        dmin = np.full(len(ii), np.inf)
+        for k in np.nonzero(near)[0]:
+            j = owner[k]
+            if blocked[ii[j]]:
+                continue
+            ob = parts.piece_obj[sb[k]]
+            ob.setTransform(fcl.Transform(Tb[k, :3, :3], Tb[k, :3, 3]))
+            d = self._distance(parts.piece_obj[sa[k]], Ta[k], ob)
+            dmin[j] = min(dmin[j], d)
+            if d <= 0.0 and parts.exact[pa[j]] and parts.exact[pb[j]]:
+                blocked[ii[j]] = True
+        close = np.isfinite(dmin) & ~blocked[ii]
+        for j in np.nonzero(close & (dmin <= 0.0))[0]:
+            self.stats.mesh_queries += 1
+            i = ii[j]
+            other = parts.objs[pb[j]]
+            other.setTransform(fcl.Transform(T[pb[j], i, :3, :3], T[pb[j], i, :3, 3]))
+            dmin[j] = self._distance(parts.objs[pa[j]], T[pa[j], i], other)
+            if dmin[j] <= 0.0:
+                blocked[i] = True
+        close &= ~blocked[ii] & (dmin < clear[ii, kk])
+        if close.any():
+            shrink.append((ii[close], f[kk[close]], pb[close], dmin[close]))
+
+    def _distance(self, part: fcl.CollisionObject, T: np.ndarray, other: fcl.CollisionObject) -> float:
+        """fcl distance of a part posed at T to another (posed) object, less DIST_TOL; negative when touching."""
+        part.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
+        self.stats.distance_queries += 1
+        d = fcl.distance(part, other, fcl.DistanceRequest(), fcl.DistanceResult())
+        return -1.0 if d < 0 else d - DIST_TOL
