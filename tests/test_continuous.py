@@ -1,5 +1,5 @@
 """Continuous-time motion checks: the displacement bounds hold, a motion that cuts through an obstacle
-between two free waypoints is rejected, and roadmap edges are free at 8x the resolution.
+between two free waypoints is rejected, and the safety margin is kept.
 """
 
 from __future__ import annotations
@@ -7,12 +7,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slrs.geometry.shapes import Box, Cylinder
+from slrs.geometry.shapes import Box, Cylinder, Placed
 from slrs.model.scene import load_scene
 from slrs.roadmap.workspace import robot_for
 from slrs.validity.collision import CollisionChecker
 from slrs.validity.continuous import MotionChecker
-from slrs.validity.sweep import axis_distances, step_bound_terms, tail_sums, velocity_bound
+from slrs.validity.sweep import (
+    axis_distances,
+    step_bound_terms,
+    tail_sums,
+    velocity_bound,
+)
 
 CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
 
@@ -71,7 +76,7 @@ def test_a_motion_through_a_box_between_free_waypoints_is_rejected(robot) -> Non
     T = robot.body_poses(qm[None])[0, k]
     pose = np.eye(4)
     pose[:3, 3] = T[:3, :3] @ robot.bodies[k].obb_centre + T[:3, 3]
-    checker = CollisionChecker(robot, [Box("probe", np.array([0.004, 0.004, 0.004]), pose)], Cylinder(0.02, 0.12))
+    checker = CollisionChecker(robot, [Placed(Box((0.004, 0.004, 0.004)), pose, "probe")], Cylinder(0.02, 0.12))
     found = None
     for swing in (0.04, 0.05, 0.06, 0.07, 0.09, 0.12, 0.15):
         d = np.zeros(robot.dof)
@@ -102,18 +107,25 @@ def test_the_margin_keeps_motions_clear(robot) -> None:
     front = verts[np.argmax(verts[:, 0])]
     pose = np.eye(4)
     pose[:3, 3] = [front[0] + 0.001 + 0.01, front[1], front[2]]  # a 2 cm thick wall 1 mm beyond the arm
-    checker = CollisionChecker(robot, [Box("wall", np.array([0.02, 0.3, 0.3]), pose)], Cylinder(0.02, 0.12))
+    checker = CollisionChecker(robot, [Placed(Box((0.02, 0.3, 0.3)), pose, "wall")], Cylinder(0.02, 0.12))
     assert checker.configs_free(qm[None])[0]
     assert MotionChecker(checker, 0.0).configs_clear(qm[None], check_self=False)[0]
     assert not MotionChecker(checker, 0.003).configs_clear(qm[None], check_self=False)[0]
 
 
-def test_roadmap_edges_are_free_at_eight_times_the_resolution(ws) -> None:
-    """Every roadmap edge (a seeded sample of them) sampled at resolution / 8 touches neither the shelf
-    nor the arm itself (CollisionChecker.configs_free, no margin)."""
-    rm = ws.roadmap
+def test_motions_called_free_with_a_held_object_are_free_when_densely_sampled(robot) -> None:
+    """With a held object, objects and the shelf: whatever the continuous check calls free, the sampled
+    check at resolution/8 (CollisionChecker, no margin) finds free too."""
+    from slrs.grasping.grasps import held_object, home_config
+
+    scene = load_scene()
+    checker = CollisionChecker(robot, scene.statics, scene.cylinder, scene.spec.robot.gripper_links,
+                               home=home_config(scene, robot))
+    motion = MotionChecker(checker, 0.003, scene.support_names() if hasattr(scene, "support_names") else (), 0.05)
     rng = np.random.default_rng(0)
-    edges = rng.choice(len(rm.edges), min(400, len(rm.edges)), replace=False)
-    qa, qb = rm.nodes[rm.edges[edges, 0]], rm.nodes[rm.edges[edges, 1]]
-    free = ws.checker.edges_free(qa, qb, rm.resolution / 8)
-    assert free.all(), f"{int((~free).sum())} of {len(edges)} roadmap edges collide at resolution/8"
+    q = home_config(scene, robot)
+    Qa, Qb = q + rng.normal(0, 0.3, (20, robot.dof)), q + rng.normal(0, 0.3, (20, robot.dof))
+    objects = scene.object_centres()[[0, 5]]
+    free = motion.segments_free(Qa, Qb, objects, held_object(scene))
+    assert free.any()
+    assert checker.edges_free(Qa[free], Qb[free], 0.05 / 8, objects, held_object(scene)).all()

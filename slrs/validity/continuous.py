@@ -17,6 +17,9 @@ and does not touch the arm itself. Conservative advancement decides it:
   radians (or more than MAX_SAMPLES samples per segment) is still uncovered,
   which counts as not free.
 
+Not yet wired in: the planner still uses CollisionChecker's sampled checks (the wiring into the PRM,
+grasps, the edge validator, SPITE, verify_actions and check_plan is on branch cont-pre-shapes).
+
 So `segments_free` answering True is a proof (up to fcl's distance tolerance,
 DIST_TOL) that the whole motion keeps the margin; the resolution only decides how
 much work it takes. A held object may rest on its support: against the boxes named
@@ -25,15 +28,15 @@ in `supports` it keeps no margin, only non-contact.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import fcl
 import numpy as np
-
 import trimesh
 
 from slrs.geometry.obb import obbs_overlap
-from slrs.validity.collision import CollisionChecker, Held, Obstacle
+from slrs.geometry.shapes import Placed
+from slrs.validity.collision import CollisionChecker, Held, Objects
 from slrs.validity.interpolation import edge_steps
 from slrs.validity.sweep import (
     axis_distances,
@@ -85,6 +88,51 @@ def convex_pieces(mesh: trimesh.Trimesh) -> tuple[list[Piece], bool]:
         T = np.linalg.inv(to_origin)
         out.append(Piece(obj, T[:3, 3].copy(), T[:3, :3].copy(), np.asarray(extents) / 2.0 + 1e-6))
     return out, bool(exact)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """Something the arm must not touch, posed in the world: its axis-aligned bounds and its own fcl object."""
+
+    name: str
+    aabb: np.ndarray  # (2, 3)
+    obj: fcl.CollisionObject
+    static: bool  # a static obstacle (the shelf...); False: a movable object
+
+
+def _pose(T: np.ndarray) -> fcl.Transform:
+    return fcl.Transform(T[:3, :3], T[:3, 3])
+
+
+def obstacles_of(checker: CollisionChecker, objects: Objects = None, check_static: bool = True) -> list[Obstacle]:
+    """The checker's static obstacles (if check_static) and the movable objects, each with its own posed fcl object."""
+    out = []
+    if check_static:
+        out += [Obstacle(ob.name, checker._static_aabbs[i], checker._statics[i], True)
+                for i, ob in enumerate(checker.statics)]
+    if objects is None:
+        return out
+    if isinstance(objects, np.ndarray) or (len(objects) and not isinstance(objects[0], Placed)):
+        placed = []
+        for c in np.asarray(objects, dtype=float).reshape(-1, 3):
+            T = np.eye(4)
+            T[:3, 3] = c
+            placed.append((checker.default_shape, T))
+    else:
+        placed = [(o.shape, o.pose) for o in objects]
+    for i, (shape, pose) in enumerate(placed):
+        obj = fcl.CollisionObject(shape.fcl_geometry(), _pose(shape.geometry_pose(pose)))
+        out.append(Obstacle(f"object {i}", shape.aabb(pose), obj, False))
+    return out
+
+
+def held_geometry(checker: CollisionChecker, held: Held) -> tuple:
+    """A held object's fcl object, where its geometry sits in the object frame (4x4), and its enclosing box in
+    the object frame: centre (3,), rotation (3, 3), half extents (3,)."""
+    c, R, h = held.shape.local_box()
+    G = held.shape.geometry_pose(np.eye(4))
+    return (checker._held_object(held), np.asarray(G, float), np.asarray(c, float), np.asarray(R, float),
+            np.asarray(h, float))
 
 
 @dataclass
@@ -197,7 +245,7 @@ class MotionChecker:
     # -- set-up per query --------------------------------------------------------------------
 
     def _parts(self, held: Held | None) -> _Parts:
-        key = None if held is None else (held.cylinder.radius, held.cylinder.height, held.tool_T_object.tobytes())
+        key = None if held is None else (held.shape, held.tool_T_object.tobytes())
         if key in self._parts_cache:
             return self._parts_cache[key]
         robot, ch = self.robot, self.checker
@@ -206,22 +254,26 @@ class MotionChecker:
         centre = [b.obb_centre for b in robot.bodies]
         rot = [b.obb_rot for b in robot.bodies]
         half = [b.obb_half for b in robot.bodies]
-        objs = [ch.body_object(k) for k in range(len(robot.bodies))]
+        objs = list(ch._bodies)
         exact = [ex for _, ex in self._pieces]
         pieces = [(k, pc) for k, (pcs, _) in enumerate(self._pieces) for pc in pcs]
         held_index = None
         if held is not None:
             tool = robot.link_index(robot.tool_link)
-            obj, c, h = ch.held_geometry(held)
+            obj, G, c, Rb, h = held_geometry(ch, held)
+            # The part frame is where the fcl geometry sits; its box moved into that frame.
+            Gi = np.linalg.inv(G)
+            c = Gi[:3, :3] @ c + Gi[:3, 3]
+            Rb = Gi[:3, :3] @ Rb
             held_index = len(frame)
             frame.append(int(robot.link_frame[tool]))
-            offset.append(robot.link_offset[tool] @ held.tool_T_object)
+            offset.append(robot.link_offset[tool] @ held.tool_T_object @ G)
             centre.append(c)
-            rot.append(np.eye(3))
+            rot.append(Rb)
             half.append(h)
             objs.append(obj)
             exact.append(True)
-            pieces.append((held_index, Piece(obj, c, np.eye(3), h)))
+            pieces.append((held_index, Piece(obj, c, Rb, h)))
         frame_a, offset_a, centre_a, half_a = np.array(frame), np.stack(offset), np.stack(centre), np.stack(half)
         parts = _Parts(frame_a, offset_a, centre_a, np.stack(rot), half_a,
                        chain_reach(robot, frame_a, offset_a, centre_a, half_a), objs, np.array(exact),
@@ -232,7 +284,7 @@ class MotionChecker:
         return parts
 
     def _env(self, parts: _Parts, objects: np.ndarray | None, check_self: bool, check_static: bool) -> _Env:
-        obstacles = self.checker.obstacles(objects, check_static)
+        obstacles = obstacles_of(self.checker, objects, check_static)
         margins = np.full((len(obstacles), parts.count), self.margin)
         if parts.held is not None:
             for i, ob in enumerate(obstacles):
@@ -251,7 +303,8 @@ class MotionChecker:
                       resolution: float | None = None) -> np.ndarray:
         """Which straight motions Qa[i] -> Qb[i] (E, dof) keep the margin at every instant: bool (E,).
 
-        objects: (M, 3) centres of movable cylinders; held: an object in the gripper (checked
+        objects: the movable objects (placed shapes, or (M, 3) centres of the checker's default shape);
+        held: an object in the gripper (checked
         against everything but the gripper links); check_self / check_static: include self-contact
         and the shelf. `resolution` (default: the checker's) is the initial sample spacing only.
         """
@@ -418,7 +471,6 @@ class MotionChecker:
         All (obstacle, sample, part) triples at once: world extents, then the separating-axis test of the
         grown part box, then of each grown piece box, and fcl only for the pieces left.
         """
-        P, n = C.shape[:2]
         boxes = np.stack([ob.aabb for ob in env.obstacles])  # (O, 2, 3)
         grown = parts.half[None] + (need + env.margins.max(axis=0)[None])[:, :, None]  # (n, P, 3)
         ext = (np.abs(R.transpose(1, 0, 2, 3)) @ grown[..., None])[..., 0]
@@ -450,8 +502,7 @@ class MotionChecker:
             if blocked[ii[j]]:
                 continue
             d = self._distance(parts.piece_obj[q[k]], Tq[k], obstacles[oo[j]].obj)
-            if d < dmin[j]:
-                dmin[j] = d
+            dmin[j] = min(dmin[j], d)
             if d <= m[j] and parts.exact[pp[j]]:
                 blocked[ii[j]] = True
         close = np.isfinite(dmin) & ~blocked[ii]
