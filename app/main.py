@@ -25,8 +25,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("app", help="open the viser workbench in the browser")
     p.add_argument("scene", nargs="?", default=None, help="scene file or bundled scene name (default shelf_3x6)")
     p.add_argument("--host", default="127.0.0.1", help="interface to serve on (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if busy)")
+    p.add_argument("--port", type=port_number, default=8080, help="port (default 8080; the next free one if busy)")
     p.set_defaults(func=cmd_app)
+
+
+def port_number(text: str) -> int:
+    """argparse type for --port: an integer 0..65535 (0 = any free port); anything else is a usage error."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--port must be an integer 0..65535, not {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"--port must be 0..65535, not {port}")
+    return port
+
+
+def check_host(host: str) -> None:
+    """Fail before serving (and never hang) when `host` cannot be resolved to an address to bind."""
+    import socket
+
+    from slrs import SlrsError
+
+    if len(host) > 253:
+        raise SlrsError(f"--host: {host[:40]!r}... is not a host name (longer than 253 characters)")
+    try:
+        socket.getaddrinfo(host or None, None, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except (socket.gaierror, UnicodeError, ValueError) as e:
+        raise SlrsError(f"--host: cannot resolve {host!r} ({e})") from None
 
 
 def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, Callable[[], None]]:
@@ -49,14 +74,18 @@ def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, Callable[[], N
 def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080) -> tuple[viser.ViserServer, Panel]:
     """Start the server, load (or build) the workspace with progress in the page and the terminal, build the workbench."""
     require("app", "slrs app")
-    import viser
+    from slrs_app.origin import origin_checked_server
     from slrs_app.panel import Panel
     from slrs_app.workbench import Workbench
 
+    from slrs import SlrsError
     from slrs.core.progress import TqdmProgress
     from slrs.roadmap.workspace import load_workspace
 
-    server = viser.ViserServer(host=host, port=port, verbose=False)
+    check_host(host)
+    if not 0 <= port <= 65535:
+        raise SlrsError(f"port must be 0..65535, not {port}")
+    server = origin_checked_server(host=host, port=port, verbose=False)
     shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
     print(f"slrs workbench: http://{shown}:{server.get_port()}", flush=True)
     in_page, remove = page_progress(server)

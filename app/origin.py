@@ -1,0 +1,110 @@
+"""Refuse websocket connections (and page requests) that do not come from the workbench's own page.
+
+viser 1.1.1 does not check the `Origin` header, so any web page open in the user's browser could connect
+to `ws://127.0.0.1:8080` and drive the GUI. Browsers always send `Origin` with a websocket handshake and
+scripts cannot forge it, so the check is: the `Origin` must be the page the server itself serves, i.e.
+`http(s)://` + the request's `Host`. That alone would let a DNS-rebinding page (evil.example resolving to
+127.0.0.1) pass, so the `Host` must also be one the user could have typed for this server: an IP literal,
+`localhost`, or the host name the server was started with.
+
+viser builds its `websockets.asyncio.server.serve(..., process_request=...)` call inside a closure and
+offers no hook, so `origin_checked_server` wraps that one call while the server starts (under a lock; the
+server is up when `ViserServer(...)` returns) and puts the check in front of viser's own process_request.
+Pinned to viser 1.1.1 (pyproject); any other version is refused rather than silently left unchecked.
+"""
+
+from __future__ import annotations
+
+import http
+import ipaddress
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import TYPE_CHECKING, Any
+from urllib.parse import urlsplit
+
+from slrs import SlrsError
+
+if TYPE_CHECKING:
+    import viser
+
+VISER_VERSION = "1.1.1"
+_PATCH_LOCK = threading.Lock()
+
+
+def _host_name(netloc: str) -> str:
+    """The host part of a `host[:port]` (IPv6 in brackets), lower-cased."""
+    return (urlsplit("//" + netloc).hostname or "").lower()
+
+
+def _is_ip(name: str) -> bool:
+    try:
+        ipaddress.ip_address(name)
+    except ValueError:
+        return False
+    return True
+
+
+def allowed_request(headers: Any, bound_host: str) -> str | None:
+    """None if a request with these headers may be served, else why not (one line).
+
+    `headers` maps header names to values (case-insensitive get, as websockets' Headers).
+    """
+    host = headers.get("Host")
+    if not host:
+        return "no Host header"
+    name = _host_name(host)
+    trusted = {"localhost", bound_host.lower()} - {"", "0.0.0.0", "::"}
+    if not (_is_ip(name) or name in trusted or name.endswith(".localhost")):
+        return f"Host {host!r} is not this workbench's address"
+    if headers.get("Upgrade", "").lower() != "websocket":
+        return None
+    origin = headers.get("Origin")
+    if origin is None:
+        return "websocket without an Origin header"
+    parts = urlsplit(origin)
+    if parts.scheme not in ("http", "https") or parts.netloc.lower() != host.lower():
+        return f"Origin {origin!r} is not this workbench's page ({host})"
+    return None
+
+
+def _checked(process_request: Callable | None, bound_host: str) -> Callable:
+    """viser's process_request with the Origin/Host check in front of it."""
+
+    def process(connection: Any, request: Any) -> Any:
+        reason = allowed_request(request.headers, bound_host)
+        if reason is not None:
+            return connection.respond(http.HTTPStatus.FORBIDDEN, f"refused: {reason}\n")
+        return None if process_request is None else process_request(connection, request)
+
+    return process
+
+
+@contextmanager
+def _guarded_serve(bound_host: str) -> Iterator[None]:
+    """While active, `websockets.asyncio.server.serve` gets the Origin check in its process_request."""
+    import websockets.asyncio.server as ws_server
+
+    original = ws_server.serve
+
+    def serve(*args: Any, **kwargs: Any) -> Any:
+        kwargs["process_request"] = _checked(kwargs.get("process_request"), bound_host)
+        return original(*args, **kwargs)
+
+    with _PATCH_LOCK:
+        ws_server.serve = serve  # type: ignore[assignment]
+        try:
+            yield
+        finally:
+            ws_server.serve = original  # type: ignore[assignment]
+
+
+def origin_checked_server(host: str = "127.0.0.1", port: int = 8080, **kwargs: Any) -> viser.ViserServer:
+    """A started `viser.ViserServer` that refuses websocket connections from any page but its own."""
+    import viser
+
+    if viser.__version__ != VISER_VERSION:
+        raise SlrsError(f"viser {viser.__version__} is installed; the workbench's Origin check is written "
+                        f"for viser {VISER_VERSION} (pip install viser=={VISER_VERSION})")
+    with _guarded_serve(host):
+        return viser.ViserServer(host=host, port=port, **kwargs)
