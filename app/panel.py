@@ -9,20 +9,20 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from functools import wraps
-from pathlib import Path
 
 import numpy as np
 import viser
 from slrs_app.compare import compare, compare_figure
+from slrs_app.files import bundled_scene, initial_bundled, plan_download
 from slrs_app.replay import Replay
 from slrs_app.roadmap_view import BEST_PATH_SHOWN, LABEL_NAMES, SHOWN_COLORS
 from slrs_app.solver_control import SolverControl
 from slrs_app.tree_view import STATUS_COLORS
 from slrs_app.workbench import Workbench
 
+from slrs import bundled_scene_names, scene_from_bytes
 from slrs.core.errors import SlrsError
 from slrs.rearrange.events import Solved, Stats
-from slrs.rearrange.plan_file import save_plan
 from slrs.rearrange.solver import (
     CANDIDATE,
     EXPANDED,
@@ -138,9 +138,15 @@ class Panel:
             self.problem_objects = gui.add_number("Objects", max(len(b.layout.names), 1), min=1, max=12, step=1)
             self.random = gui.add_button("Draw random problem", icon=viser.Icon.DICE)
         with gui.add_folder("File"):
-            self.path = gui.add_text("Scene file", str(b.ws.scene.path or b.ws.scene.name))
-            self.load = gui.add_button("Load", icon=viser.Icon.FOLDER_OPEN)
-            self.save = gui.add_button("Save", icon=viser.Icon.DEVICE_FLOPPY)
+            # No path fields: files come from the user's machine (upload) and go back to it (download), so
+            # no page can make the server read or write a path of its choosing.
+            self.bundled = gui.add_dropdown("Bundled scene", bundled_scene_names(),
+                                            initial_value=initial_bundled(b.ws.scene.name))
+            self.load = gui.add_button("Load bundled", icon=viser.Icon.FOLDER_OPEN)
+            self.upload = gui.add_upload_button("Upload scene (.toml)", icon=viser.Icon.UPLOAD, mime_type=".toml",
+                                                hint="Load a scene file from this computer")
+            self.save = gui.add_button("Save (download)", icon=viser.Icon.DEVICE_FLOPPY,
+                                       hint="Download the edited scene as a .toml file")
         g = self.guard
 
         @self.object.on_update
@@ -185,15 +191,21 @@ class Panel:
         @self.load.on_click
         @g
         def _(event: viser.GuiEvent) -> None:
-            b.load(self.path.value, event.client)
+            b.load(bundled_scene(self.bundled.value), event.client)
+
+        @self.upload.on_upload
+        @g
+        def _(event: viser.GuiEvent) -> None:
+            f = event.target.value
+            b.load(scene_from_bytes(f.content, f.name), event.client)
 
         @self.save.on_click
         @g
         def _(event: viser.GuiEvent) -> None:
-            path = b.save(Path(self.path.value))
-            b.notify("Saved", f"scene written to {path}", event.client)
+            name, content = b.scene_file()
+            b.notify("Saved", f"{name} sent to your browser's downloads", event.client)
             if event.client is not None:
-                event.client.send_file_download(path.name, path.read_bytes())
+                event.client.send_file_download(name, content)
 
     # -- Roadmap tab -------------------------------------------------------------------------
     def _roadmap_tab(self, gui: viser.GuiApi) -> None:
@@ -284,7 +296,6 @@ class Panel:
         self.scrub = gui.add_slider("Frame", 0, 1, 1, 0, disabled=True)
         self.speed = gui.add_slider("Frames per second", 5, 120, 5, 30)
         with gui.add_folder("Export"):
-            self.plan_path = gui.add_text("Plan file", "plan.json")
             self.export_btn = gui.add_button("Export plan", icon=viser.Icon.DOWNLOAD, disabled=True)
         self._scrubbing_from_replay = False
 
@@ -313,13 +324,10 @@ class Panel:
             res = self.control.result
             if not isinstance(res, Solved):
                 raise SlrsError("no solved plan to export")
-            try:
-                path = save_plan(Path(self.plan_path.value), self.bench.ws, res.plan, res.stats)
-            except OSError as e:
-                raise SlrsError(f"cannot write {self.plan_path.value}: {e.strerror}") from None
-            self.bench.notify("Plan exported", str(path), event.client)
+            name, content = plan_download(self.bench.ws, res.plan, res.stats)
+            self.bench.notify("Plan exported", f"{name} sent to your browser's downloads", event.client)
             if event.client is not None:
-                event.client.send_file_download(path.name, path.read_bytes())
+                event.client.send_file_download(name, content)
 
     def _on_frame(self, k: int) -> None:
         self._scrubbing_from_replay = True

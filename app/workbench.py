@@ -302,6 +302,11 @@ class Workbench:
             "goal": None if any(g is None for g in goals) else [pl[g].name for g in goals]})
         return spec.model_copy(update={"objects": objects})
 
+    def scene_file(self) -> tuple[str, bytes]:
+        """(file name, TOML bytes) of the edited scene, for a browser download (read back by slrs.load_scene)."""
+        spec = self.scene_spec()
+        return f"{spec.name}.toml", scene_to_toml(spec).encode()
+
     def save(self, path: Path) -> Path:
         """Write the edited scene as TOML to `path` (read back by slrs.scene.load_scene)."""
         text = scene_to_toml(self.scene_spec())

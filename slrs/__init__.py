@@ -20,6 +20,9 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     "load_scene": "slrs.model.scene",
+    "scene_from_bytes": "slrs.model.scene_text",
+    "bundled_scene_names": "slrs.model.scene_text",
+    "plan_to_dict": "slrs.rearrange.plan_file",
     "Scene": "slrs.model.scene",
     "load_workspace": "slrs.roadmap.workspace",
     "Workspace": "slrs.roadmap.workspace",

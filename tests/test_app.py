@@ -8,17 +8,20 @@ from __future__ import annotations
 
 import threading
 import time
+from types import SimpleNamespace
 from collections.abc import Iterator
 
 import numpy as np
 import pytest
 import viser
+from slrs_app.files import bundled_scene
 from slrs_app.panel import Panel
 from slrs_app.roadmap_view import LINE_COLORS, edge_polylines
 from slrs_app.state import Latest
 from slrs_app.workbench import Workbench
+from viser._gui_handles import UploadedFile
 
-from slrs.model.scene import load_scene
+from slrs.model.scene import SCENES_DIR, load_scene
 from slrs.rearrange.events import Solved
 from slrs.roadmap.workspace import Workspace, load_workspace
 from slrs.spite.labels import VALID, Spite
@@ -45,6 +48,13 @@ def panel(ws: Workspace, spite: Spite) -> Iterator[Panel]:
 
 def click(button: viser.GuiButtonHandle) -> None:
     button.value = True  # runs the on_click callbacks synchronously, as a click would (with no client)
+
+
+def upload(panel: Panel, name: str, content: bytes) -> None:
+    """What viser does when a tab uploads a file: the upload button's callbacks, with the file as its value."""
+    event = SimpleNamespace(client=None, client_id=None, target=SimpleNamespace(value=UploadedFile(name, content)))
+    for cb in panel.upload._impl.update_cb:
+        cb(event)
 
 
 def drag(bench: Workbench, name: str, points: list[np.ndarray]) -> None:
@@ -194,9 +204,9 @@ def test_goals_random_problem_and_scene_file_round_trip(panel: Panel, tmp_path) 
     first = dict(bench.layout.placement_of), dict(bench.layout.goals)
     click(panel.random)
     assert (dict(bench.layout.placement_of), dict(bench.layout.goals)) == first  # same seed, same problem
-    panel.path.value = str(tmp_path / "edited.toml")
-    click(panel.save)
-    scene = load_scene(tmp_path / "edited.toml")
+    name, content = bench.scene_file()  # what Save sends to the browser; nothing is written on the server
+    (tmp_path / name).write_bytes(content)
+    scene = load_scene(tmp_path / name)
     pl = bench.ws.scene.placements
     assert scene.object_names == bench.layout.names
     assert [pl[i].name for i in scene.start] == [pl[bench.layout.placement_of[n]].name for n in bench.layout.names]
@@ -242,17 +252,23 @@ def test_loading_a_scene_rebuilds_the_views_and_bad_files_are_refused(panel: Pan
     bench = panel.bench
     drag(bench, "red", [bench.ws.scene.object_centres()[free_spot(bench, "red")]])
     panel.toggles[VALID].value = True
-    panel.path.value = "shelf_3x6"
+    panel.bundled.value = "shelf_3x6"
     click(panel.load)
     scene = bench.ws.scene
     assert bench.layout.placement_of == dict(zip(scene.object_names, scene.start))  # the file's problem again
     assert len(bench.roadmap_view.edges.points) == bench.roadmap_view.segment_count  # toggles kept
-    bad = tmp_path / "bad.toml"
-    bad.write_text('name = "bad"\n[grid]\nrows = 0\n')
-    panel.path.value = str(bad)
-    before = bench.ws
-    click(panel.load)  # refused with a notification (no client here), nothing replaced
-    assert bench.ws is before
+    before, shown = bench.ws, set(bench.scene_view.objects)
+    for name, content in [("bad.toml", b'name = "bad"\n[grid]\nrows = 0\n'), ("bin.toml", b"\xff\xfe\x00"),
+                          ("abs.toml", SCENES_DIR.joinpath("shelf_3x6.toml").read_bytes().replace(
+                              b"package://", b"file:///etc/")),
+                          ("nested.toml", b"a = " + b"[" * 400 + b"]" * 400)]:
+        upload(panel, name, content)  # refused with a notification, nothing replaced
+        assert bench.ws is before and set(bench.scene_view.objects) == shown
+        assert name in bench.messages[-1][1] and "\n" not in bench.messages[-1][1]
+    upload(panel, "mine.toml", bench.scene_file()[1])  # an upload that is fine loads
+    assert bench.ws.scene.name == before.scene.name and bench.ws is not before
+    with pytest.raises(Exception, match="not a bundled scene"):  # the dropdown cannot name a path
+        bundled_scene("/etc/passwd")
 
 
 def test_line_colours_are_sent_so_they_render_as_the_legend_says() -> None:
