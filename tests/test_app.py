@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import threading
 import time
-from types import SimpleNamespace
 from collections.abc import Iterator
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
