@@ -104,6 +104,17 @@ def test_unknown_primitive_types_are_errors_naming_the_object(tmp_path: Path, ki
         load_planning_scene(path, "s.toml: field moveit.file")
 
 
+def test_planning_scenes_that_repeat_parts_through_aliases_are_refused(tmp_path: Path) -> None:
+    """YAML aliases can repeat a list of parts without making the file larger: the part count is capped."""
+    prims = ", ".join(["{type: 1, dimensions: [0.1, 0.1, 0.1]}"] * 100)
+    poses = ", ".join(["{position: {x: 0.0}}"] * 100)
+    objects = "".join(f"  - {{id: o{i}, primitives: *p, primitive_poses: *q}}\n" for i in range(60))
+    path = tmp_path / "alias.yaml"
+    path.write_text(f"p: &p [{prims}]\nq: &q [{poses}]\nworld:\n collision_objects:\n{objects}")
+    with pytest.raises(SceneError, match=r"object 'o50' .*more than 5000 primitives and meshes"):
+        load_planning_scene(path, "s.toml: field moveit.file")
+
+
 @pytest.fixture(scope="module")
 def small_ws(tmp_path_factory):
     from slrs.roadmap.workspace import load_workspace

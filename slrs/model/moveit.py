@@ -29,6 +29,7 @@ from slrs.model.scene_spec import SceneError
 BOX, SPHERE, CYLINDER, CONE = 1, 2, 3, 4
 PRIMITIVE_NAMES = {"box": BOX, "sphere": SPHERE, "cylinder": CYLINDER, "cone": CONE}
 MAX_FILE_BYTES = 50_000_000
+MAX_PARTS = 5_000  # primitives and meshes in all: YAML aliases can repeat a list without making the file bigger
 ADD, APPEND = 0, 2  # CollisionObject.operation values that describe objects present in the scene
 
 
@@ -44,6 +45,8 @@ def load_planning_scene(path: Path, where: str, world_T: np.ndarray | None = Non
         mark = getattr(e, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""
         raise SceneError(f"{path}: not valid YAML{at} ({getattr(e, 'problem', None) or e})") from None
+    except RecursionError:
+        raise SceneError(f"{path}: not valid YAML (nested too deeply)") from None
     except (OSError, UnicodeDecodeError) as e:
         raise SceneError(f"{where}: cannot read {str(path)!r} ({e})") from None
     return planning_scene_obstacles(data, str(path), np.eye(4) if world_T is None else world_T, prefix)
@@ -59,6 +62,8 @@ def planning_scene_obstacles(data: Any, where: str, world_T: np.ndarray, prefix:
     out: list[Placed] = []
     frame = None
     total_faces = 0
+    if len(objects) > MAX_PARTS:
+        raise SceneError(f"{where}: field world.collision_objects: {len(objects)} objects, more than {MAX_PARTS}")
     for i, obj in enumerate(objects):
         at = f"world.collision_objects.{i}"
         if not isinstance(obj, dict) or not isinstance(obj.get("id"), str) or not obj["id"]:
@@ -86,6 +91,8 @@ def planning_scene_obstacles(data: Any, where: str, world_T: np.ndarray, prefix:
         if not isinstance(prims, list) or not isinstance(poses, list) or len(prims) != len(poses):
             raise SceneError(f"{tag}: fields primitives and primitive_poses: {_len(prims)} primitives but "
                              f"{_len(poses)} poses")
+        if len(out) + len(prims) > MAX_PARTS:
+            raise SceneError(f"{tag}: field primitives: more than {MAX_PARTS} primitives and meshes in all")
         for k, (prim, pose) in enumerate(zip(prims, poses)):
             shape = _primitive(prim, f"{tag}: field primitives.{k}")
             parts.append((shape, T_obj @ _pose(pose, f"{tag}: field primitive_poses.{k}")))
@@ -93,6 +100,8 @@ def planning_scene_obstacles(data: Any, where: str, world_T: np.ndarray, prefix:
         mposes = obj.get("mesh_poses") or []
         if not isinstance(meshes, list) or not isinstance(mposes, list) or len(meshes) != len(mposes):
             raise SceneError(f"{tag}: fields meshes and mesh_poses: {_len(meshes)} meshes but {_len(mposes)} poses")
+        if len(out) + len(parts) + len(meshes) > MAX_PARTS:
+            raise SceneError(f"{tag}: field meshes: more than {MAX_PARTS} primitives and meshes in all")
         for k, (mesh, pose) in enumerate(zip(meshes, mposes)):
             shape = _mesh(mesh, f"{tag}: field meshes.{k}")
             total_faces += len(shape.faces)
@@ -146,9 +155,15 @@ def _type_name(code: int) -> str:
 def _mesh(mesh: Any, at: str):
     if not isinstance(mesh, dict):
         raise SceneError(f"{at}: not a mesh (value {mesh!r})")
+    verts, tris = mesh.get("vertices") or [], mesh.get("triangles") or []
+    if not isinstance(verts, list) or not isinstance(tris, list):
+        raise SceneError(f"{at}: vertices and triangles must be lists")
+    if len(tris) > MAX_FACES or len(verts) > 3 * MAX_FACES:
+        raise SceneError(f"{at}: {len(tris)} triangles and {len(verts)} vertices, more than the {MAX_FACES} "
+                         "triangles allowed (simplify it)")
     try:
-        V = np.array([[float(v[c]) for c in "xyz"] for v in mesh.get("vertices") or []], dtype=float)
-        F = np.array([list(t["vertex_indices"]) for t in mesh.get("triangles") or []], dtype=np.int64)
+        V = np.array([[float(v[c]) for c in "xyz"] for v in verts], dtype=float)
+        F = np.array([[int(i) for i in t["vertex_indices"]] for t in tris], dtype=np.int64)
     except (KeyError, TypeError, ValueError):
         raise SceneError(f"{at}: vertices need x, y, z and triangles need vertex_indices") from None
     try:

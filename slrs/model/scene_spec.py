@@ -150,10 +150,10 @@ class SceneSpec(_Strict):
     robot: RobotSpec = RobotSpec()
     shelf: ShelfSpec = ShelfSpec()
     grid: GridSpec | None = None  # used when given, or when there are no explicit placements
-    placements: list[PlacementSpec] = []
+    placements: Annotated[list[PlacementSpec], Field(max_length=500)] = []
     objects: ObjectsSpec = ObjectsSpec()
-    shapes: dict[str, ShapeSpec] = {}
-    obstacles: list[ObstacleSpec] = []
+    shapes: Annotated[dict[str, ShapeSpec], Field(max_length=16)] = {}
+    obstacles: Annotated[list[ObstacleSpec], Field(max_length=2000)] = []
     moveit: MoveItSpec | None = None
     planner: PlannerSpec = PlannerSpec()
 
