@@ -139,20 +139,18 @@ def test_valid_edges_are_collision_free_under_a_dense_independent_check(ws, sp, 
     assert (lab == UNKNOWN).any()
 
 
-def test_swept_boxes_contain_every_mesh_vertex_between_samples(ws, sp):
-    """The inflation bound itself: at 8 points per volume step, every (sub-sampled) vertex of every body
-    lies in a box of its frame at the nearest volume sample."""
-    vol = sp.vol
+def _points_outside(ws, vol, edges) -> int:
+    """Sub-sampled mesh vertices (and held-cylinder rim points) that, at 8 points per volume step, lie
+    outside every box of their frame at the nearest volume sample."""
+    from slrs.spite.volumes import robot_parts
+
     rm = ws.roadmap
-    rng = np.random.default_rng(3)
-    edges = rng.choice(len(rm.edges), 30, replace=False)
     S = vol.samples
     starts = {}
     for k, e in zip(vol.chunk_start, vol.chunk_elem):
         starts.setdefault(int(e), int(k))
-    from slrs.spite.volumes import robot_parts
-
     parts = robot_parts(ws)
+    outside = 0
     for e in edges:
         qa, qb = rm.nodes[rm.edges[e, 0]], rm.nodes[rm.edges[e, 1]]
         s0 = starts[int(e)]
@@ -167,11 +165,11 @@ def test_swept_boxes_contain_every_mesh_vertex_between_samples(ws, sp):
             same = np.nonzero(parts.frame[:-1] == body.frame)[0]
             inside = np.zeros(W.shape[:2], bool)
             for p in same:
-                X = vol.obb[p * S + nearest].astype(float)
+                X = vol.boxes(p * S + nearest)
                 c, R, h = X[:, :3], X[:, 3:12].reshape(-1, 3, 3), X[:, 12:15]
                 local = np.einsum("nij,nvi->nvj", R, W - c[:, None])
                 inside |= np.all(np.abs(local) <= h[:, None] + 1e-7, axis=2)
-            assert inside.all(), f"edge {e}, body {body.link}: {np.sum(~inside)} vertex positions outside the boxes"
+            outside += int(np.sum(~inside))
         # The held cylinder: points on its rims and axis, in its frame, then carried by the tool.
         cyl = ws.held.cylinder
         a = np.linspace(0, 2 * np.pi, 16, endpoint=False)
@@ -179,9 +177,22 @@ def test_swept_boxes_contain_every_mesh_vertex_between_samples(ws, sp):
                               for z in (-cyl.height / 2, 0.0, cyl.height / 2)])
         H = ws.robot.tool_pose(Q) @ ws.held.tool_T_object
         W = np.einsum("nij,vj->nvi", H[:, :3, :3], rim) + H[:, None, :3, 3]
-        X = vol.obb[(parts.count - 1) * S + nearest].astype(float)
+        X = vol.boxes((parts.count - 1) * S + nearest)
         local = np.einsum("nij,nvi->nvj", X[:, 3:12].reshape(-1, 3, 3), W - X[:, None, :3])
-        assert np.all(np.abs(local) <= X[:, None, 12:15] + 1e-7), f"edge {e}: held cylinder outside its boxes"
+        outside += int(np.sum(~np.all(np.abs(local) <= X[:, None, 12:15] + 1e-7, axis=2)))
+    return outside
+
+
+def test_swept_boxes_contain_every_mesh_vertex_between_samples(ws, sp):
+    """The inflation bound itself: at 8 points per volume step, every (sub-sampled) vertex of every body
+    lies in a box of its frame at the nearest volume sample. And the check can fail: with the stored
+    inflation halved (a mutant of the bound) vertices do leave the boxes."""
+    import dataclasses
+
+    edges = np.random.default_rng(3).choice(len(ws.roadmap.edges), 30, replace=False)
+    assert _points_outside(ws, sp.vol, edges) == 0
+    shrunk = dataclasses.replace(sp.vol, extra=sp.vol.extra // 2)
+    assert _points_outside(ws, shrunk, edges[:10]) > 0
 
 
 def _random_boxes(rng, n):
@@ -314,4 +325,34 @@ def test_bad_input_raises_and_leaves_labels_unchanged(ws, sp, call, match):
 def test_build_is_cached_on_the_workspace_key(ws, sp):
     again = Spite.build(ws)
     assert again.cached
-    assert np.array_equal(again.vol.obb, sp.vol.obb)
+    assert np.array_equal(again.vol.centre, sp.vol.centre) and np.array_equal(again.vol.extra, sp.vol.extra)
+
+
+def test_update_engines_agree_with_a_brute_force_box_scan(ws, sp):
+    """The compiled and the numpy engine block exactly what testing every box of every chunk whose
+    bounds meet the query finds (bounds by a linear scan, not the tree)."""
+    from slrs.geometry.bvh import brute_force_query, expand_ranges
+    from slrs.spite import kernel
+
+    vol, tree = sp.vol, sp.vol.tree
+    K, S = len(vol.chunk_elem), vol.samples
+    item_lo = np.empty_like(tree.item_lo)
+    item_hi = np.empty_like(tree.item_hi)
+    item_lo[tree.order], item_hi[tree.order] = tree.item_lo, tree.item_hi
+    engines = ["numpy"] + (["numba"] if kernel.ENGINE == "numba" else [])
+    rng = np.random.default_rng(5)
+    base = ws.scene.object_centres()
+    mark = np.zeros(2 * (sp.E + sp.N), bool)
+    for i in range(6):
+        c = base[rng.integers(len(base))] + [*rng.uniform(-0.04, 0.04, 2), 0.0]
+        box = ws.scene.cylinder.aabb_at(c) if i % 2 else ws.scene.cylinder.aabb_at(c) * [[1.0], [1.0]] + [[0], [0.03]]
+        items = brute_force_query(item_lo, item_hi, box)
+        part, ch = items // K, items % K
+        rows, owner = expand_ranges(part * S + vol.chunk_start[ch], part * S + vol.chunk_stop[ch])
+        hit = obbs_meet_box(vol.boxes(rows), box)
+        want = np.unique((vol.chunk_elem[ch].astype(np.int64) * 2 + (part == vol.parts - 1))[owner[hit]])
+        assert len(want) > 0
+        for eng in engines:
+            got, _, _ = kernel.blocked_keys(vol, box, mark, eng)
+            assert np.array_equal(got, want), eng
+            assert not mark.any()

@@ -3,17 +3,30 @@
 A file is trusted only if it names the same key and its arrays hash to the
 checksum stored beside them; anything else (stale, truncated, corrupt) is
 reported as a miss and rebuilt by the caller.
+
+Keys should hash what really decides the arrays: the input arrays
+(array_digest) and the source of the functions that compute them
+(code_digest), not whole modules, so an unrelated edit does not throw away
+minutes of building. The folder is capped (SLRS_CACHE_MAX_GB, default 10):
+after each save the least recently used files go until the rest fit. A hit
+refreshes a file's modification time, which is what "recently used" means here
+(access times are often not kept by the file system).
 """
 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import os
 import tempfile
+import time
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from slrs.core.errors import SlrsError
 
 CACHE_FORMAT = 1
 
@@ -36,6 +49,25 @@ def source_digest(*modules: str) -> str:
         if spec is None or spec.origin is None:
             raise ValueError(f"cannot hash module {m!r}: not found")
         h.update(Path(spec.origin).read_bytes())
+    return h.hexdigest()
+
+
+def code_digest(*objs: object) -> str:
+    """Hash of the source of these functions and classes: editing anything else leaves keys unchanged."""
+    h = hashlib.sha256()
+    for o in objs:
+        h.update(f"{getattr(o, '__module__', '')}.{getattr(o, '__qualname__', '')}\0".encode())
+        h.update(inspect.getsource(o).encode())  # type: ignore[arg-type]
+    return h.hexdigest()
+
+
+def array_digest(*arrays: object) -> str:
+    """Hash of arrays (dtype, shape and bytes) and plain values, in order."""
+    h = hashlib.sha256()
+    for a in arrays:
+        x = np.ascontiguousarray(np.asarray(a))
+        h.update(str(x.dtype).encode() + str(x.shape).encode() + b"\0")
+        h.update(x.tobytes())
     return h.hexdigest()
 
 
@@ -70,6 +102,7 @@ def save(name: str, key: str, arrays: dict[str, np.ndarray]) -> Path:
     os.close(fd)
     np.savez(tmp, **payload)
     os.replace(tmp, path)
+    evict(keep=path)
     return path
 
 
@@ -88,4 +121,105 @@ def load(name: str, key: str) -> dict[str, np.ndarray] | None:
     stored = str(data.pop("__checksum__", ""))
     if stored != _checksum(data):
         return None
+    try:
+        os.utime(path)  # recently used: the LRU cap evicts by this time
+    except OSError:
+        pass
     return data
+
+
+# -- housekeeping ---------------------------------------------------------------------------------
+
+DEFAULT_MAX_GB = 10.0
+PARTIAL_GRACE_S = 3600.0  # temporary files younger than this may still be being written: left alone
+
+
+class CacheError(SlrsError):
+    """A bad cache setting (SLRS_CACHE_MAX_GB) or argument."""
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One cache file: its path, artefact name (the part before the key), size and last use."""
+
+    path: Path
+    name: str
+    bytes: int
+    used: float  # modification time: written, or last loaded
+
+    @property
+    def age_days(self) -> float:
+        return max(0.0, (time.time() - self.used) / 86400.0)
+
+
+def max_bytes() -> int:
+    """The size cap: `$SLRS_CACHE_MAX_GB` gigabytes (10 if unset; 0 disables the cap)."""
+    raw = os.environ.get("SLRS_CACHE_MAX_GB", "").strip()
+    if not raw:
+        return int(DEFAULT_MAX_GB * 1e9)
+    try:
+        gb = float(raw)
+    except ValueError:
+        raise CacheError(f"SLRS_CACHE_MAX_GB={raw!r} is not a number of gigabytes") from None
+    if not gb >= 0 or gb == float("inf"):
+        raise CacheError(f"SLRS_CACHE_MAX_GB={raw!r} must be a finite number >= 0")
+    return int(gb * 1e9)
+
+
+def entries() -> list[Entry]:
+    """Cache files (finished .npz, and temporary ones left over for an hour), least recently used first."""
+    d = cache_dir()
+    if not d.is_dir():
+        return []
+    out = []
+    for p in d.iterdir():
+        if not (p.is_file() and p.suffix == ".npz"):
+            continue
+        try:
+            st = p.stat()
+        except OSError:  # removed meanwhile by another process
+            continue
+        partial = p.name.endswith(".tmp.npz")
+        if partial and time.time() - st.st_mtime < PARTIAL_GRACE_S:
+            continue  # another process may be writing it right now
+        name = "(unfinished)" if partial else p.name.rsplit("-", 1)[0]
+        out.append(Entry(p, name, int(st.st_size), st.st_mtime))
+    return sorted(out, key=lambda e: (e.used, e.path.name))
+
+
+def clear(older_than_days: float | None = None) -> list[Entry]:
+    """Delete cache files (only those unused for more than `older_than_days`, if given); returns them."""
+    if older_than_days is not None and not older_than_days >= 0:
+        raise CacheError(f"--older-than must be a number of days >= 0, got {older_than_days!r}")
+    gone = []
+    for e in entries():
+        if older_than_days is not None and e.age_days <= older_than_days:
+            continue
+        try:
+            e.path.unlink()
+        except FileNotFoundError:
+            continue
+        gone.append(e)
+    return gone
+
+
+def evict(keep: Path | None = None, cap: int | None = None) -> list[Entry]:
+    """Delete least recently used files until the folder fits the cap (never `keep`); returns them."""
+    cap = max_bytes() if cap is None else cap
+    if cap <= 0:
+        return []
+    files = entries()
+    total = sum(e.bytes for e in files)
+    gone = []
+    for e in files:
+        if total <= cap:
+            break
+        if keep is not None and e.path == keep:
+            continue
+        try:
+            e.path.unlink()
+        except FileNotFoundError:
+            pass
+        total -= e.bytes
+        gone.append(e)
+    return gone

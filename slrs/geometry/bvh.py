@@ -32,7 +32,7 @@ class AABBTree:
     children: np.ndarray  # (K, 2) int32, -1 at leaves
     start: np.ndarray  # (K,) int64 first position in `order` of the node's items
     stop: np.ndarray  # (K,) int64 one past the last position
-    order: np.ndarray  # (n,) int64 item ids in tree order
+    order: np.ndarray  # (n,) int32 (int64 beyond 2**31 items) item ids in tree order
     item_lo: np.ndarray  # (n, 3) item box minima, in tree order
     item_hi: np.ndarray  # (n, 3) item box maxima, in tree order
 
@@ -217,7 +217,8 @@ def build_tree(lo: np.ndarray, hi: np.ndarray, leaf_size: int = 8, dtype: type =
     if n == 0:
         nlo[:] = np.inf
         nhi[:] = -np.inf
-    return AABBTree(nlo, nhi, children, start, stop, perm, ilo, ihi)
+    order = perm.astype(np.int32) if n < 2**31 else perm
+    return AABBTree(nlo, nhi, children, start, stop, order, ilo, ihi)
 
 
 def _by_depth(children: np.ndarray) -> list[np.ndarray]:

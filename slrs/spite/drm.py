@@ -26,6 +26,7 @@ from slrs.core.progress import ProgressFn, no_progress
 from slrs.geometry.bvh import expand_ranges
 from slrs.geometry.obb import obbs_meet_box
 from slrs.geometry.shapes import Placed, Shape, as_pose
+from slrs.spite import kernel
 from slrs.spite.volumes import Volumes
 
 
@@ -76,14 +77,15 @@ def build_voxel_map(vol: Volumes, region: np.ndarray, h: float, progress: Progre
     dims = np.maximum(1, np.ceil((region[1] - region[0]) / h - 1e-9).astype(int))
     origin = region[0]
     S, P = vol.samples, vol.parts
-    arm = vol.obb[: (P - 1) * S].astype(float)
     sample_elem = np.repeat(vol.chunk_elem, vol.chunk_stop - vol.chunk_start)  # element of each sample
-    C = arm[:, :3]
-    R = arm[:, 3:12].reshape(-1, 3, 3)
-    H = arm[:, 12:15]
-    ext = np.einsum("nij,nj->ni", np.abs(R), H)
-    lo = np.floor((C - ext - origin) / h).astype(np.int64)
-    hi = np.floor((C + ext - origin) / h).astype(np.int64)
+    n_arm = (P - 1) * S
+    lo = np.empty((n_arm, 3), np.int64)
+    hi = np.empty((n_arm, 3), np.int64)
+    for a in range(0, n_arm, PAIR_BATCH):  # decode in slices: the decoded float64 boxes are 120 B each
+        X = vol.boxes(slice(a, min(a + PAIR_BATCH, n_arm)))
+        ext = np.einsum("nij,nj->ni", np.abs(X[:, 3:12].reshape(-1, 3, 3)), X[:, 12:15])
+        lo[a:a + len(X)] = np.floor((X[:, :3] - ext - origin) / h)
+        hi[a:a + len(X)] = np.floor((X[:, :3] + ext - origin) / h)
     inside = np.all((hi >= 0) & (lo < dims), axis=1)
     box_ids = np.nonzero(inside)[0]
     lo, hi = np.clip(lo[inside], 0, dims - 1), np.clip(hi[inside], 0, dims - 1)
@@ -93,15 +95,24 @@ def build_voxel_map(vol: Volumes, region: np.ndarray, h: float, progress: Progre
     # Batches of boxes whose candidate cells add up to about PAIR_BATCH.
     cuts = np.searchsorted(np.cumsum(n_cells), np.arange(PAIR_BATCH, n_cells.sum() + PAIR_BATCH, PAIR_BATCH)) + 1
     bounds = np.unique(np.clip(np.concatenate([[0], cuts, [len(box_ids)]]), 0, len(box_ids)))
+    stride = len(vol.held_static) + 1
     for a, b in zip(bounds[:-1], bounds[1:]):
         sl = slice(a, b)
+        if kernel.ENGINE == "numba":
+            key = np.unique(kernel.voxel_keys(vol.boxes(box_ids[sl]), lo[sl], hi[sl], origin, h, dims,
+                                              sample_elem[box_ids[sl] % S], stride))
+            pairs_cell.append(key // stride)
+            pairs_elem.append(key % stride)
+            progress(f"drm {h * 100:g} cm: voxelise", int(b), len(box_ids))
+            continue
         k, owner = expand_ranges(np.zeros(b - a, np.int64), n_cells[sl])
         sp = span[sl][owner]
         off = np.stack([k // (sp[:, 1] * sp[:, 2]), (k // sp[:, 2]) % sp[:, 1], k % sp[:, 2]], axis=1)
         ijk = lo[sl][owner] + off
         ids = box_ids[sl][owner]
         cell_lo = origin + ijk * h
-        hit = obbs_meet_box(arm[ids], np.stack([cell_lo, cell_lo + h], axis=1))
+        uniq, inv = np.unique(ids, return_inverse=True)
+        hit = obbs_meet_box(vol.boxes(uniq)[inv], np.stack([cell_lo, cell_lo + h], axis=1))
         cell = (ijk[hit, 0] * dims[1] + ijk[hit, 1]) * dims[2] + ijk[hit, 2]
         key = np.unique(cell * (len(vol.held_static) + 1) + sample_elem[ids[hit] % S])
         pairs_cell.append(key // (len(vol.held_static) + 1))

@@ -14,11 +14,12 @@ what it blocked. Labels:
   blocked it at the time moves or is removed.
 
 With `held=True` (or a `Held`: how the arm holds the carried object) the labels
-are for carrying: the held part's boxes count too, and edges whose held boxes
-meet a static obstacle or the arm itself (precomputed once) are UNKNOWN until
-exact-checked, because the roadmap was validated without a held object. Exact
-results are kept per way of holding, since a free check with one held shape
-says nothing about another.
+are for carrying: the held part's boxes count too, and what the held object does against the
+static obstacles and the arm itself (which no object move changes) was settled
+at build time with fcl for every way of holding (slrs.spite.held_static):
+INVALID where it collides, UNKNOWN only where neither a collision nor
+continuous-time clearance could be shown. Exact results are kept per way of
+holding, since a free check with one held shape says nothing about another.
 
 Objects have shapes: each is queried with its shape's bounding box at its pose
 (`add(name, pose_or_centre, shape)`, or a `Placed`); a bare centre means the
@@ -36,11 +37,11 @@ import numpy as np
 from slrs.core import cache
 from slrs.core.errors import SlrsError
 from slrs.core.progress import ProgressFn, no_progress
-from slrs.geometry.bvh import expand_ranges
-from slrs.geometry.obb import obbs_meet_box
 from slrs.geometry.shapes import Placed, Shape
 from slrs.roadmap.lazy import EdgeValidator, LazyPath, lazy_shortest_path, path_edges
-from slrs.spite.volumes import CHUNK, SUBSTEPS, Volumes, build_volumes, source_digest
+from slrs.spite.held_static import STATIC_HIT, STATIC_UNKNOWN
+from slrs.spite.kernel import blocked_keys
+from slrs.spite.volumes import CHUNK, SUBSTEPS, Volumes, build_volumes, volumes_key
 from slrs.validity.collision import Held, held_or_none
 
 if TYPE_CHECKING:
@@ -109,7 +110,7 @@ class Spite:
         use_cache=False rebuilds without looking, and refreshes the cache with the result.
         """
         t0 = time.perf_counter()
-        key = cache.make_key(ws.key, source_digest(), f"chunk={chunk}", f"substeps={substeps}")
+        key = volumes_key(ws, chunk, substeps)
         data = cache.load("spite", key) if use_cache else None
         if data is not None:
             return cls(ws, Volumes.from_arrays(data), float(data["build_s"]), True)
@@ -231,31 +232,12 @@ class Spite:
     def blocked_by_box(self, box: np.ndarray) -> _Blocked:
         """Elements whose arm boxes, and whose held-object boxes, meet an axis-aligned box (2, 3).
 
-        Two rounds, because an element blocked by one box needs no more tests: first the
-        middle box of every candidate chunk, then the other boxes of the chunks whose
-        (element, arm-or-held) is still unblocked.
+        The tree gives candidate chunks; their boxes are tested until one meets the box, and a chunk
+        whose (element, arm-or-held) is already blocked is skipped (slrs.spite.kernel).
         """
-        vol = self.vol
-        box = np.asarray(box, dtype=float)
-        items = vol.tree.query(box)
-        K, S, h = len(vol.chunk_elem), vol.samples, vol.parts - 1
-        part, ch = items // K, items % K
-        key = vol.chunk_elem[ch] * 2 + (part == h)  # (element, arm 0 / held 1)
-        start, stop = part * S + vol.chunk_start[ch], part * S + vol.chunk_stop[ch]
-        mid = (start + stop - 1) // 2
-        hit1 = obbs_meet_box(np.take(vol.obb, mid, axis=0), box)
-        mark = self._scratch
-        mark[key[hit1]] = True
-        rest = ~mark[key]
-        rows, owner = expand_ranges(start[rest], stop[rest])
-        if len(rows):
-            keep = rows != mid[rest][owner]
-            rows, owner = rows[keep], owner[keep]
-        hit2 = obbs_meet_box(np.take(vol.obb, rows, axis=0), box)
-        mark[key[rest][owner[hit2]]] = True
-        blocked = np.flatnonzero(mark)
-        mark[blocked] = False
-        return _Blocked(blocked[blocked % 2 == 0] // 2, blocked[blocked % 2 == 1] // 2)
+        keys, _, _ = blocked_keys(self.vol, box, self._scratch)
+        held = (keys & 1).astype(bool)
+        return _Blocked(keys[~held] >> 1, keys[held] >> 1)
 
     # -- labels ---------------------------------------------------------------------------------
 
@@ -280,9 +262,9 @@ class Spite:
         m = self._mode(held)
         blocked = self._arm_count > 0
         if m:
-            blocked = blocked | (self._held_count > 0) | self.vol.held_static
+            blocked = blocked | (self._held_count > 0) | (self.vol.held_static == STATIC_UNKNOWN)
         lab = np.where(blocked, UNKNOWN, VALID).astype(np.int8)
-        invalid = self._invalid[m] | (self._static_invalid_held[m] if m else False)
+        invalid = self._invalid[m] | ((self._static_invalid_held[m] | (self.vol.held_static == STATIC_HIT)) if m else False)
         lab[invalid] = INVALID
         return lab
 

@@ -13,6 +13,7 @@ just the samples. Boxes are grouped into chunks of consecutive samples per
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -22,7 +23,8 @@ import numpy as np
 from slrs.core import cache
 from slrs.core.progress import ProgressFn, no_progress
 from slrs.geometry.bvh import AABBTree, build_tree
-from slrs.geometry.obb import obbs_overlap, pack_obbs
+from slrs.geometry.obb import decode_obbs, encode_obbs
+from slrs.spite.held_static import HeldStatic
 from slrs.validity.interpolation import edge_steps, interpolate_many
 
 if TYPE_CHECKING:
@@ -177,27 +179,92 @@ def axis_distances(F: np.ndarray, C: np.ndarray, R: np.ndarray, parts: Parts, ax
     return out
 
 
+def motion_halves(F: np.ndarray, C: np.ndarray, R: np.ndarray, parts: Parts, axes: np.ndarray,
+                  prismatic: np.ndarray, delta: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """(P, N, 3) half extents of part boxes that contain each part's sweep over half a step either side.
+
+    Along the straight joint-space segment q(t) = q_s + t * delta (|t| <= 1/2, delta (N, dof) the signed
+    joint change per volume step) a part moves, to first order, rigidly: its centre with velocity v and
+    its frame with angular velocity w (the Jacobian times delta). In the box's own axes a point u of
+    the box moves by t * (R^T v + R^T w x u), so axis k grows by |R^T v|_k / 2 plus the rotation's
+    |w'_k1| h_k2 / 2 + |w'_k2| h_k1 / 2 -- directional, where the old bound grew every axis by the
+    largest displacement of any point. `second` (N, P) bounds the Taylor remainder t^2/2 * |x''|.
+    """
+    N, dof, P = F.shape[0], len(axes), parts.count
+    v = np.zeros((P, N, 3))
+    w = np.zeros((P, N, 3))
+    for j in range(dof):
+        moved = np.nonzero(parts.frame > j)[0]
+        if len(moved) == 0:
+            continue
+        z = F[:, j + 1, :3, :3] @ axes[j]  # (N, 3)
+        dz = z * delta[:, j, None]
+        if prismatic[j]:
+            v[moved] += dz
+            continue
+        o = F[:, j + 1, :3, 3]
+        v[moved] += np.cross(dz[None], C[moved] - o[None])
+        w[moved] += dz[None]
+    vl = np.abs(np.einsum("pnji,pnj->pni", R, v))  # in the box axes
+    wl = np.abs(np.einsum("pnji,pnj->pni", R, w))
+    h = parts.obb_half[:, None, :]
+    rot = np.stack([wl[..., 1] * h[..., 2] + wl[..., 2] * h[..., 1],
+                    wl[..., 2] * h[..., 0] + wl[..., 0] * h[..., 2],
+                    wl[..., 0] * h[..., 1] + wl[..., 1] * h[..., 0]], axis=-1)
+    return h + 0.5 * (vl + rot) + second.T[:, :, None]
+
+
+def second_order(adq: np.ndarray, parts: Parts) -> np.ndarray:
+    """(n, P): a bound on (1/2)^2 / 2 * |x''| for any point of part p along a step with |delta| = adq (n, dof).
+
+    For revolute joints j, m before the part, |d2x/dq_j dq_m| <= 2 * (distance of x from joint
+    max(j, m)'s origin) <= 2 * reach[max(j, m)]; slides contribute at most 1 (reach is 1 there).
+    """
+    dof = adq.shape[1]
+    jm = np.maximum.outer(np.arange(dof), np.arange(dof))
+    M = parts.reach[jm]  # (dof, dof, P)
+    return 2.0 * np.einsum("nj,nm,jmp->np", adq, adq, M) / 8.0
+
+
 @dataclass
 class Volumes:
     """The outer approximations of one roadmap, as flat arrays.
 
     Sample s (edges' intermediates first, then one per node) and part p have
-    their box at row p * S + s. A chunk is a run of samples of one element;
-    tree item p * K + k is chunk k of part p.
+    their box at row p * S + s, stored compactly (slrs.geometry.obb.encode_obbs:
+    centre, quaternion, half extents beyond the part's own). A chunk is a run of
+    samples of one element; tree item p * K + k is chunk k of part p.
     """
 
-    obb: np.ndarray  # (P*S, 15) float32 packed boxes (see pack_obbs), inflated and padded
-    chunk_start: np.ndarray  # (K,) first sample of each chunk
-    chunk_stop: np.ndarray  # (K,)
-    chunk_elem: np.ndarray  # (K,) element: edge e, or E + node n
-    held_static: np.ndarray  # (E+N,) bool: the held part's boxes meet the shelf or the arm
+    centre: np.ndarray  # (P*S, 3) float32
+    quat: np.ndarray  # (P*S, 4) int16, (x, y, z, w) * QUAT_SCALE
+    extra: np.ndarray  # (P*S, 3) uint16, half extents beyond base[p] in steps of unit[p] (inflation, padding)
+    base: np.ndarray  # (P, 3) float64, each part's own half extents
+    unit: np.ndarray  # (P,) float64 metres per step of `extra`
+    chunk_start: np.ndarray  # (K,) int32 first sample of each chunk
+    chunk_stop: np.ndarray  # (K,) int32
+    chunk_elem: np.ndarray  # (K,) int32 element: edge e, or E + node n
+    held_static: np.ndarray  # (E+N,) int8 held part vs shelf and arm: STATIC_FREE, STATIC_UNKNOWN or STATIC_HIT
     tree: AABBTree
     samples: int  # S
     parts: int  # P
     tree_s: float = 0.0  # time spent building the tree (the rest of a build is the boxes)
 
+    _FIELDS = ("centre", "quat", "extra", "base", "unit", "chunk_start", "chunk_stop", "chunk_elem", "held_static")
+
+    def boxes(self, rows: np.ndarray | slice) -> np.ndarray:
+        """Decoded packed float64 boxes (n, 15) of the given rows (see slrs.geometry.obb.pack_obbs)."""
+        idx = np.arange(len(self.centre))[rows] if isinstance(rows, slice) else np.asarray(rows)
+        part = idx // self.samples
+        return decode_obbs(self.centre[idx], self.quat[idx], self.extra[idx], self.base[part], self.unit[part, None])
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of every array (what the cache file holds, before the zip container's few bytes)."""
+        return int(sum(a.nbytes for a in self.arrays().values()))
+
     def arrays(self) -> dict[str, np.ndarray]:
-        d = {k: getattr(self, k) for k in ("obb", "chunk_start", "chunk_stop", "chunk_elem", "held_static")}
+        d = {k: getattr(self, k) for k in self._FIELDS}
         d["shape"] = np.array([self.samples, self.parts])
         d["tree_s"] = np.array(self.tree_s)
         d.update(self.tree.arrays("tree_"))
@@ -206,8 +273,7 @@ class Volumes:
     @classmethod
     def from_arrays(cls, d: dict[str, np.ndarray]) -> "Volumes":
         S, P = (int(x) for x in d["shape"])
-        return cls(d["obb"], d["chunk_start"], d["chunk_stop"], d["chunk_elem"],
-                   d["held_static"], AABBTree.from_arrays(d, "tree_"), S, P, float(d["tree_s"]))
+        return cls(*(d[k] for k in cls._FIELDS), AABBTree.from_arrays(d, "tree_"), S, P, float(d["tree_s"]))
 
 
 def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no_progress,
@@ -223,20 +289,32 @@ def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no
     S = int(counts.sum())
     elem_first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     # Per-step joint motion of every element (zero for nodes) and the second-order term of the
-    # inflation: how far joints after j can move a part relative to joint j's axis within one step.
-    dq = np.zeros((E + N, robot.dof))
+    # scalar bound: how far joints after j can move a part relative to joint j's axis within one step.
+    delta = np.zeros((E + N, robot.dof))
     if E:
-        dq[:E] = np.abs(Qb - Qa) / steps[:, None]
+        delta[:E] = (Qb - Qa) / steps[:, None]
+    dq = np.abs(delta)
     later = np.cumsum((dq[:, :, None] * parts.reach[None])[:, ::-1], axis=1)[:, ::-1]  # (E+N, dof, P) sum m>=j
     drift = np.concatenate([later[:, 1:], np.zeros_like(later[:, :1])], axis=1)  # sum over m > j
-    obb = np.empty((P * S, 15), np.float32)
-    box_lo = np.empty((P * S, 3))
-    box_hi = np.empty((P * S, 3))
-    held_static = np.zeros(E + N, bool)
-    statics = [b.obb() for b in ws.scene.statics]  # bounding boxes of the shelf's boxes and the other obstacles
-    shelf_c = np.stack([b[0] for b in statics]) if statics else np.zeros((0, 3))
-    shelf_r = np.stack([b[1] for b in statics]) if statics else np.zeros((0, 3, 3))
-    shelf_h = np.stack([b[2] for b in statics]) if statics else np.zeros((0, 3))
+    second = second_order(dq, parts)  # (E+N, P)
+    # Fixed-point step of each part's stored extra half extents: the scalar bound with reach in place
+    # of the axis distances is an upper bound on any inflation, 1 mm covers the encoding's slack.
+    top = 0.5 * (dq[:, :, None] * (parts.reach[None] + drift)).sum(axis=1).max(axis=0, initial=0.0)
+    unit = (top + PAD + 1e-3) / 65000.0  # (P,)
+    centre = np.empty((P * S, 3), np.float32)
+    quat = np.empty((P * S, 4), np.int16)
+    extra = np.empty((P * S, 3), np.uint16)
+    held_static = np.zeros(E + N, np.int8)
+    # Chunks: runs of `chunk` samples within one element; their bounds are the tree's items.
+    nchunk = -(-counts // chunk)
+    chunk_elem = np.repeat(np.arange(E + N), nchunk)
+    within = np.arange(len(chunk_elem)) - np.repeat(np.cumsum(nchunk) - nchunk, nchunk)
+    chunk_start = elem_first[chunk_elem] + within * chunk
+    chunk_stop = np.minimum(chunk_start + chunk, elem_first[chunk_elem] + counts[chunk_elem])
+    K = len(chunk_elem)
+    ilo = np.empty((P * K, 3))
+    ihi = np.empty((P * K, 3))
+    static = HeldStatic(ws, parts, PAD)
     # Batches of whole elements, about BUILD_CONFIGS samples each.
     cuts = np.searchsorted(np.cumsum(counts), np.arange(BUILD_CONFIGS, S + BUILD_CONFIGS, BUILD_CONFIGS)) + 1
     bounds = np.unique(np.clip(np.concatenate([[0], cuts, [E + N]]), 0, E + N))
@@ -248,33 +326,30 @@ def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no
         F = robot.frames(Q)
         C, R = part_obbs(F, parts)
         r = axis_distances(F, C, R, parts, robot.joint_axes, robot.joint_prismatic)  # (n, dof, P)
-        grow = 0.5 * (dq[owner][:, :, None] * (r + drift[owner])).sum(axis=1) + PAD
+        grow = 0.5 * (dq[owner][:, :, None] * (r + drift[owner])).sum(axis=1) + PAD  # (n, P) any point, any way
         H = parts.obb_half[:, None, :] + grow.T[:, :, None]  # (P, n, 3)
-        ext = (np.abs(R) * H[:, :, None, :]).sum(axis=3)
+        # Two boxes on the same axes that both contain the sweep: so does their intersection.
+        Hd = motion_halves(F, C, R, parts, robot.joint_axes, robot.joint_prismatic, delta[owner], second[owner]) + PAD
+        Hs = np.minimum(H, Hd)
+        k0, k1 = np.searchsorted(chunk_elem, [lo_e, hi_e])
+        local = chunk_start[k0:k1] - s0
         for p in range(P):
             at = slice(p * S + rows.start, p * S + rows.stop)
-            obb[at] = pack_obbs(C[p], R[p], H[p])
-            box_lo[at], box_hi[at] = C[p] - ext[p], C[p] + ext[p]
-        rel = _relative_growth(dq[owner], r, drift[owner], parts)
-        held_static[el] = _held_meets_static(C, R, H, rel, parts, (shelf_c, shelf_r, shelf_h), owner - lo_e, len(el))
+            centre[at], quat[at], extra[at] = encode_obbs(C[p], R[p], Hs[p], parts.obb_half[p], unit[p])
+            X = decode_obbs(centre[at], quat[at], extra[at], parts.obb_half[p], unit[p])
+            ext = np.einsum("nij,nj->ni", np.abs(X[:, 3:12].reshape(-1, 3, 3)), X[:, 12:15])
+            ilo[p * K + k0:p * K + k1] = np.minimum.reduceat(X[:, :3] - ext, local, axis=0)
+            ihi[p * K + k0:p * K + k1] = np.maximum.reduceat(X[:, :3] + ext, local, axis=0)
+        rel = _relative_bounds(dq[owner], r, drift[owner], parts, static.frames())
+        held_static[el] = static.resolve(F, grow[:, -1], rel, owner - lo_e, len(el))
         progress("spite: swept volumes", int(hi_e), E + N)
-    # Chunks: runs of `chunk` samples within one element.
-    nchunk = -(-counts // chunk)
-    chunk_elem = np.repeat(np.arange(E + N), nchunk)
-    within = np.arange(len(chunk_elem)) - np.repeat(np.cumsum(nchunk) - nchunk, nchunk)
-    chunk_start = elem_first[chunk_elem] + within * chunk
-    chunk_stop = np.minimum(chunk_start + chunk, elem_first[chunk_elem] + counts[chunk_elem])
-    K = len(chunk_elem)
-    ilo = np.empty((P * K, 3))
-    ihi = np.empty((P * K, 3))
-    for p in range(P):
-        ilo[p * K:(p + 1) * K] = np.minimum.reduceat(box_lo[p * S:(p + 1) * S], chunk_start, axis=0)
-        ihi[p * K:(p + 1) * K] = np.maximum.reduceat(box_hi[p * S:(p + 1) * S], chunk_start, axis=0)
     progress("spite: AABB tree", 0, 1)
     t0 = time.perf_counter()
     tree = build_tree(ilo, ihi, leaf_size=LEAF_SIZE)
     progress("spite: AABB tree", 1, 1)
-    return Volumes(obb, chunk_start, chunk_stop, chunk_elem, held_static, tree, S, P, time.perf_counter() - t0)
+    i32 = np.int32
+    return Volumes(centre, quat, extra, parts.obb_half.astype(np.float64), unit, chunk_start.astype(i32),
+                   chunk_stop.astype(i32), chunk_elem.astype(i32), held_static, tree, S, P, time.perf_counter() - t0)
 
 
 def _element_samples(nodes: np.ndarray, edges: np.ndarray, resolution: float, el: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -285,46 +360,45 @@ def _element_samples(nodes: np.ndarray, edges: np.ndarray, resolution: float, el
     return np.vstack([Qe, nodes[v - E]]), np.concatenate([e[oe], v])
 
 
-def _relative_growth(dq: np.ndarray, r: np.ndarray, drift: np.ndarray, parts: Parts) -> np.ndarray:
-    """(P, n): inflation of the held box for testing it against part p in p's own frame.
+def _relative_bounds(dq: np.ndarray, r: np.ndarray, drift: np.ndarray, parts: Parts,
+                     frames: list[int]) -> dict[int, np.ndarray]:
+    """Per FK frame f: (n,) how far any point of the held part moves relative to frame f within half a step.
 
-    Relative to part p only the joints after p's frame move the held object, so
-    this is much smaller than the held box's inflation in the world.
+    Relative to a link on frame f only the joints after it move the held object, so this is much
+    smaller than the held part's motion in the world.
     """
     h = parts.count - 1
-    out = np.zeros((parts.count, len(dq)))
-    for p in range(parts.count - 1):
-        js = slice(parts.frame[p], None)
-        out[p] = 0.5 * np.einsum("nj,nj->n", dq[:, js], r[:, js, h] + drift[:, js, h]) + PAD
-    return out
+    return {f: 0.5 * np.einsum("nj,nj->n", dq[:, f:], r[:, f:, h] + drift[:, f:, h]) + PAD for f in frames}
 
 
-def _held_meets_static(C: np.ndarray, R: np.ndarray, H: np.ndarray, rel: np.ndarray, parts: Parts,
-                       shelf: tuple[np.ndarray, np.ndarray, np.ndarray], local_owner: np.ndarray,
-                       n_el: int) -> np.ndarray:
-    """Per element of a batch: may the held object meet a static obstacle or a non-gripper arm part?
+def volumes_key(ws: "Workspace", chunk: int, substeps: int) -> str:
+    """Cache key of a build: what decides the arrays, and nothing else.
 
-    Statics (the shelf and the other obstacles, by their bounding boxes): the held boxes inflated
-    for world motion (they contain the continuous sweep).
-    Arm part p: in p's frame p is still and the held object sweeps within its box
-    inflated by `rel[p]`, so that box against p's plain box decides.
+    The inputs as arrays (roadmap nodes, edges and resolution; the robot's kinematics and bodies; the
+    held object; the shelf) and the source of the functions that compute the boxes, the held-part
+    resolution and the tree. Editing a docstring elsewhere, the runtime labeller, the planners or the
+    rest of collision.py keeps the cache; any change to the roadmap or to these functions rebuilds.
     """
-    h = parts.count - 1
-    n = C.shape[1]
-    hit = np.zeros(n, bool)
-    for c, r, hf in zip(*shelf):
-        hit |= obbs_overlap(C[h], R[h], H[h], np.broadcast_to(c, (n, 3)), np.broadcast_to(r, (n, 3, 3)),
-                            np.broadcast_to(hf, (n, 3)))
-    for p in np.nonzero(~parts.held_ok)[0]:
-        hit |= obbs_overlap(C[h], R[h], parts.obb_half[h] + rel[p][:, None], C[p], R[p],
-                            np.broadcast_to(parts.obb_half[p] + PAD, (n, 3)))
-    out = np.zeros(n_el, bool)
-    out[np.unique(local_owner[hit])] = True
-    return out
+    from slrs.geometry import bvh, obb
+    from slrs.model import robot as robot_mod
+    from slrs.spite import held_static
+    from slrs.validity import interpolation
 
-
-def source_digest() -> str:
-    """Hash of the code that builds the volumes and the tree: part of every cache key made from them."""
-    return cache.source_digest("slrs.spite.volumes", "slrs.geometry.obb", "slrs.geometry.bvh")
-
-
+    rm, robot = ws.roadmap, ws.robot
+    arrays: list = [rm.nodes, rm.edges, rm.resolution, robot.base_pose, robot.joint_fixed, robot.joint_axes,
+                    robot.joint_prismatic, robot.link_frame, robot.link_offset, robot.link_index(robot.tool_link),
+                    robot.lower, robot.upper, ws.checker.held_excluded, chunk, substeps, PAD, LEAF_SIZE]
+    for b in robot.bodies:
+        arrays += [b.frame, b.offset, b.obb_centre, b.obb_rot, b.obb_half, b.mesh.vertices, b.mesh.faces]
+    for k in ws.held_kinds():  # every way of holding: shape and pose in the tool frame
+        arrays += [json.dumps(k.shape.to_dict(), sort_keys=True), k.tool_T_object]
+    for b in ws.scene.statics:
+        arrays += [json.dumps(b.shape.to_dict(), sort_keys=True), b.pose]
+    code = cache.code_digest(
+        build_volumes, robot_parts, _box_inside, _uncovered, part_obbs, axis_distances, motion_halves,
+        second_order, _element_samples, _relative_bounds, Volumes, held_part, held_static.HeldStatic,
+        held_static._mesh, held_static._part_in_tool,
+        obb.encode_obbs, obb.decode_obbs, obb.quat_rotation, obb._quat_matrix, obb.obbs_overlap, bvh.build_tree,
+        bvh._round, bvh._by_depth, bvh.expand_ranges, interpolation.edge_steps, interpolation.interpolate_many,
+        robot_mod.Robot.frames, robot_mod._times, robot_mod.axis_angle_matrices)
+    return cache.make_key("spite-volumes", cache.array_digest(*arrays), code)

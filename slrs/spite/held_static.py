@@ -1,0 +1,128 @@
+"""The held object against what never moves (the static obstacles and the arm itself), resolved once per build.
+
+The roadmap was validated without a held object, so a transfer edge may make
+the held part graze the shelf or the arm. Boxes alone answer "maybe" for a
+third of the edges; these answers never change with the arrangement, so they
+are settled here with fcl, sample by sample along each element:
+
+- a volume sample whose inflated held box meets no static box (or non-gripper
+  arm box, in that body's frame) is free around it;
+- otherwise fcl gives the distance d from the held object to that obstacle at
+  the sample; d greater than the bound on how far any point of the held object
+  moves (relative to the obstacle) within half a volume step either side
+  proves the whole stretch free in continuous time;
+- a collision at the sample makes the element STATIC_HIT (INVALID when
+  holding, whatever the objects do); anything in between stays
+  STATIC_UNKNOWN (exact-checked lazily, as before).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import fcl
+import numpy as np
+
+from slrs.geometry.obb import obbs_overlap
+
+if TYPE_CHECKING:
+    from slrs.roadmap.workspace import Workspace
+    from slrs.spite.volumes import Parts
+
+STATIC_FREE, STATIC_UNKNOWN, STATIC_HIT = 0, 1, 2
+
+
+def _mesh(vertices: np.ndarray, faces: np.ndarray) -> fcl.BVHModel:
+    m = fcl.BVHModel()
+    m.beginModel(len(vertices), len(faces))
+    m.addSubModel(np.asarray(vertices, dtype=float), np.asarray(faces, dtype=np.int32))
+    m.endModel()
+    return m
+
+
+class HeldStatic:
+    """fcl objects for every way of holding an object, the static obstacles and the arm bodies a held
+    object must not touch. A status holds for all ways of holding (the labels share it): FREE only if
+    free with each, HIT only if colliding with each."""
+
+    def __init__(self, ws: "Workspace", parts: "Parts", pad: float) -> None:
+        self.pad = pad
+        self.held_frame = int(parts.frame[-1])
+        self.tool_offset = parts.offset[-1] @ np.linalg.inv(_part_in_tool(ws))  # tool link in the held part's frame
+        self.kinds = []
+        for k in ws.held_kinds():
+            c, R, h = k.shape.local_box()
+            self.kinds.append((fcl.CollisionObject(k.shape.fcl_geometry()), k.shape, k.tool_T_object, c, R, h))
+        self.shelf = []
+        for b in ws.scene.statics:
+            o = fcl.CollisionObject(b.shape.fcl_geometry())
+            g = b.shape.geometry_pose(b.pose)
+            o.setTransform(fcl.Transform(g[:3, :3], g[:3, 3]))
+            c, R, h = b.obb()
+            self.shelf.append((o, c, R, h))
+        robot = ws.robot
+        self.bodies = []
+        for k in np.nonzero(~ws.checker.held_excluded)[0]:
+            b = robot.bodies[k]
+            self.bodies.append((fcl.CollisionObject(_mesh(b.mesh.vertices, b.mesh.faces)), int(b.frame), b.offset,
+                                b.obb_centre, b.obb_rot, b.obb_half))
+
+    def frames(self) -> list[int]:
+        """FK frames of the arm bodies checked (their relative motion bounds are needed per frame)."""
+        return sorted({f for _, f, *_ in self.bodies})
+
+    def resolve(self, F: np.ndarray, world_bound: np.ndarray, rel_bound: dict[int, np.ndarray],
+                owner: np.ndarray, n_el: int) -> np.ndarray:
+        """(n_el,) int8 status of the batch's elements from its samples' FK frames F (n, dof+1, 4, 4).
+
+        world_bound (n,): how far any point of a held object moves within half a step either side
+        of the sample; rel_bound[f] (n,): the same relative to FK frame f. owner (n,): element of each
+        sample, 0-based within the batch.
+        """
+        n = len(F)
+        tool = F[:, self.held_frame] @ self.tool_offset
+        per_kind = []
+        for obj, shape, tool_T_object, bc, br, bh in self.kinds:
+            T = tool @ tool_T_object  # the object's frame
+            G = T @ shape.geometry_pose(np.eye(4))  # where its fcl geometry sits
+            ch = np.einsum("nij,j->ni", T[:, :3, :3], bc) + T[:, :3, 3]
+            Rh = T[:, :3, :3] @ br
+            status = np.zeros(n, np.int8)
+            for sobj, c, R, half in self.shelf:
+                near = obbs_overlap(ch, Rh, bh + world_bound[:, None], np.broadcast_to(c, (n, 3)),
+                                    np.broadcast_to(R, (n, 3, 3)), np.broadcast_to(half + self.pad, (n, 3)))
+                self._settle(obj, sobj, G, np.nonzero(near)[0], world_bound, status)
+            for bobj, f, off, c, R, half in self.bodies:
+                Tb = F[:, f] @ off
+                Cb = np.einsum("nij,j->ni", Tb[:, :3, :3], c) + Tb[:, :3, 3]
+                near = obbs_overlap(ch, Rh, bh + rel_bound[f][:, None], Cb, Tb[:, :3, :3] @ R,
+                                    np.broadcast_to(half + self.pad, (n, 3)))
+                self._settle(obj, bobj, G, np.nonzero(near)[0], rel_bound[f], status, Tb)
+            out = np.zeros(n_el, np.int8)
+            np.maximum.at(out, owner, status)
+            per_kind.append(out)
+        k = np.stack(per_kind)
+        return np.where((k == STATIC_FREE).all(axis=0), STATIC_FREE,
+                        np.where((k == STATIC_HIT).all(axis=0), STATIC_HIT, STATIC_UNKNOWN)).astype(np.int8)
+
+    def _settle(self, held: fcl.CollisionObject, obj: fcl.CollisionObject, G: np.ndarray, idx: np.ndarray,
+                bound: np.ndarray, status: np.ndarray, Tb: np.ndarray | None = None) -> None:
+        """fcl distance at each candidate sample: free if it exceeds the motion bound, hit if they touch."""
+        for i in idx:
+            if status[i] == STATIC_HIT:
+                continue
+            held.setTransform(fcl.Transform(G[i, :3, :3], G[i, :3, 3]))
+            if Tb is not None:
+                obj.setTransform(fcl.Transform(Tb[i, :3, :3], Tb[i, :3, 3]))
+            d = fcl.distance(held, obj, fcl.DistanceRequest(), fcl.DistanceResult())
+            if d <= 0.0 and fcl.collide(held, obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+                status[i] = STATIC_HIT
+            elif d <= bound[i] + self.pad:
+                status[i] = STATIC_UNKNOWN
+
+
+def _part_in_tool(ws: "Workspace") -> np.ndarray:
+    """tool_T_part of the held part (slrs.spite.volumes.held_part), to get back from the part's frame to the tool."""
+    from slrs.spite.volumes import held_part
+
+    return held_part(ws)[0]
