@@ -80,6 +80,9 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--moves", type=int, default=200, help="random object moves to time")
     b.add_argument("--scaling", action=argparse.BooleanOptionalAction, default=True,
                    help="also time roadmaps of ~1k, 10k and 100k edges")
+    b.add_argument("--tradeoff", action=argparse.BooleanOptionalAction, default=True,
+                   help="also measure false unknowns vs update time vs memory at 1, 2 and 4 volume samples per step")
+    b.add_argument("--out", default=None, help="folder for spite.json and the trade-off plot spite_tradeoff.png")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=_lazy("slrs.bench.spite:run"))
@@ -100,6 +103,55 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
         b.set_defaults(func=_lazy(f"slrs.bench.table1:run_{name}"))
 
 
+def cmd_cache(args: argparse.Namespace) -> int:
+    """`slrs cache list` and `slrs cache clear [--older-than DAYS]`."""
+    from slrs.core import cache
+
+    if args.action == "clear":
+        files = cache.clear(args.older_than)
+    else:
+        files = cache.entries()
+    total = sum(e.bytes for e in files)
+    if args.json:
+        print(json.dumps({"dir": str(cache.cache_dir()), "action": args.action, "files": len(files), "bytes": total,
+                          "max_bytes": cache.max_bytes(),
+                          "entries": [{"file": e.path.name, "name": e.name, "bytes": e.bytes,
+                                       "age_days": round(e.age_days, 3)} for e in files]}))
+        return 0
+    if args.action == "clear":
+        print(f"removed {len(files)} files, {total / 1e6:,.1f} MB from {cache.cache_dir()}")
+        return 0
+    cap = cache.max_bytes()
+    limit = f"cap {cap / 1e9:g} GB, SLRS_CACHE_MAX_GB" if cap else "no cap"
+    print(f"{cache.cache_dir()}: {len(files)} files, {total / 1e6:,.1f} MB ({limit})")
+    for e in sorted(files, key=lambda e: -e.used):
+        print(f"  {e.bytes / 1e6:10,.1f} MB  {e.age_days:7.1f} days  {e.name:12s} {e.path.name}")
+    return 0
+
+
+def _add_cache(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("cache", help="list or clear the cache of built roadmaps, swept volumes and voxel maps")
+    csub = p.add_subparsers(dest="action", required=True)
+    c = csub.add_parser("list", help="cache files, most recently used first")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(func=cmd_cache)
+    c = csub.add_parser("clear", help="delete cache files (all, or those unused for more than --older-than days)")
+    c.add_argument("--older-than", type=_days, default=None, metavar="DAYS",
+                   help="only files last used more than DAYS days ago")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(func=cmd_cache)
+
+
+def _days(text: str) -> float:
+    try:
+        d = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of days, got {text!r}") from None
+    if not d >= 0 or d == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number of days >= 0, got {text!r}")
+    return d
+
+
 def _add_plugins(sub: argparse._SubParsersAction) -> None:
     """Subcommands registered by other installed packages (the workbench registers `app`)."""
     for ep in entry_points(group="slrs.commands"):
@@ -117,6 +169,7 @@ def parser() -> argparse.ArgumentParser:
     _add_build(sub)
     _add_plan(sub)
     _add_bench(sub)
+    _add_cache(sub)
     _add_plugins(sub)
     return ap
 

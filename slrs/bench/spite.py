@@ -26,12 +26,14 @@ import numpy as np
 from slrs.core import cache
 from slrs.core.progress import ProgressFn, TqdmProgress, no_progress
 from slrs.spite.drm import Drm, VoxelMap, build_voxel_map
-from slrs.spite.labels import UNKNOWN, VALID, Spite
-from slrs.spite.volumes import source_digest
+from slrs.spite.kernel import ENGINE
+from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite
+from slrs.spite.volumes import CHUNK, SUBSTEPS, volumes_key
 
 JITTER = 0.02  # m, uniform in x and y around a placement
 VOXELS = (0.02, 0.01, 0.005)  # m, DRM cell sizes (5 mm: ~10 min to build the first time, cached after)
 EXACT_MOVES = 5  # moves timed for exact re-validation
+NUMPY_MOVES = 50  # moves timed with the numpy fallback engine
 QUALITY_EVERY = 50  # moves between label-quality checks
 SCALING_SAMPLES = (150, 1_500, 15_000)  # plain-PRM samples for roadmaps of about 1k, 10k and 100k edges
 SCALING_MOVES = 100
@@ -61,10 +63,21 @@ def drm_region(ws) -> np.ndarray:
     return np.stack([boxes[:, 0].min(0) - [pad, pad, 0.01], boxes[:, 1].max(0) + [pad, pad, 0.01]])
 
 
+def drm_key(ws, h: float, region: np.ndarray, parts: int, samples: int) -> str:
+    """What decides a voxel map: the volumes (their own key), the cell size, the region and the voxeliser's code."""
+    from slrs.geometry import bvh, obb
+    from slrs.spite import drm
+
+    code = cache.code_digest(drm.build_voxel_map, drm.VoxelMap, obb.obbs_meet_box, obb.world_axes_apart,
+                             obb.other_axes_apart, obb.decode_obbs, obb.quat_rotation, bvh.expand_ranges)
+    return cache.make_key(volumes_key(ws, CHUNK, SUBSTEPS), "drm", code, f"{h:.5f}",
+                          cache.array_digest(np.round(region, 6), parts, samples))
+
+
 def load_or_build_drm(sp: Spite, ws, h: float, progress: ProgressFn) -> VoxelMap:
     """The voxel map at cell size h, from the cache when the volumes and region are unchanged."""
     region = drm_region(ws)
-    key = cache.make_key(ws.key, source_digest(), "drm", f"{h:.5f}", np.round(region, 6).tobytes().hex())
+    key = drm_key(ws, h, region, sp.vol.parts, sp.vol.samples)
     name = f"drm{int(round(h * 1000))}mm"
     d = cache.load(name, key)
     if d is not None:
@@ -102,7 +115,8 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
     t_drm: dict[float, list[float]] = {h: [] for h in VOXELS}
     t_exact: list[float] = []
     quality = {"unknown": 0, "unknown_free": 0, "valid_checked": 0, "unsound": 0, "checks": 0,
-               "drm_unknown": {h: 0 for h in VOXELS}, "drm_unknown_free": {h: 0 for h in VOXELS}}
+               "drm_unknown": {h: 0 for h in VOXELS}, "drm_unknown_free": {h: 0 for h in VOXELS},
+               "held_unknown": 0, "held_colliding": 0, "held_edges": 0, "arrangements": []}
     res = ws.roadmap.resolution
     for i, (n, c) in enumerate(seq):
         t = time.perf_counter()
@@ -118,8 +132,10 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
             t_exact.append(time.perf_counter() - t)
         if i % QUALITY_EVERY == QUALITY_EVERY - 1 or i == len(seq) - 1 and quality["checks"] == 0:
             _quality(ws, sp, drms, quality)
+            quality["arrangements"].append({k: v.copy() for k, v in sp.objects.items()})
         progress("spite vs drm: moves", i + 1, len(seq))
     spm, spp = _ms(t_sp)
+    numpy_ms = _numpy_engine_ms(ws, sp, start, seq[:NUMPY_MOVES])
     boxes_s = spite_build_s - sp.vol.tree_s  # DRM voxelises the same boxes, so it pays for them too
     exm = _ms(t_exact)[0] if t_exact else float("nan")
     drm_rows = []
@@ -128,6 +144,7 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
         unk = quality["drm_unknown"][h]
         drm_rows.append({"voxel_m": h, "build_s": d.vmap.build_s, "update_ms_median": m, "update_ms_p95": p,
                          "entries": int(len(d.vmap.elems)), "cells": d.vmap.cells,
+                         "map_bytes": int(d.vmap.elems.nbytes + d.vmap.start.nbytes),
                          "false_unknown_rate": quality["drm_unknown_free"][h] / unk if unk else 0.0,
                          "unknown_edges": unk})
     fu = quality["unknown_free"] / quality["unknown"] if quality["unknown"] else 0.0
@@ -135,7 +152,7 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
     fair = [r for r in drm_rows if r["false_unknown_rate"] >= fu] or drm_rows
     best = min(fair, key=lambda r: r["false_unknown_rate"])
     return {
-        "scene": ws.scene.name, "edges": sp.E, "nodes": sp.N, "boxes": int(len(sp.vol.obb)),
+        "scene": ws.scene.name, "edges": sp.E, "nodes": sp.N, "boxes": int(len(sp.vol.centre)),
         "tree_items": sp.vol.tree.size, "moves": len(seq),
         "spite_build_s": spite_build_s, "spite_update_ms_median": spm, "spite_update_ms_p95": spp,
         "exact_update_ms_median": exm, "exact_moves": len(t_exact),
@@ -148,7 +165,34 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
         "false_unknown_rate": fu, "unknown_edges": quality["unknown"],
         "quality_arrangements": quality["checks"], "valid_edges_dense_checked": quality["valid_checked"],
         "unsound_edges": quality["unsound"], "drm": drm_rows,
+        "engine": ENGINE, "spite_numpy_update_ms_median": numpy_ms, "volumes_bytes": sp.vol.nbytes, "bytes_per_edge": sp.vol.nbytes / max(sp.E, 1),
+        "held_unknown_share": quality["held_unknown"] / max(quality["held_edges"], 1),
+        "held_true_collision_share": quality["held_colliding"] / max(quality["held_edges"], 1),
+        "held_static": {"free": int(np.sum(sp.vol.held_static[:sp.E] == 0)),
+                        "unknown": int(np.sum(sp.vol.held_static[:sp.E] == 1)),
+                        "colliding": int(np.sum(sp.vol.held_static[:sp.E] == 2))},
+        "spite_faster_than_every_drm": all(spm < r["update_ms_median"] for r in drm_rows),
+        "spite_sharper_than_every_drm": all(fu < r["false_unknown_rate"] for r in drm_rows),
+        "_arrangements": quality["arrangements"],
     }
+
+
+def _numpy_engine_ms(ws, sp: Spite, start: dict, seq: list) -> float:
+    """Median update time of the numpy fallback engine on the first moves (same volumes, same labels)."""
+    from slrs.spite import kernel
+
+    fresh = Spite(ws, sp.vol, 0.0, True)
+    fresh.set_arrangement(start)
+    saved, kernel.ENGINE = kernel.ENGINE, "numpy"
+    try:
+        ts = []
+        for n, c in seq:
+            t = time.perf_counter()
+            fresh.update(n, c)
+            ts.append(time.perf_counter() - t)
+    finally:
+        kernel.ENGINE = saved
+    return _ms(ts)[0]
 
 
 def _quality(ws, sp: Spite, drms: dict[float, Drm], q: dict) -> None:
@@ -175,6 +219,89 @@ def _quality(ws, sp: Spite, drms: dict[float, Drm], q: dict) -> None:
     q["valid_checked"] += len(valid)
     q["unsound"] += int((~ok).sum())
     q["checks"] += 1
+    # Carrying the held object: unknown edges, and edges that truly collide (INVALID ones were found by
+    # exact checks; VALID ones are free by construction; the UNKNOWN ones are checked here).
+    hl = sp.edge_labels(held=True)
+    hu = np.nonzero(hl == UNKNOWN)[0]
+    rm = ws.roadmap
+    hfree = ws.checker.edges_free(rm.nodes[rm.edges[hu, 0]], rm.nodes[rm.edges[hu, 1]], res, objects=objs,
+                                  held=ws.held)
+    q["held_unknown"] += len(hu)
+    q["held_colliding"] += int((~hfree).sum() + (hl == INVALID).sum())
+    q["held_edges"] += sp.E
+
+
+# -- trade-off ------------------------------------------------------------------------------------
+
+TRADEOFF_SUBSTEPS = (1, 2, 4)  # volume samples per roadmap-resolution step
+
+
+def tradeoff(ws, res: dict, moves: int, seed: int, progress: ProgressFn) -> list[dict]:
+    """False-unknown rate vs update time vs memory for SPITE at several volume sample densities, on the
+    moves and label-quality arrangements of `res` (the DRM rows of `res` are the other points of the plot)."""
+    names = list(ws.scene.object_names) or ["obj0", "obj1", "obj2"]
+    start, seq = random_moves(ws, names, moves, seed)
+    truth: list[dict[int, bool]] = [{} for _ in res["_arrangements"]]
+    rows = []
+    for sub in TRADEOFF_SUBSTEPS:
+        sp = Spite.build(ws, progress=progress, substeps=sub)
+        sp.set_arrangement(start)
+        ts = []
+        for n, c in seq:
+            t = time.perf_counter()
+            sp.update(n, c)
+            ts.append(time.perf_counter() - t)
+        unknown = free = 0
+        for arr, known in zip(res["_arrangements"], truth):
+            sp.set_arrangement(arr)
+            cand = np.nonzero(sp.edge_labels() == UNKNOWN)[0]
+            todo = np.array([e for e in cand if e not in known], dtype=int)
+            if len(todo):
+                objs = np.stack(list(arr.values()))
+                known.update(zip(todo.tolist(), _exact_free(ws, todo, objs, ws.roadmap.resolution).tolist()))
+            unknown += len(cand)
+            free += sum(known[e] for e in cand.tolist())
+        m, p = _ms(ts)
+        rows.append({"substeps": sub, "boxes": int(len(sp.vol.centre)), "volumes_bytes": sp.vol.nbytes,
+                     "bytes_per_edge": sp.vol.nbytes / max(sp.E, 1), "update_ms_median": m, "update_ms_p95": p,
+                     "false_unknown_rate": free / unknown if unknown else 0.0, "build_s": sp.build_s})
+        progress("spite: trade-off", len(rows), len(TRADEOFF_SUBSTEPS))
+        del sp
+    return rows
+
+
+def plot_tradeoff(res: dict, path) -> None:
+    """The trade-off as a PNG: false-unknown rate against update time, and against memory."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4.2))
+    sp_rows = res["tradeoff"]
+    for ax, key, scale, label in ((a, "update_ms_median", 1.0, "update time, median (ms)"),
+                                  (b, "bytes", 1e-6, "memory (MB)")):
+        xs = [r[key] if key != "bytes" else r["volumes_bytes"] * scale for r in sp_rows]
+        ax.plot(xs, [100 * r["false_unknown_rate"] for r in sp_rows], "o-", color="tab:blue", label="SPITE")
+        for x, r in zip(xs, sp_rows):
+            ax.annotate(f"{r['substeps']} sub", (x, 100 * r["false_unknown_rate"]), textcoords="offset points",
+                        xytext=(4, 4), fontsize=8)
+        dx = [d[key] if key != "bytes" else d["map_bytes"] * scale for d in res["drm"]]
+        ax.plot(dx, [100 * d["false_unknown_rate"] for d in res["drm"]], "s--", color="tab:red", label="DRM")
+        for x, d in zip(dx, res["drm"]):
+            ax.annotate(f"{d['voxel_m'] * 100:g} cm", (x, 100 * d["false_unknown_rate"]), textcoords="offset points",
+                        xytext=(4, -10), fontsize=8)
+        ax.set_xscale("log")
+        ax.set_xlabel(label)
+        ax.set_ylabel("false unknowns (% of unknown edges)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    a.set_title("accuracy vs update time")
+    b.set_title("accuracy vs memory (DRM: map only)")
+    fig.suptitle(f"{res['scene']}: {res['edges']} edges, {res['moves']} moves, engine {res['engine']}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 # -- scaling --------------------------------------------------------------------------------------
@@ -215,6 +342,14 @@ def scaling_workspace(ws, samples: int, seed: int, progress: ProgressFn):
     return dataclasses.replace(ws, roadmap=rm, key=cache.make_key(key, "roadmap"))
 
 
+def _file_bytes(ws) -> int:
+    """Size on disk of the workspace's cached volumes file (0 if not cached)."""
+    from slrs.spite.volumes import volumes_key
+
+    p = cache.path_for("spite", volumes_key(ws, CHUNK, SUBSTEPS))
+    return p.stat().st_size if p.is_file() else 0
+
+
 def scaling(ws, seed: int, progress: ProgressFn, moves: int = SCALING_MOVES) -> list[dict]:
     """Update time against roadmap size, on plain PRMs of ~1k, ~10k and ~100k edges built the same way
     (the scene's own roadmap is denser around the grasps, so it would not compare)."""
@@ -235,7 +370,9 @@ def scaling(ws, seed: int, progress: ProgressFn, moves: int = SCALING_MOVES) -> 
             ts.append(time.perf_counter() - t)
             blocked.append(sum(len(x) for x in sp.blocked(n)))
         m, p = _ms(ts)
-        rows.append({"edges": sp.E, "nodes": sp.N, "boxes": int(len(sp.vol.obb)), "tree_items": sp.vol.tree.size,
+        rows.append({"edges": sp.E, "nodes": sp.N, "boxes": int(len(sp.vol.centre)), "tree_items": sp.vol.tree.size,
+                     "volumes_bytes": sp.vol.nbytes, "bytes_per_edge": sp.vol.nbytes / max(sp.E, 1),
+                     "cache_file_bytes": _file_bytes(w),
                      "build_s": sp.build_s, "load_s": load_s, "cached": sp.cached,
                      "update_ms_median": m, "update_ms_p95": p, "blocked_per_update": float(np.mean(blocked)),
                      "unknown_share": float(np.mean(sp.edge_labels() == UNKNOWN))})
@@ -249,11 +386,22 @@ def run(args: argparse.Namespace) -> int:
     progress = TqdmProgress(disable=args.json) if not args.json else no_progress
     ws = load_workspace(args.scene, progress=progress)
     res = compare(ws, args.moves, args.seed, progress)
+    if getattr(args, "tradeoff", True):
+        res["tradeoff"] = tradeoff(ws, res, args.moves, args.seed, progress)
+    res.pop("_arrangements")
     if args.scaling:
         res["scaling"] = scaling(ws, args.seed, progress)
         big, mid = res["scaling"][2], res["scaling"][1]
         res["scaling_update_growth"] = big["update_ms_median"] / mid["update_ms_median"]
         res["scaling_edge_growth"] = big["edges"] / mid["edges"]
+    if getattr(args, "out", None):
+        from pathlib import Path
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "spite.json").write_text(json.dumps(res, indent=1))
+        if "tradeoff" in res:
+            plot_tradeoff(res, out / "spite_tradeoff.png")
     if args.json:
         print(json.dumps(res))
     else:
@@ -280,10 +428,23 @@ def _print(r: dict) -> None:
     print(f"  vs DRM at {r['drm_voxel_m'] * 100:g} cm (the most accurate, still {r['drm_false_unknown_rate']:.1%} false "
           f"unknowns): SPITE update x{r['spite_update_over_drm']:.2f} of DRM's, DRM build "
           f"{r['drm_build_s']:.1f} s = {r['drm_build_over_spite']:.1f}x SPITE's")
+    print(f"  numpy fallback   {r['spite_numpy_update_ms_median']:8.3f} ms median (engine {r['engine']} above)")
+    print(f"  engine {r['engine']}; volumes {r['volumes_bytes'] / 1e6:.1f} MB = {r['bytes_per_edge']:,.0f} bytes per edge")
+    print(f"  holding: {r['held_unknown_share']:.1%} of edges unknown, {r['held_true_collision_share']:.1%} truly "
+          f"collide (x{r['held_unknown_share'] / max(r['held_true_collision_share'], 1e-12):.2f}); held part vs shelf "
+          f"and arm settled at build: {r['held_static']}")
+    print(f"  faster than every DRM: {r['spite_faster_than_every_drm']}; fewer false unknowns than every DRM: "
+          f"{r['spite_sharper_than_every_drm']}")
+    if "tradeoff" in r:
+        print("  trade-off (SPITE volume samples per resolution step):")
+        for t in r["tradeoff"]:
+            print(f"    {t['substeps']} substeps: false unknowns {t['false_unknown_rate']:6.1%}, update "
+                  f"{t['update_ms_median']:.3f} ms median ({t['update_ms_p95']:.3f} p95), "
+                  f"{t['volumes_bytes'] / 1e6:7.1f} MB ({t['bytes_per_edge']:,.0f} B/edge), {t['boxes']:,} boxes")
     if "scaling" in r:
         print("  scaling (same scene, plain PRMs):")
         for s in r["scaling"]:
-            print(f"    {s['edges']:7d} edges, {s['boxes']:>11,} boxes: build {s['build_s']:6.1f} s, "
-                  f"update {s['update_ms_median']:.3f} ms median ({s['update_ms_p95']:.3f} p95), "
+            print(f"    {s['edges']:7d} edges, {s['boxes']:>11,} boxes, {s['cache_file_bytes'] / 1e6:6.1f} MB on disk: "
+                  f"build {s['build_s']:6.1f} s, update {s['update_ms_median']:.3f} ms median ({s['update_ms_p95']:.3f} p95), "
                   f"{s['blocked_per_update']:.0f} elements blocked per move")
         print(f"    {r['scaling_edge_growth']:.1f}x the edges -> {r['scaling_update_growth']:.2f}x the update time")

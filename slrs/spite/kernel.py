@@ -172,12 +172,13 @@ def _query_box(box: np.ndarray, dt: type) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def blocked_keys(vol: "Volumes", box: np.ndarray, mark: np.ndarray,
-                 engine: str | None = None) -> tuple[np.ndarray, int, int]:
+def blocked_keys(vol: "Volumes", box: np.ndarray, mark: np.ndarray, engine: str | None = None,
+                 out: np.ndarray | None = None) -> tuple[np.ndarray, int, int]:
     """Sorted keys element * 2 + (1 if held part else 0) of everything with a box meeting `box` (2, 3),
     plus the numbers of candidate chunks and boxes tested.
 
-    `mark` is a bool scratch array of 2 * elements, all False, and left all False.
+    `mark` is a bool scratch array of 2 * elements, all False, and left all False; `out`, if given, an
+    int64 scratch array of the same length (saves an allocation per call).
     """
     box = np.asarray(box, dtype=np.float64)
     engine = engine or ENGINE
@@ -188,7 +189,8 @@ def blocked_keys(vol: "Volumes", box: np.ndarray, mark: np.ndarray,
             raise RuntimeError("the numba engine is not available (numba not installed or SLRS_NUMBA=0)")
         t = vol.tree
         qlo, qhi = _query_box(box, t.lo.dtype.type)
-        out = np.empty(len(mark), np.int64)
+        if out is None or len(out) < len(mark):
+            out = np.empty(len(mark), np.int64)
         n, items, boxes = _blocked_compiled(
             t.lo, t.hi, t.children, t.start, t.stop, t.order, t.item_lo, t.item_hi, vol.chunk_elem,
             vol.chunk_start, vol.chunk_stop, vol.centre, vol.quat, vol.extra, vol.base, vol.unit, len(vol.chunk_elem),

@@ -97,6 +97,7 @@ class Spite:
         self._lengths = rm.lengths
         self._scratch = np.zeros(2 * (self.E + self.N), bool)  # blocked_by_box's marks, kept all False between calls
         self._default_shape = ws.scene.shapes[0]
+        self._keys = np.empty(2 * (self.E + self.N), np.int64)  # and blocked_by_box's output buffer
         root = np.stack([vol.tree.lo[0], vol.tree.hi[0]]).astype(float) if vol.tree.size else np.zeros((2, 3))
         self.bounds = root + np.array([[-WORKSPACE_MARGIN], [WORKSPACE_MARGIN]])
 
@@ -235,7 +236,7 @@ class Spite:
         The tree gives candidate chunks; their boxes are tested until one meets the box, and a chunk
         whose (element, arm-or-held) is already blocked is skipped (slrs.spite.kernel).
         """
-        keys, _, _ = blocked_keys(self.vol, box, self._scratch)
+        keys, _, _ = blocked_keys(self.vol, box, self._scratch, out=self._keys)
         held = (keys & 1).astype(bool)
         return _Blocked(keys[~held] >> 1, keys[held] >> 1)
 
