@@ -39,11 +39,12 @@ def test_voxelisation_marks_exactly_the_cells_a_box_meets():
 
     R = Rotation.from_euler("xyz", [0.3, -0.5, 0.9]).as_matrix()
     c, h = np.array([0.13, 0.07, 0.11]), np.array([0.06, 0.02, 0.03])
-    cc, q, extra = encode_obbs(np.stack([c, c]), np.stack([R, R]), np.stack([h, h]), h, 1e-6)
+    o = np.stack([c, c]).astype(np.float32)
+    off, q, extra = encode_obbs(np.stack([c, c]), np.stack([R, R]), np.stack([h, h]), h, 1e-6, o, 2e-5)
     lo = c - 0.1
     tree = build_tree(np.array([lo, lo]), np.array([lo + 0.2, lo + 0.2]))
     # Two parts (arm, held) x one sample of one element (a node): the held row is ignored.
-    vol = Volumes(cc, q, extra, np.stack([h, h]), np.full(2, 1e-6), np.array([0]), np.array([1]), np.array([0]),
+    vol = Volumes(o, off, q, extra, np.stack([h, h]), np.full(2, 1e-6), np.array([0]), np.array([1]), np.array([0]),
                   np.zeros(1, np.int8), tree, 1, 2)
     step = 0.02
     vm = build_voxel_map(vol, np.array([[0.0, 0.0, 0.0], [0.26, 0.2, 0.22]]), step)

@@ -325,7 +325,7 @@ def test_bad_input_raises_and_leaves_labels_unchanged(ws, sp, call, match):
 def test_build_is_cached_on_the_workspace_key(ws, sp):
     again = Spite.build(ws)
     assert again.cached
-    assert np.array_equal(again.vol.centre, sp.vol.centre) and np.array_equal(again.vol.extra, sp.vol.extra)
+    assert np.array_equal(again.vol.offset, sp.vol.offset) and np.array_equal(again.vol.extra, sp.vol.extra)
 
 
 def test_update_engines_agree_with_a_brute_force_box_scan(ws, sp):

@@ -152,7 +152,7 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
     fair = [r for r in drm_rows if r["false_unknown_rate"] >= fu] or drm_rows
     best = min(fair, key=lambda r: r["false_unknown_rate"])
     return {
-        "scene": ws.scene.name, "edges": sp.E, "nodes": sp.N, "boxes": int(len(sp.vol.centre)),
+        "scene": ws.scene.name, "edges": sp.E, "nodes": sp.N, "boxes": sp.vol.boxes_count,
         "tree_items": sp.vol.tree.size, "moves": len(seq),
         "spite_build_s": spite_build_s, "spite_update_ms_median": spm, "spite_update_ms_p95": spp,
         "exact_update_ms_median": exm, "exact_moves": len(t_exact),
@@ -262,7 +262,7 @@ def tradeoff(ws, res: dict, moves: int, seed: int, progress: ProgressFn) -> list
             unknown += len(cand)
             free += sum(known[e] for e in cand.tolist())
         m, p = _ms(ts)
-        rows.append({"substeps": sub, "boxes": int(len(sp.vol.centre)), "volumes_bytes": sp.vol.nbytes,
+        rows.append({"substeps": sub, "boxes": sp.vol.boxes_count, "volumes_bytes": sp.vol.nbytes,
                      "bytes_per_edge": sp.vol.nbytes / max(sp.E, 1), "update_ms_median": m, "update_ms_p95": p,
                      "false_unknown_rate": free / unknown if unknown else 0.0, "build_s": sp.build_s})
         progress("spite: trade-off", len(rows), len(TRADEOFF_SUBSTEPS))
@@ -370,7 +370,7 @@ def scaling(ws, seed: int, progress: ProgressFn, moves: int = SCALING_MOVES) -> 
             ts.append(time.perf_counter() - t)
             blocked.append(sum(len(x) for x in sp.blocked(n)))
         m, p = _ms(ts)
-        rows.append({"edges": sp.E, "nodes": sp.N, "boxes": int(len(sp.vol.centre)), "tree_items": sp.vol.tree.size,
+        rows.append({"edges": sp.E, "nodes": sp.N, "boxes": sp.vol.boxes_count, "tree_items": sp.vol.tree.size,
                      "volumes_bytes": sp.vol.nbytes, "bytes_per_edge": sp.vol.nbytes / max(sp.E, 1),
                      "cache_file_bytes": _file_bytes(w),
                      "build_s": sp.build_s, "load_s": load_s, "cached": sp.cached,

@@ -136,11 +136,11 @@ def obbs_overlap(ca: np.ndarray, ra: np.ndarray, ha: np.ndarray,
 
 # -- compact storage ------------------------------------------------------------------------------
 # SPITE keeps millions of boxes; 15 float32 numbers each (60 B) made a 100k-edge roadmap's volumes
-# 1.5 GB. Stored instead: centre (3 float32), rotation as a quaternion (4 int16) and the half
-# extents beyond a per-part base in fixed point (3 uint16 steps of a per-part `unit`): 26 B.
-# Decoding never shrinks a box: the stored half extents are computed in the *decoded* frame so
-# that the decoded box contains the original one, and rounded upwards.
-
+# 1.5 GB. Stored instead (17 B): the centre as 3 int16 steps of `centre_unit` from an origin shared
+# by a run of boxes, the rotation as a quaternion (4 int16) and the half extents beyond a per-part
+# base as 3 uint8 steps of a per-part `unit`. Decoding never shrinks a box: the stored half extents
+# are computed in the *decoded* frame around the *decoded* centre so that the decoded box contains
+# the original one, and rounded upwards.
 
 def quat_rotation(qx, qy, qz, qw):
     """Rotation matrix entries r00..r22 (row-major) of a quaternion, normalised here.
@@ -158,32 +158,37 @@ def _quat_matrix(q: np.ndarray) -> np.ndarray:
     return np.stack(quat_rotation(*(q[:, i].astype(np.float64) for i in range(4))), axis=-1).reshape(-1, 3, 3)
 
 
-def encode_obbs(centres: np.ndarray, rots: np.ndarray, halves: np.ndarray, base: np.ndarray,
-                unit: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Compact (centre float32 (N,3), quaternion int16 (N,4), extra half extents uint16 (N,3) in steps of
-    `unit` metres beyond `base` (3,)) of boxes whose decoded form (decode_obbs) contains each original box.
-    Raises ValueError if some extra exceeds 65535 units."""
+def encode_obbs(centres: np.ndarray, rots: np.ndarray, halves: np.ndarray, base: np.ndarray, unit: float,
+                origin: np.ndarray, centre_unit: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Compact (centre offsets int16 (N,3), quaternion int16 (N,4), extra half extents uint8 (N,3)) of boxes
+    (centres, rots, halves) whose decoded form (decode_obbs, same base (3,), unit, origin (N,3) float32 and
+    centre_unit) contains each original box. ValueError if a value does not fit its integer type."""
     from scipy.spatial.transform import Rotation
 
     q = np.rint(Rotation.from_matrix(rots).as_quat() * 32767.0).astype(np.int16)  # (x, y, z, w)
     Rd = _quat_matrix(q)
-    c32 = centres.astype(np.float32)
-    # Half extents along the decoded axes that cover the original box and the centre's rounding.
-    M = np.abs(np.matmul(Rd.transpose(0, 2, 1), rots))  # |Rd^T R|
-    need = np.matmul(M, halves[:, :, None])[:, :, 0] + np.abs(np.matmul(Rd.transpose(0, 2, 1),
-                                                                        (centres - c32)[:, :, None])[:, :, 0])
+    off = np.rint((centres - origin.astype(np.float64)) / centre_unit)
+    if off.size and np.abs(off).max() > 32767:
+        raise ValueError(f"encode_obbs: a centre is {float(np.abs(off).max() * centre_unit):.3f} m from its origin, "
+                         f"beyond 32767 steps of {centre_unit:g} m")
+    dec = origin.astype(np.float64) + off * centre_unit
+    # Half extents along the decoded axes that cover the original box and the centre's displacement.
+    Rt = Rd.transpose(0, 2, 1)
+    need = (np.matmul(np.abs(np.matmul(Rt, rots)), halves[:, :, None])[:, :, 0]
+            + np.abs(np.matmul(Rt, (centres - dec)[:, :, None])[:, :, 0]))
     # One unit more than the ceiling covers float64 rounding in the sum base + k * unit.
     steps = np.ceil(np.maximum(need - base, 0.0) / unit) + 1
-    if steps.size and steps.max() > 65535:
+    if steps.size and steps.max() > 255:
         raise ValueError(f"encode_obbs: half extents exceed base by {float(np.max(need - base)):.4f} m, "
-                         f"more than 65535 units of {unit:g} m")
-    return c32, q, steps.astype(np.uint16)
+                         f"more than 255 units of {unit:g} m")
+    return off.astype(np.int16), q, steps.astype(np.uint8)
 
 
-def decode_obbs(centre: np.ndarray, quat: np.ndarray, extra: np.ndarray, base: np.ndarray,
-                unit: np.ndarray | float) -> np.ndarray:
+def decode_obbs(origin: np.ndarray, offset: np.ndarray, centre_unit: float, quat: np.ndarray, extra: np.ndarray,
+                base: np.ndarray, unit: np.ndarray | float) -> np.ndarray:
     """Packed float64 boxes (N, 15) from the compact form of encode_obbs (base (N,3) or (3,), unit (N,1) or scalar)."""
     q = quat.astype(np.float64)
     r = quat_rotation(q[:, 0], q[:, 1], q[:, 2], q[:, 3])
+    c = origin.astype(np.float64) + offset * centre_unit
     h = base + extra * unit
-    return np.concatenate([centre.astype(np.float64), np.stack(r, axis=1), h], axis=1)
+    return np.concatenate([c, np.stack(r, axis=1), h], axis=1)

@@ -49,15 +49,15 @@ def _compile(numba):
     rot = numba.njit(inline="always")(quat_rotation)
 
     @jit
-    def box_meets(centre, quat, extra, base, unit, row, part, qc, qh):
+    def box_meets(origin, offset, cu, quat, extra, base, unit, item, row, part, qc, qh):
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot(np.float64(quat[row, 0]), np.float64(quat[row, 1]),
                                                             np.float64(quat[row, 2]), np.float64(quat[row, 3]))
         h0 = base[part, 0] + extra[row, 0] * unit[part]
         h1 = base[part, 1] + extra[row, 1] * unit[part]
         h2 = base[part, 2] + extra[row, 2] * unit[part]
-        d0 = np.float64(centre[row, 0]) - qc[0]
-        d1 = np.float64(centre[row, 1]) - qc[1]
-        d2 = np.float64(centre[row, 2]) - qc[2]
+        d0 = (np.float64(origin[item, 0]) + offset[row, 0] * cu) - qc[0]
+        d1 = (np.float64(origin[item, 1]) + offset[row, 1] * cu) - qc[1]
+        d2 = (np.float64(origin[item, 2]) + offset[row, 2] * cu) - qc[2]
         if world(d0, d1, d2, abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), abs(r12), abs(r20), abs(r21),
                  abs(r22), h0, h1, h2, qh[0], qh[1], qh[2]):
             return False
@@ -66,7 +66,7 @@ def _compile(numba):
 
     @jit
     def blocked(lo, hi, children, start, stop, order, item_lo, item_hi, chunk_elem, chunk_start, chunk_stop,
-                centre, quat, extra, base, unit, K, S, held_part, qlo, qhi, qc, qh, mark, out):
+                origin, offset, cu, quat, extra, base, unit, K, S, held_part, qlo, qhi, qc, qh, mark, out):
         stack = np.empty(128, np.int64)
         stack[0] = 0
         top = 1
@@ -99,12 +99,12 @@ def _compile(numba):
                 r1 = part * S + chunk_stop[ch]
                 mid = (r0 + r1 - 1) // 2
                 n_boxes += 1
-                hit = box_meets(centre, quat, extra, base, unit, mid, part, qc, qh)
+                hit = box_meets(origin, offset, cu, quat, extra, base, unit, item, mid, part, qc, qh)
                 row = r0
                 while not hit and row < r1:
                     if row != mid:
                         n_boxes += 1
-                        hit = box_meets(centre, quat, extra, base, unit, row, part, qc, qh)
+                        hit = box_meets(origin, offset, cu, quat, extra, base, unit, item, row, part, qc, qh)
                     row += 1
                 if hit:
                     mark[key] = True
@@ -193,7 +193,8 @@ def blocked_keys(vol: "Volumes", box: np.ndarray, mark: np.ndarray, engine: str 
             out = np.empty(len(mark), np.int64)
         n, items, boxes = _blocked_compiled(
             t.lo, t.hi, t.children, t.start, t.stop, t.order, t.item_lo, t.item_hi, vol.chunk_elem,
-            vol.chunk_start, vol.chunk_stop, vol.centre, vol.quat, vol.extra, vol.base, vol.unit, len(vol.chunk_elem),
+            vol.chunk_start, vol.chunk_stop, vol.origin, vol.offset, vol.centre_unit, vol.quat, vol.extra, vol.base,
+            vol.unit, len(vol.chunk_elem),
             vol.samples, vol.parts - 1, qlo, qhi, (box[0] + box[1]) / 2.0, (box[1] - box[0]) / 2.0, mark, out)
         return np.sort(out[:n]), int(items), int(boxes)
     return _blocked_numpy(vol, box, mark)

@@ -35,6 +35,7 @@ SUBSTEPS = 2  # volume samples per roadmap-resolution step: more = thinner infla
 LEAF_SIZE = 16  # tree items per leaf (measured best for chunked swept volumes)
 PAD = 1e-5  # m added to every half extent: covers float32 storage and rounding
 BUILD_CONFIGS = 40_000  # configurations per build batch (bounds peak memory)
+CENTRE_UNIT = 2e-5  # m per step of a stored box centre's offset from its chunk's origin (range +-0.65 m)
 
 
 @dataclass
@@ -232,13 +233,15 @@ class Volumes:
 
     Sample s (edges' intermediates first, then one per node) and part p have
     their box at row p * S + s, stored compactly (slrs.geometry.obb.encode_obbs:
-    centre, quaternion, half extents beyond the part's own). A chunk is a run of
-    samples of one element; tree item p * K + k is chunk k of part p.
+    centre offset from its chunk's origin, quaternion, half extents beyond the
+    part's own; decode with boxes()). A chunk is a run of samples of one
+    element; tree item p * K + k is chunk k of part p.
     """
 
-    centre: np.ndarray  # (P*S, 3) float32
-    quat: np.ndarray  # (P*S, 4) int16, (x, y, z, w) * QUAT_SCALE
-    extra: np.ndarray  # (P*S, 3) uint16, half extents beyond base[p] in steps of unit[p] (inflation, padding)
+    origin: np.ndarray  # (P*K, 3) float32 centre origin of each tree item (part p, chunk k at p * K + k)
+    offset: np.ndarray  # (P*S, 3) int16 centre - origin of its chunk, in steps of centre_unit
+    quat: np.ndarray  # (P*S, 4) int16, (x, y, z, w) * 32767
+    extra: np.ndarray  # (P*S, 3) uint8, half extents beyond base[p] in steps of unit[p] (inflation, padding)
     base: np.ndarray  # (P, 3) float64, each part's own half extents
     unit: np.ndarray  # (P,) float64 metres per step of `extra`
     chunk_start: np.ndarray  # (K,) int32 first sample of each chunk
@@ -249,14 +252,22 @@ class Volumes:
     samples: int  # S
     parts: int  # P
     tree_s: float = 0.0  # time spent building the tree (the rest of a build is the boxes)
+    centre_unit: float = CENTRE_UNIT
 
-    _FIELDS = ("centre", "quat", "extra", "base", "unit", "chunk_start", "chunk_stop", "chunk_elem", "held_static")
+    _FIELDS = ("origin", "offset", "quat", "extra", "base", "unit", "chunk_start", "chunk_stop", "chunk_elem",
+               "held_static")
+
+    @property
+    def boxes_count(self) -> int:
+        return len(self.offset)
 
     def boxes(self, rows: np.ndarray | slice) -> np.ndarray:
         """Decoded packed float64 boxes (n, 15) of the given rows (see slrs.geometry.obb.pack_obbs)."""
-        idx = np.arange(len(self.centre))[rows] if isinstance(rows, slice) else np.asarray(rows)
+        idx = np.arange(len(self.offset))[rows] if isinstance(rows, slice) else np.asarray(rows, dtype=np.int64)
         part = idx // self.samples
-        return decode_obbs(self.centre[idx], self.quat[idx], self.extra[idx], self.base[part], self.unit[part, None])
+        chunk = np.searchsorted(self.chunk_start, idx - part * self.samples, side="right") - 1
+        return decode_obbs(self.origin[part * len(self.chunk_elem) + chunk], self.offset[idx], self.centre_unit,
+                           self.quat[idx], self.extra[idx], self.base[part], self.unit[part, None])
 
     @property
     def nbytes(self) -> int:
@@ -267,13 +278,15 @@ class Volumes:
         d = {k: getattr(self, k) for k in self._FIELDS}
         d["shape"] = np.array([self.samples, self.parts])
         d["tree_s"] = np.array(self.tree_s)
+        d["centre_unit"] = np.array(self.centre_unit)
         d.update(self.tree.arrays("tree_"))
         return d
 
     @classmethod
     def from_arrays(cls, d: dict[str, np.ndarray]) -> "Volumes":
         S, P = (int(x) for x in d["shape"])
-        return cls(*(d[k] for k in cls._FIELDS), AABBTree.from_arrays(d, "tree_"), S, P, float(d["tree_s"]))
+        return cls(*(d[k] for k in cls._FIELDS), AABBTree.from_arrays(d, "tree_"), S, P, float(d["tree_s"]),
+                   float(d["centre_unit"]))
 
 
 def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no_progress,
@@ -300,10 +313,10 @@ def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no
     # Fixed-point step of each part's stored extra half extents: the scalar bound with reach in place
     # of the axis distances is an upper bound on any inflation, 1 mm covers the encoding's slack.
     top = 0.5 * (dq[:, :, None] * (parts.reach[None] + drift)).sum(axis=1).max(axis=0, initial=0.0)
-    unit = (top + PAD + 1e-3) / 65000.0  # (P,)
-    centre = np.empty((P * S, 3), np.float32)
+    unit = (top + PAD + 1e-3) / 250.0  # (P,)
+    offset = np.empty((P * S, 3), np.int16)
     quat = np.empty((P * S, 4), np.int16)
-    extra = np.empty((P * S, 3), np.uint16)
+    extra = np.empty((P * S, 3), np.uint8)
     held_static = np.zeros(E + N, np.int8)
     # Chunks: runs of `chunk` samples within one element; their bounds are the tree's items.
     nchunk = -(-counts // chunk)
@@ -314,6 +327,7 @@ def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no
     K = len(chunk_elem)
     ilo = np.empty((P * K, 3))
     ihi = np.empty((P * K, 3))
+    origin = np.empty((P * K, 3), np.float32)
     static = HeldStatic(ws, parts, PAD)
     # Batches of whole elements, about BUILD_CONFIGS samples each.
     cuts = np.searchsorted(np.cumsum(counts), np.arange(BUILD_CONFIGS, S + BUILD_CONFIGS, BUILD_CONFIGS)) + 1
@@ -333,10 +347,16 @@ def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no
         Hs = np.minimum(H, Hd)
         k0, k1 = np.searchsorted(chunk_elem, [lo_e, hi_e])
         local = chunk_start[k0:k1] - s0
+        n_in = np.diff(np.append(local, len(Q)))  # samples per chunk of the batch
         for p in range(P):
             at = slice(p * S + rows.start, p * S + rows.stop)
-            centre[at], quat[at], extra[at] = encode_obbs(C[p], R[p], Hs[p], parts.obb_half[p], unit[p])
-            X = decode_obbs(centre[at], quat[at], extra[at], parts.obb_half[p], unit[p])
+            # Each chunk's boxes store their centres relative to the chunk's mean centre.
+            o = (np.add.reduceat(C[p], local, axis=0) / n_in[:, None]).astype(np.float32)
+            origin[p * K + k0:p * K + k1] = o
+            o_rows = np.repeat(o, n_in, axis=0)
+            offset[at], quat[at], extra[at] = encode_obbs(C[p], R[p], Hs[p], parts.obb_half[p], unit[p], o_rows,
+                                                          CENTRE_UNIT)
+            X = decode_obbs(o_rows, offset[at], CENTRE_UNIT, quat[at], extra[at], parts.obb_half[p], unit[p])
             ext = np.einsum("nij,nj->ni", np.abs(X[:, 3:12].reshape(-1, 3, 3)), X[:, 12:15])
             ilo[p * K + k0:p * K + k1] = np.minimum.reduceat(X[:, :3] - ext, local, axis=0)
             ihi[p * K + k0:p * K + k1] = np.maximum.reduceat(X[:, :3] + ext, local, axis=0)
@@ -348,7 +368,7 @@ def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no
     tree = build_tree(ilo, ihi, leaf_size=LEAF_SIZE)
     progress("spite: AABB tree", 1, 1)
     i32 = np.int32
-    return Volumes(centre, quat, extra, parts.obb_half.astype(np.float64), unit, chunk_start.astype(i32),
+    return Volumes(origin, offset, quat, extra, parts.obb_half.astype(np.float64), unit, chunk_start.astype(i32),
                    chunk_stop.astype(i32), chunk_elem.astype(i32), held_static, tree, S, P, time.perf_counter() - t0)
 
 
@@ -385,7 +405,7 @@ def volumes_key(ws: "Workspace", chunk: int, substeps: int) -> str:
     from slrs.validity import interpolation
 
     rm, robot = ws.roadmap, ws.robot
-    arrays: list = [rm.nodes, rm.edges, rm.resolution, robot.base_pose, robot.joint_fixed, robot.joint_axes,
+    arrays: list = [CENTRE_UNIT, rm.nodes, rm.edges, rm.resolution, robot.base_pose, robot.joint_fixed, robot.joint_axes,
                     robot.joint_prismatic, robot.link_frame, robot.link_offset, robot.link_index(robot.tool_link),
                     robot.lower, robot.upper, ws.checker.held_excluded, chunk, substeps, PAD, LEAF_SIZE]
     for b in robot.bodies:
