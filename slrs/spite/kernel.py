@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from slrs.spite.volumes import Volumes
 
 EPS = 1e-6  # widening of the 9 edge-pair axes, as in obbs_meet_box
+_world = _other = _rot = None  # the compiled geometry, set by _compile (numba resolves them at compile time)
 
 
 def _load_numba():
@@ -42,107 +43,121 @@ def _load_numba():
     return numba
 
 
+def _box_meets(origin, offset, cu, quat, extra, base, unit, item, row, part, qc, qh):
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(np.float64(quat[row, 0]), np.float64(quat[row, 1]),
+                                                        np.float64(quat[row, 2]), np.float64(quat[row, 3]))
+    h0 = base[part, 0] + extra[row, 0] * unit[part]
+    h1 = base[part, 1] + extra[row, 1] * unit[part]
+    h2 = base[part, 2] + extra[row, 2] * unit[part]
+    d0 = (np.float64(origin[item, 0]) + offset[row, 0] * cu) - qc[0]
+    d1 = (np.float64(origin[item, 1]) + offset[row, 1] * cu) - qc[1]
+    d2 = (np.float64(origin[item, 2]) + offset[row, 2] * cu) - qc[2]
+    if _world(d0, d1, d2, abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), abs(r12), abs(r20), abs(r21),
+             abs(r22), h0, h1, h2, qh[0], qh[1], qh[2]):
+        return False
+    return not _other(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, qh[0], qh[1], qh[2],
+                     EPS)
+
+
+def _blocked(lo, hi, children, start, stop, order, item_lo, item_hi, chunk_elem, chunk_start, chunk_stop,
+            origin, offset, cu, quat, extra, base, unit, K, S, held_part, qlo, qhi, qc, qh, mark, out):
+    stack = np.empty(128, np.int64)
+    stack[0] = 0
+    top = 1
+    n_out = 0
+    n_items = 0
+    n_boxes = 0
+    while top > 0:
+        top -= 1
+        node = stack[top]
+        if (lo[node, 0] > qhi[0] or lo[node, 1] > qhi[1] or lo[node, 2] > qhi[2]
+                or hi[node, 0] < qlo[0] or hi[node, 1] < qlo[1] or hi[node, 2] < qlo[2]):
+            continue
+        if children[node, 0] >= 0:
+            stack[top] = children[node, 0]
+            stack[top + 1] = children[node, 1]
+            top += 2
+            continue
+        for pos in range(start[node], stop[node]):
+            if (item_lo[pos, 0] > qhi[0] or item_lo[pos, 1] > qhi[1] or item_lo[pos, 2] > qhi[2]
+                    or item_hi[pos, 0] < qlo[0] or item_hi[pos, 1] < qlo[1] or item_hi[pos, 2] < qlo[2]):
+                continue
+            n_items += 1
+            item = order[pos]
+            part = item // K
+            ch = item - part * K
+            key = chunk_elem[ch] * 2 + (1 if part == held_part else 0)
+            if mark[key]:
+                continue
+            r0 = part * S + chunk_start[ch]
+            r1 = part * S + chunk_stop[ch]
+            mid = (r0 + r1 - 1) // 2
+            n_boxes += 1
+            hit = _box_meets(origin, offset, cu, quat, extra, base, unit, item, mid, part, qc, qh)
+            row = r0
+            while not hit and row < r1:
+                if row != mid:
+                    n_boxes += 1
+                    hit = _box_meets(origin, offset, cu, quat, extra, base, unit, item, row, part, qc, qh)
+                row += 1
+            if hit:
+                mark[key] = True
+                out[n_out] = key
+                n_out += 1
+    for i in range(n_out):
+        mark[out[i]] = False
+    return n_out, n_items, n_boxes
+
+def _voxel_keys(X, lo, hi, origin, h, dims, elem, stride, out):
+    """cell * stride + element for every (box, cell) pair whose cell the box meets (the DRM build)."""
+    n = 0
+    for b in range(len(X)):
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = X[b, 3], X[b, 4], X[b, 5], X[b, 6], X[b, 7], X[b, 8], \
+            X[b, 9], X[b, 10], X[b, 11]
+        a00, a01, a02, a10, a11, a12, a20, a21, a22 = abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), \
+            abs(r12), abs(r20), abs(r21), abs(r22)
+        for i in range(lo[b, 0], hi[b, 0] + 1):
+            d0 = X[b, 0] - ((origin[0] + i * h) + (origin[0] + i * h + h)) / 2.0
+            for j in range(lo[b, 1], hi[b, 1] + 1):
+                d1 = X[b, 1] - ((origin[1] + j * h) + (origin[1] + j * h + h)) / 2.0
+                for k in range(lo[b, 2], hi[b, 2] + 1):
+                    d2 = X[b, 2] - ((origin[2] + k * h) + (origin[2] + k * h + h)) / 2.0
+                    b0 = ((origin[0] + i * h + h) - (origin[0] + i * h)) / 2.0
+                    b1 = ((origin[1] + j * h + h) - (origin[1] + j * h)) / 2.0
+                    b2 = ((origin[2] + k * h + h) - (origin[2] + k * h)) / 2.0
+                    if _world(d0, d1, d2, a00, a01, a02, a10, a11, a12, a20, a21, a22, X[b, 12], X[b, 13],
+                             X[b, 14], b0, b1, b2):
+                        continue
+                    if _other(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, X[b, 12], X[b, 13],
+                             X[b, 14], b0, b1, b2, EPS):
+                        continue
+                    out[n] = ((i * dims[1] + j) * dims[2] + k) * stride + elem[b]
+                    n += 1
+    return n
+
+
+# The compiled engine. These are plain Python functions (never called uncompiled); numba compiles
+# them at first use and caches the machine code on disk. The cache is named after the source of the
+# geometry they inline from slrs.geometry.obb, because numba only notices edits to this file.
+
+
 def _compile(numba):
-    jit = numba.njit(cache=True, nogil=True)
-    world = numba.njit(inline="always")(world_axes_apart)
-    other = numba.njit(inline="always")(other_axes_apart)
-    rot = numba.njit(inline="always")(quat_rotation)
+    """Compile the kernels (cached across processes); module-level functions, so numba can cache them."""
+    import hashlib
+    import inspect
 
-    @jit
-    def box_meets(origin, offset, cu, quat, extra, base, unit, item, row, part, qc, qh):
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot(np.float64(quat[row, 0]), np.float64(quat[row, 1]),
-                                                            np.float64(quat[row, 2]), np.float64(quat[row, 3]))
-        h0 = base[part, 0] + extra[row, 0] * unit[part]
-        h1 = base[part, 1] + extra[row, 1] * unit[part]
-        h2 = base[part, 2] + extra[row, 2] * unit[part]
-        d0 = (np.float64(origin[item, 0]) + offset[row, 0] * cu) - qc[0]
-        d1 = (np.float64(origin[item, 1]) + offset[row, 1] * cu) - qc[1]
-        d2 = (np.float64(origin[item, 2]) + offset[row, 2] * cu) - qc[2]
-        if world(d0, d1, d2, abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), abs(r12), abs(r20), abs(r21),
-                 abs(r22), h0, h1, h2, qh[0], qh[1], qh[2]):
-            return False
-        return not other(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, qh[0], qh[1], qh[2],
-                         EPS)
-
-    @jit
-    def blocked(lo, hi, children, start, stop, order, item_lo, item_hi, chunk_elem, chunk_start, chunk_stop,
-                origin, offset, cu, quat, extra, base, unit, K, S, held_part, qlo, qhi, qc, qh, mark, out):
-        stack = np.empty(128, np.int64)
-        stack[0] = 0
-        top = 1
-        n_out = 0
-        n_items = 0
-        n_boxes = 0
-        while top > 0:
-            top -= 1
-            node = stack[top]
-            if (lo[node, 0] > qhi[0] or lo[node, 1] > qhi[1] or lo[node, 2] > qhi[2]
-                    or hi[node, 0] < qlo[0] or hi[node, 1] < qlo[1] or hi[node, 2] < qlo[2]):
-                continue
-            if children[node, 0] >= 0:
-                stack[top] = children[node, 0]
-                stack[top + 1] = children[node, 1]
-                top += 2
-                continue
-            for pos in range(start[node], stop[node]):
-                if (item_lo[pos, 0] > qhi[0] or item_lo[pos, 1] > qhi[1] or item_lo[pos, 2] > qhi[2]
-                        or item_hi[pos, 0] < qlo[0] or item_hi[pos, 1] < qlo[1] or item_hi[pos, 2] < qlo[2]):
-                    continue
-                n_items += 1
-                item = order[pos]
-                part = item // K
-                ch = item - part * K
-                key = chunk_elem[ch] * 2 + (1 if part == held_part else 0)
-                if mark[key]:
-                    continue
-                r0 = part * S + chunk_start[ch]
-                r1 = part * S + chunk_stop[ch]
-                mid = (r0 + r1 - 1) // 2
-                n_boxes += 1
-                hit = box_meets(origin, offset, cu, quat, extra, base, unit, item, mid, part, qc, qh)
-                row = r0
-                while not hit and row < r1:
-                    if row != mid:
-                        n_boxes += 1
-                        hit = box_meets(origin, offset, cu, quat, extra, base, unit, item, row, part, qc, qh)
-                    row += 1
-                if hit:
-                    mark[key] = True
-                    out[n_out] = key
-                    n_out += 1
-        for i in range(n_out):
-            mark[out[i]] = False
-        return n_out, n_items, n_boxes
-
-    @jit
-    def voxel_keys(X, lo, hi, origin, h, dims, elem, stride, out):
-        """cell * stride + element for every (box, cell) pair whose cell the box meets (the DRM build)."""
-        n = 0
-        for b in range(len(X)):
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = X[b, 3], X[b, 4], X[b, 5], X[b, 6], X[b, 7], X[b, 8], \
-                X[b, 9], X[b, 10], X[b, 11]
-            a00, a01, a02, a10, a11, a12, a20, a21, a22 = abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), \
-                abs(r12), abs(r20), abs(r21), abs(r22)
-            for i in range(lo[b, 0], hi[b, 0] + 1):
-                d0 = X[b, 0] - ((origin[0] + i * h) + (origin[0] + i * h + h)) / 2.0
-                for j in range(lo[b, 1], hi[b, 1] + 1):
-                    d1 = X[b, 1] - ((origin[1] + j * h) + (origin[1] + j * h + h)) / 2.0
-                    for k in range(lo[b, 2], hi[b, 2] + 1):
-                        d2 = X[b, 2] - ((origin[2] + k * h) + (origin[2] + k * h + h)) / 2.0
-                        b0 = ((origin[0] + i * h + h) - (origin[0] + i * h)) / 2.0
-                        b1 = ((origin[1] + j * h + h) - (origin[1] + j * h)) / 2.0
-                        b2 = ((origin[2] + k * h + h) - (origin[2] + k * h)) / 2.0
-                        if world(d0, d1, d2, a00, a01, a02, a10, a11, a12, a20, a21, a22, X[b, 12], X[b, 13],
-                                 X[b, 14], b0, b1, b2):
-                            continue
-                        if other(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, X[b, 12], X[b, 13],
-                                 X[b, 14], b0, b1, b2, EPS):
-                            continue
-                        out[n] = ((i * dims[1] + j) * dims[2] + k) * stride + elem[b]
-                        n += 1
-        return n
-
-    return blocked, voxel_keys
+    g = globals()
+    tag = hashlib.sha256("".join(inspect.getsource(f) for f in (world_axes_apart, other_axes_apart, quat_rotation))
+                         .encode()).hexdigest()[:10]
+    g["_world"] = numba.njit(inline="always")(world_axes_apart)
+    g["_other"] = numba.njit(inline="always")(other_axes_apart)
+    g["_rot"] = numba.njit(inline="always")(quat_rotation)
+    g["_box_meets"] = numba.njit(inline="always")(_box_meets)
+    out = []
+    for f in (_blocked, _voxel_keys):
+        f.__qualname__ = f"{f.__name__}_{tag}"
+        out.append(numba.njit(cache=True, nogil=True)(f))
+    return tuple(out)
 
 
 _numba = _load_numba()
