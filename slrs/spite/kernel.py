@@ -24,7 +24,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from slrs.geometry.bvh import expand_ranges
-from slrs.geometry.obb import obbs_meet_box, other_axes_apart, quat_rotation, world_axes_apart
+from slrs.geometry.obb import (
+    obbs_meet_box,
+    other_axes_apart,
+    quat_rotation,
+    world_axes_apart,
+)
 
 if TYPE_CHECKING:
     from slrs.spite.volumes import Volumes
@@ -187,7 +192,7 @@ def _query_box(box: np.ndarray, dt: type) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def blocked_keys(vol: "Volumes", box: np.ndarray, mark: np.ndarray, engine: str | None = None,
+def blocked_keys(vol: Volumes, box: np.ndarray, mark: np.ndarray, engine: str | None = None,
                  out: np.ndarray | None = None) -> tuple[np.ndarray, int, int]:
     """Sorted keys element * 2 + (1 if held part else 0) of everything with a box meeting `box` (2, 3),
     plus the numbers of candidate chunks and boxes tested.
@@ -215,7 +220,7 @@ def blocked_keys(vol: "Volumes", box: np.ndarray, mark: np.ndarray, engine: str 
     return _blocked_numpy(vol, box, mark)
 
 
-def _blocked_numpy(vol: "Volumes", box: np.ndarray, mark: np.ndarray) -> tuple[np.ndarray, int, int]:
+def _blocked_numpy(vol: Volumes, box: np.ndarray, mark: np.ndarray) -> tuple[np.ndarray, int, int]:
     items = vol.tree.query(box)
     K, S, h = len(vol.chunk_elem), vol.samples, vol.parts - 1
     part, ch = items // K, items % K
@@ -234,4 +239,4 @@ def _blocked_numpy(vol: "Volumes", box: np.ndarray, mark: np.ndarray) -> tuple[n
     mark[key[rest][owner[hit2]]] = True
     blocked = np.flatnonzero(mark)
     mark[blocked] = False
-    return blocked.astype(np.int64), int(len(items)), int(len(items) + len(rows))
+    return blocked.astype(np.int64), len(items), int(len(items) + len(rows))
