@@ -52,6 +52,8 @@ def test_blocker_tables_match_an_independent_check(ws) -> None:
             cyl = fcl_cylinder(sc.cylinder.radius, sc.cylinder.height, centres[p])
             hit = any(ref.hits(q, [cyl]) for q in path)
             assert g.pick_blockers[i, p] == hit
+            # Grasp mode: the grasp configuration alone (the end of the approach).
+            assert g.pick_blockers_grasp[i, p] == ref.hits(g.q[i], [cyl])
     # A straight-in grasp of the back row needs the cell in front of it (same column) empty.
     straight = [i for i in back if abs(g.yaw[i]) < 1e-9]
     assert straight
@@ -64,3 +66,8 @@ def test_carrying_never_frees_a_blocked_approach(ws) -> None:
     g = ws.grasps
     assert np.all(g.place_blockers | ~g.pick_blockers)
     assert (g.place_blockers.sum() >= g.pick_blockers.sum()) and g.pick_blockers.any()
+    # The grasp configuration is the approach's last one: grasp-mode tables are subsets, and strictly
+    # smaller on this shelf (the approach sweeps through cells the grasp itself does not touch).
+    assert np.all(g.place_blockers_grasp | ~g.pick_blockers_grasp)
+    assert np.all(g.pick_blockers | ~g.pick_blockers_grasp) and np.all(g.place_blockers | ~g.place_blockers_grasp)
+    assert g.pick_blockers_grasp.sum() < g.pick_blockers.sum()

@@ -7,7 +7,11 @@ straight joint-space edge. Each object shape proposes its own side grasps
 (`Shape.side_grasps`), so grasps belong to a (placement, shape). For each grasp
 we record which other placements an object of each shape would have to occupy
 to block it: once with the empty arm (picking) and once carrying the object
-(placing). Those tables are what reachability constraints are built from.
+(placing). Those tables are what reachability constraints are built from, in
+two versions: the whole approach from pre-grasp to grasp (`pick_blockers`,
+`place_blockers`), and the grasp configuration alone (`pick_blockers_grasp`,
+`place_blockers_grasp`: the paper's reachability constraints, which leave the
+approach to motion validation). The second are subsets of the first.
 
 How a grasp holds its object (`held_object`) depends on the shape and on the
 object's yaw relative to the approach, reduced by the shape's symmetry: grasps
@@ -31,7 +35,8 @@ from slrs.model.scene import Scene
 from slrs.validity.collision import CollisionChecker, Held
 from slrs.validity.interpolation import interpolate
 
-_FIELDS = ("placement", "yaw", "q", "pre_q", "pick_blockers", "place_blockers", "shape", "held_yaw")
+_FIELDS = ("placement", "yaw", "q", "pre_q", "pick_blockers", "place_blockers", "shape", "held_yaw",
+           "pick_blockers_grasp", "place_blockers_grasp")
 
 
 @dataclass
@@ -46,6 +51,10 @@ class GraspSet:
     place_blockers: np.ndarray  # (G, P, S) bool: ... while carrying this grasp's object to its placement
     shape: np.ndarray | None = None  # (G,) shape of the grasped object (default all 0)
     held_yaw: np.ndarray | None = None  # (G,) object yaw relative to the approach, reduced (Shape.held_yaw)
+    # The same for the grasp configuration alone (the paper's reachability; subsets of the above).
+    # Without them (a hand-made GraspSet) the approach tables stand in: never less conservative.
+    pick_blockers_grasp: np.ndarray | None = None  # (G, P, S)
+    place_blockers_grasp: np.ndarray | None = None  # (G, P, S)
 
     def __post_init__(self) -> None:
         G = len(self.placement)
@@ -53,10 +62,20 @@ class GraspSet:
             self.shape = np.zeros(G, dtype=np.int64)
         if self.held_yaw is None:
             self.held_yaw = np.zeros(G)
-        for k in ("pick_blockers", "place_blockers"):
+        if self.pick_blockers_grasp is None:
+            self.pick_blockers_grasp = self.pick_blockers
+        if self.place_blockers_grasp is None:
+            self.place_blockers_grasp = self.place_blockers
+        for k in ("pick_blockers", "place_blockers", "pick_blockers_grasp", "place_blockers_grasp"):
             t = getattr(self, k)
             if t.ndim == 2:  # one object shape
                 setattr(self, k, t[:, :, None])
+
+    def tables(self, mode: str) -> tuple[np.ndarray, np.ndarray]:
+        """(pick, place) blocker tables for a reachability mode: "approach" or "grasp"."""
+        if mode == "grasp":
+            return self.pick_blockers_grasp, self.place_blockers_grasp
+        return self.pick_blockers, self.place_blockers
 
     def __len__(self) -> int:
         return len(self.placement)
@@ -187,24 +206,26 @@ def compute_grasps(scene: Scene, robot: Robot, checker: CollisionChecker,
     PQ = np.stack([r[3] for r in rows])
     shape = np.array([r[4] for r in rows], dtype=np.int64)
     held_yaw = np.array([r[5] for r in rows], dtype=float)
-    pick, place = blocker_tables(scene, checker, placement, Q, PQ, progress, shape, held_yaw)
-    return GraspSet(placement, approach, Q, PQ, pick, place, shape, held_yaw)
+    pick, place, pick_g, place_g = blocker_tables(scene, checker, placement, Q, PQ, progress, shape, held_yaw)
+    return GraspSet(placement, approach, Q, PQ, pick, place, shape, held_yaw, pick_g, place_g)
 
 
 def blocker_tables(scene: Scene, checker: CollisionChecker, placement: np.ndarray, Q: np.ndarray,
                    PQ: np.ndarray, progress: ProgressFn = no_progress, shape: np.ndarray | None = None,
-                   held_yaw: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                   held_yaw: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(G, P, S) tables: does an object of shape s at placement p collide with the approach of grasp g?
 
     Picking: the empty arm's approach. Placing: also the approach carrying grasp g's object.
+    Returned twice: for the whole approach (pick, place), and for its last configuration, the
+    grasp itself (pick, place: the "grasp" reachability mode), from the same checks.
     """
     res = scene.planner.resolution
     G, P, S = len(Q), len(scene.placements), len(scene.shapes)
     shape = np.zeros(G, np.int64) if shape is None else shape
     held_yaw = np.zeros(G) if held_yaw is None else held_yaw
     helds: dict[tuple[int, float], Held] = {}
-    pick = np.zeros((G, P, S), dtype=bool)
-    place = np.zeros((G, P, S), dtype=bool)
+    pick, place = np.zeros((G, P, S), dtype=bool), np.zeros((G, P, S), dtype=bool)
+    pick_g, place_g = np.zeros((G, P, S), dtype=bool), np.zeros((G, P, S), dtype=bool)
     for g in range(G):
         progress("reachability", g + 1, G)
         key = (int(shape[g]), float(held_yaw[g]))
@@ -215,7 +236,9 @@ def blocker_tables(scene: Scene, checker: CollisionChecker, placement: np.ndarra
                 if p == placement[g]:
                     continue
                 obj = [scene.placed(p, s)]
-                pick[g, p, s] = not checker.configs_free(path, obj, check_self=False, check_static=False).all()
-                place[g, p, s] = pick[g, p, s] or not checker.configs_free(path, obj, held, check_self=False,
-                                                                           check_static=False).all()
-    return pick, place
+                empty = checker.configs_free(path, obj, check_self=False, check_static=False)
+                carrying = checker.configs_free(path, obj, held, check_self=False, check_static=False)
+                pick[g, p, s], pick_g[g, p, s] = not empty.all(), not empty[-1]
+                place[g, p, s] = pick[g, p, s] or not carrying.all()
+                place_g[g, p, s] = pick_g[g, p, s] or not carrying[-1]
+    return pick, place, pick_g, place_g

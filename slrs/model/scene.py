@@ -213,6 +213,7 @@ class Scene:
         d["statics"] = statics.hexdigest()
         d.pop("description", None)
         d.pop("name", None)
+        d["planner"].pop("reachability", None)  # chooses between tables that are always built
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 

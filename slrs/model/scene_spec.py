@@ -142,6 +142,10 @@ class PlannerSpec(_Strict):
     pregrasp_distance: Positive = 0.06
     max_rounds: Annotated[int, Field(ge=1, le=50)] = 8
     ik_seeds: Annotated[int, Field(ge=1, le=512)] = 48
+    # Reachability constraints: "approach" (the whole pre-grasp -> grasp approach must be free of the
+    # other objects) or "grasp" (the paper's: only the grasp configuration; the approach is left to
+    # motion validation). Both tables are always built, so this does not change the cached roadmap.
+    reachability: Literal["approach", "grasp"] = "approach"
 
 
 class SceneSpec(_Strict):

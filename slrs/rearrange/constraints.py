@@ -23,6 +23,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from slrs.core.errors import SlrsError
 from slrs.grasping.grasps import GraspSet
 
 Arrangement = tuple[int, ...]
@@ -67,15 +68,23 @@ class Violation:
         return f"every {kind} grasp of {names[self.obj]} at {where} is blocked by {who}"
 
 
+REACHABILITY_MODES = ("approach", "grasp")
+
+
 class Reachability:
     """The constraints of one problem; arrangements are tuples of placement indices per object.
 
     `shapes[i]` is object i's shape index (GraspSet.shape); all 0 when omitted.
     """
 
-    def __init__(self, grasps: GraspSet, goal: Arrangement, shapes: tuple[int, ...] | None = None) -> None:
+    def __init__(self, grasps: GraspSet, goal: Arrangement, shapes: tuple[int, ...] | None = None,
+                 mode: str = "approach") -> None:
+        if mode not in REACHABILITY_MODES:
+            raise SlrsError(f"unknown reachability mode {mode!r} (choose one of {', '.join(REACHABILITY_MODES)})")
         self.grasps = grasps
         self.goal = tuple(goal)
+        self.mode = mode
+        self.pick_table, self.place_table = grasps.tables(mode)  # (G, P, S)
         self.shapes = tuple(int(s) for s in shapes) if shapes else (0,) * len(self.goal)
         _, P, S = grasps.pick_blockers.shape
         self._of = [[grasps.of_placement(p, s) for s in range(S)] for p in range(P)]
@@ -85,7 +94,7 @@ class Reachability:
         """Grasps of placement p for an object of `shape`, not blocked by objects on `occupied` placements
         (of `occupied_shapes`, default 0), in stored order."""
         g = self._of[p][shape]
-        table = self.grasps.place_blockers if carrying else self.grasps.pick_blockers
+        table = self.place_table if carrying else self.pick_table
         occ = np.asarray(list(occupied), dtype=int)
         if len(occ) == 0 or len(g) == 0:
             return g
@@ -104,23 +113,26 @@ class Reachability:
         occ = [arr[j] for j in others]
         if len(self.free_grasps(p, occ, carrying, self.shapes[o], [self.shapes[j] for j in others])):
             return None
-        table = self.grasps.place_blockers if carrying else self.grasps.pick_blockers
+        table = self.place_table if carrying else self.pick_table
         g = self._of[p][self.shapes[o]]
         return tuple(j for j in others if len(g) and table[g, arr[j], self.shapes[j]].any())
 
     def violates(self, o: int, arr: Arrangement) -> Violation | None:
         """Is moving object o from arr[o] to its goal pruned? The reason, or None if it may be tried."""
-        goal = self.goal[o]
-        occupant = [j for j in range(len(arr)) if j != o and arr[j] == goal]
+        return self.instant(o, arr, self.goal[o]) or self.forward(o, arr)
+
+    def instant(self, o: int, arr: Arrangement, to: int) -> Violation | None:
+        """The instant check for moving o from arr[o] to any placement `to` (its goal or a buffer)."""
+        occupant = [j for j in range(len(arr)) if j != o and arr[j] == to]
         if occupant:
-            return Violation(Rule.OCCUPIED, o, goal, tuple(occupant))
+            return Violation(Rule.OCCUPIED, o, to, tuple(occupant))
         b = self._blocked(o, arr[o], arr, carrying=False)
         if b is not None:
             return Violation(Rule.PICK, o, arr[o], b)
-        b = self._blocked(o, goal, arr, carrying=True)
+        b = self._blocked(o, to, arr, carrying=True)
         if b is not None:
-            return Violation(Rule.PLACE, o, goal, b)
-        return self.forward(o, arr)
+            return Violation(Rule.PLACE, o, to, b)
+        return None
 
     def forward(self, o: int, arr: Arrangement) -> Violation | None:
         """After moving o to its goal, is another object stuck behind objects that are all at their goals?"""
