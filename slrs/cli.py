@@ -15,6 +15,9 @@ from typing import Callable
 
 from slrs.core.progress import TqdmProgress
 
+STRATEGY_CHOICES = ("random", "spite", "buffers")  # slrs.rearrange.events.Strategy (kept import-free here)
+REACHABILITY_CHOICES = ("approach", "grasp")  # slrs.rearrange.constraints.REACHABILITY_MODES
+
 
 def _lazy(target: str) -> Callable[[argparse.Namespace], int]:
     """`module:function`, imported only when the subcommand runs (keeps `slrs --help` fast)."""
@@ -61,6 +64,12 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start", nargs="+", default=None, help="start placements, one per object (e.g. r0c1 r1c3)")
     p.add_argument("--goal", nargs="+", default=None, help="goal placements, one per object")
     p.add_argument("--algorithm", choices=["lrs", "slrs"], default="slrs")
+    p.add_argument("--strategy", choices=list(STRATEGY_CHOICES), default="random",
+                   help="how objects get out of each other's way: LRS's random perturbations, SPITE-guided "
+                        "perturbations, or a best-first search with buffer moves as actions")
+    p.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None,
+                   help="reachability constraints: the whole approach (default of the scene files) or the "
+                        "grasp configuration only (the paper's)")
     p.add_argument("--budget", type=float, default=60.0, help="time budget in seconds")
     p.add_argument("--out", default=None, help="write the plan file (JSON) here")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -97,10 +106,33 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
         b.add_argument("--budget", type=float, default=30.0, help="time budget per query (s)")
         b.add_argument("--out", default=None, help="folder for CSV, JSON, Markdown and PNG results")
         b.add_argument("--json", action="store_true")
+        b.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None,
+                       help="reachability constraints (default: the scene's, 'approach' in the bundled scenes)")
+        if name == "table1":
+            b.add_argument("--strategy", choices=list(STRATEGY_CHOICES), default="random",
+                           help="perturbation strategy of both algorithms (default LRS's random perturbations)")
         if name == "density":
-            b.add_argument("--objects", type=int, nargs="+", default=[3, 6, 9])
-            b.add_argument("--large-scene", default="shelf_4x8")
+            b.add_argument("--objects", type=int, nargs="+", default=[3, 6, 9, 12])
+            b.add_argument("--large-scene", default="shelf_wide")
+            b.add_argument("--large-objects", type=int, nargs="+", default=[8, 12, 16, 20],
+                           help="object counts on the large scene (default 8 12 16 20)")
+            b.add_argument("--large-budget", type=float, default=120.0, help="time budget per query on the large scene (s)")
+            b.add_argument("--planners", nargs="+", default=None,
+                           help="ALGORITHM[+STRATEGY] settings (default: lrs slrs slrs+spite slrs+buffers)")
         b.set_defaults(func=_lazy(f"slrs.bench.table1:run_{name}"))
+    b = bsub.add_parser("suite", help="planner settings on the committed benchmark instances (benchmarks/instances)")
+    b.add_argument("instances", nargs="*", help="instance files or folders (default benchmarks/instances)")
+    b.add_argument("--planners", nargs="+", default=["lrs", "slrs", "slrs+spite", "slrs+buffers"],
+                   help="ALGORITHM[+STRATEGY] settings")
+    b.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None)
+    b.add_argument("--budget", type=float, default=None, help="time budget per query (default 30 s on shelf_3x6, 120 s on shelf_wide)")
+    b.add_argument("--limit", type=int, default=None, help="only the first N instances of each file")
+    b.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count)")
+    b.add_argument("--dask-scheduler", default=None)
+    b.add_argument("--out", default=None, help="folder for the results (default benchmarks/results/suite)")
+    b.add_argument("--generate", action="store_true", help="(re)write the instance files instead of running")
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(func=_lazy("slrs.bench.suite:run"))
 
 
 def cmd_cache(args: argparse.Namespace) -> int:

@@ -19,6 +19,14 @@ class Algorithm(StrEnum):
     SLRS = "slrs"
 
 
+class Strategy(StrEnum):
+    """How the solver gets objects out of each other's way (the CLI's --strategy values)."""
+
+    RANDOM = "random"  # LRS's perturbations: random node, object and buffer (the baseline)
+    SPITE = "spite"  # the paper's future work: perturbations whose object and buffer SPITE chooses
+    BUFFERS = "buffers"  # best-first search in which moving to a buffer is an action like any other
+
+
 class NodeStatus(StrEnum):
     """A search-tree node's status (the values the workbench colours and plans record)."""
 
@@ -80,6 +88,11 @@ class Stats:
     candidates: int = 0
     nodes: int = 0
     plan_length: int = 0
+    buffer_moves: int = 0  # actions of the plan that put an object somewhere other than its goal
+    objects_to_move: int = 0  # objects not at their goal at the start (each needs an action)
+    lower_bound: int = 0  # admissible bound on the plan length under the run's reachability constraints
+    strategy: str = "random"
+    reachability: str = "approach"
     search_s: float = 0.0
     motion_s: float = 0.0
     total_s: float = 0.0

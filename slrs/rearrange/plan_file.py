@@ -374,6 +374,8 @@ def _print_stats(s: Stats) -> None:
     print(f"  motion validations (exact edge checks) {s.motion_validations}, roadmap queries {s.roadmap_queries}, "
           f"expansions {s.expansions}, tree nodes {s.nodes}")
     print(f"  time {s.total_s:.2f} s (search {s.search_s:.2f} s, motion validation {s.motion_s:.2f} s)")
+    print(f"  strategy {s.strategy}, reachability {s.reachability}; lower bound {s.lower_bound} actions "
+          f"({s.objects_to_move} objects to move)")
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -389,11 +391,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
     ws = load_workspace(args.scene, progress=progress)
     problem = _problem(ws, args)
     spite = None
-    if args.algorithm == "slrs":
+    strategy = getattr(args, "strategy", "random")
+    if args.algorithm == "slrs" or strategy == "spite":
         from slrs.spite.labels import Spite
 
         spite = Spite.build(ws, progress=progress)
-    solver = Solver(ws, problem, args.algorithm, args.budget, seed=args.seed or 0, spite=spite)
+    solver = Solver(ws, problem, args.algorithm, args.budget, seed=args.seed or 0, spite=spite,
+                    strategy=strategy, reachability=getattr(args, "reachability", None))
     end = solver.run()
     out = None
     if isinstance(end, Solved):
@@ -409,7 +413,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
                           "algorithm": args.algorithm, "stats": end.stats.to_dict(),
                           "actions": _summary(end.plan) if solved else [], "out": str(out) if out else None}))
         return 0 if solved else 1
-    print(f"{args.algorithm.upper()} on {ws.scene.name}: {problem.describe()}")
+    print(f"{args.algorithm.upper()} ({strategy}) on {ws.scene.name}: {problem.describe()}")
     if solved:
         print(f"plan with {len(end.plan.actions)} actions:")
         for i, a in enumerate(_summary(end.plan), 1):

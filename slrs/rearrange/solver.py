@@ -17,6 +17,31 @@ Both algorithms run the same code; only `_weigh` differs:
   free buffer placement (motion-validated, at most two buffers), and the search
   continues below it; at most `max_perturbations`.
 
+Three strategies for getting objects out of each other's way (`strategy`):
+
+- "random": LRS's perturbations as above (the baseline);
+- "spite": the paper's future work. The perturbed object is the one whose
+  removal frees the most of what is still pending: grasps of the other objects'
+  pending picks and places it blocks (reachability tables) plus the share of
+  their SPITE transfer paths it makes unknown; the buffer is the free placement
+  blocking the fewest pending grasps and goals, ties broken by the highest SPITE
+  likelihood for the move;
+- "buffers": no perturbations. A best-first search over arrangements where
+  moving any reachable object to any free placement is an action like moving
+  one to its goal, ordered by actions so far + 2 x an admissible lower bound on
+  the actions still needed (taskmodel.TaskModel.lower_bound: objects not at
+  goal, cycles of the who-must-move-first graph, objects at their goal that
+  block a pending grasp). sLRS weighs an action when it is first taken out of
+  the queue (lazily: only actions the search gets to; with SPITE's labels of a
+  cached object-free transfer path, weighting.FixedPathEstimator, since this
+  search weighs far more actions than LRS's tree) and
+  puts it back with its weight as a penalty if that makes it no longer the best. Candidate plans are validated
+  lazily as above.
+
+`reachability` chooses the constraint tables ("approach", the default, or "grasp",
+the paper's); with "grasp", sLRS's SPITE estimate covers the whole action (transit,
+approaches and transfer), since the tables no longer vouch for the approaches.
+
 `Solver.events()` yields one typed event per step, so a caller (the workbench)
 can drive it one event at a time; `Solver.run()` drives it to the end, and
 `Solver.stats()` is a snapshot of the statistics at any point. sLRS needs a
@@ -34,13 +59,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from slrs.core.errors import SlrsError
-from slrs.rearrange.constraints import Arrangement, Reachability
+from slrs.rearrange.constraints import REACHABILITY_MODES, Arrangement, Reachability
 from slrs.rearrange.events import (
     NO_PLAN,
     ActionFailed,
     ActionValidated,
     Algorithm,
     CandidatePlan,
+    Strategy,
     Event,
     Expanded,
     Failed,
@@ -63,10 +89,12 @@ from slrs.rearrange.motion import (
     MotionLayer,
     PathFinder,
     SpitePaths,
+    arrange_spite,
     verify_actions,
 )
 from slrs.rearrange.problem import Problem
-from slrs.rearrange.weighting import MAX_PAIRS, transfer_estimate
+from slrs.rearrange.taskmodel import TaskModel
+from slrs.rearrange.weighting import MAX_PAIRS, FixedPathEstimator, action_estimate, transfer_estimate
 from slrs.roadmap.lazy import EdgeValidator
 from slrs.roadmap.workspace import Workspace
 
@@ -78,6 +106,9 @@ OPEN, EXPANDED, REACH_PRUNED, MOTION_PRUNED = (NodeStatus.OPEN, NodeStatus.EXPAN
                                                NodeStatus.MOTION_PRUNED)
 CANDIDATE, VALIDATED, PERTURBATION = NodeStatus.CANDIDATE, NodeStatus.VALIDATED, NodeStatus.PERTURBATION
 ALGORITHMS = tuple(a.value for a in Algorithm)
+STRATEGIES = tuple(s.value for s in Strategy)
+HEURISTIC_WEIGHT = 2.0  # "buffers": f = actions so far + this x the lower bound on the actions left
+WEIGHT_PENALTY, WEIGHT_CAP = 0.0, 10.0  # "buffers" with sLRS: f += penalty x (min(weight, cap) - 1); 0: weights only break ties
 _PRUNED = (NodeStatus.MOTION_PRUNED, NodeStatus.REACH_PRUNED)
 
 
@@ -97,6 +128,7 @@ class _Node:
     robot: int | None = None  # roadmap node of the arm after the action (actual nodes only)
     action: ActionMotions | None = None
     prefer: tuple[int, int] | None = None
+    h: int = 0  # "buffers": lower bound on the actions still needed from here
     children: list[int] = field(default_factory=list)
 
     def snapshot(self) -> TreeNode:
@@ -112,33 +144,49 @@ class Solver:
     """
 
     def __init__(self, ws: Workspace, problem: Problem, algorithm: str = "slrs", budget_s: float = 30.0,
-                 seed: int = 0, spite: Spite | None = None, max_perturbations: int = 100) -> None:
+                 seed: int = 0, spite: Spite | None = None, max_perturbations: int = 100,
+                 strategy: str = "random", reachability: str | None = None) -> None:
         if algorithm not in ALGORITHMS:
             raise SlrsError(f"unknown algorithm {algorithm!r} (choose one of {', '.join(ALGORITHMS)})")
+        if strategy not in STRATEGIES:
+            raise SlrsError(f"unknown strategy {strategy!r} (choose one of {', '.join(STRATEGIES)})")
+        mode = ws.scene.planner.reachability if reachability is None else reachability
+        if mode not in REACHABILITY_MODES:
+            raise SlrsError(f"unknown reachability mode {mode!r} (choose one of {', '.join(REACHABILITY_MODES)})")
         if budget_s <= 0:
             raise SlrsError(f"time budget must be positive, got {budget_s}")
-        self.algorithm = Algorithm(algorithm)
+        self.algorithm, self.strategy = Algorithm(algorithm), Strategy(strategy)
         if self.algorithm == Algorithm.SLRS and spite is None:
             raise SlrsError("sLRS needs a SPITE of the workspace: Solver(ws, problem, 'slrs', spite=Spite.build(ws))")
+        if self.strategy == Strategy.SPITE and spite is None:
+            raise SlrsError("the 'spite' strategy needs a SPITE of the workspace: Solver(..., spite=Spite.build(ws))")
         self.ws, self.problem = ws, problem
         self.budget_s, self.seed, self.max_perturbations = float(budget_s), int(seed), int(max_perturbations)
         self.weigh_pairs = MAX_PAIRS  # sLRS: (pick, place) grasp pairs whose transfer paths SPITE estimates per action
-        self.reach = Reachability(ws.grasps, problem.goal, problem.shapes)
+        self.reach = Reachability(ws.grasps, problem.goal, problem.shapes, mode)
+        self.task = TaskModel(self.reach)
         self.validator = EdgeValidator(ws)  # counts every exact edge check of this query
         self.spite = spite if self.algorithm == Algorithm.SLRS else None
+        self._guide = spite if self.strategy == Strategy.SPITE else None  # SPITE that chooses perturbations
         finder: PathFinder
         if self.spite is not None:
             finder = SpitePaths(ws, problem, self.spite, self.validator)
         else:
             finder = LazyRoadmap(ws, self.validator, problem=problem)
         self.motion = MotionLayer(ws, problem, self.reach, finder, self.validator)
-        self._stats = Stats(self.algorithm)  # the search's own counts; the rest is read from its parts
+        start = tuple(problem.start)
+        self._stats = Stats(self.algorithm, strategy=self.strategy.value, reachability=mode,
+                            objects_to_move=sum(a != b for a, b in zip(problem.start, problem.goal)),
+                            lower_bound=self.task.lower_bound(start))  # the search's own counts
         self._final: Stats | None = None
         self.nodes: dict[int, _Node] = {}
         self._heap: list[tuple] = []
         self._alive: dict[Arrangement, int] = {}
-        self._skipped: dict[Arrangement, list[tuple[int, int]]] = {}
+        self._skipped: dict[Arrangement, list[tuple[int, int, int]]] = {}  # arr -> (parent, object, target)
         self._rng = np.random.default_rng(self.seed)
+        self._queued_depth: dict[Arrangement, int] = {}  # "buffers": shallowest depth each arrangement was queued at
+        self._seq = 0
+        self._fixed: FixedPathEstimator | None = None  # "buffers" with sLRS: the cheap per-move weights
         self._t0 = 0.0
         self._deadline = 0.0
         self._paused: float | None = None  # when the caller took the current event
@@ -221,10 +269,16 @@ class Solver:
             parent.children.append(n.id)
         return n
 
+    def _key(self, n: _Node) -> tuple:
+        if self.strategy == Strategy.BUFFERS:
+            penalty = WEIGHT_PENALTY * (min(n.weight, WEIGHT_CAP) - 1.0)
+            return (n.depth + HEURISTIC_WEIGHT * n.h + penalty, -n.depth, n.weight + 0.0, n.id)
+        return (-n.depth, n.weight, n.id)
+
     def _push(self, n: _Node) -> None:
         n.queued = True
         self._alive[n.arr] = n.id
-        heapq.heappush(self._heap, (-n.depth, n.weight, n.id))
+        heapq.heappush(self._heap, self._key(n))
 
     def _check_time(self) -> None:
         if time.perf_counter() > self._deadline:
@@ -236,6 +290,8 @@ class Solver:
         """The events of the search; returns the final one (a BudgetExceeded ends it from anywhere)."""
         root = self._new(None, tuple(self.problem.start), None, NodeStatus.OPEN)
         root.actual, root.robot = True, int(self.ws.roadmap.home_node)
+        if self.strategy == Strategy.BUFFERS:
+            return (yield from self._search_buffers(root))
         self._push(root)
         goal = tuple(self.problem.goal)
         while True:
@@ -257,6 +313,96 @@ class Solver:
                 continue
             yield from self._expand(n)
 
+    def _search_buffers(self, root: _Node) -> Generator[Event, None, Solved | Failed]:
+        """The "buffers" strategy: best-first over arrangements, buffer moves included (see the module doc).
+
+        Children are queued as moves and become tree nodes only when the search takes them out
+        of the queue (most never are), so the tree shows the moves the search actually tried.
+        """
+        root.h = self._stats.lower_bound
+        self._push(root)
+        goal = tuple(self.problem.goal)
+        while True:
+            self._check_time()
+            if not self._heap:
+                return self._failed(f"{NO_PLAN} (every arrangement reachable under the constraints was searched)",
+                                    FailureKind.EXHAUSTED)
+            entry = heapq.heappop(self._heap)
+            if len(entry) == 4:  # a tree node
+                n = self.nodes[entry[-1]]
+                if not n.queued or n.status in _PRUNED:
+                    continue
+            else:  # a queued move: (f, -depth, weight, seq, parent, object, target, arrangement, h)
+                *_, pid, o, to, arr, h = entry
+                p = self.nodes[pid]
+                if p.status in _PRUNED:
+                    continue
+                if arr in self._alive:
+                    self._skipped.setdefault(arr, []).append((pid, o, to))
+                    continue
+                n = self._new(p, arr, o, NodeStatus.OPEN)
+                n.h = h
+                if self.spite is not None:
+                    event, key = self._weigh_lazily(n)
+                    yield event
+                    if self._heap and key > tuple(self._heap[0][:3]):
+                        self._push(n)  # no longer the best: back in the queue with its weight
+                        continue
+                self._alive[arr] = n.id
+                if self.spite is None:
+                    yield Weighted(n.snapshot(), 1.0, None, None, self._t())
+            n.queued = False
+            if n.arr == goal:
+                if (yield from self._validate(n, candidate=True)):
+                    return self._solved(n)
+                continue
+            yield from self._expand_buffers(n)
+
+    def _weigh_lazily(self, n: _Node) -> tuple[Weighted, tuple[float, int, float]]:
+        """sLRS's weight for a queued move the search has just taken out; its event and queue key."""
+        p = self.nodes[n.parent]
+        if self._fixed is None:
+            self._fixed = FixedPathEstimator(self.ws, self.spite, self.reach)
+        est = self._fixed.estimate(p.arr, n.moved, n.to_p)
+        n.weight, n.prefer = est.weight, est.grasps
+        return Weighted(n.snapshot(), n.weight, est.likelihood, est.nodes, self._t()), self._key(n)[:3]
+
+    def _expand_buffers(self, n: _Node) -> Iterator[Event]:
+        """Queue a move for every object: to its goal and to every free placement reachability allows.
+        A blocked move to a goal counts as a reachability prune (no tree node: there are many)."""
+        if n.status == NodeStatus.OPEN:
+            n.status = NodeStatus.EXPANDED
+        self._stats.expansions += 1
+        yield Expanded(n.snapshot(), self._t())
+        goal, task = self.problem.goal, self.task
+        occ_all = task.occupancy(n.arr)
+        depth = n.depth + 1
+        for o in range(self.problem.n):
+            occ = occ_all & ~(1 << n.arr[o])
+            pickable = task.can_pick(n.arr[o], occ)
+            for to in range(task.P):
+                if to == n.arr[o] or ((occ >> to) & 1 and to != goal[o]):
+                    continue
+                if not (pickable and task.can_place(to, occ)):
+                    self._stats.reachability_prunes += to == goal[o]
+                    continue
+                arr = tuple(to if j == o else p for j, p in enumerate(n.arr))
+                if self._queued_depth.get(arr, depth + 1) <= depth:
+                    continue
+                self._queued_depth[arr] = depth
+                self._queue_move(n, o, to, arr, depth)
+
+    def _queue_move(self, n: _Node, o: int, to: int, arr: Arrangement, depth: int) -> None:
+        h = self.task.lower_bound(arr)
+        self._seq += 1
+        heapq.heappush(self._heap, (depth + HEURISTIC_WEIGHT * h, -depth, 1.0, self._seq, n.id, o, to, arr, h))
+
+    def _buffers_child(self, n: _Node, o: int, arr: Arrangement) -> Iterator[Event]:
+        """A move skipped as a duplicate of a now motion-pruned node gets queued again."""
+        self._queued_depth.pop(arr, None)
+        self._queue_move(n, o, arr[o], arr, n.depth + 1)
+        return iter(())
+
     def _expand(self, n: _Node) -> Iterator[Event]:
         if n.status == NodeStatus.OPEN:
             n.status = NodeStatus.EXPANDED
@@ -269,7 +415,7 @@ class Solver:
     def _child(self, n: _Node, o: int) -> Iterator[Event]:
         arr = tuple(self.problem.goal[o] if j == o else p for j, p in enumerate(n.arr))
         if arr in self._alive:
-            self._skipped.setdefault(arr, []).append((n.id, o))
+            self._skipped.setdefault(arr, []).append((n.id, o, self.problem.goal[o]))
             return
         c = self._new(n, arr, o, NodeStatus.OPEN)
         v = self.reach.violates(o, n.arr)
@@ -280,18 +426,34 @@ class Solver:
             yield ReachabilityPruned(c.snapshot(), v.describe(self.problem.names, names), self._t())
             return
         self._check_time()
-        weight, likelihood, path, prefer = self._weigh(n, o)
+        weight, likelihood, path, prefer = self._weigh(n, o, self.problem.goal[o])
         c.weight, c.prefer = weight, prefer
         self._push(c)
         yield Weighted(c.snapshot(), weight, likelihood, path, self._t())
 
-    def _weigh(self, n: _Node, o: int) -> tuple[float, float | None, tuple[int, ...] | None, tuple[int, int] | None]:
-        """(weight, likelihood, SPITE path, preferred grasp pair). The one place LRS and sLRS differ."""
+    def _weigh(self, n: _Node, o: int, to: int, pairs: int | None = None
+               ) -> tuple[float, float | None, tuple[int, ...] | None, tuple[int, int] | None]:
+        """(weight, likelihood, SPITE path, preferred grasp pair) of moving o to `to` from node n.
+        The one place LRS and sLRS differ."""
         if self.spite is None:
             return 1.0, None, None, None
-        est = transfer_estimate(self.ws, self.spite, self.problem.names, n.arr, o, self.problem.goal[o],
-                                self.reach, self.weigh_pairs, self.problem.shapes)
+        pairs = self.weigh_pairs if pairs is None else pairs
+        if self.reach.mode == "grasp":
+            est = action_estimate(self.ws, self.spite, self.problem.names, n.arr, o, to, self._robot_at(n),
+                                  self.reach, pairs, self.problem.shapes)
+        else:
+            est = transfer_estimate(self.ws, self.spite, self.problem.names, n.arr, o, to, self.reach, pairs,
+                                    self.problem.shapes)
         return est.weight, est.likelihood, est.nodes, est.grasps
+
+    def _robot_at(self, n: _Node) -> int:
+        """The arm's roadmap node after n's action: known if validated, else where its preferred place
+        grasp leaves it (its pre-grasp), else home."""
+        if n.robot is not None:
+            return n.robot
+        if n.prefer is not None:
+            return int(self.ws.roadmap.pregrasp_node[n.prefer[1]])
+        return int(self.ws.roadmap.home_node)
 
     # -- motion validation -----------------------------------------------------------------
 
@@ -339,10 +501,13 @@ class Solver:
 
     def _revive(self, arr: Arrangement) -> Iterator[Event]:
         """Children skipped as duplicates of a now-pruned arrangement get their chance."""
-        for pid, o in self._skipped.pop(arr, []):
+        for pid, o, to in self._skipped.pop(arr, []):
             p = self.nodes[pid]
             if p.status not in _PRUNED and arr not in self._alive:
-                yield from self._child(p, o)
+                if self.strategy == Strategy.BUFFERS:
+                    yield from self._buffers_child(p, o, arr)
+                else:
+                    yield from self._child(p, o)
 
     # -- perturbations (non-monotone problems) ---------------------------------------------
 
@@ -355,10 +520,14 @@ class Solver:
         n = pool[int(self._rng.integers(len(pool)))]
         if not n.actual and not (yield from self._validate(n, candidate=False)):
             return
-        o = self._perturbed_object(n.arr)
-        tries = self._buffers(n.arr, o)
+        if self._guide is not None:
+            tries = self._guided_moves(n.arr)
+            o = tries[0][0] if tries else next(j for j, p in enumerate(n.arr) if p != self.problem.goal[j])
+        else:
+            o = self._perturbed_object(n.arr)
+            tries = [(o, b) for b in self._buffers(n.arr, o)]
         reason = PerturbationFailure.NO_MOTION if tries else PerturbationFailure.NO_BUFFER
-        for b in tries:
+        for o, b in tries:
             arr = tuple(b if j == o else p for j, p in enumerate(n.arr))
             if arr in self._alive:
                 continue
@@ -394,6 +563,69 @@ class Solver:
         pool = preferred if len(preferred) >= 2 else free
         return [int(b) for b in self._rng.permutation(pool)[:2]] if pool else []
 
+    def _pending_grasps(self, arr: Arrangement, skip: int) -> list[np.ndarray]:
+        """Grasp rows of what is still pending for the objects not at their goal (except `skip`):
+        their pick grasps where they stand and their place grasps at their goals."""
+        goal, g = self.problem.goal, self.ws.grasps
+        out = []
+        for i in range(self.problem.n):
+            if i != skip and arr[i] != goal[i]:
+                out.append(self.reach.pick_table[g.of_placement(arr[i])])
+                out.append(self.reach.place_table[g.of_placement(goal[i])])
+        return out
+
+    def _guided_moves(self, arr: Arrangement) -> list[tuple[int, int]]:
+        """The "spite" strategy's perturbation: up to two (object, buffer) moves to new arrangements.
+
+        The object is the one (among those that can be picked now) whose removal frees the most
+        of what is pending: the pending grasps its placement blocks or occupies (reachability
+        tables) plus the share of each pending action's SPITE transfer path it makes unknown.
+        Its buffers are the free placements it can reach that block the fewest pending grasps
+        and goals, ties broken by the highest SPITE likelihood for the move. If every such move
+        leads to an arrangement already in the tree, the next object in the ranking is tried.
+        """
+        sp, names, goal = self._guide, self.problem.names, self.problem.goal
+        movable = [o for o in range(self.problem.n) if arr[o] != goal[o]
+                   and len(self.reach.object_grasps(o, arr[o], arr))]
+        if not movable:
+            return []
+        paths = {i: transfer_estimate(self.ws, sp, names, arr, i, goal[i], self.reach, 2).edges or ()
+                 for i in range(self.problem.n) if arr[i] != goal[i]}
+        arrange_spite(self.ws, sp, names, arr)
+        pending_goal = {goal[i]: i for i in paths}
+        score = {}
+        for c in movable:
+            arm, held = sp.blocked(names[c])
+            blocks = set(arm.tolist()) | set(held.tolist())
+            s = float(sum(int(t[:, arr[c]].sum()) for t in self._pending_grasps(arr, c)))
+            owner = pending_goal.get(arr[c])
+            if owner is not None and owner != c:
+                s += len(self.ws.grasps.of_placement(arr[c]))  # it stands on a pending goal
+            s += sum(len(blocks.intersection(e)) / len(e) for i, e in paths.items() if i != c and e)
+            score[c] = s
+        out: list[tuple[int, int]] = []
+        for c in sorted(movable, key=lambda c: (-score[c], c)):
+            for b in self._guided_buffers(arr, c):
+                if tuple(b if j == c else p for j, p in enumerate(arr)) not in self._alive:
+                    out.append((c, b))
+            if len(out) >= 2:
+                break
+        return out[:2]
+
+    def _guided_buffers(self, arr: Arrangement, o: int) -> list[int]:
+        """Free placements o can reach, blocking the fewest pending grasps and goals; among the four
+        best, ordered by that count and then by SPITE's likelihood for the move."""
+        goal = self.problem.goal
+        pending_goals = {goal[i] for i in range(self.problem.n) if i != o and arr[i] != goal[i]}
+        tables = self._pending_grasps(arr, o)
+        free = [b for b in range(len(self.ws.scene.placements))
+                if b not in arr and b != goal[o] and self.reach.movable(o, arr, b)]
+        blocks = {b: sum(int(t[:, b].sum()) for t in tables) + 2 * (b in pending_goals) for b in free}
+        top = sorted(free, key=lambda b: (blocks[b], b))[:4]
+        lik = {b: transfer_estimate(self.ws, self._guide, self.problem.names, arr, o, b, self.reach, 2).likelihood
+               for b in top}
+        return [int(b) for b in sorted(top, key=lambda b: (blocks[b], -lik[b], b))]
+
     # -- the end ----------------------------------------------------------------------------
 
     def _solved(self, leaf: _Node) -> Solved | Failed:
@@ -403,5 +635,7 @@ class Solver:
         if errors:
             return self._failed("the plan failed the final exact check: " + "; ".join(errors[:3]),
                                 FailureKind.FINAL_CHECK)
-        s = replace(self.stats(), solved=True, plan_length=len(actions))
+        goal = self.problem.goal
+        s = replace(self.stats(), solved=True, plan_length=len(actions),
+                    buffer_moves=sum(a.to_p != goal[a.obj] for a in actions))
         return Solved(Plan(self.problem, self.algorithm, actions, [b.id for b in branch]), s, s.total_s)

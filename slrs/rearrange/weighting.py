@@ -14,9 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from slrs.rearrange.constraints import Arrangement, Reachability
 from slrs.rearrange.motion import arrange_spite
 from slrs.roadmap.workspace import Workspace
+from slrs.spite.labels import VALID
 
 if TYPE_CHECKING:
     from slrs.spite.labels import Spite
@@ -72,3 +75,84 @@ def transfer_estimate(ws: Workspace, spite: Spite, names: tuple[str, ...] | list
         if best.likelihood >= 1.0:
             break
     return best
+
+
+def action_estimate(ws: Workspace, spite: Spite, names: tuple[str, ...] | list[str], arr: Arrangement,
+                    o: int, to: int, robot: int, reach: Reachability | None = None,
+                    max_pairs: int = MAX_PAIRS, shapes: tuple[int, ...] | list[int] | None = None) -> TransferEstimate:
+    """Like `transfer_estimate`, but the likelihood covers everything motion validation will check for
+    the action: the transit from roadmap node `robot` to the pick pre-grasp, the pick approach, the
+    transfer and the place approach (the share of VALID edges over all of them).
+
+    For the "grasp" reachability mode, where the reachability tables no longer vouch for the
+    approaches. SPITE holds the other objects throughout (the moved object's own placement is left
+    out: its grasps are made to reach into it). `nodes` and `edges` stay the transfer path's.
+    """
+    est = transfer_estimate(ws, spite, names, arr, o, to, reach, max_pairs, shapes)
+    if est.grasps is None or est.edges is None:
+        return est
+    rm = ws.roadmap
+    g, g2 = est.grasps
+    empty, held = spite.edge_labels(held=False), spite.edge_labels(held=True)
+    labels = [held[list(est.edges)]] if est.edges else []
+    labels.append(empty[[rm.edge_of(int(rm.grasp_node[g]), int(rm.pregrasp_node[g]))]])
+    labels.append(held[[rm.edge_of(int(rm.grasp_node[g2]), int(rm.pregrasp_node[g2]))]])
+    transit = spite.best_path(int(robot), int(rm.pregrasp_node[g]), held=False)
+    if transit is None:
+        return TransferEstimate(0.0, est.nodes, est.edges, est.grasps)
+    labels.append(np.asarray(transit.labels))
+    lab = np.concatenate(labels)
+    return TransferEstimate(float(np.mean(lab == VALID)), est.nodes, est.edges, est.grasps)
+
+
+class FixedPathEstimator:
+    """Cheap sLRS weights for searches that weigh far more moves than LRS's tree (the "buffers" strategy).
+
+    `transfer_estimate` moves SPITE's objects and searches the relabelled roadmap for every
+    move (tens of milliseconds). Here the transfer path of a (pick, place) grasp pair is the
+    shortest roadmap path without objects, found once and cached, and its likelihood is the
+    share of its edges that no object standing elsewhere meets (SPITE's swept volumes against
+    each placement's cylinder box, tabulated once per placement) and whose held-cylinder boxes
+    do not meet the shelf. Same labels as SPITE's for that path; only the path is not re-searched.
+    Objects are taken as the scene's first shape (exact for the one-shape scenes).
+    """
+
+    def __init__(self, ws: Workspace, spite: Spite, reach: Reachability) -> None:
+        self.ws, self.reach = ws, reach
+        E = len(ws.roadmap.edges)
+        centres = ws.scene.object_centres()
+        self.blocks = np.zeros((len(centres), E), dtype=bool)  # placement -> edges an object there meets
+        for p, c in enumerate(centres):
+            blk = spite.blocked_by_box(ws.scene.cylinder.aabb_at(c))
+            for part in (blk.arm, blk.held):
+                part = part[part < E]
+                self.blocks[p, part] = True
+        self.static = np.asarray(spite.vol.held_static[:E], dtype=bool)
+        self._paths: dict[tuple[int, int], tuple[tuple[int, ...], tuple[int, ...]] | None] = {}
+
+    def _path(self, g: int, g2: int) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
+        if (g, g2) not in self._paths:
+            rm = self.ws.roadmap
+            nodes = rm.shortest_path(int(rm.pregrasp_node[g]), int(rm.pregrasp_node[g2]), rm.lengths)
+            self._paths[(g, g2)] = None if nodes is None else (
+                tuple(int(x) for x in nodes), tuple(rm.edge_of(u, v) for u, v in zip(nodes[:-1], nodes[1:])))
+        return self._paths[(g, g2)]
+
+    def estimate(self, arr: Arrangement, o: int, to: int) -> TransferEstimate:
+        others = [p for j, p in enumerate(arr) if j != o]
+        picks = self.reach.object_grasps(o, arr[o], arr)
+        places = self.reach.object_grasps(o, to, arr, carrying=True)
+        grasps = self.ws.grasps
+        pair = next(((int(g), int(g2)) for g in picks for g2 in places
+                     if grasps.held_key(int(g)) == grasps.held_key(int(g2))), None)
+        if pair is None:
+            return TransferEstimate(0.0, None, None, None)
+        g, g2 = pair
+        found = self._path(g, g2)
+        if found is None:
+            return TransferEstimate(0.0, None, None, None)
+        nodes, edges = found
+        if not edges:
+            return TransferEstimate(1.0, nodes, edges, (g, g2))
+        blocked = self.static[list(edges)] | self.blocks[others][:, list(edges)].any(axis=0)
+        return TransferEstimate(float(np.mean(~blocked)), nodes, edges, (g, g2))

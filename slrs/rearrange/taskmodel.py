@@ -1,0 +1,160 @@
+"""The reachability constraints as bitmasks, for searches that generate many moves, and an admissible
+lower bound on the number of actions a plan still needs.
+
+A move takes object o from where it stands to its goal or to a free buffer
+placement; it is possible (as far as reachability goes) when some pick grasp at
+o's placement and some place grasp at the target are blocked by none of the
+other objects. With placements as bits of an int, "blocked by none" is one AND
+per grasp, which keeps a best-first search over arrangements cheap.
+
+The lower bound (`lower_bound`) counts, for an arrangement:
+
+- every object not at its goal (each needs at least one action);
+- one more action per cycle in a set of vertex-disjoint cycles of the
+  precedence graph: b must move before a when b stands on a's goal, or b's
+  placement alone blocks every pick grasp of a where a stands or every place
+  grasp at a's goal; and a must move before b when b's goal alone blocks them.
+  If every object of a cycle moved exactly once, each would have to move before
+  itself, so one of them moves at least twice;
+- two more actions per object at its goal that alone blocks such a grasp of an
+  object not at its goal (it has to leave and come back).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from slrs.rearrange.constraints import Arrangement, Reachability
+
+
+def _masks(table: np.ndarray) -> list[int]:
+    """Per grasp, the placements whose object blocks it (any shape: exact for one-shape scenes,
+    conservative with several)."""
+    t = table.any(axis=2) if table.ndim == 3 else table
+    return [sum(1 << int(p) for p in np.flatnonzero(row)) for row in t]
+
+
+class TaskModel:
+    """Bitmask view of one problem's reachability tables (same mode as the given Reachability)."""
+
+    def __init__(self, reach: Reachability) -> None:
+        self.goal = reach.goal
+        self.n = len(reach.goal)
+        self.pick = _masks(reach.pick_table)
+        self.place = _masks(reach.place_table)
+        self.P = reach.pick_table.shape[1]  # grasps of any shape: exact for the one-shape scenes
+        self.of = [[int(g) for g in reach.grasps.of_placement(p)] for p in range(self.P)]
+        full = (1 << self.P) - 1
+        self.alone_pick, self.alone_place = [], []  # placements that by themselves block every grasp
+        for p in range(self.P):
+            a = b = full if self.of[p] else 0
+            for g in self.of[p]:
+                a &= self.pick[g]
+                b &= self.place[g]
+            self.alone_pick.append(a)
+            self.alone_place.append(b)
+
+    @staticmethod
+    def occupancy(arr: Arrangement) -> int:
+        m = 0
+        for p in arr:
+            m |= 1 << p
+        return m
+
+    def can_pick(self, p: int, occ: int) -> bool:
+        """Some grasp at p is blocked by no placement in `occ` (empty arm)."""
+        return any(not self.pick[g] & occ for g in self.of[p])
+
+    def can_place(self, p: int, occ: int) -> bool:
+        """p is free and some grasp at p is blocked by no placement in `occ` (carrying)."""
+        return not (occ >> p) & 1 and any(not self.place[g] & occ for g in self.of[p])
+
+    def moves(self, arr: Arrangement) -> list[tuple[int, int]]:
+        """Every (object, target) move reachability allows: to its goal, or to a free placement."""
+        occ_all = self.occupancy(arr)
+        out = []
+        for o in range(self.n):
+            occ = occ_all & ~(1 << arr[o])
+            if not self.can_pick(arr[o], occ):
+                continue
+            for to in range(self.P):
+                if to != arr[o] and self.can_place(to, occ):
+                    out.append((o, to))
+        return out
+
+    def lower_bound(self, arr: Arrangement) -> int:
+        """Admissible: no plan from `arr` (under these constraints) has fewer actions. See the module doc."""
+        goal = self.goal
+        mis = [i for i in range(self.n) if arr[i] != goal[i]]
+        if not mis:
+            return 0
+        extra = 0
+        for j in range(self.n):
+            if arr[j] != goal[j]:
+                continue
+            bit = 1 << arr[j]
+            if any((self.alone_pick[arr[a]] | self.alone_place[goal[a]]) & bit for a in mis):
+                extra += 2
+        idx = {a: k for k, a in enumerate(mis)}
+        succ = [0] * len(mis)  # bit k of succ[idx[b]]: b must move before mis[k]
+        at = {arr[b]: idx[b] for b in mis}
+        goal_at = {goal[b]: idx[b] for b in mis}
+        for a in mis:
+            ka = idx[a]
+            blk = self.alone_pick[arr[a]] | self.alone_place[goal[a]]
+            kb = at.get(goal[a])
+            if kb is not None:
+                succ[kb] |= 1 << ka
+            for cell, kb in at.items():
+                if kb != ka and (blk >> cell) & 1:
+                    succ[kb] |= 1 << ka
+            for cell, kb in goal_at.items():
+                if kb != ka and (blk >> cell) & 1:
+                    succ[ka] |= 1 << kb
+        return len(mis) + disjoint_cycles(succ) + extra
+
+
+def _bits(x: int) -> list[int]:
+    out = []
+    while x:
+        low = x & -x
+        out.append(low.bit_length() - 1)
+        x ^= low
+    return out
+
+
+def disjoint_cycles(succ: list[int]) -> int:
+    """A count of vertex-disjoint cycles of a small digraph (succ[v]: bitmask of v's successors).
+
+    Two-cycles are taken greedily first; every strongly connected component with a cycle
+    left after removing them holds at least one more, disjoint from the rest. Any set of
+    disjoint cycles bounds the extra moves, so this is a valid (if not the largest) count.
+    """
+    m = len(succ)
+    alive = (1 << m) - 1
+    count = 0
+    for v in range(m):
+        if not (alive >> v) & 1:
+            continue
+        mutual = succ[v] & alive & ~(1 << v)
+        for u in _bits(mutual):
+            if (succ[u] >> v) & 1:
+                alive &= ~((1 << v) | (1 << u))
+                count += 1
+                break
+    reach = [0] * m
+    for v in _bits(alive):
+        seen, frontier = 0, succ[v] & alive
+        while frontier:
+            seen |= frontier
+            nxt = 0
+            for u in _bits(frontier):
+                nxt |= succ[u]
+            frontier = nxt & alive & ~seen
+        reach[v] = seen
+    done = 0
+    for v in _bits(alive):
+        if (reach[v] >> v) & 1 and not (done >> v) & 1:
+            count += 1
+            done |= sum(1 << u for u in _bits(reach[v]) if (reach[u] >> v) & 1) | (1 << v)
+    return count
