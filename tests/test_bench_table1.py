@@ -64,15 +64,89 @@ def test_the_same_trials_on_a_local_dask_cluster_give_the_same_rows(local_run, t
     assert key(rows) == key(data["rows"])
 
 
+def _read_ompl_log(path) -> tuple[dict, dict[str, list[dict]]]:
+    """An independent reader of OMPL's benchmark log grammar: header values and, per planner, its runs."""
+    lines = path.read_text().splitlines()
+    it = iter(lines)
+    head = {"version": next(it), "experiment": next(it).split()[-1], "host": next(it), "date": next(it)}
+    for _ in range(2):  # setup and cpu info
+        assert next(it) == "<<<|"
+        while next(it) != "|>>>":
+            pass
+    for key in ("seed", "time_limit", "memory", "runs", "total_s", "enums", "planners"):
+        head[key] = float(next(it).split()[0])
+    planners = {}
+    for _ in range(int(head["planners"])):
+        name = next(it)
+        for _ in range(int(next(it).split()[0])):
+            next(it)
+        props = [" ".join(next(it).split()[:-1]) for _ in range(int(next(it).split()[0]))]
+        runs = []
+        for _ in range(int(next(it).split()[0])):
+            cells = next(it).split("; ")[:-1]
+            assert len(cells) == len(props)
+            runs.append(dict(zip(props, cells)))
+        assert next(it) == "."
+        planners[name] = runs
+    return head, planners
+
+
 def test_density_sweep_reports_ratios_per_object_count(tmp_path, capsys) -> None:
-    args = _args(tmp_path, trials=2, objects=[2, 4], large_scene=None)
+    args = _args(tmp_path, trials=2, objects=[2, 4], large_scene=None, planners=["lrs", "slrs", "lrs+buffers"])
     assert run_density(args) == 0
     rec = json.loads(capsys.readouterr().out)
     configs = rec["configs"]
     assert [c["objects"] for c in configs] == [2, 4]
     for c in configs:
         mine = [r for r in rec["rows"] if r["objects"] == c["objects"]]
-        mean = {a: statistics.fmean(r["motion_validations"] for r in mine if r["algorithm"] == a) for a in ("lrs", "slrs")}
+        mean = {a: statistics.fmean(r["motion_validations"] for r in mine if r["planner"] == a) for a in ("lrs", "slrs")}
         assert c["ratio_motion_validations"] == pytest.approx(mean["slrs"] / mean["lrs"])
         assert c["density"] == pytest.approx(c["objects"] / 16, abs=1e-4)
-    assert (tmp_path / "density.png").exists() and "| shelf_3x6 | 4 |" in (tmp_path / "density.md").read_text()
+    assert {(p["objects"], p["planner"]) for p in rec["planners"]} == {(n, p) for n in (2, 4)
+                                                                        for p in ("lrs", "slrs", "lrs+buffers")}
+    for p in rec["planners"]:
+        mine = [r for r in rec["rows"] if r["objects"] == p["objects"] and r["planner"] == p["planner"]]
+        assert p["solved"] == sum(r["solved"] for r in mine)
+        solved = [r for r in mine if r["solved"]]
+        if solved:
+            assert p["mean_excess_over_bound"] == pytest.approx(
+                statistics.fmean(r["plan_length"] - r["lower_bound"] for r in solved))
+            assert all(r["plan_length"] >= r["lower_bound"] >= r["objects_to_move"] for r in solved)
+    md = (tmp_path / "density.md").read_text()
+    assert (tmp_path / "density.png").exists() and "| shelf_3x6 | 4 |" in md and "lrs+buffers" in md
+    # The OMPL benchmark log holds the same runs, with the counters as run properties.
+    head, planners = _read_ompl_log(tmp_path / "ompl" / "shelf_3x6_04.log")
+    assert head["experiment"] == "shelf_3x6_04objects" and head["time_limit"] == 30.0 and head["runs"] == 2
+    assert list(planners) == ["lrs", "slrs", "lrs+buffers"]
+    rows4 = [r for r in rec["rows"] if r["objects"] == 4]
+    for name, runs in planners.items():
+        mine = [r for r in rows4 if r["planner"] == name]
+        assert [int(x["motion prunes"]) for x in runs] == [r["motion_prunes"] for r in mine]
+        assert [int(x["exact edge checks"]) for x in runs] == [r["motion_validations"] for r in mine]
+        assert [x["solved"] == "1" for x in runs] == [bool(r["solved"]) for r in mine]
+        assert [float(x["time"]) for x in runs] == pytest.approx([r["total_s"] for r in mine])
+
+
+def test_suite_runs_committed_instances_and_refuses_bad_files(tmp_path, capsys) -> None:
+    from slrs.bench.suite import INSTANCES_DIR, load_instances, run
+    from slrs.bench.table1 import BenchError
+
+    doc = load_instances(INSTANCES_DIR / "shelf_3x6_03objects.json")
+    assert doc["objects"] == 3 and len(doc["instances"]) == 20
+    assert all(i["lower_bound"]["approach"] >= i["lower_bound"]["grasp"] >= i["objects_to_move"] == 3
+               for i in doc["instances"])
+    args = argparse.Namespace(instances=[str(INSTANCES_DIR / "shelf_3x6_03objects.json")], planners=["lrs+buffers"],
+                              reachability=None, budget=30.0, limit=2, workers=1, dask_scheduler=None,
+                              out=str(tmp_path), generate=False, json=True)
+    assert run(args) == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert [r["instance"] for r in rows] == ["shelf_3x6-03-00", "shelf_3x6-03-01"]
+    assert [r["start"].split() for r in rows] == [i["start"] for i in doc["instances"][:2]]
+    assert [r["lower_bound"] for r in rows] == [i["lower_bound"]["approach"] for i in doc["instances"][:2]]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({**doc, "instances": [{"start": ["r0c0"], "goal": ["r0c1"]}]}))
+    with pytest.raises(BenchError, match=r"bad.json: field instances\[0\].start: expected 3 placement names"):
+        load_instances(bad)
+    bad.write_text("{")
+    with pytest.raises(BenchError, match="bad.json: not JSON"):
+        load_instances(bad)

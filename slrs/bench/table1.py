@@ -35,6 +35,22 @@ METRICS = [
     ("roadmap_queries", "Roadmap queries"),
     ("plan_length", "Plan length (actions, solved trials)"),
 ]
+EXTRA_METRICS = [  # in the aggregates and the density table, not in Table I
+    ("excess_over_objects", "Plan length - objects to move"),
+    ("excess_over_bound", "Plan length - lower bound"),
+    ("buffer_moves", "Buffer moves"),
+]
+SOLVED_ONLY = {"plan_length", "excess_over_objects", "excess_over_bound", "buffer_moves"}
+
+
+def _value(row: dict, key: str) -> float | None:
+    if key == "excess_over_objects":
+        return float(row["plan_length"]) - float(row["objects_to_move"]) if "objects_to_move" in row else None
+    if key == "excess_over_bound":
+        return float(row["plan_length"]) - float(row["lower_bound"]) if "lower_bound" in row else None
+    return float(row[key]) if key in row else None
+
+
 PAPER_TABLE1 = {  # Markowicz et al., Table I: (LRS median, LRS mean, sLRS median, sLRS mean)
     "reachability_prunes": (5, 18.42, 4, 18.36),
     "motion_prunes": (0.5, 2.17, 0, 1.85),
@@ -44,7 +60,9 @@ PAPER_TABLE1 = {  # Markowicz et al., Table I: (LRS median, LRS mean, sLRS media
 ROW_FIELDS = ["scene", "placements", "objects", "density", "trial", "seed", "algorithm", "solved", "reason",
               "reachability_prunes", "motion_prunes", "perturbations", "motion_validations", "action_validations",
               "roadmap_queries",
-              "expansions", "candidates", "nodes", "plan_length", "search_s", "motion_s", "total_s", "start", "goal"]
+              "expansions", "candidates", "nodes", "plan_length", "search_s", "motion_s", "total_s", "start", "goal",
+              "planner", "strategy", "reachability", "objects_to_move", "lower_bound", "buffer_moves", "instance"]
+DEFAULT_PLANNERS = ("lrs", "slrs", "slrs+spite", "slrs+buffers")  # the density sweep's ablation
 
 
 class BenchError(SlrsError):
@@ -53,7 +71,11 @@ class BenchError(SlrsError):
 
 @dataclass(frozen=True)
 class Trial:
-    """One random problem, solved by every algorithm in `algorithms`."""
+    """One random problem (or a suite instance), solved by every planner in `algorithms`.
+
+    A planner is an algorithm with an optional strategy: "lrs", "slrs" (LRS's random
+    perturbations), "slrs+spite", "lrs+buffers", ...
+    """
 
     scene: str | None
     objects: int
@@ -61,6 +83,22 @@ class Trial:
     seed: int
     budget: float
     algorithms: tuple[str, ...] = ALGORITHMS
+    reachability: str | None = None  # None: the scene's setting
+    start: tuple[str, ...] | None = None  # a fixed instance's placements (else drawn from the seed)
+    goal: tuple[str, ...] | None = None
+    instance: str = ""
+
+
+def parse_planner(planner: str) -> tuple[str, str]:
+    """"slrs+spite" -> ("slrs", "spite"); "lrs" -> ("lrs", "random")."""
+    from slrs.rearrange.solver import ALGORITHMS as ALGS, STRATEGIES
+
+    alg, _, strategy = planner.partition("+")
+    strategy = strategy or "random"
+    if alg not in ALGS or strategy not in STRATEGIES:
+        raise BenchError(f"planner {planner!r}: expected ALGORITHM[+STRATEGY] with ALGORITHM one of "
+                         f"{', '.join(ALGS)} and STRATEGY one of {', '.join(STRATEGIES)}")
+    return alg, strategy
 
 
 _RESOURCES: dict = {}  # per process: scene -> (workspace, SPITE), loaded once
@@ -90,18 +128,25 @@ def run_trial(trial: Trial) -> list[dict]:
     from slrs.rearrange.problem import random_problem, usable_placements
     from slrs.rearrange.solver import Solver
 
+    from slrs.rearrange.problem import problem_from_names
+
     ws, spite = _resources(trial.scene)
-    problem = random_problem(ws, trial.objects, trial.seed)
+    if trial.start is not None and trial.goal is not None:
+        problem = problem_from_names(ws, list(trial.start), list(trial.goal))
+    else:
+        problem = random_problem(ws, trial.objects, trial.seed)
     P = len(usable_placements(ws))
     rows = []
-    for alg in trial.algorithms:
-        end = Solver(ws, problem, alg, trial.budget, seed=trial.seed,
-                     spite=_fresh(spite) if alg == "slrs" else None).run()
+    for planner in trial.algorithms:
+        alg, strategy = parse_planner(planner)
+        needs = alg == "slrs" or strategy == "spite"
+        end = Solver(ws, problem, alg, trial.budget, seed=trial.seed, spite=_fresh(spite) if needs else None,
+                     strategy=strategy, reachability=trial.reachability).run()
         s = end.stats.to_dict()
         rows.append({"scene": ws.scene.name, "placements": P, "objects": trial.objects,
                      "density": round(trial.objects / P, 4), "trial": trial.trial, "seed": trial.seed,
                      **{k: s[k] for k in ROW_FIELDS if k in s and k != "reason"},
-                     "algorithm": alg, "reason": s["reason"],
+                     "algorithm": alg, "planner": planner, "instance": trial.instance, "reason": s["reason"],
                      "start": " ".join(problem.placement_names(problem.start)),
                      "goal": " ".join(problem.placement_names(problem.goal))})
     return rows
@@ -145,12 +190,12 @@ def run_trials(tasks: list[Trial], workers: int | None, scheduler: str | None, q
         for result in _map(tasks, workers, scheduler):
             rows.extend(result)
             bar.update(1)
-    order = {a: i for i, a in enumerate(ALGORITHMS)}
-    return sorted(rows, key=lambda r: (r["scene"], r["objects"], r["trial"], order.get(r["algorithm"], 9)))
+    order = {a: i for i, a in enumerate(dict.fromkeys(ALGORITHMS + tuple(t for task in tasks for t in task.algorithms)))}
+    return sorted(rows, key=lambda r: (r["scene"], r["objects"], r["trial"], order.get(r["planner"], 99)))
 
 
-def _prepare(scene: str | None, quiet: bool) -> None:
-    """Build (or load) the workspace and SPITE once here, so workers only ever read the cache."""
+def _prepare(scene: str | None, quiet: bool) -> str:
+    """Build (or load) the workspace and SPITE once here, so workers only ever read the cache; the scene's name."""
     from slrs.core.progress import TqdmProgress
     from slrs.roadmap.workspace import load_workspace
     from slrs.spite.labels import Spite
@@ -158,9 +203,11 @@ def _prepare(scene: str | None, quiet: bool) -> None:
     progress = TqdmProgress(disable=quiet)
     ws = load_workspace(scene, progress=progress)
     Spite.build(ws, progress=progress)
+    return ws.scene.name
 
 
-def _tasks(scene: str | None, objects: int, trials: int, seed: int, budget: float) -> list[Trial]:
+def _tasks(scene: str | None, objects: int, trials: int, seed: int, budget: float,
+           planners: tuple[str, ...] = ALGORITHMS, reachability: str | None = None) -> list[Trial]:
     from slrs.rearrange.problem import random_problem
     from slrs.roadmap.workspace import load_workspace
 
@@ -170,24 +217,28 @@ def _tasks(scene: str | None, objects: int, trials: int, seed: int, budget: floa
         raise BenchError(f"--budget must be positive, got {budget}")
     ws = load_workspace(scene)
     random_problem(ws, objects, seed)  # fails here, once, with a clear message if impossible
-    return [Trial(scene, objects, t, seed * 100_003 + t, budget) for t in range(trials)]
+    for p in planners:
+        parse_planner(p)
+    return [Trial(scene, objects, t, seed * 100_003 + t, budget, tuple(planners), reachability) for t in range(trials)]
 
 
 # -- aggregation and output -------------------------------------------------------------------
 
 
 def aggregate(rows: Iterable[dict]) -> dict[str, dict]:
-    """Per algorithm: trials, success rate, and median/mean of every metric (plan length over solved trials)."""
+    """Per planner ("lrs", "slrs", "slrs+spite", ...): trials, success rate, and median/mean of every
+    metric (plan length and its excess over the bounds over solved trials)."""
     out = {}
     rows = list(rows)
-    for alg in ALGORITHMS:
-        mine = [r for r in rows if r["algorithm"] == alg]
+    for alg in dict.fromkeys(r.get("planner", r["algorithm"]) for r in rows):
+        mine = [r for r in rows if r.get("planner", r["algorithm"]) == alg]
         if not mine:
             continue
         agg = {"trials": len(mine), "solved": sum(bool(r["solved"]) for r in mine)}
         agg["success_rate"] = agg["solved"] / len(mine)
-        for key, _ in METRICS:
-            vals = [float(r[key]) for r in mine if key != "plan_length" or r["solved"]]
+        for key, _ in METRICS + EXTRA_METRICS:
+            vals = [_value(r, key) for r in mine if key not in SOLVED_ONLY or r["solved"]]
+            vals = [v for v in vals if v is not None]
             agg[key] = {"median": statistics.median(vals) if vals else None,
                         "mean": statistics.fmean(vals) if vals else None}
         out[alg] = agg
@@ -279,20 +330,30 @@ def _out_dir(args: argparse.Namespace, name: str) -> Path:
     return Path(args.out) if args.out else Path("benchmarks") / "results" / name
 
 
+plan_summary_dir = _out_dir  # for the suite
+
+
 def run_table1(args: argparse.Namespace) -> int:
     """`slrs bench table1`: LRS and sLRS on the same random 3-object trials; the paper's Table I."""
     _require_extras(args, "table1")
     scene = args.scene
     _prepare(scene, args.json)
-    tasks = _tasks(scene, 3, args.trials, args.seed, args.budget)
+    strategy = getattr(args, "strategy", "random")
+    planners = tuple(a if strategy == "random" else f"{a}+{strategy}" for a in ALGORITHMS)
+    tasks = _tasks(scene, 3, args.trials, args.seed, args.budget, planners, getattr(args, "reachability", None))
     rows = run_trials(tasks, args.workers, args.dask_scheduler, args.json)
+    if strategy != "random":  # Table I's columns are the algorithms
+        rows = [{**r, "planner": r["algorithm"]} for r in rows]
     agg = aggregate(rows)
+    mode = rows[0]["reachability"]
     summary = {"scene": rows[0]["scene"], "objects": 3, "trials": args.trials, "seed": args.seed,
-               "budget_s": args.budget, "aggregates": agg, "ratios_slrs_over_lrs": ratios(agg)}
+               "budget_s": args.budget, "reachability": mode, "strategy": strategy,
+               "aggregates": agg, "ratios_slrs_over_lrs": ratios(agg)}
     out = _out_dir(args, "table1")
     write_rows(out, "table1", rows, summary)
     md = table1_markdown(agg, f"Table I: LRS vs sLRS, {args.trials} trials, 3 objects on {rows[0]['scene']} "
-                              f"(seed {args.seed}, budget {args.budget:g} s)")
+                              f"(seed {args.seed}, budget {args.budget:g} s, reachability {mode}, "
+                              f"strategy {strategy})")
     (out / "table1.md").write_text(md)
     plot_table1(rows, out / "table1.png")
     if args.json:
@@ -306,12 +367,39 @@ def run_table1(args: argparse.Namespace) -> int:
 # -- density sweep ----------------------------------------------------------------------------
 
 
+PLANNER_METRICS = [  # the density table's columns: (key, label, statistic)
+    ("total_s", "Time mean (s)", "mean"), ("total_s", "Time median (s)", "median"),
+    ("plan_length", "Plan length", "mean"), ("excess_over_objects", "Plan - objects", "mean"),
+    ("excess_over_bound", "Plan - bound", "mean"), ("motion_prunes", "Motion prunes", "mean"),
+    ("motion_validations", "Exact edge checks", "mean"), ("action_validations", "Actions validated", "mean"),
+    ("perturbations", "Perturbations", "mean"),
+]
+
+
+def planner_summary(rows: list[dict]) -> list[dict]:
+    """One record per (scene, objects, planner): success rate and the means/medians of PLANNER_METRICS."""
+    out = []
+    for scene, objects in sorted({(r["scene"], r["objects"]) for r in rows}):
+        mine = [r for r in rows if r["scene"] == scene and r["objects"] == objects]
+        for planner, agg in aggregate(mine).items():
+            rec = {"scene": scene, "objects": objects, "placements": mine[0]["placements"],
+                   "density": mine[0]["density"], "planner": planner, "trials": agg["trials"],
+                   "solved": agg["solved"], "success_rate": agg["success_rate"]}
+            for key, _, stat in PLANNER_METRICS:
+                rec[f"{stat}_{key}"] = agg[key][stat]
+            out.append(rec)
+    return out
+
+
 def density_summary(rows: list[dict]) -> list[dict]:
-    """One record per (scene, objects): density, success, mean motion validations and time, and the ratios."""
+    """One record per (scene, objects): density, success, mean motion validations and time, and the
+    sLRS/LRS ratios (of the plain "lrs" and "slrs" planners, when both ran)."""
     out = []
     for scene, objects in sorted({(r["scene"], r["objects"]) for r in rows}):
         mine = [r for r in rows if r["scene"] == scene and r["objects"] == objects]
         agg = aggregate(mine)
+        if not all(a in agg for a in ALGORITHMS):
+            continue
         rat = ratios(agg)
         out.append({"scene": scene, "objects": objects, "placements": mine[0]["placements"],
                     "density": mine[0]["density"], "trials": agg["lrs"]["trials"],
@@ -324,12 +412,26 @@ def density_summary(rows: list[dict]) -> list[dict]:
     return out
 
 
-def density_markdown(summary: list[dict], title: str) -> str:
-    lines = [f"# {title}", "",
-             "| Scene | Objects | Density | Solved LRS / sLRS | Mean motion validations LRS / sLRS | "
-             "sLRS/LRS validations | sLRS/LRS actions validated | Mean motion prunes LRS / sLRS | "
-             "Mean time (s) LRS / sLRS | sLRS/LRS time |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+def planners_markdown(summary: list[dict]) -> str:
+    lines = ["| Scene | Objects | Density | Planner | Solved | " + " | ".join(l for _, l, _ in PLANNER_METRICS) + " |",
+             "|---|---|---|---|---|" + "---|" * len(PLANNER_METRICS)]
+    for s in summary:
+        cells = [_fmt(s[f"{stat}_{key}"]) for key, _, stat in PLANNER_METRICS]
+        lines.append(f"| {s['scene']} | {s['objects']} | {s['density']:.2f} | {s['planner']} | "
+                     f"{s['solved']}/{s['trials']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def density_markdown(summary: list[dict], title: str, planners: list[dict] | None = None) -> str:
+    lines = [f"# {title}", ""]
+    if planners:
+        lines += ["Plan lengths over solved trials; the bound is the admissible lower bound of "
+                  "slrs.rearrange.taskmodel under the run's reachability constraints.", "",
+                  planners_markdown(planners), "## sLRS / LRS", ""]
+    lines += ["| Scene | Objects | Density | Solved LRS / sLRS | Mean motion validations LRS / sLRS | "
+              "sLRS/LRS validations | sLRS/LRS actions validated | Mean motion prunes LRS / sLRS | "
+              "Mean time (s) LRS / sLRS | sLRS/LRS time |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for s in summary:
         lines.append(
             f"| {s['scene']} | {s['objects']} | {s['density']:.2f} | {s['lrs_solved']}/{s['trials']} / "
@@ -341,54 +443,98 @@ def density_markdown(summary: list[dict], title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot_density(summary: list[dict], path: Path) -> None:
+def plot_density(summary: list[dict], path: Path, planners: list[dict] | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    for scene in sorted({s["scene"] for s in summary}):
-        mine = sorted((s for s in summary if s["scene"] == scene), key=lambda s: s["density"])
-        x = [s["density"] for s in mine]
-        for ax, key in zip(axes, ("ratio_motion_validations", "ratio_time")):
-            ax.plot(x, [s[key] if s[key] is not None else float("nan") for s in mine], "o-", label=scene)
-            for s in mine:
-                ax.annotate(str(s["objects"]), (s["density"], s[key] or 0), textcoords="offset points",
-                            xytext=(4, 4), fontsize=8)
-    for ax, label in zip(axes, ("sLRS / LRS mean motion validations", "sLRS / LRS mean time")):
+    panels = [("success_rate", "Solved (share of trials)"), ("mean_excess_over_bound", "Plan length - lower bound"),
+              ("mean_motion_prunes", "Mean motion prunes"), ("mean_total_s", "Mean time (s)")]
+    planners = planners or []
+    scenes = sorted({s["scene"] for s in planners}) or sorted({s["scene"] for s in summary})
+    fig, axes = plt.subplots(len(scenes) + 1, len(panels), figsize=(4.2 * len(panels), 3.4 * (len(scenes) + 1)),
+                             squeeze=False)
+    for row, scene in enumerate(scenes):
+        for ax, (key, label) in zip(axes[row], panels):
+            for planner in dict.fromkeys(p["planner"] for p in planners):
+                mine = sorted((p for p in planners if p["scene"] == scene and p["planner"] == planner),
+                              key=lambda p: p["objects"])
+                ax.plot([p["objects"] for p in mine], [p[key] if p[key] is not None else float("nan") for p in mine],
+                        "o-", label=planner)
+            ax.set_title(f"{scene}: {label}", fontsize=9)
+            ax.set_xlabel("objects")
+        if axes[row][0].get_lines():
+            axes[row][0].legend(fontsize=8)
+    for ax, key, label in zip(axes[-1], ("ratio_motion_validations", "ratio_time"),
+                              ("sLRS / LRS mean motion validations", "sLRS / LRS mean time")):
+        for scene in sorted({s["scene"] for s in summary}):
+            mine = sorted((s for s in summary if s["scene"] == scene), key=lambda s: s["density"])
+            ax.plot([s["density"] for s in mine], [s[key] if s[key] is not None else float("nan") for s in mine],
+                    "o-", label=scene)
         ax.axhline(1.0, color="#999", lw=0.8, ls="--")
         ax.set_xlabel("objects / graspable placements")
-        ax.set_title(label)
-        ax.legend()
-    fig.suptitle("Does sLRS's advantage grow with density? (labels: number of objects; below 1 = sLRS better)")
+        ax.set_title(label, fontsize=9)
+        if ax.get_lines():
+            ax.legend(fontsize=8)
+    for ax in axes[-1][2:]:
+        ax.axis("off")
+    fig.suptitle("Density sweep (below 1 = sLRS better)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
+def write_ompl_logs(out: Path, rows: list[dict], budget: dict[str, float], seed: int, total_s: float) -> list[Path]:
+    """One OMPL benchmark log per (scene, objects), under out/ompl/."""
+    from slrs.bench.ompl_log import write_log
+
+    paths = []
+    for scene, objects in sorted({(r["scene"], r["objects"]) for r in rows}):
+        mine = [r for r in rows if r["scene"] == scene and r["objects"] == objects]
+        path = out / "ompl" / f"{scene}_{objects:02d}.log"
+        write_log(path, f"{scene}_{objects:02d}objects", mine, seed=seed, time_limit=budget.get(scene, 0.0),
+                  total_s=total_s, setup={"scene": scene, "objects": objects, "placements": mine[0]["placements"],
+                                          "reachability": mine[0]["reachability"]})
+        paths.append(path)
+    return paths
+
+
 def run_density(args: argparse.Namespace) -> int:
-    """`slrs bench density`: the Table I comparison for several object counts, on the default and a larger grid."""
+    """`slrs bench density`: every planner for several object counts, on the default and a larger grid."""
+    import time
+
     _require_extras(args, "density")
-    scenes = [args.scene] + ([args.large_scene] if args.large_scene else [])
-    for scene in scenes:
-        _prepare(scene, args.json)
+    planners = tuple(getattr(args, "planners", None) or DEFAULT_PLANNERS)
+    scenes = [(args.scene, list(args.objects), args.budget)]
+    if args.large_scene:
+        large = getattr(args, "large_objects", None) or list(args.objects)
+        scenes.append((args.large_scene, list(large), getattr(args, "large_budget", None) or args.budget))
+    budgets = {_prepare(scene, args.json): budget for scene, _, budget in scenes}
     tasks = []
-    for scene in scenes:
-        for n in args.objects:
-            tasks += _tasks(scene, n, args.trials, args.seed, args.budget)
+    for scene, counts, budget in scenes:
+        for n in counts:
+            tasks += _tasks(scene, n, args.trials, args.seed, budget, planners, getattr(args, "reachability", None))
+    t0 = time.perf_counter()
     rows = run_trials(tasks, args.workers, args.dask_scheduler, args.json)
+    total = time.perf_counter() - t0
     summary = density_summary(rows)
+    per_planner = planner_summary(rows)
     out = _out_dir(args, "density")
-    write_rows(out, "density", rows, {"configs": summary, "trials": args.trials, "seed": args.seed,
-                                      "budget_s": args.budget})
-    md = density_markdown(summary, f"Density sweep: {args.trials} trials per row (seed {args.seed}, "
-                                   f"budget {args.budget:g} s)")
+    write_rows(out, "density", rows, {"configs": summary, "planners": per_planner, "trials": args.trials,
+                                      "seed": args.seed, "budget_s": args.budget, "budgets_s": budgets,
+                                      "wall_s": total})
+    logs = write_ompl_logs(out, rows, budgets, args.seed, total)
+    md = density_markdown(summary, f"Density sweep: {args.trials} trials per row (seed {args.seed}, budgets "
+                                   + ", ".join(f"{k} {v:g} s" for k, v in budgets.items())
+                                   + f", reachability {rows[0]['reachability']}; {total / 60:.1f} min)",
+                          per_planner)
     (out / "density.md").write_text(md)
-    plot_density(summary, out / "density.png")
+    plot_density(summary, out / "density.png", per_planner)
     if args.json:
-        print(json.dumps({"configs": summary, "out": str(out), "rows": rows}))
+        print(json.dumps({"configs": summary, "planners": per_planner, "out": str(out), "rows": rows}))
     else:
         print(md)
-        print(f"results in {out}/ (density_trials.csv, density_trials.json, density.md, density.png)")
+        print(f"results in {out}/ (density_trials.csv, density_trials.json, density.md, density.png, "
+              f"{len(logs)} OMPL logs in ompl/)")
     return 0

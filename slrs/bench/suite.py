@@ -1,0 +1,163 @@
+"""`slrs bench suite`: fixed rearrangement instances, so results can be compared across planners and
+across implementations (no public shelf-rearrangement benchmark exists).
+
+An instance file (benchmarks/instances/SCENE_NNobjects.json) is one JSON object:
+
+- `format`: "slrs-instances", `version`: 1;
+- `scene`: a bundled scene name (or a path relative to the file), `objects`: the object count,
+  `placements`: the scene's graspable placements (a consistency check);
+- `generator`: how the instances were drawn (`slrs.rearrange.problem.random_problem` with the
+  given seed: distinct random starts and distinct random goals, every object moving);
+- `instances`: a list of {`id`, `seed`, `start`, `goal`, `objects_to_move`, `lower_bound`},
+  with `start`/`goal` one placement name per object and `lower_bound` the admissible
+  bound on the plan length (slrs.rearrange.taskmodel) per reachability mode.
+
+`slrs bench suite --generate` (re)writes the files; `slrs bench suite` runs planner settings on
+them and writes the same rows, tables and OMPL logs as `slrs bench density`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from slrs.bench.table1 import (
+    BenchError,
+    Trial,
+    _prepare,
+    density_markdown,
+    density_summary,
+    parse_planner,
+    plan_summary_dir,
+    planner_summary,
+    plot_density,
+    run_trials,
+    write_ompl_logs,
+    write_rows,
+)
+
+FORMAT, VERSION = "slrs-instances", 1
+INSTANCES_DIR = Path(__file__).resolve().parents[2] / "benchmarks" / "instances"
+SUITE = {"shelf_3x6": (3, 6, 9, 12), "shelf_wide": (8, 12, 16, 20)}  # the densities of the suite
+PER_FILE = 20
+BUDGETS = {"shelf_3x6": 30.0, "shelf_wide": 120.0}  # the issue's budgets (LRS used 120 s / 240 s)
+
+
+def generate(out: Path = INSTANCES_DIR, per_file: int = PER_FILE) -> list[Path]:
+    """Draw the suite's instances from seeds 0..per_file-1 (the density sweep's trial seeds) and write them."""
+    from slrs.rearrange.constraints import REACHABILITY_MODES, Reachability
+    from slrs.rearrange.problem import random_problem, usable_placements
+    from slrs.rearrange.taskmodel import TaskModel
+    from slrs.roadmap.workspace import load_workspace
+
+    paths = []
+    for scene, counts in SUITE.items():
+        ws = load_workspace(scene)
+        for n in counts:
+            items = []
+            for t in range(per_file):
+                pr = random_problem(ws, n, t)
+                bounds = {m: TaskModel(Reachability(ws.grasps, pr.goal, m)).lower_bound(tuple(pr.start))
+                          for m in REACHABILITY_MODES}
+                items.append({"id": f"{scene}-{n:02d}-{t:02d}", "seed": t,
+                              "start": pr.placement_names(pr.start), "goal": pr.placement_names(pr.goal),
+                              "objects_to_move": sum(a != b for a, b in zip(pr.start, pr.goal)),
+                              "lower_bound": bounds})
+            doc = {"format": FORMAT, "version": VERSION, "scene": scene, "objects": n,
+                   "placements": int(len(usable_placements(ws))),
+                   "generator": "slrs.rearrange.problem.random_problem(workspace, objects, seed)",
+                   "instances": items}
+            path = Path(out) / f"{scene}_{n:02d}objects.json"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(doc, indent=1) + "\n")
+            paths.append(path)
+    return paths
+
+
+def load_instances(path: Path) -> dict:
+    """Read and check one instance file; errors name the file and the field."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except OSError as e:
+        raise BenchError(f"{path}: cannot read ({e.strerror})") from None
+    except json.JSONDecodeError as e:
+        raise BenchError(f"{path}: not JSON ({e.msg} at line {e.lineno})") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise BenchError(f"{path}: field format: expected {FORMAT!r}, got {doc.get('format') if isinstance(doc, dict) else doc!r}")
+    if doc.get("version") != VERSION:
+        raise BenchError(f"{path}: field version: expected {VERSION}, got {doc.get('version')!r}")
+    for field, kind in (("scene", str), ("objects", int), ("instances", list)):
+        if not isinstance(doc.get(field), kind):
+            raise BenchError(f"{path}: field {field}: expected a {kind.__name__}, got {doc.get(field)!r}")
+    for i, inst in enumerate(doc["instances"]):
+        for field in ("start", "goal"):
+            v = inst.get(field) if isinstance(inst, dict) else None
+            if not (isinstance(v, list) and len(v) == doc["objects"] and all(isinstance(x, str) for x in v)):
+                raise BenchError(f"{path}: field instances[{i}].{field}: expected {doc['objects']} placement "
+                                 f"names, got {v!r}")
+        inst.setdefault("id", f"{doc['scene']}-{i}")
+        inst.setdefault("seed", i)
+    scene = doc["scene"]
+    if not (INSTANCES_DIR.parent.parent / "scenes" / f"{scene}.toml").exists() and (path.parent / scene).exists():
+        doc["scene"] = str(path.parent / scene)
+    return doc
+
+
+def _files(args: argparse.Namespace) -> list[Path]:
+    given = [Path(p) for p in (args.instances or [INSTANCES_DIR])]
+    files: list[Path] = []
+    for p in given:
+        if p.is_dir():
+            files += sorted(p.glob("*.json"))
+        elif p.exists():
+            files.append(p)
+        else:
+            raise BenchError(f"{p}: no such instance file or folder")
+    if not files:
+        raise BenchError(f"no instance files in {', '.join(map(str, given))} (make them with --generate)")
+    return files
+
+
+def run(args: argparse.Namespace) -> int:
+    """`slrs bench suite`: run planner settings on the committed instances (or write them with --generate)."""
+    import time
+
+    if args.generate:
+        for p in generate(Path(args.instances[0]) if args.instances else INSTANCES_DIR):
+            print(p)
+        return 0
+    planners = tuple(args.planners)
+    for p in planners:
+        parse_planner(p)
+    tasks = []
+    budgets: dict[str, float] = {}
+    for f in _files(args):
+        doc = load_instances(f)
+        name = _prepare(doc["scene"], args.json)
+        budget = args.budget or BUDGETS.get(name, 30.0)
+        budgets[name] = budget
+        chosen = doc["instances"][: args.limit] if args.limit else doc["instances"]
+        for k, inst in enumerate(chosen):
+            tasks.append(Trial(doc["scene"], doc["objects"], k, int(inst["seed"]), budget, planners,
+                               args.reachability, tuple(inst["start"]), tuple(inst["goal"]), str(inst["id"])))
+    t0 = time.perf_counter()
+    rows = run_trials(tasks, args.workers, args.dask_scheduler, args.json)
+    total = time.perf_counter() - t0
+    summary, per_planner = density_summary(rows), planner_summary(rows)
+    out = plan_summary_dir(args, "suite")
+    write_rows(out, "suite", rows, {"configs": summary, "planners": per_planner, "budgets_s": budgets,
+                                    "wall_s": total})
+    logs = write_ompl_logs(out, rows, budgets, 0, total)
+    md = density_markdown(summary, f"Benchmark suite: {len(tasks)} instances ({', '.join(planners)}; reachability "
+                                   f"{rows[0]['reachability']}; {total / 60:.1f} min)", per_planner)
+    (out / "suite.md").write_text(md)
+    plot_density(summary, out / "suite.png", per_planner)
+    if args.json:
+        print(json.dumps({"planners": per_planner, "configs": summary, "out": str(out), "rows": rows}))
+    else:
+        print(md)
+        print(f"results in {out}/ (suite_trials.csv, suite_trials.json, suite.md, suite.png, "
+              f"{len(logs)} OMPL logs in ompl/)")
+    return 0
