@@ -26,6 +26,7 @@ from slrs.bench.table1 import (
     BenchError,
     Trial,
     _prepare,
+    _require_extras,
     density_markdown,
     density_summary,
     parse_planner,
@@ -65,7 +66,7 @@ def generate(out: Path = INSTANCES_DIR, per_file: int = PER_FILE) -> list[Path]:
                               "objects_to_move": sum(a != b for a, b in zip(pr.start, pr.goal)),
                               "lower_bound": bounds})
             doc = {"format": FORMAT, "version": VERSION, "scene": scene, "objects": n,
-                   "placements": int(len(usable_placements(ws))),
+                   "placements": len(usable_placements(ws)),
                    "generator": "slrs.rearrange.problem.random_problem(workspace, objects, seed)",
                    "instances": items}
             path = Path(out) / f"{scene}_{n:02d}objects.json"
@@ -99,9 +100,8 @@ def load_instances(path: Path) -> dict:
                                  f"names, got {v!r}")
         inst.setdefault("id", f"{doc['scene']}-{i}")
         inst.setdefault("seed", i)
-    scene = doc["scene"]
-    if not (INSTANCES_DIR.parent.parent / "scenes" / f"{scene}.toml").exists() and (path.parent / scene).exists():
-        doc["scene"] = str(path.parent / scene)
+    if (path.parent / doc["scene"]).is_file():  # a scene file beside the instances (else a bundled name)
+        doc["scene"] = str(path.parent / doc["scene"])
     return doc
 
 
@@ -124,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
     """`slrs bench suite`: run planner settings on the committed instances (or write them with --generate)."""
     import time
 
+    _require_extras(args, "suite")
     if args.generate:
         for p in generate(Path(args.instances[0]) if args.instances else INSTANCES_DIR):
             print(p)

@@ -66,7 +66,6 @@ from slrs.rearrange.events import (
     ActionValidated,
     Algorithm,
     CandidatePlan,
-    Strategy,
     Event,
     Expanded,
     Failed,
@@ -78,6 +77,7 @@ from slrs.rearrange.events import (
     ReachabilityPruned,
     Solved,
     Stats,
+    Strategy,
     TreeNode,
     Weighted,
 )
@@ -94,7 +94,12 @@ from slrs.rearrange.motion import (
 )
 from slrs.rearrange.problem import Problem
 from slrs.rearrange.taskmodel import TaskModel
-from slrs.rearrange.weighting import MAX_PAIRS, FixedPathEstimator, action_estimate, transfer_estimate
+from slrs.rearrange.weighting import (
+    MAX_PAIRS,
+    FixedPathEstimator,
+    action_estimate,
+    transfer_estimate,
+)
 from slrs.roadmap.lazy import EdgeValidator
 from slrs.roadmap.workspace import Workspace
 
