@@ -70,7 +70,7 @@ def test_lower_bound_never_exceeds_the_optimum(ws) -> None:
     for seed in range(6):
         problem = random_problem(ws, 3, 40 + seed)
         for mode in ("approach", "grasp"):
-            task = TaskModel(Reachability(ws.grasps, problem.goal, mode))
+            task = TaskModel(Reachability(ws.grasps, problem.goal, problem.shapes, mode=mode))
             start = tuple(problem.start)
             assert 3 <= task.lower_bound(start) <= _optimum(task, start)
 
@@ -86,9 +86,9 @@ def test_buffer_search_plans_respect_the_bound_and_are_rechecked(ws) -> None:
 def test_grasp_mode_lets_through_what_only_the_approach_blocks(ws, spite) -> None:
     g = ws.grasps
     # Somewhere the approach is blocked but the grasp configuration is not: grasp mode frees it.
-    gi, p = next((int(i), int(p)) for i, p in zip(*((g.pick_blockers & ~g.pick_blockers_grasp).nonzero())))
+    gi, p, _ = (int(x[0]) for x in (g.pick_blockers & ~g.pick_blockers_grasp).nonzero())
     at = int(g.placement[gi])
-    approach, grasp = Reachability(g, (0,), "approach"), Reachability(g, (0,), "grasp")
+    approach, grasp = Reachability(g, (0,), mode="approach"), Reachability(g, (0,), mode="grasp")
     assert gi not in approach.free_grasps(at, [p]) and gi in grasp.free_grasps(at, [p])
     problem = random_problem(ws, 3, 2)
     end = Solver(ws, problem, "slrs", spite=_fresh(spite), reachability="grasp", seed=2).run()

@@ -59,7 +59,7 @@ def generate(out: Path = INSTANCES_DIR, per_file: int = PER_FILE) -> list[Path]:
             items = []
             for t in range(per_file):
                 pr = random_problem(ws, n, t)
-                bounds = {m: TaskModel(Reachability(ws.grasps, pr.goal, m)).lower_bound(tuple(pr.start))
+                bounds = {m: TaskModel(Reachability(ws.grasps, pr.goal, pr.shapes, mode=m)).lower_bound(tuple(pr.start))
                           for m in REACHABILITY_MODES}
                 items.append({"id": f"{scene}-{n:02d}-{t:02d}", "seed": t,
                               "start": pr.placement_names(pr.start), "goal": pr.placement_names(pr.goal),
