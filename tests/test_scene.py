@@ -234,3 +234,14 @@ def test_named_placements_on_a_box_obstacle_and_mesh_obstacles_from_files(tmp_pa
     assert len(sc.placements) == 17 and sc.placements[-1].name == "t1"
     rock = next(o for o in sc.obstacles if o.name == "rock")
     assert rock.aabb()[1, 2] == pytest.approx(0.25 + 0.1, abs=1e-3)
+
+
+@pytest.mark.parametrize("extra, fld", [
+    ('[moveit]\nfile = "/etc/hostname"\n', "moveit.file"),
+    ('[[obstacles]]\nname = "m"\ntype = "mesh"\nfile = "part.stl"\n', r"obstacles\.0\.file"),
+])
+def test_uploaded_scenes_cannot_name_files_on_the_server(extra: str, fld: str) -> None:
+    from slrs.model.scene_text import scene_from_bytes
+
+    with pytest.raises(SceneError, match=rf"up\.toml: field {fld}: an uploaded scene cannot name other files"):
+        scene_from_bytes(f'name = "x"\n{extra}'.encode(), "up.toml")

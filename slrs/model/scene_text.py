@@ -57,7 +57,8 @@ def parse_scene_toml(raw: bytes, where: str) -> dict[str, Any]:
 def scene_from_bytes(raw: bytes, name: str) -> Scene:
     """A scene from file contents that have no place on disk (the workbench's upload), named `name` in errors.
 
-    Such a scene cannot point at files next to it: its robot must be a `package://` URI.
+    Such a scene cannot point at files next to it: its robot must be a `package://` URI, and it can have
+    no mesh obstacles from files and no MoveIt planning scene.
     """
     where = name or "<upload>"
     data = parse_scene_toml(raw, where)
@@ -66,6 +67,13 @@ def scene_from_bytes(raw: bytes, name: str) -> Scene:
     if urdf is not None and not (isinstance(urdf, str) and urdf.startswith("package://")):
         raise SceneError(f"{where}: field robot.urdf: an uploaded scene can only name a package:// URDF "
                          f"(value {str(urdf)[:80]!r})")
+    files = ["moveit.file"] if data.get("moveit") is not None else []
+    obstacles = data.get("obstacles")
+    if isinstance(obstacles, list):
+        files += [f"obstacles.{i}.file" for i, ob in enumerate(obstacles) if isinstance(ob, dict) and "file" in ob]
+    if files:  # it would be read from the server's disk, relative to wherever the server runs
+        raise SceneError(f"{where}: field {files[0]}: an uploaded scene cannot name other files (meshes and "
+                         "MoveIt scenes load from scene files on disk)")
     try:
         return scene_from_dict(data, None)
     except SceneError as e:
