@@ -12,12 +12,11 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from slrs.core.extras import require
-from slrs.core.progress import ProgressFn
-
 if TYPE_CHECKING:
     import viser
-    from slrs_app.panel import Panel
+    from slrs import ProgressFn
+
+    from slrs_app.workbench import Workbench
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -62,7 +61,7 @@ def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, Callable[[], N
 
     def progress(stage: str, done: int, total: int) -> None:
         text.content = f"**{stage}** ({done}/{total})"
-        bar.value = 100.0 * done / max(total, 1)
+        bar.value = 100.0 * done / max(total, 1)  # type: ignore[misc]  # viser 1.1.1: mypy misses the setter
 
     def remove() -> None:
         bar.remove()
@@ -71,16 +70,13 @@ def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, Callable[[], N
     return progress, remove
 
 
-def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080) -> tuple[viser.ViserServer, Panel]:
+def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080) -> tuple[viser.ViserServer, Workbench]:
     """Start the server, load (or build) the workspace with progress in the page and the terminal, build the workbench."""
+    from slrs import SlrsError, TqdmProgress, load_workspace, require
+
     require("app", "slrs app")
     from slrs_app.origin import origin_checked_server
-    from slrs_app.panel import Panel
     from slrs_app.workbench import Workbench
-
-    from slrs import SlrsError
-    from slrs.core.progress import TqdmProgress
-    from slrs.roadmap.workspace import load_workspace
 
     check_host(host)
     if not 0 <= port <= 65535:
@@ -97,14 +93,14 @@ def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080) -
 
     try:
         ws = load_workspace(scene, progress=progress)
-        panel = Panel(Workbench(server, ws, progress=progress))
+        bench = Workbench(server, ws, progress=progress)
     except BaseException:
         server.stop()
         raise
     finally:
         terminal.close()
         remove()
-    return server, panel
+    return server, bench
 
 
 def cmd_app(args: argparse.Namespace) -> int:
@@ -122,9 +118,9 @@ def cmd_app(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m slrs_app.main [SCENE] [--host H] [--port P]`: the same as `slrs app ...`."""
-    from slrs.cli import main as slrs_main
+    from slrs import cli_main
 
-    return slrs_main(["app", *(sys.argv[1:] if argv is None else argv)])
+    return cli_main(["app", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

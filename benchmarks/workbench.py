@@ -24,8 +24,9 @@ from pathlib import Path
 
 import numpy as np
 import viser
-from slrs_app.panel import Panel
-from slrs_app.roadmap_view import LINE_COLORS
+from slrs_app.model.editor import Editor
+from slrs_app.model.rules import footprints_overlap
+from slrs_app.views.roadmap import LINE_COLORS
 from slrs_app.workbench import Workbench
 
 from slrs.rearrange.events import Solved
@@ -40,34 +41,33 @@ PAGE_TARGET_S = 5.0
 READY_NODES = ("/shelf/board", "/robot", "/roadmap/edges", "/objects/red/body", "/goals/red", "/placements")
 
 
-def drag_path(bench: Workbench, name: str, n: int) -> list[np.ndarray]:
+def drag_path(editor: Editor, name: str, n: int) -> list[np.ndarray]:
     """`n` poses sweeping `name` back and forth across the front row of the board (all possible poses)."""
-    C = bench.ws.scene.object_centres()
-    c = bench.layout.centres[name]
+    C = editor.ws.scene.object_centres()
+    c = editor.layout.centres[name]
     row = C[np.abs(C[:, 0] - c[0]) < 1e-9]
     lo, hi = row[:, 1].min(), row[:, 1].max()
     ys = lo + (hi - lo) * (0.5 - 0.5 * np.cos(np.linspace(0, 4 * np.pi, n)))
-    poses = [np.array([c[0], y, c[2]]) for y in ys]
-    others = bench.layout.others(name)
-    r2 = 2 * bench.ws.scene.cylinder.radius
-    return [p for p in poses if len(others) == 0 or np.min(np.linalg.norm(others[:, :2] - p[:2], axis=1)) >= r2]
+    poses = np.array([[c[0], y, c[2]] for y in ys])
+    hit = footprints_overlap(editor.ws.scene, poses, editor.layout.others(name)).any(axis=1)
+    return list(poses[~hit])
 
 
 def time_drags(bench: Workbench, poses: list[np.ndarray], name: str = "red") -> list[float]:
     """Per-update latency (ms): submit -> colours assigned to the line node."""
-    rv = bench.roadmap_view
+    rv, e = bench.roadmap_view, bench.editor
     out = []
-    bench.drag(name, bench.layout.centres[name], "start")
-    assert bench.drag_worker.wait_idle(10.0)
+    e.drag(name, e.layout.centres[name], "start")
+    assert e.drag_worker.wait_idle(10.0)
     for p in poses:
         sends = rv.sends
         t0 = time.perf_counter()
-        bench.drag(name, p, "update")
-        assert bench.drag_worker.wait_idle(10.0)
+        e.drag(name, p, "update")
+        assert e.drag_worker.wait_idle(10.0)
         if rv.sends > sends:
             out.append((time.perf_counter() - t0) * 1e3)
-    bench.drag(name, bench.layout.centres[name], "end")
-    bench.drag_worker.wait_idle(10.0)
+    e.drag(name, e.layout.centres[name], "end")
+    e.drag_worker.wait_idle(10.0)
     return out
 
 
@@ -78,7 +78,7 @@ def time_spite_only(spite: Spite, bench: Workbench, poses: list[np.ndarray], nam
         spite.update(name, p)
         spite.edge_labels()
         out.append((time.perf_counter() - t0) * 1e3)
-    spite.update(name, bench.layout.centres[name])
+    spite.update(name, bench.editor.layout.centres[name])
     return out
 
 
@@ -98,7 +98,7 @@ def time_naive_readd(server: viser.ViserServer, bench: Workbench, spite: Spite, 
         server.scene.add_line_segments("/bench/naive", rv.points, colors, thickness=1.0, thickness_units="screen")
         out.append((time.perf_counter() - t0) * 1e3)
     server.scene.remove_by_name("/bench/naive")
-    spite.update(name, bench.layout.centres[name])
+    spite.update(name, bench.editor.layout.centres[name])
     return out
 
 
@@ -124,31 +124,31 @@ def page_ready_s(browser, url: str) -> float:
     return dt
 
 
-def stage_mid_replay(panel: Panel) -> int:
+def stage_mid_replay(bench: Workbench) -> int:
     """Solve the scene's problem with sLRS and scrub the replay to just after the first lift (arm carrying a
     cylinder, the other objects in clear view), with the carried object selected (its best transfer path
     highlighted); returns the frame shown."""
-    c = panel.control
+    c = bench.session
     c.run_in_background()
     c.wait(120.0)
     if not isinstance(c.result, Solved):
         raise SystemExit(f"screenshot: the scene's problem was not solved ({c.result})")
-    tl = panel.replay.timeline
+    tl = bench.replay.timeline
     held = np.flatnonzero(tl.held >= 0)
     breaks = np.flatnonzero(np.diff(held) > 1)
     first = held[: breaks[0] + 1] if len(breaks) else held
     k = int(first[int(0.12 * len(first))])
-    panel.bench.select(tl.names[tl.held[k]])
-    panel.scrub.value = k
+    bench.editor.select(tl.names[tl.held[k]])
+    bench.replay_tab.scrub.value = k
     return k
 
 
-def readme_screenshot(browser, url: str, panel: Panel, out: Path) -> None:
+def readme_screenshot(browser, url: str, bench: Workbench, out: Path) -> None:
     """The README picture: sLRS's run on the default problem, mid-replay (the arm carrying a cylinder), its tree
     beside the shelf, the unknown/invalid edges and the carried object's best path, the Solver tab's legend."""
     from tests.browser import hide_toasts, open_viser_page, wait_for_node, wait_stable
 
-    k = stage_mid_replay(panel)
+    k = stage_mid_replay(bench)
     page = open_viser_page(browser, url, timeout_s=120.0)
     for n in READY_NODES + ("/tree/nodes", "/roadmap/best"):
         wait_for_node(page, n, timeout_s=120.0)
@@ -158,7 +158,7 @@ def readme_screenshot(browser, url: str, panel: Panel, out: Path) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_bytes(wait_stable(page, timeout_s=8.0))
     page.close()
-    print(f"screenshot: {out} (replay frame {k} of {len(panel.replay.timeline)}, {len(panel.bench.tree_view.nodes)} tree nodes)")
+    print(f"screenshot: {out} (replay frame {k} of {len(bench.replay.timeline)}, {len(bench.tree_view.nodes)} tree nodes)")
 
 
 def main() -> int:
@@ -173,8 +173,8 @@ def main() -> int:
     spite = Spite.build(ws)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
-        panel = Panel(Workbench(server, ws, spite))
-        bench, rv = panel.bench, panel.bench.roadmap_view
+        bench = Workbench(server, ws, spite)
+        rv = bench.roadmap_view
         if args.pages or args.screenshot:
             from playwright.sync_api import sync_playwright
 
@@ -184,8 +184,8 @@ def main() -> int:
             with sync_playwright() as pw:
                 browser = launch_browser(pw)
                 if args.screenshot:
-                    readme_screenshot(browser, url, panel, args.screenshot)
-                    panel.control.reset()
+                    readme_screenshot(browser, url, bench, args.screenshot)
+                    bench.session.reset()
                 if args.pages:
                     light = [page_ready_s(browser, url) for _ in range(args.pages)]
                     bench.scene_view.set_detailed_robot(True)
@@ -199,18 +199,18 @@ def main() -> int:
                           f" ({md / ml:.2f}x faster than detailed)")
                 browser.close()
         print(f"load average while measuring: {', '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
-        poses = drag_path(bench, "red", args.moves)
+        poses = drag_path(bench.editor, "red", args.moves)
         print(f"scene {ws.scene.name}: {len(ws.roadmap.edges)} edges, {rv.segment_count} gripper-path segments")
         floor = time_spite_only(spite, bench, poses)
         shown = time_drags(bench, poses)
         kb = (np.asarray(rv.edges.points).nbytes + np.asarray(rv.edges.colors).nbytes) / 1e3
         print(f"  default view sends ~{len(rv.edges.points)} segments per update (points + colours, {kb:.0f} kB):"
               f" valid edges hidden")
-        panel.toggles[VALID].value = True
+        bench.roadmap_tab.toggles[VALID].value = True
         every = time_drags(bench, poses)
         print(f"  every edge drawn: colours of {rv.segment_count} segments per update"
               f" ({np.asarray(rv.edges.colors).nbytes / 1e3:.0f} kB)")
-        panel.toggles[VALID].value = False
+        bench.roadmap_tab.toggles[VALID].value = False
         naive = time_naive_readd(server, bench, spite, poses)
         m = statistics.median(shown)
         print("drag update -> new edge colours sent (server side)")

@@ -12,7 +12,8 @@ these names only:
 - `Problem`, `random_problem`, `problem_from_names`, `problem_from_scene`; `save_plan`, `load_plan`, `check_plan`
 - drawing helpers: `interpolate_many` (edge intermediates), `matrix_to_wxyz`, `resolve_uri` (URDF mesh paths),
   `aabb_overlap`; scene files: `SceneSpec`, `scene_to_toml`; progress: `ProgressFn`, `no_progress`, `TqdmProgress`
-- `SlrsError`: the base class of every input error; `cli_main(argv)`: the `slrs` command
+- `SlrsError`: the base class of every input error; `require(extra, feature)`: a one-line error naming the pip
+  extra to install; `cli_main(argv)`: the `slrs` command
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ _EXPORTS = {
     "ProgressFn": "slrs.core.progress",
     "no_progress": "slrs.core.progress",
     "TqdmProgress": "slrs.core.progress",
+    "require": "slrs.core.extras",
     "aabb_overlap": "slrs.geometry.obb",
     "matrix_to_wxyz": "slrs.geometry.transforms",
     "resolve_uri": "slrs.model.robot",

@@ -6,7 +6,6 @@ assigned, and drags go through the same entry point the gizmo callback uses.
 
 from __future__ import annotations
 
-import threading
 import time
 from collections.abc import Iterator
 from types import SimpleNamespace
@@ -14,10 +13,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import viser
-from slrs_app.files import bundled_scene
-from slrs_app.panel import Panel
-from slrs_app.roadmap_view import LINE_COLORS, edge_polylines
-from slrs_app.state import Latest
+from slrs_app.model.editor import Editor
+from slrs_app.model.files import bundled_scene
+from slrs_app.views.roadmap import LINE_COLORS, edge_polylines
 from slrs_app.workbench import Workbench
 from viser._gui_handles import UploadedFile
 
@@ -38,10 +36,10 @@ def spite(ws: Workspace) -> Spite:
 
 
 @pytest.fixture
-def panel(ws: Workspace, spite: Spite) -> Iterator[Panel]:
+def bench(ws: Workspace, spite: Spite) -> Iterator[Workbench]:
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
-        yield Panel(Workbench(server, ws, spite))
+        yield Workbench(server, ws, spite)
     finally:
         server.stop()
 
@@ -50,48 +48,48 @@ def click(button: viser.GuiButtonHandle) -> None:
     button.value = True  # runs the on_click callbacks synchronously, as a click would (with no client)
 
 
-def upload(panel: Panel, name: str, content: bytes) -> None:
+def upload(bench: Workbench, name: str, content: bytes) -> None:
     """What viser does when a tab uploads a file: the upload button's callbacks, with the file as its value."""
     event = SimpleNamespace(client=None, client_id=None, target=SimpleNamespace(value=UploadedFile(name, content)))
-    for cb in panel.upload._impl.update_cb:
+    for cb in bench.scene_tab.upload._impl.update_cb:
         cb(event)
 
 
-def drag(bench: Workbench, name: str, points: list[np.ndarray]) -> None:
+def drag(editor: Editor, name: str, points: list[np.ndarray]) -> None:
     """A whole gizmo drag: start at the object, updates through `points`, release at the last one."""
-    bench.drag(name, bench.layout.centres[name], "start")
+    editor.drag(name, editor.layout.centres[name], "start")
     for p in points:
-        bench.drag(name, p, "update")
-    bench.drag(name, points[-1], "end")
-    assert bench.drag_worker.wait_idle(10.0)
+        editor.drag(name, p, "update")
+    editor.drag(name, points[-1], "end")
+    assert editor.drag_worker.wait_idle(10.0)
 
 
-def free_spot(bench: Workbench, name: str) -> int:
+def free_spot(editor: Editor, name: str) -> int:
     """A placement no object stands on, as far as possible from `name` (so the move changes many labels)."""
-    C = bench.ws.scene.object_centres()
-    taken = {p for n, p in bench.layout.placement_of.items()}
+    C = editor.ws.scene.object_centres()
+    taken = {p for n, p in editor.layout.placement_of.items()}
     free = [i for i in range(len(C)) if i not in taken]
-    return max(free, key=lambda i: np.linalg.norm(C[i] - bench.layout.centres[name]))
+    return max(free, key=lambda i: np.linalg.norm(C[i] - editor.layout.centres[name]))
 
 
-def test_drag_recolours_edges_and_gripper_paths_through_the_object_are_not_valid(panel: Panel) -> None:
-    bench = panel.bench
+def test_drag_recolours_edges_and_gripper_paths_through_the_object_are_not_valid(bench: Workbench) -> None:
+    e = bench.editor
     rv = bench.roadmap_view
-    panel.toggles[VALID].value = True  # draw every edge (valid ones start hidden)
+    bench.roadmap_tab.toggles[VALID].value = True  # draw every edge (valid ones start hidden)
     assert len(rv.edges.points) == rv.segment_count
     before = rv.edge_colors().copy()
     sends = rv.sends
-    target = free_spot(bench, "red")
-    C = bench.ws.scene.object_centres()
-    path = [bench.layout.centres["red"] + t * (C[target] - bench.layout.centres["red"]) for t in np.linspace(0.1, 1, 8)]
-    drag(bench, "red", path)
+    target = free_spot(e, "red")
+    C = e.ws.scene.object_centres()
+    path = [e.layout.centres["red"] + t * (C[target] - e.layout.centres["red"]) for t in np.linspace(0.1, 1, 8)]
+    drag(e, "red", path)
     after = rv.edge_colors()
     assert rv.sends > sends
     assert np.any(np.any(after != before, axis=1)), "no edge changed colour after the drag"
-    np.testing.assert_allclose(bench.layout.centres["red"], C[target])
+    np.testing.assert_allclose(e.layout.centres["red"], C[target])
     # Independent geometry: an edge whose gripper point passes inside the cylinder cannot be VALID.
-    cyl = bench.ws.scene.cylinder
-    pts, owner = edge_polylines(bench.ws, np.arange(len(bench.ws.roadmap.edges)), 64)
+    cyl = e.ws.scene.cylinder
+    pts, owner = edge_polylines(e.ws, np.arange(len(e.ws.roadmap.edges)), 64)
     d = pts[:, 0] - C[target]
     inside = (np.hypot(d[:, 0], d[:, 1]) < cyl.radius) & (np.abs(d[:, 2]) < cyl.height / 2)
     through = np.unique(owner[inside])
@@ -100,180 +98,163 @@ def test_drag_recolours_edges_and_gripper_paths_through_the_object_are_not_valid
     assert not np.any(np.all(seg_colors == LINE_COLORS[VALID], axis=1))
 
 
-def test_drop_snaps_to_the_nearest_free_placement(panel: Panel) -> None:
-    bench = panel.bench
-    C = bench.ws.scene.object_centres()
-    target = free_spot(bench, "green")
+def test_drop_snaps_to_the_nearest_free_placement(bench: Workbench) -> None:
+    e = bench.editor
+    C = e.ws.scene.object_centres()
+    target = free_spot(e, "green")
     off = C[target] + [0.03, -0.02, 0.0]
-    drag(bench, "green", [off])
-    np.testing.assert_allclose(bench.layout.centres["green"], C[target])
+    drag(e, "green", [off])
+    np.testing.assert_allclose(e.layout.centres["green"], C[target])
     np.testing.assert_allclose(bench.scene_view.controls["green"].position, C[target])
-    np.testing.assert_allclose(bench.spite.objects["green"], C[target])
-    assert bench.layout.placement_of["green"] == target
+    np.testing.assert_allclose(e.spite.objects["green"], C[target])
+    assert e.layout.placement_of["green"] == target
 
 
-def test_free_placement_keeps_the_release_pose(panel: Panel) -> None:
-    bench = panel.bench
-    panel.free.value = True
-    C = bench.ws.scene.object_centres()
-    off = C[free_spot(bench, "green")] + [0.03, -0.02, 0.0]
-    drag(bench, "green", [off])
-    np.testing.assert_allclose(bench.layout.centres["green"], off)
-    assert bench.layout.placement_of["green"] is None
+def test_free_placement_keeps_the_release_pose(bench: Workbench) -> None:
+    e = bench.editor
+    bench.scene_tab.free.value = True
+    C = e.ws.scene.object_centres()
+    off = C[free_spot(e, "green")] + [0.03, -0.02, 0.0]
+    drag(e, "green", [off])
+    np.testing.assert_allclose(e.layout.centres["green"], off)
+    assert e.layout.placement_of["green"] is None
 
 
 @pytest.mark.parametrize("where", ["wall", "other object", "off the shelf"])
-def test_impossible_drops_are_refused_and_the_object_returns(panel: Panel, where: str) -> None:
-    bench = panel.bench
-    origin = bench.layout.centres["blue"].copy()
-    labels = bench.spite.edge_labels().copy()
-    wall = next(b for b in bench.ws.scene.shelf_boxes if b.name == "wall_left")
+def test_impossible_drops_are_refused_and_the_object_returns(bench: Workbench, where: str) -> None:
+    e = bench.editor
+    origin = e.layout.centres["blue"].copy()
+    labels = e.spite.edge_labels().copy()
+    wall = next(b for b in e.ws.scene.shelf_boxes if b.name == "wall_left")
     pose = {"wall": np.array([origin[0], wall.pose[1, 3], origin[2]]),
-            "other object": bench.layout.centres["red"] + [0.01, 0.0, 0.0],
+            "other object": e.layout.centres["red"] + [0.01, 0.0, 0.0],
             "off the shelf": np.array([0.2, 0.0, origin[2]])}[where]
-    drag(bench, "blue", [origin + 0.3 * (pose - origin), pose])
-    np.testing.assert_allclose(bench.layout.centres["blue"], origin)
+    drag(e, "blue", [origin + 0.3 * (pose - origin), pose])
+    np.testing.assert_allclose(e.layout.centres["blue"], origin)
     np.testing.assert_allclose(bench.scene_view.controls["blue"].position, origin)
-    np.testing.assert_allclose(bench.spite.objects["blue"], origin)
-    np.testing.assert_array_equal(bench.spite.edge_labels(), labels)
+    np.testing.assert_allclose(e.spite.objects["blue"], origin)
+    np.testing.assert_array_equal(e.spite.edge_labels(), labels)
     assert bench.messages and bench.messages[-1][0] == "Move refused"
     assert {"wall": "wall", "other object": "overlap", "off the shelf": "off the shelf"}[where] in bench.messages[-1][1]
 
 
-def test_latest_drops_stale_values_and_processes_the_newest() -> None:
-    seen: list[int] = []
-    gate = threading.Event()
-
-    def slow(v: int) -> None:
-        gate.wait(5.0)
-        seen.append(v)
-
-    worker: Latest[int] = Latest(slow)
-    for i in range(20):
-        worker.submit(i)
-        time.sleep(0.001)
-    gate.set()
-    assert worker.wait_idle(5.0)
-    assert seen[-1] == 19 and len(seen) < 20 and seen == sorted(seen)
-
-
-def test_step_adds_tree_nodes_and_run_solves_and_replay_moves_the_robot(panel: Panel) -> None:
-    bench, tree = panel.bench, panel.bench.tree_view
+def test_step_adds_tree_nodes_and_run_solves_and_replay_moves_the_robot(bench: Workbench) -> None:
+    e, tree = bench.editor, bench.tree_view
     assert len(tree.nodes) == 0
-    click(panel.step_btn)
+    click(bench.solver_tab.step_btn)
     n1 = len(tree.nodes)
-    click(panel.step_btn)
-    click(panel.step_btn)
+    click(bench.solver_tab.step_btn)
+    click(bench.solver_tab.step_btn)
     assert n1 >= 1 and len(tree.nodes) > n1
     assert len(tree.colors()) == len(tree.nodes)
-    click(panel.run_btn)
-    assert panel.control.wait(120.0)
-    res = panel.control.result
+    click(bench.solver_tab.run_btn)
+    assert bench.session.wait(120.0)
+    res = bench.session.result
     assert isinstance(res, Solved), res
-    assert not panel.play_btn.disabled and panel.scrub.max > 1
+    assert not bench.replay_tab.play_btn.disabled and bench.replay_tab.scrub.max > 1
     # Scrub to the middle of the first carrying motion: robot moved, the held object rides on the tool.
-    tl = panel.replay.timeline
+    tl = bench.replay.timeline
     k = int(np.flatnonzero(tl.held >= 0)[len(np.flatnonzero(tl.held >= 0)) // 2])
-    panel.scrub.value = k
+    bench.replay_tab.scrub.value = k
     np.testing.assert_allclose(bench.scene_view.robot_q, tl.q[k])
-    assert not np.allclose(tl.q[k], bench.ws.home)
+    assert not np.allclose(tl.q[k], e.ws.home)
     held = tl.names[tl.held[k]]
-    tool = bench.ws.robot.fk(tl.q[k][None], [bench.ws.robot.tool_link])[0, 0]
-    np.testing.assert_allclose(bench.scene_view.controls[held].position, (tool @ bench.ws.held.tool_T_object)[:3, 3],
+    tool = e.ws.robot.fk(tl.q[k][None], [e.ws.robot.tool_link])[0, 0]
+    np.testing.assert_allclose(bench.scene_view.controls[held].position, (tool @ e.ws.held.tool_T_object)[:3, 3],
                                atol=1e-9)
     # The last frame puts every object on its goal.
-    panel.scrub.value = len(tl) - 1
-    C = bench.ws.scene.object_centres()
+    bench.replay_tab.scrub.value = len(tl) - 1
+    C = e.ws.scene.object_centres()
     for name, goal in zip(res.plan.problem.names, res.plan.problem.goal):
         np.testing.assert_allclose(bench.scene_view.controls[name].position, C[goal], atol=1e-9)
     # Reset empties the tree and puts the objects back on the edited problem.
-    click(panel.reset_btn)
+    click(bench.solver_tab.reset_btn)
     assert len(tree.nodes) == 0
-    for name in bench.layout.names:
-        np.testing.assert_allclose(bench.scene_view.controls[name].position, bench.layout.centres[name])
+    for name in e.layout.names:
+        np.testing.assert_allclose(bench.scene_view.controls[name].position, e.layout.centres[name])
 
 
-def test_goals_random_problem_and_scene_file_round_trip(panel: Panel, tmp_path) -> None:
-    bench = panel.bench
-    bench.select("red")
-    taken = bench.layout.goals["green"]
+def test_goals_random_problem_and_scene_file_round_trip(bench: Workbench, tmp_path) -> None:
+    e = bench.editor
+    e.select("red")
+    taken = e.layout.goals["green"]
     with pytest.raises(Exception, match="already the goal of green"):
-        bench.set_goal("red", taken)
-    panel.problem_seed.value = 7
-    click(panel.random)
-    first = dict(bench.layout.placement_of), dict(bench.layout.goals)
-    click(panel.random)
-    assert (dict(bench.layout.placement_of), dict(bench.layout.goals)) == first  # same seed, same problem
-    name, content = bench.scene_file()  # what Save sends to the browser; nothing is written on the server
+        e.set_goal("red", taken)
+    bench.scene_tab.problem_seed.value = 7
+    click(bench.scene_tab.random)
+    first = dict(e.layout.placement_of), dict(e.layout.goals)
+    click(bench.scene_tab.random)
+    assert (dict(e.layout.placement_of), dict(e.layout.goals)) == first  # same seed, same problem
+    name, content = e.scene_file()  # what Save sends to the browser; nothing is written on the server
     (tmp_path / name).write_bytes(content)
     scene = load_scene(tmp_path / name)
-    pl = bench.ws.scene.placements
-    assert scene.object_names == bench.layout.names
-    assert [pl[i].name for i in scene.start] == [pl[bench.layout.placement_of[n]].name for n in bench.layout.names]
-    assert [pl[i].name for i in scene.goal] == [pl[bench.layout.goals[n]].name for n in bench.layout.names]
+    pl = e.ws.scene.placements
+    assert scene.object_names == e.layout.names
+    assert [pl[i].name for i in scene.start] == [pl[e.layout.placement_of[n]].name for n in e.layout.names]
+    assert [pl[i].name for i in scene.goal] == [pl[e.layout.goals[n]].name for n in e.layout.names]
 
 
-def test_add_and_remove_objects_reach_spite(panel: Panel) -> None:
-    bench = panel.bench
-    click(panel.add_obj)
-    name = bench.selected
-    assert name not in ("red", "green", "blue") and name in bench.spite.objects
+def test_add_and_remove_objects_reach_spite(bench: Workbench) -> None:
+    e = bench.editor
+    click(bench.scene_tab.add_obj)
+    name = e.selected
+    assert name not in ("red", "green", "blue") and name in e.spite.objects
     assert name in bench.scene_view.objects
-    click(panel.remove_obj)
-    assert name not in bench.spite.objects and name not in bench.layout.names
+    click(bench.scene_tab.remove_obj)
+    assert name not in e.spite.objects and name not in e.layout.names
 
 
-def test_clicking_a_tree_node_shows_its_arrangement(panel: Panel) -> None:
-    bench = panel.bench
+def test_clicking_a_tree_node_shows_its_arrangement(bench: Workbench) -> None:
+    e = bench.editor
     for _ in range(4):
-        click(panel.step_btn)
+        click(bench.solver_tab.step_btn)
     node = next(n for n in reversed(bench.tree_view.nodes) if n.moved is not None)
     bench.preview_node(node)
-    C = bench.ws.scene.object_centres()
-    for name, p in zip(panel.control.solver.problem.names, node.arrangement):
+    C = e.ws.scene.object_centres()
+    for name, p in zip(bench.session.solver.problem.names, node.arrangement):
         np.testing.assert_allclose(bench.scene_view.controls[name].position, C[p])
-        np.testing.assert_allclose(bench.spite.objects[name], C[p])
-    moved = panel.control.solver.problem.names[node.moved]
-    assert not np.allclose(bench.scene_view.controls[moved].position, bench.layout.centres[moved])
+        np.testing.assert_allclose(e.spite.objects[name], C[p])
+    moved = bench.session.solver.problem.names[node.moved]
+    assert not np.allclose(bench.scene_view.controls[moved].position, e.layout.centres[moved])
 
 
-def test_compare_plots_both_algorithms(panel: Panel) -> None:
-    click(panel.compare_btn)
+def test_compare_plots_both_algorithms(bench: Workbench) -> None:
+    click(bench.solver_tab.compare_btn)
     deadline = time.monotonic() + 120.0
-    while panel.compare_plot is None and time.monotonic() < deadline:
+    while bench.solver_tab.compare_plot is None and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert panel.compare_plot is not None
-    fig = panel.compare_plot.figure
+    assert bench.solver_tab.compare_plot is not None
+    fig = bench.solver_tab.compare_plot.figure
     assert {tuple(t.x)[0] for t in fig.data} == {"LRS", "SLRS"}
     assert "solved" in fig.layout.title.text
 
 
-def test_loading_a_scene_rebuilds_the_views_and_bad_files_are_refused(panel: Panel, tmp_path) -> None:
-    bench = panel.bench
-    drag(bench, "red", [bench.ws.scene.object_centres()[free_spot(bench, "red")]])
-    panel.toggles[VALID].value = True
-    panel.bundled.value = "shelf_3x6"
-    click(panel.load)
-    scene = bench.ws.scene
-    assert bench.layout.placement_of == dict(zip(scene.object_names, scene.start))  # the file's problem again
+def test_loading_a_scene_rebuilds_the_views_and_bad_files_are_refused(bench: Workbench, tmp_path) -> None:
+    e = bench.editor
+    drag(e, "red", [e.ws.scene.object_centres()[free_spot(e, "red")]])
+    bench.roadmap_tab.toggles[VALID].value = True
+    bench.scene_tab.bundled.value = "shelf_3x6"
+    click(bench.scene_tab.load)
+    scene = e.ws.scene
+    assert e.layout.placement_of == dict(zip(scene.object_names, scene.start))  # the file's problem again
     assert len(bench.roadmap_view.edges.points) == bench.roadmap_view.segment_count  # toggles kept
-    before, shown = bench.ws, set(bench.scene_view.objects)
+    before, shown = e.ws, set(bench.scene_view.objects)
     for name, content in [("bad.toml", b'name = "bad"\n[grid]\nrows = 0\n'), ("bin.toml", b"\xff\xfe\x00"),
                           ("abs.toml", SCENES_DIR.joinpath("shelf_3x6.toml").read_bytes().replace(
                               b"package://", b"file:///etc/")),
                           ("nested.toml", b"a = " + b"[" * 400 + b"]" * 400)]:
-        upload(panel, name, content)  # refused with a notification, nothing replaced
-        assert bench.ws is before and set(bench.scene_view.objects) == shown
+        upload(bench, name, content)  # refused with a notification, nothing replaced
+        assert e.ws is before and set(bench.scene_view.objects) == shown
         assert name in bench.messages[-1][1] and "\n" not in bench.messages[-1][1]
-    upload(panel, "mine.toml", bench.scene_file()[1])  # an upload that is fine loads
-    assert bench.ws.scene.name == before.scene.name and bench.ws is not before
+    upload(bench, "mine.toml", e.scene_file()[1])  # an upload that is fine loads
+    assert e.ws.scene.name == before.scene.name and e.ws is not before
     with pytest.raises(Exception, match="not a bundled scene"):  # the dropdown cannot name a path
         bundled_scene("/etc/passwd")
 
 
 def test_line_colours_are_sent_so_they_render_as_the_legend_says() -> None:
-    from slrs_app.colors import line_rgb, shown_unlit
-    from slrs_app.roadmap_view import LABEL_COLORS
+    from slrs_app.views.colors import line_rgb, shown_unlit
+    from slrs_app.views.roadmap import LABEL_COLORS
 
     # Pixels measured in headless Chromium (viser 1.1.1) for 20 px line segments sent with these colours.
     for sent, pixel in [((225, 125, 0), (227, 197, 59)), ((128, 0, 127), (202, 0, 194)), ((255, 0, 0), (250, 16, 20)),
@@ -298,10 +279,10 @@ def _random_tree(n: int, seed: int) -> list:
 
 
 @pytest.mark.parametrize("n", [7, 60, 200])
-def test_tree_nodes_stay_apart_and_inside_the_trees_area_beside_the_shelf(panel: Panel, n: int) -> None:
-    from slrs_app.workbench import shelf_bounds
+def test_tree_nodes_stay_apart_and_inside_the_trees_area_beside_the_shelf(bench: Workbench, n: int) -> None:
+    from slrs_app.views.camera import shelf_bounds
 
-    tree = panel.bench.tree_view
+    tree = bench.tree_view
     nodes = _random_tree(n, seed=n)
     tree.set_nodes(nodes)
     pos, r = tree.positions, tree.radius
@@ -311,7 +292,7 @@ def test_tree_nodes_stay_apart_and_inside_the_trees_area_beside_the_shelf(panel:
     assert along.min() >= -1e-9 and along.max() <= tree.width + 1e-9
     assert pos[:, 2].max() <= tree.origin[2] + 1e-9 and pos[:, 2].min() >= tree.origin[2] - tree.height - 1e-9
     # Beside the shelf, not in it: no node inside the shelf's bounds.
-    lo, hi = shelf_bounds(panel.bench.ws)
+    lo, hi = shelf_bounds(bench.editor.ws)
     assert not np.any(np.all((pos >= lo) & (pos <= hi), axis=1))
     # No two spheres overlap when the leaves fit at the smallest radius (the generated trees' do).
     d = np.linalg.norm(pos[:, None] - pos[None], axis=2) + np.eye(n) * 1e9

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 import viser
 from playwright.sync_api import Page
-from slrs_app.panel import Panel
 from slrs_app.workbench import Workbench
 
 from slrs.roadmap.workspace import load_workspace
@@ -36,17 +35,17 @@ PROPS_SUM_JS = """([name, key]) => {
 
 
 @pytest.fixture(scope="module")
-def panel() -> Iterator[Panel]:
+def bench() -> Iterator[Workbench]:
     ws = load_workspace()
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
-        yield Panel(Workbench(server, ws, Spite.build(ws)))
+        yield Workbench(server, ws, Spite.build(ws))
     finally:
         server.stop()
 
 
-def open_workbench(page_for: Callable[[viser.ViserServer], Page], panel: Panel) -> Page:
-    page = page_for(panel.bench.server)
+def open_workbench(page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> Page:
+    page = page_for(bench.server)
     # A timer, not Playwright's per-animation-frame polling: software-WebGL frames of this scene are slow.
     page.wait_for_function("(ns) => ns.every(n => window.__viserMutable?.nodeRefFromName?.[n] != null)",
                            arg=list(SCENE_NODES), polling=100, timeout=60_000)
@@ -63,32 +62,32 @@ def wait_until(cond: Callable[[], bool], timeout_s: float = 15.0) -> bool:
     return cond()
 
 
-def test_page_loads_and_shows_the_scene(page_for: Callable[[viser.ViserServer], Page], panel: Panel) -> None:
-    page = open_workbench(page_for, panel)
+def test_page_loads_and_shows_the_scene(page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> None:
+    page = open_workbench(page_for, bench)
     # The page holds the edges SPITE does not call valid, exactly as the server sent them.
     n_floats = page.evaluate("() => window.__viserSceneTree.getState()['/roadmap/edges'].message.props.points.length")
-    assert n_floats == np.asarray(panel.bench.roadmap_view.edges.points).size > 0
+    assert n_floats == np.asarray(bench.roadmap_view.edges.points).size > 0
     assert page.get_by_role("tab", name="Solver").is_visible()
     png = screenshot(page, "workbench_loaded")
     assert png.stat().st_size > 30_000, "screenshot suspiciously small (blank canvas?)"
 
 
 def test_mouse_drag_of_a_cylinder_recolours_edges_and_other_tabs_see_it(
-        page_for: Callable[[viser.ViserServer], Page], panel: Panel) -> None:
-    bench = panel.bench
-    page = open_workbench(page_for, panel)
+        page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> None:
+    e = bench.editor
+    page = open_workbench(page_for, bench)
     name = "red"
-    start_place = bench.layout.placement_of[name]
-    c = bench.layout.centres[name].copy()
+    start_place = e.layout.placement_of[name]
+    c = e.layout.centres[name].copy()
     before_server = np.asarray(bench.roadmap_view.edges.points).copy()
     before_page = page.evaluate(PROPS_SUM_JS, ["/roadmap/edges", "points"])
     # Grab the gizmo's +y arrow near its tip and pull it 0.1 m further along y (one placement over).
     grab = c + [0.0, 0.8 * GIZMO_SCALE, 0.0]
     drag(page, project_to_screen(page, grab), project_to_screen(page, grab + [0.0, 0.1, 0.0]), steps=10)
-    assert wait_until(lambda: bench.layout.placement_of[name] not in (None, start_place)), \
-        f"the drop never arrived: {name} still at {bench.layout.centres[name]}"
-    assert bench.drag_worker.wait_idle(10.0)
-    moved = bench.layout.centres[name]
+    assert wait_until(lambda: e.layout.placement_of[name] not in (None, start_place)), \
+        f"the drop never arrived: {name} still at {e.layout.centres[name]}"
+    assert e.drag_worker.wait_idle(10.0)
+    moved = e.layout.centres[name]
     assert moved[1] > c[1] + 0.05 and abs(moved[0] - c[0]) < 1e-9, moved
     after_server = np.asarray(bench.roadmap_view.edges.points)
     assert after_server.shape != before_server.shape or not np.array_equal(after_server, before_server)
@@ -99,20 +98,20 @@ def test_mouse_drag_of_a_cylinder_recolours_edges_and_other_tabs_see_it(
     page.close()
     # The scene is server-scoped: a tab opened now shows the same move and the same edges. (Keeping two
     # tabs open during the drag made this test several times slower in software WebGL.)
-    other_tab = open_workbench(page_for, panel)
+    other_tab = open_workbench(page_for, bench)
     assert other_tab.evaluate(PROPS_SUM_JS, ["/roadmap/edges", "points"]) == mine
     pos = other_tab.evaluate(f"() => window.__viserMutable.nodeRefFromName['/objects/{name}'].position.toArray()")
     np.testing.assert_allclose(pos, moved, atol=1e-6)
 
 
-def test_step_button_grows_the_tree(page_for: Callable[[viser.ViserServer], Page], panel: Panel) -> None:
-    page = open_workbench(page_for, panel)
+def test_step_button_grows_the_tree(page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> None:
+    page = open_workbench(page_for, bench)
     page.get_by_role("tab", name="Solver").click()
     step = page.get_by_role("button", name="Step", exact=True)
     counts = []
     for _ in range(3):
         step.click()
-        n = len(panel.bench.tree_view.nodes)
+        n = len(bench.tree_view.nodes)
         page.wait_for_function(
             "(n) => { const s = window.__viserSceneTree.getState()['/tree/nodes'];"
             " return s != null && s.message.props.batched_positions.length === 3 * n; }", arg=n, polling=100,
@@ -123,11 +122,11 @@ def test_step_button_grows_the_tree(page_for: Callable[[viser.ViserServer], Page
 
 
 def test_the_page_shows_the_workbench_view_even_if_opened_while_the_workspace_loads(
-        page_for: Callable[[viser.ViserServer], Page], viser_server: viser.ViserServer, panel: Panel) -> None:
-    from slrs_app.workbench import camera_pose
+        page_for: Callable[[viser.ViserServer], Page], viser_server: viser.ViserServer, bench: Workbench) -> None:
+    from slrs_app.views.camera import camera_pose
 
     page = page_for(viser_server)  # connected before the workbench exists: viser's default view
-    ws = panel.bench.ws
+    ws = bench.editor.ws
     position, look_at = camera_pose(ws)
     assert project_to_screen(page, look_at) != pytest.approx((640.0, 360.0), abs=20.0)
     Workbench(viser_server, ws, Spite.build(ws))

@@ -3,7 +3,8 @@
 The plan's motions carry dense joint paths and which object is held; objects
 not held stand on their placements, a held one rides on the tool at the
 workspace's grasp transform. Frames are precomputed once, so scrubbing is a
-lookup.
+lookup. `Replay` plays them through a drawing function it is given (the
+workbench's), so it knows nothing of viser.
 """
 
 from __future__ import annotations
@@ -12,15 +13,13 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
+from slrs import Plan, Workspace
 
-from slrs.rearrange.events import Plan
-from slrs.roadmap.workspace import Workspace
+from slrs_app.model.editor import Editor
 
-if TYPE_CHECKING:
-    from slrs_app.workbench import Workbench
+ShowFrame = Callable[[np.ndarray, dict[str, np.ndarray]], None]  # (robot configuration, object centres by name)
 
 
 @dataclass
@@ -65,10 +64,11 @@ def plan_timeline(ws: Workspace, plan: Plan) -> Timeline:
 
 
 class Replay:
-    """Plays a timeline on the workbench's robot and objects: `show(k)` for scrubbing, `play`/`pause`."""
+    """Plays a plan's timeline through `show_frame`: `show(k)` for scrubbing, `play`/`pause`."""
 
-    def __init__(self, bench: "Workbench", fps: float = 30.0) -> None:
-        self.bench = bench
+    def __init__(self, editor: Editor, show_frame: ShowFrame, fps: float = 30.0) -> None:
+        self.editor = editor
+        self.show_frame = show_frame
         self.fps = fps
         self.timeline: Timeline | None = None
         self.plan: Plan | None = None
@@ -86,7 +86,7 @@ class Replay:
         """Use `plan` (None clears), shown at its first frame."""
         self.pause()
         self.plan = plan
-        self.timeline = None if plan is None else plan_timeline(self.bench.ws, plan)
+        self.timeline = None if plan is None else plan_timeline(self.editor.ws, plan)
         self.frame = 0
         if self.timeline is not None:
             self.show(0)
@@ -98,10 +98,7 @@ class Replay:
             return
         with self._lock:
             self.frame = k = int(np.clip(k, 0, len(tl) - 1))
-            b = self.bench
-            with b.server.atomic():
-                b.scene_view.set_robot(tl.q[k])
-                b.show_centres(dict(zip(tl.names, tl.centres[k])))
+            self.show_frame(tl.q[k], dict(zip(tl.names, tl.centres[k])))
         for fn in self.on_frame:
             fn(k)
 

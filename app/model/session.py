@@ -1,10 +1,10 @@
-"""Driving LRS/sLRS from the workbench: one event at a time, to the next candidate plan, or to the end.
+"""Driving LRS/sLRS on the edited problem: one event at a time, to the next candidate plan, or to the end.
 
-The solver shares the workbench's SPITE, so the edge colours follow the
-arrangements it weighs. Each step runs under the workbench lock, so a drag or a
+The solver shares the editor's SPITE, so the edge colours follow the
+arrangements it weighs. Each step runs under the editor's lock, so a drag or a
 click never sees SPITE half-updated; a run to the end happens on a background
-thread that takes the lock step by step and refreshes the views at most a few
-times a second, so the page never freezes.
+thread that takes the lock step by step and tells its listeners (the tree view,
+the panel's read-outs) at most a few times a second, so the page never freezes.
 """
 
 from __future__ import annotations
@@ -14,10 +14,7 @@ import time
 from collections.abc import Callable, Iterator
 
 import numpy as np
-from slrs_app.workbench import Workbench
-
-from slrs.core.errors import SlrsError
-from slrs.rearrange.events import (
+from slrs import (
     ActionFailed,
     ActionValidated,
     CandidatePlan,
@@ -26,21 +23,25 @@ from slrs.rearrange.events import (
     Failed,
     Perturbation,
     ReachabilityPruned,
+    SlrsError,
     Solved,
+    Solver,
     Stats,
+    TreeNode,
     Weighted,
 )
-from slrs.rearrange.solver import Solver
+
+from slrs_app.model.editor import Editor
 
 REFRESH_S = 0.25  # view refresh period while running in the background
 LOG_LINES = 200
 
 
-class SolverControl:
-    """One solver session on the workbench's current problem; `reset` starts a fresh one."""
+class SolverSession:
+    """One solver session on the editor's current problem; `reset` starts a fresh one."""
 
-    def __init__(self, bench: Workbench) -> None:
-        self.bench = bench
+    def __init__(self, editor: Editor) -> None:
+        self.editor = editor
         self.algorithm = "slrs"
         self.budget_s = 120.0
         self.seed = 0
@@ -49,7 +50,7 @@ class SolverControl:
         self.log: list[str] = []
         self.result: Solved | Failed | None = None
         self.last_event: Event | None = None
-        self.listeners: list[Callable[[], None]] = []  # the panel's read-outs and the tree view
+        self.listeners: list[Callable[[], None]] = []  # after every step shown: the tree view, the panel's read-outs
         self._thread: threading.Thread | None = None
         self._generation = 0  # bumped by reset: a background run of an older generation stops at its next step
 
@@ -67,19 +68,20 @@ class SolverControl:
 
         Never waits for the background thread, so it is safe to call from any callback, lock held or not.
         """
-        with self.bench.lock:
+        with self.editor.lock:
             self._generation += 1
             self.solver, self._events, self.result, self.last_event = None, None, None, None
             self.log.clear()
             self._thread = None
-            self.bench.resync()
+            self.editor.resync()
         self._notify()
 
     def _ensure(self) -> Iterator[Event]:
         if self._events is None:
-            problem = self.bench.solver_problem()
-            self.solver = Solver(self.bench.ws, problem, self.algorithm, self.budget_s, self.seed,
-                                 spite=self.bench.spite if self.algorithm == "slrs" else None)
+            e = self.editor
+            problem = e.solver_problem()
+            self.solver = Solver(e.ws, problem, self.algorithm, self.budget_s, self.seed,
+                                 spite=e.spite if self.algorithm == "slrs" else None)
             self._events = self.solver.events()
             self.log.append(f"{self.algorithm.upper()} on {problem.describe()}")
         return self._events
@@ -131,7 +133,7 @@ class SolverControl:
         return not self.running
 
     def _advance(self, generation: int) -> Event | None:
-        with self.bench.lock:
+        with self.editor.lock:
             if self.finished or generation != self._generation:
                 return None
             try:
@@ -150,20 +152,15 @@ class SolverControl:
         return ev
 
     def _notify(self) -> None:
-        """Redraw the tree and the labels SPITE now has, then tell the panel."""
-        b = self.bench
-        with b.lock:
-            b.tree_problem = None if self.solver is None else self.solver.problem
-            b.tree_view.set_nodes([] if self.solver is None else self.solver.tree())
-            if self.solver is not None:
-                b.roadmap_view.set_labels(b.spite.edge_labels())
-                path = self.weighted_path(self.last_event)
-                if path is not None:
-                    b.roadmap_view.show_path(path)
         for fn in self.listeners:
             fn()
 
     # -- read-outs -------------------------------------------------------------------------
+    def tree(self) -> list[TreeNode]:
+        """Snapshots of the search tree's nodes so far (empty before the first step)."""
+        with self.editor.lock:
+            return [] if self.solver is None else self.solver.tree()
+
     def stats(self) -> Stats | None:
         """The run's statistics so far (final ones once it has ended)."""
         if self.result is not None:
@@ -174,7 +171,7 @@ class SolverControl:
 
     def describe(self, ev: Event) -> str:
         """One log line for an event, with object and placement names."""
-        names = self.bench.ws.scene.placement_names()
+        names = self.editor.ws.scene.placement_names()
         objs = self.solver.problem.names if self.solver else ()
 
         def move(n) -> str:
@@ -205,9 +202,9 @@ class SolverControl:
             return f"FAILED: {ev.reason}"
         return type(ev).__name__
 
-    def weighted_path(self, ev: Event) -> np.ndarray | None:
-        """Roadmap edges of SPITE's transfer path in a Weighted event (sLRS), for the highlight."""
+    def weighted_path(self, ev: Event | None) -> np.ndarray | None:
+        """Roadmap edges of SPITE's transfer path in a Weighted event (sLRS), for the highlight; None otherwise."""
         if not isinstance(ev, Weighted) or not ev.path or len(ev.path) < 2:
             return None
-        rm = self.bench.ws.roadmap
+        rm = self.editor.ws.roadmap
         return np.array([rm.edge_of(a, b) for a, b in zip(ev.path[:-1], ev.path[1:])])

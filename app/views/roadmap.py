@@ -11,11 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 import viser
-from slrs_app.colors import line_rgb, shown_unlit
+from slrs import INVALID, UNKNOWN, VALID, Workspace, interpolate_many
 
-from slrs.roadmap.workspace import Workspace
-from slrs.spite.labels import INVALID, UNKNOWN, VALID
-from slrs.validity.interpolation import interpolate_many
+from slrs_app.views.colors import line_rgb, shown_unlit
 
 # The colours the edges should show as (sRGB); LINE_COLORS is what gets sent so that they do (see colors.py).
 LABEL_COLORS: dict[int, tuple[int, int, int]] = {

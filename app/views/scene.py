@@ -1,7 +1,9 @@
 """The physical scene in viser: shelf, robot, cylinders with goal ghosts, and placement markers.
 
 Everything here is server-scoped, so every browser tab sees the same scene.
-The view only draws; deciding where an object may stand is the workbench's job.
+The view only draws; deciding where an object may stand is the model's job
+(slrs_app.model.rules). The objects' shape is drawn in `set_objects` and the
+markers' size in `_draw_markers`.
 """
 
 from __future__ import annotations
@@ -12,34 +14,27 @@ from pathlib import Path
 import numpy as np
 import viser
 import yourdfpy
-from slrs_app.colors import instance_rgb
+from slrs import Workspace, matrix_to_wxyz, resolve_uri
 from viser.extras import ViserUrdf
 
-from slrs.geometry.transforms import matrix_to_wxyz
-from slrs.model.robot import resolve_uri
-from slrs.roadmap.workspace import Workspace
+from slrs_app.views.colors import instance_rgb
 
 SHELF_COLOR = (196, 170, 130)
 MARKER_COLOR = (150, 150, 160)
 ROBOT_COLOR = (0.68, 0.71, 0.76)
 MARKER_GOAL_COLOR = (250, 250, 250)
-NAMED_COLORS: dict[str, tuple[int, int, int]] = {
-    "red": (220, 50, 47), "green": (60, 170, 70), "blue": (38, 110, 210), "orange": (240, 140, 20),
-    "purple": (150, 80, 190), "teal": (20, 170, 170), "pink": (225, 105, 170), "brown": (140, 90, 50)}
-
-
-def object_colors(ws: Workspace, names: list[str]) -> dict[str, tuple[int, int, int]]:
-    """Each object's colour: the scene file's `objects.colors`, else its name's colour, else a palette entry."""
-    spec = ws.scene.spec.objects
-    given = {n: tuple(c) for n, c in zip(spec.names, spec.colors or [])}
-    palette = list(NAMED_COLORS.values())
-    return {n: given.get(n, NAMED_COLORS.get(n, palette[i % len(palette)])) for i, n in enumerate(names)}
 
 
 def _load_urdf(path: Path, collision: bool) -> yourdfpy.URDF:
     return yourdfpy.URDF.load(str(path), filename_handler=lambda fname: str(resolve_uri(fname, path.parent)),
                               load_meshes=not collision, build_scene_graph=not collision,
                               load_collision_meshes=collision, build_collision_scene_graph=collision)
+
+
+def _bind(on_drag: Callable[[str, viser.TransformControlsEvent], None],
+          name: str) -> Callable[[viser.TransformControlsEvent], None]:
+    """The gizmo callback of object `name`."""
+    return lambda event: on_drag(name, event)
 
 
 def _disc(radius: float, segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
@@ -90,7 +85,7 @@ class SceneView:
 
     def _draw_robot(self) -> None:
         robot = self.ws.robot
-        self.robot_root = self.server.scene.add_frame(
+        self.server.scene.add_frame(
             "/robot", show_axes=False, position=robot.base_pose[:3, 3], wxyz=matrix_to_wxyz(robot.base_pose[:3, :3]))
         self.urdf: ViserUrdf | None = None
         self.robot_q = np.asarray(self.ws.home, dtype=float).copy()
@@ -115,10 +110,12 @@ class SceneView:
 
     def set_robot(self, q: np.ndarray) -> None:
         """Pose the robot at joint configuration `q` (in `ws.robot.joint_names` order)."""
-        names = self.urdf.get_actuated_joint_names()
+        urdf = self.urdf
+        assert urdf is not None, "set_detailed_robot creates the robot drawing first"
+        names = urdf.get_actuated_joint_names()
         by_name = dict(zip(self.ws.robot.joint_names, np.asarray(q, dtype=float)))
         with self.server.atomic():
-            self.urdf.update_cfg(np.array([by_name[n] for n in names]))
+            urdf.update_cfg(np.array([by_name[n] for n in names]))
         self.robot_q = np.asarray(q, dtype=float).copy()
 
     # -- objects ------------------------------------------------------------------------------
@@ -132,23 +129,25 @@ class SceneView:
             handles.clear()
         cyl = self.ws.scene.cylinder
         for name, centre in centres.items():
+            goal = goals.get(name)
             tc = self.server.scene.add_transform_controls(
                 f"/objects/{name}", scale=0.12, active_axes=(True, True, False), disable_rotations=True,
                 depth_test=False, position=centre)
-            tc.on_update(lambda ev, name=name: on_drag(name, ev))
+            tc.on_update(_bind(on_drag, name))
             self.controls[name] = tc
             self.objects[name] = self.server.scene.add_cylinder(
                 f"/objects/{name}/body", radius=cyl.radius, height=cyl.height, color=colors[name])
             self.ghosts[name] = self.server.scene.add_cylinder(
                 f"/goals/{name}", radius=cyl.radius * 1.02, height=cyl.height * 1.01, color=colors[name],
                 opacity=0.3, cast_shadow=False, receive_shadow=False,
-                position=goals[name] if goals.get(name) is not None else (0.0, 0.0, 0.0),
-                visible=goals.get(name) is not None)
+                position=(0.0, 0.0, 0.0) if goal is None else goal, visible=goal is not None)
 
     def move_object(self, name: str, centre: np.ndarray) -> None:
+        """Draw object `name` (and its drag gizmo) at `centre`."""
         self.controls[name].position = np.asarray(centre, dtype=float)
 
     def set_goal(self, name: str, centre: np.ndarray | None) -> None:
+        """Show `name`'s goal ghost at `centre`; None hides it."""
         ghost = self.ghosts[name]
         if centre is None:
             ghost.visible = False
@@ -161,8 +160,3 @@ class SceneView:
         colors = np.tile(MARKER_COLOR, (len(self.ws.scene.placements), 1))
         colors[list(goal_placements)] = MARKER_GOAL_COLOR
         self.markers.batched_colors = instance_rgb(colors)  # batched colours are linear (see colors.py)
-
-    def attach(self, name: str, tool_T_object: np.ndarray) -> None:
-        """Show object `name` in the gripper at the robot's current pose (for plan replay)."""
-        T = self.ws.robot.tool_pose(self.robot_q)[0] @ tool_T_object
-        self.controls[name].position = T[:3, 3]

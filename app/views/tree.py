@@ -10,22 +10,14 @@ tree grows and is recomputed whole on every refresh (cheap for thousands of node
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import trimesh
 import viser
-from slrs_app.colors import instance_rgb, line_rgb
+from slrs import CANDIDATE, EXPANDED, MOTION_PRUNED, OPEN, PERTURBATION, REACH_PRUNED, VALIDATED, TreeNode
 
-from slrs.rearrange.events import TreeNode
-from slrs.rearrange.solver import (
-    CANDIDATE,
-    EXPANDED,
-    MOTION_PRUNED,
-    OPEN,
-    PERTURBATION,
-    REACH_PRUNED,
-    VALIDATED,
-)
+from slrs_app.views.colors import instance_rgb, line_rgb
 
 STATUS_COLORS: dict[str, tuple[int, int, int]] = {
     OPEN: (160, 160, 160),
@@ -85,7 +77,7 @@ class TreeView:
     they stay clickable.
     """
 
-    def __init__(self, server: viser.ViserServer, origin: np.ndarray, across: np.ndarray = (0.0, -1.0, 0.0),
+    def __init__(self, server: viser.ViserServer, origin: Any, across: Any = (0.0, -1.0, 0.0),
                  width: float = 0.45, height: float = 0.9, level_step: float = 0.1, leaf_step: float = 0.08,
                  on_click: Callable[[TreeNode, viser.SceneNodePointerEvent], None] | None = None,
                  max_radius: float = 0.018, min_radius: float = 0.005) -> None:
@@ -103,9 +95,6 @@ class TreeView:
         self._verts, self._faces = sphere.vertices.astype(np.float32), sphere.faces.astype(np.uint32)
         self._mesh: viser.BatchedMeshHandle | None = None
         self._links: viser.LineSegmentsHandle | None = None
-
-    def clear(self) -> None:
-        self.set_nodes([])
 
     def layout(self, nodes: Sequence[TreeNode]) -> tuple[np.ndarray, float]:
         """World positions (N, 3) of `nodes` (sorted by id) and the node radius for a tree of this shape."""

@@ -7,19 +7,17 @@ leave as browser downloads (viser's send_file_download). Nothing here writes to 
 from __future__ import annotations
 
 import json
-from typing import TYPE_CHECKING
 
 from slrs import (
+    Plan,
     Scene,
     SlrsError,
+    Stats,
     Workspace,
     bundled_scene_names,
     load_scene,
     plan_to_dict,
 )
-
-if TYPE_CHECKING:
-    from slrs.rearrange.events import Plan, Stats
 
 
 def initial_bundled(current: str) -> str:

@@ -1,0 +1,374 @@
+"""The problem editor: the workbench's domain state and rules, with no viser in sight.
+
+It owns the edited problem (`Layout`), keeps SPITE on exactly that arrangement,
+applies the pose and drop rules to drags, answers "the selected object's best
+transfer path", and tells its listener (the workbench's views) what changed.
+Every edit either succeeds or raises `PoseRefused` (a drop is refused with a
+message to the listener) and leaves everything as it was.
+
+Drags come from viser's thread pool, GUI callbacks and the solver's thread, so
+SPITE and the problem are touched only under `lock`; drag updates go through
+a `Latest` worker, so a slow SPITE update never queues stale poses.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from slrs import (
+    Problem,
+    SceneSpec,
+    SlrsError,
+    Spite,
+    TreeNode,
+    Workspace,
+    problem_from_names,
+    random_problem,
+    scene_to_toml,
+)
+
+from slrs_app.model.latest import Latest
+from slrs_app.model.layout import (
+    NAMED_COLORS,
+    layout_from_scene,
+    layout_on_placements,
+    new_object_name,
+    object_colors,
+)
+from slrs_app.model.rules import PoseRefused, check_pose, free_placements, nearest_placement, placement_at
+
+DRAG_PHASES = ("start", "update", "end")
+
+
+class EditorListener:
+    """What the editor tells its views. Every method is a no-op here, so tests can drive an Editor alone.
+
+    `client` arguments are opaque: whatever the caller passed along with the action (the browser tab that
+    caused it), or None.
+    """
+
+    def objects_reset(self) -> None:
+        """Objects were added, removed or recoloured, or the problem replaced: redraw every object."""
+
+    def goal_set(self, name: str) -> None:
+        """`name`'s goal changed (the goal markers changed with it)."""
+
+    def objects_shown(self, centres: dict[str, np.ndarray], robot: np.ndarray | None) -> None:
+        """Draw these objects at these centres (a move, a tree-node preview, back to the problem), and the robot at
+        configuration `robot` unless it is None."""
+
+    def labels_changed(self, labels: np.ndarray) -> None:
+        """SPITE's edge labels changed mid-drag (nothing else did)."""
+
+    def labels_refreshed(self, labels: np.ndarray, best_path: np.ndarray | None) -> None:
+        """SPITE's edge labels and the selected object's best transfer path (roadmap edge rows, or None), after
+        any change to the problem, the selection or the arrangement shown."""
+
+    def edited(self) -> None:
+        """The problem changed: a search or plan of the old one is stale."""
+
+    def refused(self, title: str, body: str, client: object | None) -> None:
+        """An action of `client` was refused (the problem is unchanged)."""
+
+
+@dataclass
+class _Drag:
+    """One object's drag in progress: where it started, who drags it, whether it has ended."""
+
+    origin: np.ndarray
+    client: object | None
+    ended: bool = False
+
+
+def best_transfer_edges(ws: Workspace, spite: Spite, src: int, dst: int) -> np.ndarray | None:
+    """Roadmap edge rows of SPITE's most likely free transfer path carrying an object from placement `src` to
+    placement `dst`, between any pre-grasp of one and any of the other (as sLRS weighs actions); None if there
+    is none."""
+    rm, g = ws.roadmap, ws.grasps
+    best = None
+    for a in rm.pregrasp_node[g.of_placement(src)]:
+        for b in rm.pregrasp_node[g.of_placement(dst)]:
+            if a == b:
+                continue
+            est = spite.best_path(int(a), int(b), held=True)
+            if est is not None and (best is None or est.likelihood > best.likelihood):
+                best = est
+    return None if best is None else np.asarray(best.edges)
+
+
+class Editor:
+    """The edited problem on workspace `ws`, kept in step with `spite`; changes go to `listener`."""
+
+    def __init__(self, ws: Workspace, spite: Spite, listener: EditorListener | None = None) -> None:
+        self.listener = listener if listener is not None else EditorListener()
+        self.lock = threading.RLock()
+        self.free_placement = False  # drops stay where they are let go instead of snapping to a placement
+        self.click_sets_goal = False  # clicking a placement makes it the selected object's goal
+        self.selected: str | None = None  # whose best path is highlighted and whose goal clicks set
+        self._drags: dict[str, _Drag] = {}
+        self.drag_worker: Latest[tuple[str, np.ndarray, str]] = Latest(self._process_drag, "slrs-drag")
+        self._load(ws, spite)
+
+    # -- workspace and problem -----------------------------------------------------------------
+    def _load(self, ws: Workspace, spite: Spite) -> None:
+        self.ws, self.spite = ws, spite
+        self._drags.clear()
+        self.layout = layout_from_scene(ws.scene)
+        self._arrange()
+
+    def use(self, ws: Workspace, spite: Spite) -> None:
+        """Edit workspace `ws` (with its SPITE) and its scene's problem, replacing whatever was edited."""
+        with self.lock:
+            self._load(ws, spite)
+            self.listener.objects_reset()
+            self.refresh_labels()
+
+    def _arrange(self) -> None:
+        """SPITE sees exactly the layout's objects, and the selection names one of them (or nothing)."""
+        names = self.layout.names
+        self.spite.set_arrangement(self.layout.arrangement())
+        if self.selected not in names:
+            self.selected = names[0] if names else None
+
+    def _sync(self) -> None:
+        """After objects were added, removed or replaced: SPITE, the drawing and the labels follow."""
+        self._arrange()
+        self.listener.objects_reset()
+        self.refresh_labels()
+
+    @property
+    def colors(self) -> dict[str, tuple[int, int, int]]:
+        """Each object's colour (the scene file's, else its name's, else a palette entry)."""
+        return object_colors(self.ws.scene, self.layout.names)
+
+    def goal_centres(self) -> dict[str, np.ndarray | None]:
+        """Each object's goal centre (None: no goal)."""
+        C = self.ws.scene.object_centres()
+        return {n: None if g is None else C[g] for n, g in self.layout.goals.items()}
+
+    def goal_placements(self) -> list[int]:
+        """Placements that are some object's goal."""
+        return [g for g in self.layout.goals.values() if g is not None]
+
+    def refresh_labels(self) -> None:
+        """Tell the listener SPITE's current labels and the selected object's best transfer path."""
+        self.listener.labels_refreshed(self.spite.edge_labels(), self.best_path_edges())
+
+    def best_path_edges(self) -> np.ndarray | None:
+        """Edges of SPITE's best transfer path of the selected object from where it stands to its goal."""
+        name = self.selected
+        if name is None or self.layout.goals.get(name) is None:
+            return None
+        src = nearest_placement(self.ws.scene, self.layout, self.layout.centres[name])
+        return best_transfer_edges(self.ws, self.spite, src, self.layout.goals[name])  # type: ignore[arg-type]
+
+    # -- editing -----------------------------------------------------------------------------------
+    def select(self, name: str) -> None:
+        """Make `name` the object whose best path is highlighted (and whose goal clicks set)."""
+        with self.lock:
+            self.selected = name
+            self.refresh_labels()
+
+    def add_object(self) -> str:
+        """Put a new object on the first free placement; returns its name."""
+        with self.lock:
+            p = self.layout
+            free = free_placements(self.ws.scene, p)
+            if not free:
+                raise PoseRefused("no free placement left for another object")
+            name = new_object_name(p.names)
+            p.names.append(name)
+            p.centres[name] = self.ws.scene.object_centres()[free[0]].copy()
+            p.placement_of[name] = free[0]
+            p.goals[name] = None
+            self.selected = name
+            self._sync()
+        self.listener.edited()
+        return name
+
+    def remove_object(self, name: str) -> None:
+        """Take object `name` off the shelf (and out of the problem)."""
+        with self.lock:
+            p = self.layout
+            if name not in p.names:
+                raise PoseRefused(f"no object named {name!r}")
+            p.names.remove(name)
+            for d in (p.centres, p.placement_of, p.goals):
+                d.pop(name, None)
+            self._sync()
+        self.listener.edited()
+
+    def set_goal(self, name: str, placement: int | None) -> None:
+        """Make `placement` (an index) the goal of `name`; None clears it. Two objects cannot share a goal."""
+        with self.lock:
+            p = self.layout
+            if name not in p.names:
+                raise PoseRefused(f"no object named {name!r}")
+            pl = self.ws.scene.placements
+            if placement is not None and not 0 <= placement < len(pl):
+                raise PoseRefused(f"no placement {placement} (the scene has {len(pl)})")
+            for other, g in p.goals.items():
+                if other != name and placement is not None and g == placement:
+                    raise PoseRefused(f"{pl[placement].name} is already the goal of {other}")
+            p.goals[name] = placement
+            self.listener.goal_set(name)
+            self.refresh_labels()
+        self.listener.edited()
+
+    def click_placement(self, placement: int, client: object | None = None) -> None:
+        """A click on a placement marker: the selected object's goal, when 'click sets goal' is on."""
+        if not self.click_sets_goal or self.selected is None:
+            return
+        try:
+            self.set_goal(self.selected, int(placement))
+        except SlrsError as e:
+            self.listener.refused("Refused", str(e), client)
+
+    def random_problem(self, seed: int, n_objects: int | None = None) -> None:
+        """Replace the problem by a random one (slrs.random_problem), keeping the object names."""
+        names = list(self.layout.names)
+        n = n_objects or len(names) or 3
+        names = (names + [c for c in NAMED_COLORS if c not in names])[:n]
+        prob = random_problem(self.ws, n, seed, names=names)
+        self.set_problem(prob.names, prob.start, prob.goal)
+
+    def set_problem(self, names: Sequence[str], start: Sequence[int], goal: Sequence[int | None]) -> None:
+        """Objects `names` on placements `start` with goals `goal` (indices), replacing the problem."""
+        with self.lock:
+            self.layout = layout_on_placements(self.ws.scene, list(names), list(start), list(goal))
+            self._sync()
+        self.listener.edited()
+
+    def solver_problem(self) -> Problem:
+        """The edited problem as slrs sees it; every object must stand on a placement and have a goal."""
+        p, pl = self.layout, self.ws.scene.placements
+        for n in p.names:
+            if p.placement_of.get(n) is None:
+                raise PoseRefused(f"{n} stands off the placement grid; drop it on a placement to plan")
+            if p.goals.get(n) is None:
+                raise PoseRefused(f"{n} has no goal; tick 'Click sets goal' and click a placement")
+        return problem_from_names(self.ws, [pl[p.placement_of[n]].name for n in p.names],  # type: ignore[index]
+                                  [pl[p.goals[n]].name for n in p.names], list(p.names))  # type: ignore[index]
+
+    # -- showing other arrangements ---------------------------------------------------------------
+    def resync(self) -> None:
+        """Put SPITE, the objects and the robot back on the edited problem (after the solver, a preview or a
+        replay moved them)."""
+        with self.lock:
+            self.spite.set_arrangement(self.layout.arrangement())
+            self.listener.objects_shown(self.layout.arrangement(), self.ws.home)
+            self.refresh_labels()
+
+    def preview(self, problem: Problem, node: TreeNode) -> None:
+        """Show a search-tree node's arrangement of `problem`, with SPITE's labels for it (the edited problem is
+        kept; `resync` returns to it)."""
+        with self.lock:
+            C = self.ws.scene.object_centres()
+            centres = {n: C[p] for n, p in zip(problem.names, node.arrangement)}
+            self.spite.set_arrangement(centres)
+            self.listener.objects_shown(centres, None)
+            self.refresh_labels()
+
+    # -- where an object may stand ----------------------------------------------------------------
+    def check_pose(self, name: str, centre: np.ndarray) -> None:
+        """Raise PoseRefused unless object `name` can stand upright at `centre` (rules.check_pose)."""
+        check_pose(self.ws.scene, self.layout, name, centre)
+
+    def nearest_placement(self, centre: np.ndarray, exclude: str | None = None) -> int:
+        """The placement nearest to `centre`, clear of the objects but `exclude` when given (rules.nearest_placement)."""
+        return nearest_placement(self.ws.scene, self.layout, centre, exclude)
+
+    # -- dragging -----------------------------------------------------------------------------------
+    def drag(self, name: str, centre: np.ndarray, phase: str, client: object | None = None) -> None:
+        """Handle one drag event ("start", "update" or "end") of object `name` at `centre`.
+
+        Updates move the object (and SPITE) when the pose is possible and are skipped otherwise; the end drops it:
+        snapped to the nearest free placement (unless free placement is on), or refused and put back where the
+        drag started. The work happens on `drag_worker` (`drag_worker.wait_idle()` waits for it).
+        """
+        if phase not in DRAG_PHASES:
+            raise ValueError(f"drag phase must be one of {DRAG_PHASES}, not {phase!r}")
+        with self.lock:
+            if name not in self.layout.centres:
+                return  # removed meanwhile
+            d = self._drags.get(name)
+            if phase == "update" and d is not None and d.ended:
+                return  # callbacks run on a thread pool: a late update of a drag that has ended
+            if phase == "start" or d is None:
+                d = self._drags[name] = _Drag(self.layout.centres[name].copy(), client)
+            d.ended = phase == "end"
+        self.drag_worker.submit((name, np.asarray(centre, dtype=float), phase))
+
+    def _process_drag(self, item: tuple[str, np.ndarray, str]) -> None:
+        name, centre, phase = item
+        with self.lock:
+            if name not in self.layout.centres:
+                return  # removed meanwhile
+            # The gizmo moves in the board plane; keep the height of the board the object stands on.
+            centre = np.array([centre[0], centre[1], self.layout.centres[name][2]])
+            if phase == "end":
+                self._drop(name, centre)
+                return
+            try:
+                self.check_pose(name, centre)
+                self._place_in_spite(name, centre)
+            except SlrsError:
+                return  # mid-drag through an impossible pose: keep the last good labels
+            self.layout.centres[name] = centre
+            self.layout.placement_of[name] = None
+            self.listener.labels_changed(self.spite.edge_labels())
+
+    def _drop(self, name: str, centre: np.ndarray) -> None:
+        """Release: snap (unless free placement is on), or refuse and put the object back."""
+        with self.lock:
+            drag = self._drags.get(name)
+            origin = drag.origin if drag else self.layout.centres[name]
+            target, placement = centre, None
+            try:
+                self.check_pose(name, centre)  # the pose it was let go at must be possible, snapped or not
+                if not self.free_placement:
+                    placement = self.nearest_placement(centre, exclude=name)
+                    target = self.ws.scene.object_centres()[placement].copy()
+                    self.check_pose(name, target)
+                self._place_in_spite(name, target)
+            except SlrsError as e:
+                self.listener.refused("Move refused", f"{e}; {name} goes back.", drag.client if drag else None)
+                target = origin
+                placement = placement_at(self.ws.scene, origin)
+                self._place_in_spite(name, target)
+            self.layout.centres[name] = target
+            self.layout.placement_of[name] = placement if placement is not None else placement_at(self.ws.scene, target)
+            self.listener.objects_shown({name: target}, None)
+            self.refresh_labels()
+        self.listener.edited()
+
+    def _place_in_spite(self, name: str, centre: np.ndarray) -> None:
+        # The solver moves SPITE's objects around; set the whole arrangement so SPITE matches the layout.
+        self.spite.set_arrangement({**self.layout.arrangement(), name: centre})
+
+    # -- files --------------------------------------------------------------------------------------
+    def scene_spec(self) -> SceneSpec:
+        """The scene file's spec with the problem as currently edited (objects must stand on placements)."""
+        p = self.layout
+        pl = self.ws.scene.placements
+        off = [n for n in p.names if p.placement_of.get(n) is None]
+        if off:
+            raise PoseRefused(f"cannot save: {', '.join(off)} stand off the placement grid "
+                              "(turn off free placement and drop them on one)")
+        spec = self.ws.scene.spec
+        colors = self.colors
+        goals = [p.goals[n] for n in p.names]
+        objects = spec.objects.model_copy(update={
+            "names": list(p.names), "colors": [list(colors[n]) for n in p.names],
+            "start": [pl[p.placement_of[n]].name for n in p.names],  # type: ignore[index]
+            "goal": None if any(g is None for g in goals) else [pl[g].name for g in goals]})  # type: ignore[index]
+        return spec.model_copy(update={"objects": objects})
+
+    def scene_file(self) -> tuple[str, bytes]:
+        """(file name, TOML bytes) of the edited scene, for a browser download (read back by slrs.load_scene);
+        nothing is written on the server."""
+        spec = self.scene_spec()
+        return f"{spec.name}.toml", scene_to_toml(spec).encode()

@@ -1,0 +1,35 @@
+"""What every tab uses: colour swatches for legends, and turning refused actions into notifications."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import wraps
+
+import viser
+from slrs import SlrsError
+
+Notify = Callable[..., None]  # Workbench.notify(title, body, client, color=...)
+GuiCallback = Callable[[viser.GuiEvent], None]
+
+
+def swatch(rgb: tuple[int, int, int]) -> str:
+    """A coloured square for an HTML legend row."""
+    return f'<span style="color:#{rgb[0]:02x}{rgb[1]:02x}{rgb[2]:02x};font-size:1.3em">&#9632;</span>'
+
+
+def legend_box(rows: list[str]) -> str:
+    """Legend rows as one small HTML block."""
+    return '<div style="font-size:0.85em;line-height:1.5;padding:0 0.5em">' + "<br>".join(rows) + "</div>"
+
+
+def guarded(notify: Notify) -> Callable[[GuiCallback], GuiCallback]:
+    """Decorator: a callback's SlrsError becomes a red notification to the tab that caused it."""
+    def wrap(fn: GuiCallback) -> GuiCallback:
+        @wraps(fn)
+        def inner(event: viser.GuiEvent) -> None:
+            try:
+                fn(event)
+            except SlrsError as e:
+                notify("Refused", str(e), event.client, color="red")
+        return inner
+    return wrap
