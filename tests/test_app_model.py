@@ -1,0 +1,243 @@
+"""The workbench's rules without viser: drive `slrs_app.model.Editor` directly and check what it tells its listener.
+
+Independent checks: placements and distances come from the scene file's grid,
+SPITE's arrangement is read back from SPITE, and best paths are checked
+against the roadmap's own edge list.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+from slrs_app.model.editor import Editor, EditorListener
+from slrs_app.model.latest import Latest
+from slrs_app.model.rules import PoseRefused
+
+from slrs.roadmap.workspace import Workspace, load_workspace
+from slrs.spite.labels import Spite
+
+
+class Recorder(EditorListener):
+    """Remembers what the editor told it."""
+
+    def __init__(self) -> None:
+        self.refusals: list[tuple[str, str, object | None]] = []
+        self.edits = 0
+        self.resets = 0
+        self.shown: list[dict[str, np.ndarray]] = []
+        self.best: list[np.ndarray | None] = []
+
+    def refused(self, title: str, body: str, client: object | None) -> None:
+        self.refusals.append((title, body, client))
+
+    def edited(self) -> None:
+        self.edits += 1
+
+    def objects_reset(self) -> None:
+        self.resets += 1
+
+    def objects_shown(self, centres: dict[str, np.ndarray], robot: np.ndarray | None) -> None:
+        self.shown.append(centres)
+
+    def labels_refreshed(self, labels: np.ndarray, best_path: np.ndarray | None) -> None:
+        self.best.append(best_path)
+
+
+@pytest.fixture(scope="module")
+def ws() -> Workspace:
+    return load_workspace()
+
+
+@pytest.fixture(scope="module")
+def spite(ws: Workspace) -> Spite:
+    return Spite.build(ws)
+
+
+@pytest.fixture
+def editor(ws: Workspace, spite: Spite) -> Editor:
+    return Editor(ws, spite, Recorder())
+
+
+def at(editor: Editor, placement: str) -> np.ndarray:
+    return editor.ws.scene.placement(placement).object_centre(editor.ws.scene.cylinder.height)
+
+
+def index(editor: Editor, placement: str) -> int:
+    return editor.ws.scene.placement_names().index(placement)
+
+
+def drop(editor: Editor, name: str, points: list[np.ndarray], client: object | None = None) -> None:
+    editor.drag(name, editor.layout.centres[name], "start", client)
+    for p in points:
+        editor.drag(name, p, "update", client)
+    editor.drag(name, points[-1], "end", client)
+    assert editor.drag_worker.wait_idle(10.0)
+
+
+def spite_sees_the_layout(editor: Editor) -> None:
+    assert set(editor.spite.objects) == set(editor.layout.names)
+    for n in editor.layout.names:
+        np.testing.assert_allclose(editor.spite.objects[n], editor.layout.centres[n])
+
+
+def test_the_model_imports_without_viser() -> None:
+    code = "import sys, slrs_app.model; sys.exit(1 if 'viser' in sys.modules else 0)"
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+@pytest.mark.parametrize("where", ["wall", "other object", "off the shelf"])
+def test_impossible_drops_are_refused_to_the_dragging_client_and_change_nothing(editor: Editor, where: str) -> None:
+    origin = editor.layout.centres["blue"].copy()
+    labels = editor.spite.edge_labels().copy()
+    wall = next(b for b in editor.ws.scene.shelf_boxes if b.name == "wall_left")
+    pose = {"wall": np.array([origin[0], wall.pose[1, 3], origin[2]]),
+            "other object": editor.layout.centres["red"] + [0.01, 0.0, 0.0],
+            "off the shelf": np.array([0.2, 0.0, origin[2]])}[where]
+    drop(editor, "blue", [pose], client="tab-1")
+    np.testing.assert_allclose(editor.layout.centres["blue"], origin)
+    assert editor.layout.placement_of["blue"] == index(editor, "r2c2")
+    np.testing.assert_array_equal(editor.spite.edge_labels(), labels)
+    spite_sees_the_layout(editor)
+    [(title, body, client)] = editor.listener.refusals  # type: ignore[attr-defined]
+    assert (title, client) == ("Move refused", "tab-1")
+    assert {"wall": "inside the wall left", "other object": "would overlap red",
+            "off the shelf": "off the shelf"}[where] in body and "blue goes back" in body
+    np.testing.assert_allclose(editor.listener.shown[-1]["blue"], origin)  # type: ignore[attr-defined]
+
+
+def test_a_drop_snaps_to_the_nearest_free_placement_not_the_nearest_taken_one(editor: Editor) -> None:
+    # Let green go just clear of red (r0c1), leaning towards the free r0c2: r0c1 is nearer, but taken.
+    taken, free = at(editor, "r0c1"), at(editor, "r0c2")
+    u = (free - taken) / np.linalg.norm(free - taken)
+    v = np.array([-u[1], u[0], 0.0])
+    release = taken + (2 * editor.ws.scene.cylinder.radius + 0.002) * u + 0.01 * v
+    assert np.linalg.norm(release - taken) < np.linalg.norm(release - free)
+    drop(editor, "green", [release])
+    np.testing.assert_allclose(editor.layout.centres["green"], free)
+    assert editor.layout.placement_of["green"] == index(editor, "r0c2")
+    spite_sees_the_layout(editor)
+    assert editor.listener.refusals == []  # type: ignore[attr-defined]
+    assert editor.listener.edits == 1  # type: ignore[attr-defined]
+
+
+def test_mid_drag_moves_follow_possible_poses_only(editor: Editor) -> None:
+    start = editor.layout.centres["green"].copy()
+    ok = start + [0.0, 0.03, 0.0]
+    editor.drag("green", start, "start")
+    editor.drag("green", ok, "update")
+    assert editor.drag_worker.wait_idle(10.0)
+    np.testing.assert_allclose(editor.layout.centres["green"], ok)
+    assert editor.layout.placement_of["green"] is None  # between placements while dragged
+    editor.drag("green", np.array([0.2, 0.0, start[2]]), "update")  # off the shelf: skipped
+    assert editor.drag_worker.wait_idle(10.0)
+    np.testing.assert_allclose(editor.layout.centres["green"], ok)
+    spite_sees_the_layout(editor)
+
+
+def test_free_placement_keeps_the_release_pose_and_the_solver_refuses_it(editor: Editor) -> None:
+    editor.free_placement = True
+    off = at(editor, "r0c4") + [0.03, -0.02, 0.0]
+    drop(editor, "green", [off])
+    np.testing.assert_allclose(editor.layout.centres["green"], off)
+    assert editor.layout.placement_of["green"] is None
+    with pytest.raises(PoseRefused, match="green stands off the placement grid"):
+        editor.solver_problem()
+    with pytest.raises(PoseRefused, match="cannot save: green"):
+        editor.scene_spec()
+
+
+def test_objects_are_added_on_free_placements_until_none_is_left_and_removed(editor: Editor) -> None:
+    n_placements = len(editor.ws.scene.placements)
+    added = [editor.add_object() for _ in range(n_placements - 3)]
+    assert len(set(added)) == len(added) and not set(added) & {"red", "green", "blue"}
+    assert editor.selected == added[-1] and editor.layout.goals[added[-1]] is None
+    assert sorted(editor.layout.placement_of.values()) == list(range(n_placements))  # one per placement
+    spite_sees_the_layout(editor)
+    with pytest.raises(PoseRefused, match="no free placement"):
+        editor.add_object()
+    editor.remove_object(added[0])
+    assert added[0] not in editor.layout.names and added[0] not in editor.spite.objects
+    with pytest.raises(PoseRefused, match="no object named"):
+        editor.remove_object(added[0])
+    assert editor.listener.edits == len(added) + 1  # type: ignore[attr-defined]
+
+
+def test_goals_are_set_cleared_and_never_shared(editor: Editor) -> None:
+    green_goal = editor.layout.goals["green"]
+    with pytest.raises(PoseRefused, match="already the goal of green"):
+        editor.set_goal("red", green_goal)
+    with pytest.raises(PoseRefused, match="no placement"):
+        editor.set_goal("red", len(editor.ws.scene.placements))
+    editor.set_goal("red", index(editor, "r0c5"))
+    assert editor.layout.goals["red"] == index(editor, "r0c5")
+    editor.set_goal("red", None)
+    assert editor.layout.goals["red"] is None
+    with pytest.raises(PoseRefused, match="red has no goal"):
+        editor.solver_problem()
+    # A marker click sets the selected object's goal only while 'click sets goal' is on; refusals go to the tab.
+    editor.select("red")
+    editor.click_placement(index(editor, "r0c4"), client="tab-2")
+    assert editor.layout.goals["red"] is None
+    editor.click_sets_goal = True
+    editor.click_placement(index(editor, "r0c4"), client="tab-2")
+    assert editor.layout.goals["red"] == index(editor, "r0c4")
+    editor.click_placement(green_goal, client="tab-2")  # type: ignore[arg-type]
+    assert editor.layout.goals["red"] == index(editor, "r0c4")
+    assert editor.listener.refusals[-1][2] == "tab-2" and "already the goal" in editor.listener.refusals[-1][1]  # type: ignore[attr-defined]
+
+
+def test_random_problems_are_reproducible_and_reach_spite_and_the_solver(editor: Editor) -> None:
+    editor.random_problem(seed=3, n_objects=4)
+    first = dict(editor.layout.placement_of), dict(editor.layout.goals)
+    assert editor.layout.names[:3] == ["red", "green", "blue"] and len(editor.layout.names) == 4
+    spite_sees_the_layout(editor)
+    editor.random_problem(seed=4, n_objects=4)
+    assert (dict(editor.layout.placement_of), dict(editor.layout.goals)) != first
+    editor.random_problem(seed=3, n_objects=4)
+    assert (dict(editor.layout.placement_of), dict(editor.layout.goals)) == first
+    prob = editor.solver_problem()
+    assert list(prob.names) == editor.layout.names
+    assert list(prob.start) == [editor.layout.placement_of[n] for n in prob.names]
+    assert list(prob.goal) == [editor.layout.goals[n] for n in prob.names]
+
+
+def test_the_best_path_joins_a_pregrasp_of_the_objects_placement_to_one_of_its_goal(editor: Editor) -> None:
+    rm, g = editor.ws.roadmap, editor.ws.grasps
+    editor.select("red")
+    edges = editor.best_path_edges()
+    assert edges is not None and len(edges) > 0
+    np.testing.assert_array_equal(editor.listener.best[-1], edges)  # type: ignore[attr-defined]
+    # Walk the edges: consecutive edges share a node, the walk starts and ends on the right pre-grasps.
+    ends = [set(map(int, rm.edges[e])) for e in edges]
+    starts = set(map(int, rm.pregrasp_node[g.of_placement(editor.layout.placement_of["red"])]))
+    goals = set(map(int, rm.pregrasp_node[g.of_placement(editor.layout.goals["red"])]))
+    node = next(iter(ends[0] & starts)) if len(edges) > 0 else None
+    assert node is not None
+    for e in ends:
+        assert node in e
+        (node,) = e - {node}
+    assert node in goals
+    editor.set_goal("red", None)
+    assert editor.best_path_edges() is None and editor.listener.best[-1] is None  # type: ignore[attr-defined]
+
+
+def test_latest_drops_stale_values_and_processes_the_newest() -> None:
+    seen: list[int] = []
+    gate = threading.Event()
+
+    def slow(v: int) -> None:
+        gate.wait(5.0)
+        seen.append(v)
+
+    worker: Latest[int] = Latest(slow)
+    for i in range(20):
+        worker.submit(i)
+        time.sleep(0.001)
+    gate.set()
+    assert worker.wait_idle(5.0)
+    assert seen[-1] == 19 and len(seen) < 20 and seen == sorted(seen)
