@@ -8,7 +8,7 @@ these names only:
 - `Spite.build(ws)`: the dynamic roadmap; `VALID`, `UNKNOWN`, `INVALID` labels
 - `Solver(ws, problem, "lrs")` / `Solver(ws, problem, "slrs", spite=Spite.build(ws))`: the search as an
   event stream (`events()`, `run()`, `stats()`; the event types, `Stats`, `TreeNode` and the tree-node
-  statuses `OPEN` ... `PERTURBATION`)
+  statuses `OPEN` ... `PERTURBATION`); `transfer_estimate`: the transfer path sLRS's weighting uses
 - `Problem`, `random_problem`, `problem_from_names`, `problem_from_scene`; `save_plan`, `load_plan`, `check_plan`
 - drawing helpers: `interpolate_many` (edge intermediates), `matrix_to_wxyz`, `resolve_uri` (URDF mesh paths),
   `aabb_overlap`; scene files: `SceneSpec`, `scene_to_toml`; progress: `ProgressFn`, `no_progress`, `TqdmProgress`
@@ -52,6 +52,7 @@ _EXPORTS = {
     "problem_from_names": "slrs.rearrange.problem",
     "problem_from_scene": "slrs.rearrange.problem",
     "Solver": "slrs.rearrange.solver",
+    "transfer_estimate": "slrs.rearrange.weighting",
     "OPEN": "slrs.rearrange.solver",
     "EXPANDED": "slrs.rearrange.solver",
     "REACH_PRUNED": "slrs.rearrange.solver",

@@ -28,6 +28,7 @@ from slrs import (
     problem_from_names,
     random_problem,
     scene_to_toml,
+    transfer_estimate,
 )
 
 from slrs_app.model.latest import Latest
@@ -81,22 +82,6 @@ class _Drag:
     origin: np.ndarray
     client: object | None
     ended: bool = False
-
-
-def best_transfer_edges(ws: Workspace, spite: Spite, src: int, dst: int) -> np.ndarray | None:
-    """Roadmap edge rows of SPITE's most likely free transfer path carrying an object from placement `src` to
-    placement `dst`, between any pre-grasp of one and any of the other (as sLRS weighs actions); None if there
-    is none."""
-    rm, g = ws.roadmap, ws.grasps
-    best = None
-    for a in rm.pregrasp_node[g.of_placement(src)]:
-        for b in rm.pregrasp_node[g.of_placement(dst)]:
-            if a == b:
-                continue
-            est = spite.best_path(int(a), int(b), held=True)
-            if est is not None and (best is None or est.likelihood > best.likelihood):
-                best = est
-    return None if best is None else np.asarray(best.edges)
 
 
 class Editor:
@@ -155,15 +140,27 @@ class Editor:
 
     def refresh_labels(self) -> None:
         """Tell the listener SPITE's current labels and the selected object's best transfer path."""
-        self.listener.labels_refreshed(self.spite.edge_labels(), self.best_path_edges())
+        best = self.best_path_edges()
+        self.listener.labels_refreshed(self.spite.edge_labels(), best)
 
     def best_path_edges(self) -> np.ndarray | None:
-        """Edges of SPITE's best transfer path of the selected object from where it stands to its goal."""
-        name = self.selected
-        if name is None or self.layout.goals.get(name) is None:
+        """Roadmap edge rows of the transfer path sLRS's weighting would use to move the selected object from
+        where it stands to its goal in the edited problem (slrs.transfer_estimate; also when none of its edges
+        is known free yet); None without a goal or a path. Objects off the grid count as standing on their
+        nearest placement. SPITE is left showing what it showed before."""
+        p, name = self.layout, self.selected
+        if name is None or p.goals.get(name) is None:
             return None
-        src = nearest_placement(self.ws.scene, self.layout, self.layout.centres[name])
-        return best_transfer_edges(self.ws, self.spite, src, self.layout.goals[name])  # type: ignore[arg-type]
+        with self.lock:
+            arr = tuple(p.placement_of.get(n) if p.placement_of.get(n) is not None
+                        else nearest_placement(self.ws.scene, p, p.centres[n]) for n in p.names)
+            shown = self.spite.objects
+            try:
+                est = transfer_estimate(self.ws, self.spite, p.names, arr, p.names.index(name), p.goals[name],  # type: ignore[arg-type]
+                                       any_path=True)
+            finally:
+                self.spite.set_arrangement(shown)
+        return None if est.edges is None else np.asarray(est.edges)
 
     # -- editing -----------------------------------------------------------------------------------
     def select(self, name: str) -> None:

@@ -49,10 +49,15 @@ def grasp_pairs(n: int, m: int, limit: int) -> list[tuple[int, int]]:
 
 def transfer_estimate(ws: Workspace, spite: Spite, names: tuple[str, ...] | list[str], arr: Arrangement,
                       o: int, to: int, reach: Reachability | None = None,
-                      max_pairs: int = MAX_PAIRS, shapes: tuple[int, ...] | list[int] | None = None) -> TransferEstimate:
+                      max_pairs: int = MAX_PAIRS, shapes: tuple[int, ...] | list[int] | None = None,
+                      any_path: bool = False) -> TransferEstimate:
     """The transfer path for moving object o (of objects `names` standing on `arr`) to placement `to`.
 
     `shapes` are the objects' scene shapes (default: those of `reach`, else Scene.shapes_for(names)).
+    With `any_path`, a path none of whose edges is known free still counts (the first one found, at
+    likelihood 0) when no pair has a better one, so a caller showing the path has one to show; the
+    likelihood, weight and any path with a known-free edge are the same either way.
+
     Side effect: SPITE's objects become `arr` without o (as while carrying o); a caller that
     shows its own arrangement in SPITE sets it back afterwards (Spite.set_arrangement is incremental).
     """
@@ -69,7 +74,7 @@ def transfer_estimate(ws: Workspace, spite: Spite, names: tuple[str, ...] | list
     for i, j in pairs:
         g, g2 = int(picks[i]), int(places[j])
         est = spite.best_path(int(rm.pregrasp_node[g]), int(rm.pregrasp_node[g2]), held=ws.held_of(g))
-        if est is not None and est.likelihood > best.likelihood:
+        if est is not None and (est.likelihood > best.likelihood or (any_path and best.nodes is None)):
             best = TransferEstimate(float(est.likelihood), tuple(int(x) for x in est.nodes),
                                     tuple(int(e) for e in est.edges), (g, g2))
         if best.likelihood >= 1.0:
