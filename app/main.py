@@ -14,9 +14,9 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     import viser
-    from slrs import ProgressFn
-
     from slrs_app.workbench import Workbench
+
+    from slrs import ProgressFn
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -12,19 +12,32 @@ from typing import Literal
 
 import numpy as np
 import viser
-from slrs import ProgressFn, Scene, Solved, Spite, TreeNode, Workspace, load_workspace, no_progress
-
 from slrs_app.model.editor import Editor, EditorListener
 from slrs_app.model.replay import Replay
 from slrs_app.model.session import SolverSession
 from slrs_app.panels.replay import build_replay_tab, follow_frame, refresh_replay_tab
-from slrs_app.panels.roadmap import apply_toggles, build_roadmap_tab, refresh_roadmap_tab
+from slrs_app.panels.roadmap import (
+    apply_toggles,
+    build_roadmap_tab,
+    refresh_roadmap_tab,
+)
 from slrs_app.panels.scene import build_scene_tab, refresh_scene_tab
 from slrs_app.panels.solver import build_solver_tab, refresh_solver_tab
 from slrs_app.views.camera import frame_view, tree_frame
 from slrs_app.views.roadmap import RoadmapView
 from slrs_app.views.scene import SceneView
 from slrs_app.views.tree import TreeView
+
+from slrs import (
+    ProgressFn,
+    Scene,
+    Solved,
+    Spite,
+    TreeNode,
+    Workspace,
+    load_workspace,
+    no_progress,
+)
 
 MESSAGES_KEPT = 50
 

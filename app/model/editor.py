@@ -18,6 +18,22 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from slrs_app.model.latest import Latest
+from slrs_app.model.layout import (
+    NAMED_COLORS,
+    layout_from_scene,
+    layout_on_placements,
+    new_object_name,
+    object_colors,
+)
+from slrs_app.model.rules import (
+    PoseRefused,
+    check_pose,
+    free_placements,
+    nearest_placement,
+    placement_at,
+)
+
 from slrs import (
     Problem,
     SceneSpec,
@@ -30,16 +46,6 @@ from slrs import (
     scene_to_toml,
     transfer_estimate,
 )
-
-from slrs_app.model.latest import Latest
-from slrs_app.model.layout import (
-    NAMED_COLORS,
-    layout_from_scene,
-    layout_on_placements,
-    new_object_name,
-    object_colors,
-)
-from slrs_app.model.rules import PoseRefused, check_pose, free_placements, nearest_placement, placement_at
 
 DRAG_PHASES = ("start", "update", "end")
 

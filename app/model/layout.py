@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from slrs import Scene
 
 NAMED_COLORS: dict[str, tuple[int, int, int]] = {

@@ -15,9 +15,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from slrs import Plan, Workspace
-
 from slrs_app.model.editor import Editor
+
+from slrs import Plan, Workspace
 
 ShowFrame = Callable[[np.ndarray, dict[str, np.ndarray]], None]  # (robot configuration, object centres by name)
 

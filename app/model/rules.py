@@ -8,9 +8,9 @@ new object shape changes those two and nothing else in the workbench's rules.
 from __future__ import annotations
 
 import numpy as np
-from slrs import Scene, SlrsError, aabb_overlap
-
 from slrs_app.model.layout import Layout
+
+from slrs import Scene, SlrsError, aabb_overlap
 
 CONTACT_TOL = 1e-4  # an object standing on a board touches it; only deeper overlaps count
 ON_BOARD_TOL = 1e-3  # how far (m) an object's bottom may be from a board's top and still stand on it

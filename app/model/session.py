@@ -14,6 +14,8 @@ import time
 from collections.abc import Callable, Iterator
 
 import numpy as np
+from slrs_app.model.editor import Editor
+
 from slrs import (
     ActionFailed,
     ActionValidated,
@@ -30,8 +32,6 @@ from slrs import (
     TreeNode,
     Weighted,
 )
-
-from slrs_app.model.editor import Editor
 
 REFRESH_S = 0.25  # view refresh period while running in the background
 LOG_LINES = 200

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from functools import wraps
 
 import viser
+
 from slrs import SlrsError
 
 Notify = Callable[..., None]  # Workbench.notify(title, body, client, color=...)

@@ -6,11 +6,11 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import viser
-from slrs import SlrsError, Solved
-
 from slrs_app.model.files import plan_download
 from slrs_app.model.replay import Replay
 from slrs_app.panels.common import guarded
+
+from slrs import SlrsError, Solved
 
 if TYPE_CHECKING:
     from slrs_app.workbench import Workbench

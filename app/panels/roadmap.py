@@ -8,10 +8,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import viser
-from slrs import INVALID, UNKNOWN, VALID
-
 from slrs_app.panels.common import legend_box, swatch
 from slrs_app.views.roadmap import BEST_PATH_SHOWN, LABEL_NAMES, SHOWN_COLORS
+
+from slrs import INVALID, UNKNOWN, VALID
 
 if TYPE_CHECKING:
     from slrs_app.workbench import Workbench

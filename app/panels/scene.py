@@ -6,10 +6,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import viser
-from slrs import bundled_scene_names, scene_from_bytes
-
 from slrs_app.model.files import bundled_scene, initial_bundled
 from slrs_app.panels.common import guarded
+
+from slrs import bundled_scene_names, scene_from_bytes
 
 if TYPE_CHECKING:
     from slrs_app.workbench import Workbench

@@ -11,12 +11,21 @@ from typing import TYPE_CHECKING
 import plotly.graph_objects as go
 import viser
 from plotly.subplots import make_subplots
-from slrs import CANDIDATE, EXPANDED, MOTION_PRUNED, OPEN, PERTURBATION, REACH_PRUNED, VALIDATED, Stats
-
 from slrs_app.model.compare import compare
 from slrs_app.model.session import SolverSession
 from slrs_app.panels.common import guarded, legend_box, swatch
 from slrs_app.views.tree import STATUS_COLORS
+
+from slrs import (
+    CANDIDATE,
+    EXPANDED,
+    MOTION_PRUNED,
+    OPEN,
+    PERTURBATION,
+    REACH_PRUNED,
+    VALIDATED,
+    Stats,
+)
 
 if TYPE_CHECKING:
     from slrs_app.workbench import Workbench

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import viser
+
 from slrs import Workspace
 
 CAMERA_DIRECTION = (-1.0, 0.6, 1.0)  # from the scene towards the camera: front (-x), left (+y), above

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import viser
 import yourdfpy
-from slrs import Workspace, matrix_to_wxyz, resolve_uri
+from slrs_app.views.colors import instance_rgb
 from viser.extras import ViserUrdf
 
-from slrs_app.views.colors import instance_rgb
+from slrs import Workspace, matrix_to_wxyz, resolve_uri
 
 SHELF_COLOR = (196, 170, 130)
 MARKER_COLOR = (150, 150, 160)

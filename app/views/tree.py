@@ -15,9 +15,18 @@ from typing import Any
 import numpy as np
 import trimesh
 import viser
-from slrs import CANDIDATE, EXPANDED, MOTION_PRUNED, OPEN, PERTURBATION, REACH_PRUNED, VALIDATED, TreeNode
-
 from slrs_app.views.colors import instance_rgb, line_rgb
+
+from slrs import (
+    CANDIDATE,
+    EXPANDED,
+    MOTION_PRUNED,
+    OPEN,
+    PERTURBATION,
+    REACH_PRUNED,
+    VALIDATED,
+    TreeNode,
+)
 
 STATUS_COLORS: dict[str, tuple[int, int, int]] = {
     OPEN: (160, 160, 160),
