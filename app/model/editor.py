@@ -160,7 +160,7 @@ class Editor:
         with self.lock:
             arr = tuple(p.placement_of.get(n) if p.placement_of.get(n) is not None
                         else nearest_placement(self.ws.scene, p, p.centres[n]) for n in p.names)
-            shown = self.spite.objects
+            shown = self.spite.placed  # shapes and poses too, so a carried box comes back turned as it was
             try:
                 est = transfer_estimate(self.ws, self.spite, p.names, arr, p.names.index(name), p.goals[name],  # type: ignore[arg-type]
                                        any_path=True)
