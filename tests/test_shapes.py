@@ -147,3 +147,15 @@ def test_mesh_files_load_through_trimesh_with_size_limits(tmp_path) -> None:
         shape_from_dict({"type": "mesh", "file": "none.stl"}, "s.toml", "obstacles.0", tmp_path)
     with pytest.raises(ShapeError, match=r"30\.0 m across"):
         shape_from_dict({"type": "mesh", "file": "b.stl", "scale": 100.0}, "s.toml", "obstacles.0", tmp_path)
+
+
+def test_overlap_depth_is_fcls_penetration_and_zero_for_touching() -> None:
+    from slrs.geometry.shapes import as_pose, overlap_depth
+
+    tall, short = Cylinder(0.02, 0.12), Cylinder(0.015, 0.09)
+    a = Placed(tall, as_pose([0.0, 0.0, 0.06]))
+    for d, want in ((0.030, 0.005), (0.035, 0.0), (0.05, 0.0)):
+        assert overlap_depth(a, Placed(short, as_pose([d, 0.0, 0.045]))) == pytest.approx(want, abs=1e-6)
+    board = Placed(Box((0.4, 0.4, 0.02)), as_pose([0.0, 0.0, -0.01]))
+    assert overlap_depth(a, board) == 0.0  # standing on it
+    assert overlap_depth(Placed(tall, as_pose([0.0, 0.0, 0.059])), board) == pytest.approx(0.001, abs=1e-6)

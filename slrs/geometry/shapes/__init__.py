@@ -12,6 +12,7 @@ from slrs.geometry.shapes.base import (
     Shape,
     ShapeError,
     as_pose,
+    overlap_depth,
     pose_yaw,
     register_shape,
     shape_from_dict,
@@ -24,5 +25,5 @@ from slrs.geometry.shapes.sphere import Sphere
 
 __all__ = [
     "SHAPE_TYPES", "SUPPORT_CLEARANCE", "Box", "Cylinder", "Mesh", "Placed", "Shape", "ShapeError", "Sphere",
-    "as_pose", "load_mesh", "pose_yaw", "register_shape", "shape_from_dict", "yaw_matrix",
+    "as_pose", "load_mesh", "overlap_depth", "pose_yaw", "register_shape", "shape_from_dict", "yaw_matrix",
 ]

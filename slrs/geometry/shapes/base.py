@@ -222,6 +222,26 @@ class Placed:
         return 2.0 * self.half
 
 
+def overlap_depth(a: Placed, b: Placed) -> float:
+    """How deep two placed shapes overlap (m, fcl's penetration depth); 0.0 when they are apart or only touch.
+
+    The workbench's and the scene files' rule for objects and obstacles: standing side by side or
+    resting on a board is fine, overlapping is not.
+    """
+    import fcl
+
+    if not (np.all(a.aabb()[0] <= b.aabb()[1]) and np.all(b.aabb()[0] <= a.aabb()[1])):
+        return 0.0
+    objs = []
+    for p in (a, b):
+        G = p.shape.geometry_pose(p.pose)
+        objs.append(fcl.CollisionObject(p.shape.fcl_geometry(), fcl.Transform(G[:3, :3], G[:3, 3])))
+    res = fcl.CollisionResult()
+    if fcl.collide(objs[0], objs[1], fcl.CollisionRequest(num_max_contacts=8, enable_contact=True), res) == 0:
+        return 0.0
+    return max((float(c.penetration_depth) for c in res.contacts), default=0.0)
+
+
 def shape_from_dict(data: Any, where: str, field: str = "", base_dir: Path | None = None,
                     movable: bool = False) -> Shape:
     """Any registered shape from {"type": ..., parameters}.
