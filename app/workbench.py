@@ -129,16 +129,16 @@ class Workbench(EditorListener):
     # -- model -> views and panels (EditorListener) ---------------------------------------------
     def objects_reset(self) -> None:
         e = self.editor
-        self.scene_view.set_objects(e.layout.centres, e.goal_centres(), e.colors, self._on_drag)
+        self.scene_view.set_objects(e.layout.poses(), e.goal_centres(), e.colors, self._on_drag, e.shapes())
         self.scene_view.show_goal_markers(e.goal_placements())
 
     def goal_set(self, name: str) -> None:
         self.scene_view.set_goal(name, self.editor.goal_centres()[name])
         self.scene_view.show_goal_markers(self.editor.goal_placements())
 
-    def objects_shown(self, centres: dict[str, np.ndarray], robot: np.ndarray | None) -> None:
+    def objects_shown(self, poses: dict[str, np.ndarray], robot: np.ndarray | None) -> None:
         with self.server.atomic():
-            for name, c in centres.items():
+            for name, c in poses.items():
                 if name in self.scene_view.controls:
                     self.scene_view.move_object(name, c)
         if robot is not None:
@@ -180,7 +180,7 @@ class Workbench(EditorListener):
         refresh_solver_tab(self.solver_tab, s)
         refresh_replay_tab(self.replay_tab, self.replay, new_plan)
 
-    def _show_frame(self, q: np.ndarray, centres: dict[str, np.ndarray]) -> None:
+    def _show_frame(self, q: np.ndarray, poses: dict[str, np.ndarray]) -> None:
         with self.server.atomic():
             self.scene_view.set_robot(q)
-            self.objects_shown(centres, None)
+            self.objects_shown(poses, None)

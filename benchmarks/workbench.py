@@ -49,7 +49,8 @@ def drag_path(editor: Editor, name: str, n: int) -> list[np.ndarray]:
     lo, hi = row[:, 1].min(), row[:, 1].max()
     ys = lo + (hi - lo) * (0.5 - 0.5 * np.cos(np.linspace(0, 4 * np.pi, n)))
     poses = np.array([[c[0], y, c[2]] for y in ys])
-    hit = footprints_overlap(editor.ws.scene, poses, editor.layout.others(name)).any(axis=1)
+    sc, lay = editor.ws.scene, editor.layout
+    hit = footprints_overlap([lay.placed(sc, name, c) for c in poses], lay.others_placed(sc, name)).any(axis=1)
     return list(poses[~hit])
 
 

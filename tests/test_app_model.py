@@ -107,7 +107,7 @@ def test_impossible_drops_are_refused_to_the_dragging_client_and_change_nothing(
     assert (title, client) == ("Move refused", "tab-1")
     assert {"wall": "inside the wall left", "other object": "would overlap red",
             "off the shelf": "off the shelf"}[where] in body and "blue goes back" in body
-    np.testing.assert_allclose(editor.listener.shown[-1]["blue"], origin)  # type: ignore[attr-defined]
+    np.testing.assert_allclose(editor.listener.shown[-1]["blue"][:3, 3], origin)  # type: ignore[attr-defined]
 
 
 def test_a_drop_snaps_to_the_nearest_free_placement_not_the_nearest_taken_one(editor: Editor) -> None:

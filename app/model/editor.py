@@ -63,9 +63,9 @@ class EditorListener:
     def goal_set(self, name: str) -> None:
         """`name`'s goal changed (the goal markers changed with it)."""
 
-    def objects_shown(self, centres: dict[str, np.ndarray], robot: np.ndarray | None) -> None:
-        """Draw these objects at these centres (a move, a tree-node preview, back to the problem), and the robot at
-        configuration `robot` unless it is None."""
+    def objects_shown(self, poses: dict[str, np.ndarray], robot: np.ndarray | None) -> None:
+        """Draw these objects at these poses (4x4; a move, a tree-node preview, back to the problem, a replay
+        frame), and the robot at configuration `robot` unless it is None."""
 
     def labels_changed(self, labels: np.ndarray) -> None:
         """SPITE's edge labels changed mid-drag (nothing else did)."""
@@ -120,7 +120,7 @@ class Editor:
     def _arrange(self) -> None:
         """SPITE sees exactly the layout's objects, and the selection names one of them (or nothing)."""
         names = self.layout.names
-        self.spite.set_arrangement(self.layout.arrangement())
+        self.spite.set_arrangement(self.layout.placed_arrangement(self.ws.scene))
         if self.selected not in names:
             self.selected = names[0] if names else None
 
@@ -136,9 +136,13 @@ class Editor:
         return object_colors(self.ws.scene, self.layout.names)
 
     def goal_centres(self) -> dict[str, np.ndarray | None]:
-        """Each object's goal centre (None: no goal)."""
-        C = self.ws.scene.object_centres()
-        return {n: None if g is None else C[g] for n, g in self.layout.goals.items()}
+        """Each object's goal pose (4x4, its shape standing on the goal placement; None: no goal)."""
+        sc, p = self.ws.scene, self.layout
+        return {n: None if g is None else sc.object_pose(g, p.shape_of(n)) for n, g in p.goals.items()}
+
+    def shapes(self) -> dict[str, object]:
+        """Each object's shape (a slrs Shape), by name."""
+        return {n: self.ws.scene.shapes[self.layout.shape_of(n)] for n in self.layout.names}
 
     def goal_placements(self) -> list[int]:
         """Placements that are some object's goal."""
@@ -159,11 +163,11 @@ class Editor:
             return None
         with self.lock:
             arr = tuple(p.placement_of.get(n) if p.placement_of.get(n) is not None
-                        else nearest_placement(self.ws.scene, p, p.centres[n]) for n in p.names)
+                        else nearest_placement(self.ws.scene, p, p.centres[n], n) for n in p.names)
             shown = self.spite.placed  # shapes and poses too, so a carried box comes back turned as it was
             try:
                 est = transfer_estimate(self.ws, self.spite, p.names, arr, p.names.index(name), p.goals[name],  # type: ignore[arg-type]
-                                       any_path=True)
+                                       any_path=True, shapes=[p.shape_of(n) for n in p.names])
             finally:
                 self.spite.set_arrangement(shown)
         return None if est.edges is None else np.asarray(est.edges)
@@ -175,17 +179,21 @@ class Editor:
             self.selected = name
             self.refresh_labels()
 
-    def add_object(self) -> str:
-        """Put a new object on the first free placement; returns its name."""
+    def add_object(self, shape: int = 0) -> str:
+        """Put a new object of the scene's shape `shape` on the first free placement; returns its name."""
         with self.lock:
-            p = self.layout
-            free = free_placements(self.ws.scene, p)
+            p, sc = self.layout, self.ws.scene
+            if not 0 <= shape < len(sc.shapes):
+                raise PoseRefused(f"no object shape {shape} (the scene has {len(sc.shapes)})")
+            free = free_placements(sc, p, shape)
             if not free:
                 raise PoseRefused("no free placement left for another object")
             name = new_object_name(p.names)
             p.names.append(name)
-            p.centres[name] = self.ws.scene.object_centres()[free[0]].copy()
+            p.centres[name] = sc.object_centres(shape)[free[0]]
             p.placement_of[name] = free[0]
+            p.shapes[name] = shape
+            p.yaws[name] = sc.placements[free[0]].yaw
             p.goals[name] = None
             self.selected = name
             self._sync()
@@ -199,7 +207,7 @@ class Editor:
             if name not in p.names:
                 raise PoseRefused(f"no object named {name!r}")
             p.names.remove(name)
-            for d in (p.centres, p.placement_of, p.goals):
+            for d in (p.centres, p.placement_of, p.goals, p.shapes, p.yaws):
                 d.pop(name, None)
             self._sync()
         self.listener.edited()
@@ -235,13 +243,18 @@ class Editor:
         names = list(self.layout.names)
         n = n_objects or len(names) or 3
         names = (names + [c for c in NAMED_COLORS if c not in names])[:n]
-        prob = random_problem(self.ws, n, seed, names=names)
-        self.set_problem(prob.names, prob.start, prob.goal)
+        shapes = [self.layout.shapes[m] if m in self.layout.shapes else s
+                  for m, s in zip(names, self.ws.scene.shapes_for(names))]
+        prob = random_problem(self.ws, n, seed, names=names, shapes=shapes)
+        self.set_problem(prob.names, prob.start, prob.goal, prob.shapes)
 
-    def set_problem(self, names: Sequence[str], start: Sequence[int], goal: Sequence[int | None]) -> None:
-        """Objects `names` on placements `start` with goals `goal` (indices), replacing the problem."""
+    def set_problem(self, names: Sequence[str], start: Sequence[int], goal: Sequence[int | None],
+                    shapes: Sequence[int] | None = None) -> None:
+        """Objects `names` (of scene shapes `shapes`, default by name) on placements `start` with goals `goal`
+        (indices), replacing the problem."""
         with self.lock:
-            self.layout = layout_on_placements(self.ws.scene, list(names), list(start), list(goal))
+            self.layout = layout_on_placements(self.ws.scene, list(names), list(start), list(goal),
+                                               None if shapes is None else list(shapes))
             self._sync()
         self.listener.edited()
 
@@ -254,25 +267,26 @@ class Editor:
             if p.goals.get(n) is None:
                 raise PoseRefused(f"{n} has no goal; tick 'Click sets goal' and click a placement")
         return problem_from_names(self.ws, [pl[p.placement_of[n]].name for n in p.names],  # type: ignore[index]
-                                  [pl[p.goals[n]].name for n in p.names], list(p.names))  # type: ignore[index]
+                                  [pl[p.goals[n]].name for n in p.names], list(p.names),  # type: ignore[index]
+                                  [p.shape_of(n) for n in p.names])
 
     # -- showing other arrangements ---------------------------------------------------------------
     def resync(self) -> None:
         """Put SPITE, the objects and the robot back on the edited problem (after the solver, a preview or a
         replay moved them)."""
         with self.lock:
-            self.spite.set_arrangement(self.layout.arrangement())
-            self.listener.objects_shown(self.layout.arrangement(), self.ws.home)
+            self.spite.set_arrangement(self.layout.placed_arrangement(self.ws.scene))
+            self.listener.objects_shown(self.layout.poses(), self.ws.home)
             self.refresh_labels()
 
     def preview(self, problem: Problem, node: TreeNode) -> None:
         """Show a search-tree node's arrangement of `problem`, with SPITE's labels for it (the edited problem is
         kept; `resync` returns to it)."""
         with self.lock:
-            C = self.ws.scene.object_centres()
-            centres = {n: C[p] for n, p in zip(problem.names, node.arrangement)}
-            self.spite.set_arrangement(centres)
-            self.listener.objects_shown(centres, None)
+            sc = self.ws.scene
+            placed = {n: sc.placed(p, s, n) for n, p, s in zip(problem.names, node.arrangement, problem.shapes)}
+            self.spite.set_arrangement(placed)
+            self.listener.objects_shown({n: o.pose for n, o in placed.items()}, None)
             self.refresh_labels()
 
     # -- where an object may stand ----------------------------------------------------------------
@@ -329,28 +343,36 @@ class Editor:
         with self.lock:
             drag = self._drags.get(name)
             origin = drag.origin if drag else self.layout.centres[name]
-            target, placement = centre, None
+            p, sc, s = self.layout, self.ws.scene, self.layout.shape_of(name)
+            yaw0 = p.yaws.get(name, 0.0)
+            target, placement, yaw = centre, None, yaw0
             try:
                 self.check_pose(name, centre)  # the pose it was let go at must be possible, snapped or not
                 if not self.free_placement:
                     placement = self.nearest_placement(centre, exclude=name)
-                    target = self.ws.scene.object_centres()[placement].copy()
-                    self.check_pose(name, target)
-                self._place_in_spite(name, target)
+                    target, yaw = sc.object_centres(s)[placement], sc.placements[placement].yaw
+                    p.yaws[name] = yaw  # it stands turned as the placement says
+                    try:
+                        self.check_pose(name, target)
+                    finally:
+                        p.yaws[name] = yaw0
+                self._place_in_spite(name, target, yaw)
             except SlrsError as e:
                 self.listener.refused("Move refused", f"{e}; {name} goes back.", drag.client if drag else None)
-                target = origin
-                placement = placement_at(self.ws.scene, origin)
-                self._place_in_spite(name, target)
-            self.layout.centres[name] = target
-            self.layout.placement_of[name] = placement if placement is not None else placement_at(self.ws.scene, target)
-            self.listener.objects_shown({name: target}, None)
+                target, yaw = origin, yaw0
+                placement = placement_at(sc, origin, s)
+                self._place_in_spite(name, target, yaw)
+            p.centres[name] = target
+            p.yaws[name] = yaw
+            p.placement_of[name] = placement if placement is not None else placement_at(sc, target, s)
+            self.listener.objects_shown({name: p.pose_of(name)}, None)
             self.refresh_labels()
         self.listener.edited()
 
-    def _place_in_spite(self, name: str, centre: np.ndarray) -> None:
+    def _place_in_spite(self, name: str, centre: np.ndarray, yaw: float | None = None) -> None:
         # The solver moves SPITE's objects around; set the whole arrangement so SPITE matches the layout.
-        self.spite.set_arrangement({**self.layout.arrangement(), name: centre})
+        sc = self.ws.scene
+        self.spite.set_arrangement({**self.layout.placed_arrangement(sc), name: self.layout.placed(sc, name, centre, yaw)})
 
     # -- files --------------------------------------------------------------------------------------
     def scene_spec(self) -> SceneSpec:
@@ -364,8 +386,10 @@ class Editor:
         spec = self.ws.scene.spec
         colors = self.colors
         goals = [p.goals[n] for n in p.names]
+        shape_names = [self.ws.scene.shape_names[p.shape_of(n)] for n in p.names]
         objects = spec.objects.model_copy(update={
             "names": list(p.names), "colors": [list(colors[n]) for n in p.names],
+            "shapes": None if spec.objects.shapes is None and set(shape_names) <= {"default"} else shape_names,
             "start": [pl[p.placement_of[n]].name for n in p.names],  # type: ignore[index]
             "goal": None if any(g is None for g in goals) else [pl[g].name for g in goals]})  # type: ignore[index]
         return spec.model_copy(update={"objects": objects})

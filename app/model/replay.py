@@ -1,8 +1,8 @@
-"""A solved plan as a timeline of frames: robot configuration and every object's centre.
+"""A solved plan as a timeline of frames: robot configuration and every object's pose.
 
 The plan's motions carry dense joint paths and which object is held; objects
-not held stand on their placements, a held one rides on the tool at the
-workspace's grasp transform. Frames are precomputed once, so scrubbing is a
+not held stand on their placements (each its shape standing there), a held one
+rides on the tool as its pick grasp holds it. Frames are precomputed once, so scrubbing is a
 lookup. `Replay` plays them through a drawing function it is given (the
 workbench's), so it knows nothing of viser.
 """
@@ -19,39 +19,47 @@ from slrs_app.model.editor import Editor
 
 from slrs import Plan, Workspace
 
-ShowFrame = Callable[[np.ndarray, dict[str, np.ndarray]], None]  # (robot configuration, object centres by name)
+ShowFrame = Callable[[np.ndarray, dict[str, np.ndarray]], None]  # (robot configuration, object poses by name)
 
 
 @dataclass
 class Timeline:
-    """Frame k: robot at `q[k]`, object j at `centres[k, j]`; `held[k]` is the carried object's index or -1."""
+    """Frame k: robot at `q[k]`, object j at `poses[k, j]` (4x4); `held[k]` is the carried object's index or -1."""
 
     names: list[str]
     q: np.ndarray  # (F, dof)
-    centres: np.ndarray  # (F, n, 3)
+    poses: np.ndarray  # (F, n, 4, 4)
     held: np.ndarray  # (F,)
     action: np.ndarray  # (F,) index of the plan action each frame belongs to
 
     def __len__(self) -> int:
         return len(self.q)
 
+    @property
+    def centres(self) -> np.ndarray:
+        """(F, n, 3): every object's centre in every frame."""
+        return self.poses[:, :, :3, 3]
+
 
 def plan_timeline(ws: Workspace, plan: Plan) -> Timeline:
     """Frames of every motion of every action, in order."""
-    names = list(plan.problem.names)
-    placed = ws.scene.object_centres()
-    arr = list(plan.problem.start)
-    qs, centres, held, action = [], [], [], []
+    problem, scene = plan.problem, ws.scene
+    names = list(problem.names)
+
+    def standing(arr: list[int]) -> np.ndarray:
+        return np.stack([scene.object_pose(p, s) for p, s in zip(arr, problem.shapes)])
+
+    arr = list(problem.start)
+    qs, poses, held, action = [], [], [], []
     for k, act in enumerate(plan.actions):
         for motion in act.motions:
             path = np.asarray(motion.path, dtype=float)
-            c = np.repeat(placed[arr][None], len(path), axis=0)
+            c = np.repeat(standing(arr)[None], len(path), axis=0)
             h = -1 if motion.held is None else names.index(motion.held)
             if h >= 0:
-                T = ws.robot.tool_pose(path) @ ws.held.tool_T_object
-                c[:, h] = T[:, :3, 3]
+                c[:, h] = ws.robot.tool_pose(path) @ ws.held_of(act.pick_grasp).tool_T_object
             qs.append(path)
-            centres.append(c)
+            poses.append(c)
             held.append(np.full(len(path), h))
             action.append(np.full(len(path), k))
             if h >= 0:
@@ -59,8 +67,8 @@ def plan_timeline(ws: Workspace, plan: Plan) -> Timeline:
         arr[act.obj] = act.to_p
     if not qs:
         home = ws.home[None]
-        return Timeline(names, home, placed[arr][None], np.array([-1]), np.array([0]))
-    return Timeline(names, np.vstack(qs), np.concatenate(centres), np.concatenate(held), np.concatenate(action))
+        return Timeline(names, home, standing(arr)[None], np.array([-1]), np.array([0]))
+    return Timeline(names, np.vstack(qs), np.concatenate(poses), np.concatenate(held), np.concatenate(action))
 
 
 class Replay:
@@ -98,7 +106,7 @@ class Replay:
             return
         with self._lock:
             self.frame = k = int(np.clip(k, 0, len(tl) - 1))
-            self.show_frame(tl.q[k], dict(zip(tl.names, tl.centres[k])))
+            self.show_frame(tl.q[k], dict(zip(tl.names, tl.poses[k])))
         for fn in self.on_frame:
             fn(k)
 

@@ -34,6 +34,7 @@ class SceneTab:
     load: viser.GuiButtonHandle
     upload: viser.GuiUploadButtonHandle
     save: viser.GuiButtonHandle
+    new_shape: viser.GuiDropdownHandle  # the shape "Add object" adds (one of the scene's object shapes)
 
 
 def build_scene_tab(gui: viser.GuiApi, bench: Workbench) -> SceneTab:
@@ -47,6 +48,8 @@ def build_scene_tab(gui: viser.GuiApi, bench: Workbench) -> SceneTab:
     detailed = gui.add_checkbox("Detailed robot", False,
                                 hint="The URDF's visual meshes (slow without a GPU) instead of its collision meshes")
     with gui.add_folder("Objects"):
+        new_shape = gui.add_dropdown("New object", shape_options(bench), initial_value=shape_options(bench)[0],
+                                     hint="The shape of the object 'Add object' puts on the shelf")
         add_obj = gui.add_button("Add object", icon=viser.Icon.PLUS)
         remove_obj = gui.add_button("Remove selected", icon=viser.Icon.TRASH, color="red")
         clear_goal = gui.add_button("Clear selected goal")
@@ -85,7 +88,8 @@ def build_scene_tab(gui: viser.GuiApi, bench: Workbench) -> SceneTab:
     @add_obj.on_click
     @g
     def _(event: viser.GuiEvent) -> None:
-        bench.editor.add_object()
+        options = shape_options(bench)
+        bench.editor.add_object(options.index(new_shape.value) if new_shape.value in options else 0)
 
     @remove_obj.on_click
     @g
@@ -124,7 +128,13 @@ def build_scene_tab(gui: viser.GuiApi, bench: Workbench) -> SceneTab:
             event.client.send_file_download(name, content)
 
     return SceneTab(summary, obj, free, goal_mode, detailed, add_obj, remove_obj, clear_goal, problem_seed,
-                    problem_objects, random, bundled, load, upload, save)
+                    problem_objects, random, bundled, load, upload, save, new_shape)
+
+
+def shape_options(bench: Workbench) -> tuple[str, ...]:
+    """The scene's object shapes as dropdown entries, in the scene's shape order."""
+    sc = bench.editor.ws.scene
+    return tuple(f"{n}: {s.describe()}" for n, s in zip(sc.shape_names, sc.shapes))
 
 
 def refresh_scene_tab(tab: SceneTab, bench: Workbench) -> None:
@@ -133,6 +143,9 @@ def refresh_scene_tab(tab: SceneTab, bench: Workbench) -> None:
     names = tuple(e.layout.names) or (NO_OBJECT,)
     if tuple(tab.object.options) != names:
         tab.object.options = names
+    shapes = shape_options(bench)
+    if tuple(tab.new_shape.options) != shapes:
+        tab.new_shape.options = shapes
     if e.selected is not None and tab.object.value != e.selected:
         tab.object.value = e.selected  # type: ignore[misc]  # (viser 1.1.1: mypy misses the setter)
     scene = e.ws.scene

@@ -1,9 +1,9 @@
-"""The physical scene in viser: shelf, robot, cylinders with goal ghosts, and placement markers.
+"""The physical scene in viser: shelf, static obstacles, robot, objects with goal ghosts, and placement markers.
 
 Everything here is server-scoped, so every browser tab sees the same scene.
 The view only draws; deciding where an object may stand is the model's job
-(slrs_app.model.rules). The objects' shape is drawn in `set_objects` and the
-markers' size in `_draw_markers`.
+(slrs_app.model.rules). Objects and obstacles are drawn from their shape's own
+mesh (slrs `Shape.mesh()`), whatever the shape.
 """
 
 from __future__ import annotations
@@ -17,12 +17,13 @@ import yourdfpy
 from slrs_app.views.colors import instance_rgb
 from viser.extras import ViserUrdf
 
-from slrs import Workspace, matrix_to_wxyz, resolve_uri
+from slrs import Shape, Workspace, matrix_to_wxyz, resolve_uri
 
 SHELF_COLOR = (196, 170, 130)
 MARKER_COLOR = (150, 150, 160)
 ROBOT_COLOR = (0.68, 0.71, 0.76)
 MARKER_GOAL_COLOR = (250, 250, 250)
+OBSTACLE_COLOR = (150, 120, 95)
 
 
 def _load_urdf(path: Path, collision: bool) -> yourdfpy.URDF:
@@ -35,6 +36,16 @@ def _bind(on_drag: Callable[[str, viser.TransformControlsEvent], None],
           name: str) -> Callable[[viser.TransformControlsEvent], None]:
     """The gizmo callback of object `name`."""
     return lambda event: on_drag(name, event)
+
+
+def _pose(x) -> np.ndarray:
+    """A 4x4 pose from a pose or a centre."""
+    a = np.asarray(x, dtype=float)
+    if a.shape == (4, 4):
+        return a
+    T = np.eye(4)
+    T[:3, 3] = a
+    return T
 
 
 def _disc(radius: float, segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
@@ -54,10 +65,11 @@ class SceneView:
                  on_marker_click: Callable[[viser.SceneNodePointerEvent], None] | None = None) -> None:
         self.server = server
         self.ws = ws
-        self.objects: dict[str, viser.CylinderHandle] = {}
-        self.ghosts: dict[str, viser.CylinderHandle] = {}
+        self.objects: dict[str, viser.MeshHandle] = {}
+        self.ghosts: dict[str, viser.MeshHandle] = {}
         self.controls: dict[str, viser.TransformControlsHandle] = {}
         self._draw_shelf()
+        self._draw_obstacles()
         self._draw_markers()
         if on_marker_click is not None:
             self.markers.on_click(on_marker_click)
@@ -72,9 +84,17 @@ class SceneView:
                 f"/shelf/{box.name}", dimensions=tuple(box.size), color=SHELF_COLOR, opacity=opacity,
                 position=box.pose[:3, 3], wxyz=matrix_to_wxyz(box.pose[:3, :3]))
 
+    def _draw_obstacles(self) -> None:
+        for ob in self.ws.scene.obstacles:
+            m = ob.shape.mesh()
+            self.server.scene.add_mesh_simple(
+                f"/obstacles/{ob.name}", np.asarray(m.vertices, np.float32), np.asarray(m.faces, np.uint32),
+                color=OBSTACLE_COLOR, position=ob.pose[:3, 3], wxyz=matrix_to_wxyz(ob.pose[:3, :3]))
+
     def _draw_markers(self) -> None:
         scene = self.ws.scene
-        verts, faces = _disc(scene.cylinder.radius * 1.25)
+        reach = max(float(np.max(s.footprint_half(0.0))) for s in scene.shapes)  # the widest object's half size
+        verts, faces = _disc(reach * 1.25)
         bases = np.stack([p.base for p in scene.placements]) + [0.0, 0.0, 0.001]
         n = len(bases)
         self.markers = self.server.scene.add_batched_meshes_simple(
@@ -119,40 +139,48 @@ class SceneView:
         self.robot_q = np.asarray(q, dtype=float).copy()
 
     # -- objects ------------------------------------------------------------------------------
-    def set_objects(self, centres: dict[str, np.ndarray], goals: dict[str, np.ndarray | None],
+    def set_objects(self, poses: dict[str, np.ndarray], goals: dict[str, np.ndarray | None],
                     colors: dict[str, tuple[int, int, int]],
-                    on_drag: Callable[[str, viser.TransformControlsEvent], None]) -> None:
-        """(Re)create every cylinder, its drag gizmo and its goal ghost."""
+                    on_drag: Callable[[str, viser.TransformControlsEvent], None],
+                    shapes: dict[str, Shape] | None = None) -> None:
+        """(Re)create every object (its shape's mesh; default the scene's first shape), its drag gizmo and its
+        goal ghost, at poses (4x4, or centres)."""
         for handles in (self.objects, self.ghosts, self.controls):
             for h in handles.values():
                 h.remove()
             handles.clear()
-        cyl = self.ws.scene.cylinder
-        for name, centre in centres.items():
+        for name, pose in poses.items():
+            shape = (shapes or {}).get(name, self.ws.scene.shapes[0])
+            m = shape.mesh()
+            V, F = np.asarray(m.vertices, np.float32), np.asarray(m.faces, np.uint32)
             goal = goals.get(name)
+            T = _pose(pose)
             tc = self.server.scene.add_transform_controls(
                 f"/objects/{name}", scale=0.12, active_axes=(True, True, False), disable_rotations=True,
-                depth_test=False, position=centre)
+                depth_test=False, position=T[:3, 3], wxyz=matrix_to_wxyz(T[:3, :3]))
             tc.on_update(_bind(on_drag, name))
             self.controls[name] = tc
-            self.objects[name] = self.server.scene.add_cylinder(
-                f"/objects/{name}/body", radius=cyl.radius, height=cyl.height, color=colors[name])
-            self.ghosts[name] = self.server.scene.add_cylinder(
-                f"/goals/{name}", radius=cyl.radius * 1.02, height=cyl.height * 1.01, color=colors[name],
-                opacity=0.3, cast_shadow=False, receive_shadow=False,
-                position=(0.0, 0.0, 0.0) if goal is None else goal, visible=goal is not None)
+            self.objects[name] = self.server.scene.add_mesh_simple(f"/objects/{name}/body", V, F, color=colors[name])
+            G = _pose((0.0, 0.0, 0.0) if goal is None else goal)
+            self.ghosts[name] = self.server.scene.add_mesh_simple(
+                f"/goals/{name}", V * 1.02, F, color=colors[name], opacity=0.3, cast_shadow=False,
+                receive_shadow=False, position=G[:3, 3], wxyz=matrix_to_wxyz(G[:3, :3]), visible=goal is not None)
 
-    def move_object(self, name: str, centre: np.ndarray) -> None:
-        """Draw object `name` (and its drag gizmo) at `centre`."""
-        self.controls[name].position = np.asarray(centre, dtype=float)
+    def move_object(self, name: str, pose: np.ndarray) -> None:
+        """Draw object `name` (and its drag gizmo) at `pose` (4x4, or a centre)."""
+        T = _pose(pose)
+        self.controls[name].position = T[:3, 3]
+        self.controls[name].wxyz = matrix_to_wxyz(T[:3, :3])
 
-    def set_goal(self, name: str, centre: np.ndarray | None) -> None:
-        """Show `name`'s goal ghost at `centre`; None hides it."""
+    def set_goal(self, name: str, pose: np.ndarray | None) -> None:
+        """Show `name`'s goal ghost at `pose` (4x4, or a centre); None hides it."""
         ghost = self.ghosts[name]
-        if centre is None:
+        if pose is None:
             ghost.visible = False
         else:
-            ghost.position = np.asarray(centre, dtype=float)
+            T = _pose(pose)
+            ghost.position = T[:3, 3]
+            ghost.wxyz = matrix_to_wxyz(T[:3, :3])
             ghost.visible = True
 
     def show_goal_markers(self, goal_placements: list[int]) -> None:
