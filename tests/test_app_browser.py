@@ -108,15 +108,22 @@ def test_step_button_grows_the_tree(page_for: Callable[[viser.ViserServer], Page
     page = open_workbench(page_for, bench)
     page.get_by_role("tab", name="Solver").click()
     step = page.get_by_role("button", name="Step", exact=True)
-    counts = []
+    shown = ("() => { const s = window.__viserSceneTree.getState()['/tree/nodes'];"
+             " return s == null ? 0 : s.message.props.batched_positions.length / 3; }")
+    counts: list[int] = []
     for _ in range(3):
+        before = len(bench.tree_view.nodes)
         step.click()
-        n = len(bench.tree_view.nodes)
-        page.wait_for_function(
-            "(n) => { const s = window.__viserSceneTree.getState()['/tree/nodes'];"
-            " return s != null && s.message.props.batched_positions.length === 3 * n; }", arg=n, polling=100,
-            timeout=15_000)
-        counts.append(n)
+        # The click reaches the server asynchronously: wait until the server's tree has grown and the page
+        # draws exactly the server's nodes.
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline:
+            n = len(bench.tree_view.nodes)
+            if n > before and page.evaluate(shown) == n:
+                break
+            time.sleep(0.1)
+        counts.append(len(bench.tree_view.nodes))
+        assert page.evaluate(shown) == counts[-1] > before, (before, counts)
     assert counts[0] >= 1 and counts[-1] > counts[0], counts
     screenshot(page, "workbench_tree")
 
