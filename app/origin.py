@@ -92,11 +92,11 @@ def _guarded_serve(bound_host: str) -> Iterator[None]:
         return original(*args, **kwargs)
 
     with _PATCH_LOCK:
-        ws_server.serve = serve  # type: ignore[assignment]
+        ws_server.serve = serve  # type: ignore[assignment,misc]
         try:
             yield
         finally:
-            ws_server.serve = original  # type: ignore[assignment]
+            ws_server.serve = original  # type: ignore[misc]
 
 
 def origin_checked_server(host: str = "127.0.0.1", port: int = 8080, **kwargs: Any) -> viser.ViserServer:

@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from importlib import import_module
 from importlib.metadata import entry_points
-from typing import Callable
 
 from slrs.core.progress import TqdmProgress
 
@@ -116,7 +116,8 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
             b.add_argument("--large-scene", default="shelf_wide")
             b.add_argument("--large-objects", type=int, nargs="+", default=[8, 12, 16, 20],
                            help="object counts on the large scene (default 8 12 16 20)")
-            b.add_argument("--large-budget", type=float, default=120.0, help="time budget per query on the large scene (s)")
+            b.add_argument("--large-budget", type=float, default=120.0,
+                           help="time budget per query on the large scene (s)")
             b.add_argument("--planners", nargs="+", default=None,
                            help="ALGORITHM[+STRATEGY] settings (default: lrs slrs slrs+spite slrs+buffers)")
         b.set_defaults(func=_lazy(f"slrs.bench.table1:run_{name}"))
@@ -125,7 +126,8 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--planners", nargs="+", default=["lrs", "slrs", "slrs+spite", "slrs+buffers"],
                    help="ALGORITHM[+STRATEGY] settings")
     b.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None)
-    b.add_argument("--budget", type=float, default=None, help="time budget per query (default 30 s on shelf_3x6, 120 s on shelf_wide)")
+    b.add_argument("--budget", type=float, default=None,
+                   help="time budget per query (default 30 s on shelf_3x6, 120 s on shelf_wide)")
     b.add_argument("--limit", type=int, default=None, help="only the first N instances of each file")
     b.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count)")
     b.add_argument("--dask-scheduler", default=None)

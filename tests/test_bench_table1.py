@@ -99,7 +99,8 @@ def test_density_sweep_reports_ratios_per_object_count(tmp_path, capsys) -> None
     assert [c["objects"] for c in configs] == [2, 4]
     for c in configs:
         mine = [r for r in rec["rows"] if r["objects"] == c["objects"]]
-        mean = {a: statistics.fmean(r["motion_validations"] for r in mine if r["planner"] == a) for a in ("lrs", "slrs")}
+        mean = {a: statistics.fmean(r["motion_validations"] for r in mine if r["planner"] == a)
+                for a in ("lrs", "slrs")}
         assert c["ratio_motion_validations"] == pytest.approx(mean["slrs"] / mean["lrs"])
         assert c["density"] == pytest.approx(c["objects"] / 16, abs=1e-4)
     assert {(p["objects"], p["planner"]) for p in rec["planners"]} == {(n, p) for n in (2, 4)

@@ -100,7 +100,8 @@ def test_wheel_installs_and_builds_the_default_scene_outside_the_checkout(tmp_pa
                    check=True, cwd=tmp_path)
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     where = subprocess.run(
-        [str(py), "-c", "import slrs, slrs_app, slrs.model.scene as s; print(slrs.__file__, slrs_app.__file__, s.SCENES_DIR)"],
+        [str(py), "-c",
+         "import slrs, slrs_app, slrs.model.scene as s; print(slrs.__file__, slrs_app.__file__, s.SCENES_DIR)"],
         check=True, cwd=tmp_path, env=env, capture_output=True, text=True).stdout.split()
     for p in where:
         assert Path(p).resolve().is_relative_to(env_dir.resolve()), f"{p} is not the wheel's copy"

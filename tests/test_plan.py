@@ -50,7 +50,8 @@ def test_plan_file_round_trips_and_replays_collision_free_independently(ws, solv
         transfer = act["motions"][1]
         for q, pose in ((transfer["path"][0], act["from_pose"]), (transfer["path"][-1], act["to_pose"])):
             arm.urdf.update_cfg(dict(zip(data["robot"]["joint_names"], q)))
-            T = np.array(data["robot"]["base_pose"]) @ arm.urdf.get_transform("tool0") @ np.array(transfer["tool_T_object"])
+            T = (np.array(data["robot"]["base_pose"]) @ arm.urdf.get_transform("tool0")
+                 @ np.array(transfer["tool_T_object"]))
             assert np.linalg.norm(T[:3, 3] - np.array(pose)[:3, 3]) < 1e-3
         for m in act["motions"]:
             P = np.array(m["path"])

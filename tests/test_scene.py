@@ -184,10 +184,14 @@ def test_toml_round_trip_with_shapes_obstacles_and_placements() -> None:
 @pytest.mark.parametrize(
     "change, pattern",
     [
-        (lambda d: d.update(shapes={"big": {"type": "cone", "radius": 1}}), r"field shapes\.big\.type: unknown shape type 'cone'"),
-        (lambda d: d.update(shapes={"ball": {"type": "sphere", "radius": 0.02}}), r"field shapes\.ball\.type: a sphere can only be a static"),
-        (lambda d: d.update(shapes={"b": {"type": "box", "size": [0.04, 0.04]}}), r"field shapes\.b\.size: .*\[0\.04, 0\.04\]"),
-        (lambda d: d["objects"].update(shapes=["default", "nope", "default"]), r"field objects\.shapes: 'nope' is not a shape"),
+        (lambda d: d.update(shapes={"big": {"type": "cone", "radius": 1}}),
+         r"field shapes\.big\.type: unknown shape type 'cone'"),
+        (lambda d: d.update(shapes={"ball": {"type": "sphere", "radius": 0.02}}),
+         r"field shapes\.ball\.type: a sphere can only be a static"),
+        (lambda d: d.update(shapes={"b": {"type": "box", "size": [0.04, 0.04]}}),
+         r"field shapes\.b\.size: .*\[0\.04, 0\.04\]"),
+        (lambda d: d["objects"].update(shapes=["default", "nope", "default"]),
+         r"field objects\.shapes: 'nope' is not a shape"),
         (lambda d: d["objects"].update(shapes=["default"]), r"field objects\.shapes: 1 shapes for 3 objects"),
         (lambda d: d.update(shapes={"wide": {"type": "box", "size": [0.12, 0.04, 0.1]}}),
          r"field shapes\.wide: a box .* neighbouring placements overlap"),

@@ -133,7 +133,8 @@ def test_valid_edges_are_collision_free_under_a_dense_independent_check(ws, sp, 
     rng = np.random.default_rng(seed)
     sample = _near_edges(ws, valid, centres, 24, rng)
     rm = ws.roadmap
-    bad = [int(e) for e in sample if ref.edge_collides(rm.nodes[rm.edges[e, 0]], rm.nodes[rm.edges[e, 1]], centres, held)]
+    bad = [int(e) for e in sample
+           if ref.edge_collides(rm.nodes[rm.edges[e, 0]], rm.nodes[rm.edges[e, 1]], centres, held)]
     assert bad == [], f"edges labelled VALID collide: {bad} (objects {centres.tolist()}, held={held})"
     # Not vacuous: something near the objects is unknown.
     assert (lab == UNKNOWN).any()
@@ -215,16 +216,18 @@ def test_box_tests_agree_with_fcl():
     c, R, h = _random_boxes(rng, 400)
     lo = rng.uniform(-0.15, 0.0, 3)
     box = np.stack([lo, lo + rng.uniform(0.02, 0.2, 3)])
-    ref = np.array([fcl.collide(_fcl_box(c[i], R[i], h[i]), _fcl_box((box[0] + box[1]) / 2, np.eye(3), (box[1] - box[0]) / 2),
-                                fcl.CollisionRequest(), fcl.CollisionResult()) > 0 for i in range(len(c))])
+    cell = _fcl_box((box[0] + box[1]) / 2, np.eye(3), (box[1] - box[0]) / 2)
+    ref = np.array([fcl.collide(_fcl_box(c[i], R[i], h[i]), cell, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+                    for i in range(len(c))])
     assert 0.1 < ref.mean() < 0.9
     got = obbs_meet_box(pack_obbs(c, R, h, np.float64), box)
     assert np.array_equal(got, ref)
     # One box per oriented box (the DRM build's form): each against its own cell.
     lo = rng.uniform(-0.15, 0.0, (len(c), 3))
     boxes = np.stack([lo, lo + rng.uniform(0.02, 0.2, (len(c), 3))], axis=1)
-    ref_rows = np.array([fcl.collide(_fcl_box(c[i], R[i], h[i]), _fcl_box(boxes[i].mean(0), np.eye(3), (boxes[i, 1] - boxes[i, 0]) / 2),
-                                     fcl.CollisionRequest(), fcl.CollisionResult()) > 0 for i in range(len(c))])
+    cells = [_fcl_box(boxes[i].mean(0), np.eye(3), (boxes[i, 1] - boxes[i, 0]) / 2) for i in range(len(c))]
+    ref_rows = np.array([fcl.collide(_fcl_box(c[i], R[i], h[i]), cells[i], fcl.CollisionRequest(),
+                                     fcl.CollisionResult()) > 0 for i in range(len(c))])
     assert 0.1 < ref_rows.mean() < 0.9
     assert np.array_equal(obbs_meet_box(pack_obbs(c, R, h, np.float64), boxes), ref_rows)
     c2, R2, h2 = _random_boxes(rng, 400)

@@ -19,8 +19,8 @@ def _yourdfpy_fk(urdf_path: str, joint_names: list[str], links: list[str], Q: np
     out = np.empty((len(Q), len(links), 4, 4))
     for i, q in enumerate(Q):
         u.update_cfg(dict(zip(joint_names, q)))
-        for k, l in enumerate(links):
-            out[i, k] = u.get_transform(l, u.base_link)
+        for k, link in enumerate(links):
+            out[i, k] = u.get_transform(link, u.base_link)
     return out
 
 

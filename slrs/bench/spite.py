@@ -20,6 +20,7 @@ import argparse
 import dataclasses
 import json
 import time
+from typing import Any
 
 import numpy as np
 
@@ -39,7 +40,8 @@ SCALING_SAMPLES = (150, 1_500, 15_000)  # plain-PRM samples for roadmaps of abou
 SCALING_MOVES = 100
 
 
-def random_moves(ws, names: list[str], moves: int, seed: int) -> tuple[dict[str, np.ndarray], list[tuple[str, np.ndarray]]]:
+def random_moves(ws, names: list[str], moves: int,
+                 seed: int) -> tuple[dict[str, np.ndarray], list[tuple[str, np.ndarray]]]:
     """A start arrangement on distinct placements and `moves` (object, new centre) moves onto free placements."""
     rng = np.random.default_rng(seed)
     centres = ws.scene.object_centres()
@@ -114,7 +116,7 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
     t_sp: list[float] = []
     t_drm: dict[float, list[float]] = {h: [] for h in VOXELS}
     t_exact: list[float] = []
-    quality = {"unknown": 0, "unknown_free": 0, "valid_checked": 0, "unsound": 0, "checks": 0,
+    quality: dict[str, Any] = {"unknown": 0, "unknown_free": 0, "valid_checked": 0, "unsound": 0, "checks": 0,
                "drm_unknown": {h: 0 for h in VOXELS}, "drm_unknown_free": {h: 0 for h in VOXELS},
                "held_unknown": 0, "held_colliding": 0, "held_edges": 0, "arrangements": []}
     res = ws.roadmap.resolution
@@ -165,7 +167,8 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
         "false_unknown_rate": fu, "unknown_edges": quality["unknown"],
         "quality_arrangements": quality["checks"], "valid_edges_dense_checked": quality["valid_checked"],
         "unsound_edges": quality["unsound"], "drm": drm_rows,
-        "engine": ENGINE, "spite_numpy_update_ms_median": numpy_ms, "volumes_bytes": sp.vol.nbytes, "bytes_per_edge": sp.vol.nbytes / max(sp.E, 1),
+        "engine": ENGINE, "spite_numpy_update_ms_median": numpy_ms,
+        "volumes_bytes": sp.vol.nbytes, "bytes_per_edge": sp.vol.nbytes / max(sp.E, 1),
         "held_unknown_share": quality["held_unknown"] / max(quality["held_edges"], 1),
         "held_true_collision_share": quality["held_colliding"] / max(quality["held_edges"], 1),
         "held_static": {"free": int(np.sum(sp.vol.held_static[:sp.E] == 0)),
@@ -422,14 +425,16 @@ def _print(r: dict) -> None:
           "checked densely (resolution/4)")
     print("  DRM (same boxes, voxelised):")
     for d in r["drm"]:
-        print(f"    {d['voxel_m'] * 100:4.1f} cm: voxelise {d['build_s']:7.1f} s, update {d['update_ms_median']:.3f} ms "
-              f"median ({d['update_ms_p95']:.3f} p95), false unknowns {d['false_unknown_rate']:.1%}, "
-              f"{d['entries']:,} entries")
-    print(f"  vs DRM at {r['drm_voxel_m'] * 100:g} cm (the most accurate, still {r['drm_false_unknown_rate']:.1%} false "
-          f"unknowns): SPITE update x{r['spite_update_over_drm']:.2f} of DRM's, DRM build "
+        print(f"    {d['voxel_m'] * 100:4.1f} cm: voxelise {d['build_s']:7.1f} s, "
+              f"update {d['update_ms_median']:.3f} ms median ({d['update_ms_p95']:.3f} p95), "
+              f"false unknowns {d['false_unknown_rate']:.1%}, {d['entries']:,} entries")
+    print(f"  vs DRM at {r['drm_voxel_m'] * 100:g} cm (the most accurate, "
+          f"still {r['drm_false_unknown_rate']:.1%} false unknowns): "
+          f"SPITE update x{r['spite_update_over_drm']:.2f} of DRM's, DRM build "
           f"{r['drm_build_s']:.1f} s = {r['drm_build_over_spite']:.1f}x SPITE's")
     print(f"  numpy fallback   {r['spite_numpy_update_ms_median']:8.3f} ms median (engine {r['engine']} above)")
-    print(f"  engine {r['engine']}; volumes {r['volumes_bytes'] / 1e6:.1f} MB = {r['bytes_per_edge']:,.0f} bytes per edge")
+    print(f"  engine {r['engine']}; volumes {r['volumes_bytes'] / 1e6:.1f} MB "
+          f"= {r['bytes_per_edge']:,.0f} bytes per edge")
     print(f"  holding: {r['held_unknown_share']:.1%} of edges unknown, {r['held_true_collision_share']:.1%} truly "
           f"collide (x{r['held_unknown_share'] / max(r['held_true_collision_share'], 1e-12):.2f}); held part vs shelf "
           f"and arm settled at build: {r['held_static']}")
@@ -445,6 +450,7 @@ def _print(r: dict) -> None:
         print("  scaling (same scene, plain PRMs):")
         for s in r["scaling"]:
             print(f"    {s['edges']:7d} edges, {s['boxes']:>11,} boxes, {s['cache_file_bytes'] / 1e6:6.1f} MB on disk: "
-                  f"build {s['build_s']:6.1f} s, update {s['update_ms_median']:.3f} ms median ({s['update_ms_p95']:.3f} p95), "
+                  f"build {s['build_s']:6.1f} s, update {s['update_ms_median']:.3f} ms median "
+                  f"({s['update_ms_p95']:.3f} p95), "
                   f"{s['blocked_per_update']:.0f} elements blocked per move")
         print(f"    {r['scaling_edge_growth']:.1f}x the edges -> {r['scaling_update_growth']:.2f}x the update time")

@@ -86,7 +86,8 @@ def load_instances(path: Path) -> dict:
     except json.JSONDecodeError as e:
         raise BenchError(f"{path}: not JSON ({e.msg} at line {e.lineno})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise BenchError(f"{path}: field format: expected {FORMAT!r}, got {doc.get('format') if isinstance(doc, dict) else doc!r}")
+        got = doc.get("format") if isinstance(doc, dict) else doc
+        raise BenchError(f"{path}: field format: expected {FORMAT!r}, got {got!r}")
     if doc.get("version") != VERSION:
         raise BenchError(f"{path}: field version: expected {VERSION}, got {doc.get('version')!r}")
     for field, kind in (("scene", str), ("objects", int), ("instances", list)):

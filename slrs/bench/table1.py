@@ -14,11 +14,12 @@ import csv
 import json
 import os
 import statistics
+from collections.abc import Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Any
 
 from slrs.core.errors import SlrsError
 from slrs.core.extras import require
@@ -91,7 +92,8 @@ class Trial:
 
 def parse_planner(planner: str) -> tuple[str, str]:
     """"slrs+spite" -> ("slrs", "spite"); "lrs" -> ("lrs", "random")."""
-    from slrs.rearrange.solver import ALGORITHMS as ALGS, STRATEGIES
+    from slrs.rearrange.solver import ALGORITHMS as ALGS
+    from slrs.rearrange.solver import STRATEGIES
 
     alg, _, strategy = planner.partition("+")
     strategy = strategy or "random"
@@ -125,10 +127,8 @@ def _fresh(spite):
 
 def run_trial(trial: Trial) -> list[dict]:
     """Solve one trial's problem with each algorithm; one row per algorithm."""
-    from slrs.rearrange.problem import random_problem, usable_placements
+    from slrs.rearrange.problem import problem_from_names, random_problem, usable_placements
     from slrs.rearrange.solver import Solver
-
-    from slrs.rearrange.problem import problem_from_names
 
     ws, spite = _resources(trial.scene)
     if trial.start is not None and trial.goal is not None:
@@ -190,7 +190,8 @@ def run_trials(tasks: list[Trial], workers: int | None, scheduler: str | None, q
         for result in _map(tasks, workers, scheduler):
             rows.extend(result)
             bar.update(1)
-    order = {a: i for i, a in enumerate(dict.fromkeys(ALGORITHMS + tuple(t for task in tasks for t in task.algorithms)))}
+    names = dict.fromkeys(ALGORITHMS + tuple(t for task in tasks for t in task.algorithms))
+    order = {a: i for i, a in enumerate(names)}
     return sorted(rows, key=lambda r: (r["scene"], r["objects"], r["trial"], order.get(r["planner"], 99)))
 
 
@@ -234,11 +235,11 @@ def aggregate(rows: Iterable[dict]) -> dict[str, dict]:
         mine = [r for r in rows if r.get("planner", r["algorithm"]) == alg]
         if not mine:
             continue
-        agg = {"trials": len(mine), "solved": sum(bool(r["solved"]) for r in mine)}
+        agg: dict[str, Any] = {"trials": len(mine), "solved": sum(bool(r["solved"]) for r in mine)}
         agg["success_rate"] = agg["solved"] / len(mine)
         for key, _ in METRICS + EXTRA_METRICS:
-            vals = [_value(r, key) for r in mine if key not in SOLVED_ONLY or r["solved"]]
-            vals = [v for v in vals if v is not None]
+            raw = [_value(r, key) for r in mine if key not in SOLVED_ONLY or r["solved"]]
+            vals = [v for v in raw if v is not None]
             agg[key] = {"median": statistics.median(vals) if vals else None,
                         "mean": statistics.fmean(vals) if vals else None}
         out[alg] = agg
@@ -271,8 +272,9 @@ def table1_markdown(agg: dict[str, dict], title: str) -> str:
     lines.append("| Success rate | " + " | ".join(
         f"{agg[a]['solved']}/{agg[a]['trials']}" if a in agg else "-" for a in ALGORITHMS for _ in (0, 1)) + " |")
     rat = ratios(agg)
-    lines += ["", "sLRS / LRS: mean motion validations " + _fmt(rat["motion_validations"])
-              + " (edge checks), " + _fmt(rat["action_validations"]) + " (actions), mean motion prunes " + _fmt(rat["motion_prunes"]) + ", mean time " + _fmt(rat["time"]) + ".",
+    lines += ["", f"sLRS / LRS: mean motion validations {_fmt(rat['motion_validations'])} (edge checks), "
+                  f"{_fmt(rat['action_validations'])} (actions), mean motion prunes {_fmt(rat['motion_prunes'])}, "
+                  f"mean time {_fmt(rat['time'])}.",
               "", "Paper (Markowicz et al., Table I; a different machine and planner library):", "",
               "| Metric | LRS median | LRS mean | sLRS median | sLRS mean |", "|---|---|---|---|---|"]
     for key, label in METRICS:
@@ -413,7 +415,8 @@ def density_summary(rows: list[dict]) -> list[dict]:
 
 
 def planners_markdown(summary: list[dict]) -> str:
-    lines = ["| Scene | Objects | Density | Planner | Solved | " + " | ".join(l for _, l, _ in PLANNER_METRICS) + " |",
+    labels = " | ".join(label for _, label, _ in PLANNER_METRICS)
+    lines = ["| Scene | Objects | Density | Planner | Solved | " + labels + " |",
              "|---|---|---|---|---|" + "---|" * len(PLANNER_METRICS)]
     for s in summary:
         cells = [_fmt(s[f"{stat}_{key}"]) for key, _, stat in PLANNER_METRICS]

@@ -100,7 +100,7 @@ def save(name: str, key: str, arrays: dict[str, np.ndarray]) -> Path:
     payload["__checksum__"] = np.array(_checksum(arrays))
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
     os.close(fd)
-    np.savez(tmp, **payload)
+    np.savez(tmp, **payload)  # type: ignore[arg-type]  # numpy's stub reads ** as its allow_pickle flag
     os.replace(tmp, path)
     evict(keep=path)
     return path

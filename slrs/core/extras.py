@@ -28,7 +28,7 @@ def missing(modules: Iterable[str]) -> list[str]:
 
 
 def require(extra: str, feature: str, modules: Iterable[str] | None = None) -> None:
-    """Raise MissingExtraError naming the extra to install if any of `modules` (default: all of the extra's) is missing."""
+    """Raise MissingExtraError naming the extra to install if one of `modules` (default: the extra's) is missing."""
     absent = missing(EXTRAS[extra] if modules is None else modules)
     if absent:
         verb = "is" if len(absent) == 1 else "are"

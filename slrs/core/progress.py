@@ -5,7 +5,8 @@ Long work calls `progress(stage, done, total)`; it never prints by itself.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
+from typing import Any
 
 ProgressFn = Callable[[str, int, int], None]
 
@@ -18,8 +19,8 @@ class TqdmProgress:
     """One tqdm bar per stage, opened when the stage starts and closed when it ends."""
 
     def __init__(self, disable: bool = False) -> None:
-        self._bar = None
-        self._stage = None
+        self._bar: Any = None  # a tqdm bar; tqdm is imported on first use
+        self._stage: str | None = None
         self._disable = disable
 
     def __call__(self, stage: str, done: int, total: int) -> None:

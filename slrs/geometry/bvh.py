@@ -49,8 +49,9 @@ class AABBTree:
                 for k in ("lo", "hi", "children", "start", "stop", "order", "item_lo", "item_hi")}
 
     @classmethod
-    def from_arrays(cls, d: dict[str, np.ndarray], prefix: str) -> "AABBTree":
-        return cls(*(d[f"{prefix}{k}"] for k in ("lo", "hi", "children", "start", "stop", "order", "item_lo", "item_hi")))
+    def from_arrays(cls, d: dict[str, np.ndarray], prefix: str) -> AABBTree:
+        keys = ("lo", "hi", "children", "start", "stop", "order", "item_lo", "item_hi")
+        return cls(*(d[f"{prefix}{k}"] for k in keys))
 
     def query(self, box: np.ndarray) -> np.ndarray:
         """Ids of the items whose box overlaps `box` (2, 3) (touching counts), unsorted.
@@ -201,8 +202,8 @@ def build_tree(lo: np.ndarray, hi: np.ndarray, leaf_size: int = 8, dtype: type =
     children[parent[1:], side[1:]] = np.arange(1, K, dtype=np.int32)
     ilo = _round(lo[perm], dtype, down=True)
     ihi = _round(hi[perm], dtype, down=False)
-    nlo = np.empty((K, 3), dtype)
-    nhi = np.empty((K, 3), dtype)
+    nlo: np.ndarray = np.empty((K, 3), dtype)
+    nhi: np.ndarray = np.empty((K, 3), dtype)
     if n:
         # Leaves partition [0, n); in start order, reduceat's segments are exactly their ranges.
         leaves = np.nonzero(children[:, 0] < 0)[0]
@@ -235,7 +236,7 @@ def _by_depth(children: np.ndarray) -> list[np.ndarray]:
 
 def _round(x: np.ndarray, dtype: type, down: bool) -> np.ndarray:
     """Cast to `dtype`, moving each value one step outwards if the cast moved it inwards."""
-    y = x.astype(dtype)
+    y: np.ndarray = x.astype(dtype)
     if np.dtype(dtype) == np.float64:
         return y
     if down:

@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 
-def obb_world(T: np.ndarray, centre: np.ndarray, rot: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def obb_world(T: np.ndarray, centre: np.ndarray, rot: np.ndarray,
+              half: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Place a box given in a link frame into the world.
 
     T: (N, 4, 4) link poses; centre (3,), rot (3,3), half (3,) in the link frame.
@@ -96,7 +97,7 @@ def obbs_meet_box(obb: np.ndarray, box: np.ndarray) -> np.ndarray:
     d = [X[i] - (bc[:, i] if per_row else bc[i]) for i in range(3)]
     b = [bh[:, i] if per_row else bh[i] for i in range(3)]
     a = [np.abs(X[3 + i]) for i in range(9)]
-    ok = ~world_axes_apart(*d, *a, X[12], X[13], X[14], *b)
+    ok = ~world_axes_apart(*d, *a, X[12], X[13], X[14], *b)  # type: ignore[call-arg]  # lists of 3, 9, 3
     idx = np.nonzero(ok)[0]
     if len(idx) == 0:
         return ok
@@ -104,7 +105,7 @@ def obbs_meet_box(obb: np.ndarray, box: np.ndarray) -> np.ndarray:
     d = [v[idx] for v in d]
     if per_row:
         b = [v[idx] for v in b]
-    ok[idx] = ~other_axes_apart(*d, *X[3:12], X[12], X[13], X[14], *b, dt(1e-6))
+    ok[idx] = ~other_axes_apart(*d, *X[3:12], X[12], X[13], X[14], *b, dt(1e-6))  # type: ignore[call-arg]
     return ok
 
 

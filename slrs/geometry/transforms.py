@@ -6,9 +6,10 @@ Arrays in, arrays out. Homogeneous transforms are (..., 4, 4) float64 arrays.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 
-def rpy_matrix(rpy: np.ndarray) -> np.ndarray:
+def rpy_matrix(rpy: npt.ArrayLike) -> np.ndarray:
     """Rotation matrix for URDF roll-pitch-yaw angles (fixed axes x, then y, then z)."""
     r, p, y = np.asarray(rpy, dtype=float)
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
@@ -21,7 +22,7 @@ def rpy_matrix(rpy: np.ndarray) -> np.ndarray:
     )
 
 
-def transform(xyz: np.ndarray | None = None, rpy: np.ndarray | None = None) -> np.ndarray:
+def transform(xyz: npt.ArrayLike | None = None, rpy: npt.ArrayLike | None = None) -> np.ndarray:
     """A 4x4 transform from a translation and URDF roll-pitch-yaw angles."""
     T = np.eye(4)
     if rpy is not None:
@@ -31,7 +32,7 @@ def transform(xyz: np.ndarray | None = None, rpy: np.ndarray | None = None) -> n
     return T
 
 
-def translation(xyz: np.ndarray) -> np.ndarray:
+def translation(xyz: npt.ArrayLike) -> np.ndarray:
     """A 4x4 pure translation."""
     return transform(xyz=xyz)
 
@@ -76,8 +77,7 @@ def matrix_to_wxyz(R: np.ndarray) -> np.ndarray:
     else:
         s = np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
         q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
-    q = np.asarray(q)
-    return q / np.linalg.norm(q)
+    return np.asarray(q) / np.linalg.norm(q)
 
 
 def rotation_error(R_current: np.ndarray, R_target: np.ndarray) -> np.ndarray:

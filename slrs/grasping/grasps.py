@@ -74,6 +74,7 @@ class GraspSet:
     def tables(self, mode: str) -> tuple[np.ndarray, np.ndarray]:
         """(pick, place) blocker tables for a reachability mode: "approach" or "grasp"."""
         if mode == "grasp":
+            assert self.pick_blockers_grasp is not None and self.place_blockers_grasp is not None  # __post_init__
             return self.pick_blockers_grasp, self.place_blockers_grasp
         return self.pick_blockers, self.place_blockers
 
@@ -84,21 +85,24 @@ class GraspSet:
         """Grasps of placement p (for objects of one shape, if given), in stored order."""
         if shape is None:
             return np.nonzero(self.placement == p)[0]
+        assert self.shape is not None  # set in __post_init__
         return np.nonzero((self.placement == p) & (self.shape == shape))[0]
 
     def held_key(self, g: int) -> tuple[int, float]:
         """(shape, held yaw) of grasp g: grasps with equal keys hold their object the same way."""
+        assert self.shape is not None and self.held_yaw is not None  # set in __post_init__
         return int(self.shape[g]), float(self.held_yaw[g])
 
     def same_hold(self, g: int) -> np.ndarray:
         """bool (G,): the grasps that hold an object as grasp g does (so can place what g picked)."""
+        assert self.shape is not None and self.held_yaw is not None  # set in __post_init__
         return (self.shape == self.shape[g]) & (self.held_yaw == self.held_yaw[g])
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {f"grasp_{k}": getattr(self, k) for k in _FIELDS}
 
     @classmethod
-    def from_arrays(cls, d: dict[str, np.ndarray]) -> "GraspSet":
+    def from_arrays(cls, d: dict[str, np.ndarray]) -> GraspSet:
         return cls(**{k: d[f"grasp_{k}"] for k in _FIELDS if f"grasp_{k}" in d})
 
 
@@ -140,8 +144,9 @@ def home_config(scene: Scene, robot: Robot) -> np.ndarray:
 
 def sampling_bounds(scene: Scene, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     """Joint box the roadmap samples from: the scene's, clipped to the URDF limits."""
-    lo = robot.lower if scene.spec.robot.sample_lower is None else np.maximum(robot.lower, scene.spec.robot.sample_lower)
-    hi = robot.upper if scene.spec.robot.sample_upper is None else np.minimum(robot.upper, scene.spec.robot.sample_upper)
+    spec = scene.spec.robot
+    lo = robot.lower if spec.sample_lower is None else np.maximum(robot.lower, spec.sample_lower)
+    hi = robot.upper if spec.sample_upper is None else np.minimum(robot.upper, spec.sample_upper)
     return np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
 
 

@@ -17,6 +17,7 @@ import sys
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -157,7 +158,7 @@ class Robot:
     def fk(self, q: np.ndarray, links: list[str] | None = None) -> np.ndarray:
         """World poses (N, L, 4, 4) of `links` (default: all of `link_names`)."""
         F = self.frames(q)
-        idx = range(len(self.link_names)) if links is None else [self.link_index(l) for l in links]
+        idx = range(len(self.link_names)) if links is None else [self.link_index(name) for name in links]
         return _attach(F, [int(self.link_frame[i]) for i in idx], [self.link_offset[i] for i in idx])
 
     def body_poses(self, q: np.ndarray) -> np.ndarray:
@@ -205,8 +206,8 @@ def _attach(F: np.ndarray, frames: list[int], offsets: list[np.ndarray]) -> np.n
     faster than numpy's broadcast matmul over many tiny 4x4 blocks.
     """
     out = np.empty((F.shape[0], len(frames), 4, 4))
-    for l, (f, off) in enumerate(zip(frames, offsets)):
-        out[:, l] = F[:, f] if np.array_equal(off, np.eye(4)) else _times(F[:, f], off)
+    for k, (f, off) in enumerate(zip(frames, offsets)):
+        out[:, k] = F[:, f] if np.array_equal(off, np.eye(4)) else _times(F[:, f], off)
     return out
 
 
@@ -286,7 +287,10 @@ def _origin(T: np.ndarray | None) -> np.ndarray:
 def _geometry_mesh(geom: yourdfpy.Geometry, base_dir: Path) -> trimesh.Trimesh:
     """A collision shape as a mesh in its link frame."""
     if geom.mesh is not None:
-        mesh = trimesh.load(resolve_uri(geom.mesh.filename, base_dir), force="mesh")
+        path = resolve_uri(geom.mesh.filename, base_dir)
+        mesh = trimesh.load(path, force="mesh")
+        if not isinstance(mesh, trimesh.Trimesh):
+            raise RobotError(f"{path}: not a triangle mesh")
         if geom.mesh.scale is not None:
             mesh.apply_scale(geom.mesh.scale)
         return mesh
@@ -346,7 +350,8 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
     on_chain = set(chain)
     for j in joints:
         if j.type in _ACTUATED and j.child not in on_chain:
-            raise RobotError(f"{urdf_path}: not a serial arm: actuated joint {j.name!r} is off the chain to {tool_link!r}")
+            raise RobotError(f"{urdf_path}: not a serial arm: actuated joint {j.name!r} "
+                             f"is off the chain to {tool_link!r}")
     # Walk the chain; frame index increments after each actuated joint.
     names, lower, upper, fixed, axes, prismatic = [], [], [], [], [], []
     frame_of: dict[str, int] = {chain[0]: 0}
@@ -400,9 +405,9 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
             meshes.append(m)
         if not meshes:
             continue
-        mesh = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
-        c, R, h = _oriented_box(mesh)
-        bodies.append(Body(lname, frame_of[lname], offset_of[lname], mesh, c, R, h))
+        mesh = cast(trimesh.Trimesh, trimesh.util.concatenate(meshes)) if len(meshes) > 1 else meshes[0]
+        centre, rot, half = _oriented_box(mesh)
+        bodies.append(Body(lname, frame_of[lname], offset_of[lname], mesh, centre, rot, half))
     digest = hashlib.sha256(raw)
     for b in bodies:
         digest.update(np.ascontiguousarray(b.mesh.vertices).tobytes())

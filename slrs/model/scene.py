@@ -233,14 +233,15 @@ def _shelf_boxes(s: ShelfSpec) -> list[Placed]:
     level_h = s.clearance + t
     total_h = s.levels * level_h
     outer_w = s.width + 2 * w
-    boxes = []
+    boxes: list[Placed] = []
 
     def add(name: str, size: list[float], centre: list[float]) -> None:
-        boxes.append(Placed(Box(tuple(size)), base @ transform(centre), name))
+        boxes.append(Placed(Box((size[0], size[1], size[2])), base @ transform(centre), name))
 
     for lv in range(s.levels + 1):
         z = lv * level_h - t / 2.0
-        add("board" if lv == 0 else ("top" if lv == s.levels else f"board{lv}"), [d + w, outer_w, t], [(d + w) / 2.0, 0.0, z])
+        name = "board" if lv == 0 else ("top" if lv == s.levels else f"board{lv}")
+        add(name, [d + w, outer_w, t], [(d + w) / 2.0, 0.0, z])
     zc = total_h / 2.0 - t / 2.0
     hz = total_h + t
     add("wall_left", [d + w, w, hz], [(d + w) / 2.0, s.width / 2.0 + w / 2.0, zc])
@@ -253,7 +254,10 @@ def _shelf_boxes(s: ShelfSpec) -> list[Placed]:
 
 
 def _object_shapes(spec: SceneSpec, where: str, base_dir: Path | None) -> tuple[list[Shape], list[str], list[int]]:
-    """(distinct movable shapes, their names, shape index of each object): used ones first, then the rest of [shapes]."""
+    """(distinct movable shapes, their names, shape index of each object).
+
+    The shapes objects use come first, then the rest of [shapes].
+    """
     o = spec.objects
     named: dict[str, Shape] = {DEFAULT_SHAPE: Cylinder(o.radius, o.height)}
     for name, ss in spec.shapes.items():
@@ -297,7 +301,7 @@ def _obstacles(spec: SceneSpec, where: str, base_dir: Path | None) -> list[Place
     """The [[obstacles]] and the MoveIt planning scene's collision objects, in the world frame."""
     from slrs.model.moveit import load_planning_scene
 
-    out = []
+    out: list[Placed] = []
     for i, ob in enumerate(spec.obstacles):
         at = f"obstacles.{i}"
         try:
@@ -311,11 +315,11 @@ def _obstacles(spec: SceneSpec, where: str, base_dir: Path | None) -> list[Place
         path = Path(m.file) if base_dir is None or Path(m.file).is_absolute() else base_dir / m.file
         out += load_planning_scene(path, f"{where}: field moveit.file", transform(m.xyz, m.rpy), m.prefix)
     taken = {b.name for b in _shelf_boxes(spec.shelf)}
-    for ob in out:
-        if ob.name in taken:
-            raise SceneError(f"{where}: field obstacles: two static obstacles are named {ob.name!r} "
+    for placed in out:
+        if placed.name in taken:
+            raise SceneError(f"{where}: field obstacles: two static obstacles are named {placed.name!r} "
                              "(the shelf's boxes are board, top, board<k>, wall_left, wall_right, wall_back)")
-        taken.add(ob.name)
+        taken.add(placed.name)
     return out
 
 
@@ -338,16 +342,19 @@ def _grid_placements(spec: SceneSpec, g: GridSpec, shapes: list[Shape], shape_na
             raise SceneError(f"{where}: field grid.excluded: {name!r} is not a placement of the grid")
     halves = np.stack([sh.footprint_half(0.0) for sh in shapes])  # along the shelf's depth and width
     ex, ey = float(halves[:, 0].max()), float(halves[:, 1].max())
-    usable, excluded = [], []
+    usable: list[Placement] = []
+    excluded: list[Placement] = []
     for lv in levels:
         for r in range(g.rows):
             for c in range(g.cols):
                 x = g.front_margin + r * g.row_spacing
                 y = (c - (g.cols - 1) / 2.0) * g.col_spacing
                 if x + ex > s.depth or x - ex < 0:
-                    raise SceneError(f"{where}: field grid: row {r} at depth {x:.3f} m lies outside the shelf (depth {s.depth})")
+                    raise SceneError(f"{where}: field grid: row {r} at depth {x:.3f} m lies outside the shelf "
+                                     f"(depth {s.depth})")
                 if abs(y) + ey > s.width / 2.0:
-                    raise SceneError(f"{where}: field grid: column {c} at {y:+.3f} m lies outside the shelf (width {s.width})")
+                    raise SceneError(f"{where}: field grid: column {c} at {y:+.3f} m lies outside the shelf "
+                                     f"(width {s.width})")
                 xyz = (base @ np.array([x, y, lv * level_h, 1.0]))[:3]
                 name = placement_name(lv, r, c)
                 lst = excluded if name in g.excluded else usable
@@ -357,7 +364,7 @@ def _grid_placements(spec: SceneSpec, g: GridSpec, shapes: list[Shape], shape_na
         if g.row_spacing < 2 * hx or g.col_spacing < 2 * hy:
             spacing = min(g.row_spacing, g.col_spacing)
             if shape_names[k] == DEFAULT_SHAPE:
-                raise SceneError(f"{where}: field objects.radius: {sh.radius} makes objects on neighbouring "
+                raise SceneError(f"{where}: field objects.radius: {spec.objects.radius} makes objects on neighbouring "
                                  f"placements overlap (spacing {spacing})")
             raise SceneError(f"{where}: field shapes.{shape_names[k]}: a {sh.describe()} is "
                              f"{2 * hx:.3f} x {2 * hy:.3f} m on the board, so objects on neighbouring placements "
@@ -393,7 +400,7 @@ def _named_placements(spec: SceneSpec, shapes: list[Shape], obstacles: list[Plac
             half = np.asarray(sup.shape.size) / 2.0
             frame = G @ transform([x, y, half[2]])
             lo, hi, level, xy = -half[:2], half[:2], -1, np.array([x, y])
-        for k, sh in enumerate(shapes):
+        for sh in shapes:
             fh = sh.footprint_half(yaw)
             if np.any(xy - fh < lo - 1e-9) or np.any(xy + fh > hi + 1e-9):
                 raise SceneError(f"{at}.xy: a {sh.describe()} at {list(ps.xy)} does not fit on "
@@ -470,7 +477,7 @@ def _resolve_problem(spec: SceneSpec, usable: list[Placement], where: str) -> tu
     if len(set(o.names)) != len(o.names):
         raise SceneError(f"{where}: field objects.names: duplicate names in {o.names}")
     by_name = {p.name: p.index for p in usable}
-    out = []
+    out: list[list[int] | None] = []
     for fld in ("start", "goal"):
         val = getattr(o, fld)
         if val is None:

@@ -40,7 +40,8 @@ def parse_scene_toml(raw: bytes, where: str) -> dict[str, Any]:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
-        raise SceneError(f"{where}: not a UTF-8 text file (byte {e.object[e.start]:#04x} at offset {e.start})") from None
+        raise SceneError(f"{where}: not a UTF-8 text file "
+                         f"(byte {e.object[e.start]:#04x} at offset {e.start})") from None
     if "\0" in text:
         raise SceneError(f"{where}: not a text file (it contains NUL bytes)")
     try:

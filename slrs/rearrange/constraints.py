@@ -45,7 +45,8 @@ class Rule(StrEnum):
     @property
     def grasp(self) -> str:
         """Which grasps are blocked: "pick" or "place" ("" for OCCUPIED)."""
-        return {Rule.PICK: "pick", Rule.FORWARD_PICK: "pick", Rule.PLACE: "place", Rule.FORWARD_PLACE: "place"}.get(self, "")
+        return {Rule.PICK: "pick", Rule.FORWARD_PICK: "pick",
+                Rule.PLACE: "place", Rule.FORWARD_PLACE: "place"}.get(self, "")
 
 
 @dataclass(frozen=True)
@@ -107,7 +108,8 @@ class Reachability:
         return self.free_grasps(p, [arr[j] for j in others], carrying, self.shapes[o],
                                 [self.shapes[j] for j in others])
 
-    def _blocked(self, o: int, p: int, arr: Arrangement, carrying: bool, only: list[int] | None = None) -> tuple[int, ...] | None:
+    def _blocked(self, o: int, p: int, arr: Arrangement, carrying: bool,
+                 only: list[int] | None = None) -> tuple[int, ...] | None:
         """Objects blocking every grasp of o at p (None if some grasp is free)."""
         others = [j for j in range(len(arr)) if j != o and (only is None or j in only)]
         occ = [arr[j] for j in others]

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 from enum import StrEnum
-from typing import Union
 
 from slrs.rearrange.constraints import Arrangement
 from slrs.rearrange.motion import ActionMotions
@@ -184,7 +183,7 @@ class Failed:
     kind: FailureKind | None = None  # None: ended outside the search (a bad problem, a failed replay)
 
 
-Event = Union[Expanded, ReachabilityPruned, Weighted, CandidatePlan, ActionValidated, ActionFailed,
-              Perturbation, Solved, Failed]
+Event = (Expanded | ReachabilityPruned | Weighted | CandidatePlan | ActionValidated | ActionFailed
+         | Perturbation | Solved | Failed)
 
 

@@ -326,7 +326,7 @@ def verify_actions(ws: Workspace, problem: Problem, actions: list[ActionMotions]
             errors.append(f"{where}: starts from placement {act.from_p} but the object stands on {arr[act.obj]}")
         if g.placement[act.pick_grasp] != act.from_p or g.placement[act.place_grasp] != act.to_p:
             errors.append(f"{where}: grasps do not belong to its placements")
-        if (g.shape[act.pick_grasp] != problem.shapes[act.obj]
+        if (g.held_key(act.pick_grasp)[0] != problem.shapes[act.obj]
                 or g.held_key(act.pick_grasp) != g.held_key(act.place_grasp)):
             errors.append(f"{where}: its grasps are not both grasps of its shape holding it the same way")
         if act.to_p in [p for j, p in enumerate(arr) if j != act.obj]:

@@ -115,7 +115,7 @@ class PlanFile(_Strict):
     stats: dict
 
     @model_validator(mode="after")
-    def _versioned(self) -> "PlanFile":
+    def _versioned(self) -> PlanFile:
         if self.version == 1:
             if self.held is None:
                 raise ValueError("version 1 needs 'held' (radius, height)")
@@ -168,7 +168,7 @@ def plan_to_dict(ws: Workspace, plan: Plan, stats: Stats) -> dict:
             o.update(radius=shape.radius, height=shape.height)
         o.update(start=pname[s], goal=pname[g], start_pose=pose(i, s), goal_pose=pose(i, g))
         objects.append(o)
-    boxes = [b for b in scene.statics if isinstance(b.shape, Box)]
+    boxes = [(b, b.shape) for b in scene.statics if isinstance(b.shape, Box)]
     others = [b for b in scene.statics if not isinstance(b.shape, Box)]
     return {
         "format": FORMAT, "version": VERSION, "scene": scene.name, "algorithm": plan.algorithm,
@@ -177,8 +177,8 @@ def plan_to_dict(ws: Workspace, plan: Plan, stats: Stats) -> dict:
         "robot": {"urdf": str(ws.robot.urdf_path), "base_pose": scene.base_pose.tolist(),
                   "joint_names": list(ws.robot.joint_names), "tool_link": scene.spec.robot.tool_link,
                   "gripper_links": gripper},
-        "static_boxes": [{"name": b.name, "size": list(b.shape.size), "pose": b.shape.geometry_pose(b.pose).tolist()}
-                         for b in boxes],
+        "static_boxes": [{"name": b.name, "size": list(box.size), "pose": box.geometry_pose(b.pose).tolist()}
+                         for b, box in boxes],
         "static_obstacles": [{"name": b.name, "shape": b.shape.to_dict(), "pose": b.pose.tolist()} for b in others],
         "objects": objects,
         "actions": actions,
@@ -211,24 +211,26 @@ def parse_plan(data: dict, where: str = "<plan>") -> PlanFile:
 
 def _shapes(plan: PlanFile, where: str):
     """Statics, object shapes and held shapes of a validated plan, built (and so checked) once."""
-    from slrs.geometry.shapes import Box, Cylinder, Placed, ShapeError, shape_from_dict
+    from slrs.geometry.shapes import Box, Cylinder, Placed, Shape, ShapeError, shape_from_dict
 
     try:
-        statics = [Placed(Box(tuple(b.size)), np.array(b.pose), b.name) for b in plan.static_boxes]
+        statics = [Placed(Box((b.size[0], b.size[1], b.size[2])), np.array(b.pose), b.name) for b in plan.static_boxes]
         statics += [Placed(shape_from_dict(b.shape, where, f"static_obstacles.{i}.shape"), np.array(b.pose), b.name)
                     for i, b in enumerate(plan.static_obstacles)]
-        objects = {}
+        objects: dict[str, Shape] = {}
         for i, o in enumerate(plan.objects):
             if plan.version == 1:
+                assert o.radius is not None and o.height is not None  # PlanFile._versioned checked them
                 objects[o.name] = Cylinder(float(o.radius), float(o.height))
             else:
                 objects[o.name] = shape_from_dict(o.shape, where, f"objects.{i}.shape", movable=True)
-        held = {}
+        held: dict[tuple[int, int], Shape] = {}
         for k, a in enumerate(plan.actions):
             for j, m in enumerate(a.motions):
                 if m.held is None:
                     continue
                 if plan.version == 1:
+                    assert plan.held is not None  # PlanFile._versioned checked it
                     held[(k, j)] = Cylinder(plan.held.radius, plan.held.height)
                 else:
                     held[(k, j)] = shape_from_dict(m.held_shape, where, f"actions.{k}.motions.{j}.held_shape",
@@ -325,8 +327,9 @@ def check_plan(plan: PlanFile, tolerance: float = 1e-6) -> list[str]:
                     at = robot.tool_pose(P[i][None])[0] @ held.tool_T_object
                     off = _same_place(shape, at, expect, 1e-3)
                     if off is not None:
+                        target = "its placement at the start" if i == 0 else "to_pose at the end"
                         errors.append(f"{tag}: the carried object is {off:.4f} m away from (or turned against) "
-                                      f"{'its placement' if i == 0 else 'to_pose'} at the {'start' if i == 0 else 'end'}")
+                                      f"{target}")
             free = checker.configs_free(P, others, held)
             if not free.all():
                 errors.append(f"{tag}: {m.kind} collides at waypoint {int(np.argmin(free))} of {len(P)}")
@@ -409,12 +412,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
             out = save_plan(args.out, ws, end.plan, end.stats)
     solved = isinstance(end, Solved)
     if args.json:
-        print(json.dumps({"solved": solved, "reason": "" if solved else end.reason, "problem": problem.to_dict(),
-                          "algorithm": args.algorithm, "stats": end.stats.to_dict(),
-                          "actions": _summary(end.plan) if solved else [], "out": str(out) if out else None}))
+        print(json.dumps({"solved": solved, "reason": "" if isinstance(end, Solved) else end.reason,
+                          "problem": problem.to_dict(), "algorithm": args.algorithm, "stats": end.stats.to_dict(),
+                          "actions": _summary(end.plan) if isinstance(end, Solved) else [],
+                          "out": str(out) if out else None}))
         return 0 if solved else 1
     print(f"{args.algorithm.upper()} ({strategy}) on {ws.scene.name}: {problem.describe()}")
-    if solved:
+    if isinstance(end, Solved):
         print(f"plan with {len(end.plan.actions)} actions:")
         for i, a in enumerate(_summary(end.plan), 1):
             wp = ", ".join(f"{k} {v}" for k, v in a["waypoints"].items())

@@ -87,7 +87,8 @@ def _check(ws: Workspace, names: list[str], start: list[int], goal: list[int],
         for name, p, s in zip(names, idx, shapes):
             pname = scene.placements[p].name
             if p in seen:
-                raise ProblemError(f"scene {scene.name!r}: {what} placement {pname!r} given to both {seen[p]!r} and {name!r}")
+                raise ProblemError(f"scene {scene.name!r}: {what} placement {pname!r} given to both "
+                                   f"{seen[p]!r} and {name!r}")
             seen[p] = name
             graspable = set(usable_placements(ws, [s]).tolist())
             if p not in graspable:
@@ -130,7 +131,8 @@ def problem_from_scene(ws: Workspace) -> Problem:
     scene = ws.scene
     if scene.start is None or scene.goal is None:
         where = scene.path or scene.name
-        raise ProblemError(f"{where}: fields objects.start and objects.goal are needed to plan without --seed or --start/--goal")
+        raise ProblemError(f"{where}: fields objects.start and objects.goal are needed to plan "
+                           "without --seed or --start/--goal")
     return _check(ws, list(scene.object_names), list(scene.start), list(scene.goal), list(scene.object_shapes))
 
 
@@ -146,7 +148,8 @@ def random_problem(ws: Workspace, n_objects: int, seed: int, names: list[str] | 
         shapes = ws.scene.shapes_for(names) if shapes is None else list(shapes)
     usable = usable_placements(ws, shapes)
     if n_objects < 1 or n_objects > len(usable):
-        raise ProblemError(f"scene {ws.scene.name!r}: cannot place {n_objects} objects on {len(usable)} graspable placements")
+        raise ProblemError(f"scene {ws.scene.name!r}: cannot place {n_objects} objects "
+                           f"on {len(usable)} graspable placements")
     if n_objects == 1 and len(usable) == 1:
         raise ProblemError(f"scene {ws.scene.name!r}: one graspable placement leaves nowhere to move to")
     rng = np.random.default_rng(seed)

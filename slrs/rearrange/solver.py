@@ -113,7 +113,8 @@ CANDIDATE, VALIDATED, PERTURBATION = NodeStatus.CANDIDATE, NodeStatus.VALIDATED,
 ALGORITHMS = tuple(a.value for a in Algorithm)
 STRATEGIES = tuple(s.value for s in Strategy)
 HEURISTIC_WEIGHT = 2.0  # "buffers": f = actions so far + this x the lower bound on the actions left
-WEIGHT_PENALTY, WEIGHT_CAP = 0.0, 10.0  # "buffers" with sLRS: f += penalty x (min(weight, cap) - 1); 0: weights only break ties
+# "buffers" with sLRS: f += penalty x (min(weight, cap) - 1); 0: weights only break ties
+WEIGHT_PENALTY, WEIGHT_CAP = 0.0, 10.0
 _PRUNED = (NodeStatus.MOTION_PRUNED, NodeStatus.REACH_PRUNED)
 
 
@@ -229,10 +230,12 @@ class Solver:
 
     def run(self) -> Solved | Failed:
         """Drive the search to the end and return its final event."""
-        last = None
-        for last in self.events():
-            pass
-        return last
+        end: Solved | Failed | None = None
+        for event in self.events():
+            if isinstance(event, Solved | Failed):
+                end = event
+        assert end is not None, "events() always ends with Solved or Failed"
+        return end
 
     def tree(self) -> list[TreeNode]:
         """Snapshots of every node created so far, by id."""
@@ -365,6 +368,8 @@ class Solver:
 
     def _weigh_lazily(self, n: _Node) -> tuple[Weighted, tuple[float, int, float]]:
         """sLRS's weight for a queued move the search has just taken out; its event and queue key."""
+        assert n.parent is not None and n.moved is not None and n.to_p is not None  # a move, not the root
+        assert self.spite is not None  # only sLRS weighs
         p = self.nodes[n.parent]
         if self._fixed is None:
             self._fixed = FixedPathEstimator(self.ws, self.spite, self.reach)
@@ -468,7 +473,7 @@ class Solver:
             out.append(self.nodes[out[-1].parent])
         return out[::-1]
 
-    def _validate(self, n: _Node, candidate: bool) -> Iterator[Event]:
+    def _validate(self, n: _Node, candidate: bool) -> Generator[Event, None, bool]:
         """Validate the branch to n from its nearest actual ancestor. True if every action has motions."""
         branch = self._branch(n)
         if candidate:
@@ -478,7 +483,9 @@ class Solver:
         for c in branch:
             if c.actual:
                 continue
+            assert c.parent is not None and c.moved is not None and c.to_p is not None  # not the root
             p = self.nodes[c.parent]
+            assert p.robot is not None  # the branch is validated from the root down, so p is actual
             res = self.motion.move(p.arr, p.robot, c.moved, c.to_p, self._deadline, c.prefer)
             if isinstance(res, MotionFailure):
                 pruned = self._motion_prune(c)
@@ -506,7 +513,7 @@ class Solver:
 
     def _revive(self, arr: Arrangement) -> Iterator[Event]:
         """Children skipped as duplicates of a now-pruned arrangement get their chance."""
-        for pid, o, to in self._skipped.pop(arr, []):
+        for pid, o, _to in self._skipped.pop(arr, []):
             p = self.nodes[pid]
             if p.status not in _PRUNED and arr not in self._alive:
                 if self.strategy == Strategy.BUFFERS:
@@ -536,6 +543,7 @@ class Solver:
             arr = tuple(b if j == o else p for j, p in enumerate(n.arr))
             if arr in self._alive:
                 continue
+            assert n.robot is not None  # n is actual
             res = self.motion.move(n.arr, n.robot, o, b, self._deadline)
             if isinstance(res, MotionFailure):
                 continue
@@ -551,7 +559,7 @@ class Solver:
         (LRS's heuristic level 1 ranks objects by such constraints)."""
         goal = self.problem.goal
         movable = [o for o in range(self.problem.n) if arr[o] != goal[o]]
-        blocking = set()
+        blocking: set[int] = set()
         for i in movable:
             v = self.reach.violates(i, arr)
             if v is not None and not v.rule.forward:
@@ -590,6 +598,7 @@ class Solver:
         leads to an arrangement already in the tree, the next object in the ranking is tried.
         """
         sp, names, goal = self._guide, self.problem.names, self.problem.goal
+        assert sp is not None  # the "spite" strategy has its SPITE
         movable = [o for o in range(self.problem.n) if arr[o] != goal[o]
                    and len(self.reach.object_grasps(o, arr[o], arr))]
         if not movable:
@@ -627,6 +636,7 @@ class Solver:
                 if b not in arr and b != goal[o] and self.reach.movable(o, arr, b)]
         blocks = {b: sum(int(t[:, b].sum()) for t in tables) + 2 * (b in pending_goals) for b in free}
         top = sorted(free, key=lambda b: (blocks[b], b))[:4]
+        assert self._guide is not None  # the "spite" strategy has its SPITE
         lik = {b: transfer_estimate(self.ws, self._guide, self.problem.names, arr, o, b, self.reach, 2).likelihood
                for b in top}
         return [int(b) for b in sorted(top, key=lambda b: (blocks[b], -lik[b], b))]
@@ -635,7 +645,8 @@ class Solver:
 
     def _solved(self, leaf: _Node) -> Solved | Failed:
         branch = self._branch(leaf)[1:]
-        actions = [b.action for b in branch]
+        actions = [b.action for b in branch if b.action is not None]
+        assert len(actions) == len(branch), "every node of a validated branch has its action"
         errors = verify_actions(self.ws, self.problem, actions)
         if errors:
             return self._failed("the plan failed the final exact check: " + "; ".join(errors[:3]),

@@ -30,7 +30,7 @@ from slrs.rearrange.constraints import Arrangement, Reachability
 def _masks(table: np.ndarray) -> list[int]:
     """Per grasp, the placements whose object blocks it (any shape: exact for one-shape scenes,
     conservative with several)."""
-    t = table.any(axis=2) if table.ndim == 3 else table
+    t = np.asarray(table.any(axis=2) if table.ndim == 3 else table)
     return [sum(1 << int(p) for p in np.flatnonzero(row)) for row in t]
 
 

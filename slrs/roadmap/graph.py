@@ -90,7 +90,7 @@ class Roadmap:
                 "rm_build_s": np.array(self.build_s)}
 
     @classmethod
-    def from_arrays(cls, d: dict[str, np.ndarray]) -> "Roadmap":
+    def from_arrays(cls, d: dict[str, np.ndarray]) -> Roadmap:
         return cls(d["rm_nodes"], d["rm_edges"], d["rm_kind"], d["rm_grasp_node"], d["rm_pregrasp_node"],
                    int(d["rm_home_node"]), float(d["rm_resolution"]), float(d["rm_build_s"]))
 

@@ -58,6 +58,7 @@ def build_roadmap(scene: Scene, robot: Robot, checker: CollisionChecker, grasps:
     # The approach edges were already checked when the grasps were made.
     edges = [np.stack([grasp_node, pre_node], 1)]
     tried: set[tuple[int, int]] = {(int(a), int(b)) for a, b in edges[0]}
+    missing: list[int] = []  # set by every round (planner.max_rounds >= 1)
     for rnd in range(spec.max_rounds):
         want = spec.samples if rnd == 0 else spec.samples // 2
         new = _sample_free(checker, lo, hi, want, rng, nodes, grasp_node if rnd > 0 else None)

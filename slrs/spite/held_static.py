@@ -45,7 +45,7 @@ class HeldStatic:
     object must not touch. A status holds for all ways of holding (the labels share it): FREE only if
     free with each, HIT only if colliding with each."""
 
-    def __init__(self, ws: "Workspace", parts: "Parts", pad: float) -> None:
+    def __init__(self, ws: Workspace, parts: Parts, pad: float) -> None:
         self.pad = pad
         self.held_frame = int(parts.frame[-1])
         self.tool_offset = parts.offset[-1] @ np.linalg.inv(_part_in_tool(ws))  # tool link in the held part's frame
@@ -62,10 +62,10 @@ class HeldStatic:
             self.shelf.append((o, c, R, h))
         robot = ws.robot
         self.bodies = []
-        for k in np.nonzero(~ws.checker.held_excluded)[0]:
-            b = robot.bodies[k]
-            self.bodies.append((fcl.CollisionObject(_mesh(b.mesh.vertices, b.mesh.faces)), int(b.frame), b.offset,
-                                b.obb_centre, b.obb_rot, b.obb_half))
+        for i in np.nonzero(~ws.checker.held_excluded)[0]:
+            body = robot.bodies[i]
+            self.bodies.append((fcl.CollisionObject(_mesh(body.mesh.vertices, body.mesh.faces)), int(body.frame),
+                                body.offset, body.obb_centre, body.obb_rot, body.obb_half))
 
     def frames(self) -> list[int]:
         """FK frames of the arm bodies checked (their relative motion bounds are needed per frame)."""
@@ -121,7 +121,7 @@ class HeldStatic:
                 status[i] = STATIC_UNKNOWN
 
 
-def _part_in_tool(ws: "Workspace") -> np.ndarray:
+def _part_in_tool(ws: Workspace) -> np.ndarray:
     """tool_T_part of the held part (slrs.spite.volumes.held_part), to get back from the part's frame to the tool."""
     from slrs.spite.volumes import held_part
 

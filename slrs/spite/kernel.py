@@ -19,7 +19,7 @@ compiler, and the kernel stays Python source that the fallback shares.
 from __future__ import annotations
 
 import os
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -35,7 +35,9 @@ if TYPE_CHECKING:
     from slrs.spite.volumes import Volumes
 
 EPS = 1e-6  # widening of the 9 edge-pair axes, as in obbs_meet_box
-_world = _other = _rot = None  # the compiled geometry, set by _compile (numba resolves them at compile time)
+_world: Any = None  # the compiled geometry, set by _compile (numba resolves them at compile time)
+_other: Any = None
+_rot: Any = None
 
 
 def _load_numba():

@@ -29,6 +29,7 @@ scene's first shape, upright.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -76,7 +77,7 @@ class _Blocked:
 class Spite:
     """The dynamic roadmap over one workspace's roadmap; objects are placed shapes named by the caller."""
 
-    def __init__(self, ws: "Workspace", vol: Volumes, build_s: float, cached: bool) -> None:
+    def __init__(self, ws: Workspace, vol: Volumes, build_s: float, cached: bool) -> None:
         self.ws = ws
         self.vol = vol
         self.build_s = build_s
@@ -104,8 +105,8 @@ class Spite:
     # -- construction ---------------------------------------------------------------------------
 
     @classmethod
-    def build(cls, ws: "Workspace", progress: ProgressFn = no_progress, use_cache: bool = True,
-              chunk: int = CHUNK, substeps: int = SUBSTEPS) -> "Spite":
+    def build(cls, ws: Workspace, progress: ProgressFn = no_progress, use_cache: bool = True,
+              chunk: int = CHUNK, substeps: int = SUBSTEPS) -> Spite:
         """Build (or load from the cache, keyed on the workspace) the swept volumes and the tree.
 
         use_cache=False rebuilds without looking, and refreshes the cache with the result.
@@ -133,7 +134,7 @@ class Spite:
         return dict(self._objects)
 
     def _check_centre(self, name: str, centre: np.ndarray | Placed, shape: Shape | None = None) -> Placed:
-        """The object as a placed shape, from a centre (3,), a pose (4, 4) or a Placed; checked to be finite and near."""
+        """The object as a placed shape, from a centre (3,), a pose (4, 4) or a Placed; checked finite and near."""
         if isinstance(centre, Placed):
             shape, centre = centre.shape, centre.pose
         try:
@@ -186,7 +187,7 @@ class Spite:
         self._release(name)
         del self._objects[name]
 
-    def set_arrangement(self, centres: dict[str, np.ndarray | Placed]) -> None:
+    def set_arrangement(self, centres: Mapping[str, np.ndarray | Placed]) -> None:
         """Add, move and remove objects so that exactly `centres` are present (all checked before any change).
 
         Values are centres, poses or placed shapes (a centre or pose keeps the object's shape, or is the default)."""
@@ -211,7 +212,7 @@ class Spite:
         blk = self._blocked[name]
         return blk.arm.copy(), blk.held.copy()
 
-    def _place(self, name: str, c: np.ndarray) -> None:
+    def _place(self, name: str, c: Placed) -> None:
         blk = self.blocked_by_box(c.aabb())
         self._arm_count[blk.arm] += 1
         self._held_count[blk.held] += 1
@@ -265,7 +266,8 @@ class Spite:
         if m:
             blocked = blocked | (self._held_count > 0) | (self.vol.held_static == STATIC_UNKNOWN)
         lab = np.where(blocked, UNKNOWN, VALID).astype(np.int8)
-        invalid = self._invalid[m] | ((self._static_invalid_held[m] | (self.vol.held_static == STATIC_HIT)) if m else False)
+        held_invalid = (self._static_invalid_held[m] | (self.vol.held_static == STATIC_HIT)) if m else False
+        invalid = self._invalid[m] | held_invalid
         lab[invalid] = INVALID
         return lab
 

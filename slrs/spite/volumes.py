@@ -55,7 +55,7 @@ class Parts:
         return len(self.frame)
 
 
-def held_part(ws: "Workspace") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def held_part(ws: Workspace) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The held part in the tool frame: (tool_T_part (4, 4), centre, rotation, half extents) of its box.
 
     With one way of holding (one object shape), the held shape's own bounding box; with
@@ -71,7 +71,7 @@ def held_part(ws: "Workspace") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     return np.eye(4), (lo + hi) / 2.0, np.eye(3), (hi - lo) / 2.0
 
 
-def robot_parts(ws: "Workspace") -> Parts:
+def robot_parts(ws: Workspace) -> Parts:
     """Arm bodies plus the held object, with configuration-independent reach bounds per joint."""
     robot = ws.robot
     bodies = _uncovered(robot.bodies, ws.checker.held_excluded)
@@ -283,13 +283,13 @@ class Volumes:
         return d
 
     @classmethod
-    def from_arrays(cls, d: dict[str, np.ndarray]) -> "Volumes":
+    def from_arrays(cls, d: dict[str, np.ndarray]) -> Volumes:
         S, P = (int(x) for x in d["shape"])
-        return cls(*(d[k] for k in cls._FIELDS), AABBTree.from_arrays(d, "tree_"), S, P, float(d["tree_s"]),
-                   float(d["centre_unit"]))
+        return cls(*(d[k] for k in cls._FIELDS), AABBTree.from_arrays(d, "tree_"), S, P,  # type: ignore[arg-type,call-arg]
+                   float(d["tree_s"]), float(d["centre_unit"]))
 
 
-def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no_progress,
+def build_volumes(ws: Workspace, chunk: int = CHUNK, progress: ProgressFn = no_progress,
                   substeps: int = SUBSTEPS) -> Volumes:
     """Inflated per-sample part boxes for every edge and node, their chunks, and the AABB tree over chunks."""
     rm, robot = ws.roadmap, ws.robot
@@ -372,7 +372,8 @@ def build_volumes(ws: "Workspace", chunk: int = CHUNK, progress: ProgressFn = no
                    chunk_stop.astype(i32), chunk_elem.astype(i32), held_static, tree, S, P, time.perf_counter() - t0)
 
 
-def _element_samples(nodes: np.ndarray, edges: np.ndarray, resolution: float, el: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _element_samples(nodes: np.ndarray, edges: np.ndarray, resolution: float,
+                     el: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Samples of the consecutive elements `el` (edges 0..E-1, then nodes) in order, with the owning element of each."""
     E = len(edges)
     e, v = el[el < E], el[el >= E]
@@ -391,7 +392,7 @@ def _relative_bounds(dq: np.ndarray, r: np.ndarray, drift: np.ndarray, parts: Pa
     return {f: 0.5 * np.einsum("nj,nj->n", dq[:, f:], r[:, f:, h] + drift[:, f:, h]) + PAD for f in frames}
 
 
-def volumes_key(ws: "Workspace", chunk: int, substeps: int) -> str:
+def volumes_key(ws: Workspace, chunk: int, substeps: int) -> str:
     """Cache key of a build: what decides the arrays, and nothing else.
 
     The inputs as arrays (roadmap nodes, edges and resolution; the robot's kinematics and bodies; the
@@ -405,15 +406,16 @@ def volumes_key(ws: "Workspace", chunk: int, substeps: int) -> str:
     from slrs.validity import interpolation
 
     rm, robot = ws.roadmap, ws.robot
-    arrays: list = [CENTRE_UNIT, rm.nodes, rm.edges, rm.resolution, robot.base_pose, robot.joint_fixed, robot.joint_axes,
-                    robot.joint_prismatic, robot.link_frame, robot.link_offset, robot.link_index(robot.tool_link),
-                    robot.lower, robot.upper, ws.checker.held_excluded, chunk, substeps, PAD, LEAF_SIZE]
+    arrays: list = [CENTRE_UNIT, rm.nodes, rm.edges, rm.resolution, robot.base_pose, robot.joint_fixed,
+                    robot.joint_axes, robot.joint_prismatic, robot.link_frame, robot.link_offset,
+                    robot.link_index(robot.tool_link), robot.lower, robot.upper, ws.checker.held_excluded,
+                    chunk, substeps, PAD, LEAF_SIZE]
     for b in robot.bodies:
         arrays += [b.frame, b.offset, b.obb_centre, b.obb_rot, b.obb_half, b.mesh.vertices, b.mesh.faces]
     for k in ws.held_kinds():  # every way of holding: shape and pose in the tool frame
         arrays += [json.dumps(k.shape.to_dict(), sort_keys=True), k.tool_T_object]
-    for b in ws.scene.statics:
-        arrays += [json.dumps(b.shape.to_dict(), sort_keys=True), b.pose]
+    for st in ws.scene.statics:
+        arrays += [json.dumps(st.shape.to_dict(), sort_keys=True), st.pose]
     code = cache.code_digest(
         build_volumes, robot_parts, _box_inside, _uncovered, part_obbs, axis_distances, motion_halves,
         second_order, _element_samples, _relative_bounds, Volumes, held_part, held_static.HeldStatic,

@@ -38,7 +38,7 @@ class Held:
         return self.shape
 
 
-def held_or_none(held: "bool | Held | None", default: Held) -> Held | None:
+def held_or_none(held: bool | Held | None, default: Held) -> Held | None:
     """A carrying argument as a Held: None for the empty arm (False/None), `default` for True."""
     if held is None or isinstance(held, (bool, np.bool_)):
         return default if held else None
@@ -209,11 +209,11 @@ class CollisionChecker:
                 body.setTransform(_fcl_transform(Tb[i, k]))
                 if fcl.collide(body, obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
                     free[i] = False
-            if held_T is not None:
+            if held is not None and held_T is not None:
                 self._held_vs(held_T, held, obj, aabb, free)
         if check_self and len(self.self_pairs):
             self._self_check(Tb, free, C, R, H)
-        if held_T is not None and check_self:
+        if held is not None and held_T is not None and check_self:
             self._held_vs_bodies(Tb, held_T, held, free, C, R, H)
         return free
 

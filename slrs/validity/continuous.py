@@ -330,7 +330,7 @@ class MotionChecker:
 
     def path_free(self, path: np.ndarray, objects: np.ndarray | None = None, held: Held | None = None,
                   check_self: bool = True, check_static: bool = True) -> bool:
-        """Is the waypoint path (W, dof) free along every straight segment (a single waypoint: at that configuration)?"""
+        """Is the waypoint path (W, dof) free along every straight segment (one waypoint: at that configuration)?"""
         path = np.atleast_2d(np.asarray(path, dtype=float))
         if len(path) == 1:
             return bool(self.configs_clear(path, objects, held, check_self, check_static)[0])
@@ -436,9 +436,10 @@ class MotionChecker:
             self._pairs(T, C, R, parts, env.pairs, bounds, rho, sub_blocked, shrink)
         blocked[act] = sub_blocked
         if shrink:
-            i, f, p, room = (np.concatenate(x) for x in zip(*shrink))
-            live = ~sub_blocked[i]
-            np.minimum.at(s, act[i[live]], bounds.step(i[live], f[live].astype(int), p[live].astype(int), room[live]))
+            si, fr, pt, room = (np.concatenate(x) for x in zip(*shrink))
+            live = ~sub_blocked[si]
+            np.minimum.at(s, act[si[live]], bounds.step(si[live], fr[live].astype(int), pt[live].astype(int),
+                                                         room[live]))
         return s, blocked
 
     def _screen(self, C: np.ndarray, R: np.ndarray, parts: _Parts, env: _Env, delta: np.ndarray,
@@ -550,7 +551,8 @@ class MotionChecker:
         Ta, Tb = T[pa[owner], ii[owner]], T[pb[owner], ii[owner]]
         ca = np.einsum("nij,nj->ni", Ta[:, :3, :3], parts.piece_centre[sa]) + Ta[:, :3, 3]
         cb = np.einsum("nij,nj->ni", Tb[:, :3, :3], parts.piece_centre[sb]) + Tb[:, :3, 3]
-        near = obbs_overlap(ca, Ta[:, :3, :3] @ parts.piece_rot[sa], parts.piece_half[sa] + clear[ii, kk][owner][:, None],
+        grown = parts.piece_half[sa] + clear[ii, kk][owner][:, None]
+        near = obbs_overlap(ca, Ta[:, :3, :3] @ parts.piece_rot[sa], grown,
                             cb, Tb[:, :3, :3] @ parts.piece_rot[sb], parts.piece_half[sb])
         dmin = np.full(len(ii), np.inf)
         for k in np.nonzero(near)[0]:

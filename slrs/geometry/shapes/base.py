@@ -11,10 +11,11 @@ plan files find a new type without changes anywhere else.
 
 from __future__ import annotations
 
+import builtins
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import numpy as np
 import trimesh
@@ -22,7 +23,8 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from slrs.core.errors import SlrsError
 
-SUPPORT_CLEARANCE = 0.002  # m: how much shorter at each end an object is checked while it rests on or slides over a support
+# m: how much shorter at each end an object is checked while it rests on or slides over a support
+SUPPORT_CLEARANCE = 0.002
 
 _CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
 
@@ -36,6 +38,8 @@ class ShapeParams(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
+
+P = TypeVar("P", bound=ShapeParams)
 
 SHAPE_TYPES: dict[str, type[Shape]] = {}
 
@@ -81,7 +85,12 @@ class Shape(ABC):
 
     type: ClassVar[str]  # registry key, as written in scene and plan files
     movable: ClassVar[bool] = False  # may stand on a placement and be carried
-    Params: ClassVar[type[ShapeParams]]  # validates the parameters of scene and plan files
+    Params: ClassVar[builtins.type[ShapeParams]]  # validates the parameters of scene and plan files
+
+    if TYPE_CHECKING:  # upright shapes have a height (a dataclass field or a property); nothing at runtime
+
+        @property
+        def height(self) -> float: ...
 
     # -- what every shape type defines ------------------------------------------------------------
 
@@ -199,7 +208,10 @@ class Shape(ABC):
 
 @dataclass(frozen=True, eq=False)
 class Placed:
-    """A shape at a pose (4x4, the shape frame in the world), optionally named: an obstacle, or an object where it stands."""
+    """A shape at a pose (4x4, the shape frame in the world), optionally named.
+
+    An obstacle, or an object where it stands.
+    """
 
     shape: Shape
     pose: np.ndarray
@@ -265,7 +277,7 @@ def shape_from_dict(data: Any, where: str, field: str = "", base_dir: Path | Non
     return cls.from_params(params, where, field, base_dir)
 
 
-def validate_params(model: type[ShapeParams], params: dict[str, Any], where: str, field: str = "") -> ShapeParams:
+def validate_params(model: type[P], params: dict[str, Any], where: str, field: str = "") -> P:
     """Validate with pydantic; the first problem becomes a one-line ShapeError naming file, field and value."""
     try:
         return model.model_validate(params)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import builtins
 from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar
 
@@ -42,15 +43,15 @@ class Box(Shape):
 
     type: ClassVar[str] = "box"
     movable: ClassVar[bool] = True
-    Params: ClassVar[type[ShapeParams]] = BoxParams
+    Params: ClassVar[builtins.type[ShapeParams]] = BoxParams
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "size", tuple(float(s) for s in self.size))
 
     @classmethod
     def from_params(cls, params: dict[str, Any], where: str, field: str = "", base_dir=None) -> Box:
-        p = validate_params(cls.Params, params, where, field)
-        return cls(tuple(p.size), float(np.deg2rad(p.yaw_deg)))
+        p = validate_params(BoxParams, params, where, field)
+        return cls((p.size[0], p.size[1], p.size[2]), float(np.deg2rad(p.yaw_deg)))
 
     def params(self) -> dict[str, Any]:
         out: dict[str, Any] = {"size": [float(s) for s in self.size]}

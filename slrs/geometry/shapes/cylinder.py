@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import builtins
 from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar
 
@@ -30,7 +31,7 @@ class Cylinder(Shape):
 
     type: ClassVar[str] = "cylinder"
     movable: ClassVar[bool] = True
-    Params: ClassVar[type[ShapeParams]] = CylinderParams
+    Params: ClassVar[builtins.type[ShapeParams]] = CylinderParams
 
     def fcl_geometry(self) -> Any:
         return fcl.Cylinder(self.radius, self.height)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import builtins
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, ClassVar
@@ -42,11 +43,11 @@ class Mesh(Shape):
     source: str = field(default="", compare=False)
 
     type: ClassVar[str] = "mesh"
-    Params: ClassVar[type[ShapeParams]] = MeshParams
+    Params: ClassVar[builtins.type[ShapeParams]] = MeshParams
 
     @classmethod
     def from_params(cls, params: dict[str, Any], where: str, field: str = "", base_dir: Path | None = None) -> Mesh:
-        p = validate_params(cls.Params, params, where, field)
+        p = validate_params(MeshParams, params, where, field)
         at = f"{where}: field {field or 'mesh'}"
         if (p.file is None) == (p.vertices is None):
             raise ShapeError(f"{at}: a mesh needs either 'file' or 'vertices' and 'faces'")

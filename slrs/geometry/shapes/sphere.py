@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import builtins
 from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar
 
@@ -25,7 +26,7 @@ class Sphere(Shape):
     radius: float
 
     type: ClassVar[str] = "sphere"
-    Params: ClassVar[type[ShapeParams]] = SphereParams
+    Params: ClassVar[builtins.type[ShapeParams]] = SphereParams
 
     def fcl_geometry(self) -> Any:
         return fcl.Sphere(self.radius)
