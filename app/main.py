@@ -71,7 +71,8 @@ def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, Callable[[], N
 
 
 def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080) -> tuple[viser.ViserServer, Workbench]:
-    """Start the server, load (or build) the workspace with progress in the page and the terminal, build the workbench."""
+    """Start the server, load (or build) the workspace with progress in the page and the terminal, then build the
+    workbench."""
     from slrs import SlrsError, TqdmProgress, load_workspace, require
 
     require("app", "slrs app")

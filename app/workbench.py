@@ -78,12 +78,13 @@ class Workbench(EditorListener):
         frame_view(self.server, ws)
         self.scene_view = SceneView(self.server, ws, self._on_marker_click)
         self.roadmap_view = RoadmapView(self.server, ws)
-        self.tree_view = TreeView(self.server, on_click=self._on_tree_click, **tree_frame(ws))  # type: ignore[arg-type]
+        self.tree_view = TreeView(self.server, on_click=self._on_tree_click, **tree_frame(ws))
 
     def load(self, scene: Scene, client: viser.ClientHandle | None = None) -> None:
         """Show another scene (a bundled one or an upload), building its roadmap if needed, with progress shown."""
         targets = [client] if client is not None else list(self.server.get_clients().values())
-        notes = [c.add_notification("Loading scene", scene.name, loading=True, with_close_button=False) for c in targets]
+        notes = [c.add_notification("Loading scene", scene.name, loading=True, with_close_button=False)
+                 for c in targets]
 
         def progress(stage: str, done: int, total: int) -> None:
             for n in notes:

@@ -159,7 +159,8 @@ def readme_screenshot(browser, url: str, bench: Workbench, out: Path) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_bytes(wait_stable(page, timeout_s=8.0))
     page.close()
-    print(f"screenshot: {out} (replay frame {k} of {len(bench.replay.timeline)}, {len(bench.tree_view.nodes)} tree nodes)")
+    print(f"screenshot: {out} (replay frame {k} of {len(bench.replay.timeline)},"
+          f" {len(bench.tree_view.nodes)} tree nodes)")
 
 
 def main() -> int:
@@ -194,12 +195,16 @@ def main() -> int:
                     bench.scene_view.set_detailed_robot(False)
                     ml, md = statistics.median(light), statistics.median(detailed)
                     print("time to a ready page (headless Chromium, software WebGL)")
-                    print(f"  default robot (collision meshes)  median {ml:5.2f} s  runs {[round(x, 2) for x in light]}")
-                    print(f"  detailed robot (visual meshes)    median {md:5.2f} s  runs {[round(x, 2) for x in detailed]}")
-                    print(f"  default: {ml:.2f} s vs target {PAGE_TARGET_S:.0f} s -> {'OK' if ml <= PAGE_TARGET_S else 'MISSED'}"
+                    print(f"  default robot (collision meshes)  median {ml:5.2f} s"
+                          f"  runs {[round(x, 2) for x in light]}")
+                    print(f"  detailed robot (visual meshes)    median {md:5.2f} s"
+                          f"  runs {[round(x, 2) for x in detailed]}")
+                    verdict = 'OK' if ml <= PAGE_TARGET_S else 'MISSED'
+                    print(f"  default: {ml:.2f} s vs target {PAGE_TARGET_S:.0f} s -> {verdict}"
                           f" ({md / ml:.2f}x faster than detailed)")
                 browser.close()
-        print(f"load average while measuring: {', '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
+        load = ', '.join(f'{x:.1f}' for x in os.getloadavg())
+        print(f"load average while measuring: {load} on {os.cpu_count()} cores")
         poses = drag_path(bench.editor, "red", args.moves)
         print(f"scene {ws.scene.name}: {len(ws.roadmap.edges)} edges, {rv.segment_count} gripper-path segments")
         floor = time_spite_only(spite, bench, poses)
@@ -219,7 +224,8 @@ def main() -> int:
         print(f"  workbench, default view            {summary(shown)}")
         print(f"  workbench, every edge drawn        {summary(every)}")
         print(f"  baseline: re-add all edges          {summary(naive)}")
-        print(f"  default view: {m:.1f} ms vs target {DRAG_TARGET_MS:.0f} ms -> {'OK' if m <= DRAG_TARGET_MS else 'MISSED'}"
+        verdict = 'OK' if m <= DRAG_TARGET_MS else 'MISSED'
+        print(f"  default view: {m:.1f} ms vs target {DRAG_TARGET_MS:.0f} ms -> {verdict}"
               f" ({DRAG_TARGET_MS / m:.1f}x headroom); every edge: {statistics.median(every):.1f} ms;"
               f" {statistics.median(naive) / m:.1f}x faster than re-adding")
     finally:

@@ -11,7 +11,8 @@ these names only:
   statuses `OPEN` ... `PERTURBATION`); `transfer_estimate`: the transfer path sLRS's weighting uses
 - `Problem`, `random_problem`, `problem_from_names`, `problem_from_scene`; `save_plan`, `load_plan`, `check_plan`
 - drawing helpers: `interpolate_many` (edge intermediates), `matrix_to_wxyz`, `resolve_uri` (URDF mesh paths),
-  `aabb_overlap`; shapes: `Shape`, `Placed` (a shape at a pose), `overlap_depth`, `yaw_matrix`; scene files: `SceneSpec`, `scene_to_toml`; progress: `ProgressFn`, `no_progress`, `TqdmProgress`
+  `aabb_overlap`; shapes: `Shape`, `Placed` (a shape at a pose), `overlap_depth`, `yaw_matrix`;
+  scene files: `SceneSpec`, `scene_to_toml`; progress: `ProgressFn`, `no_progress`, `TqdmProgress`
 - `SlrsError`: the base class of every input error; `require(extra, feature)`: a one-line error naming the pip
   extra to install; `cli_main(argv)`: the `slrs` command
 """

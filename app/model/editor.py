@@ -166,7 +166,7 @@ class Editor:
                         else nearest_placement(self.ws.scene, p, p.centres[n], n) for n in p.names)
             shown = self.spite.placed  # shapes and poses too, so a carried box comes back turned as it was
             try:
-                est = transfer_estimate(self.ws, self.spite, p.names, arr, p.names.index(name), p.goals[name],  # type: ignore[arg-type]
+                est = transfer_estimate(self.ws, self.spite, p.names, arr, p.names.index(name), p.goals[name],
                                        any_path=True, shapes=[p.shape_of(n) for n in p.names])
             finally:
                 self.spite.set_arrangement(shown)
@@ -266,8 +266,8 @@ class Editor:
                 raise PoseRefused(f"{n} stands off the placement grid; drop it on a placement to plan")
             if p.goals.get(n) is None:
                 raise PoseRefused(f"{n} has no goal; tick 'Click sets goal' and click a placement")
-        return problem_from_names(self.ws, [pl[p.placement_of[n]].name for n in p.names],  # type: ignore[index]
-                                  [pl[p.goals[n]].name for n in p.names], list(p.names),  # type: ignore[index]
+        return problem_from_names(self.ws, [pl[p.placement_of[n]].name for n in p.names],
+                                  [pl[p.goals[n]].name for n in p.names], list(p.names),
                                   [p.shape_of(n) for n in p.names])
 
     # -- showing other arrangements ---------------------------------------------------------------
@@ -295,7 +295,8 @@ class Editor:
         check_pose(self.ws.scene, self.layout, name, centre)
 
     def nearest_placement(self, centre: np.ndarray, exclude: str | None = None) -> int:
-        """The placement nearest to `centre`, clear of the objects but `exclude` when given (rules.nearest_placement)."""
+        """The placement nearest to `centre`, clear of the objects but `exclude` when given
+        (rules.nearest_placement)."""
         return nearest_placement(self.ws.scene, self.layout, centre, exclude)
 
     # -- dragging -----------------------------------------------------------------------------------
@@ -372,7 +373,8 @@ class Editor:
     def _place_in_spite(self, name: str, centre: np.ndarray, yaw: float | None = None) -> None:
         # The solver moves SPITE's objects around; set the whole arrangement so SPITE matches the layout.
         sc = self.ws.scene
-        self.spite.set_arrangement({**self.layout.placed_arrangement(sc), name: self.layout.placed(sc, name, centre, yaw)})
+        moved = self.layout.placed(sc, name, centre, yaw)
+        self.spite.set_arrangement({**self.layout.placed_arrangement(sc), name: moved})
 
     # -- files --------------------------------------------------------------------------------------
     def scene_spec(self) -> SceneSpec:
@@ -390,8 +392,8 @@ class Editor:
         objects = spec.objects.model_copy(update={
             "names": list(p.names), "colors": [list(colors[n]) for n in p.names],
             "shapes": None if spec.objects.shapes is None and set(shape_names) <= {"default"} else shape_names,
-            "start": [pl[p.placement_of[n]].name for n in p.names],  # type: ignore[index]
-            "goal": None if any(g is None for g in goals) else [pl[g].name for g in goals]})  # type: ignore[index]
+            "start": [pl[p.placement_of[n]].name for n in p.names],
+            "goal": None if any(g is None for g in goals) else [pl[g].name for g in goals]})
         return spec.model_copy(update={"objects": objects})
 
     def scene_file(self) -> tuple[str, bytes]:

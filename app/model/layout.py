@@ -96,7 +96,7 @@ def object_colors(scene: Scene, names: list[str]) -> dict[str, tuple[int, int, i
     spec = scene.spec.objects
     given = {n: tuple(c) for n, c in zip(spec.names, spec.colors or [])}
     palette = list(NAMED_COLORS.values())
-    return {n: given.get(n, NAMED_COLORS.get(n, palette[i % len(palette)])) for i, n in enumerate(names)}  # type: ignore[misc]
+    return {n: given.get(n, NAMED_COLORS.get(n, palette[i % len(palette)])) for i, n in enumerate(names)}
 
 
 def new_object_name(taken: list[str]) -> str:

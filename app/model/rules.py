@@ -68,7 +68,8 @@ def check_pose(scene: Scene, layout: Layout, name: str, centre: np.ndarray) -> N
     obj = layout.placed(scene, name, centre)
     for b in scene.statics:
         if overlap_depth(obj, b) > CONTACT_TOL:
-            raise PoseRefused(f"{name} at ({centre[0]:.3f}, {centre[1]:.3f}) would be inside the {b.name.replace('_', ' ')}")
+            where = b.name.replace('_', ' ')
+            raise PoseRefused(f"{name} at ({centre[0]:.3f}, {centre[1]:.3f}) would be inside the {where}")
     if not any(_stands_on(obj, s) for s in _supports(scene)):
         raise PoseRefused(f"{name} at ({centre[0]:.3f}, {centre[1]:.3f}) would be off the shelf")
     other = overlapping(scene, layout, centre, exclude=name)

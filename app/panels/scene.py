@@ -60,7 +60,8 @@ def build_scene_tab(gui: viser.GuiApi, bench: Workbench) -> SceneTab:
     with gui.add_folder("File"):
         # No path fields: files come from the user's machine (upload) and go back to it (download), so
         # no page can make the server read or write a path of its choosing.
-        bundled = gui.add_dropdown("Bundled scene", bundled_scene_names(), initial_value=initial_bundled(e.ws.scene.name))
+        bundled = gui.add_dropdown("Bundled scene", bundled_scene_names(),
+                                   initial_value=initial_bundled(e.ws.scene.name))
         load = gui.add_button("Load bundled", icon=viser.Icon.FOLDER_OPEN)
         upload = gui.add_upload_button("Upload scene (.toml)", icon=viser.Icon.UPLOAD, mime_type=".toml",
                                        hint="Load a scene file from this computer")
@@ -150,12 +151,13 @@ def refresh_scene_tab(tab: SceneTab, bench: Workbench) -> None:
         tab.object.value = e.selected  # type: ignore[misc]  # (viser 1.1.1: mypy misses the setter)
     scene = e.ws.scene
     placed = ", ".join(f"{n}: {where(bench, n)}" for n in e.layout.names)
-    tab.summary.content = f"**{scene.name}**: {len(scene.placements)} placements, {len(e.layout.names)} objects  \n{placed}"
+    tab.summary.content = (f"**{scene.name}**: {len(scene.placements)} placements, {len(e.layout.names)} objects  \n"
+                           f"{placed}")
 
 
 def where(bench: Workbench, name: str) -> str:
     """'placement -> goal' of object `name` ('free' off the grid, '-' without a goal)."""
     p, pl = bench.editor.layout, bench.editor.ws.scene.placements
-    now = "free" if p.placement_of.get(name) is None else pl[p.placement_of[name]].name  # type: ignore[index]
-    goal = "-" if p.goals.get(name) is None else pl[p.goals[name]].name  # type: ignore[index]
+    now = "free" if p.placement_of.get(name) is None else pl[p.placement_of[name]].name
+    goal = "-" if p.goals.get(name) is None else pl[p.goals[name]].name
     return f"{now} -> {goal}"

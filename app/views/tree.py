@@ -161,4 +161,6 @@ class TreeView:
 
     def colors(self) -> np.ndarray:
         """Current per-node colours (N, 3) as sent (tests read these)."""
-        return np.zeros((0, 3), np.uint8) if self._mesh is None or not self.nodes else np.asarray(self._mesh.batched_colors)
+        if self._mesh is None or not self.nodes:
+            return np.zeros((0, 3), np.uint8)
+        return np.asarray(self._mesh.batched_colors)

@@ -63,7 +63,7 @@ def transfer_estimate(ws: Workspace, spite: Spite, names: tuple[str, ...] | list
     """
     if shapes is None:
         shapes = reach.shapes if reach is not None else tuple(ws.scene.shapes_for(list(names)))
-    reach = reach if reach is not None else Reachability(ws.grasps, arr, shapes)  # the goal is not used here
+    reach = reach if reach is not None else Reachability(ws.grasps, arr, tuple(shapes))  # the goal is not used here
     picks = reach.object_grasps(o, arr[o], arr)
     places = reach.object_grasps(o, to, arr, carrying=True)
     arrange_spite(ws, spite, names, arr, o, shapes)
