@@ -16,6 +16,16 @@ def _boxes(rng: np.random.Generator, n: int, spread: float = 1.0) -> tuple[np.nd
     return c - h, c + h
 
 
+def _assert_exact_up_to_storage_rounding(got: np.ndarray, lo: np.ndarray, hi: np.ndarray, box: np.ndarray) -> None:
+    """Every truly overlapping box is found; an extra one may only be a box within float32 rounding of touching
+    (the tree stores rounded-outwards float32, so it is conservative, never exact by luck)."""
+    got = np.sort(got)
+    assert np.isin(brute_force_query(lo, hi, box), got).all()
+    eps = 4 * np.finfo(np.float32).eps * max(1.0, float(np.abs(box).max()))
+    assert np.isin(got, brute_force_query(lo, hi, box + np.array([[-eps], [eps]]))).all()
+    assert len(np.unique(got)) == len(got)
+
+
 @settings(max_examples=60, deadline=None)
 @given(n=st.integers(0, 3000), leaf=st.sampled_from([1, 2, 8, 16]), seed=st.integers(0, 2**31 - 1),
        dup=st.booleans())
@@ -29,11 +39,9 @@ def test_query_matches_brute_force(n, leaf, seed, dup):
         c = rng.uniform(-0.1, 1.1, 3)
         h = rng.uniform(0, 0.2, 3)
         box = np.stack([c - h, c + h])
-        want = brute_force_query(lo, hi, box)
-        assert np.array_equal(np.sort(tree.query(box)), want)
         q, items = tree.query_many(np.stack([box, box + 0.05]))
-        assert np.array_equal(items[q == 0], want)
-        assert np.array_equal(items[q == 1], brute_force_query(lo, hi, box + 0.05))
+        for got, b in ((np.sort(tree.query(box)), box), (items[q == 0], box), (items[q == 1], box + 0.05)):
+            _assert_exact_up_to_storage_rounding(got, lo, hi, b)
 
 
 def test_touching_boxes_count_and_float32_storage_never_loses_one():
