@@ -137,36 +137,72 @@ def obbs_overlap(ca: np.ndarray, ra: np.ndarray, ha: np.ndarray,
 
 # -- compact storage ------------------------------------------------------------------------------
 # SPITE keeps millions of boxes; 15 float32 numbers each (60 B) made a 100k-edge roadmap's volumes
-# 1.5 GB. Stored instead (17 B): the centre as 3 int16 steps of `centre_unit` from an origin shared
-# by a run of boxes, the rotation as a quaternion (4 int16) and the half extents beyond a per-part
-# base as 3 uint8 steps of a per-part `unit`. Decoding never shrinks a box: the stored half extents
-# are computed in the *decoded* frame around the *decoded* centre so that the decoded box contains
-# the original one, and rounded upwards.
+# 1.5 GB. Stored instead (15 B): the centre as 3 int16 steps of `centre_unit` from an origin shared
+# by a run of boxes, the rotation as a "smallest three" quaternion (3 int16: the largest component is
+# dropped and made positive, the other three are stored, and the lowest bits of the first two say which
+# was dropped) and the half extents beyond a per-part base as 3 uint8 steps of a per-part `unit`.
+# Decoding never shrinks a box: the stored half extents are computed in the *decoded* frame around the
+# *decoded* centre so that the decoded box contains the original one, and rounded upwards.
+
+QUAT_SCALE = 16383.0 * 2.0**0.5  # int steps per unit of a stored quaternion component (|component| <= 1/sqrt 2)
+
+
+def quat_unpack(c0, c1, c2):
+    """Quaternion (x, y, z, w) from its three stored int16 values (see encode_obbs), not normalised.
+
+    Arithmetic only (no branches), so it runs on numpy arrays and on scalars in compiled loops alike.
+    """
+    idx = (c0 & 1) + 2 * (c1 & 1)
+    a = (c0 >> 1) / QUAT_SCALE
+    b = (c1 >> 1) / QUAT_SCALE
+    c = (c2 >> 1) / QUAT_SCALE
+    m = (1.0 - a * a - b * b - c * c)
+    m = (m + abs(m)) * 0.5  # max(m, 0) without a branch
+    m = m**0.5
+    return (a + (m - a) * (idx == 0), b + (a - b) * (idx == 0) + (m - b) * (idx == 1),
+            b + (m - b) * (idx == 2) + (c - b) * (idx == 3), c + (m - c) * (idx == 3))
+
 
 def quat_rotation(qx, qy, qz, qw):
-    """Rotation matrix entries r00..r22 (row-major) of a quaternion, normalised here.
+    """Rotation matrix entries r00..r22 (row-major) of a quaternion (any non-zero length).
 
     Arithmetic only, so it runs on numpy arrays and on scalars in compiled loops alike.
     """
-    n = (qx * qx + qy * qy + qz * qz + qw * qw) ** 0.5
-    x, y, z, w = qx / n, qy / n, qz / n, qw / n
-    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w),
-            2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w),
-            2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y))
+    s = 2.0 / (qx * qx + qy * qy + qz * qz + qw * qw)
+    x, y, z, w = qx, qy, qz, qw
+    return (1.0 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w),
+            s * (x * y + z * w), 1.0 - s * (x * x + z * z), s * (y * z - x * w),
+            s * (x * z - y * w), s * (y * z + x * w), 1.0 - s * (x * x + y * y))
+
+
+def quat_pack(q: np.ndarray) -> np.ndarray:
+    """(N, 3) int16 smallest-three form of unit quaternions q (N, 4) (x, y, z, w); quat_unpack inverts it."""
+    q = np.asarray(q, dtype=np.float64)
+    idx = np.argmax(np.abs(q), axis=1)
+    q = q * np.where(q[np.arange(len(q)), idx] < 0, -1.0, 1.0)[:, None]
+    keep = np.ones(q.shape, bool)
+    keep[np.arange(len(q)), idx] = False
+    rest = q[keep].reshape(-1, 3)
+    k = np.clip(np.rint(rest * QUAT_SCALE), -16383, 16383).astype(np.int32) * 2
+    k[:, 0] += idx & 1
+    k[:, 1] += idx >> 1
+    return k.astype(np.int16)
 
 
 def _quat_matrix(q: np.ndarray) -> np.ndarray:
-    return np.stack(quat_rotation(*(q[:, i].astype(np.float64) for i in range(4))), axis=-1).reshape(-1, 3, 3)
+    """(N, 3, 3) rotations of packed quaternions (N, 3) int16."""
+    c = [q[:, i].astype(np.int64) for i in range(3)]
+    return np.stack(quat_rotation(*quat_unpack(*c)), axis=-1).reshape(-1, 3, 3)
 
 
 def encode_obbs(centres: np.ndarray, rots: np.ndarray, halves: np.ndarray, base: np.ndarray, unit: float,
                 origin: np.ndarray, centre_unit: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Compact (centre offsets int16 (N,3), quaternion int16 (N,4), extra half extents uint8 (N,3)) of boxes
+    """Compact (centre offsets int16 (N,3), quaternion int16 (N,3), extra half extents uint8 (N,3)) of boxes
     (centres, rots, halves) whose decoded form (decode_obbs, same base (3,), unit, origin (N,3) float32 and
     centre_unit) contains each original box. ValueError if a value does not fit its integer type."""
     from scipy.spatial.transform import Rotation
 
-    q = np.rint(Rotation.from_matrix(rots).as_quat() * 32767.0).astype(np.int16)  # (x, y, z, w)
+    q = quat_pack(Rotation.from_matrix(rots).as_quat())  # (x, y, z, w)
     Rd = _quat_matrix(q)
     off = np.rint((centres - origin.astype(np.float64)) / centre_unit)
     if off.size and np.abs(off).max() > 32767:
@@ -188,8 +224,7 @@ def encode_obbs(centres: np.ndarray, rots: np.ndarray, halves: np.ndarray, base:
 def decode_obbs(origin: np.ndarray, offset: np.ndarray, centre_unit: float, quat: np.ndarray, extra: np.ndarray,
                 base: np.ndarray, unit: np.ndarray | float) -> np.ndarray:
     """Packed float64 boxes (N, 15) from the compact form of encode_obbs (base (N,3) or (3,), unit (N,1) or scalar)."""
-    q = quat.astype(np.float64)
-    r = quat_rotation(q[:, 0], q[:, 1], q[:, 2], q[:, 3])
+    r = _quat_matrix(quat).reshape(-1, 9)
     c = origin.astype(np.float64) + offset * centre_unit
     h = base + extra * unit
-    return np.concatenate([c, np.stack(r, axis=1), h], axis=1)
+    return np.concatenate([c, r, h], axis=1)

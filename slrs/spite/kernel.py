@@ -1,12 +1,15 @@
 """SPITE's update kernel: which (element, arm-or-held) pairs have a swept box that meets an object's box.
 
 Two engines, one geometry: both walk the AABB tree over chunk bounds, decode the
-compact boxes of candidate chunks (slrs.geometry.obb.quat_rotation) and run the
-separating-axis test of slrs.geometry.obb (world_axes_apart, other_axes_apart).
+compact boxes of candidate chunks (slrs.geometry.obb.quat_unpack, quat_rotation) and
+run the separating-axis test of slrs.geometry.obb (all 15 axes).
 
-- compiled (numba, when importable): one loop that descends the tree, skips a
-  chunk as soon as its (element, arm/held) is already blocked, and stops testing
-  a chunk at its first meeting box. About 10-30 us per update.
+- compiled (numba, when importable): one call per object move (move_keys) that
+  releases the object's old keys, descends the tree, skips a chunk as soon as its
+  (element, arm/held) is already blocked, tests a chunk's boxes middle first and
+  stops at its first meeting box, with the 15 axes one by one in the order that
+  rejects soonest (_apart), then updates the blocker counts and exact-check marks.
+  No Python per candidate or per element.
 - numpy (fallback, or SLRS_NUMBA=0): the tree query, then the middle box of
   every candidate chunk, then the other boxes of chunks still unblocked, as
   whole-array operations. About 1 ms per update.
@@ -24,20 +27,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from slrs.geometry.bvh import expand_ranges
-from slrs.geometry.obb import (
-    obbs_meet_box,
-    other_axes_apart,
-    quat_rotation,
-    world_axes_apart,
-)
+from slrs.geometry.obb import obbs_meet_box, quat_rotation, quat_unpack
 
 if TYPE_CHECKING:
     from slrs.spite.volumes import Volumes
 
 EPS = 1e-6  # widening of the 9 edge-pair axes, as in obbs_meet_box
-_world: Any = None  # the compiled geometry, set by _compile (numba resolves them at compile time)
-_other: Any = None
+_unpack: Any = None  # the compiled geometry, set by _compile (numba resolves them at compile time)
 _rot: Any = None
+_apart_c: Any = None
+_blocked_c: Any = None
 
 
 def _load_numba():
@@ -50,24 +49,64 @@ def _load_numba():
     return numba
 
 
+def _apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2):
+    """The separating-axis test of slrs.geometry.obb (world_axes_apart, other_axes_apart), axis by axis with an
+    early exit, for scalars in compiled loops: the same 15 inequalities, in the order that rejects SPITE's
+    candidates soonest (the oriented box's own axes, then the world's, then the 9 edge pairs)."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = (abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), abs(r12),
+                                                   abs(r20), abs(r21), abs(r22))
+    if abs(d0 * r00 + d1 * r10 + d2 * r20) > h0 + b0 * a00 + b1 * a10 + b2 * a20:
+        return True
+    if abs(d0 * r01 + d1 * r11 + d2 * r21) > h1 + b0 * a01 + b1 * a11 + b2 * a21:
+        return True
+    if abs(d0 * r02 + d1 * r12 + d2 * r22) > h2 + b0 * a02 + b1 * a12 + b2 * a22:
+        return True
+    if abs(d0) > b0 + a00 * h0 + a01 * h1 + a02 * h2:
+        return True
+    if abs(d1) > b1 + a10 * h0 + a11 * h1 + a12 * h2:
+        return True
+    if abs(d2) > b2 + a20 * h0 + a21 * h1 + a22 * h2:
+        return True
+    if abs(d2 * r10 - d1 * r20) > b1 * a20 + b2 * a10 + h1 * a02 + h2 * a01 + EPS:
+        return True
+    if abs(d2 * r11 - d1 * r21) > b1 * a21 + b2 * a11 + h2 * a00 + h0 * a02 + EPS:
+        return True
+    if abs(d2 * r12 - d1 * r22) > b1 * a22 + b2 * a12 + h0 * a01 + h1 * a00 + EPS:
+        return True
+    if abs(d0 * r20 - d2 * r00) > b2 * a00 + b0 * a20 + h1 * a12 + h2 * a11 + EPS:
+        return True
+    if abs(d0 * r21 - d2 * r01) > b2 * a01 + b0 * a21 + h2 * a10 + h0 * a12 + EPS:
+        return True
+    if abs(d0 * r22 - d2 * r02) > b2 * a02 + b0 * a22 + h0 * a11 + h1 * a10 + EPS:
+        return True
+    if abs(d1 * r00 - d0 * r10) > b0 * a10 + b1 * a00 + h1 * a22 + h2 * a21 + EPS:
+        return True
+    if abs(d1 * r01 - d0 * r11) > b0 * a11 + b1 * a01 + h2 * a20 + h0 * a22 + EPS:
+        return True
+    return abs(d1 * r02 - d0 * r12) > b0 * a12 + b1 * a02 + h0 * a21 + h1 * a20 + EPS
+
+
 def _box_meets(origin, offset, cu, quat, extra, base, unit, item, row, part, qc, qh):
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(np.float64(quat[row, 0]), np.float64(quat[row, 1]),
-                                                        np.float64(quat[row, 2]), np.float64(quat[row, 3]))
     h0 = base[part, 0] + extra[row, 0] * unit[part]
     h1 = base[part, 1] + extra[row, 1] * unit[part]
     h2 = base[part, 2] + extra[row, 2] * unit[part]
     d0 = (np.float64(origin[item, 0]) + offset[row, 0] * cu) - qc[0]
     d1 = (np.float64(origin[item, 1]) + offset[row, 1] * cu) - qc[1]
     d2 = (np.float64(origin[item, 2]) + offset[row, 2] * cu) - qc[2]
-    if _world(d0, d1, d2, abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), abs(r12), abs(r20), abs(r21),
-             abs(r22), h0, h1, h2, qh[0], qh[1], qh[2]):
-        return False
-    return not _other(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, qh[0], qh[1], qh[2],
-                     EPS)
+    x, y, z, w = _unpack(np.int64(quat[row, 0]), np.int64(quat[row, 1]), np.int64(quat[row, 2]))
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(x, y, z, w)
+    return not _apart_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, qh[0], qh[1], qh[2])
 
 
 def _blocked(lo, hi, children, start, stop, order, item_lo, item_hi, chunk_elem, chunk_start, chunk_stop,
-            origin, offset, cu, quat, extra, base, unit, K, S, held_part, qlo, qhi, qc, qh, mark, out):
+             origin, offset, cu, quat, extra, base, unit, K, S, held_part, box, mark, out):
+    """Keys (unsorted, in out[:n]) of the (element, arm/held) pairs with a box meeting `box` (2, 3) float64,
+    and the numbers of candidate chunks and of boxes tested. The float32 bounds are compared as float64,
+    exactly. `mark` is left all False."""
+    qlo0, qlo1, qlo2 = box[0, 0], box[0, 1], box[0, 2]
+    qhi0, qhi1, qhi2 = box[1, 0], box[1, 1], box[1, 2]
+    qc = (box[0] + box[1]) / 2.0
+    qh = (box[1] - box[0]) / 2.0
     stack = np.empty(128, np.int64)
     stack[0] = 0
     top = 1
@@ -77,8 +116,8 @@ def _blocked(lo, hi, children, start, stop, order, item_lo, item_hi, chunk_elem,
     while top > 0:
         top -= 1
         node = stack[top]
-        if (lo[node, 0] > qhi[0] or lo[node, 1] > qhi[1] or lo[node, 2] > qhi[2]
-                or hi[node, 0] < qlo[0] or hi[node, 1] < qlo[1] or hi[node, 2] < qlo[2]):
+        if (lo[node, 0] > qhi0 or lo[node, 1] > qhi1 or lo[node, 2] > qhi2
+                or hi[node, 0] < qlo0 or hi[node, 1] < qlo1 or hi[node, 2] < qlo2):
             continue
         if children[node, 0] >= 0:
             stack[top] = children[node, 0]
@@ -86,8 +125,8 @@ def _blocked(lo, hi, children, start, stop, order, item_lo, item_hi, chunk_elem,
             top += 2
             continue
         for pos in range(start[node], stop[node]):
-            if (item_lo[pos, 0] > qhi[0] or item_lo[pos, 1] > qhi[1] or item_lo[pos, 2] > qhi[2]
-                    or item_hi[pos, 0] < qlo[0] or item_hi[pos, 1] < qlo[1] or item_hi[pos, 2] < qlo[2]):
+            if (item_lo[pos, 0] > qhi0 or item_lo[pos, 1] > qhi1 or item_lo[pos, 2] > qhi2
+                    or item_hi[pos, 0] < qlo0 or item_hi[pos, 1] < qlo1 or item_hi[pos, 2] < qlo2):
                 continue
             n_items += 1
             item = order[pos]
@@ -115,14 +154,43 @@ def _blocked(lo, hi, children, start, stop, order, item_lo, item_hi, chunk_elem,
         mark[out[i]] = False
     return n_out, n_items, n_boxes
 
+
+def _clear(keys, count, step, invalid, verified, release):
+    """Label bookkeeping of keys (element * 2 + held) an object starts (step 1) or stops (-1) blocking:
+    the per-key blocker counts, and the exact-check marks (rows: 0 empty arm, 1.. ways of holding) that
+    the change may invalidate (a new blocker: checked-free; a leaving one: also found-colliding)."""
+    rows = verified.shape[0]
+    for i in range(len(keys)):
+        k = keys[i]
+        count[k] += step
+        e = k >> 1
+        for r in range(k & 1, rows):
+            verified[r, e] = False
+            if release:
+                invalid[r, e] = False
+
+
+def _move(lo, hi, children, start, stop, order, item_lo, item_hi, chunk_elem, chunk_start, chunk_stop,
+          origin, offset, cu, quat, extra, base, unit, K, S, held_part, box, mark, out, old, count, invalid,
+          verified, place):
+    """One object move in one call: release `old` keys, then (if `place`) block what meets `box`;
+    returns the number of new keys, sorted in out[:n]."""
+    _clear(old, count, -1, invalid, verified, True)
+    if not place:
+        return 0
+    n, _, _ = _blocked_c(lo, hi, children, start, stop, order, item_lo, item_hi, chunk_elem, chunk_start,
+                         chunk_stop, origin, offset, cu, quat, extra, base, unit, K, S, held_part, box, mark, out)
+    out[:n].sort()
+    _clear(out[:n], count, 1, invalid, verified, False)
+    return n
+
+
 def _voxel_keys(X, lo, hi, origin, h, dims, elem, stride, out):
     """cell * stride + element for every (box, cell) pair whose cell the box meets (the DRM build)."""
     n = 0
     for b in range(len(X)):
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = X[b, 3], X[b, 4], X[b, 5], X[b, 6], X[b, 7], X[b, 8], \
             X[b, 9], X[b, 10], X[b, 11]
-        a00, a01, a02, a10, a11, a12, a20, a21, a22 = abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), \
-            abs(r12), abs(r20), abs(r21), abs(r22)
         for i in range(lo[b, 0], hi[b, 0] + 1):
             d0 = X[b, 0] - ((origin[0] + i * h) + (origin[0] + i * h + h)) / 2.0
             for j in range(lo[b, 1], hi[b, 1] + 1):
@@ -132,11 +200,8 @@ def _voxel_keys(X, lo, hi, origin, h, dims, elem, stride, out):
                     b0 = ((origin[0] + i * h + h) - (origin[0] + i * h)) / 2.0
                     b1 = ((origin[1] + j * h + h) - (origin[1] + j * h)) / 2.0
                     b2 = ((origin[2] + k * h + h) - (origin[2] + k * h)) / 2.0
-                    if _world(d0, d1, d2, a00, a01, a02, a10, a11, a12, a20, a21, a22, X[b, 12], X[b, 13],
-                             X[b, 14], b0, b1, b2):
-                        continue
-                    if _other(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, X[b, 12], X[b, 13],
-                             X[b, 14], b0, b1, b2, EPS):
+                    if _apart_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, X[b, 12], X[b, 13],
+                                X[b, 14], b0, b1, b2):
                         continue
                     out[n] = ((i * dims[1] + j) * dims[2] + k) * stride + elem[b]
                     n += 1
@@ -154,21 +219,24 @@ def _compile(numba):
     import inspect
 
     g = globals()
-    tag = hashlib.sha256("".join(inspect.getsource(f) for f in (world_axes_apart, other_axes_apart, quat_rotation))
+    tag = hashlib.sha256("".join(inspect.getsource(f) for f in (quat_unpack, quat_rotation))
                          .encode()).hexdigest()[:10]
-    g["_world"] = numba.njit(inline="always")(world_axes_apart)
-    g["_other"] = numba.njit(inline="always")(other_axes_apart)
+    g["_unpack"] = numba.njit(inline="always")(quat_unpack)
     g["_rot"] = numba.njit(inline="always")(quat_rotation)
+    g["_apart_c"] = numba.njit(inline="always")(_apart)
     g["_box_meets"] = numba.njit(inline="always")(_box_meets)
+    g["_clear"] = numba.njit(inline="always")(_clear)
     out = []
-    for f in (_blocked, _voxel_keys):
+    for f in (_blocked, _voxel_keys, _move):
         f.__qualname__ = f"{f.__name__}_{tag}"
         out.append(numba.njit(cache=True, nogil=True)(f))
+        if f is _blocked:
+            g["_blocked_c"] = out[-1]
     return tuple(out)
 
 
 _numba = _load_numba()
-_blocked_compiled, _voxel_compiled = _compile(_numba) if _numba is not None else (None, None)
+_blocked_compiled, _voxel_compiled, _move_compiled = _compile(_numba) if _numba is not None else (None, None, None)
 ENGINE = "numba" if _blocked_compiled is not None else "numpy"
 
 
@@ -185,13 +253,17 @@ def voxel_keys(X: np.ndarray, lo: np.ndarray, hi: np.ndarray, origin: np.ndarray
     return out[:n]
 
 
-def _query_box(box: np.ndarray, dt: type) -> tuple[np.ndarray, np.ndarray]:
-    """The query box rounded outwards to the tree's float type (never narrower than the float64 box)."""
-    lo = box[0].astype(dt)
-    hi = box[1].astype(dt)
-    lo = np.where(lo.astype(np.float64) > box[0], np.nextafter(lo, dt(-np.inf)), lo)
-    hi = np.where(hi.astype(np.float64) < box[1], np.nextafter(hi, dt(np.inf)), hi)
-    return lo, hi
+def _tree_args(vol: Volumes) -> tuple:
+    """The arrays the compiled kernels read, in their order (kept on the volumes: built once)."""
+    args = vol.__dict__.get("_kernel_args")
+    if args is None:
+        t = vol.tree
+        args = (t.lo, t.hi, t.children, t.start, t.stop, t.order, t.item_lo, t.item_hi, vol.chunk_elem,
+                vol.chunk_start, vol.chunk_stop, vol.origin, vol.offset, float(vol.centre_unit), vol.quat, vol.extra,
+                np.ascontiguousarray(vol.base, dtype=np.float64), np.ascontiguousarray(vol.unit, dtype=np.float64),
+                len(vol.chunk_elem), int(vol.samples), int(vol.parts) - 1)
+        vol.__dict__["_kernel_args"] = args
+    return args
 
 
 def blocked_keys(vol: Volumes, box: np.ndarray, mark: np.ndarray, engine: str | None = None,
@@ -202,24 +274,53 @@ def blocked_keys(vol: Volumes, box: np.ndarray, mark: np.ndarray, engine: str | 
     `mark` is a bool scratch array of 2 * elements, all False, and left all False; `out`, if given, an
     int64 scratch array of the same length (saves an allocation per call).
     """
-    box = np.asarray(box, dtype=np.float64)
+    box = np.ascontiguousarray(box, dtype=np.float64)
     engine = engine or ENGINE
     if vol.tree.size == 0:
         return np.zeros(0, np.int64), 0, 0
     if engine == "numba":
         if _blocked_compiled is None:
             raise RuntimeError("the numba engine is not available (numba not installed or SLRS_NUMBA=0)")
-        t = vol.tree
-        qlo, qhi = _query_box(box, t.lo.dtype.type)
         if out is None or len(out) < len(mark):
             out = np.empty(len(mark), np.int64)
-        n, items, boxes = _blocked_compiled(
-            t.lo, t.hi, t.children, t.start, t.stop, t.order, t.item_lo, t.item_hi, vol.chunk_elem,
-            vol.chunk_start, vol.chunk_stop, vol.origin, vol.offset, vol.centre_unit, vol.quat, vol.extra, vol.base,
-            vol.unit, len(vol.chunk_elem),
-            vol.samples, vol.parts - 1, qlo, qhi, (box[0] + box[1]) / 2.0, (box[1] - box[0]) / 2.0, mark, out)
+        n, items, boxes = _blocked_compiled(*_tree_args(vol), box, mark, out)
         return np.sort(out[:n]), int(items), int(boxes)
     return _blocked_numpy(vol, box, mark)
+
+
+def move_keys(vol: Volumes, box: np.ndarray | None, old: np.ndarray, count: np.ndarray, invalid: np.ndarray,
+              verified: np.ndarray, mark: np.ndarray, out: np.ndarray, engine: str | None = None) -> np.ndarray:
+    """An object's whole move: it stops blocking the keys `old` and (unless `box` is None) starts blocking
+    what meets `box` (2, 3). Updates the per-key blocker counts `count` (2 * elements, int32) and clears the
+    exact-check marks `invalid` / `verified` (modes, elements) the change may invalidate, in place; returns
+    the sorted new keys. With the numba engine, one compiled call and no Python per element."""
+    engine = engine or ENGINE
+    if engine == "numba" and _move_compiled is not None and vol.tree.size:
+        place = box is not None
+        q = np.ascontiguousarray(box, dtype=np.float64) if place else _NO_BOX
+        n = _move_compiled(*_tree_args(vol), q, mark, out, old, count, invalid, verified, place)
+        return out[:n].copy()
+    if engine == "numba" and _move_compiled is None:
+        raise RuntimeError("the numba engine is not available (numba not installed or SLRS_NUMBA=0)")
+    _clear_numpy(old, count, -1, invalid, verified, True)
+    if box is None:
+        return np.zeros(0, np.int64)
+    keys, _, _ = blocked_keys(vol, box, mark, "numpy")
+    _clear_numpy(keys, count, 1, invalid, verified, False)
+    return keys
+
+
+_NO_BOX = np.zeros((2, 3))
+
+
+def _clear_numpy(keys: np.ndarray, count: np.ndarray, step: int, invalid: np.ndarray, verified: np.ndarray,
+                 release: bool) -> None:
+    """The numpy form of _clear (keys are distinct)."""
+    count[keys] += step
+    arm, held = keys[(keys & 1) == 0] >> 1, keys[(keys & 1) == 1] >> 1
+    for marks in (verified, invalid) if release else (verified,):
+        marks[:, arm] = False
+        marks[1:, held] = False
 
 
 def _blocked_numpy(vol: Volumes, box: np.ndarray, mark: np.ndarray) -> tuple[np.ndarray, int, int]:

@@ -41,7 +41,7 @@ from slrs.core.progress import ProgressFn, no_progress
 from slrs.geometry.shapes import Placed, Shape
 from slrs.roadmap.lazy import EdgeValidator, LazyPath, lazy_shortest_path, path_edges
 from slrs.spite.held_static import STATIC_HIT, STATIC_UNKNOWN
-from slrs.spite.kernel import blocked_keys
+from slrs.spite.kernel import blocked_keys, move_keys
 from slrs.spite.volumes import CHUNK, SUBSTEPS, Volumes, build_volumes, volumes_key
 from slrs.validity.collision import Held, held_or_none
 
@@ -74,6 +74,17 @@ class _Blocked:
     held: np.ndarray
 
 
+_NONE = np.zeros(0, np.int64)
+_EYE3 = np.eye(3).tobytes()
+_EYE4 = np.eye(4)
+
+
+def _split(keys: np.ndarray) -> _Blocked:
+    """Keys element * 2 + (1 if held part else 0) as elements blocked by arm boxes and by held boxes."""
+    held = (keys & 1).astype(bool)
+    return _Blocked(keys[~held] >> 1, keys[held] >> 1)
+
+
 class Spite:
     """The dynamic roadmap over one workspace's roadmap; objects are placed shapes named by the caller."""
 
@@ -85,10 +96,12 @@ class Spite:
         rm = ws.roadmap
         self.E, self.N = len(rm.edges), len(rm.nodes)
         self._objects: dict[str, Placed] = {}
-        self._blocked: dict[str, _Blocked] = {}
+        self._keys: dict[str, np.ndarray] = {}  # what each object blocks: sorted keys element * 2 + (1 if held part)
         n_el = self.E + self.N
-        self._arm_count = np.zeros(n_el, np.int32)
-        self._held_count = np.zeros(n_el, np.int32)
+        # Blockers per key, so per element: by arm boxes (even keys) and by held-object boxes (odd keys).
+        self._count = np.zeros(2 * n_el, np.int32)
+        self._arm_count = self._count[0::2]
+        self._held_count = self._count[1::2]
         # Exact-check results, per mode (0: empty arm, 1, 2, ...: holding, one per way of holding):
         # INVALID marks, checked-free marks, and held-object-vs-static failures.
         self._modes: dict[tuple, int] = {self._hold_key(ws.held): 1}
@@ -98,9 +111,11 @@ class Spite:
         self._lengths = rm.lengths
         self._scratch = np.zeros(2 * (self.E + self.N), bool)  # blocked_by_box's marks, kept all False between calls
         self._default_shape = ws.scene.shapes[0]
-        self._keys = np.empty(2 * (self.E + self.N), np.int64)  # and blocked_by_box's output buffer
+        self._out = np.empty(2 * (self.E + self.N), np.int64)  # and the kernel's output buffer
+        self._upright: dict[Shape, np.ndarray] = {}  # each shape's bounds at the identity pose
         root = np.stack([vol.tree.lo[0], vol.tree.hi[0]]).astype(float) if vol.tree.size else np.zeros((2, 3))
         self.bounds = root + np.array([[-WORKSPACE_MARGIN], [WORKSPACE_MARGIN]])
+        self._bounds_list = self.bounds.tolist()
 
     # -- construction ---------------------------------------------------------------------------
 
@@ -137,6 +152,10 @@ class Spite:
         """The object as a placed shape, from a centre (3,), a pose (4, 4) or a Placed; checked finite and near."""
         if isinstance(centre, Placed):
             shape, centre = centre.shape, centre.pose
+        elif type(centre) is np.ndarray and centre.shape == (3,) and centre.dtype == np.float64:
+            fast = self._fast_centre(name, centre, shape)
+            if fast is not None:
+                return fast
         try:
             c = np.asarray(centre, dtype=float)
         except (TypeError, ValueError):
@@ -158,6 +177,29 @@ class Spite:
                 f"(bounds {np.round(self.bounds, 2).tolist()})")
         return Placed(self._default_shape if shape is None else shape, T, name)
 
+    def _fast_centre(self, name: str, c: np.ndarray, shape: Shape | None) -> Placed | None:
+        """A bare float64 centre inside the bounds, checked with scalar arithmetic (the update hot path);
+        None sends anything else through the full check (and its error messages)."""
+        lo, hi = self._bounds_list
+        x, y, z = float(c[0]), float(c[1]), float(c[2])
+        if not (lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]):  # NaN fails too
+            return None
+        T = _EYE4.copy()
+        T[0, 3], T[1, 3], T[2, 3] = x, y, z
+        return Placed(self._default_shape if shape is None else shape, T, name)
+
+    def _object_box(self, c: Placed) -> np.ndarray:
+        """The axis-aligned box (2, 3) an object is queried with: its shape's bounds at its pose."""
+        if c.pose[:3, :3].tobytes() == _EYE3:  # upright: the cached bounds, moved
+            try:
+                b = self._upright.get(c.shape)
+                if b is None:
+                    b = self._upright[c.shape] = c.shape.aabb(np.eye(4))
+                return b + c.pose[:3, 3]
+            except TypeError:  # an unhashable shape
+                pass
+        return c.aabb()
+
     def _check_name(self, name: str, present: bool) -> None:
         if not isinstance(name, str):
             raise SpiteError(f"object name must be a string, got {name!r}")
@@ -178,8 +220,7 @@ class Spite:
         """Move an object (keeping its shape unless given): release what it blocked, then block what it meets."""
         self._check_name(name, present=True)
         c = self._check_centre(name, centre, shape or self._objects[name].shape)
-        self._release(name)
-        self._place(name, c)
+        self._move(name, c)
 
     def remove(self, name: str) -> None:
         """Take an object away, restoring the elements only it blocked."""
@@ -203,33 +244,30 @@ class Spite:
             if name not in self._objects:
                 self._place(name, c)
             elif not (np.array_equal(self._objects[name].pose, c.pose) and self._objects[name].shape == c.shape):
-                self._release(name)
-                self._place(name, c)
+                self._move(name, c)
 
     def blocked(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """Elements (edges e, nodes E + n) object `name` blocks: by arm boxes, and by held-object boxes."""
         self._check_name(name, present=True)
-        blk = self._blocked[name]
-        return blk.arm.copy(), blk.held.copy()
+        blk = _split(self._keys[name])
+        return blk.arm, blk.held
+
+    def _move(self, name: str, c: Placed | None) -> None:
+        """Release what `name` blocked (if present), then block what `c` meets (unless None), in one kernel
+        call: counts and exact-check marks change only where the object's blocking did (slrs.spite.kernel)."""
+        old = self._keys.pop(name, _NONE)
+        self._keys[name] = move_keys(self.vol, None if c is None else self._object_box(c), old, self._count,
+                                     self._invalid, self._verified, self._scratch, self._out)
+        if c is None:
+            del self._keys[name]
+        else:
+            self._objects[name] = c
 
     def _place(self, name: str, c: Placed) -> None:
-        blk = self.blocked_by_box(c.aabb())
-        self._arm_count[blk.arm] += 1
-        self._held_count[blk.held] += 1
-        # A new blocker may collide with what was checked free before.
-        self._verified[:, blk.arm] = False
-        self._verified[1:, blk.held] = False
-        self._blocked[name] = blk
-        self._objects[name] = c
+        self._move(name, c)
 
     def _release(self, name: str) -> None:
-        blk = self._blocked.pop(name)
-        self._arm_count[blk.arm] -= 1
-        self._held_count[blk.held] -= 1
-        # Exact results on elements this object blocked may have been due to it.
-        for marks in (self._invalid, self._verified):
-            marks[:, blk.arm] = False
-            marks[1:, blk.held] = False
+        self._move(name, None)
 
     def blocked_by_box(self, box: np.ndarray) -> _Blocked:
         """Elements whose arm boxes, and whose held-object boxes, meet an axis-aligned box (2, 3).
@@ -237,9 +275,8 @@ class Spite:
         The tree gives candidate chunks; their boxes are tested until one meets the box, and a chunk
         whose (element, arm-or-held) is already blocked is skipped (slrs.spite.kernel).
         """
-        keys, _, _ = blocked_keys(self.vol, box, self._scratch, out=self._keys)
-        held = (keys & 1).astype(bool)
-        return _Blocked(keys[~held] >> 1, keys[held] >> 1)
+        keys, _, _ = blocked_keys(self.vol, box, self._scratch, out=self._out)
+        return _split(keys)
 
     # -- labels ---------------------------------------------------------------------------------
 

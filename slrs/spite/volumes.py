@@ -240,7 +240,7 @@ class Volumes:
 
     origin: np.ndarray  # (P*K, 3) float32 centre origin of each tree item (part p, chunk k at p * K + k)
     offset: np.ndarray  # (P*S, 3) int16 centre - origin of its chunk, in steps of centre_unit
-    quat: np.ndarray  # (P*S, 4) int16, (x, y, z, w) * 32767
+    quat: np.ndarray  # (P*S, 3) int16, smallest-three quaternion (slrs.geometry.obb.quat_pack)
     extra: np.ndarray  # (P*S, 3) uint8, half extents beyond base[p] in steps of unit[p] (inflation, padding)
     base: np.ndarray  # (P, 3) float64, each part's own half extents
     unit: np.ndarray  # (P,) float64 metres per step of `extra`
@@ -315,7 +315,7 @@ def build_volumes(ws: Workspace, chunk: int = CHUNK, progress: ProgressFn = no_p
     top = 0.5 * (dq[:, :, None] * (parts.reach[None] + drift)).sum(axis=1).max(axis=0, initial=0.0)
     unit = (top + PAD + 1e-3) / 250.0  # (P,)
     offset = np.empty((P * S, 3), np.int16)
-    quat = np.empty((P * S, 4), np.int16)
+    quat = np.empty((P * S, 3), np.int16)
     extra = np.empty((P * S, 3), np.uint8)
     held_static = np.zeros(E + N, np.int8)
     # Chunks: runs of `chunk` samples within one element; their bounds are the tree's items.
@@ -420,7 +420,8 @@ def volumes_key(ws: Workspace, chunk: int, substeps: int) -> str:
         build_volumes, robot_parts, _box_inside, _uncovered, part_obbs, axis_distances, motion_halves,
         second_order, _element_samples, _relative_bounds, Volumes, held_part, held_static.HeldStatic,
         held_static._mesh, held_static._part_in_tool,
-        obb.encode_obbs, obb.decode_obbs, obb.quat_rotation, obb._quat_matrix, obb.obbs_overlap, bvh.build_tree,
+        obb.encode_obbs, obb.decode_obbs, obb.quat_rotation, obb.quat_unpack, obb.quat_pack, obb._quat_matrix,
+        obb.obbs_overlap, bvh.build_tree,
         bvh._round, bvh._by_depth, bvh.expand_ranges, interpolation.edge_steps, interpolation.interpolate_many,
         robot_mod.Robot.frames, robot_mod._times, robot_mod.axis_angle_matrices)
     return cache.make_key("spite-volumes", cache.array_digest(*arrays), code)
