@@ -50,3 +50,19 @@ def test_transforms_invert_and_rotation_error_is_zero_at_target() -> None:
                       [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
                       [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
         np.testing.assert_allclose(R, T[:3, :3], atol=1e-9)
+
+
+def test_smallest_three_quaternions_decode_to_the_rotation() -> None:
+    """Packed quaternions (3 int16) give back rotations within the packing's step, including the axis-aligned
+    and 45-degree cases where the dropped component ties or is the last one."""
+    from scipy.spatial.transform import Rotation
+
+    from slrs.geometry.obb import _quat_matrix, quat_pack
+
+    R = Rotation.random(2000, random_state=4)
+    special = Rotation.from_quat([[0, 0, 0, 1], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0.5, 0.5, 0.5, 0.5],
+                                  [-0.5, 0.5, -0.5, 0.5], [0.5**0.5, 0, 0, 0.5**0.5], [0, -(0.5**0.5), 0.5**0.5, 0]])
+    for rot in (R, special):
+        q = quat_pack(rot.as_quat())
+        assert q.dtype == np.int16 and q.shape == (len(rot), 3)
+        assert np.abs(_quat_matrix(q) - rot.as_matrix()).max() < 2e-4

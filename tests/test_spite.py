@@ -359,3 +359,36 @@ def test_update_engines_agree_with_a_brute_force_box_scan(ws, sp):
             got, _, _ = kernel.blocked_keys(vol, box, mark, eng)
             assert np.array_equal(got, want), eng
             assert not mark.any()
+
+
+def test_compiled_and_numpy_moves_keep_the_same_counts_and_marks(ws, sp):
+    """One move sequence (adds, jittered moves, a rotated pose, removals) through both engines' move_keys:
+    the same blocked keys, blocker counts and cleared exact-check marks (three modes: empty arm, two holds)."""
+    from slrs.spite import kernel
+
+    if kernel.ENGINE != "numba":
+        pytest.skip("numba not available")
+    vol, n = sp.vol, 2 * (sp.E + sp.N)
+    base = ws.scene.object_centres()
+    state = {}
+    for eng in ("numba", "numpy"):
+        count = np.zeros(n, np.int32)
+        marks = [np.ones((3, n // 2), bool), np.ones((3, n // 2), bool)]
+        keys: dict[int, np.ndarray] = {}
+        r = np.random.default_rng(11)
+        seen = []
+        for step in range(12):
+            o = int(r.integers(3))
+            if step % 5 == 4 and o in keys:
+                kernel.move_keys(vol, None, keys.pop(o), count, *marks, np.zeros(n, bool), np.empty(n, np.int64), eng)
+                continue
+            c = base[r.integers(len(base))] + [*r.uniform(-0.03, 0.03, 2), 0.0]
+            box = ws.scene.cylinder.aabb_at(c)
+            keys[o] = kernel.move_keys(vol, box, keys.get(o, np.zeros(0, np.int64)), count, *marks,
+                                       np.zeros(n, bool), np.empty(n, np.int64), eng)
+            seen.append(keys[o])
+        state[eng] = (count, marks, seen)
+    (c1, m1, s1), (c2, m2, s2) = state["numba"], state["numpy"]
+    assert all(np.array_equal(a, b) for a, b in zip(s1, s2))
+    assert np.array_equal(c1, c2) and np.array_equal(m1[0], m2[0]) and np.array_equal(m1[1], m2[1])
+    assert c1.min() >= 0 and c1.max() > 0 and not m1[1][0].all() and m1[1][0].any()
