@@ -36,7 +36,7 @@ VOXELS = (0.02, 0.01, 0.005)  # m, DRM cell sizes (5 mm: ~10 min to build the fi
 EXACT_MOVES = 5  # moves timed for exact re-validation
 NUMPY_MOVES = 50  # moves timed with the numpy fallback engine
 QUALITY_EVERY = 50  # moves between label-quality checks
-SCALING_SAMPLES = (150, 1_500, 15_000)  # plain-PRM samples for roadmaps of about 1k, 10k and 100k edges
+SCALING_SAMPLES = (150, 1_500, 17_000)  # plain-PRM samples for roadmaps of about 1k, 10k and 100k edges
 SCALING_MOVES = 100
 
 
@@ -65,21 +65,26 @@ def drm_region(ws) -> np.ndarray:
     return np.stack([boxes[:, 0].min(0) - [pad, pad, 0.01], boxes[:, 1].max(0) + [pad, pad, 0.01]])
 
 
-def drm_key(ws, h: float, region: np.ndarray, parts: int, samples: int) -> str:
-    """What decides a voxel map: the volumes (their own key), the cell size, the region and the voxeliser's code."""
+def drm_key(vol, h: float, region: np.ndarray) -> str:
+    """What decides a voxel map: the boxes it voxelises (the volumes' arrays themselves, so a change to how
+    volumes are built that leaves the boxes alone keeps minutes of DRM), the cell size, the region and the
+    voxeliser's code."""
     from slrs.geometry import bvh, obb
-    from slrs.spite import drm
+    from slrs.spite import drm, kernel
 
     code = cache.code_digest(drm.build_voxel_map, drm.VoxelMap, obb.obbs_meet_box, obb.world_axes_apart,
-                             obb.other_axes_apart, obb.decode_obbs, obb.quat_rotation, bvh.expand_ranges)
-    return cache.make_key(volumes_key(ws, CHUNK, SUBSTEPS), "drm", code, f"{h:.5f}",
-                          cache.array_digest(np.round(region, 6), parts, samples))
+                             obb.other_axes_apart, obb.decode_obbs, obb.quat_rotation, obb.quat_unpack,
+                             obb._quat_matrix, bvh.expand_ranges, kernel._voxel_keys, kernel._apart,
+                             kernel.voxel_keys)
+    boxes = cache.array_digest(vol.origin, vol.offset, vol.quat, vol.extra, vol.base, vol.unit, vol.chunk_start,
+                               vol.chunk_stop, vol.chunk_elem, vol.samples, vol.parts, vol.centre_unit)
+    return cache.make_key("drm", code, boxes, f"{h:.5f}", cache.array_digest(np.round(region, 6)))
 
 
 def load_or_build_drm(sp: Spite, ws, h: float, progress: ProgressFn) -> VoxelMap:
     """The voxel map at cell size h, from the cache when the volumes and region are unchanged."""
     region = drm_region(ws)
-    key = drm_key(ws, h, region, sp.vol.parts, sp.vol.samples)
+    key = drm_key(sp.vol, h, region)
     name = f"drm{int(round(h * 1000))}mm"
     d = cache.load(name, key)
     if d is not None:
@@ -347,7 +352,6 @@ def scaling_workspace(ws, samples: int, seed: int, progress: ProgressFn):
 
 def _file_bytes(ws) -> int:
     """Size on disk of the workspace's cached volumes file (0 if not cached)."""
-    from slrs.spite.volumes import volumes_key
 
     p = cache.path_for("spite", volumes_key(ws, CHUNK, SUBSTEPS))
     return p.stat().st_size if p.is_file() else 0
