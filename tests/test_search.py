@@ -197,22 +197,43 @@ def test_transfer_estimate_picks_the_grasp_pair_whose_path_is_most_known_free(ws
     assert len(pairs) >= 3
     chosen = pairs[2]  # the third pair tried has the most VALID edges: it must win
 
+    from slrs.spite.labels import UNKNOWN, VALID
+
     class FakeSpite:
-        """Stands in for SPITE: a fixed likelihood per (pick pre-grasp, place pre-grasp)."""
+        """Stands in for SPITE: per (pick pre-grasp, place pre-grasp) a path of four edges of its own, of which
+        A (the one object SPITE holds) blocks 1 on the chosen pair's path and 3 on the others'."""
 
         def __init__(self) -> None:
-            self.likelihood = {(int(rm.pregrasp_node[picks[i]]), int(rm.pregrasp_node[places[j]])):
-                               (0.75 if (i, j) == chosen else 0.25) for i, j in pairs}
+            self.E, self.N = 4 * len(pairs), 0
+            self.key = {(int(rm.pregrasp_node[picks[i]]), int(rm.pregrasp_node[places[j]])): k
+                        for k, (i, j) in enumerate(pairs)}
+            self.free = {k: (3 if pairs[k] == chosen else 1) for k in range(len(pairs))}
             self.asked, self.objects = [], None
 
         def set_arrangement(self, centres) -> None:
             self.objects = set(centres)
 
+        @property
+        def placed(self):
+            return {n: None for n in self.objects}
+
+        def _edges(self, k):
+            return list(range(4 * k, 4 * k + 4))
+
+        def blocked(self, name):
+            out = [e for k in range(len(pairs)) for e in self._edges(k)[self.free[k]:]]
+            return np.zeros(0, int), np.array(out, int)  # A meets these edges with the held object
+
+        def edge_labels(self, held=False):
+            lab = np.full(self.E, VALID, np.int8)
+            lab[self.blocked("A")[1]] = UNKNOWN
+            return lab
+
         def best_path(self, a, b, held=False):
             assert held
             self.asked.append((a, b))
-            return PathEstimate([a, b], [rm.edge_of(a, b)] if (min(a, b), max(a, b)) in rm.edge_index else [],
-                                self.likelihood[(a, b)], np.zeros(0, np.int8))
+            return PathEstimate([a, b], self._edges(self.key[(a, b)]), self.free[self.key[(a, b)]] / 4,
+                                np.zeros(4, np.int8))
 
     fake = FakeSpite()
     est = transfer_estimate(ws, fake, problem.names, problem.start, 1, problem.goal[1], reach)
@@ -221,7 +242,7 @@ def test_transfer_estimate_picks_the_grasp_pair_whose_path_is_most_known_free(ws
     assert est.nodes == (int(rm.pregrasp_node[est.grasps[0]]), int(rm.pregrasp_node[est.grasps[1]]))
     assert len(fake.asked) == len(pairs) and fake.objects == {"A"}  # B is carried, so SPITE holds only A
     # A fully known path ends the search over pairs early.
-    fake.likelihood[fake.asked[1]] = 1.0
+    fake.free[1] = 4
     fake.asked.clear()
     est = transfer_estimate(ws, fake, problem.names, problem.start, 1, problem.goal[1], reach)
     assert est.likelihood == 1.0 and len(fake.asked) == 2 and est.weight == 1.0
@@ -235,3 +256,26 @@ def test_slrs_weighs_with_transfer_estimate(ws, spite) -> None:
     events = list(Solver(ws, problem, "slrs", spite=_fresh(spite)).events())
     first = next(e for e in events if isinstance(e, Weighted) and e.node.moved == 1 and e.node.parent == 0)
     assert (first.weight, first.likelihood, first.path) == (est.weight, est.likelihood, est.nodes)
+
+
+def test_weighting_sees_objects_not_the_shelf_graze_every_transfer_has(ws, spite) -> None:
+    """The held object rides millimetres above the board, so SPITE leaves held edges near the shelf UNKNOWN
+    whatever the arrangement; the weighting counts only what objects block, so a transfer is not blind."""
+    import numpy as np
+
+    from slrs.rearrange.weighting import object_free_share, transfer_estimate
+    from slrs.spite.held_static import STATIC_UNKNOWN
+    from slrs.spite.labels import VALID
+
+    sp = _fresh(spite)
+    E = sp.E
+    grazing = np.flatnonzero(np.asarray(sp.vol.held_static[:E]) == STATIC_UNKNOWN)[:200]
+    assert len(grazing) and not (sp.edge_labels(held=True)[grazing] == VALID).any()
+    assert object_free_share(sp, grazing, True) == 1.0  # no object: nothing can block them
+    sp.set_arrangement({"A": ws.scene.object_centres()[ws.scene.placement_names().index("r0c2")]})
+    _, by_held = sp.blocked("A")
+    hit = np.intersect1d(by_held, grazing)
+    assert len(hit) and object_free_share(sp, hit, True) == 0.0
+    problem = problem_from_names(ws, ["r1c2", "r0c3"], ["r0c0", "r0c5"], names=["A", "B"])
+    est = transfer_estimate(ws, _fresh(spite), problem.names, problem.start, 1, problem.goal[1])
+    assert 0.0 < est.likelihood <= 1.0 and est.weight < float("inf")

@@ -100,3 +100,31 @@ def test_grasp_mode_lets_through_what_only_the_approach_blocks(ws, spite) -> Non
         Solver(ws, problem, "lrs", strategy="greedy")
     with pytest.raises(SlrsError, match="'spite' strategy needs a SPITE"):
         Solver(ws, problem, "lrs", strategy="spite")
+
+
+def test_buffer_search_learns_a_failed_move_and_finds_another_way(ws) -> None:
+    """A move whose motions fail is pruned with its subtree, never tried again among as many objects,
+    and the arrangements below it stay reachable by other moves."""
+    from slrs.rearrange.motion import MotionFailure, MotionStage
+
+    problem = problem_from_names(ws, *NON_MONOTONE, names=["A", "B"])
+    first = Solver(ws, problem, "lrs", strategy="buffers").run()
+    assert isinstance(first, Solved)
+    a = first.plan.actions[0]
+    banned = (a.obj, a.from_p, a.to_p)
+    solver = Solver(ws, problem, "lrs", strategy="buffers")
+    real, tried = solver.motion.move, []
+
+    def move(arr, robot, o, to, deadline, prefer=None):
+        tried.append((o, arr[o], to))
+        if (o, arr[o], to) == banned:
+            return MotionFailure(MotionStage.TRANSFER, "banned by the test")
+        return real(arr, robot, o, to, deadline, prefer)
+
+    solver.motion.move = move
+    end = solver.run()
+    assert isinstance(end, Solved), end
+    assert tried.count(banned) == 1 and end.stats.motion_prunes == 1
+    assert banned not in [(x.obj, x.from_p, x.to_p) for x in end.plan.actions]
+    assert end.stats.plan_length >= first.stats.plan_length
+    assert verify_actions(ws, problem, end.plan.actions) == []

@@ -79,6 +79,7 @@ class Stats:
     solved: bool = False
     reachability_prunes: int = 0
     motion_prunes: int = 0
+    learned_prunes: int = 0  # "buffers": moves skipped because the same move failed among fewer objects
     perturbations: int = 0
     motion_validations: int = 0  # exact edge checks
     action_validations: int = 0  # actions (pick-and-place moves) sent to the motion layer

@@ -36,7 +36,10 @@ Three strategies for getting objects out of each other's way (`strategy`):
   cached object-free transfer path, weighting.FixedPathEstimator, since this
   search weighs far more actions than LRS's tree) and
   puts it back with its weight as a penalty if that makes it no longer the best. Candidate plans are validated
-  lazily as above.
+  lazily as above; a move whose motions fail is remembered with the placements occupied around it, and
+  the same move among a superset of them is never queued again (more objects only take grasps and
+  roadmap edges away; `Stats.learned_prunes` counts these), while the arrangements of the pruned
+  subtree stay reachable by other moves.
 
 `reachability` chooses the constraint tables ("approach", the default, or "grasp",
 the paper's); with "grasp", sLRS's SPITE estimate covers the whole action (transit,
@@ -190,7 +193,10 @@ class Solver:
         self._alive: dict[Arrangement, int] = {}
         self._skipped: dict[Arrangement, list[tuple[int, int, int]]] = {}  # arr -> (parent, object, target)
         self._rng = np.random.default_rng(self.seed)
-        self._queued_depth: dict[Arrangement, int] = {}  # "buffers": shallowest depth each arrangement was queued at
+        # "buffers": shallowest depth each arrangement was queued at, and from which parent
+        self._queued_depth: dict[Arrangement, tuple[int, int]] = {}
+        # "buffers": moves (object, from, to) whose motions failed, with the occupancy (bitmask) they failed among
+        self._move_fails: dict[tuple[int, int, int], list[int]] = {}
         self._seq = 0
         self._fixed: FixedPathEstimator | None = None  # "buffers" with sLRS: the cheap per-move weights
         self._t0 = 0.0
@@ -396,11 +402,26 @@ class Solver:
                 if not (pickable and task.can_place(to, occ)):
                     self._stats.reachability_prunes += to == goal[o]
                     continue
-                arr = tuple(to if j == o else p for j, p in enumerate(n.arr))
-                if self._queued_depth.get(arr, depth + 1) <= depth:
+                if self._known_to_fail(o, n.arr[o], to, occ):
+                    self._stats.learned_prunes += 1
                     continue
-                self._queued_depth[arr] = depth
+                arr = tuple(to if j == o else p for j, p in enumerate(n.arr))
+                seen = self._queued_depth.get(arr)
+                if seen is not None and seen[0] <= depth and self.nodes[seen[1]].status not in _PRUNED:
+                    continue
+                self._queued_depth[arr] = (depth, n.id)
                 self._queue_move(n, o, to, arr, depth)
+
+    def _known_to_fail(self, o: int, frm: int, to: int, occ: int) -> bool:
+        """Did moving o from `frm` to `to` fail its motions among a subset of the placements in `occ`?
+        (More objects only remove free grasps and roadmap edges, so it would fail again.)"""
+        return any(m & occ == m for m in self._move_fails.get((o, frm, to), ()))
+
+    def _learn_failure(self, p: _Node, c: _Node) -> None:
+        """Remember c's failed move, and let the arrangements of its pruned subtree be reached another way."""
+        assert c.moved is not None and c.to_p is not None
+        occ = self.task.occupancy(p.arr) & ~(1 << p.arr[c.moved])
+        self._move_fails.setdefault((c.moved, p.arr[c.moved], c.to_p), []).append(occ)
 
     def _queue_move(self, n: _Node, o: int, to: int, arr: Arrangement, depth: int) -> None:
         h = self.task.lower_bound(arr)
@@ -489,6 +510,10 @@ class Solver:
             res = self.motion.move(p.arr, p.robot, c.moved, c.to_p, self._deadline, c.prefer)
             if isinstance(res, MotionFailure):
                 pruned = self._motion_prune(c)
+                if self.strategy == Strategy.BUFFERS:
+                    self._learn_failure(p, c)
+                    for i in pruned:
+                        self._queued_depth.pop(self.nodes[i].arr, None)
                 yield ActionFailed(c.snapshot(), res.reason, tuple(pruned), self._t())
                 for arr in {self.nodes[i].arr for i in pruned}:
                     yield from self._revive(arr)

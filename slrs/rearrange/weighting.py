@@ -4,9 +4,17 @@ For moving object o from its placement to placement `to`, SPITE holds the other
 objects (o is in the gripper), and the cheapest roadmap path between a free pick
 grasp's pre-grasp and a free place grasp's pre-grasp is estimated for the first
 few grasp pairs (earliest grasps first; only pairs that hold o the same way, with
-o held as the pick grasp holds it). The best one, by its share of VALID
-edges, is the transfer path; the action weighs 1 / that share. The solver weighs
-actions with it and the workbench highlights the same path.
+o held as the pick grasp holds it). The best one, by its share of edges no object
+can block (`object_free_share`), is the transfer path; the action weighs 1 / that
+share. The solver weighs actions with it and the workbench highlights the same path.
+
+The share is the paper's "known valid edges / edges", with SPITE's labels taken
+against the objects: an edge SPITE leaves UNKNOWN only because the held object
+passes within its motion bound of the shelf (volumes.held_static, arrangement-
+independent) counts as free here. On the bundled shelves the held object rides
+2 mm above the board (SUPPORT_CLEARANCE), well inside the half-step motion bound,
+so every held edge near the shelf is such an edge; counting them as unknown made
+every transfer's likelihood 0 (every weight inf) and sLRS's bias blind.
 """
 
 from __future__ import annotations
@@ -19,7 +27,9 @@ import numpy as np
 from slrs.rearrange.constraints import Arrangement, Reachability
 from slrs.rearrange.motion import arrange_spite
 from slrs.roadmap.workspace import Workspace
-from slrs.spite.labels import VALID
+from slrs.spite.held_static import STATIC_HIT
+from slrs.spite.labels import INVALID, VALID
+from slrs.validity.collision import Held
 
 if TYPE_CHECKING:
     from slrs.spite.labels import Spite
@@ -40,6 +50,32 @@ class TransferEstimate:
     def weight(self) -> float:
         """sLRS's action weight: 1 / likelihood (inf if nothing is known free)."""
         return 1.0 / self.likelihood if self.likelihood > 0 else float("inf")
+
+
+def object_blocked(spite: Spite, held: bool) -> np.ndarray:
+    """(E + N,) bool: elements some object in SPITE meets (by arm boxes, and by held-object boxes if `held`)."""
+    out = np.zeros(spite.E + spite.N, bool)
+    for name in spite.placed:
+        arm, by_held = spite.blocked(name)
+        out[arm] = True
+        if held:
+            out[by_held] = True
+    return out
+
+
+def object_free_share(spite: Spite, edges: tuple[int, ...] | list[int], held: bool | Held = False,
+                      blocked: np.ndarray | None = None) -> float:
+    """Share of `edges` that no object in SPITE can block and that are not known to collide: VALID, or
+    UNKNOWN only because of the held object against the shelf (see the module doc). 1.0 for no edges.
+    `blocked` is object_blocked(spite, held) when the caller has it."""
+    if len(edges) == 0:
+        return 1.0
+    e = np.asarray(edges, dtype=int)
+    lab = spite.edge_labels(held)[e]
+    if blocked is None:
+        blocked = object_blocked(spite, held is not False)
+    free = (lab == VALID) | ((lab != INVALID) & ~blocked[e])
+    return float(np.mean(free))
 
 
 def grasp_pairs(n: int, m: int, limit: int) -> list[tuple[int, int]]:
@@ -71,12 +107,16 @@ def transfer_estimate(ws: Workspace, spite: Spite, names: tuple[str, ...] | list
     best = TransferEstimate(0.0, None, None, None)
     pairs = [(i, j) for i, j in grasp_pairs(len(picks), len(places), len(picks) * len(places))
              if grasps.held_key(int(picks[i])) == grasps.held_key(int(places[j]))][:max_pairs]
+    blocked = object_blocked(spite, True) if pairs else None
     for i, j in pairs:
         g, g2 = int(picks[i]), int(places[j])
-        est = spite.best_path(int(rm.pregrasp_node[g]), int(rm.pregrasp_node[g2]), held=ws.held_of(g))
-        if est is not None and (est.likelihood > best.likelihood or (any_path and best.nodes is None)):
-            best = TransferEstimate(float(est.likelihood), tuple(int(x) for x in est.nodes),
-                                    tuple(int(e) for e in est.edges), (g, g2))
+        held = ws.held_of(g)
+        est = spite.best_path(int(rm.pregrasp_node[g]), int(rm.pregrasp_node[g2]), held=held)
+        if est is None:
+            continue
+        lik = object_free_share(spite, est.edges, held, blocked)
+        if lik > best.likelihood or (any_path and best.nodes is None):
+            best = TransferEstimate(lik, tuple(int(x) for x in est.nodes), tuple(int(e) for e in est.edges), (g, g2))
         if best.likelihood >= 1.0:
             break
     return best
@@ -98,16 +138,17 @@ def action_estimate(ws: Workspace, spite: Spite, names: tuple[str, ...] | list[s
         return est
     rm = ws.roadmap
     g, g2 = est.grasps
-    empty, held = spite.edge_labels(held=False), spite.edge_labels(held=True)
-    labels = [held[list(est.edges)]] if est.edges else []
-    labels.append(empty[[rm.edge_of(int(rm.grasp_node[g]), int(rm.pregrasp_node[g]))]])
-    labels.append(held[[rm.edge_of(int(rm.grasp_node[g2]), int(rm.pregrasp_node[g2]))]])
+    held = ws.held_of(g)
     transit = spite.best_path(int(robot), int(rm.pregrasp_node[g]), held=False)
     if transit is None:
         return TransferEstimate(0.0, est.nodes, est.edges, est.grasps)
-    labels.append(np.asarray(transit.labels))
-    lab = np.concatenate(labels)
-    return TransferEstimate(float(np.mean(lab == VALID)), est.nodes, est.edges, est.grasps)
+    # SPITE now holds the others (o carried); the empty arm's edges are checked against them too
+    carrying = list(est.edges) + [rm.edge_of(int(rm.grasp_node[g2]), int(rm.pregrasp_node[g2]))]
+    empty = list(transit.edges) + [rm.edge_of(int(rm.grasp_node[g]), int(rm.pregrasp_node[g]))]
+    n_c, n_e = len(carrying), len(empty)
+    free = object_free_share(spite, carrying, held) * n_c + object_free_share(spite, empty, False) * n_e
+    share = free / (n_c + n_e)
+    return TransferEstimate(share, est.nodes, est.edges, est.grasps)
 
 
 class FixedPathEstimator:
@@ -118,7 +159,7 @@ class FixedPathEstimator:
     shortest roadmap path without objects, found once and cached, and its likelihood is the
     share of its edges that no object standing elsewhere meets (SPITE's swept volumes against
     each placement's cylinder box, tabulated once per placement) and whose held-cylinder boxes
-    do not meet the shelf. Same labels as SPITE's for that path; only the path is not re-searched.
+    do not hit the shelf. Same labels as SPITE's for that path; only the path is not re-searched.
     Objects are taken as the scene's first shape (exact for the one-shape scenes).
     """
 
@@ -132,7 +173,8 @@ class FixedPathEstimator:
             for part in (blk.arm, blk.held):
                 part = part[part < E]
                 self.blocks[p, part] = True
-        self.static = np.asarray(spite.vol.held_static[:E], dtype=bool)
+        # only held-object-vs-shelf collisions count (not "close to the shelf": see the module doc)
+        self.static = np.asarray(spite.vol.held_static[:E]) == STATIC_HIT
         self._paths: dict[tuple[int, int], tuple[tuple[int, ...], tuple[int, ...]] | None] = {}
 
     def _path(self, g: int, g2: int) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
