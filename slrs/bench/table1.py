@@ -112,7 +112,10 @@ def _resources(scene: str | None):
         from slrs.spite.labels import Spite
 
         ws = load_workspace(scene)
-        _RESOURCES[scene] = (ws, Spite.build(ws))
+        spite = Spite.build(ws)
+        # SPITE's compiled kernel loads on its first query: pay that here, not in the first trial's budget
+        spite.blocked_by_box(ws.scene.placed(0).aabb())
+        _RESOURCES[scene] = (ws, spite)
     return _RESOURCES[scene]
 
 
