@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Callable
 from importlib import import_module
 from importlib.metadata import entry_points
+from typing import NoReturn
 
 from slrs.core.progress import TqdmProgress
 
@@ -23,6 +25,40 @@ def _lazy(target: str) -> Callable[[argparse.Namespace], int]:
     """`module:function`, imported only when the subcommand runs (keeps `slrs --help` fast)."""
     mod, _, fn = target.partition(":")
     return lambda args: getattr(import_module(mod), fn)(args)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line usage errors (`slrs plan: error: argument --budget: ...`), exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message.splitlines()[0] if message else ''}\n")
+
+
+def count(lo: int, hi: int) -> Callable[[str], int]:
+    """argparse type: an integer in lo..hi (counts, seeds, worker numbers)."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text[:40]!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"must be {lo}..{hi}, not {v}")
+        return v
+    return parse
+
+
+def seconds(text: str) -> float:
+    """argparse type: a finite, positive time budget in seconds (`nan` used to remove the limit)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text[:40]!r}") from None
+    if not math.isfinite(v) or v <= 0 or v > 1e6:
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds in (0, 1e6], not {text[:40]!r}")
+    return v
+
+
+SEED = count(0, 2**32 - 1)
 
 
 def cmd_build(args: argparse.Namespace) -> int:
@@ -59,8 +95,8 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
 def _add_plan(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="solve one rearrangement problem with LRS or sLRS")
     p.add_argument("scene", nargs="?", default=None)
-    p.add_argument("--seed", type=int, default=None, help="draw a random problem with this seed")
-    p.add_argument("--objects", type=int, default=None, help="number of objects for a random problem")
+    p.add_argument("--seed", type=SEED, default=None, help="draw a random problem with this seed")
+    p.add_argument("--objects", type=count(1, 64), default=None, help="number of objects for a random problem")
     p.add_argument("--start", nargs="+", default=None, help="start placements, one per object (e.g. r0c1 r1c3)")
     p.add_argument("--goal", nargs="+", default=None, help="goal placements, one per object")
     p.add_argument("--algorithm", choices=["lrs", "slrs"], default="slrs")
@@ -70,7 +106,7 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None,
                    help="reachability constraints: the whole approach (default of the scene files) or the "
                         "grasp configuration only (the paper's)")
-    p.add_argument("--budget", type=float, default=60.0, help="time budget in seconds")
+    p.add_argument("--budget", type=seconds, default=60.0, help="time budget in seconds")
     p.add_argument("--out", default=None, help="write the plan file (JSON) here")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_lazy("slrs.rearrange.plan_file:cmd_plan"))
@@ -81,29 +117,29 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     bsub = p.add_subparsers(dest="bench", required=True)
     b = bsub.add_parser("fk", help="batched FK vs yourdfpy, and edge-checking throughput")
     b.add_argument("scene", nargs="?", default=None)
-    b.add_argument("--configs", type=int, default=10_000)
+    b.add_argument("--configs", type=count(1, 10_000_000), default=10_000)
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=_lazy("slrs.bench.fk:run"))
     b = bsub.add_parser("spite", help="SPITE updates vs exact re-validation and a DRM voxel map")
     b.add_argument("scene", nargs="?", default=None)
-    b.add_argument("--moves", type=int, default=200, help="random object moves to time")
+    b.add_argument("--moves", type=count(1, 1_000_000), default=200, help="random object moves to time")
     b.add_argument("--scaling", action=argparse.BooleanOptionalAction, default=True,
                    help="also time roadmaps of ~1k, 10k and 100k edges")
     b.add_argument("--tradeoff", action=argparse.BooleanOptionalAction, default=True,
                    help="also measure false unknowns vs update time vs memory at 1, 2 and 4 volume samples per step")
     b.add_argument("--out", default=None, help="folder for spite.json and the trade-off plot spite_tradeoff.png")
-    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--seed", type=SEED, default=0)
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=_lazy("slrs.bench.spite:run"))
     for name, help_ in (("table1", "the paper's Table I: LRS vs sLRS on random 3-object trials"),
                         ("density", "sLRS/LRS ratios as the number of objects grows")):
         b = bsub.add_parser(name, help=help_)
         b.add_argument("scene", nargs="?", default=None)
-        b.add_argument("--trials", type=int, default=50)
-        b.add_argument("--seed", type=int, default=0)
-        b.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count)")
+        b.add_argument("--trials", type=count(1, 100_000), default=50)
+        b.add_argument("--seed", type=SEED, default=0)
+        b.add_argument("--workers", type=count(1, 1024), default=None, help="parallel processes (default: CPU count)")
         b.add_argument("--dask-scheduler", default=None, help="send trials to this Dask scheduler address")
-        b.add_argument("--budget", type=float, default=30.0, help="time budget per query (s)")
+        b.add_argument("--budget", type=seconds, default=30.0, help="time budget per query (s)")
         b.add_argument("--out", default=None, help="folder for CSV, JSON, Markdown and PNG results")
         b.add_argument("--json", action="store_true")
         b.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None,
@@ -112,11 +148,11 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
             b.add_argument("--strategy", choices=list(STRATEGY_CHOICES), default="random",
                            help="perturbation strategy of both algorithms (default LRS's random perturbations)")
         if name == "density":
-            b.add_argument("--objects", type=int, nargs="+", default=[3, 6, 9, 12])
+            b.add_argument("--objects", type=count(1, 64), nargs="+", default=[3, 6, 9, 12])
             b.add_argument("--large-scene", default="shelf_wide")
-            b.add_argument("--large-objects", type=int, nargs="+", default=[8, 12, 16, 20],
+            b.add_argument("--large-objects", type=count(1, 64), nargs="+", default=[8, 12, 16, 20],
                            help="object counts on the large scene (default 8 12 16 20)")
-            b.add_argument("--large-budget", type=float, default=120.0,
+            b.add_argument("--large-budget", type=seconds, default=120.0,
                            help="time budget per query on the large scene (s)")
             b.add_argument("--planners", nargs="+", default=None,
                            help="ALGORITHM[+STRATEGY] settings (default: lrs slrs slrs+spite slrs+buffers)")
@@ -126,10 +162,10 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--planners", nargs="+", default=["lrs", "slrs", "slrs+spite", "slrs+buffers"],
                    help="ALGORITHM[+STRATEGY] settings")
     b.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None)
-    b.add_argument("--budget", type=float, default=None,
+    b.add_argument("--budget", type=seconds, default=None,
                    help="time budget per query (default 30 s on shelf_3x6, 120 s on shelf_wide)")
-    b.add_argument("--limit", type=int, default=None, help="only the first N instances of each file")
-    b.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count)")
+    b.add_argument("--limit", type=count(1, 1_000_000), default=None, help="only the first N instances of each file")
+    b.add_argument("--workers", type=count(1, 1024), default=None, help="parallel processes (default: CPU count)")
     b.add_argument("--dask-scheduler", default=None)
     b.add_argument("--out", default=None, help="folder for the results (default benchmarks/results/suite)")
     b.add_argument("--generate", action="store_true", help="(re)write the instance files instead of running")
@@ -198,7 +234,7 @@ def _add_plugins(sub: argparse._SubParsersAction) -> None:
 
 
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="slrs", description="Semi-lazy rearrangement planning on a shelf.")
+    ap = _Parser(prog="slrs", description="Semi-lazy rearrangement planning on a shelf.")
     sub = ap.add_subparsers(dest="command", required=True)
     _add_build(sub)
     _add_plan(sub)
@@ -211,7 +247,10 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from slrs.core.errors import USER_ERRORS
 
-    args = parser().parse_args(argv)
+    try:
+        args = parser().parse_args(argv)
+    except SystemExit as e:  # usage errors and --help: the status argparse chose, also when called in-process
+        return e.code if isinstance(e.code, int) else 2
     try:
         return int(args.func(args) or 0)
     except USER_ERRORS as e:

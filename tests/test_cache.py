@@ -60,9 +60,8 @@ def test_bad_cache_settings_are_one_line_errors(cache_dir, monkeypatch, capsys):
     assert main(["cache", "list"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "SLRS_CACHE_MAX_GB='lots'" in err
-    with pytest.raises(SystemExit) as e:
-        main(["cache", "clear", "--older-than", "-3"])
-    assert e.value.code == 2
+    assert main(["cache", "clear", "--older-than", "-3"]) == 2  # a usage error: argparse's status, returned
+    assert capsys.readouterr().err.count("\n") == 1
 
 
 def test_the_volumes_key_follows_what_decides_the_arrays():

@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 import os
+import sys
 import tempfile
 import time
 import zipfile
@@ -92,17 +93,30 @@ def path_for(name: str, key: str) -> Path:
 
 
 def save(name: str, key: str, arrays: dict[str, np.ndarray]) -> Path:
-    """Write atomically (temp file + rename), so a killed process never leaves a half file."""
+    """Write atomically (temp file + rename), so a killed process never leaves a half file.
+
+    A cache that cannot be written (read-only, SLRS_CACHE_DIR a file, the entry's name taken by a folder) is
+    not an error: the caller already holds the arrays, so it goes on in memory after a one-line warning.
+    """
     path = path_for(name, key)
-    path.parent.mkdir(parents=True, exist_ok=True)
     payload = dict(arrays)
     payload["__key__"] = np.array(key)
     payload["__checksum__"] = np.array(_checksum(arrays))
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-    os.close(fd)
-    np.savez(tmp, **payload)  # type: ignore[arg-type]  # numpy's stub reads ** as its allow_pickle flag
-    os.replace(tmp, path)
-    evict(keep=path)
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+        os.close(fd)
+        np.savez(tmp, **payload)  # type: ignore[arg-type]  # numpy's stub reads ** as its allow_pickle flag
+        os.replace(tmp, path)
+        tmp = None
+        evict(keep=path)
+    except OSError as e:
+        print(f"slrs: warning: cannot write the cache entry {path} ({e.strerror or e}); "
+              "continuing without caching it", file=sys.stderr)
+    finally:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
     return path
 
 
@@ -112,10 +126,10 @@ def load(name: str, key: str) -> dict[str, np.ndarray] | None:
     if not path.is_file():
         return None
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with open(path, "rb") as f, np.load(f, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError):
-        return None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError, AttributeError, TypeError):
+        return None  # a plain .npy (an ndarray, no .files / context manager), a truncated or foreign file
     if str(data.pop("__key__", "")) != key:
         return None
     stored = str(data.pop("__checksum__", ""))

@@ -288,9 +288,12 @@ def _geometry_mesh(geom: yourdfpy.Geometry, base_dir: Path) -> trimesh.Trimesh:
     """A collision shape as a mesh in its link frame."""
     if geom.mesh is not None:
         path = resolve_uri(geom.mesh.filename, base_dir)
-        mesh = trimesh.load(path, force="mesh")
-        if not isinstance(mesh, trimesh.Trimesh):
-            raise RobotError(f"{path}: not a triangle mesh")
+        try:
+            mesh = trimesh.load(path, force="mesh")
+        except Exception as e:  # trimesh raises many kinds on garbage; all mean "not a mesh"  # noqa: BLE001
+            raise RobotError(f"{path}: not a readable mesh ({type(e).__name__}: {str(e)[:120]})") from None
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0 or not np.isfinite(mesh.vertices).all():
+            raise RobotError(f"{path}: not a mesh (no faces, or non-finite vertices)")
         if geom.mesh.scale is not None:
             mesh.apply_scale(geom.mesh.scale)
         return mesh

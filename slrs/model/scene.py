@@ -12,7 +12,6 @@ from __future__ import annotations
 import hashlib
 import importlib.resources
 import json
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -474,6 +473,9 @@ def _placements(spec: SceneSpec, shapes: list[Shape], shape_names: list[str], ob
 
 def _resolve_problem(spec: SceneSpec, usable: list[Placement], where: str) -> tuple[list[int] | None, list[int] | None]:
     o = spec.objects
+    if len(o.names) > len(usable):
+        raise SceneError(f"{where}: field objects.names: {len(o.names)} objects but only {len(usable)} "
+                         "usable placements")
     if len(set(o.names)) != len(o.names):
         raise SceneError(f"{where}: field objects.names: duplicate names in {o.names}")
     by_name = {p.name: p.index for p in usable}
@@ -500,13 +502,16 @@ def _resolve_problem(spec: SceneSpec, usable: list[Placement], where: str) -> tu
 
 def _format_validation(e: ValidationError, where: str) -> str:
     lines = []
-    for err in e.errors():
+    for err in e.errors(include_url=False):
         loc = ".".join(str(x) for x in err["loc"]) or "(top level)"
         if err["type"] == "extra_forbidden":
             lines.append(f"{where}: unknown field {loc!r}")
         else:
-            lines.append(f"{where}: field {loc}: {err['msg']} (value {err.get('input')!r})")
-    return "\n".join(lines)
+            value = repr(err.get("input"))
+            value = value if len(value) <= 80 else value[:77] + "..."
+            lines.append(f"{where}: field {loc}: {err['msg']} (value {value})")
+    more = f" (and {len(lines) - 1} more problems)" if len(lines) > 1 else ""
+    return lines[0] + more
 
 
 def scene_from_dict(data: dict[str, Any], path: Path | None = None) -> Scene:
@@ -523,6 +528,12 @@ def scene_from_dict(data: dict[str, Any], path: Path | None = None) -> Scene:
         urdf = resolve_uri(spec.robot.urdf, base_dir)
     except RobotError as e:
         raise SceneError(f"{where}: field robot.urdf: {e} (value {spec.robot.urdf!r})") from None
+    lo, hi = spec.robot.sample_lower, spec.robot.sample_upper
+    if lo is not None and hi is not None:
+        bad = [i for i, (a, b) in enumerate(zip(lo, hi)) if a > b]
+        if bad:
+            raise SceneError(f"{where}: field robot.sample_lower: above robot.sample_upper at joint {bad[0]} "
+                             f"(value {lo[bad[0]]} > {hi[bad[0]]})")
     shapes, shape_names, object_shapes = _object_shapes(spec, where, base_dir)
     obstacles = _obstacles(spec, where, base_dir)
     usable, excluded = _placements(spec, shapes, shape_names, obstacles, where)
@@ -564,12 +575,15 @@ def scene_path(name_or_path: str | Path | None) -> Path:
 
 def load_scene(name_or_path: str | Path | None = None) -> Scene:
     """Read and validate a scene file (a path, or a bundled scene name)."""
+    from slrs.model.scene_text import MAX_SCENE_BYTES, parse_scene_toml
+
     path = scene_path(name_or_path)
     try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(f"{path}: not valid TOML ({e})") from None
-    return scene_from_dict(data, path)
+        with path.open("rb") as f:
+            raw = f.read(MAX_SCENE_BYTES + 1)
+    except OSError as e:
+        raise SceneError(f"{path}: cannot read the scene file ({e.strerror})") from None
+    return scene_from_dict(parse_scene_toml(raw, str(path)), path)
 
 
 def scene_to_toml(spec: SceneSpec) -> str:

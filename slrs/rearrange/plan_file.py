@@ -240,15 +240,30 @@ def _shapes(plan: PlanFile, where: str):
     return statics, objects, held
 
 
+MAX_PLAN_BYTES = 200_000_000
+
+
 def load_plan(path: str | Path) -> PlanFile:
     """Read and validate a plan file."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
+        with path.open("rb") as f:
+            raw = f.read(MAX_PLAN_BYTES + 1)
     except OSError as e:
         raise PlanFileError(f"{path}: cannot read the plan file ({e.strerror})") from None
+    if len(raw) > MAX_PLAN_BYTES:
+        raise PlanFileError(f"{path}: larger than a plan file can be ({MAX_PLAN_BYTES} bytes)")
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise PlanFileError(f"{path}: not a UTF-8 text file "
+                            f"(byte {e.object[e.start]:#04x} at offset {e.start})") from None
     except json.JSONDecodeError as e:
         raise PlanFileError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
+    except RecursionError:
+        raise PlanFileError(f"{path}: nested deeper than a plan file can be") from None
+    if not isinstance(data, dict):
+        raise PlanFileError(f"{path}: (top level): a JSON object expected, not {type(data).__name__}")
     return parse_plan(data, str(path))
 
 

@@ -17,7 +17,7 @@ import slrs
 from slrs.core import cache
 from slrs.core.progress import ProgressFn, no_progress
 from slrs.grasping.grasps import GraspSet, compute_grasps, held_object, home_config
-from slrs.model.robot import Robot, load_robot
+from slrs.model.robot import Robot, RobotError, load_robot
 from slrs.model.scene import Scene, SceneError, load_scene
 from slrs.roadmap.graph import Roadmap
 from slrs.roadmap.prm import build_roadmap
@@ -93,8 +93,12 @@ class Workspace:
 
 def robot_for(scene: Scene) -> Robot:
     """The scene's robot, with the scene's joint-space fields checked against its joints."""
-    robot = load_robot(scene.urdf_path, scene.spec.robot.tool_link, scene.base_pose)
     where = str(scene.path) if scene.path else f"scene {scene.name!r}"
+    try:
+        robot = load_robot(scene.urdf_path, scene.spec.robot.tool_link, scene.base_pose)
+    except RobotError as e:  # name the scene too: the URDF may be fine and the scene's tool_link wrong
+        text = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise RobotError(f"{where}: field robot.urdf / robot.tool_link: {text[:400]}") from None
     rs = scene.spec.robot
     for fld in ("home", "sample_lower", "sample_upper"):
         val = getattr(rs, fld)
