@@ -241,3 +241,69 @@ def test_latest_drops_stale_values_and_processes_the_newest() -> None:
     gate.set()
     assert worker.wait_idle(5.0)
     assert seen[-1] == 19 and len(seen) < 20 and seen == sorted(seen)
+
+
+def test_latest_never_loses_a_drag_end_to_another_objects_update() -> None:
+    seen: list[tuple[str, str]] = []
+    gate = threading.Event()
+    started = threading.Event()
+
+    def slow(v: tuple[str, str]) -> None:
+        started.set()
+        gate.wait(5.0)
+        seen.append(v)
+
+    worker: Latest[tuple[str, str]] = Latest(slow)
+    worker.submit(("busy", "update"), key="busy")
+    assert started.wait(5.0)  # the worker now holds "busy"; the rest queue up behind it
+    worker.submit(("a", "update"), key="a")
+    worker.submit(("a", "end"), key="a", final=True)
+    worker.submit(("b", "update"), key="b")
+    worker.submit(("a", "start"), key="a")  # a new drag of a must not swallow its previous end
+    worker.submit(("b", "update2"), key="b")
+    assert worker.pending() == 3
+    gate.set()
+    assert worker.wait_idle(5.0)
+    assert ("a", "end") in seen and seen.index(("a", "end")) < seen.index(("a", "start"))
+    assert ("a", "update") not in seen and ("b", "update") not in seen and ("b", "update2") in seen
+    assert worker.processed == len(seen) == 4 and worker.dropped == 2
+
+
+def test_a_refused_drop_never_lands_on_a_taken_placement(editor: Editor) -> None:
+    # red is mid-drag (its placement looks free), another tab drops green where red came from, then red's
+    # drop is refused: red must not go back onto green.
+    origin = editor.layout.placement_of["red"]
+    red0 = editor.layout.centres["red"].copy()
+    editor.drag("red", red0, "start", "tab-1")
+    editor.drag("red", at(editor, "r0c5"), "update", "tab-1")
+    assert editor.drag_worker.wait_idle(10.0)
+    drop(editor, "green", [red0], client="tab-2")
+    assert editor.layout.placement_of["green"] == origin
+    editor.drag("red", red0 + np.array([0.0, 5.0, 0.0]), "end", "tab-1")  # far off the shelf: refused
+    assert editor.drag_worker.wait_idle(10.0)
+    taken = [editor.layout.placement_of[n] for n in editor.layout.names]
+    assert None not in taken and len(set(taken)) == len(taken), taken
+    title, body, client = editor.listener.refusals[-1]  # type: ignore[attr-defined]
+    assert client == "tab-1" and "red goes to the nearest free placement" in body
+    spite_sees_the_layout(editor)
+
+
+@pytest.mark.parametrize(("seed", "n", "match"), [(-1, 3, "Seed"), (float("nan"), 3, "Seed"), (1.5, 3, "Seed"),
+                                                 (2**32, 3, "Seed"), (0, 10_000, "Objects"),
+                                                 (0, float("inf"), "Objects")])
+def test_random_problem_fields_out_of_range_are_refused_and_keep_the_problem(editor: Editor, seed: float, n: float,
+                                                                             match: str) -> None:
+    before = dict(editor.layout.placement_of), dict(editor.layout.goals)
+    with pytest.raises(PoseRefused, match=match):
+        editor.random_problem(seed, n)
+    assert (dict(editor.layout.placement_of), dict(editor.layout.goals)) == before
+
+
+def test_replay_speed_is_kept_in_range(editor: Editor) -> None:
+    from slrs_app.model.replay import Replay
+
+    r = Replay(editor, lambda q, poses: None)
+    for speed, kept in [(0.0, 1.0), (float("nan"), 30.0), (1e9, 240.0), (float("inf"), 240.0), (-3.0, 1.0),
+                        (12.0, 12.0)]:
+        r.fps = speed  # a speed of 0 raised ZeroDivisionError in the replay thread
+        assert r.fps == kept

@@ -30,6 +30,7 @@ from slrs_app.model.rules import (
     PoseRefused,
     check_pose,
     free_placements,
+    nearest_free_placement,
     nearest_placement,
     placement_at,
 )
@@ -79,6 +80,14 @@ class EditorListener:
 
     def refused(self, title: str, body: str, client: object | None) -> None:
         """An action of `client` was refused (the problem is unchanged)."""
+
+
+def _whole(value: float, field: str, lo: int, hi: int) -> int:
+    """`value` as an int in lo..hi, or PoseRefused naming the field (number fields send floats, maybe NaN)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(value) or value != int(value) or not lo <= value <= hi:
+        raise PoseRefused(f"{field}: must be a whole number in {lo}..{hi}, not {value!r}")
+    return int(value)
 
 
 @dataclass
@@ -238,14 +247,18 @@ class Editor:
         except SlrsError as e:
             self.listener.refused("Refused", str(e), client)
 
-    def random_problem(self, seed: int, n_objects: int | None = None) -> None:
-        """Replace the problem by a random one (slrs.random_problem), keeping the object names."""
+    def random_problem(self, seed: float, n_objects: float | None = None) -> None:
+        """Replace the problem by a random one (slrs.random_problem), keeping the object names.
+
+        `seed` and `n_objects` come straight from number fields: anything but a whole number in range (a seed
+        of -1, NaN, more objects than placements) is refused with a message, and the problem is kept."""
+        seed_i = _whole(seed, "Seed", 0, 2**32 - 1)
         names = list(self.layout.names)
-        n = n_objects or len(names) or 3
+        n = _whole(n_objects, "Objects", 1, len(self.ws.scene.placements)) if n_objects else len(names) or 3
         names = (names + [c for c in NAMED_COLORS if c not in names])[:n]
         shapes = [self.layout.shapes[m] if m in self.layout.shapes else s
                   for m, s in zip(names, self.ws.scene.shapes_for(names))]
-        prob = random_problem(self.ws, n, seed, names=names, shapes=shapes)
+        prob = random_problem(self.ws, n, seed_i, names=names, shapes=shapes)
         self.set_problem(prob.names, prob.start, prob.goal, prob.shapes)
 
     def set_problem(self, names: Sequence[str], start: Sequence[int], goal: Sequence[int | None],
@@ -318,7 +331,8 @@ class Editor:
             if phase == "start" or d is None:
                 d = self._drags[name] = _Drag(self.layout.centres[name].copy(), client)
             d.ended = phase == "end"
-        self.drag_worker.submit((name, np.asarray(centre, dtype=float), phase))
+        # Coalesced per object, and an end is never replaced: another object's updates cannot lose this drop.
+        self.drag_worker.submit((name, np.asarray(centre, dtype=float), phase), key=name, final=phase == "end")
 
     def _process_drag(self, item: tuple[str, np.ndarray, str]) -> None:
         name, centre, phase = item
@@ -359,9 +373,10 @@ class Editor:
                         p.yaws[name] = yaw0
                 self._place_in_spite(name, target, yaw)
             except SlrsError as e:
-                self.listener.refused("Move refused", f"{e}; {name} goes back.", drag.client if drag else None)
-                target, yaw = origin, yaw0
-                placement = placement_at(sc, origin, s)
+                target, yaw, placement = self._way_back(name, origin, yaw0)
+                went = "back" if placement is None or np.allclose(target, origin) else \
+                    f"to the nearest free placement {sc.placements[placement].name}"
+                self.listener.refused("Move refused", f"{e}; {name} goes {went}.", drag.client if drag else None)
                 self._place_in_spite(name, target, yaw)
             p.centres[name] = target
             p.yaws[name] = yaw
@@ -369,6 +384,22 @@ class Editor:
             self.listener.objects_shown({name: p.pose_of(name)}, None)
             self.refresh_labels()
         self.listener.edited()
+
+    def _way_back(self, name: str, origin: np.ndarray, yaw0: float) -> tuple[np.ndarray, float, int | None]:
+        """Where a refused drop goes (centre, yaw, placement): where its drag started if that is still free (another
+        tab may have put an object there meanwhile), else the nearest free placement, else the last pose the drag
+        reached that is still free, so two objects never end on one placement."""
+        p, sc, s = self.layout, self.ws.scene, self.layout.shape_of(name)
+        now = p.centres[name].copy()
+        try:
+            self.check_pose(name, origin)
+            return origin, yaw0, placement_at(sc, origin, s)
+        except SlrsError:
+            pass
+        i = nearest_free_placement(sc, p, origin, name)
+        if i is not None:
+            return sc.object_centres(s)[i].copy(), sc.placements[i].yaw, i
+        return now, yaw0, placement_at(sc, now, s)  # checked when the drag reached it; nothing else is free
 
     def _place_in_spite(self, name: str, centre: np.ndarray, yaw: float | None = None) -> None:
         # The solver moves SPITE's objects around; set the whole arrangement so SPITE matches the layout.

@@ -9,6 +9,7 @@ workbench's), so it knows nothing of viser.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -85,6 +86,16 @@ class Replay:
         self._playing = threading.Event()
         self._generation = 0
         self._lock = threading.Lock()
+
+    @property
+    def fps(self) -> float:
+        return self._fps
+
+    @fps.setter
+    def fps(self, value: float) -> None:
+        """Frames per second, kept in 1..240 (a speed of 0 or NaN from the panel used to kill the replay thread)."""
+        v = float(value)
+        self._fps = min(max(v, 1.0), 240.0) if math.isfinite(v) or v > 0 else 30.0
 
     @property
     def playing(self) -> bool:

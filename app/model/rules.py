@@ -91,6 +91,16 @@ def nearest_placement(scene: Scene, layout: Layout, centre: np.ndarray, exclude:
     return int(np.argmin(d))
 
 
+def nearest_free_placement(scene: Scene, layout: Layout, centre: np.ndarray, name: str) -> int | None:
+    """Index of the placement nearest to `centre` where object `name` would stand clear of every other object,
+    or None when there is none (where a refused drop goes when its own spot was taken meanwhile)."""
+    i = nearest_placement(scene, layout, centre, exclude=name)
+    others = layout.others_placed(scene, name)
+    if others and footprints_overlap([scene.placed(i, layout.shape_of(name))], others).any():
+        return None  # every placement is taken: nearest_placement fell back to an occupied one
+    return i
+
+
 def placement_at(scene: Scene, centre: np.ndarray, shape: int = 0) -> int | None:
     """The placement where an object of `shape` stands with centre `centre`, or None when `centre` is off the grid."""
     d = np.linalg.norm(scene.object_centres(shape) - centre, axis=1)

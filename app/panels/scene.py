@@ -107,7 +107,7 @@ def build_scene_tab(gui: viser.GuiApi, bench: Workbench) -> SceneTab:
     @random.on_click
     @g
     def _(event: viser.GuiEvent) -> None:
-        bench.editor.random_problem(int(problem_seed.value), int(problem_objects.value))
+        bench.editor.random_problem(problem_seed.value, problem_objects.value)
 
     @load.on_click
     @g

@@ -152,6 +152,8 @@ def random_problem(ws: Workspace, n_objects: int, seed: int, names: list[str] | 
                            f"on {len(usable)} graspable placements")
     if n_objects == 1 and len(usable) == 1:
         raise ProblemError(f"scene {ws.scene.name!r}: one graspable placement leaves nowhere to move to")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= 2**32 - 1:
+        raise ProblemError(f"scene {ws.scene.name!r}: seed must be an integer in 0..{2**32 - 1}, not {seed!r}")
     rng = np.random.default_rng(seed)
     start = rng.choice(usable, n_objects, replace=False)
     while True:
