@@ -35,6 +35,19 @@ def edit(old: str, new: str) -> Callable[[], bytes]:
     return make
 
 
+def edit_in(scene: str, old: str, new: str) -> Callable[[], bytes]:
+    """Bundled scene `scene` with one piece replaced (for the fields shelf_3x6 does not have)."""
+    def make() -> bytes:
+        text = (SCENES_DIR / f"{scene}.toml").read_text()
+        assert old in text, old
+        return text.replace(old, new, 1).encode()
+    return make
+
+
+CRATE = "size = [0.04, 0.04, 0.10]"  # shelf_mixed's box shape
+POST = 'name = "post"\ntype = "cylinder"\nradius = 0.025\nheight = 0.30'  # shelf_obstacle's first obstacle
+
+
 def raw(data: bytes) -> Callable[[], bytes]:
     return lambda: data
 
@@ -105,6 +118,41 @@ SCENES: dict[str, tuple[Callable[[], bytes], str]] = {
     "deeply_nested_table": (raw(b"name = 'x'\n" + b"[" + b".".join([b"t"] * 200) + b"]\n"), "nested"),
     "too_large": (raw(b"# " + b"x" * 2_000_000 + b"\n"), "too large"),
     "empty": (raw(b""), "name"),
+    # object shapes ([shapes.NAME]) and obstacles go through the shape types' own parameter models
+    "shape_size_bool": (edit_in("shelf_mixed", CRATE, "size = [true, 0.04, 0.10]"), "shapes.crate.size"),
+    "shape_size_nan": (edit_in("shelf_mixed", CRATE, "size = [0.04, nan, 0.10]"), "shapes.crate.size"),
+    "shape_yaw_nan": (edit_in("shelf_mixed", CRATE, CRATE + "\nyaw_deg = nan"), "shapes.crate.yaw_deg"),
+    "shape_yaw_huge": (edit_in("shelf_mixed", CRATE, CRATE + "\nyaw_deg = 1e300"), "shapes.crate.yaw_deg"),
+    "shape_radius_string": (edit_in("shelf_mixed", "radius = 0.015", 'radius = "0.015"'), "shapes.short.radius"),
+    "shape_unknown_type": (edit_in("shelf_mixed", 'type = "box"', 'type = "torus"'), "torus"),
+    "shape_unknown_parameter": (edit_in("shelf_mixed", CRATE, CRATE + "\nweight = 3"), "weight"),
+    "shape_mesh_as_object": (edit_in("shelf_mixed", 'type = "box"\n' + CRATE, 'type = "mesh"\n'
+                                     'vertices = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]\nfaces = [[0, 1, 2]]'),
+                             "static obstacle"),
+    "shape_type_long": (edit_in("shelf_mixed", 'type = "box"', f'type = "{"b" * 5000}"'), "shapes.crate.type"),
+    "shape_unknown_name": (edit_in("shelf_mixed", 'shapes = ["default", "short"', 'shapes = ["default", "tall"'),
+                           "tall"),
+    "obstacle_xyz_bool": (edit_in("shelf_obstacle", "xyz = [0.26, 0.0, 0.15]", "xyz = [true, 0.0, 0.15]"),
+                          "obstacles.0.xyz"),
+    "obstacle_radius_nan": (edit_in("shelf_obstacle", "radius = 0.025", "radius = nan"), "radius"),
+    "obstacle_frame_unknown": (edit_in("shelf_obstacle", 'frame = "shelf"', 'frame = "moon"'), "obstacles.0.frame"),
+    "obstacle_name_path": (edit_in("shelf_obstacle", 'name = "post"', 'name = "../post"'), "obstacles.0.name"),
+    "obstacle_mesh_bad_index": (edit_in("shelf_obstacle", POST, 'name = "post"\ntype = "mesh"\n'
+                                        "vertices = [[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]]\nfaces = [[0, 1, 9]]"),
+                                "vertex 9"),
+    "obstacle_mesh_file_missing": (edit_in("shelf_obstacle", POST, 'name = "post"\ntype = "mesh"\n'
+                                           'file = "no_such.stl"'), "no_such.stl"),
+    "placement_yaw_inf": (edit_in("shelf_obstacle", "yaw_deg = 15.0", "yaw_deg = inf"), "placements.4.yaw_deg"),
+    "placement_xy_bool": (edit_in("shelf_obstacle", "xy = [0.08, 0.22]", "xy = [true, 0.22]"), "placements.0.xy"),
+    "placement_level_high": (edit_in("shelf_obstacle", "xy = [0.08, 0.22]", "xy = [0.08, 0.22]\nlevel = 7"),
+                             "placements.0.level"),
+    "placement_on_unknown": (edit_in("shelf_obstacle", "xy = [0.08, 0.22]", 'xy = [0.08, 0.22]\non = "cloud"'),
+                             "cloud"),
+    "placement_duplicate": (edit_in("shelf_obstacle", 'name = "front_centre_left"', 'name = "front_left"'),
+                            "front_left"),
+    "moveit_file_missing": (edit("[planner]", '[moveit]\nfile = "no_such_scene.yaml"\n\n[planner]'),
+                            "no_such_scene.yaml"),
+    "moveit_file_empty": (edit("[planner]", '[moveit]\nfile = ""\n\n[planner]'), "moveit.file"),
 }
 
 ROBOT = """<?xml version="1.0"?>

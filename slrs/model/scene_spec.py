@@ -90,8 +90,8 @@ class PlacementSpec(_Strict):
 
     name: Name
     xy: Vec2
-    yaw_deg: float = 0.0
-    on: str = "shelf"
+    yaw_deg: Annotated[float, Field(ge=-360.0, le=360.0)] = 0.0
+    on: Short = "shelf"
     level: Annotated[int, Field(ge=0, le=3)] = 0
 
 
@@ -110,8 +110,8 @@ class ObjectsSpec(_Strict):
 class ShapeSpec(BaseModel):
     """A named object shape ([shapes.NAME]): `type` plus that type's parameters (checked by the shape type)."""
 
-    model_config = ConfigDict(extra="allow", frozen=True)
-    type: str
+    model_config = ConfigDict(extra="allow", frozen=True, strict=True, allow_inf_nan=False)
+    type: Short
 
 
 class ObstacleSpec(BaseModel):
@@ -120,9 +120,9 @@ class ObstacleSpec(BaseModel):
     frame = "world", or "shelf": relative to the front-centre of the lowest board's top face.
     """
 
-    model_config = ConfigDict(extra="allow", frozen=True)
+    model_config = ConfigDict(extra="allow", frozen=True, strict=True, allow_inf_nan=False)
     name: Name
-    type: str
+    type: Short
     xyz: Vec3 = [0.0, 0.0, 0.0]
     rpy: Vec3 = [0.0, 0.0, 0.0]  # radians, fixed axes x, y, z (as URDF and robot.base_rpy)
     frame: Literal["world", "shelf"] = "world"
@@ -135,10 +135,10 @@ class ObstacleSpec(BaseModel):
 class MoveItSpec(_Strict):
     """Static obstacles from a MoveIt planning-scene YAML file (see slrs.model.moveit)."""
 
-    file: str  # relative to the scene file
+    file: Annotated[str, Field(min_length=1, max_length=1000)]  # relative to the scene file
     xyz: Vec3 = [0.0, 0.0, 0.0]  # pose of the planning scene's frame in the world
     rpy: Vec3 = [0.0, 0.0, 0.0]
-    prefix: str = ""  # prepended to every imported obstacle's name
+    prefix: Annotated[str, Field(max_length=64)] = ""  # prepended to every imported obstacle's name
 
 
 class PlannerSpec(_Strict):

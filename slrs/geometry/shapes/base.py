@@ -34,9 +34,12 @@ class ShapeError(SlrsError):
 
 
 class ShapeParams(BaseModel):
-    """Base for the pydantic models that validate a shape type's parameters (unknown fields are errors)."""
+    """Base for the pydantic models that validate a shape type's parameters (unknown fields are errors).
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    Strict and finite: `size = [true, 0.05, 0.1]` is not a 1 m box, "0.02" is not a number, NaN and inf are
+    refused (as in scene files; plan files and MoveIt imports hand over plain lists and floats too)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 P = TypeVar("P", bound=ShapeParams)
@@ -286,7 +289,9 @@ def validate_params(model: type[P], params: dict[str, Any], where: str, field: s
         loc = _join(field, ".".join(str(x) for x in err["loc"]))
         if err["type"] == "extra_forbidden":
             raise ShapeError(f"{where}: unknown field {loc!r}") from None
-        raise ShapeError(f"{where}: field {loc}: {err['msg']} (value {err.get('input')!r})") from None
+        value = repr(err.get("input"))
+        value = value if len(value) <= 80 else value[:77] + "..."  # an inline mesh's vertices, not 30,000 lines
+        raise ShapeError(f"{where}: field {loc}: {err['msg']} (value {value})") from None
 
 
 def _join(prefix: str, name: str) -> str:

@@ -26,7 +26,7 @@ Length = Annotated[float, Field(gt=0, le=10.0)]
 
 class BoxParams(ShapeParams):
     size: Annotated[list[Length], Field(min_length=3, max_length=3)]
-    yaw_deg: float = 0.0
+    yaw_deg: Annotated[float, Field(ge=-360.0, le=360.0)] = 0.0
 
 
 @register_shape
