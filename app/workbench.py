@@ -94,8 +94,14 @@ class Workbench(EditorListener):
             ws = load_workspace(scene, progress=progress)
             spite = Spite.build(ws, progress=progress)
             with self.editor.lock:
-                self._build_views(ws)
-                self.editor.use(ws, spite)
+                kept = self.editor.snapshot()
+                try:
+                    self._build_views(ws)
+                    self.editor.use(ws, spite)
+                except Exception:  # any failure past this point: every tab gets the old scene back, as edited
+                    self._build_views(kept[0])
+                    self.editor.restore(kept)
+                    raise
         finally:
             for n in notes:
                 n.remove()

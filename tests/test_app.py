@@ -252,6 +252,26 @@ def test_loading_a_scene_rebuilds_the_views_and_bad_files_are_refused(bench: Wor
         bundled_scene("/etc/passwd")
 
 
+def test_a_load_that_fails_half_way_keeps_the_scene_as_edited_in_every_tab(bench: Workbench,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    e = bench.editor
+    drag(e, "red", [e.ws.scene.object_centres()[free_spot(e, "red")]])
+    before_ws, before = e.ws, dict(e.layout.placement_of)
+    nodes = set(bench.server.scene._handle_from_node_name)
+
+    def broken(ws: Workspace, spite: Spite) -> None:
+        raise RuntimeError("the new scene's views failed")
+
+    monkeypatch.setattr(e, "use", broken)  # fails after the old views were torn down for the new scene
+    with pytest.raises(RuntimeError):
+        bench.load(load_scene("shelf_3x6"))
+    assert e.ws is before_ws and e.layout.placement_of == before  # the edited problem, not the file's
+    assert set(bench.server.scene._handle_from_node_name) == nodes  # every node is there again for every tab
+    for n in e.layout.names:
+        np.testing.assert_allclose(bench.scene_view.controls[n].position, e.layout.centres[n])
+    assert set(e.spite.objects) == set(e.layout.names)
+
+
 def test_line_colours_are_sent_so_they_render_as_the_legend_says() -> None:
     from slrs_app.views.colors import line_rgb, shown_unlit
     from slrs_app.views.roadmap import LABEL_COLORS

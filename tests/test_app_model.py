@@ -307,3 +307,19 @@ def test_replay_speed_is_kept_in_range(editor: Editor) -> None:
                         (12.0, 12.0)]:
         r.fps = speed  # a speed of 0 raised ZeroDivisionError in the replay thread
         assert r.fps == kept
+
+
+def test_a_refused_drop_of_an_object_two_tabs_drag_at_once_still_lands_on_a_placement(editor: Editor) -> None:
+    # tab-1 drags red between placements; tab-2 grabs red there (its drag starts off the grid), lets go off the
+    # shelf: refused, red must not go "back" to where tab-2 picked it up, between placements.
+    red0 = editor.layout.centres["red"].copy()
+    editor.drag("red", red0, "start", "tab-1")
+    editor.drag("red", red0 + np.array([0.0, 0.03, 0.0]), "update", "tab-1")
+    assert editor.drag_worker.wait_idle(10.0)
+    assert editor.layout.placement_of["red"] is None
+    editor.drag("red", editor.layout.centres["red"], "start", "tab-2")
+    editor.drag("red", red0 + np.array([0.0, 5.0, 0.0]), "end", "tab-2")
+    assert editor.drag_worker.wait_idle(10.0)
+    assert editor.layout.placement_of["red"] is not None
+    np.testing.assert_allclose(editor.layout.centres["red"], red0)  # the nearest free placement: where it was
+    spite_sees_the_layout(editor)

@@ -13,6 +13,7 @@ a `Latest` worker, so a slow SPITE update never queues stale poses.
 
 from __future__ import annotations
 
+import copy
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ import numpy as np
 from slrs_app.model.latest import Latest
 from slrs_app.model.layout import (
     NAMED_COLORS,
+    Layout,
     layout_from_scene,
     layout_on_placements,
     new_object_name,
@@ -125,6 +127,19 @@ class Editor:
             self._load(ws, spite)
             self.listener.objects_reset()
             self.refresh_labels()
+
+    def snapshot(self) -> tuple[Workspace, Spite, Layout]:
+        """What `restore` puts back: the workspace, its SPITE and a copy of the edited problem."""
+        with self.lock:
+            return self.ws, self.spite, copy.deepcopy(self.layout)
+
+    def restore(self, kept: tuple[Workspace, Spite, Layout]) -> None:
+        """Edit a `snapshot` again (a scene load that failed half-way puts the old scene back, as it was edited)."""
+        with self.lock:
+            self.ws, self.spite = kept[0], kept[1]
+            self._drags.clear()
+            self.layout = copy.deepcopy(kept[2])
+            self._sync()
 
     def _arrange(self) -> None:
         """SPITE sees exactly the layout's objects, and the selection names one of them (or nothing)."""
@@ -387,15 +402,19 @@ class Editor:
 
     def _way_back(self, name: str, origin: np.ndarray, yaw0: float) -> tuple[np.ndarray, float, int | None]:
         """Where a refused drop goes (centre, yaw, placement): where its drag started if that is still free (another
-        tab may have put an object there meanwhile), else the nearest free placement, else the last pose the drag
-        reached that is still free, so two objects never end on one placement."""
+        tab may have put an object there meanwhile) and on a placement (unless free placement is on), else the
+        nearest free placement, else the last pose the drag reached, so two objects never end on one placement."""
         p, sc, s = self.layout, self.ws.scene, self.layout.shape_of(name)
         now = p.centres[name].copy()
-        try:
-            self.check_pose(name, origin)
-            return origin, yaw0, placement_at(sc, origin, s)
-        except SlrsError:
-            pass
+        back_at = placement_at(sc, origin, s)
+        # Another tab's drag of the same object may have started mid-way through this one: then the origin is
+        # between placements, where a drop may not end unless free placement is on.
+        if back_at is not None or self.free_placement:
+            try:
+                self.check_pose(name, origin)
+                return origin, yaw0, back_at
+            except SlrsError:
+                pass
         i = nearest_free_placement(sc, p, origin, name)
         if i is not None:
             return sc.object_centres(s)[i].copy(), sc.placements[i].yaw, i
