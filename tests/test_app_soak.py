@@ -1,0 +1,46 @@
+"""Workbench consistency under load, in real headless Chromium: 5 tabs, 4 of them dragging objects at once (through
+viser's client, see tests/soak.py) while the fifth clicks Step, Run to end and Reset.
+
+The full soak (1,000 drags) is benchmarks/soak.py; this one runs 150, enough to interleave drops, refused drops,
+solver steps and resets many times. It ends with no server exception, no two objects overlapping or sharing a
+placement, and every tab (and one opened afterwards) showing each object where the server has it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+import viser
+from playwright.sync_api import Browser
+from slrs_app.workbench import Workbench
+
+from slrs.roadmap.workspace import load_workspace
+from slrs.spite.labels import Spite
+from tests.browser import server_url
+from tests.soak import run_soak
+
+pytestmark = pytest.mark.browser
+
+
+@pytest.fixture
+def bench() -> Iterator[Workbench]:
+    ws = load_workspace()
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        b = Workbench(server, ws, Spite.build(ws))
+        b.editor.add_object()  # five objects: more drops land near or on another one
+        b.editor.add_object()
+        yield b
+    finally:
+        server.stop()
+
+
+def test_five_tabs_dragging_and_solving_end_consistent(bench: Workbench, browser: Browser) -> None:
+    r = run_soak(bench, browser, server_url(bench.server), tabs=5, drags=150)
+    assert r.tracebacks == [], r.tracebacks[:3]
+    assert r.overlaps == [] and r.shared_placements == [], (r.overlaps, r.shared_placements)
+    assert r.mismatches == [], r.mismatches[:10]
+    assert r.off_grid == [], r.off_grid  # every drop landed on a placement (free placement is off)
+    assert r.drags == 150 and r.drops_processed >= 150  # every drag's end was processed (updates add more)
+    assert sum(r.solver_clicks.values()) >= 5, r.solver_clicks
