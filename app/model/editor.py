@@ -111,6 +111,7 @@ class Editor:
         self.click_sets_goal = False  # clicking a placement makes it the selected object's goal
         self.selected: str | None = None  # whose best path is highlighted and whose goal clicks set
         self._drags: dict[str, _Drag] = {}
+        self._drag_lock = threading.Lock()  # guards _drags only, held for microseconds
         self.drag_worker: Latest[tuple[str, np.ndarray, str]] = Latest(self._process_drag, "slrs-drag")
         self._load(ws, spite)
 
@@ -337,14 +338,15 @@ class Editor:
         """
         if phase not in DRAG_PHASES:
             raise ValueError(f"drag phase must be one of {DRAG_PHASES}, not {phase!r}")
-        with self.lock:
-            if name not in self.layout.centres:
+        with self._drag_lock:  # not `lock`: this runs on viser's event loop and must not wait for a solver step
+            now = self.layout.centres.get(name)
+            if now is None:
                 return  # removed meanwhile
             d = self._drags.get(name)
             if phase == "update" and d is not None and d.ended:
-                return  # callbacks run on a thread pool: a late update of a drag that has ended
+                return  # a late update of a drag that has ended
             if phase == "start" or d is None:
-                d = self._drags[name] = _Drag(self.layout.centres[name].copy(), client)
+                d = self._drags[name] = _Drag(now.copy(), client)
             d.ended = phase == "end"
         # Coalesced per object, and an end is never replaced: another object's updates cannot lose this drop.
         self.drag_worker.submit((name, np.asarray(centre, dtype=float), phase), key=name, final=phase == "end")

@@ -8,8 +8,9 @@ mesh (slrs `Shape.mesh()`), whatever the shape.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import viser
@@ -33,9 +34,13 @@ def _load_urdf(path: Path, collision: bool) -> yourdfpy.URDF:
 
 
 def _bind(on_drag: Callable[[str, viser.TransformControlsEvent], None],
-          name: str) -> Callable[[viser.TransformControlsEvent], None]:
-    """The gizmo callback of object `name`."""
-    return lambda event: on_drag(name, event)
+          name: str) -> Callable[[viser.TransformControlsEvent], Coroutine[Any, Any, None]]:
+    """The gizmo callback of object `name`: async, so viser runs it on its event loop in message order (sync
+    callbacks go to a thread pool, where a drag's start could run after its end and leave the object between
+    placements). `on_drag` must not block: the editor only queues the event."""
+    async def cb(event: viser.TransformControlsEvent) -> None:
+        on_drag(name, event)
+    return cb
 
 
 def _pose(x) -> np.ndarray:
