@@ -23,6 +23,7 @@ from slrs_app.panels.roadmap import (
 )
 from slrs_app.panels.scene import build_scene_tab, refresh_scene_tab
 from slrs_app.panels.solver import build_solver_tab, refresh_solver_tab
+from slrs_app.panels.timeline import follow_step, on_node_clicked
 from slrs_app.views.camera import frame_view, tree_frame
 from slrs_app.views.roadmap import RoadmapView
 from slrs_app.views.scene import SceneView
@@ -34,6 +35,7 @@ from slrs import (
     Solved,
     Spite,
     TreeNode,
+    Weighted,
     Workspace,
     load_workspace,
     no_progress,
@@ -53,6 +55,8 @@ class Workbench(EditorListener):
         self.editor = Editor(ws, spite if spite is not None else Spite.build(ws, progress=progress))
         self.session = SolverSession(self.editor)
         self.replay = Replay(self.editor, self._show_frame)
+        self.clicked_node: int | None = None  # the tree node last clicked (its subtree can be shown)
+        self.shown_step = -1  # the timeline step the views show
         self._build_views(ws)
         gui = server.gui
         gui.configure_theme(control_width="large", dark_mode=False)
@@ -131,7 +135,11 @@ class Workbench(EditorListener):
             self.editor.click_placement(int(event.instance_index), event.client)
 
     def _on_tree_click(self, node: TreeNode, event: viser.SceneNodePointerEvent) -> None:
+        self.clicked_node = node.id
         self.preview_node(node)
+        tab = self.solver_tab.timeline
+        if tab is not None:
+            on_node_clicked(tab, node, self.session.timeline)
 
     # -- model -> views and panels (EditorListener) ---------------------------------------------
     def objects_reset(self) -> None:
@@ -171,21 +179,47 @@ class Workbench(EditorListener):
 
     # -- session and replay -> views and panels -----------------------------------------------------
     def _on_session(self) -> None:
-        """After a solver step or reset: redraw the tree and SPITE's labels, load a new plan into the replay."""
+        """After a solver step, a scrub or a reset: redraw the tree and SPITE's labels at the step shown, load a
+        new plan into the replay."""
         s = self.session
-        with self.editor.lock:
-            self.tree_view.set_nodes(s.tree())
-            if s.solver is not None:
-                self.roadmap_view.set_labels(self.editor.spite.edge_labels())
-                path = s.weighted_path(s.last_event)
-                if path is not None:
-                    self.roadmap_view.show_path(path)
+        self.show_step(s.current_step() if s.cursor is not None else None, preview=not s.running)
         solved = s.result.plan if isinstance(s.result, Solved) else None
         new_plan = solved is not None and self.replay.plan is not solved
         if new_plan or (solved is None and self.replay.plan is not None):
             self.replay.load(solved)
         refresh_solver_tab(self.solver_tab, s)
         refresh_replay_tab(self.replay_tab, self.replay, new_plan)
+
+    def show_step(self, k: int | None, preview: bool = True) -> None:
+        """Show timeline step k (None: the newest, following the run): the tree as it stood then, with that
+        step's changes haloed; and with `preview`, the arrangement the step is about on the shelf, SPITE's
+        labels for it, the arm where it stands there and, for a weighing, the transfer path weighed."""
+        s = self.session
+        with self.editor.lock:
+            if k is not None:
+                s.scrub(k)
+            tl = s.timeline
+            k = s.current_step()
+            self.shown_step = k
+            if self.solver_tab.timeline is not None:
+                follow_step(self.solver_tab.timeline, tl, k)
+            if tl is None or k < 0 or s.solver is None:
+                self.tree_view.names = ((), ())
+                self.tree_view.set_nodes([])
+                return
+            ctx = tl.ctx
+            self.tree_view.names = (ctx.objects, ctx.placements)
+            step = tl.steps[k]
+            self.tree_view.set_nodes(tl.nodes_at(k), tl.highlight(k), step.focus)
+            node = tl.node_at(k, step.shown)
+            if preview and node is not None:
+                self.editor.preview(s.solver.problem, node)
+                self.scene_view.set_robot(tl.robot_at(k, self.editor.ws.home))
+            else:
+                self.roadmap_view.set_labels(self.editor.spite.edge_labels())
+            path = s.weighted_path(step.event if isinstance(step.event, Weighted) else None)
+            if path is not None:
+                self.roadmap_view.show_path(path)
 
     def _show_frame(self, q: np.ndarray, poses: dict[str, np.ndarray]) -> None:
         with self.server.atomic():

@@ -15,6 +15,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 from slrs_app.model.editor import Editor
+from slrs_app.model.timeline import ExplainContext, SearchTimeline, Step
 
 from slrs import (
     ActionFailed,
@@ -48,6 +49,8 @@ class SolverSession:
         self.solver: Solver | None = None
         self._events: Iterator[Event] | None = None
         self.log: list[str] = []
+        self.timeline: SearchTimeline | None = None  # every event of the run as a step (the panel's timeline)
+        self.cursor: int | None = None  # the step the user scrubbed to; None follows the newest step
         self.result: Solved | Failed | None = None
         self.last_event: Event | None = None
         self.listeners: list[Callable[[], None]] = []  # after every step shown: the tree view, the panel's read-outs
@@ -71,6 +74,7 @@ class SolverSession:
         with self.editor.lock:
             self._generation += 1
             self.solver, self._events, self.result, self.last_event = None, None, None, None
+            self.timeline, self.cursor = None, None
             self.log.clear()
             self._thread = None
             self.editor.resync()
@@ -83,15 +87,27 @@ class SolverSession:
             self.solver = Solver(e.ws, problem, self.algorithm, self.budget_s, self.seed,
                                  spite=e.spite if self.algorithm == "slrs" else None)
             self._events = self.solver.events()
+            self.timeline = SearchTimeline(ExplainContext.of(problem, self.algorithm))
             self.log.append(f"{self.algorithm.upper()} on {problem.describe()}")
         return self._events
 
     # -- stepping --------------------------------------------------------------------------
     def step(self) -> Event | None:
-        """Advance one event (None when the run has already ended)."""
+        """Advance one event (None when the run has already ended). Scrubbed back on the timeline, step
+        forward through the recorded steps instead (the solver moves on once the newest is reached)."""
+        if self.cursor is not None and self.timeline is not None:
+            shown = self.scrub(self.cursor + 1)
+            self._notify()
+            return None if shown is None else shown.event
         ev = self._advance(self._generation)
         self._notify()
         return ev
+
+    def back(self) -> Step | None:
+        """Scrub one step back on the timeline (stays on the first)."""
+        shown = self.scrub(max(0, self.current_step() - 1))
+        self._notify()
+        return shown
 
     def next_candidate(self) -> Event | None:
         """Advance until a candidate plan is proposed (or the run ends)."""
@@ -147,6 +163,8 @@ class SolverSession:
             if isinstance(ev, (Solved, Failed)):
                 self.result = ev
             self.log.append(self.describe(ev))
+            if self.timeline is not None:
+                self.timeline.append(ev)
             del self.log[:-LOG_LINES]
             self.last_event = ev
         return ev
@@ -154,6 +172,24 @@ class SolverSession:
     def _notify(self) -> None:
         for fn in self.listeners:
             fn()
+
+    # -- the timeline ----------------------------------------------------------------------------
+    def current_step(self) -> int:
+        """The step shown: the one scrubbed to, else the newest (-1 before the first step)."""
+        n = 0 if self.timeline is None else len(self.timeline)
+        return n - 1 if self.cursor is None else min(self.cursor, n - 1)
+
+    def scrub(self, k: int | None) -> Step | None:
+        """Show step k (clamped); None, or the newest step, follows the run again. Returns the step shown."""
+        tl = self.timeline
+        if tl is None or len(tl) == 0:
+            self.cursor = None
+            return None
+        if k is None or k >= len(tl) - 1:
+            self.cursor = None
+        else:
+            self.cursor = max(0, int(k))
+        return tl.steps[self.current_step()]
 
     # -- read-outs -------------------------------------------------------------------------
     def tree(self) -> list[TreeNode]:

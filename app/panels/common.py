@@ -13,9 +13,9 @@ Notify = Callable[..., None]  # Workbench.notify(title, body, client, color=...)
 GuiCallback = Callable[[viser.GuiEvent], None]
 
 
-def swatch(rgb: tuple[int, int, int]) -> str:
-    """A coloured square for an HTML legend row."""
-    return f'<span style="color:#{rgb[0]:02x}{rgb[1]:02x}{rgb[2]:02x};font-size:1.3em">&#9632;</span>'
+def swatch(rgb: tuple[int, int, int], symbol: str = "&#9632;") -> str:
+    """A coloured square (or another symbol) for an HTML legend row."""
+    return f'<span style="color:#{rgb[0]:02x}{rgb[1]:02x}{rgb[2]:02x};font-size:1.3em">{symbol}</span>'
 
 
 def legend_box(rows: list[str]) -> str:

@@ -14,7 +14,8 @@ from plotly.subplots import make_subplots
 from slrs_app.model.compare import compare
 from slrs_app.model.session import SolverSession
 from slrs_app.panels.common import guarded, legend_box, swatch
-from slrs_app.views.tree import STATUS_COLORS
+from slrs_app.panels.timeline import TimelineSection, build_timeline_section
+from slrs_app.views.tree import SHAPE_OF, STATUS_COLORS
 
 from slrs import (
     CANDIDATE,
@@ -56,12 +57,18 @@ class SolverTab:
     compare_btn: viser.GuiButtonHandle
     # Added with the first result: a plot element makes every page load plotly.js, slowing it by seconds.
     compare_plot: viser.GuiPlotlyHandle | None = None
+    timeline: TimelineSection | None = None
+
+
+SHAPE_SYMBOLS = {"sphere": "&#9679;", "cube": "&#9632;", "diamond": "&#9670;", "cone": "&#9650;"}
 
 
 def tree_legend_html() -> str:
-    """Colour legend of the search tree's node statuses (the spheres beside the shelf; click one to preview it)."""
-    rows = [f"{swatch(rgb)} {TREE_STATUS_TEXT.get(status, status)}" for status, rgb in STATUS_COLORS.items()]
-    return legend_box(["<b>Search tree</b> (beside the shelf; click a node to show its arrangement)", *rows])
+    """Legend of the search tree's node statuses, by colour and shape (click a node to preview it)."""
+    rows = [f"{swatch(rgb, SHAPE_SYMBOLS[SHAPE_OF.get(status, 'sphere')])} {TREE_STATUS_TEXT.get(status, status)}"
+            for status, rgb in STATUS_COLORS.items()]
+    return legend_box(["<b>Search tree</b> (beside the shelf; labels: the action into a node; click a node for its "
+                       "arrangement and details; yellow halo: changed in the last steps)", *rows])
 
 
 def stats_markdown(s: Stats | None) -> str:
@@ -102,6 +109,8 @@ def build_solver_tab(gui: viser.GuiApi, bench: Workbench) -> SolverTab:
     next_btn = gui.add_button("Next candidate plan", icon=viser.Icon.PLAYER_SKIP_FORWARD)
     run_btn = gui.add_button("Run to end", icon=viser.Icon.PLAYER_PLAY)
     reset_btn = gui.add_button("Reset", icon=viser.Icon.REFRESH, color="gray")
+    with gui.add_folder("Search timeline"):
+        timeline = build_timeline_section(gui, bench)
     tree_legend = gui.add_html(tree_legend_html())
     stats_md = gui.add_markdown(stats_markdown(None))
     with gui.add_folder("Event log", expand_by_default=False):
@@ -109,7 +118,7 @@ def build_solver_tab(gui: viser.GuiApi, bench: Workbench) -> SolverTab:
     with gui.add_folder("LRS vs sLRS", expand_by_default=False) as compare_folder:
         compare_btn = gui.add_button("Compare on this problem", icon=viser.Icon.CHART_BAR)
     tab = SolverTab(algorithm, solver_seed, budget, step_btn, next_btn, run_btn, reset_btn, tree_legend, stats_md,
-                    log_md, compare_folder, compare_btn)
+                    log_md, compare_folder, compare_btn, timeline=timeline)
 
     def settings() -> None:
         c.algorithm = algorithm.value
@@ -167,5 +176,7 @@ def refresh_solver_tab(tab: SolverTab, session: SolverSession) -> None:
     """Statistics, event log and which buttons can be pressed, after a step of the session (or a reset)."""
     tab.stats_md.content = stats_markdown(session.stats())
     tab.log_md.content = "\n".join(f"- {line}" for line in session.log[-LOG_SHOWN:][::-1]) or "_empty_"
-    for h in (tab.step_btn, tab.next_btn, tab.run_btn):
+    for h in (tab.next_btn, tab.run_btn):
         h.disabled = session.running or session.finished
+    # Scrubbed back on the timeline, Step walks forward through the recorded steps, finished run or not.
+    tab.step_btn.disabled = session.running or (session.finished and session.cursor is None)

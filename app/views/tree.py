@@ -1,15 +1,21 @@
 """The (s)LRS search tree drawn as a layered tree standing beside the shelf.
 
-Nodes are one batched icosphere mesh (one instance per tree node, coloured by
-status, clickable), the parent links one line-segments node. The layout is a
-tidy layered one: depth goes sideways, leaves are spread evenly in DFS order and
-each parent sits level with the middle of its children, so it stays readable as the
-tree grows and is recomputed whole on every refresh (cheap for thousands of nodes).
+Nodes are batched meshes, one per shape (status by colour AND shape: spheres for nodes the search keeps,
+cubes for reachability-pruned, diamonds for motion-pruned, cones for perturbations), one instance per node,
+clickable; the parent links one line-segments node. The layout is a tidy layered one: depth goes sideways,
+leaves are spread evenly in DFS order and each parent sits level with the middle of its children, recomputed
+whole on every refresh (cheap for thousands of nodes).
+
+Level of detail for big trees: pruned leaves can be collapsed into a "+k pruned" count on their parent, the
+view can be narrowed to one node's subtree, and only a bounded number of nodes carry a text label (all of
+them in a small tree; else the focused branch, the recent changes and the nodes on candidate plans).
+Recent changes get a yellow halo whose opacity fades over the following steps.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -40,6 +46,94 @@ STATUS_COLORS: dict[str, tuple[int, int, int]] = {
 LINK_COLOR = (110, 110, 110)
 LINK_LINE = line_rgb(LINK_COLOR)
 LINK_THICKNESS_PX = 2.0
+HALO_COLOR = (255, 205, 0)
+FOCUS_COLOR = (20, 20, 20)
+PRUNED = (REACH_PRUNED, MOTION_PRUNED)
+SHAPE_OF: dict[str, str] = {REACH_PRUNED: "cube", MOTION_PRUNED: "diamond", PERTURBATION: "cone"}  # else sphere
+SHAPE_TEXT = {"sphere": "sphere", "cube": "cube", "diamond": "diamond", "cone": "cone"}
+ALL_LABELS_UP_TO = 30  # a tree this small labels every node
+MAX_LABELS = 40
+
+
+def node_text(n: TreeNode, objects: Sequence[str], placements: Sequence[str]) -> str:
+    """A node's label: the action into it ('red r0c1>r2c4'; 'start' for the root)."""
+    if n.moved is None or n.from_p is None or n.to_p is None:
+        return "start"
+    return f"{objects[n.moved]} {placements[n.from_p]}\u2192{placements[n.to_p]}"
+
+
+def visible_nodes(nodes: Sequence[TreeNode], collapse_pruned: bool = False, root: int | None = None
+                  ) -> tuple[list[TreeNode], dict[int, int]]:
+    """The nodes to draw (by id) and, per parent, how many pruned leaves were folded into it.
+
+    `root`: only that node's subtree (ignored if it is not in the tree). With `collapse_pruned`, pruned
+    nodes without children are left out and counted on their parent."""
+    by_id = {n.id: n for n in nodes}
+    children: dict[int, list[int]] = {}
+    for n in nodes:
+        if n.parent is not None:
+            children.setdefault(n.parent, []).append(n.id)
+    keep = sorted(by_id)
+    if root is not None and root in by_id:
+        keep, stack = [], [root]
+        while stack:
+            i = stack.pop()
+            keep.append(i)
+            stack.extend(children.get(i, ()))
+        keep.sort()
+    folded: dict[int, int] = {}
+    if collapse_pruned:
+        kept = []
+        for i in keep:
+            n = by_id[i]
+            if n.status in PRUNED and not children.get(i) and n.parent is not None and i != root:
+                folded[n.parent] = folded.get(n.parent, 0) + 1
+            else:
+                kept.append(i)
+        keep = kept
+    shown = [by_id[i] for i in keep]
+    if root is not None and root in by_id:
+        shown = [n if n.id != root else replace(n, parent=None) for n in shown]
+    return shown, folded
+
+
+def labelled(nodes: Sequence[TreeNode], focus: int | None, highlight: Mapping[int, float],
+             max_labels: int = MAX_LABELS) -> list[int]:
+    """Ids of the nodes that get a text label: every one in a small tree; else the focused node's branch,
+    the highlighted (recent) nodes, the nodes on candidate plans and validated ones, up to `max_labels`."""
+    if len(nodes) <= ALL_LABELS_UP_TO:
+        return [n.id for n in nodes]
+    by_id = {n.id: n for n in nodes}
+    out: dict[int, None] = {}
+    i = focus
+    while i is not None and i in by_id:
+        out[i] = None
+        i = by_id[i].parent
+    for i in sorted(highlight, key=lambda j: -highlight[j]):
+        if i in by_id:
+            out[i] = None
+    for n in nodes:
+        if n.status in (CANDIDATE, VALIDATED, PERTURBATION):
+            out[n.id] = None
+    return list(out)[:max_labels]
+
+
+def _octahedron() -> tuple[np.ndarray, np.ndarray]:
+    v = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.float32)
+    f = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]],
+                 dtype=np.uint32)
+    return v * 1.25, f
+
+
+def _shape_meshes() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    sphere = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+    cube = trimesh.creation.box((1.6, 1.6, 1.6))
+    cone = trimesh.creation.cone(radius=1.1, height=2.0)
+    cone.apply_translation((0.0, 0.0, -1.0))
+    out = {name: (m.vertices.astype(np.float32), m.faces.astype(np.uint32))
+           for name, m in (("sphere", sphere), ("cube", cube), ("cone", cone))}
+    out["diamond"] = _octahedron()
+    return out
 
 
 def layered_layout(nodes: Sequence[TreeNode]) -> np.ndarray:
@@ -97,13 +191,25 @@ class TreeView:
         self.level_step, self.leaf_step = level_step, leaf_step
         self.max_radius, self.min_radius = max_radius, min_radius
         self.on_click = on_click
-        self.nodes: list[TreeNode] = []
+        self.nodes: list[TreeNode] = []  # the nodes drawn, by id
+        self.all_nodes: list[TreeNode] = []  # every node given to set_nodes
+        self.folded: dict[int, int] = {}  # parent id -> pruned leaves collapsed into it
+        self.labels: dict[int, str] = {}  # node id -> label text shown
+        self.highlight: dict[int, float] = {}
+        self.focus: int | None = None
+        self.collapse_pruned = False
+        self.root: int | None = None  # show only this node's subtree
+        self.names: tuple[Sequence[str], Sequence[str]] = ((), ())  # object and placement names for labels
         self.positions = np.zeros((0, 3))
         self.radius = max_radius
-        sphere = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
-        self._verts, self._faces = sphere.vertices.astype(np.float32), sphere.faces.astype(np.uint32)
-        self._mesh: viser.BatchedMeshHandle | None = None
+        self._shapes = _shape_meshes()
+        self._verts, self._faces = self._shapes["sphere"]
+        self._groups: dict[str, tuple[viser.BatchedMeshHandle, list[int]]] = {}  # shape -> (mesh, node rows)
         self._links: viser.LineSegmentsHandle | None = None
+        self._halo: viser.BatchedMeshHandle | None = None
+        self._focus_mesh: viser.MeshHandle | None = None
+        self._label_handles: dict[int, viser.LabelHandle] = {}
+        self._frame = server.scene.add_frame("/tree/nodes", show_axes=False)
 
     def layout(self, nodes: Sequence[TreeNode]) -> tuple[np.ndarray, float]:
         """World positions (N, 3) of `nodes` (sorted by id) and the node radius for a tree of this shape."""
@@ -119,33 +225,56 @@ class TreeView:
         radius = float(np.clip(0.42 * min(dx, dz), self.min_radius, self.max_radius))
         return pos, radius
 
-    def set_nodes(self, nodes: Sequence[TreeNode]) -> None:
-        """Redraw the whole tree from node snapshots (any order; parents are looked up by id)."""
-        self.nodes = sorted(nodes, key=lambda n: n.id)
-        n = len(self.nodes)
-        if n == 0:
-            for h in (self._mesh, self._links):
-                if h is not None:
-                    h.visible = False
-            self.positions = np.zeros((0, 3))
-            return
-        pos, self.radius = self.layout(self.nodes)
-        self.positions = pos
-        colors = instance_rgb(np.array([STATUS_COLORS.get(t.status, (0, 0, 0)) for t in self.nodes]))
-        scales = np.full(n, self.radius, dtype=np.float32)
+    def set_nodes(self, nodes: Sequence[TreeNode], highlight: Mapping[int, float] | None = None,
+                  focus: int | None = None) -> None:
+        """Redraw the whole tree from node snapshots (any order; parents are looked up by id), with recent
+        changes (`highlight`: id -> strength in (0, 1]) haloed and `focus` ringed."""
+        self.all_nodes = sorted(nodes, key=lambda n: n.id)
+        self.highlight = dict(highlight or {})
+        self.focus = focus
+        self.redraw()
+
+    def set_view(self, collapse_pruned: bool | None = None, root: int | None | bool = False) -> None:
+        """Collapse pruned leaves or not; show one node's subtree (`root`), or the whole tree (None)."""
+        if collapse_pruned is not None:
+            self.collapse_pruned = collapse_pruned
+        if root is not False:
+            self.root = root
+        self.redraw()
+
+    def redraw(self) -> None:
+        shown, self.folded = visible_nodes(self.all_nodes, self.collapse_pruned, self.root)
+        self.nodes = shown
+        n = len(shown)
         with self.server.atomic():
-            if self._mesh is not None:
-                self._mesh.remove()  # the instance count changed: re-add rather than resize in place
-            self._mesh = self.server.scene.add_batched_meshes_simple(
-                "/tree/nodes", self._verts, self._faces, batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
-                batched_positions=pos.astype(np.float32), batched_scales=scales, batched_colors=colors, lod="off",
-                cast_shadow=False, receive_shadow=False)
-            self._mesh.on_click(self._clicked)
-            index = {t.id: i for i, t in enumerate(self.nodes)}
-            links = [(index[t.parent], i) for i, t in enumerate(self.nodes) if t.parent in index]
-            if self._links is not None:
-                self._links.remove()
-                self._links = None
+            for mesh, _ in self._groups.values():
+                mesh.remove()
+            self._groups = {}
+            for h in (self._links, self._halo, self._focus_mesh):
+                if h is not None:
+                    h.remove()
+            self._links = self._halo = self._focus_mesh = None
+            if n == 0:
+                self.positions = np.zeros((0, 3))
+                self._set_labels([])
+                return
+            pos, self.radius = self.layout(shown)
+            self.positions = pos
+            rows: dict[str, list[int]] = {}
+            for i, t in enumerate(shown):
+                rows.setdefault(SHAPE_OF.get(t.status, "sphere"), []).append(i)
+            rgb = instance_rgb(np.array([STATUS_COLORS.get(t.status, (0, 0, 0)) for t in shown]))
+            for shape, idx in rows.items():
+                verts, faces = self._shapes[shape]
+                mesh = self.server.scene.add_batched_meshes_simple(
+                    f"/tree/nodes/{shape}", verts, faces, batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(idx), 1)),
+                    batched_positions=pos[idx].astype(np.float32),
+                    batched_scales=np.full(len(idx), self.radius, dtype=np.float32), batched_colors=rgb[idx],
+                    lod="off", cast_shadow=False, receive_shadow=False)
+                mesh.on_click(self._click_handler(idx))
+                self._groups[shape] = (mesh, idx)
+            index = {t.id: i for i, t in enumerate(shown)}
+            links = [(index[t.parent], i) for i, t in enumerate(shown) if t.parent in index]
             if links:
                 seg = np.stack([pos[[a for a, _ in links]], pos[[b for _, b in links]]], axis=1).astype(np.float32)
                 # Per-segment colours, never one colour: in viser 1.1.1's client a single-colour line node
@@ -153,14 +282,74 @@ class TreeView:
                 self._links = self.server.scene.add_line_segments(
                     "/tree/links", seg, np.tile(np.array(LINK_LINE, np.uint8), (len(seg), 2, 1)),
                     thickness=LINK_THICKNESS_PX, thickness_units="screen")
+            lit = [(index[i], a) for i, a in self.highlight.items() if i in index and a > 0]
+            if lit:
+                self._halo = self.server.scene.add_batched_meshes_simple(
+                    "/tree/halo", self._verts, self._faces,
+                    batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(lit), 1)),
+                    batched_positions=pos[[i for i, _ in lit]].astype(np.float32),
+                    batched_scales=np.full(len(lit), 1.7 * self.radius, dtype=np.float32),
+                    batched_colors=instance_rgb(np.array([HALO_COLOR] * len(lit))),
+                    batched_opacities=np.array([0.1 + 0.45 * a for _, a in lit], dtype=np.float32),
+                    lod="off", cast_shadow=False, receive_shadow=False)
+            if self.focus in index:
+                self._focus_mesh = self.server.scene.add_mesh_simple(
+                    "/tree/focus", self._verts * 1.9 * self.radius, self._faces, color=FOCUS_COLOR, wireframe=True,
+                    position=tuple(pos[index[self.focus]]), cast_shadow=False, receive_shadow=False)
+            self._set_labels(shown)
 
-    def _clicked(self, event: viser.SceneNodePointerEvent) -> None:
-        i = event.instance_index
-        if self.on_click is not None and i is not None and 0 <= i < len(self.nodes):
-            self.on_click(self.nodes[i], event)
+    def _set_labels(self, shown: Sequence[TreeNode]) -> None:
+        objects, placements = self.names
+        want: dict[int, tuple[str, np.ndarray, bool]] = {}
+        if shown and objects:
+            index = {t.id: i for i, t in enumerate(shown)}
+            parents = {t.parent for t in shown}
+            for i in labelled(shown, self.focus, self.highlight):
+                t = shown[index[i]]
+                text = node_text(t, objects, placements)
+                if self.folded.get(i):
+                    text += f" (+{self.folded[i]} pruned)"
+                leaf = i not in parents
+                p = self.positions[index[i]]
+                p = p + self.across * 1.6 * self.radius if leaf else p + np.array([0.0, 0.0, 1.6 * self.radius])
+                want[i] = (text, p, leaf)
+        for i in list(self._label_handles):
+            if i not in want or self.labels.get(i) != want[i][0]:
+                self._label_handles.pop(i).remove()
+                self.labels.pop(i, None)
+        for i, (text, p, leaf) in want.items():
+            h = self._label_handles.get(i)
+            if h is None:
+                self._label_handles[i] = self.server.scene.add_label(
+                    f"/tree/labels/{i}", text, position=tuple(p), font_screen_scale=0.7,
+                    anchor="center-left" if leaf else "bottom-center")
+                self.labels[i] = text
+            else:
+                h.position = tuple(p)
+
+    def _click_handler(self, rows: list[int]) -> Callable[[viser.SceneNodePointerEvent], None]:
+        def clicked(event: viser.SceneNodePointerEvent) -> None:
+            i = event.instance_index
+            if self.on_click is not None and i is not None and 0 <= i < len(rows):
+                self.on_click(self.nodes[rows[i]], event)
+        return clicked
+
+    def position_of(self, node_id: int) -> np.ndarray | None:
+        """Where node `node_id` is drawn (None if it is not shown)."""
+        for i, t in enumerate(self.nodes):
+            if t.id == node_id:
+                return self.positions[i]
+        return None
 
     def colors(self) -> np.ndarray:
-        """Current per-node colours (N, 3) as sent (tests read these)."""
-        if self._mesh is None or not self.nodes:
+        """Current per-node colours (N, 3) as sent, in the order of `nodes` (tests read these)."""
+        if not self._groups or not self.nodes:
             return np.zeros((0, 3), np.uint8)
-        return np.asarray(self._mesh.batched_colors)
+        out = np.zeros((len(self.nodes), 3), np.uint8)
+        for mesh, idx in self._groups.values():
+            out[idx] = np.asarray(mesh.batched_colors)
+        return out
+
+    def shapes(self) -> dict[int, str]:
+        """Node id -> the shape it is drawn as."""
+        return {self.nodes[i].id: shape for shape, (_, idx) in self._groups.items() for i in idx}

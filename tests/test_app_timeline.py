@@ -1,0 +1,122 @@
+"""The search timeline (app/model/timeline.py) against a real LRS run with reachability prunes, a motion
+prune and perturbations: the tree rebuilt from the events matches the solver's after every step, each
+sentence says what its event says, highlights fade, and the tree view's level of detail keeps what matters."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from slrs_app.model.timeline import FADE_STEPS, ExplainContext, SearchTimeline, StepKind, explain
+from slrs_app.views.tree import labelled, node_text, visible_nodes
+
+from slrs import (
+    MOTION_PRUNED,
+    REACH_PRUNED,
+    ActionFailed,
+    ActionValidated,
+    Expanded,
+    Perturbation,
+    ReachabilityPruned,
+    Solved,
+    Solver,
+    Weighted,
+    load_workspace,
+    random_problem,
+)
+
+
+@pytest.fixture(scope="module")
+def run():
+    """LRS on 5 random objects (seed 5): every event kind but sLRS's weights; the tree after every step."""
+    ws = load_workspace()
+    problem = random_problem(ws, 5, seed=5)
+    solver = Solver(ws, problem, "lrs", 60.0, 0)
+    tl = SearchTimeline(ExplainContext.of(problem, "lrs"))
+    trees = []
+    for ev in solver.events():
+        tl.append(ev)
+        trees.append({n.id: n for n in solver.tree()})
+    return ws, problem, tl, trees
+
+
+def test_the_tree_rebuilt_from_events_is_the_solvers_after_every_step(run) -> None:
+    _, _, tl, trees = run
+    kinds = {s.kind for s in tl.steps}
+    assert {StepKind.MOTION_PRUNE, StepKind.PERTURB, StepKind.REACH_PRUNE, StepKind.SOLVED} <= kinds, kinds
+    for k, want in enumerate(trees):
+        got = {n.id: n for n in tl.nodes_at(k)}
+        # The root exists before its first event (its expansion, step 0).
+        assert {i: (n.status, n.parent, n.arrangement) for i, n in got.items()} == \
+            {i: (n.status, n.parent, n.arrangement) for i, n in want.items() if i in got or k > 0}, k
+    # Scrubbing back gives the earlier state again (the checkpoints are not the only way there).
+    assert [n.status for n in tl.nodes_at(3)] == [trees[3][i].status for i in sorted(trees[3])]
+
+
+def test_each_sentence_says_what_its_event_says(run) -> None:
+    _, problem, tl, _ = run
+    ctx = tl.ctx
+    for s in tl.steps:
+        ev = s.event
+        if isinstance(ev, ReachabilityPruned):
+            assert s.sentence.startswith("pruned moving ") and ev.reason in s.sentence
+        if isinstance(ev, Expanded | ReachabilityPruned | Weighted | ActionValidated | ActionFailed) \
+                and ev.node.moved is not None:
+            n = ev.node
+            assert f"{problem.names[n.moved]} {ctx.placements[n.from_p]} -> {ctx.placements[n.to_p]}" in s.sentence
+        if isinstance(ev, ActionFailed):
+            assert s.sentence.startswith("motion validation failed") and ev.reason in s.sentence
+            assert f"{len(ev.pruned)} node" in s.sentence
+        if isinstance(ev, Perturbation) and ev.node is not None:
+            assert problem.names[ev.obj] in s.sentence and ctx.placements[ev.buffer] in s.sentence
+        if isinstance(ev, Weighted):
+            assert "LRS queues moving" in s.sentence and "weight 1" in s.sentence
+        if isinstance(ev, Solved):
+            assert f"plan of {len(ev.plan.actions)} actions" in s.sentence
+    # sLRS's weighing, on a real node: the share of SPITE-valid edges and the weight 1 / share.
+    w = next(s.event for s in tl.steps if isinstance(s.event, Weighted))
+    slrs = dataclasses.replace(ctx, algorithm="slrs")
+    text = explain(dataclasses.replace(w, likelihood=0.62, weight=1 / 0.62), slrs)
+    assert text.startswith("sLRS weighs moving ") and "62% of its transfer path is SPITE-valid, weight 1.6" in text
+    assert "weight inf" in explain(dataclasses.replace(w, likelihood=0.0, weight=float("inf")), slrs)
+
+
+def test_changes_are_highlighted_then_fade_and_the_arm_follows_validated_actions(run) -> None:
+    ws, _, tl, _ = run
+    k = next(s.index for s in tl.steps if s.kind == StepKind.MOTION_PRUNE)
+    step = tl.steps[k]
+    assert len(step.changed) == len(step.event.pruned) - sum(
+        n.status == REACH_PRUNED for n in tl.nodes_at(k) if n.id in step.event.pruned and n.id != step.focus)
+    assert all(tl.highlight(k)[i] == 1.0 for i in step.changed)
+    # A node changed in step k only fades linearly and is gone FADE_STEPS steps later.
+    later = {i for st in tl.steps[k + 1:k + FADE_STEPS + 1] for i in st.changed}
+    lone = [i for i in step.changed if i not in later]
+    assert lone and len(tl) > k + FADE_STEPS
+    for j in range(FADE_STEPS):
+        assert tl.highlight(k + j)[lone[0]] == pytest.approx(1.0 - j / FADE_STEPS)
+    assert lone[0] not in tl.highlight(k + FADE_STEPS)
+    assert all(n.status == MOTION_PRUNED for n in tl.nodes_at(k) if n.id in step.changed)
+    v = next(s for s in tl.steps if isinstance(s.event, ActionValidated))
+    np.testing.assert_allclose(tl.robot_at(v.index, ws.home), v.event.action.motions[-1].path[-1])
+    np.testing.assert_allclose(tl.robot_at(0, ws.home), ws.home)
+
+
+def test_level_of_detail_folds_pruned_leaves_and_labels_the_focused_branch(run) -> None:
+    _, problem, tl, _ = run
+    nodes = tl.nodes_at(len(tl) - 1)
+    shown, folded = visible_nodes(nodes, collapse_pruned=True)
+    pruned_leaves = [n for n in nodes if n.status in (REACH_PRUNED, MOTION_PRUNED)
+                     and not any(c.parent == n.id for c in nodes)]
+    assert len(shown) == len(nodes) - len(pruned_leaves) and sum(folded.values()) == len(pruned_leaves)
+    sub, _ = visible_nodes(nodes, root=1)
+    assert sub[0].id == 1 and sub[0].parent is None and all(n.depth >= 1 for n in sub)
+    leaf = max(nodes, key=lambda n: n.depth)
+    ids = labelled(nodes, leaf.id, {}, max_labels=100)
+    branch, i = [], leaf.id
+    while i is not None:
+        branch.append(i)
+        i = next(n.parent for n in nodes if n.id == i)
+    assert set(branch) <= set(ids)
+    ctx = tl.ctx
+    assert node_text(leaf, ctx.objects, ctx.placements).startswith(problem.names[leaf.moved] + " ")

@@ -1,0 +1,108 @@
+"""The search timeline in a real headless Chromium: scrubbing back and forth moves the tree, the shelf, the
+robot and the explanation together, at 1280x720 and 1440x900 (screenshots in test-artifacts/)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+import viser
+from playwright.sync_api import Page
+from slrs_app.workbench import Workbench
+
+from slrs import Solved, Spite, load_workspace
+from tests.browser import hide_toasts, screenshot
+
+pytestmark = pytest.mark.browser
+
+TREE_COUNT_JS = """() => { const st = window.__viserSceneTree.getState(); let n = 0;
+  for (const k of ['sphere', 'cube', 'diamond', 'cone']) { const s = st['/tree/nodes/' + k];
+    if (s) n += s.message.props.batched_positions.length / 3; } return n; }"""
+WORLD_JS = """(name) => { const m = window.__viserMutable; const o = m.nodeRefFromName[name];
+  o.updateWorldMatrix(true, false); const v = m.camera.position.clone().setFromMatrixPosition(o.matrixWorld);
+  const root = m.nodeRefFromName['']; root.updateWorldMatrix(true, false);
+  v.applyMatrix4(root.matrixWorld.clone().invert()); return v.toArray(); }"""
+
+
+@pytest.fixture(scope="module")
+def bench() -> Iterator[Workbench]:
+    ws = load_workspace()
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        yield Workbench(server, ws, Spite.build(ws))
+    finally:
+        server.stop()
+
+
+def wait_until(cond: Callable[[], bool], timeout_s: float = 20.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.1)
+    return cond()
+
+
+def tool_node(page: Page, tool_link: str) -> str:
+    names = page.evaluate("() => Object.keys(window.__viserMutable.nodeRefFromName)")
+    return next(n for n in names if n.startswith("/robot/") and n.endswith("/" + tool_link))
+
+
+def check_step(page: Page, bench: Workbench, k: int) -> None:
+    """The page shows step k: its tree, its sentence, its arrangement on the shelf and the arm where it is."""
+    s, ws = bench.session, bench.editor.ws
+    tl = s.timeline
+    assert tl is not None
+    assert wait_until(lambda: bench.shown_step == k), (bench.shown_step, k)
+    nodes = tl.nodes_at(k)
+    assert wait_until(lambda: page.evaluate(TREE_COUNT_JS) == len(nodes)), (page.evaluate(TREE_COUNT_JS), len(nodes))
+    step = tl.steps[k]
+    for text in (step.sentence, f"step {k + 1} of {len(tl)}"):
+        page.wait_for_function("(t) => document.body.innerText.includes(t)", arg=text, polling=100, timeout=15_000)
+    shown = tl.node_at(k, step.shown)
+    assert shown is not None
+    C = ws.scene.object_centres()
+    for name, p in zip(s.solver.problem.names, shown.arrangement):
+        at = C[p]
+        assert wait_until(lambda n=name, c=at: np.allclose(page.evaluate(WORLD_JS, f"/objects/{n}"), c, atol=1e-4)), \
+            name
+    q = tl.robot_at(k, ws.home)
+    want = ws.robot.fk(q[None], [ws.robot.tool_link])[0, 0][:3, 3]
+    node = tool_node(page, ws.robot.tool_link)
+    assert wait_until(lambda: np.allclose(page.evaluate(WORLD_JS, node), want, atol=1e-4)), \
+        (page.evaluate(WORLD_JS, node), want)
+
+
+def test_scrubbing_the_timeline_moves_tree_shelf_and_robot_together(
+        page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> None:
+    bench.solver_tab.algorithm.value = "lrs"  # a fresh LRS session (fast; the timeline is the same for sLRS)
+    s = bench.session
+    while not s.finished:
+        s.step()
+    assert isinstance(s.result, Solved)
+    tl = s.timeline
+    assert tl is not None and len(tl) > 8
+    validated = [st.index for st in tl.steps if str(st.kind) == "motion validated"]
+    page = page_for(bench.server)
+    page.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/tree/links'] != null",
+                           polling=100, timeout=60_000)
+    hide_toasts(page)
+    page.get_by_role("tab", name="Solver").click(timeout=60_000)
+    back = page.get_by_role("button", name="\u25c0 back")
+    forward = page.get_by_role("button", name="forward \u25b6")
+    # One step back from the end (the last validated action): the arm stands where that action left it.
+    k = len(tl) - 2
+    assert k in validated
+    back.click(timeout=60_000)
+    check_step(page, bench, k)
+    screenshot(page, "timeline_validated_1280")
+    # The slider to the first step (keyboard Home): only the root, the arm at home; then one step forward.
+    page.get_by_role("slider").first.focus()
+    page.keyboard.press("Home")
+    check_step(page, bench, 0)
+    forward.click(timeout=60_000)
+    check_step(page, bench, 1)
+    page.set_viewport_size({"width": 1440, "height": 900})
+    screenshot(page, "timeline_step_1440")
