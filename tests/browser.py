@@ -57,6 +57,9 @@ def server_url(server: viser.ViserServer) -> str:
 def open_viser_page(browser: Browser, url: str, timeout_s: float = 30.0) -> Page:
     """Open ``url`` in a fresh 1280x720 page and wait for the viser client to mount."""
     page = browser.new_page(viewport=VIEWPORT)
+    # Software WebGL on a loaded 2-core machine can take a minute to act on one click (measured: 50 s for a
+    # tab click on main at load 10); Playwright's 30 s default then fails tests that are only slow.
+    page.set_default_timeout(120_000)
     page.goto(url, wait_until="domcontentloaded", timeout=timeout_s * 1000)
     page.wait_for_function(
         "() => window.__viserMutable != null && window.__viserMutable.camera != null",
