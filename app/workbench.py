@@ -13,6 +13,7 @@ from typing import Literal
 import numpy as np
 import viser
 from slrs_app.model.editor import Editor, EditorListener
+from slrs_app.model.picking import pick_segment
 from slrs_app.model.replay import Replay
 from slrs_app.model.session import SolverSession
 from slrs_app.panels.replay import build_replay_tab, follow_frame, refresh_replay_tab
@@ -20,6 +21,7 @@ from slrs_app.panels.roadmap import (
     apply_toggles,
     build_roadmap_tab,
     refresh_roadmap_tab,
+    sweep_markdown,
 )
 from slrs_app.panels.scene import build_scene_tab, refresh_scene_tab
 from slrs_app.panels.solver import build_solver_tab, refresh_solver_tab
@@ -27,6 +29,7 @@ from slrs_app.panels.timeline import follow_step, on_node_clicked
 from slrs_app.views.camera import frame_view, tree_frame
 from slrs_app.views.roadmap import RoadmapView
 from slrs_app.views.scene import SceneView
+from slrs_app.views.sweep import SweepView
 from slrs_app.views.tree import TreeView
 
 from slrs import (
@@ -37,6 +40,8 @@ from slrs import (
     TreeNode,
     Weighted,
     Workspace,
+    blocked_edges,
+    edge_sweep,
     load_workspace,
     no_progress,
 )
@@ -57,6 +62,8 @@ class Workbench(EditorListener):
         self.replay = Replay(self.editor, self._show_frame)
         self.clicked_node: int | None = None  # the tree node last clicked (its subtree can be shown)
         self.shown_step = -1  # the timeline step the views show
+        self.inspected: list[int] = []  # roadmap edges whose swept volumes are drawn
+        self._pick_callback: object | None = None
         self._build_views(ws)
         gui = server.gui
         gui.configure_theme(control_width="large", dark_mode=False)
@@ -83,6 +90,8 @@ class Workbench(EditorListener):
         self.scene_view = SceneView(self.server, ws, self._on_marker_click)
         self.roadmap_view = RoadmapView(self.server, ws)
         self.tree_view = TreeView(self.server, on_click=self._on_tree_click, **tree_frame(ws))
+        self.sweep_view = SweepView(self.server)
+        self.inspected = []
 
     def load(self, scene: Scene, client: viser.ClientHandle | None = None) -> None:
         """Show another scene (a bundled one or an upload), building its roadmap if needed, with progress shown."""
@@ -160,9 +169,11 @@ class Workbench(EditorListener):
             self.scene_view.set_robot(robot)
 
     def labels_changed(self, labels: np.ndarray) -> None:
+        self._only_rows()
         self.roadmap_view.set_labels(labels)
 
     def labels_refreshed(self, labels: np.ndarray, best_path: np.ndarray | None) -> None:
+        self._only_rows()
         self.roadmap_view.set_labels(labels)
         self.roadmap_view.show_path(best_path)
         refresh_roadmap_tab(self.roadmap_tab, self)
@@ -220,6 +231,83 @@ class Workbench(EditorListener):
             path = s.weighted_path(step.event if isinstance(step.event, Weighted) else None)
             if path is not None:
                 self.roadmap_view.show_path(path)
+
+    # -- SPITE made visible: swept volumes of picked edges ----------------------------------------------
+    def _carrying(self) -> bool:
+        box = self.roadmap_tab.carrying
+        tl, k = self.replay.timeline, self.replay.frame
+        in_transfer = tl is not None and self.replay.playing is False and 0 <= k < len(tl) and tl.held[k] >= 0
+        return bool(box is not None and box.value) or bool(in_transfer)
+
+    def inspect_edges(self, edges: list[int], picked: bool = False) -> list[str]:
+        """Draw the swept boxes of roadmap `edges` (red where an object meets them) and say, per edge, which
+        object makes it UNKNOWN. `picked`: one edge picked with the pointer (its path is drawn thick)."""
+        carrying = self._carrying()
+        with self.editor.lock:
+            sweeps = [edge_sweep(self.editor.spite, int(e), carrying) for e in edges]
+        segs = None
+        if picked and edges:
+            rv = self.roadmap_view
+            segs = rv.points[rv.owner == edges[0]]
+        self.inspected = [int(e) for e in edges]
+        self.sweep_view.show(sweeps, segs, carrying)
+        lines = [s.describe(carrying) for s in sweeps]
+        if self.roadmap_tab.sweep_md is not None:
+            self.roadmap_tab.sweep_md.content = sweep_markdown(lines)
+        return lines
+
+    def reinspect(self) -> None:
+        if self.inspected:
+            self.inspect_edges(self.inspected, picked=len(self.inspected) == 1)
+
+    def inspect_best_path(self, client: viser.ClientHandle | None = None) -> None:
+        """Inspect every edge of the best path shown (the selected object's, or the transfer path weighed)."""
+        path = self.roadmap_view.path_edges
+        if path is None or len(path) == 0:
+            self.notify("No best path", "select an object with a goal (Scene tab) first", client)
+            return
+        self.inspect_edges([int(e) for e in path])
+
+    def clear_inspection(self) -> None:
+        self.inspected = []
+        self.sweep_view.clear()
+        if self.roadmap_tab.sweep_md is not None:
+            self.roadmap_tab.sweep_md.content = sweep_markdown([])
+
+    def pick_edge(self, origin: np.ndarray, direction: np.ndarray) -> int | None:
+        """The drawn roadmap edge (row) the pointer's ray picks, inspected; None if the ray passes none."""
+        rv = self.roadmap_view
+        rows = rv.drawn_rows() if rv.edges.visible else np.zeros(0, np.int64)
+        i = pick_segment(np.asarray(origin, float), np.asarray(direction, float), rv.points[rows])
+        if i is None:
+            return None
+        edge = int(rv.owner[rows[i]])
+        self.inspect_edges([edge], picked=True)
+        return edge
+
+    def set_edge_picking(self, on: bool) -> None:
+        """Scene clicks pick edges (viser reports no clicks on line segments, so the click's ray is used)."""
+        scene = self.server.scene
+        if on and self._pick_callback is None:
+            @scene.on_click()
+            def picked(event: viser.SceneClickEvent) -> None:
+                self.pick_edge(np.asarray(event.ray_origin), np.asarray(event.ray_direction))
+            self._pick_callback = picked
+        elif not on and self._pick_callback is not None:
+            scene.remove_click_callback(self._pick_callback)  # type: ignore[arg-type]
+            self._pick_callback = None
+
+    def _only_rows(self) -> None:
+        tab = getattr(self, "roadmap_tab", None)  # labels arrive while the tabs are being built, too
+        box, name = (None if tab is None else tab.only_blocked), self.editor.selected
+        on = box is not None and box.value and name is not None and name in self.editor.spite.objects
+        self.roadmap_view.only = blocked_edges(self.editor.spite, name, self._carrying()) if on else None
+
+    def update_only_blocked(self) -> None:
+        """Draw only the edges the selected object makes UNKNOWN (or every edge again)."""
+        with self.editor.lock:
+            self._only_rows()
+            self.roadmap_view.set_only(self.roadmap_view.only)
 
     def _show_frame(self, q: np.ndarray, poses: dict[str, np.ndarray]) -> None:
         with self.server.atomic():

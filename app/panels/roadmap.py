@@ -23,6 +23,12 @@ class RoadmapTab:
     toggles: dict[int, viser.GuiCheckboxHandle]  # by SPITE label
     show_best: viser.GuiCheckboxHandle
     roadmap_info: viser.GuiMarkdownHandle
+    pick: viser.GuiCheckboxHandle | None = None  # click an edge to inspect its swept volume
+    carrying: viser.GuiCheckboxHandle | None = None
+    only_blocked: viser.GuiCheckboxHandle | None = None
+    best_btn: viser.GuiButtonHandle | None = None
+    clear_btn: viser.GuiButtonHandle | None = None
+    sweep_md: viser.GuiMarkdownHandle | None = None
 
 
 def legend_html(counts: dict[int, int] | None = None) -> str:
@@ -55,7 +61,50 @@ def build_roadmap_tab(gui: viser.GuiApi, bench: Workbench) -> RoadmapTab:
         bench.roadmap_view.set_best_shown(show_best.value)
 
     roadmap_info = gui.add_markdown("")
-    return RoadmapTab(legend, toggles, show_best, roadmap_info)
+    tab = RoadmapTab(legend, toggles, show_best, roadmap_info)
+    with gui.add_folder("SPITE: why is an edge unknown?"):
+        tab.pick = gui.add_checkbox("Click an edge to inspect it", False,
+                                    hint="click near a drawn edge: its swept boxes are drawn and its blocker named")
+        tab.carrying = gui.add_checkbox("As if carrying an object", False,
+                                        hint="count the held object's part (purple boxes) too")
+        tab.best_btn = gui.add_button("Inspect the best path", icon=viser.Icon.ROUTE)
+        tab.only_blocked = gui.add_checkbox("Only edges the selected object blocks", False)
+        tab.clear_btn = gui.add_button("Clear the swept boxes", icon=viser.Icon.ERASER, color="gray")
+        tab.sweep_md = gui.add_markdown(SWEEP_HELP)
+
+    @tab.pick.on_update
+    def _(_: viser.GuiEvent) -> None:
+        bench.set_edge_picking(bool(tab.pick.value if tab.pick else False))
+
+    @tab.carrying.on_update
+    def _(_: viser.GuiEvent) -> None:
+        bench.reinspect()
+
+    @tab.best_btn.on_click
+    def _(event: viser.GuiEvent) -> None:
+        bench.inspect_best_path(event.client)
+
+    @tab.only_blocked.on_update
+    def _(_: viser.GuiEvent) -> None:
+        bench.update_only_blocked()
+
+    @tab.clear_btn.on_click
+    def _(_: viser.GuiEvent) -> None:
+        bench.clear_inspection()
+
+    return tab
+
+
+SWEEP_HELP = ("_tick 'Click an edge', then click a drawn edge (or inspect the best path): its swept boxes show, "
+              "red where an object meets them_")
+
+
+def sweep_markdown(lines: list[str]) -> str:
+    """What the inspected edges' swept volumes say: one line per edge (the first few), or the help."""
+    if not lines:
+        return SWEEP_HELP
+    more = f"\n- ... and {len(lines) - 8} more edges" if len(lines) > 8 else ""
+    return "\n".join(f"- {x}" for x in lines[:8]) + more
 
 
 def refresh_roadmap_tab(tab: RoadmapTab, bench: Workbench) -> None:

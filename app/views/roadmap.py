@@ -73,7 +73,9 @@ class RoadmapView:
             thickness=BEST_PATH_THICKNESS_PX, thickness_units="screen", visible=False)
         self.best_shown = True
         self.has_path = False
+        self.path_edges: np.ndarray | None = None  # edge rows of the highlighted path
         self.sends = 0  # how many times new edge colours went out (tests and the benchmark read it)
+        self.only: np.ndarray | None = None  # edge rows to draw (an object's blocked edges); None: all shown labels
 
     @property
     def segment_count(self) -> int:
@@ -92,8 +94,22 @@ class RoadmapView:
         self.shown[label] = shown
         self._send()
 
+    def set_only(self, edges: np.ndarray | None) -> None:
+        """Draw only these edge rows (still filtered by the shown labels); None draws every edge again."""
+        self.only = None if edges is None else np.asarray(edges, dtype=np.int64)
+        self._send()
+
+    def drawn_rows(self) -> np.ndarray:
+        """Rows into `points`/`owner` of the segments currently drawn, in the order sent."""
+        if all(self.shown.values()) and self.only is None:
+            return np.arange(len(self.points))
+        keep = np.isin(self.labels[self.owner], [k for k, v in self.shown.items() if v])
+        if self.only is not None:
+            keep &= np.isin(self.owner, self.only)
+        return np.nonzero(keep)[0]
+
     def _send(self) -> None:
-        if all(self.shown.values()):
+        if all(self.shown.values()) and self.only is None:
             if len(self.edges.points) != len(self.points):
                 with self.server.atomic():
                     self.edges.points = self.points
@@ -101,7 +117,7 @@ class RoadmapView:
             else:
                 self.edges.colors = self._colors(self.labels, slice(None))
         else:
-            rows = np.nonzero(np.isin(self.labels[self.owner], [k for k, v in self.shown.items() if v]))[0]
+            rows = self.drawn_rows()
             if len(rows) == 0:
                 self.edges.visible = False
                 self.sends += 1
@@ -120,6 +136,7 @@ class RoadmapView:
     def show_path(self, edges: np.ndarray | None) -> None:
         """Highlight a roadmap path (edge rows), drawn through every intermediate; None hides it."""
         self.has_path = edges is not None and len(edges) > 0
+        self.path_edges = np.asarray(edges, dtype=np.int64) if edges is not None and self.has_path else None
         if not self.has_path:
             self.best.visible = False
             return
