@@ -26,6 +26,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--host", default="127.0.0.1", help="interface to serve on (default 127.0.0.1)")
     p.add_argument("--port", type=port_number, default=8080, help="port (default 8080; the next free one if busy)")
     p.set_defaults(func=cmd_app)
+    from slrs_app.record import register as register_record
+
+    register_record(subparsers)
 
 
 def port_number(text: str) -> int:

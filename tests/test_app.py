@@ -322,3 +322,33 @@ def test_tree_nodes_stay_apart_and_inside_the_trees_area_beside_the_shelf(bench:
     # Each node sits at its parent's right, one level further along.
     i = np.array([t.parent for t in nodes[1:]])
     assert np.all(along[1:] > along[i])
+
+
+def test_a_ray_through_a_drawn_edge_picks_it_draws_its_swept_boxes_and_names_its_blocker(bench: Workbench) -> None:
+    from slrs import blocked_edges
+
+    tab, rv = bench.roadmap_tab, bench.roadmap_view
+    bench.editor.select("red")
+    assert tab.only_blocked is not None and tab.sweep_md is not None
+    tab.only_blocked.value = True  # only red's edges are drawn (and pickable)
+    try:
+        red = set(blocked_edges(bench.editor.spite, "red"))
+        rows = rv.drawn_rows()
+        assert len(rows) and set(rv.owner[rows]) <= red
+        target = rows[len(rows) // 2]
+        mid = rv.points[target].mean(axis=0)
+        eye = mid + np.array([-1.0, 0.6, 1.0])  # from the front-left and above, as the camera looks
+        edge = bench.pick_edge(eye, mid - eye)
+        assert edge is not None and edge in red and bench.inspected == [edge]
+        segs = rv.points[rv.owner == edge]
+        from slrs_app.model.picking import ray_segment_distances
+
+        d, t = ray_segment_distances(eye, mid - eye, segs)
+        assert (d / t).min() <= 0.012  # the picked edge passes within the pick angle of the ray
+        assert "red" in tab.sweep_md.content and f"edge {edge} is UNKNOWN" in tab.sweep_md.content
+        assert bench.sweep_view.sweeps and bench.sweep_view.sweeps[0].hit.any()
+        assert bench.server.scene.get_handle_by_name("/sweep/hit") is not None
+        assert bench.pick_edge(eye, eye - mid) is None  # looking away picks nothing
+    finally:
+        tab.only_blocked.value = False
+        bench.clear_inspection()

@@ -1,6 +1,5 @@
 """The search timeline in a real headless Chromium: scrubbing back and forth moves the tree, the shelf, the
-robot and the explanation together, at 1280x720 and 1440x900; clicking an edge draws its swept boxes and names
-its blocker (screenshots in test-artifacts/)."""
+robot and the explanation together, at 1280x720 and 1440x900 (screenshots in test-artifacts/)."""
 
 from __future__ import annotations
 
@@ -13,8 +12,8 @@ import viser
 from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
-from slrs import Solved, Spite, blocked_edges, load_workspace
-from tests.browser import hide_toasts, project_to_screen, screenshot
+from slrs import Solved, Spite, load_workspace
+from tests.browser import hide_toasts, screenshot
 
 pytestmark = pytest.mark.browser
 
@@ -76,8 +75,12 @@ def check_step(page: Page, bench: Workbench, k: int) -> None:
         (page.evaluate(WORLD_JS, node), want)
 
 
-def test_scrubbing_the_timeline_moves_tree_shelf_and_robot_together_and_edges_can_be_inspected(
+def test_scrubbing_the_timeline_moves_tree_shelf_and_robot_together(
         page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> None:
+    page = page_for(bench.server)
+    page.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/roadmap/edges'] != null",
+                           polling=100, timeout=60_000)
+    hide_toasts(page)
     bench.solver_tab.algorithm.value = "lrs"  # a fresh LRS session (fast; the timeline is the same for sLRS)
     s = bench.session
     while not s.finished:
@@ -86,10 +89,8 @@ def test_scrubbing_the_timeline_moves_tree_shelf_and_robot_together_and_edges_ca
     tl = s.timeline
     assert tl is not None and len(tl) > 8
     validated = [st.index for st in tl.steps if str(st.kind) == "motion validated"]
-    page = page_for(bench.server)
     page.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/tree/links'] != null",
                            polling=100, timeout=60_000)
-    hide_toasts(page)
     page.get_by_role("tab", name="Solver").click(timeout=60_000)
     back = page.get_by_role("button", name="\u25c0 back")
     forward = page.get_by_role("button", name="forward \u25b6")
@@ -107,40 +108,4 @@ def test_scrubbing_the_timeline_moves_tree_shelf_and_robot_together_and_edges_ca
     check_step(page, bench, 1)
     page.set_viewport_size({"width": 1440, "height": 900})
     screenshot(page, "timeline_step_1440")
-    page.set_viewport_size({"width": 1280, "height": 720})
-    check_edge_picking(page, bench)
 
-
-def check_edge_picking(page: Page, bench: Workbench) -> None:
-    """Clicking an edge draws its swept boxes and names its blocker (on the page the timeline test opened: a
-    second page load would double this test's time in software WebGL)."""
-    bench.session.reset()
-    tab, rv = bench.roadmap_tab, bench.roadmap_view
-    bench.editor.select("red")
-    assert tab.only_blocked is not None and tab.pick is not None
-    tab.only_blocked.value = True  # only red's unknown edges are drawn, so whichever is picked, red blocks it
-    tab.pick.value = True
-    red = set(blocked_edges(bench.editor.spite, "red"))
-    rows = rv.drawn_rows()
-    assert len(rows) and set(rv.owner[rows]) <= red
-    target = rows[len(rows) // 2]
-    x, y = project_to_screen(page, rv.points[target].mean(axis=0))
-    page.mouse.click(x, y)
-    assert wait_until(lambda: len(bench.inspected) == 1, 60.0), "the click never picked an edge"
-    edge = bench.inspected[0]
-    assert edge in red
-    # The picked edge passes within a few pixels of the click.
-    segs = rv.points[rv.owner == edge]
-    px = np.array([project_to_screen(page, p) for p in segs.reshape(-1, 3)]).reshape(-1, 2, 2)
-    d = [abs((b - a)[0] * (a - (x, y))[1] - (b - a)[1] * (a - (x, y))[0]) / max(np.linalg.norm(b - a), 1e-9)
-         for a, b in px]
-    assert min(d) < 6.0, d
-    assert tab.sweep_md is not None and "red" in tab.sweep_md.content and f"edge {edge}" in tab.sweep_md.content
-    page.wait_for_function("() => ['/sweep/arm', '/sweep/hit', '/sweep/edge'].every("
-                           "n => window.__viserMutable?.nodeRefFromName?.[n] != null)", polling=100, timeout=60_000)
-    page.get_by_role("tab", name="Roadmap").click()
-    page.wait_for_function("(t) => document.body.innerText.includes(t)", arg=f"edge {edge} is UNKNOWN", polling=100)
-    screenshot(page, "sweep_picked_1280")
-    tab.pick.value = False
-    tab.only_blocked.value = False
-    bench.clear_inspection()

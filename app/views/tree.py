@@ -125,6 +125,14 @@ def _octahedron() -> tuple[np.ndarray, np.ndarray]:
     return v * 1.25, f
 
 
+def _merge(verts: list[np.ndarray], faces: list[np.ndarray], at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Copies of meshes moved to points `at` (n, 3), as one mesh."""
+    offsets = np.cumsum([0] + [len(v) for v in verts[:-1]])
+    v = np.concatenate([vv + p for vv, p in zip(verts, at)]).astype(np.float32)
+    f = np.concatenate([ff + o for ff, o in zip(faces, offsets)]).astype(np.uint32)
+    return v, f
+
+
 def _shape_meshes() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     sphere = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
     cube = trimesh.creation.box((1.6, 1.6, 1.6))
@@ -210,6 +218,10 @@ class TreeView:
         self._focus_mesh: viser.MeshHandle | None = None
         self._label_handles: dict[int, viser.LabelHandle] = {}
         self._frame = server.scene.add_frame("/tree/nodes", show_axes=False)
+        # Batched meshes (clickable, one instance per node) in the live workbench; merged plain meshes per status
+        # in recordings, whose offline player (viser 1.1.1) draws no batched mesh created after recording began.
+        self.batched = True
+        self._merged: list[viser.MeshHandle] = []
 
     def layout(self, nodes: Sequence[TreeNode]) -> tuple[np.ndarray, float]:
         """World positions (N, 3) of `nodes` (sorted by id) and the node radius for a tree of this shape."""
@@ -263,13 +275,21 @@ class TreeView:
             rows: dict[str, list[int]] = {}
             for i, t in enumerate(shown):
                 rows.setdefault(SHAPE_OF.get(t.status, "sphere"), []).append(i)
+            for h in self._merged:
+                h.remove()
+            self._merged = []
             rgb = instance_rgb(np.array([STATUS_COLORS.get(t.status, (0, 0, 0)) for t in shown]))
+            if not self.batched:
+                self._draw_merged(shown, pos)
+                rows = {}
             for shape, idx in rows.items():
                 verts, faces = self._shapes[shape]
+                # The radius is baked into the vertices, not sent as per-instance scales: viser 1.1.1's offline
+                # player (slrs record) drew no instances of batched meshes that had scales.
                 mesh = self.server.scene.add_batched_meshes_simple(
-                    f"/tree/nodes/{shape}", verts, faces, batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(idx), 1)),
-                    batched_positions=pos[idx].astype(np.float32),
-                    batched_scales=np.full(len(idx), self.radius, dtype=np.float32), batched_colors=rgb[idx],
+                    f"/tree/nodes/{shape}", verts * self.radius, faces,
+                    batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(idx), 1)),
+                    batched_positions=pos[idx].astype(np.float32), batched_colors=rgb[idx],
                     lod="off", cast_shadow=False, receive_shadow=False)
                 mesh.on_click(self._click_handler(idx))
                 self._groups[shape] = (mesh, idx)
@@ -283,12 +303,16 @@ class TreeView:
                     "/tree/links", seg, np.tile(np.array(LINK_LINE, np.uint8), (len(seg), 2, 1)),
                     thickness=LINK_THICKNESS_PX, thickness_units="screen")
             lit = [(index[i], a) for i, a in self.highlight.items() if i in index and a > 0]
-            if lit:
+            if lit and not self.batched:
+                v, f = _merge([self._verts * 1.7 * self.radius] * len(lit), [self._faces] * len(lit),
+                              pos[[i for i, _ in lit]])
+                self._merged.append(self.server.scene.add_mesh_simple(
+                    "/tree/halo", v, f, color=HALO_COLOR, opacity=0.35, cast_shadow=False, receive_shadow=False))
+            elif lit:
                 self._halo = self.server.scene.add_batched_meshes_simple(
-                    "/tree/halo", self._verts, self._faces,
+                    "/tree/halo", self._verts * 1.7 * self.radius, self._faces,
                     batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(lit), 1)),
                     batched_positions=pos[[i for i, _ in lit]].astype(np.float32),
-                    batched_scales=np.full(len(lit), 1.7 * self.radius, dtype=np.float32),
                     batched_colors=instance_rgb(np.array([HALO_COLOR] * len(lit))),
                     batched_opacities=np.array([0.1 + 0.45 * a for _, a in lit], dtype=np.float32),
                     lod="off", cast_shadow=False, receive_shadow=False)
@@ -297,6 +321,18 @@ class TreeView:
                     "/tree/focus", self._verts * 1.9 * self.radius, self._faces, color=FOCUS_COLOR, wireframe=True,
                     position=tuple(pos[index[self.focus]]), cast_shadow=False, receive_shadow=False)
             self._set_labels(shown)
+
+    def _draw_merged(self, shown: Sequence[TreeNode], pos: np.ndarray) -> None:
+        """One plain mesh per status (its colour and shape), nodes merged into it (recordings)."""
+        by_status: dict[str, list[int]] = {}
+        for i, t in enumerate(shown):
+            by_status.setdefault(str(t.status), []).append(i)
+        for status, idx in by_status.items():
+            verts, faces = self._shapes[SHAPE_OF.get(status, "sphere")]
+            v, f = _merge([verts * self.radius] * len(idx), [faces] * len(idx), pos[idx])
+            self._merged.append(self.server.scene.add_mesh_simple(
+                f"/tree/nodes/{status}", v, f, color=STATUS_COLORS.get(status, (0, 0, 0)),
+                cast_shadow=False, receive_shadow=False))
 
     def _set_labels(self, shown: Sequence[TreeNode]) -> None:
         objects, placements = self.names

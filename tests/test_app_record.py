@@ -1,0 +1,51 @@
+"""`slrs record`: one self-contained HTML file of a solved run that opens offline in headless Chromium, and
+whose playback bar scrubs from the search timeline to the plan's replay."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import Browser
+from slrs_app.record import MAX_BYTES, record
+
+from slrs import SlrsError, cli_main
+
+pytestmark = pytest.mark.browser
+
+CAPTION_JS = "() => window.__viserSceneTree?.getState()?.['/caption']?.message?.props?.text ?? null"
+
+
+def test_a_recording_opens_offline_and_scrubs_from_the_search_to_the_replay(tmp_path: Path, browser: Browser,
+                                                                           capsys) -> None:
+    out = tmp_path / "run.html"
+    assert cli_main(["record", "--out", str(out)]) == 0
+    assert "solved; opens in a browser without the server" in capsys.readouterr().out
+    assert 0 < out.stat().st_size <= MAX_BYTES
+    text = out.read_text()
+    assert "__VISER_EMBED_DATA__" in text and "http://127.0.0.1" not in text
+    context = browser.new_context(offline=True, viewport={"width": 1280, "height": 720})
+    try:
+        page = context.new_page()
+        page.set_default_timeout(120_000)
+        page.goto(out.as_uri())
+        page.wait_for_function(f"() => ({CAPTION_JS})() != null", polling=200)
+        slider = page.locator("[role=slider]").first  # the playback bar's (its empty aria-label hides it by role)
+        slider.focus()
+        page.keyboard.press("End")
+        page.wait_for_function(f"() => ({CAPTION_JS})()?.startsWith('plan replay: action 3 of 3')", polling=200)
+        page.keyboard.press("Home")
+        page.wait_for_function(f"() => !({CAPTION_JS})()?.startsWith('plan replay')", polling=200)
+        time.sleep(0.5)
+        caption = page.evaluate(CAPTION_JS)
+        assert caption.startswith(("SLRS on", "step ")), caption  # back in the search timeline
+    finally:
+        context.close()
+
+
+def test_record_refuses_an_out_path_it_cannot_write(tmp_path: Path) -> None:
+    with pytest.raises(SlrsError, match="is a folder"):
+        record(None, tmp_path)
+    with pytest.raises(SlrsError, match="does not exist"):
+        record(None, tmp_path / "missing" / "run.html")
