@@ -138,6 +138,7 @@ class SoakResult:
     mismatches: list[str] = field(default_factory=list)
     off_grid: list[str] = field(default_factory=list)  # objects left between placements (a drop that never landed)
     drops_processed: int = 0
+    clicks_while_dragging: int = 0  # solver clicks made while some tab's drags were still in flight
 
 
 # From the start, frames at ~10 a second and the canvas hidden: the checks read the page's scene state (three.js
@@ -235,11 +236,17 @@ def run_soak(bench: Workbench, browser: Browser, url: str, tabs: int = 5, drags:
                           {"names": names, "targets": targets, "n": n, "updates": updates, "seed": seed + i,
                            "pause_ms": pause_ms})
         cycle = ("Step", "Step", "Run to end", "Step", "Reset")
-        k = 0
-        while not all(p.evaluate("() => window.__soak !== null") for p in draggers):
+        k = during = 0
+        # Click until the drags are done and the cycle has gone round once: on a busy machine a click can take
+        # seconds, and a count of clicks made while the drags ran would only measure the machine.
+        while True:
+            dragging = not all(p.evaluate("() => window.__soak !== null") for p in draggers)
+            if not dragging and k >= len(cycle):
+                break
             b = cycle[k % len(cycle)]
             buttons[b].click(timeout=90_000)
             clicks[b] += 1
+            during += dragging
             k += 1
             time.sleep(0.05)
         seconds = time.monotonic() - t0
@@ -265,4 +272,4 @@ def run_soak(bench: Workbench, browser: Browser, url: str, tabs: int = 5, drags:
     for p in pages + [late]:
         close_tab(p)
     return SoakResult(sum(per_tab), tabs, clicks, seconds, converge, tap.tracebacks, pairs, shared, wrong, off,
-                      e.drag_worker.processed)
+                      e.drag_worker.processed, during)

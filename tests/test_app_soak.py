@@ -43,4 +43,5 @@ def test_five_tabs_dragging_and_solving_end_consistent(bench: Workbench, browser
     assert r.mismatches == [], r.mismatches[:10]
     assert r.off_grid == [], r.off_grid  # every drop landed on a placement (free placement is off)
     assert r.drags == 150 and r.drops_processed >= 150  # every drag's end was processed (updates add more)
-    assert sum(r.solver_clicks.values()) >= 5, r.solver_clicks
+    assert min(r.solver_clicks.values()) >= 1 and r.clicks_while_dragging >= 1, (r.solver_clicks,
+                                                                                r.clicks_while_dragging)
