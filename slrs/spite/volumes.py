@@ -25,6 +25,7 @@ from slrs.core.progress import ProgressFn, no_progress
 from slrs.geometry.bvh import AABBTree, build_tree
 from slrs.geometry.obb import decode_obbs, encode_obbs
 from slrs.spite.held_static import HeldStatic
+from slrs.validity import sweep
 from slrs.validity.interpolation import edge_steps, interpolate_many
 
 if TYPE_CHECKING:
@@ -154,30 +155,9 @@ def part_obbs(F: np.ndarray, parts: Parts) -> tuple[np.ndarray, np.ndarray]:
 
 def axis_distances(F: np.ndarray, C: np.ndarray, R: np.ndarray, parts: Parts, axes: np.ndarray,
                    prismatic: np.ndarray) -> np.ndarray:
-    """(N, dof, P): a bound on the distance of any point of part p's box from joint j's axis.
-
-    Centre distance plus, per box axis k, h_k times the length of that axis' component
-    perpendicular to the joint axis (the triangle inequality over the box's three half
-    edges). 0 where joint j does not move part p; 1 for slides, which move every point by |dq|.
-    """
-    N, dof, P = F.shape[0], len(axes), parts.count
-    out = np.zeros((N, dof, P))
-    for j in range(dof):
-        moved = np.nonzero(parts.frame > j)[0]
-        if len(moved) == 0:
-            continue
-        if prismatic[j]:
-            out[:, j, moved] = 1.0
-            continue
-        o = F[:, j + 1, :3, 3]
-        z = F[:, j + 1, :3, :3] @ axes[j]  # (N, 3)
-        v = C[moved] - o  # (m, N, 3)
-        along = (v * z).sum(axis=2)
-        d = np.sqrt(np.maximum((v * v).sum(axis=2) - along**2, 0.0))
-        rz = (R[moved] * z[None, :, :, None]).sum(axis=2)  # (m, N, 3): each box axis . z
-        perp = np.sqrt(np.maximum(1.0 - rz**2, 0.0))
-        out[:, j, moved] = (d + (perp * parts.obb_half[moved][:, None, :]).sum(axis=2)).T
-    return out
+    """(N, dof, P): a bound on the distance of any point of part p's box from joint j's axis
+    (`slrs.validity.sweep.axis_distances`, the bound the continuous-time checker uses, on SPITE's parts)."""
+    return sweep.axis_distances(F, C, R, parts.frame, parts.obb_half, axes, prismatic)
 
 
 def motion_halves(F: np.ndarray, C: np.ndarray, R: np.ndarray, parts: Parts, axes: np.ndarray,
