@@ -10,6 +10,7 @@ from slrs.rearrange.events import (
     CandidatePlan,
     Expanded,
     Failed,
+    FailureKind,
     Perturbation,
     ReachabilityPruned,
     Solved,
@@ -75,7 +76,7 @@ def test_impossible_instance_ends_with_no_plan_within_budget(ws) -> None:
     end = solver.run()
     assert isinstance(end, Failed) and end.reason == NO_PLAN
     assert end.stats.perturbations > 0 and end.stats.reachability_prunes >= 16
-    assert end.stats.total_s >= 1.5 and not end.stats.solved
+    assert end.kind == FailureKind.BUDGET and not end.stats.solved  # it searched until its budget ran out
 
 
 def test_a_tiny_budget_fails_cleanly_and_bad_arguments_are_refused(ws) -> None:
