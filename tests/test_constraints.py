@@ -1,4 +1,4 @@
-"""Reachability constraints: known blocking situations, and agreement with exact collision checks."""
+"""Reachability constraints: known blocking situations, and agreement with the motion checks."""
 
 from __future__ import annotations
 
@@ -7,18 +7,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from slrs.rearrange.constraints import Reachability
-from slrs.validity.interpolation import interpolate
 
 # Placement indices on shelf_3x6 (row-major, back corners excluded).
 R0C0, R0C2, R0C5, R1C0, R1C2, R2C2 = 0, 2, 5, 6, 8, 13
 
 
 def _approach_hits(ws, g: int, occupied: list[int], carrying: bool) -> bool:
-    """Does the pre-grasp -> grasp approach of grasp g touch an object on one of `occupied`?"""
-    path = interpolate(ws.grasps.pre_q[g], ws.grasps.q[g], ws.roadmap.resolution)
+    """Does the pre-grasp -> grasp approach of grasp g come within the safety margin of an object on one of
+    `occupied` (the continuous-time check every motion gets)?"""
     objs = ws.scene.object_centres()[occupied]
-    return not ws.checker.configs_free(path, objs, ws.held if carrying else None,
-                                       check_self=False, check_static=False).all()
+    return not ws.motion.segments_free(ws.grasps.pre_q[g], ws.grasps.q[g], objs, ws.held if carrying else None,
+                                       check_self=False, check_static=False)[0]
 
 
 def test_an_object_in_front_blocks_every_pick_grasp_behind_it(ws) -> None:
@@ -29,7 +28,7 @@ def test_an_object_in_front_blocks_every_pick_grasp_behind_it(ws) -> None:
     assert "every pick grasp of A at r1c2 is blocked by B" in v.describe(("A", "B"), ws.scene.placement_names())
     assert reach.violates(1, (R1C2, R0C2)) is None
     assert reach.violates(0, (R1C2, R0C5)) is None
-    # The same, confirmed by exact checks: every grasp of r1c2 collides with an object on r0c2.
+    # The same, confirmed by the motion check: every grasp of r1c2 comes too close to an object on r0c2.
     for g in ws.grasps.of_placement(R1C2):
         assert _approach_hits(ws, int(g), [R0C2], carrying=False)
 
@@ -47,7 +46,7 @@ def test_occupied_goal_blocked_place_and_the_forward_check(ws) -> None:
     assert reach.violates(0, (R1C2, R1C0)) is None
 
 
-def test_free_grasps_agree_with_exact_approach_checks(ws) -> None:
+def test_free_grasps_agree_with_the_approach_motion_checks(ws) -> None:
     reach = Reachability(ws.grasps, ())
     rng = np.random.default_rng(3)
     P = len(ws.scene.placements)

@@ -129,3 +129,19 @@ def test_motions_called_free_with_a_held_object_are_free_when_densely_sampled(ro
     free = motion.segments_free(Qa, Qb, objects, held_object(scene))
     assert free.any()
     assert checker.edges_free(Qa[free], Qb[free], 0.05 / 8, objects, held_object(scene)).all()
+
+
+def test_roadmap_edges_are_free_at_eight_times_the_resolution(ws) -> None:
+    """Roadmap edges (a seeded sample of them) sampled at resolution / 8 touch neither the statics nor the
+    arm itself (CollisionChecker.configs_free, contact only), and keep the margin from the statics at
+    those samples (MotionChecker.configs_clear)."""
+    rm = ws.roadmap
+    rng = np.random.default_rng(0)
+    edges = rng.choice(len(rm.edges), min(150, len(rm.edges)), replace=False)
+    qa, qb = rm.nodes[rm.edges[edges, 0]], rm.nodes[rm.edges[edges, 1]]
+    free = ws.checker.edges_free(qa, qb, rm.resolution / 8)
+    assert free.all(), f"{int((~free).sum())} of {len(edges)} roadmap edges collide at resolution/8"
+    from slrs.validity.interpolation import interpolate_many
+
+    Q, _ = interpolate_many(qa, qb, rm.resolution / 8)
+    assert ws.motion.margin > 0 and ws.motion.configs_clear(Q).all()

@@ -37,23 +37,48 @@ def test_grasps_are_free_of_the_shelf_by_an_independent_check(ws) -> None:
         assert not ref.hits(q, shelf)
 
 
+def _touch(a, b) -> bool:
+    import fcl
+
+    return fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+
+
 def test_blocker_tables_match_an_independent_check(ws) -> None:
-    """An object at p blocks grasp g exactly when fcl finds the arm touching it on the approach."""
+    """An object at p blocks grasp g when the arm comes within the safety margin of it on the approach.
+    Sampled at 1/16 of the resolution with fcl cylinders grown here: touching one grown by margin/sqrt(2)
+    (every point of it within the margin) must be a blocker; missing one grown by the margin + 2 mm (more
+    than the arm moves between those samples) must not. The same for the grasp configuration alone."""
     ref = ReferenceArm(ws.robot.urdf_path, ws.scene.base_pose, ws.robot.joint_names)
     sc, g = ws.scene, ws.grasps
     centres = sc.object_centres()
+    m = sc.planner.safety_margin
+    assert m > 0
+    r, h = sc.cylinder.radius, sc.cylinder.height
     rng = np.random.default_rng(4)
     back = [i for i in range(len(g)) if sc.placements[g.placement[i]].row == 2]
     for i in rng.choice(back, 4, replace=False):
-        path = interpolate(g.pre_q[i], g.q[i], sc.planner.resolution)
-        for p in range(len(centres)):
-            if p == g.placement[i]:
-                continue
-            cyl = fcl_cylinder(sc.cylinder.radius, sc.cylinder.height, centres[p])
-            hit = any(ref.hits(q, [cyl]) for q in path)
-            assert g.pick_blockers[i, p] == hit
+        path = interpolate(g.pre_q[i], g.q[i], sc.planner.resolution / 16)
+        others = [p for p in range(len(centres)) if p != g.placement[i]]
+        inner = {p: fcl_cylinder(r + m / np.sqrt(2), h + 2 * m / np.sqrt(2), centres[p]) for p in others}
+        outer = {p: fcl_cylinder(r + m + 0.002, h + 2 * (m + 0.002), centres[p]) for p in others}
+        near = dict.fromkeys(others, False)
+        far = dict.fromkeys(others, True)
+        near_g, far_g = dict.fromkeys(others, False), dict.fromkeys(others, True)
+        for k, q in enumerate(path):
+            links = [o for _, o in ref.posed(q)]
+            for p in others:
+                a = any(_touch(o, inner[p]) for o in links)
+                b = any(_touch(o, outer[p]) for o in links)
+                near[p] |= a
+                far[p] &= not b
+                if k == len(path) - 1:
+                    near_g[p], far_g[p] = a, not b
+        for p in others:
+            assert not (near[p] and not g.pick_blockers[i, p, 0]), (i, p)
+            assert not (far[p] and g.pick_blockers[i, p, 0]), (i, p)
             # Grasp mode: the grasp configuration alone (the end of the approach).
-            assert g.pick_blockers_grasp[i, p] == ref.hits(g.q[i], [cyl])
+            assert not (near_g[p] and not g.pick_blockers_grasp[i, p, 0]), (i, p)
+            assert not (far_g[p] and g.pick_blockers_grasp[i, p, 0]), (i, p)
     # A straight-in grasp of the back row needs the cell in front of it (same column) empty.
     straight = [i for i in back if abs(g.yaw[i]) < 1e-9]
     assert straight

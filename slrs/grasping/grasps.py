@@ -1,9 +1,10 @@
 """Side grasps from the front for every placement and object shape, and the reachability data LRS prunes with.
 
 A grasp is a pair of configurations: the pre-grasp (retreated along the
-approach) and the grasp itself, found by IK, checked against the static
-obstacles, the arm itself and the grasped object, and joined by a short
-straight joint-space edge. Each object shape proposes its own side grasps
+approach) and the grasp itself, found by IK, keeping the scene's safety margin from the static obstacles
+and not touching the arm itself, and joined by a short straight joint-space edge
+that keeps that margin from the statics and from the grasped object along its
+whole motion (slrs.validity.continuous). Each object shape proposes its own side grasps
 (`Shape.side_grasps`), so grasps belong to a (placement, shape). For each grasp
 we record which other placements an object of each shape would have to occupy
 to block it: once with the empty arm (picking) and once carrying the object
@@ -33,7 +34,7 @@ from slrs.grasping.ik import solve_ik
 from slrs.model.robot import Robot
 from slrs.model.scene import Scene
 from slrs.validity.collision import CollisionChecker, Held
-from slrs.validity.interpolation import interpolate
+from slrs.validity.continuous import MotionChecker
 
 _FIELDS = ("placement", "yaw", "q", "pre_q", "pick_blockers", "place_blockers", "shape", "held_yaw",
            "pick_blockers_grasp", "place_blockers_grasp")
@@ -155,14 +156,16 @@ def _best(candidates: np.ndarray, ref: np.ndarray) -> np.ndarray:
 
 
 def compute_grasps(scene: Scene, robot: Robot, checker: CollisionChecker,
-                   progress: ProgressFn = no_progress) -> GraspSet:
-    """IK every (placement, shape, side grasp), keep the collision-free ones, and label blockers."""
+                   progress: ProgressFn = no_progress, motion: MotionChecker | None = None) -> GraspSet:
+    """IK every (placement, shape, side grasp), keep those whose grasp and approach keep the safety margin
+    (the approach in continuous time, by `motion`), and label blockers."""
     spec = scene.spec
+    if motion is None:
+        motion = MotionChecker(checker, spec.planner.safety_margin, scene.support_names(), spec.planner.resolution)
     rng = np.random.default_rng(spec.planner.seed)
     lo, hi = sampling_bounds(scene, robot)
     home = home_config(scene, robot)
     tool_offset = translation([0.0, 0.0, spec.robot.grasp_offset])
-    res = spec.planner.resolution
     d = spec.planner.pregrasp_distance
     rows = []
     yaws = np.deg2rad(spec.planner.grasp_yaws_deg)
@@ -183,7 +186,7 @@ def compute_grasps(scene: Scene, robot: Robot, checker: CollisionChecker,
         if len(sol.q) == 0:
             continue
         qs = sol.q[np.all((sol.q >= lo) & (sol.q <= hi), axis=1)]
-        qs = qs[checker.configs_free(qs)] if len(qs) else qs
+        qs = qs[motion.configs_clear(qs)] if len(qs) else qs
         if len(qs) == 0:
             continue
         # Prefer solutions near home so the roadmap connects grasps through one family of arm poses.
@@ -194,11 +197,10 @@ def compute_grasps(scene: Scene, robot: Robot, checker: CollisionChecker,
             if len(pre.q) == 0:
                 continue
             pq = _best(pre.q, q)
-            path = interpolate(pq, q, res)
-            if np.max(np.abs(pq - q)) > 0.6 or not checker.configs_free(path).all():
+            if np.max(np.abs(pq - q)) > 0.6 or not motion.segments_free(pq, q)[0]:
                 continue
-            # The fingers must straddle the object itself, not run into it.
-            if not checker.configs_free(path, [scene.placed(p.index, s)], check_self=False, check_static=False).all():
+            # The fingers must straddle the object itself, keeping the margin, not run into it.
+            if not motion.segments_free(pq, q, [scene.placed(p.index, s)], check_self=False, check_static=False)[0]:
                 continue
             rows.append((p.index, yaw, q, pq, s, scene.shapes[s].held_yaw(p.yaw, yaw)))
             prev = q
@@ -211,39 +213,56 @@ def compute_grasps(scene: Scene, robot: Robot, checker: CollisionChecker,
     PQ = np.stack([r[3] for r in rows])
     shape = np.array([r[4] for r in rows], dtype=np.int64)
     held_yaw = np.array([r[5] for r in rows], dtype=float)
-    pick, place, pick_g, place_g = blocker_tables(scene, checker, placement, Q, PQ, progress, shape, held_yaw)
+    pick, place, pick_g, place_g = blocker_tables(scene, checker, placement, Q, PQ, progress, shape, held_yaw,
+                                                  motion)
     return GraspSet(placement, approach, Q, PQ, pick, place, shape, held_yaw, pick_g, place_g)
 
 
 def blocker_tables(scene: Scene, checker: CollisionChecker, placement: np.ndarray, Q: np.ndarray,
                    PQ: np.ndarray, progress: ProgressFn = no_progress, shape: np.ndarray | None = None,
-                   held_yaw: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(G, P, S) tables: does an object of shape s at placement p collide with the approach of grasp g?
+                   held_yaw: np.ndarray | None = None,
+                   motion: MotionChecker | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(G, P, S) tables: does an object of shape s at placement p come within the safety margin of grasp g's
+    approach (its whole motion, in continuous time, by `motion`)?
 
     Picking: the empty arm's approach. Placing: also the approach carrying grasp g's object.
     Returned twice: for the whole approach (pick, place), and for its last configuration, the
-    grasp itself (pick, place: the "grasp" reachability mode), from the same checks.
+    grasp itself (pick, place: the "grasp" reachability mode). The grasp is where the approach
+    ends, so the second are subsets of the first.
     """
     res = scene.planner.resolution
+    mc = motion if motion is not None else MotionChecker(checker, scene.planner.safety_margin,
+                                                         scene.support_names(), res)
     G, P, S = len(Q), len(scene.placements), len(scene.shapes)
     shape = np.zeros(G, np.int64) if shape is None else shape
     held_yaw = np.zeros(G) if held_yaw is None else held_yaw
-    helds: dict[tuple[int, float], Held] = {}
+    kinds: dict[tuple[int, float], list[int]] = {}
+    for g in range(G):
+        kinds.setdefault((int(shape[g]), float(held_yaw[g])), []).append(g)
+    helds = [(np.array(gs), held_object(scene, *key)) for key, gs in kinds.items()]
     pick, place = np.zeros((G, P, S), dtype=bool), np.zeros((G, P, S), dtype=bool)
     pick_g, place_g = np.zeros((G, P, S), dtype=bool), np.zeros((G, P, S), dtype=bool)
-    for g in range(G):
-        progress("reachability", g + 1, G)
-        key = (int(shape[g]), float(held_yaw[g]))
-        held = helds.setdefault(key, held_object(scene, *key))
-        path = interpolate(PQ[g], Q[g], res)
+
+    def clear(q: np.ndarray, obj: list, held: Held | None = None) -> np.ndarray:
+        return mc.configs_clear(q, obj, held, check_self=False, check_static=False)
+
+    def free(a: np.ndarray, b: np.ndarray, obj: list, held: Held | None = None) -> np.ndarray:
+        return mc.segments_free(a, b, obj, held, check_self=False, check_static=False)
+
+    for p in range(P):
+        progress("reachability", p + 1, P)
+        gi = np.nonzero(placement != p)[0]
+        if len(gi) == 0:
+            continue
         for s in range(S):
-            for p in range(P):
-                if p == placement[g]:
+            obj = [scene.placed(p, s)]
+            pick_g[gi, p, s] = ~clear(Q[gi], obj)
+            pick[gi, p, s] = pick_g[gi, p, s] | ~free(PQ[gi], Q[gi], obj)
+            for gs, held in helds:
+                h = gs[placement[gs] != p]
+                if len(h) == 0:
                     continue
-                obj = [scene.placed(p, s)]
-                empty = checker.configs_free(path, obj, check_self=False, check_static=False)
-                carrying = checker.configs_free(path, obj, held, check_self=False, check_static=False)
-                pick[g, p, s], pick_g[g, p, s] = not empty.all(), not empty[-1]
-                place[g, p, s] = pick[g, p, s] or not carrying.all()
-                place_g[g, p, s] = pick_g[g, p, s] or not carrying[-1]
+                place_g[h, p, s] = pick_g[h, p, s] | ~clear(Q[h], obj, held)
+                carry = ~free(PQ[h], Q[h], obj, held)
+                place[h, p, s] = pick[h, p, s] | place_g[h, p, s] | carry
     return pick, place, pick_g, place_g

@@ -201,6 +201,17 @@ class Scene:
         cycle = self.object_shapes or [0]
         return [own.get(n, cycle[i % len(cycle)]) for i, n in enumerate(names)]
 
+    def support_names(self) -> list[str]:
+        """Names of the statics objects stand on: the boards of the shelf levels and the box obstacles that
+        carry placements (a held object may rest on these, so it keeps no safety margin from them)."""
+        names = set()
+        for p in self.placements + self.excluded:
+            if p.support == "shelf":
+                names.add("board" if p.level == 0 else f"board{p.level}")
+            else:
+                names.add(p.support)
+        return sorted(names)
+
     def geometry_digest(self) -> str:
         """Hash of everything the grasps and roadmap depend on (not the objects' start/goal)."""
         d = self.spec.model_dump()

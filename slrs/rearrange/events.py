@@ -43,7 +43,7 @@ class FailureKind(StrEnum):
 
     BUDGET = "budget"  # the time budget ran out
     EXHAUSTED = "exhausted"  # nothing left to expand after the perturbation limit
-    FINAL_CHECK = "final-check"  # the plan failed the final exact re-check
+    FINAL_CHECK = "final-check"  # the plan failed the final continuous-time re-check
 
 
 class PerturbationFailure(StrEnum):

@@ -8,8 +8,9 @@ An action moves object o from placement a to placement b in three motions:
   free place grasp's pre-grasp at b, and in to that grasp;
 - retreat: the empty arm back out to the place pre-grasp, where it waits.
 
-Each roadmap path is found by a `PathFinder` and checked exactly against the
-objects as they stand at that step. Two finders share this interface, and both
+Each roadmap path is found by a `PathFinder` and checked against the objects as
+they stand at that step, in continuous time and keeping the scene's safety margin
+(ws.motion). Two finders share this interface, and both
 run the one lazy loop of slrs.roadmap.lazy: `LazyRoadmap` (LRS: shortest path,
 exact-check its edges, drop the failures, search again) and `SpitePaths` (sLRS:
 SPITE's `validate_path`, which exact-checks only the edges SPITE cannot already
@@ -306,13 +307,20 @@ def _preferred(grasps: np.ndarray, first: int | None) -> np.ndarray:
     return np.concatenate([[first], grasps[grasps != first]])
 
 
-def verify_actions(ws: Workspace, problem: Problem, actions: list[ActionMotions]) -> list[str]:
-    """Re-check a whole plan exactly along its dense paths; an empty list means collision-free.
+def _motion_free(ws: Workspace, P: np.ndarray, objects: list[Placed], held: Held | None) -> np.ndarray:
+    """Per straight segment of a waypoint path (one entry for a single waypoint): free in continuous time,
+    keeping the safety margin."""
+    return ws.motion.path_segments_free(P, objects, held)
 
-    Independent of how the motions were found: every waypoint is checked against
-    the shelf, the arm itself and the objects as they stand at that step (with the
-    carried object in the gripper during transfers), and the waypoints must be dense,
-    continuous from home, and start/end at grasps of the right placements.
+
+def verify_actions(ws: Workspace, problem: Problem, actions: list[ActionMotions]) -> list[str]:
+    """Re-check a whole plan along its dense paths in continuous time; an empty list means free.
+
+    Independent of how the motions were found: every straight segment between waypoints is
+    checked (ws.motion: its whole motion, keeping the safety margin) against the statics,
+    the arm itself and the objects as they stand at that step (with the carried object in
+    the gripper during transfers), and the waypoints must be dense, continuous from home,
+    and start/end at grasps of the right placements.
     """
     rm, g = ws.roadmap, ws.grasps
     res = rm.resolution
@@ -342,9 +350,11 @@ def verify_actions(ws: Workspace, problem: Problem, actions: list[ActionMotions]
                 errors.append(f"{where}: {m.kind} does not end at its grasp configuration")
             carrying = m.kind == TRANSFER
             objects = obstacles(ws, problem, tuple(arr), act.obj if carrying else None)
-            free = ws.checker.configs_free(P, objects, ws.held_of(act.pick_grasp) if carrying else None)
+            free = _motion_free(ws, P, objects, ws.held_of(act.pick_grasp) if carrying else None)
             if not free.all():
-                errors.append(f"{where}: {m.kind} collides at waypoint {int(np.argmin(free))} of {len(P)}")
+                i = int(np.argmin(free))
+                errors.append(f"{where}: {m.kind} is not free between waypoints {i} and {i + 1} of {len(P)} "
+                              f"(continuous-time, safety margin {ws.motion.margin} m)")
             q_prev = P[-1]
             if carrying:
                 arr[act.obj] = act.to_p

@@ -674,7 +674,7 @@ class Solver:
         assert len(actions) == len(branch), "every node of a validated branch has its action"
         errors = verify_actions(self.ws, self.problem, actions)
         if errors:
-            return self._failed("the plan failed the final exact check: " + "; ".join(errors[:3]),
+            return self._failed("the plan failed the final continuous-time check: " + "; ".join(errors[:3]),
                                 FailureKind.FINAL_CHECK)
         goal = self.problem.goal
         s = replace(self.stats(), solved=True, plan_length=len(actions),

@@ -11,7 +11,7 @@ free or how weights are made; callers pass those in:
 - sLRS: SPITE's labels, weights = lengths with unknown edges penalised, a failed
   edge marked INVALID until the object that blocked it moves.
 
-`EdgeValidator` does the exact checks and counts them, as OMPL's motion
+`EdgeValidator` does the checks (continuous-time, with the safety margin) and counts them, as OMPL's motion
 validators count theirs: a solver's "motion validations" are its validator's count.
 """
 
@@ -23,6 +23,7 @@ from itertools import pairwise
 
 import numpy as np
 
+from slrs.geometry.shapes import Placed
 from slrs.roadmap.graph import Roadmap
 from slrs.roadmap.workspace import Workspace
 from slrs.validity.collision import Held, Objects, held_or_none
@@ -97,18 +98,35 @@ class EdgeMarks:
         self.weights[edges[~free]] = np.inf
 
 
+UNCHECKED, FREE, NOT_FREE = 0, 1, 2  # per (edge, obstacle) results an EdgeValidator remembers
+SWEEP_CACHE_EDGES = 60_000  # edges whose sweep boxes ws.motion keeps per way of holding (~3 kB each)
+
+
+def _object_key(o: Placed) -> tuple:
+    return (o.shape, o.pose.tobytes())
+
+
 class EdgeValidator:
-    """Exact checks of roadmap edges against movable objects, counting every edge checked.
+    """Continuous-time checks of roadmap edges (ws.motion: the whole straight motion keeps the scene's
+    safety margin) against movable objects, counting every edge asked about.
 
     With `held` (True: ws.held, or how the arm holds the carried object) the carried object is
     checked against everything, because the roadmap was validated without it; without, only the
-    objects are checked, because roadmap edges are already known free of the shelf and of the
+    objects are checked, because roadmap edges are already known free of the statics and of the
     arm itself. Objects are placed shapes (or centres of the scene's first shape).
+
+    Freedom is a conjunction over obstacles, and the answer for one (edge, way of holding, placed
+    object) never changes, so each is decided once and remembered: per object for this validator
+    (one solver run), and for the held object against the statics and the arm in the workspace
+    (ws.motion.static_results), shared by every run on it. `checks` still counts every edge asked
+    about (the solver's "motion validations"); `computed` counts (edge, obstacle) checks run.
     """
 
     def __init__(self, ws: Workspace) -> None:
         self.ws = ws
-        self.checks = 0  # edges checked so far
+        self.checks = 0  # edges asked about so far
+        self.computed = 0  # (edge, obstacle group) pairs actually checked
+        self._results: dict[tuple, np.ndarray] = {}  # (hold key, object key) -> (E,) int8
 
     def pairs_free(self, pairs: np.ndarray, objects: Objects, held: bool | Held) -> np.ndarray:
         """bool (K,) for straight edges between roadmap node pairs (K, 2)."""
@@ -117,11 +135,106 @@ class EdgeValidator:
             return np.ones(0, dtype=bool)
         self.checks += len(pairs)
         rm = self.ws.roadmap
-        Q = rm.nodes
-        h = held_or_none(held, self.ws.held)
-        return self.ws.checker.edges_free(Q[pairs[:, 0]], Q[pairs[:, 1]], rm.resolution, objects,
-                                          h, check_self=h is not None, check_static=h is not None)
+        rows = np.array([rm.edge_index.get((int(min(a, b)), int(max(a, b))), -1) for a, b in pairs], dtype=np.int64)
+        return self._free(pairs, rows, objects, held)
 
     def edges_free(self, edges: np.ndarray, objects: Objects, held: bool | Held) -> np.ndarray:
         """bool (K,) for roadmap edge rows (K,)."""
-        return self.pairs_free(self.ws.roadmap.edges[np.asarray(edges, dtype=int)], objects, held)
+        edges = np.asarray(edges, dtype=np.int64).reshape(-1)
+        if len(edges) == 0:
+            return np.ones(0, dtype=bool)
+        self.checks += len(edges)
+        return self._free(self.ws.roadmap.edges[edges], edges, objects, held)
+
+    def _free(self, pairs: np.ndarray, rows: np.ndarray, objects: Objects, held: bool | Held) -> np.ndarray:
+        ws = self.ws
+        h = held_or_none(held, ws.held)
+        Q = ws.roadmap.nodes
+        ok = np.ones(len(pairs), dtype=bool)
+        other = np.nonzero(rows < 0)[0]
+        if len(other):  # not a roadmap edge: nothing is known about it, check everything at once
+            self.computed += len(other)
+            ok[other] = ws.motion.segments_free(Q[pairs[other, 0]], Q[pairs[other, 1]], objects, h,
+                                                check_self=h is not None, check_static=h is not None)
+        edge = np.nonzero(rows >= 0)[0]
+        if len(edge) == 0:
+            return ok
+        # The arm of a roadmap edge is known free of the statics and itself; what is left, each part once:
+        # the arm against each object, and (carrying) the held object against the statics and the arm, and
+        # against each object. Remembered answers first (a remembered failure settles an edge), then the
+        # checks still needed, batched: one call for the held object against the statics, one for the arm
+        # against every (edge, object) left, one for the held object against every (edge, object) left.
+        r = rows[edge]
+        objs = ws.motion.as_placed(objects)
+        hkey = None if h is None else (h.shape, h.tool_T_object.tobytes())
+        static = self._store(ws.motion.static_results, hkey) if h is not None else None
+        arm = [self._store(self._results, (None, _object_key(o))) for o in objs]
+        carry = [self._store(self._results, (hkey, _object_key(o))) for o in objs] if h is not None else []
+        sub = np.ones(len(edge), dtype=bool)
+        for store in ([static] if static is not None else []) + arm + carry:
+            sub &= store[r] != NOT_FREE
+        if static is not None:
+            todo = np.nonzero(sub & (static[r] == UNCHECKED))[0]
+            if len(todo):
+                self.computed += len(todo)
+                e = edge[todo]
+                free = ws.motion.segments_free(Q[pairs[e, 0]], Q[pairs[e, 1]], None, h, held_only=True)
+                static[r[todo]] = np.where(free, FREE, NOT_FREE)
+                sub[todo[~free]] = False
+        for stores, hh in ((arm, None), (carry, h)):
+            if not stores:
+                continue
+            at, which = [], []
+            for k, store in enumerate(stores):
+                todo = np.nonzero(sub & (store[r] == UNCHECKED))[0]
+                if len(todo):  # an object clear of the edge's sweep boxes: free, no check needed
+                    near = self._sweep_meets(r[todo], hh, hh is not None, objs[k])
+                    store[r[todo[~near]]] = FREE
+                    at.append(todo[near])
+                    which.append(np.full(int(near.sum()), k))
+            if not at or not sum(len(a) for a in at):
+                continue
+            todo, w = np.concatenate(at), np.concatenate(which)
+            self.computed += len(todo)
+            e = edge[todo]
+            free = ws.motion.segments_free(Q[pairs[e, 0]], Q[pairs[e, 1]], objs, hh, check_self=False,
+                                           check_static=False, held_only=hh is not None, which=w)
+            for k in np.unique(w):
+                mine = w == k
+                stores[k][r[todo[mine]]] = np.where(free[mine], FREE, NOT_FREE)
+            sub[todo[~free]] = False
+        ok[edge] = sub
+        return ok
+
+    def _sweep_meets(self, rows: np.ndarray, held: Held | None, held_only: bool, obj: Placed) -> np.ndarray:
+        """bool per roadmap edge row: does the object's box, grown by the margin, meet the edge's sweep boxes
+        (MotionChecker.sweep_boxes, computed once per edge and way of holding, kept in ws.motion)?"""
+        motion = self.ws.motion
+        key = (None if held is None else (held.shape, held.tool_T_object.tobytes()), held_only)
+        kept = motion.sweep_cache.setdefault(key, {})
+        missing = np.unique([int(e) for e in rows if int(e) not in kept])
+        if len(missing):
+            if len(kept) + len(missing) > SWEEP_CACHE_EDGES:
+                kept.clear()
+            E = self.ws.roadmap.edges[missing]
+            Q = self.ws.roadmap.nodes
+            boxes, owner = motion.sweep_boxes(Q[E[:, 0]], Q[E[:, 1]], held, held_only)
+            # float32, rounded outwards: half the memory, never smaller
+            lo = (boxes[:, 0] - 1e-6).astype(np.float32)
+            hi = (boxes[:, 1] + 1e-6).astype(np.float32)
+            cut = np.searchsorted(owner, np.arange(len(missing) + 1))
+            for k, e in enumerate(missing):
+                kept[int(e)] = (lo[cut[k]:cut[k + 1]], hi[cut[k]:cut[k + 1]])
+        box = obj.aabb()
+        olo, ohi = box[0] - motion.margin, box[1] + motion.margin
+        out = np.empty(len(rows), dtype=bool)
+        for k, e in enumerate(rows):
+            lo, hi = kept[int(e)]
+            out[k] = bool(np.any(np.all((lo <= ohi) & (hi >= olo), axis=1)))
+        return out
+
+    def _store(self, results: dict, key: tuple | None) -> np.ndarray:
+        store = results.get(key)
+        if store is None:
+            store = results[key] = np.zeros(len(self.ws.roadmap.edges), np.int8)
+        return store

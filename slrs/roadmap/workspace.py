@@ -22,18 +22,24 @@ from slrs.model.scene import Scene, SceneError, load_scene
 from slrs.roadmap.graph import Roadmap
 from slrs.roadmap.prm import build_roadmap
 from slrs.validity.collision import CollisionChecker, Held
+from slrs.validity.continuous import MotionChecker
 
 # The modules whose code decides what the cached grasps and roadmap contain.
 BUILD_MODULES = ("slrs.geometry.transforms", "slrs.geometry.obb", "slrs.geometry.shapes.base",
                  "slrs.geometry.shapes.cylinder", "slrs.geometry.shapes.box", "slrs.geometry.shapes.sphere",
                  "slrs.geometry.shapes.mesh", "slrs.model.robot", "slrs.model.scene", "slrs.model.scene_spec",
-                 "slrs.model.moveit", "slrs.validity.interpolation", "slrs.validity.collision", "slrs.grasping.ik",
+                 "slrs.model.moveit", "slrs.validity.interpolation", "slrs.validity.collision", "slrs.validity.sweep",
+                 "slrs.validity.continuous", "slrs.grasping.ik",
                  "slrs.grasping.grasps", "slrs.roadmap.graph", "slrs.roadmap.prm")
 
 
 @dataclass
 class Workspace:
-    """A scene with its robot, exact collision checker, grasps and PRM roadmap."""
+    """A scene with its robot, collision checkers, grasps and PRM roadmap.
+
+    `checker` answers for single configurations (contact only); `motion` decides every motion declared
+    free: in continuous time, keeping the scene's safety margin (planner.safety_margin).
+    """
 
     scene: Scene
     robot: Robot
@@ -89,6 +95,11 @@ class Workspace:
         }
 
     grasps_build_s: float = 0.0
+    motion: MotionChecker = None  # type: ignore[assignment]  # set in __post_init__ when not given
+
+    def __post_init__(self) -> None:
+        if self.motion is None:
+            self.motion = motion_checker(self.scene, self.checker)
 
 
 def robot_for(scene: Scene) -> Robot:
@@ -114,6 +125,19 @@ def robot_for(scene: Scene) -> Robot:
     return robot
 
 
+SAMPLE_SPACING = 2.0  # the motion checker's first samples, in planner resolutions (cost only, never the answer)
+
+
+def motion_checker(scene: Scene, checker: CollisionChecker) -> MotionChecker:
+    """The continuous-time motion checker of a scene: its safety margin and support surfaces.
+
+    Its first samples along a motion are SAMPLE_SPACING resolutions apart: wherever the clearance is
+    ample one sample certifies a long stretch, and where it is not the checker refines on its own, so
+    coarser first samples only save work (measured: half the cost of roadmap edges at 2x)."""
+    return MotionChecker(checker, scene.planner.safety_margin, scene.support_names(),
+                         SAMPLE_SPACING * scene.planner.resolution)
+
+
 def workspace_key(scene: Scene, robot: Robot) -> str:
     code = cache.source_digest(*BUILD_MODULES)
     return cache.make_key(scene.geometry_digest(), robot.file_digest, slrs.__version__, code)
@@ -128,19 +152,20 @@ def load_workspace(scene: Scene | str | Path | None = None, progress: ProgressFn
     robot = robot_for(scene)
     checker = CollisionChecker(robot, scene.statics, scene.shapes[0], scene.spec.robot.gripper_links,
                                home=home_config(scene, robot))
+    motion = motion_checker(scene, checker)
     key = workspace_key(scene, robot)
     data = cache.load("workspace", key) if use_cache else None
     cached = data is not None
     if data is None:
         tg = time.perf_counter()
-        grasps = compute_grasps(scene, robot, checker, progress)
+        grasps = compute_grasps(scene, robot, checker, progress, motion)
         grasp_s = time.perf_counter() - tg
-        roadmap = build_roadmap(scene, robot, checker, grasps, progress)
+        roadmap = build_roadmap(scene, robot, checker, grasps, progress, motion)
         data = {**grasps.arrays(), **roadmap.arrays(), "grasp_build_s": np.array(grasp_s)}
         cache.save("workspace", key, data)
     grasps = GraspSet.from_arrays(data)
     roadmap = Roadmap.from_arrays(data)
     ws = Workspace(scene, robot, checker, grasps, roadmap, held_object(scene), cached,
-                   time.perf_counter() - t0, key)
+                   time.perf_counter() - t0, key, motion=motion)
     ws.grasps_build_s = float(data["grasp_build_s"])
     return ws

@@ -5,12 +5,14 @@ the held part graze the shelf or the arm. Boxes alone answer "maybe" for a
 third of the edges; these answers never change with the arrangement, so they
 are settled here with fcl, sample by sample along each element:
 
-- a volume sample whose inflated held box meets no static box (or non-gripper
-  arm box, in that body's frame) is free around it;
+- a volume sample whose inflated held box meets no static box grown by the
+  safety margin (or non-gripper arm box, in that body's frame) is free around it;
 - otherwise fcl gives the distance d from the held object to that obstacle at
   the sample; d greater than the bound on how far any point of the held object
-  moves (relative to the obstacle) within half a volume step either side
-  proves the whole stretch free in continuous time;
+  moves (relative to the obstacle) within half a volume step either side, plus
+  the margin, proves the whole stretch free in continuous time with the margin
+  kept (the margin is ws.motion's: none from the surfaces objects stand on, nor
+  from the arm, where only contact counts);
 - a collision at the sample makes the element STATIC_HIT (INVALID when
   holding, whatever the objects do); anything in between stays
   STATIC_UNKNOWN (exact-checked lazily, as before).
@@ -54,12 +56,13 @@ class HeldStatic:
             c, R, h = k.shape.local_box()
             self.kinds.append((fcl.CollisionObject(k.shape.fcl_geometry()), k.shape, k.tool_T_object, c, R, h))
         self.shelf = []
+        margin, supports = ws.motion.margin, ws.motion.supports
         for b in ws.scene.statics:
             o = fcl.CollisionObject(b.shape.fcl_geometry())
             g = b.shape.geometry_pose(b.pose)
             o.setTransform(fcl.Transform(g[:3, :3], g[:3, 3]))
             c, R, h = b.obb()
-            self.shelf.append((o, c, R, h))
+            self.shelf.append((o, c, R, h, 0.0 if b.name in supports else margin))
         robot = ws.robot
         self.bodies = []
         for i in np.nonzero(~ws.checker.held_excluded)[0]:
@@ -88,10 +91,10 @@ class HeldStatic:
             ch = np.einsum("nij,j->ni", T[:, :3, :3], bc) + T[:, :3, 3]
             Rh = T[:, :3, :3] @ br
             status = np.zeros(n, np.int8)
-            for sobj, c, R, half in self.shelf:
+            for sobj, c, R, half, m in self.shelf:
                 near = obbs_overlap(ch, Rh, bh + world_bound[:, None], np.broadcast_to(c, (n, 3)),
-                                    np.broadcast_to(R, (n, 3, 3)), np.broadcast_to(half + self.pad, (n, 3)))
-                self._settle(obj, sobj, G, np.nonzero(near)[0], world_bound, status)
+                                    np.broadcast_to(R, (n, 3, 3)), np.broadcast_to(half + self.pad + m, (n, 3)))
+                self._settle(obj, sobj, G, np.nonzero(near)[0], world_bound + m, status)
             for bobj, f, off, c, R, half in self.bodies:
                 Tb = F[:, f] @ off
                 Cb = np.einsum("nij,j->ni", Tb[:, :3, :3], c) + Tb[:, :3, 3]

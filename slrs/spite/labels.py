@@ -8,17 +8,18 @@ against that box decides which elements the object blocks, and per-object
 blocker lists plus per-element counters make moving an object away restore
 what it blocked. Labels:
 
-- VALID: no object meets the element's outer approximation (guaranteed free of objects);
-- UNKNOWN: some object meets it (may or may not collide);
-- INVALID: an exact fcl check found a collision; cleared when an object that
-  blocked it at the time moves or is removed.
+- VALID: no object's box, grown by the safety margin, meets the element's outer approximation
+  (guaranteed to keep the margin from every object);
+- UNKNOWN: some object's grown box meets it (may or may not collide);
+- INVALID: a continuous-time check (ws.motion, the whole motion with the safety margin) found it
+  not free; cleared when an object that blocked it at the time moves or is removed.
 
 With `held=True` (or a `Held`: how the arm holds the carried object) the labels
 are for carrying: the held part's boxes count too, and what the held object does against the
 static obstacles and the arm itself (which no object move changes) was settled
 at build time with fcl for every way of holding (slrs.spite.held_static):
 INVALID where it collides, UNKNOWN only where neither a collision nor
-continuous-time clearance could be shown. Exact results are kept per way of
+continuous-time clearance (with the margin) could be shown. Exact results are kept per way of
 holding, since a free check with one held shape says nothing about another.
 
 Objects have shapes: each is queried with its shape's bounding box at its pose
@@ -113,6 +114,8 @@ class Spite:
         self._default_shape = ws.scene.shapes[0]
         self._out = np.empty(2 * (self.E + self.N), np.int64)  # and the kernel's output buffer
         self._upright: dict[Shape, np.ndarray] = {}  # each shape's bounds at the identity pose
+        m = ws.motion.margin
+        self._grow = np.array([[-m, -m, -m], [m, m, m]])  # the safety margin around every object box
         root = np.stack([vol.tree.lo[0], vol.tree.hi[0]]).astype(float) if vol.tree.size else np.zeros((2, 3))
         self.bounds = root + np.array([[-WORKSPACE_MARGIN], [WORKSPACE_MARGIN]])
         self._bounds_list = self.bounds.tolist()
@@ -189,16 +192,17 @@ class Spite:
         return Placed(self._default_shape if shape is None else shape, T, name)
 
     def _object_box(self, c: Placed) -> np.ndarray:
-        """The axis-aligned box (2, 3) an object is queried with: its shape's bounds at its pose."""
+        """The axis-aligned box (2, 3) an object is queried with: its shape's bounds at its pose, grown by the
+        safety margin (an element clear of the grown box keeps the margin from the object)."""
         if c.pose[:3, :3].tobytes() == _EYE3:  # upright: the cached bounds, moved
             try:
                 b = self._upright.get(c.shape)
                 if b is None:
-                    b = self._upright[c.shape] = c.shape.aabb(np.eye(4))
+                    b = self._upright[c.shape] = c.shape.aabb(np.eye(4)) + self._grow
                 return b + c.pose[:3, 3]
             except TypeError:  # an unhashable shape
                 pass
-        return c.aabb()
+        return c.aabb() + self._grow
 
     def _check_name(self, name: str, present: bool) -> None:
         if not isinstance(name, str):
@@ -381,7 +385,7 @@ class Spite:
         if self._labels(held)[self.E + v] == VALID:
             return True
         h = held_or_none(held, self.ws.held)
-        return bool(self.ws.checker.configs_free(self.ws.roadmap.nodes[v][None], self._object_array(), h,
+        return bool(self.ws.motion.configs_clear(self.ws.roadmap.nodes[v][None], self._object_array(), h,
                                                  check_self=h is not None, check_static=h is not None)[0])
 
     def _mark(self, edges: np.ndarray, free: np.ndarray, held: bool | Held) -> None:

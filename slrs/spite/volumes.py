@@ -389,7 +389,7 @@ def volumes_key(ws: Workspace, chunk: int, substeps: int) -> str:
     arrays: list = [CENTRE_UNIT, rm.nodes, rm.edges, rm.resolution, robot.base_pose, robot.joint_fixed,
                     robot.joint_axes, robot.joint_prismatic, robot.link_frame, robot.link_offset,
                     robot.link_index(robot.tool_link), robot.lower, robot.upper, ws.checker.held_excluded,
-                    chunk, substeps, PAD, LEAF_SIZE]
+                    chunk, substeps, PAD, LEAF_SIZE, ws.motion.margin, json.dumps(sorted(ws.motion.supports))]
     for b in robot.bodies:
         arrays += [b.frame, b.offset, b.obb_centre, b.obb_rot, b.obb_half, b.mesh.vertices, b.mesh.faces]
     for k in ws.held_kinds():  # every way of holding: shape and pose in the tool frame

@@ -17,13 +17,10 @@ and does not touch the arm itself. Conservative advancement decides it:
   radians (or more than MAX_SAMPLES samples per segment) is still uncovered,
   which counts as not free.
 
-Not yet wired in: the planner still uses CollisionChecker's sampled checks (the wiring into the PRM,
-grasps, the edge validator, SPITE, verify_actions and check_plan is on branch cont-pre-shapes).
-
 So `segments_free` answering True is a proof (up to fcl's distance tolerance,
 DIST_TOL) that the whole motion keeps the margin; the resolution only decides how
-much work it takes. A held object may rest on its support: against the boxes named
-in `supports` it keeps no margin, only non-contact.
+much work it takes. A held object may rest on its support, and the gripper reaches down
+to it: against the statics named in `supports` they keep no margin, only non-contact.
 """
 
 from __future__ import annotations
@@ -48,7 +45,9 @@ from slrs.validity.sweep import (
 )
 
 DIST_TOL = 1e-6  # m taken off every fcl distance (its GJK tolerance), so a measured gap is never overstated
-FLOOR = 1e-6  # rad: an interval this short that still cannot be certified counts as a collision
+SLIVER = 1e-12  # of a segment's t: an uncovered piece this narrow is float rounding, not a gap
+STRAIGHT_TOL = 1e-12  # rad: waypoints this close to a straight line through their neighbours are on it
+FLOOR = 1e-6  # rad: a sample that certifies a step this short counts as a collision
 MAX_SAMPLES = 4096  # samples per segment; a segment needing more counts as not free (bounded work)
 BATCH = 20_000  # configurations evaluated per batch (bounds memory)
 SPLIT = 16  # at most this many new samples per uncovered interval and round
@@ -110,20 +109,24 @@ def obstacles_of(checker: CollisionChecker, objects: Objects = None, check_stati
     if check_static:
         out += [Obstacle(ob.name, checker._static_aabbs[i], checker._statics[i], True)
                 for i, ob in enumerate(checker.statics)]
+    for i, o in enumerate(as_placed(checker, objects)):
+        obj = fcl.CollisionObject(o.shape.fcl_geometry(), _pose(o.shape.geometry_pose(o.pose)))
+        out.append(Obstacle(o.name or f"object {i}", o.aabb(), obj, False))
+    return out
+
+
+def as_placed(checker: CollisionChecker, objects: Objects) -> list[Placed]:
+    """Movable objects as placed shapes: a list of Placed as is, (M, 3) centres as upright default-shape objects."""
     if objects is None:
-        return out
+        return []
     if isinstance(objects, np.ndarray) or (len(objects) and not isinstance(objects[0], Placed)):
-        placed = []
+        out = []
         for c in np.asarray(objects, dtype=float).reshape(-1, 3):
             T = np.eye(4)
             T[:3, 3] = c
-            placed.append((checker.default_shape, T))
-    else:
-        placed = [(o.shape, o.pose) for o in objects]
-    for i, (shape, pose) in enumerate(placed):
-        obj = fcl.CollisionObject(shape.fcl_geometry(), _pose(shape.geometry_pose(pose)))
-        out.append(Obstacle(f"object {i}", shape.aabb(pose), obj, False))
-    return out
+            out.append(Placed(checker.default_shape, T))
+        return out
+    return list(objects)
 
 
 def held_geometry(checker: CollisionChecker, held: Held) -> tuple:
@@ -133,6 +136,31 @@ def held_geometry(checker: CollisionChecker, held: Held) -> tuple:
     G = held.shape.geometry_pose(np.eye(4))
     return (checker._held_object(held), np.asarray(G, float), np.asarray(c, float), np.asarray(R, float),
             np.asarray(h, float))
+
+
+def straight_runs(path: np.ndarray, tol: float = STRAIGHT_TOL) -> tuple[np.ndarray, np.ndarray]:
+    """Maximal runs of a waypoint path (W >= 2, dof) moving forward along one straight line: (first, last)
+    waypoint index of each run, covering the path in order.
+
+    A waypoint joins a run when it lies within `tol` radians (every joint) of the line of the run's first
+    step, beyond the run's previous waypoint; a path densified along straight edges (motion.dense_path)
+    is one run per edge. The straight motion between a run's ends passes within `tol` of its waypoints.
+    """
+    W = len(path)
+    first, last = [0], []
+    a, u, uu, t_prev = 0, path[1] - path[0], float((path[1] - path[0]) @ (path[1] - path[0])), 1.0
+    for i in range(2, W):
+        v = path[i] - path[a]
+        t = float(v @ u) / uu if uu > 0 else 0.0
+        if uu > 0 and t > t_prev and float(np.max(np.abs(v - t * u))) <= tol:
+            t_prev = t
+            continue
+        last.append(i - 1)
+        first.append(i - 1)
+        a, u = i - 1, path[i] - path[i - 1]
+        uu, t_prev = float(u @ u), 1.0
+    last.append(W - 1)
+    return np.array(first), np.array(last)
 
 
 @dataclass
@@ -189,6 +217,7 @@ class _Env:
 
     obstacles: list[Obstacle]
     margins: np.ndarray  # (O, P)
+    active: np.ndarray  # (P,) bool: parts checked against the obstacles
     pairs: np.ndarray  # (K, 2) part pairs (self-collision, held vs arm), the first on the earlier frame
 
 
@@ -215,6 +244,29 @@ class _Bounds:
                           certified_step(self.A2[i, f, p], self.B2[i, f, p], room))
 
 
+def _scatter(x: np.ndarray, cols: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
+    """x (n, f, len(cols)) placed in the columns `cols` of zeros (n, f, P)."""
+    out = np.zeros(shape)
+    out[:, :, cols] = x
+    return out
+
+
+def _initial_samples(steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first samples of segments cut into `steps` (E,) equal steps: segment (n,), t (n,) and the
+    half-width rho (n,) of the interval each answers for."""
+    owner = np.repeat(np.arange(len(steps)), steps + 1)
+    first = np.concatenate([[0], np.cumsum(steps + 1)[:-1]])
+    t = (np.arange(len(owner)) - first[owner]) / steps[owner]
+    return owner, t, 0.5 / steps[owner]
+
+
+def _screen_need(delta: np.ndarray, rho: np.ndarray, parts: _Parts) -> np.ndarray:
+    """(n, P) how far any point of each part can move within rho (in t) of a sample on a segment with joint
+    motion delta (n, dof), from the parts' reach alone: |delta| . reach, with its second order."""
+    d = np.abs(delta)
+    return (d @ parts.reach) * rho[:, None] * (1.0 + 0.5 * d.sum(axis=1) * rho)[:, None]
+
+
 class MotionChecker:
     """Continuous-time validity of straight joint-space motions for one robot and shelf, with a safety margin.
 
@@ -234,8 +286,16 @@ class MotionChecker:
         self.supports = frozenset(supports)
         self.resolution = float(resolution)
         self.stats = CheckStats()
+        # Answers that never change, kept by their users (EdgeValidator): per way of holding, per roadmap
+        # edge, the held object against the statics and the arm.
+        self.static_results: dict[tuple | None, np.ndarray] = {}
+        self.sweep_cache: dict[tuple, dict[int, tuple[np.ndarray, np.ndarray]]] = {}  # sweep boxes per edge
         self._pieces = [convex_pieces(b.mesh) for b in self.robot.bodies]
         self._parts_cache: dict[tuple | None, _Parts] = {}
+
+    def as_placed(self, objects: Objects) -> list[Placed]:
+        """The objects argument of every query, as placed shapes."""
+        return as_placed(self.checker, objects)
 
     @property
     def checks(self) -> int:
@@ -283,30 +343,43 @@ class MotionChecker:
         self._parts_cache[key] = parts
         return parts
 
-    def _env(self, parts: _Parts, objects: np.ndarray | None, check_self: bool, check_static: bool) -> _Env:
+    def _env(self, parts: _Parts, objects: Objects, check_self: bool, check_static: bool,
+             held_only: bool = False) -> _Env:
         obstacles = obstacles_of(self.checker, objects, check_static)
+        active = np.ones(parts.count, dtype=bool)
+        if held_only and parts.held is not None:
+            active[:] = False
+            active[parts.held] = True
         margins = np.full((len(obstacles), parts.count), self.margin)
-        if parts.held is not None:
-            for i, ob in enumerate(obstacles):
-                if ob.static and ob.name in self.supports:
+        # What grasps may rest on or reach down to the surfaces objects stand on: the held object and the
+        # gripper keep no margin from those, only non-contact (a short object's grasp is close to its board).
+        gripper = np.nonzero(self.checker.held_excluded)[0]
+        for i, ob in enumerate(obstacles):
+            if ob.static and ob.name in self.supports:
+                margins[i, gripper] = 0.0
+                if parts.held is not None:
                     margins[i, parts.held] = 0.0
-        pairs = [tuple(int(x) for x in p) for p in self.checker.self_pairs] if check_self else []
+        pairs = [tuple(int(x) for x in p) for p in self.checker.self_pairs] if check_self and not held_only else []
         if check_self and parts.held is not None:
             pairs += [(int(k), parts.held) for k in np.nonzero(~self.checker.held_excluded)[0]]
         pairs = [(a, b) if parts.frame[a] <= parts.frame[b] else (b, a) for a, b in pairs]
-        return _Env(obstacles, margins, np.array(pairs, dtype=int).reshape(-1, 2))
+        return _Env(obstacles, margins, active, np.array(pairs, dtype=int).reshape(-1, 2))
 
     # -- queries ------------------------------------------------------------------------------
 
-    def segments_free(self, Qa: np.ndarray, Qb: np.ndarray, objects: np.ndarray | None = None,
+    def segments_free(self, Qa: np.ndarray, Qb: np.ndarray, objects: Objects = None,
                       held: Held | None = None, check_self: bool = True, check_static: bool = True,
-                      resolution: float | None = None) -> np.ndarray:
+                      resolution: float | None = None, held_only: bool = False,
+                      which: np.ndarray | None = None) -> np.ndarray:
         """Which straight motions Qa[i] -> Qb[i] (E, dof) keep the margin at every instant: bool (E,).
 
         objects: the movable objects (placed shapes, or (M, 3) centres of the checker's default shape);
-        held: an object in the gripper (checked
-        against everything but the gripper links); check_self / check_static: include self-contact
-        and the shelf. `resolution` (default: the checker's) is the initial sample spacing only.
+        held: an object in the gripper (checked against everything but the gripper links);
+        check_self / check_static: include self-contact and the statics. `held_only` (with `held`):
+        check only the held object (against the obstacles and the arm), for motions whose empty arm is
+        already known free (roadmap edges). `which` (E,): check segment i against objects[which[i]] only
+        (many (segment, object) questions in one batch; needs check_static=False, self-contact as asked).
+        `resolution` (default: the checker's) is the initial sample spacing only, never the answer.
         """
         Qa = np.atleast_2d(np.asarray(Qa, dtype=float))
         Qb = np.atleast_2d(np.asarray(Qb, dtype=float))
@@ -316,7 +389,11 @@ class MotionChecker:
             return ok
         self.stats.segments += E
         parts = self._parts(held)
-        env = self._env(parts, objects, check_self, check_static)
+        env = self._env(parts, objects, check_self, check_static, held_only)
+        if which is not None:
+            which = np.asarray(which, dtype=np.int64).reshape(-1)
+            if check_static or len(which) != E or (E and not 0 <= which.min() <= which.max() < len(env.obstacles)):
+                raise ValueError("which: one object index per segment, without the statics")
         res = self.resolution if resolution is None else float(resolution)
         steps = edge_steps(Qa, Qb, res)
         cum = np.cumsum(steps + 1)
@@ -324,19 +401,31 @@ class MotionChecker:
         while lo < E:
             base = cum[lo] - (steps[lo] + 1)
             hi = max(int(np.searchsorted(cum, base + BATCH, side="right")), lo + 1)
-            ok[lo:hi] = self._segments(Qa[lo:hi], Qb[lo:hi], steps[lo:hi], parts, env)
+            ok[lo:hi] = self._segments(Qa[lo:hi], Qb[lo:hi], steps[lo:hi], parts, env,
+                                       None if which is None else which[lo:hi])
             lo = hi
         return ok
 
-    def path_free(self, path: np.ndarray, objects: np.ndarray | None = None, held: Held | None = None,
+    def path_free(self, path: np.ndarray, objects: Objects = None, held: Held | None = None,
                   check_self: bool = True, check_static: bool = True) -> bool:
         """Is the waypoint path (W, dof) free along every straight segment (one waypoint: at that configuration)?"""
+        return bool(self.path_segments_free(path, objects, held, check_self, check_static).all())
+
+    def path_segments_free(self, path: np.ndarray, objects: Objects = None, held: Held | None = None,
+                           check_self: bool = True, check_static: bool = True) -> np.ndarray:
+        """Per straight segment of a waypoint path (W, dof): bool (W - 1,), or (1,) for a single waypoint.
+
+        Waypoints on one straight line (a densified roadmap edge) are checked as one motion: the same
+        motion, and the checker places its own samples along it.
+        """
         path = np.atleast_2d(np.asarray(path, dtype=float))
         if len(path) == 1:
-            return bool(self.configs_clear(path, objects, held, check_self, check_static)[0])
-        return bool(self.segments_free(path[:-1], path[1:], objects, held, check_self, check_static).all())
+            return self.configs_clear(path, objects, held, check_self, check_static)
+        first, last = straight_runs(path)
+        free = self.segments_free(path[first], path[last], objects, held, check_self, check_static)
+        return np.repeat(free, last - first)
 
-    def configs_clear(self, Q: np.ndarray, objects: np.ndarray | None = None, held: Held | None = None,
+    def configs_clear(self, Q: np.ndarray, objects: Objects = None, held: Held | None = None,
                       check_self: bool = True, check_static: bool = True) -> np.ndarray:
         """Which configurations (N, dof) keep the margin (and touch nothing): bool (N,)."""
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
@@ -351,15 +440,13 @@ class MotionChecker:
 
     # -- the advancement ------------------------------------------------------------------------
 
-    def _segments(self, Qa: np.ndarray, Qb: np.ndarray, steps: np.ndarray, parts: _Parts, env: _Env) -> np.ndarray:
+    def _segments(self, Qa: np.ndarray, Qb: np.ndarray, steps: np.ndarray, parts: _Parts, env: _Env,
+                  which: np.ndarray | None = None) -> np.ndarray:
         E = len(Qa)
         ok = np.ones(E, dtype=bool)
         delta = Qb - Qa
         span = np.max(np.abs(delta), axis=1)
-        owner = np.repeat(np.arange(E), steps + 1)
-        first = np.concatenate([[0], np.cumsum(steps + 1)[:-1]])
-        t = (np.arange(len(owner)) - first[owner]) / steps[owner]
-        rho = 0.5 / steps[owner]
+        owner, t, rho = _initial_samples(steps)
         used = steps + 1
         initial = True
         while len(owner):
@@ -369,7 +456,8 @@ class MotionChecker:
                 sl = slice(b, b + BATCH)
                 o = owner[sl]
                 Q = Qa[o] + t[sl, None] * delta[o]
-                s[sl], blocked[sl] = self._evaluate(Q, delta[o], rho[sl], parts, env)
+                s[sl], blocked[sl] = self._evaluate(Q, delta[o], rho[sl], parts, env,
+                                                    None if which is None else which[o])
             self.stats.samples += len(owner)
             if not initial:
                 self.stats.refined += len(owner)
@@ -385,7 +473,9 @@ class MotionChecker:
             hi = np.concatenate([ts - ss, np.minimum(ts + rs, 1.0)])
             o = np.concatenate([o, o])
             ss = np.concatenate([ss, ss])
-            keep = hi > lo
+            # Slivers narrower than SLIVER (in t) are rounding in the certified steps, not gaps: any point moves
+            # less than SLIVER * span * reach (< 1e-11 m) across one, well inside the DIST_TOL already taken off.
+            keep = hi > lo + SLIVER
             lo, hi, o, ss = lo[keep], hi[keep], o[keep], ss[keep]
             k = np.clip(np.ceil((hi - lo) / np.maximum(2.0 * ss, 1e-300)), 1, SPLIT).astype(int)
             piece = np.repeat(np.arange(len(k)), k)
@@ -394,20 +484,19 @@ class MotionChecker:
             rho_new = (width / 2.0)[piece]
             t_new = lo[piece] + (j + 0.5) * width[piece]
             o = o[piece]
-            ok[o[rho_new * span[o] < FLOOR]] = False
+            # A sample that certifies less than FLOOR radians is at the margin (or touching): not free. (A narrow
+            # leftover of a sample that certified most of its interval is not: one more sample covers it.)
+            ok[o[ss[piece] * span[o] < FLOOR]] = False
             used += np.bincount(o, minlength=E)
             ok[used > MAX_SAMPLES] = False
             live = ok[o]
             owner, t, rho = o[live], t_new[live], rho_new[live]
         return ok
 
-    def _evaluate(self, Q: np.ndarray, delta: np.ndarray, rho: np.ndarray, parts: _Parts,
-                  env: _Env) -> tuple[np.ndarray, np.ndarray]:
-        """At configurations Q (n, dof) on segments with joint motion delta (n, dof): the certified radius
-        (in the segment's t, at most rho) and whether the configuration itself violates the margin."""
-        robot = self.robot
+    def _kinematics(self, Q: np.ndarray, parts: _Parts) -> tuple[np.ndarray, ...]:
+        """FK frames (n, dof+1, 4, 4), and per part its pose (P, n, 4, 4), box centre (P, n, 3) and rotation."""
         n, P = len(Q), parts.count
-        F = robot.frames(Q)
+        F = self.robot.frames(Q)
         T = np.empty((P, n, 4, 4))
         C = np.empty((P, n, 3))
         R = np.empty((P, n, 3, 3))
@@ -417,23 +506,69 @@ class MotionChecker:
             rot = np.ascontiguousarray(T[p, :, :3, :3]).reshape(n * 3, 3)
             C[p] = (rot @ parts.centre[p]).reshape(n, 3) + T[p, :, :3, 3]
             R[p] = (rot @ parts.rot[p]).reshape(n, 3, 3)
+        return F, T, C, R
+
+    def sweep_boxes(self, Qa: np.ndarray, Qb: np.ndarray, held: Held | None = None,
+                    held_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned boxes that contain the whole motion of every straight segment Qa[i] -> Qb[i]: boxes
+        (K, 2, 3) and the segment of each (K,).
+
+        They are the boxes segments_free screens its first samples with (each part's box at a sample,
+        grown by how far it can move within the sample's interval), so an obstacle whose box, grown by
+        the margin, meets none of a segment's boxes leaves that segment free: callers that meet the same
+        segments again and again (EdgeValidator) keep these and skip the check. With `held_only`, only
+        the held object's boxes.
+        """
+        Qa = np.atleast_2d(np.asarray(Qa, dtype=float))
+        Qb = np.atleast_2d(np.asarray(Qb, dtype=float))
+        parts = self._parts(held)
+        use = np.arange(parts.count) if not (held_only and parts.held is not None) else np.array([parts.held])
+        steps = edge_steps(Qa, Qb, self.resolution)
+        owner, t, rho = _initial_samples(steps)
+        delta = (Qb - Qa)[owner]
+        boxes, owners = [], []
+        for b in range(0, len(owner), BATCH):
+            sl = slice(b, b + BATCH)
+            _, _, C, R = self._kinematics(Qa[owner[sl]] + t[sl, None] * delta[sl], parts)
+            need = _screen_need(delta[sl], rho[sl], parts)[:, use]  # (n, U)
+            ext = (np.abs(R[use].transpose(1, 0, 2, 3)) @ parts.half[use][None, :, :, None])[..., 0] + need[..., None]
+            ctr = C[use].transpose(1, 0, 2)
+            boxes.append(np.stack([ctr - ext, ctr + ext], axis=2).reshape(-1, 2, 3))
+            owners.append(np.repeat(owner[sl], len(use)))
+        return np.concatenate(boxes), np.concatenate(owners)
+
+    def _evaluate(self, Q: np.ndarray, delta: np.ndarray, rho: np.ndarray, parts: _Parts,
+                  env: _Env, which: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """At configurations Q (n, dof) on segments with joint motion delta (n, dof): the certified radius
+        (in the segment's t, at most rho) and whether the configuration itself violates the margin."""
+        robot = self.robot
+        n = len(Q)
+        F, T, C, R = self._kinematics(Q, parts)
         s = rho.astype(float).copy()
         blocked = np.zeros(n, dtype=bool)
-        act = self._screen(C, R, parts, env, delta, rho)
+        act, near, close = self._screen(C, R, parts, env, delta, rho, which)
         if len(act) == 0:
             return s, blocked
         F, T, C, R, delta, rho = F[act], T[:, act], C[:, act], R[:, act], delta[act], rho[act]
-        r = axis_distances(F, C, R, parts.frame, parts.half, robot.joint_axes, robot.joint_prismatic)
-        a, b = step_bound_terms(delta, r, parts.reach)
-        A2, B2 = velocity_bound(F, C, R, parts.frame, parts.half, robot.joint_axes, robot.joint_prismatic, delta,
-                                parts.reach)
-        bounds = _Bounds(tail_sums(a), tail_sums(b), A2, B2)
+        # Bounds only for the parts the screen could not clear (and every part of a pair that may touch),
+        # and seen from the world only unless pairs need the frames along the chain.
+        pairs = env.pairs[close.any(axis=0)]
+        use = np.nonzero(near.any(axis=0) | np.isin(np.arange(parts.count), pairs))[0]
+        nf = robot.dof + 1 if len(pairs) else 1
+        r = axis_distances(F, C[use], R[use], parts.frame[use], parts.half[use], robot.joint_axes,
+                           robot.joint_prismatic)
+        a, b = step_bound_terms(delta, r, parts.reach[:, use])
+        A2, B2 = velocity_bound(F, C[use], R[use], parts.frame[use], parts.half[use], robot.joint_axes,
+                                robot.joint_prismatic, delta, parts.reach[:, use], observers=nf)
+        full = (len(act), nf, parts.count)
+        bounds = _Bounds(*(_scatter(x[:, :nf], use, full) for x in (tail_sums(a), tail_sums(b), A2, B2)))
         sub_blocked = np.zeros(len(act), dtype=bool)
         shrink: list[tuple[np.ndarray, ...]] = []  # (sample, frame, part, room) to certify steps from
-        if len(env.obstacles):
-            self._obstacles(T, C, R, parts, env, bounds.need(rho, 0, slice(None)), sub_blocked, shrink)
-        if len(env.pairs):
-            self._pairs(T, C, R, parts, env.pairs, bounds, rho, sub_blocked, shrink)
+        if len(env.obstacles) and near.any():
+            self._obstacles(T, C, R, parts, env, bounds.need(rho, 0, slice(None)), near, sub_blocked, shrink,
+                            None if which is None else which[act])
+        if len(pairs):
+            self._pairs(T, C, R, parts, pairs, bounds, rho, sub_blocked, shrink)
         blocked[act] = sub_blocked
         if shrink:
             si, fr, pt, room = (np.concatenate(x) for x in zip(*shrink))
@@ -443,30 +578,42 @@ class MotionChecker:
         return s, blocked
 
     def _screen(self, C: np.ndarray, R: np.ndarray, parts: _Parts, env: _Env, delta: np.ndarray,
-                rho: np.ndarray) -> np.ndarray:
+                rho: np.ndarray, which: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Samples where some part may come within its margin of an obstacle (or another part) within rho,
-        by a bound that needs no per-sample kinematics: |delta| . reach per part (and its second order)."""
-        d = np.abs(delta)
-        Ag = d @ parts.reach  # (n, P)
-        need = Ag * rho[:, None] * (1.0 + 0.5 * d.sum(axis=1) * rho)[:, None]
+        by a bound that needs no per-sample kinematics: |delta| . reach per part (and its second order).
+
+        Returns those samples (m,), which parts of each may come near an obstacle (m, P) and which pairs
+        may come into contact (m, K); the others are clear for the whole interval by this bound.
+        """
+        n, P = len(C[0]), parts.count
+        need = _screen_need(delta, rho, parts)
         Rn = np.abs(R.transpose(1, 0, 2, 3))  # (n, P, 3, 3)
         ext0 = (Rn @ parts.half[None, :, :, None])[..., 0]  # (n, P, 3) plain box extents
         ctr = C.transpose(1, 0, 2)
-        act = np.zeros(len(C[0]), dtype=bool)
+        near = np.zeros((n, P), dtype=bool)
+        close = np.zeros((n, len(env.pairs)), dtype=bool)
         if len(env.obstacles):
-            grow = need + env.margins.max(axis=0)[None]
-            lo, hi = ctr - ext0 - grow[..., None], ctr + ext0 + grow[..., None]
-            for ob in env.obstacles:
-                act |= np.any(np.all((lo <= ob.aabb[1]) & (hi >= ob.aabb[0]), axis=2), axis=1)
+            on = env.active
+            grow = need[:, on] + env.margins.max(axis=0)[None, on]
+            lo, hi = ctr[:, on] - ext0[:, on] - grow[..., None], ctr[:, on] + ext0[:, on] + grow[..., None]
+            if which is not None:  # each sample against its own obstacle only
+                box = np.stack([ob.aabb for ob in env.obstacles])[which]  # (n, 2, 3)
+                hit = np.all((lo <= box[:, None, 1]) & (hi >= box[:, None, 0]), axis=2)
+            else:
+                hit = np.zeros((n, int(on.sum())), dtype=bool)
+                for ob in env.obstacles:
+                    hit |= np.all((lo <= ob.aabb[1]) & (hi >= ob.aabb[0]), axis=2)
+            near[:, on] = hit
         if len(env.pairs):
             a, b = env.pairs[:, 0], env.pairs[:, 1]
             g = (need[:, a] + need[:, b])[..., None]  # (n, K, 1): both parts may move
             lo, hi = ctr - ext0, ctr + ext0
-            act |= np.any(np.all((lo[:, a] - g <= hi[:, b]) & (hi[:, a] + g >= lo[:, b]), axis=2), axis=1)
-        return np.nonzero(act)[0]
+            close = np.all((lo[:, a] - g <= hi[:, b]) & (hi[:, a] + g >= lo[:, b]), axis=2)
+        act = np.nonzero(near.any(axis=1) | close.any(axis=1))[0]
+        return act, near[act], close[act]
 
     def _obstacles(self, T: np.ndarray, C: np.ndarray, R: np.ndarray, parts: _Parts, env: _Env, need: np.ndarray,
-                   blocked: np.ndarray, shrink: list) -> None:
+                   near: np.ndarray, blocked: np.ndarray, shrink: list, which: np.ndarray | None = None) -> None:
         """Parts against the shelf and the objects, each keeping its margin: boxes first, then pieces, then fcl.
 
         All (obstacle, sample, part) triples at once: world extents, then the separating-axis test of the
@@ -478,7 +625,9 @@ class MotionChecker:
         ctr = C.transpose(1, 0, 2)
         lo, hi = ctr - ext, ctr + ext
         cand = np.all((lo[None] <= boxes[:, None, None, 1]) & (hi[None] >= boxes[:, None, None, 0]), axis=3)
-        cand &= ~blocked[None, :, None]
+        cand &= ~blocked[None, :, None] & near[None]
+        if which is not None:
+            cand &= (which[None, :] == np.arange(len(boxes))[:, None])[:, :, None]
         oo, ii, pp = np.nonzero(cand)
         if len(oo) == 0:
             return

@@ -117,8 +117,9 @@ def certified_step(A: np.ndarray, B: np.ndarray, room: np.ndarray) -> np.ndarray
 
 def velocity_bound(F: np.ndarray, C: np.ndarray, R: np.ndarray, frame: np.ndarray, obb_half: np.ndarray,
                    axes: np.ndarray, prismatic: np.ndarray, delta: np.ndarray,
-                   reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A tighter bound from the exact velocity at the sample: coefficients (A, B), each (N, dof+1, P).
+                   reach: np.ndarray, observers: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A tighter bound from the exact velocity at the sample: coefficients (A, B), each (N, dof+1, P)
+    (or (N, observers, P): only the first `observers` frames, e.g. 1 for the world alone).
 
     Along q(t0) + s * delta a point x of part p moves at most A s + B s^2, seen from FK frame f
     (A[:, f, p], B[:, f, p]; f = 0 is the world): A is the speed at the sample, |v_centre| +
@@ -128,6 +129,7 @@ def velocity_bound(F: np.ndarray, C: np.ndarray, R: np.ndarray, frame: np.ndarra
     from the later joint's axis (or 0 or 1 for slides).
     """
     N, dof, P = F.shape[0], len(axes), len(frame)
+    nf = dof + 1 if observers is None else int(observers)
     zs = np.stack([F[:, j + 1, :3, :3] @ axes[j] for j in range(dof)], axis=1)  # (N, dof, 3) world joint axes
     rev = ~np.asarray(prismatic, bool)
     w = zs * (delta * rev)[:, :, None]  # (N, dof, 3) angular velocity each joint contributes
@@ -140,9 +142,9 @@ def velocity_bound(F: np.ndarray, C: np.ndarray, R: np.ndarray, frame: np.ndarra
     # Joints f <= j < frame[p] move part p relative to frame f: tail(f) - tail(frame[p]).
     fr = np.minimum(frame, dof)
     f_idx = np.arange(dof + 1)
-    live = (f_idx[:, None] < fr[None, :]).astype(float)  # (dof+1, P)
-    Om = (Wt[:, :, None, :] - Wt[:, None, fr, :]) * live[None, :, :, None]  # (N, dof+1, P, 3)
-    Uo = (Ut[:, :, None, :] - Ut[:, None, fr, :]) * live[None, :, :, None]
+    live = (f_idx[:nf, None] < fr[None, :]).astype(float)  # (nf, P)
+    Om = (Wt[:, :nf, None, :] - Wt[:, None, fr, :]) * live[None, :, :, None]  # (N, nf, P, 3)
+    Uo = (Ut[:, :nf, None, :] - Ut[:, None, fr, :]) * live[None, :, :, None]
     Cn = C.transpose(1, 0, 2)  # (N, P, 3)
     V = np.cross(Om, Cn[:, None]) - Uo
     Rn = R.transpose(1, 0, 2, 3)  # (N, P, 3, 3), columns are box axes
@@ -151,8 +153,8 @@ def velocity_bound(F: np.ndarray, C: np.ndarray, R: np.ndarray, frame: np.ndarra
     spin = (np.sqrt(np.maximum(om2[..., None] - proj * proj, 0.0)) * obb_half[None, None]).sum(-1)
     A = np.sqrt((V * V).sum(-1)) + spin
     d = np.abs(delta)
-    B = np.zeros((N, dof + 1, P))
-    for f in range(dof):
+    B = np.zeros((N, nf, P))
+    for f in range(min(dof, nf)):
         df = d.copy()
         df[:, :f] = 0.0
         before = np.cumsum(df, axis=1) - df  # sum over f <= j < m
