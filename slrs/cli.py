@@ -92,6 +92,17 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_build)
 
 
+def _speed(text: str) -> float:
+    """argparse type: a finite joint speed in rad/s, > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text[:40]!r}") from None
+    if not (0 < v <= 100):  # also refuses nan
+        raise argparse.ArgumentTypeError(f"must be a speed in (0, 100] rad/s, not {text[:40]!r}")
+    return v
+
+
 def _add_plan(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="solve one rearrangement problem with LRS or sLRS")
     p.add_argument("scene", nargs="?", default=None)
@@ -108,6 +119,10 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                         "grasp configuration only (the paper's)")
     p.add_argument("--budget", type=seconds, default=60.0, help="time budget in seconds")
     p.add_argument("--out", default=None, help="write the plan file (JSON) here")
+    p.add_argument("--trajectory", default=None,
+                   help="write the plan as a JointTrajectory-shaped JSON file (joint_names, points) here")
+    p.add_argument("--joint-speed", type=_speed, default=0.5,
+                   help="fastest joint speed (rad/s) that times the --trajectory points (default 0.5)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_lazy("slrs.rearrange.plan_file:cmd_plan"))
 

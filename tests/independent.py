@@ -30,8 +30,10 @@ def load_urdf(path: Path, collision: bool = False) -> yourdfpy.URDF:
 class ReferenceArm:
     """The arm's collision meshes as fcl objects, posed by yourdfpy's scene graph."""
 
-    def __init__(self, urdf_path: Path, base_pose: np.ndarray, joint_names: list[str]) -> None:
-        self.urdf = load_urdf(urdf_path, collision=True)
+    def __init__(self, urdf_path: Path | str, base_pose: np.ndarray, joint_names: list[str]) -> None:
+        if str(urdf_path).startswith("package://"):  # a plan file (version 3) names it by package URI
+            urdf_path = resolve_uri(str(urdf_path))
+        self.urdf = load_urdf(Path(urdf_path), collision=True)
         self.base_pose = base_pose
         self.joint_names = joint_names
 
@@ -46,8 +48,22 @@ class ReferenceArm:
             out[name] = fcl.CollisionObject(m)
         return out
 
+    @cached_property
+    def _spheres(self) -> dict[str, tuple[np.ndarray, float]]:
+        """Bounding sphere (centre, radius) of each collision geometry in its own frame."""
+        out = {}
+        for name, mesh in self.urdf.collision_scene.geometry.items():
+            v = np.asarray(mesh.vertices, float)
+            c = (v.min(0) + v.max(0)) / 2.0
+            out[name] = (c, float(np.linalg.norm(v - c, axis=1).max()))
+        return out
+
     def posed(self, q: np.ndarray) -> list[tuple[str, fcl.CollisionObject]]:
         """(link name, fcl object) for every collision geometry at configuration q."""
+        return [(link, obj) for link, obj, _, _ in self.posed_spheres(q)]
+
+    def posed_spheres(self, q: np.ndarray) -> list[tuple[str, fcl.CollisionObject, np.ndarray, float]]:
+        """(link name, fcl object, world bounding-sphere centre, radius) for every collision geometry at q."""
         self.urdf.update_cfg(dict(zip(self.joint_names, q)))
         scene = self.urdf.collision_scene
         out = []
@@ -57,7 +73,8 @@ class ReferenceArm:
             obj = self._models[geom]
             obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
             link = scene.graph.transforms.parents.get(node, node)
-            out.append((link, obj))
+            c, rad = self._spheres[geom]
+            out.append((link, obj, T[:3, :3] @ c + T[:3, 3], rad))
         return out
 
     def hits(self, q: np.ndarray, obstacles: list[fcl.CollisionObject]) -> bool:
@@ -170,3 +187,121 @@ def _translation(t: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = t
     return T
+
+
+def shape_radius(shape: dict) -> float:
+    """Radius of a sphere about the pose's origin that holds a plan file's shape entry."""
+    kind = shape["type"]
+    if kind == "box":
+        return float(np.linalg.norm(shape["size"]) / 2.0)
+    if kind == "cylinder":
+        return float(np.hypot(shape["radius"], shape["height"] / 2.0))
+    if kind == "sphere":
+        return float(shape["radius"])
+    return float(np.linalg.norm(np.asarray(shape["vertices"], float), axis=1).max())
+
+
+NEAR = 0.02  # m: pairs farther apart than this are not measured by PlanReplay
+SCAN_BELOW = 0.005  # m: segments whose closest sample is nearer than this get the fine scan
+
+
+def penetration(a: fcl.CollisionObject, b: fcl.CollisionObject) -> float:
+    """How deep two posed fcl objects cut into each other (0 if apart), from fcl's contacts."""
+    req = fcl.CollisionRequest(num_max_contacts=16, enable_contact=True)
+    res = fcl.CollisionResult()
+    if fcl.collide(a, b, req, res) == 0:
+        return 0.0
+    return max([c.penetration_depth for c in res.contacts] + [1e-12])
+
+
+class PlanReplay:
+    """Replays a plan file (its JSON object, version 1 to 3) with yourdfpy + fcl objects made here, none of
+    slrs' checking: every straight segment between waypoints sampled at resolution / `factor`, then scanned
+    finely (`scan` samples) on both sides of the sample closest to anything. Self-contact is not checked.
+
+    `deepest` is the deepest contact found (m) and where, `closest` the smallest distance (m); arm links
+    and the carried object are checked against the statics and the standing objects, the carried one also
+    against the arm's non-gripper links (not against the surfaces it stands on: resting there is allowed).
+    """
+
+    def __init__(self, plan: dict, factor: int = 16, scan: int = 32, urdf: Path | None = None) -> None:
+        r = plan["robot"]
+        self.arm = ReferenceArm(str(urdf or r["urdf"]), np.array(r["base_pose"]), r["joint_names"])
+        self.tool = r["tool_link"]
+        self.gripper = set(r["gripper_links"])
+        self.plan = plan
+        self.factor, self.scan = factor, scan
+        self.statics = [(fcl_box(np.array(b["size"]), np.array(b["pose"])), np.array(b["pose"])[:3, 3],
+                         float(np.linalg.norm(b["size"]) / 2), b["name"]) for b in plan["static_boxes"]]
+        self.statics += [(fcl_shape(b["shape"], np.array(b["pose"])), np.array(b["pose"])[:3, 3],
+                          shape_radius(b["shape"]), b["name"]) for b in plan.get("static_obstacles", [])]
+        self.v1 = plan["version"] == 1
+        self.shapes = {o["name"]: ({"type": "cylinder", "radius": o["radius"], "height": o["height"]} if self.v1
+                                   else o["shape"]) for o in plan["objects"]}
+        self.deepest = (0.0, "")
+        self.closest = np.inf
+
+    def _pose(self, T: list) -> np.ndarray:
+        T = np.array(T, dtype=float)
+        return _translation(T[:3, 3]) if self.v1 else T  # version 1 poses are cylinder centres
+
+    def _state(self, q: np.ndarray, standing: list[tuple], held: tuple | None) -> tuple[float, float]:
+        """(closest distance, deepest penetration) at configuration q; pairs whose bounding spheres are
+        more than NEAR apart count as NEAR apart (they are neither the closest approach nor touching)."""
+        obstacles = [x[:3] for x in self.statics] + standing
+        posed = self.arm.posed_spheres(q)
+        near, deep = NEAR, 0.0
+
+        def visit(obj, c, r, others) -> None:
+            nonlocal near, deep
+            for ob, oc, orad in others:
+                if np.linalg.norm(c - oc) - r - orad > NEAR:
+                    continue
+                d = fcl.distance(obj, ob, fcl.DistanceRequest(), fcl.DistanceResult())
+                near = min(near, d)
+                if d <= 0:
+                    deep = max(deep, penetration(obj, ob))
+
+        for _, obj, c, r in posed:
+            visit(obj, c, r, obstacles)
+        if held is not None:
+            shape, tool_T_object = held
+            T = self.arm.base_pose @ self.arm.urdf.get_transform(self.tool) @ tool_T_object
+            obj = fcl_shape(shape, T)
+            arm = [(o, c, r) for link, o, c, r in posed if link not in self.gripper]
+            # Resting on a support is allowed: the carried object is not checked against what objects stand on.
+            boards = [b[3] for b in self.statics if b[3].startswith("board")]
+            supports = set(self.plan.get("support_surfaces") or boards)
+            shelf = [x[:3] for x in self.statics if x[3] not in supports]
+            visit(obj, T[:3, 3], shape_radius(shape), shelf + standing + arm)
+        self.closest = min(self.closest, near)
+        return near, deep
+
+    def run(self) -> float:
+        """The deepest contact (m) anywhere along the plan."""
+        where = {o["name"]: self._pose(o["start_pose"]) for o in self.plan["objects"]}
+        for k, act in enumerate(self.plan["actions"]):
+            for m in act["motions"]:
+                P = np.array(m["path"], dtype=float)
+                held = None
+                if m["held"]:
+                    shape = {"type": "cylinder", **self.plan["held"]} if self.v1 else m["held_shape"]
+                    held = (shape, np.array(m["tool_T_object"], dtype=float))
+                standing = [(fcl_shape(self.shapes[n], T), T[:3, 3], shape_radius(self.shapes[n]))
+                            for n, T in where.items() if n != (m["held"] or "")]
+                for i in range(max(len(P) - 1, 1)):
+                    qa, qb = P[i], P[min(i + 1, len(P) - 1)]
+                    t = np.linspace(0.0, 1.0, self.factor + 1)
+                    near = [self._state(qa + s * (qb - qa), standing, held) for s in t]
+                    j = int(np.argmin([n for n, _ in near]))
+                    fine = []
+                    if near[j][0] < SCAN_BELOW:  # close enough that a contact could hide between samples
+                        lo, hi = t[max(j - 1, 0)], t[min(j + 1, len(t) - 1)]
+                        fine = [self._state(qa + s * (qb - qa), standing, held)
+                                for s in np.linspace(lo, hi, self.scan)]
+                    deep = max(d for _, d in near + fine)
+                    if deep > self.deepest[0]:
+                        self.deepest = (deep, f"action {k + 1} {m['kind']} segment {i}")
+                if m["held"]:
+                    where[m["held"]] = self._pose(act["to_pose"])
+        return self.deepest[0]

@@ -6,30 +6,39 @@ shapes and placed poses, the robot (URDF, base pose, joint order), and every
 action's motions as dense joint paths with the carried object's pose in the
 gripper frame and its shape as collision-checked. `check_plan` replays a loaded
 file from its own contents only (robot from the URDF, shapes and poses from the
-file) and reports every collision or inconsistency it finds.
+file) and reports every collision or inconsistency it finds, in continuous time: every
+straight motion between waypoints, keeping the file's safety margin.
 
-Version 2 (written now) gives every object a `shape` and full poses, puts
-statics that are not boxes in `static_obstacles`, and gives each carrying motion
-its `held_shape`. Version 1 files (identical upright cylinders, one top-level
-`held` cylinder) still load and replay.
+Version 3 (written now) carries what an independent checker needs besides the
+motions: the robot's home configuration, the URDF by package URI or by a path
+relative to the plan file plus its sha256, the self-collision link pairs the planner
+exempts, the surfaces objects stand on (a carried object may rest on them), the
+safety margin, and each object's placed yaw. Version 2 gave every object a `shape`
+and full poses, put statics that are not boxes in `static_obstacles`, and gave each
+carrying motion its `held_shape`; version 1 files (identical upright cylinders, one
+top-level `held` cylinder) still load and replay, checked for contact only.
+`plan_trajectory` turns a plan into a ROS JointTrajectory-shaped object
+(`joint_names`, `points` with `positions` and `time_from_start`).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import os
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
 
 from slrs.core.errors import SlrsError
 from slrs.rearrange.events import Failed, Plan, Solved, Stats
 from slrs.roadmap.workspace import Workspace
 
 FORMAT = "slrs-plan"
-VERSION = 2
+VERSION = 3
 
 Matrix4 = Annotated[list[Annotated[list[float], Field(min_length=4, max_length=4)]], Field(min_length=4, max_length=4)]
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
@@ -41,15 +50,18 @@ class PlanFileError(SlrsError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class RobotEntry(_Strict):
-    urdf: str
+    urdf: str  # version 3: a package:// URI or a path relative to the plan file (older: any path)
+    urdf_sha256: str | None = Field(default=None, pattern="^[0-9a-f]{64}$")  # version 3
     base_pose: Matrix4
-    joint_names: list[str]
+    joint_names: list[str] = Field(min_length=1, max_length=64)
     tool_link: str
     gripper_links: list[str]  # links allowed to touch the carried object
+    home: list[float] | None = None  # version 3: where the arm starts and the plan's first motion begins
+    exempt_pairs: list[Annotated[list[str], Field(min_length=2, max_length=2)]] | None = None  # version 3
 
 
 class BoxEntry(_Strict):
@@ -73,6 +85,8 @@ class ObjectEntry(_Strict):
     goal: str
     start_pose: Matrix4
     goal_pose: Matrix4
+    start_yaw: float | None = None  # version 3: the placed yaw (rad) about the vertical, as in the pose
+    goal_yaw: float | None = None
 
 
 class HeldEntry(_Strict):
@@ -101,11 +115,13 @@ class ActionEntry(_Strict):
 
 class PlanFile(_Strict):
     format: Literal["slrs-plan"]
-    version: Literal[1, 2]
+    version: Literal[1, 2, 3]
     scene: str
     algorithm: str
     units: dict[str, str]
     resolution: float = Field(gt=0)
+    safety_margin: float = Field(default=0.0, ge=0, le=0.05)  # version 3 (older files: contact only)
+    support_surfaces: list[str] | None = None  # version 3: statics objects stand on (a carried one may rest there)
     robot: RobotEntry
     static_boxes: list[BoxEntry]
     static_obstacles: list[ObstacleEntry] = []
@@ -113,9 +129,29 @@ class PlanFile(_Strict):
     held: HeldEntry | None = None  # version 1
     actions: list[ActionEntry]
     stats: dict
+    _base_dir: Path | None = PrivateAttr(default=None)  # the folder load_plan read the file from
+
+    @property
+    def base_dir(self) -> Path | None:
+        """The folder the file was read from (a relative URDF path is taken from there), if known."""
+        return self._base_dir
 
     @model_validator(mode="after")
     def _versioned(self) -> PlanFile:
+        dof = len(self.robot.joint_names)
+        for k, a in enumerate(self.actions):
+            for j, m in enumerate(a.motions):
+                for i, q in enumerate(m.path):
+                    if len(q) != dof:
+                        raise ValueError(f"actions.{k}.motions.{j}.path.{i}: {len(q)} joint values for "
+                                         f"{dof} joints")
+        if self.version == 3:
+            r = self.robot
+            if r.home is None or r.urdf_sha256 is None or r.exempt_pairs is None or self.support_surfaces is None:
+                raise ValueError("version 3 needs robot.home, robot.urdf_sha256, robot.exempt_pairs and "
+                                 "support_surfaces")
+            if len(r.home) != dof:
+                raise ValueError(f"robot.home: {len(r.home)} joint values for {dof} joints")
         if self.version == 1:
             if self.held is None:
                 raise ValueError("version 1 needs 'held' (radius, height)")
@@ -139,9 +175,41 @@ def _pose(centre: np.ndarray) -> list[list[float]]:
     return T.tolist()
 
 
-def plan_to_dict(ws: Workspace, plan: Plan, stats: Stats) -> dict:
-    """The plan file's JSON object (version 2)."""
-    from slrs.geometry.shapes import Box, Cylinder
+def urdf_sha256(path: str | Path) -> str:
+    """sha256 (hex) of a URDF file's bytes, as a plan file records it."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _urdf_reference(ws: Workspace, base_dir: Path | None) -> str:
+    """The scene's URDF as a plan file names it: its package:// URI, else a path relative to base_dir
+    (the plan file's folder; absolute when there is none)."""
+    uri = ws.scene.spec.robot.urdf
+    if uri.startswith("package://"):
+        return uri
+    path = Path(ws.scene.urdf_path).resolve()
+    if base_dir is None:
+        return str(path)
+    return Path(os.path.relpath(path, Path(base_dir).resolve())).as_posix()
+
+
+def exempt_link_pairs(checker) -> list[list[str]]:
+    """Link pairs the checker never tests for self-contact (same or adjacent frames, SRDF-disabled, or
+    touching at home), each sorted, in order."""
+    names = checker.body_names
+    checked = {frozenset((names[a], names[b])) for a, b in checker.self_pairs}
+    out = set()
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            pair = frozenset((names[i], names[j]))
+            if len(pair) == 2 and pair not in checked:
+                out.add(tuple(sorted(pair)))
+    return [list(p) for p in sorted(out)]
+
+
+def plan_to_dict(ws: Workspace, plan: Plan, stats: Stats, base_dir: str | Path | None = None) -> dict:
+    """The plan file's JSON object (version 3). `base_dir`: the folder the file goes to (the URDF is named
+    relative to it unless it is a package:// URI)."""
+    from slrs.geometry.shapes import Box, Cylinder, pose_yaw
 
     problem, scene = plan.problem, ws.scene
     pname = [p.name for p in scene.placements]
@@ -166,7 +234,8 @@ def plan_to_dict(ws: Workspace, plan: Plan, stats: Stats) -> dict:
         o: dict[str, Any] = {"name": n, "shape": shape.to_dict()}
         if isinstance(shape, Cylinder):
             o.update(radius=shape.radius, height=shape.height)
-        o.update(start=pname[s], goal=pname[g], start_pose=pose(i, s), goal_pose=pose(i, g))
+        o.update(start=pname[s], goal=pname[g], start_pose=pose(i, s), goal_pose=pose(i, g),
+                 start_yaw=pose_yaw(np.array(pose(i, s))), goal_yaw=pose_yaw(np.array(pose(i, g))))
         objects.append(o)
     boxes = [(b, b.shape) for b in scene.statics if isinstance(b.shape, Box)]
     others = [b for b in scene.statics if not isinstance(b.shape, Box)]
@@ -174,9 +243,12 @@ def plan_to_dict(ws: Workspace, plan: Plan, stats: Stats) -> dict:
         "format": FORMAT, "version": VERSION, "scene": scene.name, "algorithm": plan.algorithm,
         "units": {"length": "m", "angle": "rad"},
         "resolution": ws.roadmap.resolution,
-        "robot": {"urdf": str(ws.robot.urdf_path), "base_pose": scene.base_pose.tolist(),
+        "safety_margin": ws.motion.margin,
+        "support_surfaces": sorted(ws.motion.supports),
+        "robot": {"urdf": _urdf_reference(ws, None if base_dir is None else Path(base_dir)),
+                  "urdf_sha256": urdf_sha256(ws.robot.urdf_path), "base_pose": scene.base_pose.tolist(),
                   "joint_names": list(ws.robot.joint_names), "tool_link": scene.spec.robot.tool_link,
-                  "gripper_links": gripper},
+                  "gripper_links": gripper, "home": ws.home.tolist(), "exempt_pairs": exempt_link_pairs(ws.checker)},
         "static_boxes": [{"name": b.name, "size": list(box.size), "pose": box.geometry_pose(b.pose).tolist()}
                          for b, box in boxes],
         "static_obstacles": [{"name": b.name, "shape": b.shape.to_dict(), "pose": b.pose.tolist()} for b in others],
@@ -191,7 +263,7 @@ def save_plan(path: str | Path, ws: Workspace, plan: Plan, stats: Stats) -> Path
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(plan_to_dict(ws, plan, stats)))
+        path.write_text(json.dumps(plan_to_dict(ws, plan, stats, path.parent)))
     except OSError as e:
         raise PlanFileError(f"{path}: cannot write the plan file ({e.strerror})") from None
     return path
@@ -204,7 +276,9 @@ def parse_plan(data: dict, where: str = "<plan>") -> PlanFile:
     except ValidationError as e:
         err = e.errors()[0]
         loc = ".".join(str(x) for x in err["loc"]) or "(top level)"
-        raise PlanFileError(f"{where}: field {loc}: {err['msg']} ({len(e.errors())} problem(s))") from None
+        value = "" if isinstance(err.get("input"), (dict, list)) else f", value {str(err.get('input'))[:60]!r}"
+        msg = " ".join(str(err["msg"]).split())
+        raise PlanFileError(f"{where}: field {loc}: {msg}{value} ({len(e.errors())} problem(s))") from None
     _shapes(plan, where)
     return plan
 
@@ -264,7 +338,9 @@ def load_plan(path: str | Path) -> PlanFile:
         raise PlanFileError(f"{path}: nested deeper than a plan file can be") from None
     if not isinstance(data, dict):
         raise PlanFileError(f"{path}: (top level): a JSON object expected, not {type(data).__name__}")
-    return parse_plan(data, str(path))
+    plan = parse_plan(data, str(path))
+    plan._base_dir = path.parent
+    return plan
 
 
 def _same_place(shape, a: np.ndarray, b: np.ndarray, tol: float) -> float | None:
@@ -287,33 +363,78 @@ def _same_place(shape, a: np.ndarray, b: np.ndarray, tol: float) -> float | None
     return None
 
 
-def check_plan(plan: PlanFile, tolerance: float = 1e-6) -> list[str]:
-    """Replay a plan file from its own contents; a list of problems (empty: collision-free and consistent).
+def _robot_file(plan: PlanFile, base_dir: Path | None) -> tuple[Path | None, str | None]:
+    """The plan's URDF on disk (package URI resolved, relative path taken from the plan file's folder),
+    or (None, problem)."""
+    from slrs.model.robot import RobotError, resolve_uri
 
-    Checks every waypoint against the static obstacles, the arm itself and the objects standing
-    at that step (each with its own shape; the carried one in the gripper), that waypoints are at
-    most `resolution` apart and continuous, and that each transfer picks the object where it
-    stands and puts it at `to`.
+    r = plan.robot
+    try:
+        if r.urdf.startswith("package://") or r.urdf.startswith("file://"):
+            path = resolve_uri(r.urdf)
+        else:
+            path = Path(r.urdf)
+            if not path.is_absolute():
+                path = (base_dir or Path.cwd()) / path
+    except RobotError as e:
+        return None, f"robot.urdf: {e}"
+    if not path.is_file():
+        return None, f"robot.urdf: {str(path)!r} is not a file"
+    if r.urdf_sha256 is not None and urdf_sha256(path) != r.urdf_sha256:
+        return None, f"robot.urdf: {str(path)!r} is not the URDF the plan was made with (sha256 differs)"
+    return path, None
+
+
+def check_plan(plan: PlanFile, tolerance: float = 1e-6, base_dir: str | Path | None = None) -> list[str]:
+    """Replay a plan file from its own contents; a list of problems (empty: free and consistent).
+
+    Every straight motion between waypoints is checked in continuous time (slrs.validity.continuous),
+    keeping the file's safety margin (version 3; older files: contact only) from the statics and the
+    objects standing at that step (each with its own shape; the carried one in the gripper, resting
+    allowed on the support surfaces), and free of self-contact except the exempt link pairs. Also:
+    waypoints at most `resolution` apart and continuous from home (version 3), and each transfer picks
+    the object where it stands and puts it at `to`. `base_dir`: the plan file's folder (default: the
+    one load_plan read it from), for a URDF named by a relative path.
     """
     from slrs.geometry.shapes import Placed
     from slrs.model.robot import RobotError, load_robot
     from slrs.validity.collision import CollisionChecker, Held
+    from slrs.validity.continuous import MotionChecker
 
     r = plan.robot
+    folder = Path(base_dir) if base_dir is not None else plan.base_dir
+    urdf, problem = _robot_file(plan, folder)
+    if urdf is None:
+        return [problem or "robot.urdf: not found"]
     try:
-        robot = load_robot(Path(r.urdf), r.tool_link, np.array(r.base_pose))
+        robot = load_robot(urdf, r.tool_link, np.array(r.base_pose))
     except RobotError as e:
         return [f"robot: {e}"]
     if list(robot.joint_names) != r.joint_names:
         return [f"robot: joint names {r.joint_names} do not match the URDF's {list(robot.joint_names)}"]
     if not plan.objects:
         return ["the plan has no objects"]
+    errors: list[str] = []
+    for link in r.gripper_links + [x for p in (r.exempt_pairs or []) for x in p]:
+        if link not in robot.link_names:
+            return [f"robot: {link!r} is not a link of {robot.name!r}"]
+    home = None if r.home is None else np.array(r.home)
+    if home is not None and not robot.within_limits(home[None])[0]:
+        errors.append("robot.home: outside the joint limits")
     statics, shapes, held_shapes = _shapes(plan, "<plan>")
-    checker = CollisionChecker(robot, statics, shapes[plan.objects[0].name], r.gripper_links)
+    checker = CollisionChecker(robot, statics, shapes[plan.objects[0].name], r.gripper_links, home=home)
+    if r.exempt_pairs is not None:  # the file's exemptions, not the ones this checker would derive
+        exempt = {frozenset(p) for p in r.exempt_pairs}
+        names = checker.body_names
+        checker.self_pairs = np.array([(i, j) for i in range(len(names)) for j in range(i + 1, len(names))
+                                       if frozenset((names[i], names[j])) not in exempt
+                                       and names[i] != names[j]], dtype=int).reshape(-1, 2)
+    supports = plan.support_surfaces if plan.support_surfaces is not None else \
+        [b.name for b in statics if b.name.startswith("board")]
+    motion = MotionChecker(checker, plan.safety_margin, supports, plan.resolution)
     where = {o.name: np.array(o.start_pose) for o in plan.objects}
     goal = {o.name: np.array(o.goal_pose) for o in plan.objects}
-    errors: list[str] = []
-    prev = None
+    prev = home
     for k, act in enumerate(plan.actions):
         tag = f"action {k + 1} ({act.object} {act.from_} -> {act.to})"
         if act.object not in where:
@@ -324,11 +445,9 @@ def check_plan(plan: PlanFile, tolerance: float = 1e-6) -> list[str]:
             errors.append(f"{tag}: the object is not standing at from_pose")
         for j, m in enumerate(act.motions):
             P = np.array(m.path, dtype=float)
-            if P.ndim != 2 or P.shape[1] != robot.dof:
-                errors.append(f"{tag}: {m.kind} path is not a list of {robot.dof}-joint configurations")
-                continue
             if prev is not None and np.max(np.abs(P[0] - prev)) > tolerance:
-                errors.append(f"{tag}: {m.kind} does not start where the previous motion ended")
+                start = "at home" if k == 0 and j == 0 else "where the previous motion ended"
+                errors.append(f"{tag}: {m.kind} does not start {start}")
             if len(P) > 1 and np.max(np.abs(np.diff(P, axis=0))) > plan.resolution + tolerance:
                 errors.append(f"{tag}: {m.kind} has waypoints more than {plan.resolution} rad apart")
             held = None
@@ -345,9 +464,12 @@ def check_plan(plan: PlanFile, tolerance: float = 1e-6) -> list[str]:
                         target = "its placement at the start" if i == 0 else "to_pose at the end"
                         errors.append(f"{tag}: the carried object is {off:.4f} m away from (or turned against) "
                                       f"{target}")
-            free = checker.configs_free(P, others, held)
+            free = motion.path_segments_free(P, others, held)
             if not free.all():
-                errors.append(f"{tag}: {m.kind} collides at waypoint {int(np.argmin(free))} of {len(P)}")
+                i = int(np.argmin(free))
+                where_bad = f"at waypoint {i}" if len(P) == 1 else f"between waypoints {i} and {i + 1} of {len(P)}"
+                errors.append(f"{tag}: {m.kind} is not free {where_bad} (continuous-time, safety margin "
+                              f"{plan.safety_margin} m)")
             prev = P[-1]
             if m.held is not None:
                 where[act.object] = np.array(act.to_pose)
@@ -355,6 +477,44 @@ def check_plan(plan: PlanFile, tolerance: float = 1e-6) -> list[str]:
         if _same_place(shapes[n], T, goal[n], 1e-6) is not None:
             errors.append(f"object {n} does not end at its goal")
     return errors
+
+
+def plan_trajectory(data: dict, joint_speed: float = 0.5) -> dict:
+    """A plan file's JSON object as a ROS JointTrajectory-shaped object: `joint_names`, and `points` with
+    `positions` (rad) and `time_from_start` ({"sec", "nanosec"}), every waypoint of every motion in order
+    (a motion's first waypoint, where the previous one ended, once). Times: no joint faster than
+    `joint_speed` rad/s between waypoints. `motions` says which points belong to which motion."""
+    if not (np.isfinite(joint_speed) and joint_speed > 0):
+        raise PlanFileError(f"joint speed must be a positive number of rad/s, got {joint_speed!r}")
+    points: list[list[float]] = []
+    motions = []
+    for k, act in enumerate(data["actions"]):
+        for m in act["motions"]:
+            path = [list(map(float, q)) for q in m["path"]]
+            if points and np.max(np.abs(np.array(path[0]) - np.array(points[-1]))) <= 1e-12:
+                path = path[1:]
+            first = len(points)
+            points += path
+            motions.append({"action": k, "object": act["object"], "kind": m["kind"], "held": m["held"],
+                            "first_point": first, "last_point": len(points) - 1})
+    t, out = 0.0, []
+    for i, q in enumerate(points):
+        if i:
+            t += float(np.max(np.abs(np.array(q) - np.array(points[i - 1])))) / joint_speed
+        sec = int(np.floor(t))
+        out.append({"positions": q, "time_from_start": {"sec": sec, "nanosec": int(round((t - sec) * 1e9))}})
+    return {"joint_names": list(data["robot"]["joint_names"]), "points": out, "motions": motions}
+
+
+def save_trajectory(path: str | Path, data: dict, joint_speed: float = 0.5) -> Path:
+    """Write `plan_trajectory(data)` as JSON; returns the path."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(plan_trajectory(data, joint_speed)))
+    except OSError as e:
+        raise PlanFileError(f"{path}: cannot write the trajectory file ({e.strerror})") from None
+    return path
 
 
 # -- the `slrs plan` command --------------------------------------------------------------------
@@ -418,19 +578,25 @@ def cmd_plan(args: argparse.Namespace) -> int:
                     strategy=strategy, reachability=getattr(args, "reachability", None))
     end = solver.run()
     out = None
+    trajectory = None
     if isinstance(end, Solved):
-        data = plan_to_dict(ws, end.plan, end.stats)
-        replay = check_plan(parse_plan(data))
+        folder = Path(args.out).parent if args.out else None
+        data = plan_to_dict(ws, end.plan, end.stats, folder)
+        replay = check_plan(parse_plan(data), base_dir=folder)
         if replay:
             end = Failed("the plan failed the replay check: " + "; ".join(replay[:3]), end.stats, end.t)
-        elif args.out:
-            out = save_plan(args.out, ws, end.plan, end.stats)
+        else:
+            if args.out:
+                out = save_plan(args.out, ws, end.plan, end.stats)
+            if getattr(args, "trajectory", None):
+                trajectory = save_trajectory(args.trajectory, data, getattr(args, "joint_speed", 0.5))
     solved = isinstance(end, Solved)
     if args.json:
         print(json.dumps({"solved": solved, "reason": "" if isinstance(end, Solved) else end.reason,
                           "problem": problem.to_dict(), "algorithm": args.algorithm, "stats": end.stats.to_dict(),
                           "actions": _summary(end.plan) if isinstance(end, Solved) else [],
-                          "out": str(out) if out else None}))
+                          "out": str(out) if out else None,
+                          "trajectory": str(trajectory) if trajectory else None}))
         return 0 if solved else 1
     print(f"{args.algorithm.upper()} ({strategy}) on {ws.scene.name}: {problem.describe()}")
     if isinstance(end, Solved):
@@ -442,5 +608,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         print(f"no plan: {end.reason}")
     _print_stats(end.stats)
     if out:
-        print(f"plan written to {out} (replayed collision-free)")
+        print(f"plan written to {out} (replayed free in continuous time, safety margin {ws.motion.margin} m)")
+    if trajectory:
+        print(f"joint trajectory written to {trajectory}")
     return 0 if solved else 1
