@@ -208,6 +208,9 @@ def test_random_problems_are_reproducible_and_reach_spite_and_the_solver(editor:
 
 def test_the_best_path_joins_a_pregrasp_of_the_objects_placement_to_one_of_its_goal(editor: Editor) -> None:
     rm, g = editor.ws.roadmap, editor.ws.grasps
+    # A goal red can be put on as the others stand (with the safety margin, green at r1c3 blocks every place
+    # grasp at the scene's own goal r2c4, so that goal has no transfer path until green moves).
+    editor.set_goal("red", index(editor, "r0c4"))
     editor.select("red")
     edges = editor.best_path_edges()
     assert edges is not None and len(edges) > 0
