@@ -29,9 +29,9 @@ from slrs import (
 
 @pytest.fixture(scope="module")
 def run():
-    """LRS on 5 random objects (seed 5): every event kind but sLRS's weights; the tree after every step."""
+    """LRS on 5 random objects (seed 0): every event kind but sLRS's weights; the tree after every step."""
     ws = load_workspace()
-    problem = random_problem(ws, 5, seed=5)
+    problem = random_problem(ws, 5, seed=0)
     solver = Solver(ws, problem, "lrs", 60.0, 0)
     tl = SearchTimeline(ExplainContext.of(problem, "lrs"))
     trees = []

@@ -137,7 +137,7 @@ def test_mixed_objects_among_moveit_obstacles_plan_and_replay_clean_independentl
     end = Solver(ws, problem, algorithm, budget_s=120.0, seed=0, spite=spite).run()
     assert isinstance(end, Solved), end
     data = json.loads(json.dumps(plan_to_dict(ws, end.plan, end.stats)))
-    assert data["version"] == 2 and {o["shape"]["type"] for o in data["objects"]} == {"cylinder", "box"}
+    assert data["version"] == 3 and {o["shape"]["type"] for o in data["objects"]} == {"cylinder", "box"}
     assert {b["shape"]["type"] for b in data["static_obstacles"]} == {"cylinder", "sphere", "mesh"}
     moved = {a["object"] for a in data["actions"]}
     assert moved == {"tall", "short", "crate"}
@@ -162,5 +162,5 @@ def test_version_1_plan_files_still_load_and_replay(ws) -> None:
     assert plan_replay(data) == []
     # Each object's own size counts (version 1 files could not say so; check_plan now reads every object's).
     data["objects"][1]["radius"] = 0.07
-    assert any("collides" in e for e in check_plan(parse_plan(data)))
+    assert any("is not free" in e for e in check_plan(parse_plan(data)))
     assert plan_replay(data, first=True)
