@@ -52,6 +52,10 @@ MAX_SAMPLES = 4096  # samples per segment; a segment needing more counts as not 
 BATCH = 20_000  # configurations evaluated per batch (bounds memory)
 SPLIT = 16  # at most this many new samples per uncovered interval and round
 PIECES_GAIN = 0.8  # split a body into its connected pieces' hulls when they fill less than this share of its hull
+# Ask the body's mesh when its convex pieces leave room for less than this share of the motion a sample answers
+# for: a hull a hair outside the margin would otherwise certify ever shorter steps until FLOOR (not free), while
+# the mesh itself keeps ample room.
+MESH_SHARE = 0.5
 
 
 @dataclass
@@ -171,7 +175,7 @@ class CheckStats:
     samples: int = 0
     refined: int = 0  # samples added beyond the initial ones at the resolution
     distance_queries: int = 0
-    mesh_queries: int = 0  # of those, against a body's full mesh (a piece came within the margin)
+    mesh_queries: int = 0  # of those, against a body's full mesh (a piece came within or near the margin)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -656,10 +660,11 @@ class MotionChecker:
             if d <= m[j] and parts.exact[pp[j]]:
                 blocked[ii[j]] = True
         close = np.isfinite(dmin) & ~blocked[ii]
-        for j in np.nonzero(close & (dmin <= m))[0]:
+        tight = dmin <= m + MESH_SHARE * (clear - m)
+        for j in np.nonzero(close & tight & ~parts.exact[pp])[0]:
             if blocked[ii[j]]:
                 continue
-            # A piece within the margin: the body's own mesh decides.
+            # A piece within (or barely outside) the margin: the body's own mesh decides.
             self.stats.mesh_queries += 1
             dmin[j] = self._distance(parts.objs[pp[j]], T[pp[j], ii[j]], obstacles[oo[j]].obj)
             if dmin[j] <= m[j]:
@@ -715,7 +720,10 @@ class MotionChecker:
             if d <= 0.0 and parts.exact[pa[j]] and parts.exact[pb[j]]:
                 blocked[ii[j]] = True
         close = np.isfinite(dmin) & ~blocked[ii]
-        for j in np.nonzero(close & (dmin <= 0.0))[0]:
+        tight = dmin <= MESH_SHARE * clear[ii, kk]
+        for j in np.nonzero(close & tight & ~(parts.exact[pa] & parts.exact[pb]))[0]:
+            if blocked[ii[j]]:
+                continue
             self.stats.mesh_queries += 1
             i = ii[j]
             other = parts.objs[pb[j]]
