@@ -148,7 +148,7 @@ def test_mixed_objects_among_moveit_obstacles_plan_and_replay_clean_independentl
     crate = next(o for o in bad["objects"] if o["name"] == "crate")
     first = bad["actions"][0]
     crate["start_pose"] = first["to_pose"] if first["object"] != "crate" else bad["actions"][1]["to_pose"]
-    assert any("collides" in e for e in check_plan(parse_plan(bad)))
+    assert any("is not free" in e for e in check_plan(parse_plan(bad)))
     assert plan_replay(bad, first=True)
 
 
