@@ -12,10 +12,12 @@ from typing import Literal
 
 import numpy as np
 import viser
+from slrs_app.model.compare import ALGORITHMS, PairedRun
 from slrs_app.model.editor import Editor, EditorListener
 from slrs_app.model.picking import pick_segment
 from slrs_app.model.replay import Replay
 from slrs_app.model.session import SolverSession
+from slrs_app.panels.compare import NAMES, follow_compare
 from slrs_app.panels.replay import build_replay_tab, follow_frame, refresh_replay_tab
 from slrs_app.panels.roadmap import (
     apply_toggles,
@@ -26,7 +28,7 @@ from slrs_app.panels.roadmap import (
 from slrs_app.panels.scene import build_scene_tab, refresh_scene_tab
 from slrs_app.panels.solver import build_solver_tab, refresh_solver_tab
 from slrs_app.panels.timeline import follow_step, on_node_clicked
-from slrs_app.views.camera import frame_view, tree_frame
+from slrs_app.views.camera import compare_frames, frame_view, tree_frame
 from slrs_app.views.roadmap import RoadmapView
 from slrs_app.views.scene import SceneView
 from slrs_app.views.sweep import SweepView
@@ -64,6 +66,10 @@ class Workbench(EditorListener):
         self.shown_step = -1  # the timeline step the views show
         self.inspected: list[int] = []  # roadmap edges whose swept volumes are drawn
         self._pick_callback: object | None = None
+        self.paired: PairedRun | None = None  # LRS and sLRS recorded on the same problem and seed
+        self.compare_step = 0  # the shared step both compared trees show
+        self.side_by_side = False  # the two compared trees are drawn instead of the solver's tree
+        self.edits = 0  # bumped on every edit of the problem (a comparison of an older problem is dropped)
         self._build_views(ws)
         gui = server.gui
         gui.configure_theme(control_width="large", dark_mode=False)
@@ -92,6 +98,9 @@ class Workbench(EditorListener):
         self.tree_view = TreeView(self.server, on_click=self._on_tree_click, **tree_frame(ws))
         self.sweep_view = SweepView(self.server)
         self.inspected = []
+        self.compare_views = {alg: TreeView(self.server, on_click=self._on_compare_click, prefix=f"/compare/{alg}",
+                                            title=NAMES[alg], visible=False, **frame)
+                              for alg, frame in zip(ALGORITHMS, compare_frames(ws))}
 
     def load(self, scene: Scene, client: viser.ClientHandle | None = None) -> None:
         """Show another scene (a bundled one or an upload), building its roadmap if needed, with progress shown."""
@@ -184,6 +193,9 @@ class Workbench(EditorListener):
         self.replay.load(None)
         self.session.reset()
         apply_toggles(self.roadmap_tab, self)
+        self.edits += 1
+        if self.paired is not None:
+            self.set_paired(None)
 
     def refused(self, title: str, body: str, client: object | None) -> None:
         self.notify(title, body, client, color="red")  # type: ignore[arg-type]
@@ -231,6 +243,52 @@ class Workbench(EditorListener):
             path = s.weighted_path(step.event if isinstance(step.event, Weighted) else None)
             if path is not None:
                 self.roadmap_view.show_path(path)
+
+    # -- LRS and sLRS side by side ------------------------------------------------------------------------
+    def set_paired(self, run: PairedRun | None) -> None:
+        """A new recorded pair of runs (shown side by side from its first step), or none (the solver's tree)."""
+        self.paired = run
+        self.compare_step = 0
+        self.set_side_by_side(run is not None)
+
+    def set_side_by_side(self, on: bool) -> None:
+        """Draw the two compared trees in place of the solver's tree (only with a recorded pair)."""
+        self.side_by_side = bool(on) and self.paired is not None
+        with self.server.atomic():
+            self.tree_view.visible = not self.side_by_side
+            for v in self.compare_views.values():
+                v.visible = self.side_by_side
+        self.show_compare(self.compare_step)
+
+    def show_compare(self, k: int) -> None:
+        """Both compared trees at shared step k (clamped): each run's tree as it stood after its step k (a run
+        that ended earlier stays on its last step), recent changes haloed, and from the step where the searches
+        first part on, that step's node ringed in magenta in both trees."""
+        run = self.paired
+        k = 0 if run is None else max(0, min(int(k), len(run) - 1))
+        self.compare_step = k
+        tab = self.solver_tab.compare if hasattr(self, "solver_tab") else None
+        if tab is not None:
+            follow_compare(tab, run, k, self.side_by_side)
+        if run is None:
+            for v in self.compare_views.values():
+                v.mark = None
+                v.set_nodes([])
+            return
+        d = run.divergence
+        with self.server.atomic():
+            for alg, view in self.compare_views.items():
+                tl = run.timelines[alg]
+                j = run.step_index(alg, k)
+                step = tl.steps[j]
+                view.names = (tl.ctx.objects, tl.ctx.placements)
+                part = tl.steps[d].focus if d is not None and d < len(tl) and k >= d else None
+                view.mark = None if part is None or d is None else (part, f"the searches part here (step {d + 1})")
+                view.set_nodes(tl.nodes_at(j), tl.highlight(j), step.focus)
+
+    def _on_compare_click(self, node: TreeNode, event: viser.SceneNodePointerEvent) -> None:
+        if self.paired is not None:
+            self.editor.preview(self.paired.problem, node)
 
     # -- SPITE made visible: swept volumes of picked edges ----------------------------------------------
     def _carrying(self) -> bool:

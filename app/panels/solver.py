@@ -11,9 +11,10 @@ from typing import TYPE_CHECKING
 import plotly.graph_objects as go
 import viser
 from plotly.subplots import make_subplots
-from slrs_app.model.compare import compare
+from slrs_app.model.compare import run_both
 from slrs_app.model.session import SolverSession
 from slrs_app.panels.common import guarded, legend_box, swatch
+from slrs_app.panels.compare import CompareSection, build_compare_section
 from slrs_app.panels.timeline import TimelineSection, build_timeline_section
 from slrs_app.views.tree import SHAPE_OF, STATUS_COLORS
 
@@ -58,6 +59,7 @@ class SolverTab:
     # Added with the first result: a plot element makes every page load plotly.js, slowing it by seconds.
     compare_plot: viser.GuiPlotlyHandle | None = None
     timeline: TimelineSection | None = None
+    compare: CompareSection | None = None  # LRS and sLRS side by side
 
 
 SHAPE_SYMBOLS = {"sphere": "&#9679;", "cube": "&#9632;", "diamond": "&#9670;", "cone": "&#9650;"}
@@ -116,9 +118,11 @@ def build_solver_tab(gui: viser.GuiApi, bench: Workbench) -> SolverTab:
     with gui.add_folder("Event log", expand_by_default=False):
         log_md = gui.add_markdown("")
     with gui.add_folder("LRS vs sLRS", expand_by_default=False) as compare_folder:
-        compare_btn = gui.add_button("Compare on this problem", icon=viser.Icon.CHART_BAR)
+        compare_btn = gui.add_button("Compare on this problem", icon=viser.Icon.CHART_BAR,
+                                     hint="run LRS and sLRS with the solver seed; step their trees side by side")
+        compare = build_compare_section(gui, bench)
     tab = SolverTab(algorithm, solver_seed, budget, step_btn, next_btn, run_btn, reset_btn, tree_legend, stats_md,
-                    log_md, compare_folder, compare_btn, timeline=timeline)
+                    log_md, compare_folder, compare_btn, timeline=timeline, compare=compare)
 
     def settings() -> None:
         c.algorithm = algorithm.value
@@ -154,9 +158,14 @@ def build_solver_tab(gui: viser.GuiApi, bench: Workbench) -> SolverTab:
         note = None if event.client is None else event.client.add_notification(
             "Comparing LRS and sLRS", problem.describe(), loading=True, with_close_button=False)
 
+        generation = bench.edits
+
         def work() -> None:
             try:
-                results = compare(bench.editor.ws, problem, float(budget.value), int(solver_seed.value))
+                run = run_both(bench.editor.ws, problem, float(budget.value), int(solver_seed.value))
+                results = run.stats
+                if bench.edits == generation:  # (an edit meanwhile: the runs belong to the old problem)
+                    bench.set_paired(run)
                 if tab.compare_plot is None:
                     with compare_folder:
                         tab.compare_plot = gui.add_plotly(compare_figure(results), aspect=1.2)

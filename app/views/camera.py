@@ -75,3 +75,20 @@ def frame_view(server: viser.ViserServer, ws: Workspace) -> None:
     position, look_at = camera_pose(ws)
     cam = server.initial_camera
     cam.position, cam.look_at, cam.fov = position, look_at, float(np.deg2rad(CAMERA_FOV_DEG))
+
+
+COMPARE_SHARE = 0.42  # of the tree's height each of the two compared trees gets (the rest: gap and titles)
+COMPARE_INSET = 0.04  # metres the compared trees stand nearer the shelf (the upper one is nearer the camera and
+# would lose its root off the canvas' left edge at 1440x900)
+
+
+def compare_frames(ws: Workspace) -> list[dict[str, Any]]:
+    """Where the LRS and the sLRS tree stand when compared (TreeView keyword arguments): the search tree's area
+    split in two, LRS above, sLRS below, each with room above it for its title."""
+    base = tree_frame(ws)
+    h = base["height"]
+    base = dict(base, origin=base["origin"] + base["across"] * COMPARE_INSET, width=base["width"] - COMPARE_INSET)
+    top = dict(base, height=h * COMPARE_SHARE)
+    drop = np.array([0.0, 0.0, h * (1.0 - COMPARE_SHARE)])
+    below = dict(base, height=h * COMPARE_SHARE, origin=base["origin"] - drop)
+    return [top, below]

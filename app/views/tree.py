@@ -48,6 +48,7 @@ LINK_LINE = line_rgb(LINK_COLOR)
 LINK_THICKNESS_PX = 2.0
 HALO_COLOR = (255, 205, 0)
 FOCUS_COLOR = (20, 20, 20)
+MARK_COLOR = (230, 0, 160)  # where two searches part (LRS vs sLRS side by side)
 PRUNED = (REACH_PRUNED, MOTION_PRUNED)
 SHAPE_OF: dict[str, str] = {REACH_PRUNED: "cube", MOTION_PRUNED: "diamond", PERTURBATION: "cone"}  # else sphere
 SHAPE_TEXT = {"sphere": "sphere", "cube": "cube", "diamond": "diamond", "cone": "cone"}
@@ -191,8 +192,11 @@ class TreeView:
     def __init__(self, server: viser.ViserServer, origin: Any, across: Any = (0.0, -1.0, 0.0),
                  width: float = 0.45, height: float = 0.9, level_step: float = 0.1, leaf_step: float = 0.08,
                  on_click: Callable[[TreeNode, viser.SceneNodePointerEvent], None] | None = None,
-                 max_radius: float = 0.018, min_radius: float = 0.005) -> None:
+                 max_radius: float = 0.018, min_radius: float = 0.005, prefix: str = "/tree",
+                 title: str | None = None, visible: bool = True) -> None:
         self.server = server
+        self.prefix = prefix  # scene names: {prefix}/nodes/{shape}, {prefix}/links, {prefix}/labels/{id}, ...
+        self._root = server.scene.add_frame(prefix, show_axes=False, visible=visible)
         self.origin = np.asarray(origin, dtype=float)
         self.across = np.asarray(across, dtype=float)
         self.width, self.height = width, height
@@ -217,7 +221,14 @@ class TreeView:
         self._halo: viser.BatchedMeshHandle | None = None
         self._focus_mesh: viser.MeshHandle | None = None
         self._label_handles: dict[int, viser.LabelHandle] = {}
-        self._frame = server.scene.add_frame("/tree/nodes", show_axes=False)
+        self._frame = server.scene.add_frame(f"{prefix}/nodes", show_axes=False)
+        self.mark: tuple[int, str] | None = None  # (node id, text): a node marked with a ring and a caption
+        self._mark_handles: list[viser.SceneNodeHandle] = []
+        self.title = title
+        if title is not None:
+            top = self.origin + self.across * (width / 2.0) + [0.0, 0.0, 0.04]  # above the middle of the area
+            server.scene.add_label(f"{prefix}/title", title, position=tuple(top), font_screen_scale=1.0,
+                                   anchor="bottom-center")
         # Batched meshes (clickable, one instance per node) in the live workbench; merged plain meshes per status
         # in recordings, whose offline player (viser 1.1.1) draws no batched mesh created after recording began.
         self.batched = True
@@ -246,6 +257,32 @@ class TreeView:
         self.focus = focus
         self.redraw()
 
+    @property
+    def visible(self) -> bool:
+        return bool(self._root.visible)
+
+    @visible.setter
+    def visible(self, on: bool) -> None:
+        self._root.visible = on
+
+    def set_mark(self, mark: tuple[int, str] | None) -> None:
+        """Ring node `mark[0]` and add `mark[1]` to its label (while the node is shown); None: no mark."""
+        self.mark = mark
+        self.redraw()
+
+    def _draw_mark(self) -> None:
+        for h in self._mark_handles:
+            h.remove()
+        self._mark_handles = []
+        if self.mark is None:
+            return
+        p = self.position_of(self.mark[0])
+        if p is None:
+            return
+        self._mark_handles = [self.server.scene.add_mesh_simple(
+            f"{self.prefix}/mark", self._verts * 2.4 * self.radius, self._faces, color=MARK_COLOR, wireframe=True,
+            position=tuple(p), cast_shadow=False, receive_shadow=False)]
+
     def set_view(self, collapse_pruned: bool | None = None, root: int | None | bool = False) -> None:
         """Collapse pruned leaves or not; show one node's subtree (`root`), or the whole tree (None)."""
         if collapse_pruned is not None:
@@ -269,6 +306,7 @@ class TreeView:
             if n == 0:
                 self.positions = np.zeros((0, 3))
                 self._set_labels([])
+                self._draw_mark()
                 return
             pos, self.radius = self.layout(shown)
             self.positions = pos
@@ -287,7 +325,7 @@ class TreeView:
                 # The radius is baked into the vertices, not sent as per-instance scales: viser 1.1.1's offline
                 # player (slrs record) drew no instances of batched meshes that had scales.
                 mesh = self.server.scene.add_batched_meshes_simple(
-                    f"/tree/nodes/{shape}", verts * self.radius, faces,
+                    f"{self.prefix}/nodes/{shape}", verts * self.radius, faces,
                     batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(idx), 1)),
                     batched_positions=pos[idx].astype(np.float32), batched_colors=rgb[idx],
                     lod="off", cast_shadow=False, receive_shadow=False)
@@ -300,17 +338,18 @@ class TreeView:
                 # Per-segment colours, never one colour: in viser 1.1.1's client a single-colour line node
                 # turned every other line node's colours grey.
                 self._links = self.server.scene.add_line_segments(
-                    "/tree/links", seg, np.tile(np.array(LINK_LINE, np.uint8), (len(seg), 2, 1)),
+                    f"{self.prefix}/links", seg, np.tile(np.array(LINK_LINE, np.uint8), (len(seg), 2, 1)),
                     thickness=LINK_THICKNESS_PX, thickness_units="screen")
             lit = [(index[i], a) for i, a in self.highlight.items() if i in index and a > 0]
             if lit and not self.batched:
                 v, f = _merge([self._verts * 1.7 * self.radius] * len(lit), [self._faces] * len(lit),
                               pos[[i for i, _ in lit]])
                 self._merged.append(self.server.scene.add_mesh_simple(
-                    "/tree/halo", v, f, color=HALO_COLOR, opacity=0.35, cast_shadow=False, receive_shadow=False))
+                    f"{self.prefix}/halo", v, f, color=HALO_COLOR, opacity=0.35, cast_shadow=False,
+                    receive_shadow=False))
             elif lit:
                 self._halo = self.server.scene.add_batched_meshes_simple(
-                    "/tree/halo", self._verts * 1.7 * self.radius, self._faces,
+                    f"{self.prefix}/halo", self._verts * 1.7 * self.radius, self._faces,
                     batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(lit), 1)),
                     batched_positions=pos[[i for i, _ in lit]].astype(np.float32),
                     batched_colors=instance_rgb(np.array([HALO_COLOR] * len(lit))),
@@ -318,9 +357,10 @@ class TreeView:
                     lod="off", cast_shadow=False, receive_shadow=False)
             if self.focus in index:
                 self._focus_mesh = self.server.scene.add_mesh_simple(
-                    "/tree/focus", self._verts * 1.9 * self.radius, self._faces, color=FOCUS_COLOR, wireframe=True,
-                    position=tuple(pos[index[self.focus]]), cast_shadow=False, receive_shadow=False)
+                    f"{self.prefix}/focus", self._verts * 1.9 * self.radius, self._faces, color=FOCUS_COLOR,
+                    wireframe=True, position=tuple(pos[index[self.focus]]), cast_shadow=False, receive_shadow=False)
             self._set_labels(shown)
+            self._draw_mark()
 
     def _draw_merged(self, shown: Sequence[TreeNode], pos: np.ndarray) -> None:
         """One plain mesh per status (its colour and shape), nodes merged into it (recordings)."""
@@ -331,7 +371,7 @@ class TreeView:
             verts, faces = self._shapes[SHAPE_OF.get(status, "sphere")]
             v, f = _merge([verts * self.radius] * len(idx), [faces] * len(idx), pos[idx])
             self._merged.append(self.server.scene.add_mesh_simple(
-                f"/tree/nodes/{status}", v, f, color=STATUS_COLORS.get(status, (0, 0, 0)),
+                f"{self.prefix}/nodes/{status}", v, f, color=STATUS_COLORS.get(status, (0, 0, 0)),
                 cast_shadow=False, receive_shadow=False))
 
     def _set_labels(self, shown: Sequence[TreeNode]) -> None:
@@ -340,11 +380,16 @@ class TreeView:
         if shown and objects:
             index = {t.id: i for i, t in enumerate(shown)}
             parents = {t.parent for t in shown}
-            for i in labelled(shown, self.focus, self.highlight):
+            ids = labelled(shown, self.focus, self.highlight)
+            if self.mark is not None and self.mark[0] in index and self.mark[0] not in ids:
+                ids.append(self.mark[0])
+            for i in ids:
                 t = shown[index[i]]
                 text = node_text(t, objects, placements)
                 if self.folded.get(i):
                     text += f" (+{self.folded[i]} pruned)"
+                if self.mark is not None and i == self.mark[0]:
+                    text += f"  \u25c0 {self.mark[1]}"
                 leaf = i not in parents
                 p = self.positions[index[i]]
                 p = p + self.across * 1.6 * self.radius if leaf else p + np.array([0.0, 0.0, 1.6 * self.radius])
@@ -357,7 +402,7 @@ class TreeView:
             h = self._label_handles.get(i)
             if h is None:
                 self._label_handles[i] = self.server.scene.add_label(
-                    f"/tree/labels/{i}", text, position=tuple(p), font_screen_scale=0.7,
+                    f"{self.prefix}/labels/{i}", text, position=tuple(p), font_screen_scale=0.7,
                     anchor="center-left" if leaf else "bottom-center")
                 self.labels[i] = text
             else:
