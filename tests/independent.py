@@ -58,6 +58,79 @@ class ReferenceArm:
             out[name] = (c, float(np.linalg.norm(v - c, axis=1).max()))
         return out
 
+    @cached_property
+    def _hulls(self) -> dict[str, np.ndarray]:
+        """Convex-hull vertices (V, 3) of each collision geometry in its own frame: their posed bounds hold it."""
+        return {name: np.asarray(mesh.convex_hull.vertices, float)
+                for name, mesh in self.urdf.collision_scene.geometry.items()}
+
+    def link_poses(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        """Every link's pose (4, 4) in the URDF's root frame at q, by multiplying yourdfpy's parsed joints
+        (origin, then a turn about or a slide along the axis) down the tree; ~10x faster than update_cfg's
+        scene graph, and checked against it (`_geometry`). Joints not in joint_names stay at 0."""
+        value = dict(zip(self.joint_names, np.asarray(q, float)))
+        poses = {self.urdf.base_link: np.eye(4)}
+        for j in self._joint_order:
+            M = j.origin if j.origin is not None else np.eye(4)
+            x = value.get(j.name, 0.0)
+            if j.type in ("revolute", "continuous") and x != 0.0:
+                M = M @ _turn(np.asarray(j.axis, float), x)
+            elif j.type == "prismatic" and x != 0.0:
+                M = M @ _translation(np.asarray(j.axis, float) / np.linalg.norm(j.axis) * x)
+            poses[j.child] = poses[j.parent] @ M
+        return poses
+
+    @cached_property
+    def _joint_order(self) -> list:
+        """The URDF's joints, each after the joint that places its parent link."""
+        joints, placed, order = list(self.urdf.robot.joints), {self.urdf.base_link}, []
+        while joints:
+            ready = [j for j in joints if j.parent in placed]
+            if not ready:
+                raise ValueError("URDF joints do not form a tree from the base link")
+            order += ready
+            placed |= {j.child for j in ready}
+            joints = [j for j in joints if j not in ready]
+        return order
+
+    @cached_property
+    def _geometry(self) -> list[tuple[str, str, np.ndarray]]:
+        """(link, geometry name, geometry pose in its link's frame) per collision geometry, read from the
+        scene graph at two configurations, the second one proving link_poses agrees with update_cfg."""
+        scene = self.urdf.collision_scene
+
+        def read(q: np.ndarray) -> list[tuple[str, str, np.ndarray]]:
+            self.urdf.update_cfg(dict(zip(self.joint_names, q)))
+            links = self.link_poses(q)
+            out = []
+            for node in scene.graph.nodes_geometry:
+                T, geom = scene.graph[node]
+                link = scene.graph.transforms.parents.get(node, node)
+                out.append((link, geom, np.linalg.inv(links[link]) @ T))
+            return out
+
+        first, second = read(np.zeros(len(self.joint_names))), read(np.linspace(0.3, -0.9, len(self.joint_names)))
+        for (link, _, a), (_, _, b) in zip(first, second):
+            if not np.allclose(a, b, atol=1e-9):
+                raise AssertionError(f"link_poses disagrees with yourdfpy's scene graph on {link}")
+        return first
+
+    def posed_bounds(self, q: np.ndarray) -> list[tuple[str, fcl.CollisionObject, np.ndarray, np.ndarray]]:
+        """(link name, fcl object, world bounds min (3,), max (3,)) for every collision geometry at q."""
+        links = self.link_poses(q)
+        out = []
+        for link, geom, offset in self._geometry:
+            T = self.base_pose @ links[link] @ offset
+            obj = self._models[geom]
+            obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
+            v = self._hulls[geom] @ T[:3, :3].T + T[:3, 3]
+            out.append((link, obj, v.min(axis=0), v.max(axis=0)))
+        return out
+
+    def tool_pose(self, q: np.ndarray, tool: str) -> np.ndarray:
+        """World pose (4, 4) of link `tool` at q."""
+        return self.base_pose @ self.link_poses(q)[tool]
+
     def posed(self, q: np.ndarray) -> list[tuple[str, fcl.CollisionObject]]:
         """(link name, fcl object) for every collision geometry at configuration q."""
         return [(link, obj) for link, obj, _, _ in self.posed_spheres(q)]
@@ -183,10 +256,39 @@ def plan_replay(data: dict, first: bool = False) -> list[tuple]:
     return found
 
 
+def _turn(axis: np.ndarray, angle: float) -> np.ndarray:
+    """(4, 4) rotation by `angle` about a unit-or-not axis (Rodrigues)."""
+    k = axis / np.linalg.norm(axis)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    T = np.eye(4)
+    T[:3, :3] = np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+    return T
+
+
 def _translation(t: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = t
     return T
+
+
+def shape_bounds(shape: dict, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World bounds (min (3,), max (3,)) that hold a plan file's shape entry at `pose` (fcl_shape's conventions)."""
+    R, t = np.asarray(pose, float)[:3, :3], np.asarray(pose, float)[:3, 3]
+    kind = shape["type"]
+    if kind == "mesh":
+        v = np.asarray(shape["vertices"], float) @ R.T + t
+        return v.min(axis=0), v.max(axis=0)
+    if kind == "box":
+        half = np.asarray(shape["size"], float) / 2.0
+        yaw = np.deg2rad(shape.get("yaw_deg", 0.0))
+        c, s = np.cos(yaw), np.sin(yaw)
+        R = R @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    elif kind == "cylinder":
+        half = np.array([shape["radius"], shape["radius"], shape["height"] / 2.0], float)
+    else:
+        half = np.full(3, float(shape["radius"]))
+    ext = np.abs(R) @ half
+    return t - ext, t + ext
 
 
 def shape_radius(shape: dict) -> float:
@@ -231,10 +333,10 @@ class PlanReplay:
         self.gripper = set(r["gripper_links"])
         self.plan = plan
         self.factor, self.scan = factor, scan
-        self.statics = [(fcl_box(np.array(b["size"]), np.array(b["pose"])), np.array(b["pose"])[:3, 3],
-                         float(np.linalg.norm(b["size"]) / 2), b["name"]) for b in plan["static_boxes"]]
-        self.statics += [(fcl_shape(b["shape"], np.array(b["pose"])), np.array(b["pose"])[:3, 3],
-                          shape_radius(b["shape"]), b["name"]) for b in plan.get("static_obstacles", [])]
+        entries = [({"type": "box", "size": b["size"]}, b["pose"], b["name"]) for b in plan["static_boxes"]]
+        entries += [(b["shape"], b["pose"], b["name"]) for b in plan.get("static_obstacles", [])]
+        self.statics = [(fcl_shape(shape, np.array(pose)), *shape_bounds(shape, np.array(pose)), name)
+                        for shape, pose, name in entries]
         self.v1 = plan["version"] == 1
         self.shapes = {o["name"]: ({"type": "cylinder", "radius": o["radius"], "height": o["height"]} if self.v1
                                    else o["shape"]) for o in plan["objects"]}
@@ -246,17 +348,21 @@ class PlanReplay:
         return _translation(T[:3, 3]) if self.v1 else T  # version 1 poses are cylinder centres
 
     def _state(self, q: np.ndarray, standing: list[tuple], held: tuple | None) -> tuple[float, float]:
-        """(closest distance, deepest penetration) at configuration q; pairs whose bounding spheres are
+        """(closest distance, deepest penetration) at configuration q; pairs whose bounding boxes are
         more than NEAR apart count as NEAR apart (they are neither the closest approach nor touching)."""
         obstacles = [x[:3] for x in self.statics] + standing
-        posed = self.arm.posed_spheres(q)
+        posed = self.arm.posed_bounds(q)
         near, deep = NEAR, 0.0
 
-        def visit(obj, c, r, others) -> None:
+        def visit(obj, lo, hi, others) -> None:
             nonlocal near, deep
-            for ob, oc, orad in others:
-                if np.linalg.norm(c - oc) - r - orad > NEAR:
-                    continue
+            if not others:
+                return
+            olo, ohi = np.array([x[1] for x in others]), np.array([x[2] for x in others])
+            # Boxes more than NEAR apart along some axis hold shapes more than NEAR apart.
+            within = ~(np.any(lo > ohi + NEAR, axis=1) | np.any(olo > hi + NEAR, axis=1))
+            for k in np.nonzero(within)[0]:
+                ob = others[k][0]
                 d = fcl.distance(obj, ob, fcl.DistanceRequest(), fcl.DistanceResult())
                 near = min(near, d)
                 if d <= 0:
@@ -266,14 +372,14 @@ class PlanReplay:
             visit(obj, c, r, obstacles)
         if held is not None:
             shape, tool_T_object = held
-            T = self.arm.base_pose @ self.arm.urdf.get_transform(self.tool) @ tool_T_object
+            T = self.arm.tool_pose(q, self.tool) @ tool_T_object
             obj = fcl_shape(shape, T)
             arm = [(o, c, r) for link, o, c, r in posed if link not in self.gripper]
             # Resting on a support is allowed: the carried object is not checked against what objects stand on.
             boards = [b[3] for b in self.statics if b[3].startswith("board")]
             supports = set(self.plan.get("support_surfaces") or boards)
             shelf = [x[:3] for x in self.statics if x[3] not in supports]
-            visit(obj, T[:3, 3], shape_radius(shape), shelf + standing + arm)
+            visit(obj, *shape_bounds(shape, T), shelf + standing + arm)
         self.closest = min(self.closest, near)
         return near, deep
 
@@ -287,7 +393,7 @@ class PlanReplay:
                 if m["held"]:
                     shape = {"type": "cylinder", **self.plan["held"]} if self.v1 else m["held_shape"]
                     held = (shape, np.array(m["tool_T_object"], dtype=float))
-                standing = [(fcl_shape(self.shapes[n], T), T[:3, 3], shape_radius(self.shapes[n]))
+                standing = [(fcl_shape(self.shapes[n], T), *shape_bounds(self.shapes[n], T))
                             for n, T in where.items() if n != (m["held"] or "")]
                 for i in range(max(len(P) - 1, 1)):
                     qa, qb = P[i], P[min(i + 1, len(P) - 1)]

@@ -55,3 +55,18 @@ def test_plans_with_boxes_and_static_obstacles_replay_free(scene) -> None:
     solved = [_replay(ws, random_problem(ws, len(names), seed, names=names), "lrs", seed, must_solve=False)
               for seed in (1, 2, 3)]
     assert sum(solved) >= 2, solved
+
+
+def test_the_replays_own_forward_kinematics_match_yourdfpy(ws) -> None:
+    """PlanReplay poses links by its own product of yourdfpy's parsed joints; it must be yourdfpy's answer."""
+    import numpy as np
+
+    from tests.independent import ReferenceArm
+
+    arm = ReferenceArm(ws.robot.urdf_path, ws.scene.base_pose, list(ws.robot.joint_names))
+    rng = np.random.default_rng(7)
+    for q in rng.uniform(ws.robot.lower, ws.robot.upper, (20, ws.robot.dof)):
+        arm.urdf.update_cfg(dict(zip(arm.joint_names, q)))
+        mine = arm.link_poses(q)
+        for link in ("upper_arm_link", "forearm_link", "wrist_3_link", "tool0"):
+            assert np.allclose(mine[link], arm.urdf.get_transform(link), atol=1e-9), link
