@@ -137,7 +137,7 @@ class _Node:
     robot: int | None = None  # roadmap node of the arm after the action (actual nodes only)
     action: ActionMotions | None = None
     prefer: tuple[int, int] | None = None
-    h: int = 0  # "buffers": lower bound on the actions still needed from here
+    h: float = 0.0  # "buffers": lower bound on the actions still needed from here
     children: list[int] = field(default_factory=list)
 
     def snapshot(self) -> TreeNode:
@@ -190,6 +190,8 @@ class Solver:
         self._final: Stats | None = None
         self.nodes: dict[int, _Node] = {}
         self._heap: list[tuple] = []
+        self._heap2: list[tuple] = []  # "buffers": the second queue (by the blocking estimate)
+        self._h_memo: tuple[dict[Arrangement, float], dict[Arrangement, float]] = ({}, {})
         self._alive: dict[Arrangement, int] = {}
         self._skipped: dict[Arrangement, list[tuple[int, int, int]]] = {}  # arr -> (parent, object, target)
         self._rng = np.random.default_rng(self.seed)
@@ -283,16 +285,17 @@ class Solver:
             parent.children.append(n.id)
         return n
 
-    def _key(self, n: _Node) -> tuple:
+    def _key(self, n: _Node, qi: int = 0) -> tuple:
         if self.strategy == Strategy.BUFFERS:
             penalty = WEIGHT_PENALTY * (min(n.weight, WEIGHT_CAP) - 1.0)
-            return (n.depth + HEURISTIC_WEIGHT * n.h + penalty, -n.depth, n.weight + 0.0, n.id)
+            h = n.h if qi == 0 else self._estimate(1, n.arr)
+            return (n.depth + HEURISTIC_WEIGHT * h + penalty, -n.depth, n.weight + 0.0, n.id)
         return (-n.depth, n.weight, n.id)
 
-    def _push(self, n: _Node) -> None:
+    def _push(self, n: _Node, qi: int = 0) -> None:
         n.queued = True
         self._alive[n.arr] = n.id
-        heapq.heappush(self._heap, self._key(n))
+        heapq.heappush(self._heap2 if qi else self._heap, self._key(n, qi))
 
     def _check_time(self) -> None:
         if time.perf_counter() > self._deadline:
@@ -331,36 +334,48 @@ class Solver:
         """The "buffers" strategy: best-first over arrangements, buffer moves included (see the module doc).
 
         Children are queued as moves and become tree nodes only when the search takes them out
-        of the queue (most never are), so the tree shows the moves the search actually tried.
+        of a queue (most never are), so the tree shows the moves the search actually tried. Two
+        queues, taken in turn: one ordered by the admissible bound, one by the blocking estimate.
+        A move is queued with its parent's estimate and evaluated when first taken out.
         """
         root.h = self._stats.lower_bound
         self._push(root)
         goal = tuple(self.problem.goal)
+        turn = 0
         while True:
             self._check_time()
-            if not self._heap:
+            if not self._heap and not self._heap2:
                 return self._failed(f"{NO_PLAN} (every arrangement reachable under the constraints was searched)",
                                     FailureKind.EXHAUSTED)
-            entry = heapq.heappop(self._heap)
+            qi = turn % 2 if self._heap and self._heap2 else (0 if self._heap else 1)
+            turn += 1
+            heap = self._heap2 if qi else self._heap
+            entry = heapq.heappop(heap)
             if len(entry) == 4:  # a tree node
                 n = self.nodes[entry[-1]]
                 if not n.queued or n.status in _PRUNED:
                     continue
-            else:  # a queued move: (f, -depth, weight, seq, parent, object, target, arrangement, h)
-                *_, pid, o, to, arr, h = entry
+            else:  # a queued move: (f, -depth, weight, seq, parent, object, target, arrangement, evaluated)
+                *_, pid, o, to, arr, evaluated = entry
                 p = self.nodes[pid]
                 if p.status in _PRUNED:
                     continue
                 if arr in self._alive:
-                    self._skipped.setdefault(arr, []).append((pid, o, to))
+                    if self.nodes[self._alive[arr]].parent != pid:  # (not the same move from the other queue)
+                        self._skipped.setdefault(arr, []).append((pid, o, to))
                     continue
+                if not evaluated:
+                    key = (entry[1] * -1 + HEURISTIC_WEIGHT * self._estimate(qi, arr), entry[1], 1.0)
+                    if heap and key > tuple(heap[0][:3]):
+                        heapq.heappush(heap, (*key, *entry[3:-1], True))
+                        continue
                 n = self._new(p, arr, o, NodeStatus.OPEN)
-                n.h = h
+                n.h = self._estimate(0, arr)
                 if self.spite is not None:
-                    event, key = self._weigh_lazily(n)
+                    event, key = self._weigh_lazily(n, qi)
                     yield event
-                    if self._heap and key > tuple(self._heap[0][:3]):
-                        self._push(n)  # no longer the best: back in the queue with its weight
+                    if heap and key > tuple(heap[0][:3]):
+                        self._push(n, qi)  # no longer the best: back in the queue with its weight
                         continue
                 self._alive[arr] = n.id
                 if self.spite is None:
@@ -372,7 +387,15 @@ class Solver:
                 continue
             yield from self._expand_buffers(n)
 
-    def _weigh_lazily(self, n: _Node) -> tuple[Weighted, tuple[float, int, float]]:
+    def _estimate(self, qi: int, arr: Arrangement) -> float:
+        """Queue qi's estimate of the actions left from arr: 0 the admissible bound, 1 the blocking estimate."""
+        memo = self._h_memo[qi]
+        h = memo.get(arr)
+        if h is None:
+            h = memo[arr] = float(self.task.lower_bound(arr) if qi == 0 else self.task.blocking_estimate(arr))
+        return h
+
+    def _weigh_lazily(self, n: _Node, qi: int = 0) -> tuple[Weighted, tuple[float, int, float]]:
         """sLRS's weight for a queued move the search has just taken out; its event and queue key."""
         assert n.parent is not None and n.moved is not None and n.to_p is not None  # a move, not the root
         assert self.spite is not None  # only sLRS weighs
@@ -381,7 +404,7 @@ class Solver:
             self._fixed = FixedPathEstimator(self.ws, self.spite, self.reach)
         est = self._fixed.estimate(p.arr, n.moved, n.to_p)
         n.weight, n.prefer = est.weight, est.grasps
-        return Weighted(n.snapshot(), n.weight, est.likelihood, est.nodes, self._t()), self._key(n)[:3]
+        return Weighted(n.snapshot(), n.weight, est.likelihood, est.nodes, self._t()), self._key(n, qi)[:3]
 
     def _expand_buffers(self, n: _Node) -> Iterator[Event]:
         """Queue a move for every object: to its goal and to every free placement reachability allows.
@@ -424,9 +447,15 @@ class Solver:
         self._move_fails.setdefault((c.moved, p.arr[c.moved], c.to_p), []).append(occ)
 
     def _queue_move(self, n: _Node, o: int, to: int, arr: Arrangement, depth: int) -> None:
-        h = self.task.lower_bound(arr)
+        """Queue the move in both queues, with the parent's estimates (one action less if it reaches
+        the goal, one more if it leaves it); each is evaluated when a queue first takes the move out."""
+        step = (to == self.problem.goal[o]) - (n.arr[o] == self.problem.goal[o])
         self._seq += 1
-        heapq.heappush(self._heap, (depth + HEURISTIC_WEIGHT * h, -depth, 1.0, self._seq, n.id, o, to, arr, h))
+        for qi, heap in enumerate((self._heap, self._heap2)):
+            h = self._h_memo[qi].get(arr)
+            known = h is not None
+            est = h if h is not None else max(0.0, self._estimate(qi, n.arr) - step)
+            heapq.heappush(heap, (depth + HEURISTIC_WEIGHT * est, -depth, 1.0, self._seq, n.id, o, to, arr, known))
 
     def _buffers_child(self, n: _Node, o: int, arr: Arrangement) -> Iterator[Event]:
         """A move skipped as a duplicate of a now motion-pruned node gets queued again."""

@@ -18,6 +18,14 @@ The lower bound (`lower_bound`) counts, for an arrangement:
   itself, so one of them moves at least twice;
 - two more actions per object at its goal that alone blocks such a grasp of an
   object not at its goal (it has to leave and come back).
+
+`blocking_estimate` is its inadmissible companion, for guiding the search where
+the bound is flat: for every object not at its goal, the cheapest pick grasp
+where it stands and place grasp at its goal (objects at their goal in the way
+costing most), and then two actions for every object at its goal standing in
+one of those grasps and half an action for every other object in the way. It
+counts objects that block together (no single one alone) and so sees progress
+the bound does not, at the price of sometimes overestimating.
 """
 
 from __future__ import annotations
@@ -81,6 +89,35 @@ class TaskModel:
                 if to != arr[o] and self.can_place(to, occ):
                     out.append((o, to))
         return out
+
+    def blocking_estimate(self, arr: Arrangement) -> float:
+        """Inadmissible estimate of the actions still needed (see the module doc); 0 at the goal."""
+        goal = self.goal
+        occ = at_goal = 0
+        for j, p in enumerate(arr):
+            occ |= 1 << p
+            if p == goal[j]:
+                at_goal |= 1 << p
+        must, soft, mis = 0, 0.0, 0
+        for a in range(self.n):
+            if arr[a] == goal[a]:
+                continue
+            mis += 1
+            occ_a = occ & ~(1 << arr[a])
+            for p, masks in ((arr[a], self.pick), (goal[a], self.place)):
+                best, best_m = -1.0, 0
+                for g in self.of[p]:
+                    m = masks[g] & occ_a
+                    c = 2 * (m & at_goal).bit_count() + 0.5 * (m & ~at_goal).bit_count()
+                    if best < 0 or c < best:
+                        best, best_m = c, m
+                        if c == 0:
+                            break
+                must |= best_m & at_goal
+                soft += 0.5 * (best_m & ~at_goal).bit_count()
+            if (occ_a >> goal[a]) & 1:
+                soft += 0.5
+        return mis + 2 * must.bit_count() + soft
 
     def lower_bound(self, arr: Arrangement) -> int:
         """Admissible: no plan from `arr` (under these constraints) has fewer actions. See the module doc."""
