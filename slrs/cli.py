@@ -17,7 +17,7 @@ from typing import NoReturn
 
 from slrs.core.progress import TqdmProgress
 
-STRATEGY_CHOICES = ("random", "spite", "buffers")  # slrs.rearrange.events.Strategy (kept import-free here)
+STRATEGY_CHOICES = ("random", "spite", "buffers", "staged")  # slrs.rearrange.events.Strategy (kept import-free here)
 REACHABILITY_CHOICES = ("approach", "grasp")  # slrs.rearrange.constraints.REACHABILITY_MODES
 
 

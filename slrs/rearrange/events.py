@@ -24,6 +24,7 @@ class Strategy(StrEnum):
     RANDOM = "random"  # LRS's perturbations: random node, object and buffer (the baseline)
     SPITE = "spite"  # the paper's future work: perturbations whose object and buffer SPITE chooses
     BUFFERS = "buffers"  # best-first search in which moving to a buffer is an action like any other
+    STAGED = "staged"  # goal-by-goal task plans, deepest goals first (slrs.rearrange.staged), validated lazily
 
 
 class NodeStatus(StrEnum):

@@ -96,6 +96,7 @@ from slrs.rearrange.motion import (
     verify_actions,
 )
 from slrs.rearrange.problem import Problem
+from slrs.rearrange.staged import StagedPlanner, apply, occupancy_reachable, rebuffer
 from slrs.rearrange.taskmodel import TaskModel
 from slrs.rearrange.weighting import (
     MAX_PAIRS,
@@ -309,6 +310,8 @@ class Solver:
         root.actual, root.robot = True, int(self.ws.roadmap.home_node)
         if self.strategy == Strategy.BUFFERS:
             return (yield from self._search_buffers(root))
+        if self.strategy == Strategy.STAGED:
+            return (yield from self._search_staged(root))
         self._push(root)
         goal = tuple(self.problem.goal)
         while True:
@@ -386,6 +389,62 @@ class Solver:
                     return self._solved(n)
                 continue
             yield from self._expand_buffers(n)
+
+    def _search_staged(self, root: _Node) -> Generator[Event, None, Solved | Failed]:
+        """The "staged" strategy: a goal-by-goal task plan (slrs.rearrange.staged) from the deepest
+        validated node, made into a branch of the tree and validated lazily as a candidate plan; a
+        move whose motions fail is learned (never planned again among a superset of the objects it
+        failed among) and the rest planned again, from the nearest validated ancestor that has a plan."""
+        planner = StagedPlanner(self.task, allowed=self._allowed, check=self._check_time)
+        goal = tuple(self.problem.goal)
+        n = root
+        while True:
+            self._check_time()
+            moves, start = None, n
+            for a in reversed(self._branch(n)):  # the deepest validated node first
+                if a.actual:
+                    moves, start = planner.plan(a.arr), a
+                    self._stats.expansions = planner.expansions
+                    if moves is not None:
+                        break
+            if moves is None:
+                proof = occupancy_reachable(self.task, tuple(self.problem.start), goal)
+                why = ("the goal's occupied placements cannot be reached from the start's under the reachability "
+                       "constraints, so no plan exists" if proof is False else
+                       "the goal-by-goal planner found no plan under the reachability constraints and the "
+                       "motions learned to fail")
+                return self._failed(f"{NO_PLAN} ({why})", FailureKind.EXHAUSTED)
+            if self.spite is not None:
+                moves = rebuffer(self.task, start.arr, moves, self._buffer_score, self._allowed)
+            leaf = start
+            for o, to in moves:
+                if leaf.status == NodeStatus.OPEN:
+                    leaf.status = NodeStatus.EXPANDED
+                yield Expanded(leaf.snapshot(), self._t())
+                c = self._new(leaf, apply(leaf.arr, [(o, to)]), o, NodeStatus.OPEN)
+                if self.spite is not None:
+                    event, _ = self._weigh_lazily(c)
+                    yield event
+                else:
+                    yield Weighted(c.snapshot(), 1.0, None, None, self._t())
+                leaf = c
+            if (yield from self._validate(leaf, candidate=True)):
+                return self._solved(leaf)
+            n = next(a for a in reversed(self._branch(leaf)) if a.actual)
+
+    def _allowed(self, o: int, frm: int, to: int, occ: int) -> bool:
+        """Not a move known to fail its motions among these objects (the staged planner's filter)."""
+        if self._known_to_fail(o, frm, to, occ):
+            self._stats.learned_prunes += 1
+            return False
+        return True
+
+    def _buffer_score(self, arr: Arrangement, o: int, to: int) -> float:
+        """sLRS's preference among buffers: SPITE's likelihood that the move's transfer is free."""
+        assert self.spite is not None  # only sLRS rebuffers
+        if self._fixed is None:
+            self._fixed = FixedPathEstimator(self.ws, self.spite, self.reach)
+        return float(self._fixed.estimate(arr, o, to).likelihood)
 
     def _estimate(self, qi: int, arr: Arrangement) -> float:
         """Queue qi's estimate of the actions left from arr: 0 the admissible bound, 1 the blocking estimate."""
@@ -539,7 +598,7 @@ class Solver:
             res = self.motion.move(p.arr, p.robot, c.moved, c.to_p, self._deadline, c.prefer)
             if isinstance(res, MotionFailure):
                 pruned = self._motion_prune(c)
-                if self.strategy == Strategy.BUFFERS:
+                if self.strategy in (Strategy.BUFFERS, Strategy.STAGED):
                     self._learn_failure(p, c)
                     for i in pruned:
                         self._queued_depth.pop(self.nodes[i].arr, None)

@@ -1,0 +1,345 @@
+"""Goal-by-goal task planning for dense shelves (the solver's "staged" strategy).
+
+At 12 objects among 16 placements a best-first search over whole arrangements
+finds no plan in seconds: its estimates are flat over thousands of arrangements
+(about 2,000 expansions a second in Python). The shelf has structure that such a
+search does not use: it is reached from the front, so a goal deep in the shelf
+must be filled before the placements in front of it are, and while one object is
+being brought to its goal the other objects are interchangeable obstacles.
+
+The planner fills goals one at a time, deepest first (`depths`: 0 for a
+placement with a grasp nothing can block, else one more than the deepest
+placement in the way of its least deep grasp; objects already at their goal are
+taken first, free). A stage brings one object a to its goal g:
+
+- an A* over (occupancy, where a stands): the other objects are only
+  obstacles, so arrangements that differ only in who stands where are one state
+  (among equal estimates, arrangements with more objects at their goal first);
+- filled goals are locked: nothing moves off or onto them;
+- its estimate is admissible for the stage: every object in the way of a's
+  least-blocked (pick, place) grasp pair must move once, and so must every object
+  that locking g would shut in (no pick grasp left without a locked placement);
+- it ends when a is at g and nothing is shut in; a stage that would leave an
+  unfilled goal with every place grasp behind locked placements is not tried;
+- first only the objects in a's way (and, recursively, in the way of picking
+  those) move; if that fails, any object may.
+
+Stages are chosen depth-first: a stage that leaves no way on is undone and the
+next candidate tried. The plan is then shortened: an object's move is merged into
+its previous move (s -> t, ..., t -> u becomes s -> u) while every move of the
+plan stays possible. `rebuffer` lets a caller (sLRS) choose, for every move to a
+buffer, the buffer its SPITE likelihood prefers among those keeping the plan
+possible.
+
+`occupancy_reachable` proves some instances impossible: moves depend only on
+which placements are occupied, so if the goal's occupancy is not reachable from
+the start's at all, no plan exists under these constraints.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections import deque
+from collections.abc import Callable
+
+from slrs.rearrange.constraints import Arrangement
+from slrs.rearrange.taskmodel import TaskModel
+
+Move = tuple[int, int]  # (object, target placement)
+# allowed(object, from, to, occupancy of the others): False for moves known to fail their motions
+Allowed = Callable[[int, int, int, int], bool]
+STAGE_LIMIT = 3000  # A* expansions per stage attempt
+
+
+def depths(task: TaskModel) -> list[int]:
+    """Per placement: 0 if some grasp there has nothing in its way, else 1 + the deepest placement in
+    the way of its least deep grasp (placements without grasps: a large number)."""
+    P = task.P
+    d: list[int | None] = [None] * P
+    for p in range(P):
+        if any(not (task.pick[g] | task.place[g]) for g in task.of[p]):
+            d[p] = 0
+    changed = True
+    while changed:
+        changed = False
+        for p in range(P):
+            for g in task.of[p]:
+                m = task.pick[g] | task.place[g]
+                qs = [d[q] for q in range(P) if (m >> q) & 1]
+                if qs and all(x is not None for x in qs):
+                    v = 1 + max(x for x in qs if x is not None)
+                    if d[p] is None or v < d[p]:  # type: ignore[operator]
+                        d[p], changed = v, True
+    return [99 if x is None else x for x in d]
+
+
+def apply(arr: Arrangement, moves: list[Move]) -> Arrangement:
+    """The arrangement after the moves."""
+    out = list(arr)
+    for o, to in moves:
+        out[o] = to
+    return tuple(out)
+
+
+def possible(task: TaskModel, start: Arrangement, moves: list[Move], allowed: Allowed | None = None) -> bool:
+    """Every move is possible where it is made (reachability, learned failures) and the plan ends at the goal."""
+    arr = list(start)
+    occ = task.occupancy(start)
+    for o, to in moves:
+        others = occ & ~(1 << arr[o])
+        if not (task.can_pick(arr[o], others) and task.can_place(to, others)):
+            return False
+        if allowed is not None and not allowed(o, arr[o], to, others):
+            return False
+        arr[o], occ = to, others | (1 << to)
+    return tuple(arr) == tuple(task.goal)
+
+
+def shorten(task: TaskModel, start: Arrangement, moves: list[Move], allowed: Allowed | None = None) -> list[Move]:
+    """Merge an object's move into its previous move while the plan stays possible (see the module doc)."""
+    moves = list(moves)
+    changed = True
+    while changed:
+        changed = False
+        for k in range(len(moves) - 1, 0, -1):
+            o, u = moves[k]
+            i = next((i for i in range(k - 1, -1, -1) if moves[i][0] == o), None)
+            if i is None:
+                continue
+            src = apply(start, moves[:i])[o]
+            cand = moves[:i] + ([] if u == src else [(o, u)]) + moves[i + 1:k] + moves[k + 1:]
+            if possible(task, start, cand, allowed):
+                moves, changed = cand, True
+                break
+    return moves
+
+
+def rebuffer(task: TaskModel, start: Arrangement, moves: list[Move], score: Callable[[Arrangement, int, int], float],
+             allowed: Allowed | None = None, tries: int = 6) -> list[Move]:
+    """For every move to a buffer (not the object's goal), the free placement with the best
+    score(arrangement, object, buffer) x score of the object's next move out of it, among the
+    `tries` best that keep the plan possible; the planner's own choice if none scores better."""
+    moves = list(moves)
+    goal = task.goal
+    for k, (o, to) in enumerate(moves):
+        if to == goal[o]:
+            continue
+        before = apply(start, moves[:k])
+        nxt = next((i for i in range(k + 1, len(moves)) if moves[i][0] == o), None)
+
+        def value(b: int, plan: list[Move] = moves, before: Arrangement = before, o: int = o, k: int = k,
+                  nxt: int | None = nxt) -> float:
+            s = score(before, o, b)
+            if nxt is not None:
+                trial = plan[:k] + [(o, b)] + plan[k + 1:]
+                s *= score(apply(start, trial[:nxt]), o, trial[nxt][1])
+            return s
+
+        occ = task.occupancy(before)
+        free = [b for b in range(task.P) if task.of[b] and not (occ >> b) & 1 and b != goal[o]]
+        scored = sorted(((value(b), -b) for b in free), reverse=True)[:tries]
+        mine = value(to)
+        for s, nb in scored:
+            b = -nb
+            if s <= mine:
+                break
+            trial = moves[:k] + [(o, b)] + moves[k + 1:]
+            if possible(task, start, trial, allowed):
+                moves = trial
+                break
+    return moves
+
+
+def occupancy_reachable(task: TaskModel, start: Arrangement, goal: Arrangement, limit: int = 5000) -> bool | None:
+    """Can the goal's set of occupied placements be reached from the start's at all? False proves
+    the instance impossible under these constraints; None if more than `limit` occupancies were seen."""
+    s, g = task.occupancy(start), task.occupancy(goal)
+    seen, queue = {s}, deque([s])
+    while queue:
+        if s == g or g in seen:
+            return True
+        if len(seen) > limit:
+            return None
+        occ = queue.popleft()
+        for p in range(task.P):
+            if not (occ >> p) & 1:
+                continue
+            others = occ & ~(1 << p)
+            if not task.can_pick(p, others):
+                continue
+            for t in range(task.P):
+                if t != p and task.can_place(t, others):
+                    n = others | (1 << t)
+                    if n not in seen:
+                        seen.add(n)
+                        queue.append(n)
+    return g in seen
+
+
+class StagedPlanner:
+    """Plans under one problem's reachability model, goal by goal (see the module doc)."""
+
+    def __init__(self, task: TaskModel, allowed: Allowed | None = None, check: Callable[[], None] | None = None,
+                 stage_limit: int = STAGE_LIMIT) -> None:
+        self.task, self.allowed, self.check, self.stage_limit = task, allowed, check, stage_limit
+        self.goal = tuple(task.goal)
+        self.n = len(self.goal)
+        self.depth = depths(task)
+        self.expansions = 0  # A* expansions over all stages, for the statistics
+        self.stages = 0  # stage attempts
+        self._dead: dict[int, list[int]] = {}
+
+    # -- one stage -----------------------------------------------------------------------
+
+    def _shut_in(self, locked: int) -> list[int]:
+        """Placements (not locked) from which nothing can be picked while `locked` is occupied."""
+        r = self._dead.get(locked)
+        if r is None:
+            t = self.task
+            r = self._dead[locked] = [q for q in range(t.P) if t.of[q] and not (locked >> q) & 1
+                                      and not any(not t.pick[g] & locked for g in t.of[q])]
+        return r
+
+    def _h(self, occ: int, pa: int, g: int, locked: int) -> int | None:
+        """Admissible estimate of the stage's moves left (None: a's goal is out of reach for good)."""
+        t = self.task
+        shut = sum((occ >> q) & 1 for q in self._shut_in(locked | (1 << g)))
+        if pa == g:
+            return shut
+        occ_a = occ & ~(1 << pa)
+        best = None
+        for gp in t.of[pa]:
+            mp = t.pick[gp]
+            if mp & locked:
+                continue
+            for gq in t.of[g]:
+                mq = t.place[gq]
+                if mq & locked:
+                    continue
+                c = ((mp | mq | (1 << g)) & occ_a).bit_count()
+                if best is None or c < best:
+                    best = c
+        return None if best is None else best + 1 + shut
+
+    def _zone(self, arr: Arrangement, a: int, locked: int) -> int:
+        """Placements whose objects may have to move for a's stage: in the way of a's usable grasps
+        where it stands and at its goal, and, recursively, in the way of picking those."""
+        t, g = self.task, self.goal[a]
+        z = 1 << g
+        for p, masks in ((arr[a], t.pick), (g, t.place)):
+            for gr in t.of[p]:
+                if not masks[gr] & locked:
+                    z |= masks[gr]
+        frontier = z
+        while frontier:
+            nxt = 0
+            for q in range(t.P):
+                if (frontier >> q) & 1:
+                    for gr in t.of[q]:
+                        if not t.pick[gr] & locked:
+                            nxt |= t.pick[gr]
+            frontier = nxt & ~z
+            z |= nxt
+        return z
+
+    def stage(self, arr: Arrangement, a: int, locked: int) -> list[Move] | None:
+        """Moves that bring object a to its goal without touching `locked`, or None."""
+        t, g = self.task, self.goal[a]
+        after = locked | (1 << g)
+        for j in range(self.n):  # locking g must leave every other unfilled goal a place grasp
+            u = self.goal[j]
+            if j != a and not (locked >> u) & 1 and not any(not t.place[x] & after for x in t.of[u]):
+                return None
+        self.stages += 1
+        found = self._astar(arr, a, locked, self._zone(arr, a, locked))
+        return found if found is not None else self._astar(arr, a, locked, None)
+
+    def _astar(self, arr: Arrangement, a: int, locked: int, zone: int | None) -> list[Move] | None:
+        t, goal, g = self.task, self.goal, self.goal[a]
+        occ0 = t.occupancy(arr)
+        h0 = self._h(occ0, arr[a], g, locked)
+        if h0 is None:
+            return None
+        best = {(occ0, arr[a]): 0}
+        parents: dict[Arrangement, tuple[Arrangement, int, int] | None] = {}
+        heap: list[tuple] = [(h0, h0, 0, 0, tuple(arr), occ0, None)]
+        exp = 0
+        while heap and exp < self.stage_limit:
+            _, h, _, d, cur, occ, came = heapq.heappop(heap)
+            if cur in parents:
+                continue
+            parents[cur] = came
+            if cur[a] == g and h == 0:
+                moves = []
+                node = came
+                while node is not None:
+                    prev, o, to = node
+                    moves.append((o, to))
+                    node = parents[prev]
+                self.expansions += exp
+                return moves[::-1]
+            exp += 1
+            if self.check is not None and exp % 256 == 0:
+                self.check()
+            for o in range(self.n):
+                s = cur[o]
+                if (locked >> s) & 1 or (zone is not None and o != a and not (zone >> s) & 1):
+                    continue
+                others = occ & ~(1 << s)
+                if not t.can_pick(s, others):
+                    continue
+                for to in range(t.P):
+                    if to == s or ((locked | others) >> to) & 1 or (o != a and to == g):
+                        continue
+                    if not t.can_place(to, others):
+                        continue
+                    if self.allowed is not None and not self.allowed(o, s, to, others):
+                        continue
+                    nocc = others | (1 << to)
+                    pa = to if o == a else cur[a]
+                    key = (nocc, pa)
+                    if best.get(key, 1 << 30) <= d + 1:
+                        continue
+                    hh = self._h(nocc, pa, g, locked)
+                    if hh is None:
+                        continue
+                    best[key] = d + 1
+                    nxt = tuple(to if j == o else p for j, p in enumerate(cur))
+                    at = sum(nxt[j] == goal[j] for j in range(self.n))
+                    heapq.heappush(heap, (d + 1 + hh, hh, -at, d + 1, nxt, nocc, (cur, o, to)))
+        self.expansions += exp
+        return None
+
+    # -- the plan ------------------------------------------------------------------------
+
+    def _candidates(self, arr: Arrangement, done: frozenset[int]) -> list[int]:
+        """Objects for the next stage: deepest goals first, those already at their goal first among equals."""
+        goal = self.goal
+        return sorted((j for j in range(self.n) if j not in done),
+                      key=lambda j: (-self.depth[goal[j]], arr[j] != goal[j], j))
+
+    def plan(self, arr: Arrangement, max_stages: int = 400) -> list[Move] | None:
+        """A plan from arr to the goal (shortened), or None if the stages found none."""
+        start = tuple(arr)
+        # (arrangement, locked, done, moves so far, candidates left); depth-first over stage choices
+        stack: list[tuple[Arrangement, int, frozenset[int], list[Move], list[int] | None]] = [
+            (start, 0, frozenset(), [], None)]
+        tried = 0
+        while stack:
+            cur, locked, done, moves, cands = stack.pop()
+            if len(done) == self.n:
+                return shorten(self.task, start, moves, self.allowed)
+            if cands is None:
+                cands = self._candidates(cur, done)
+            while cands:
+                a, cands = cands[0], cands[1:]
+                tried += 1
+                if tried > max_stages:
+                    return None
+                ms = self.stage(cur, a, locked)
+                if ms is None:
+                    continue
+                stack.append((cur, locked, done, moves, cands))
+                stack.append((apply(cur, ms), locked | (1 << self.goal[a]), done | {a}, moves + ms, None))
+                break
+        return None
