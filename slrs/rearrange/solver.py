@@ -363,6 +363,8 @@ class Solver:
                 p = self.nodes[pid]
                 if p.status in _PRUNED:
                     continue
+                if self._known_to_fail(o, p.arr[o], to, self.task.occupancy(p.arr) & ~(1 << p.arr[o])):
+                    continue  # failed meanwhile (the same move queued in the other queue, or among fewer objects)
                 if arr in self._alive:
                     if self.nodes[self._alive[arr]].parent != pid:  # (not the same move from the other queue)
                         self._skipped.setdefault(arr, []).append((pid, o, to))
