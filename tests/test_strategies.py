@@ -48,7 +48,7 @@ NON_MONOTONE = (["r1c2", "r0c2"], ["r0c2", "r2c2"])
 
 
 @pytest.mark.parametrize("algorithm,strategy", [("lrs", "buffers"), ("slrs", "buffers"), ("lrs", "spite"),
-                                                ("slrs", "spite")])
+                                                ("slrs", "spite"), ("lrs", "staged"), ("slrs", "staged")])
 def test_informed_strategies_solve_a_non_monotone_instance(ws, spite, algorithm, strategy) -> None:
     problem = problem_from_names(ws, *NON_MONOTONE, names=["A", "B"])
     solver = Solver(ws, problem, algorithm, spite=_fresh(spite), strategy=strategy, seed=1)
@@ -58,7 +58,7 @@ def test_informed_strategies_solve_a_non_monotone_instance(ws, spite, algorithm,
     s = end.stats
     assert s.lower_bound == 3 and s.objects_to_move == 2 and s.strategy == strategy
     assert s.plan_length >= s.lower_bound and s.buffer_moves >= 1
-    if strategy == "buffers":  # best-first with an admissible bound finds the 3-action plan here
+    if strategy in ("buffers", "staged"):  # both find the 3-action plan here (staged: B's deep goal first)
         assert s.plan_length == 3 and s.perturbations == 0
         assert not any(isinstance(e, Perturbation) for e in events)
     else:
@@ -102,17 +102,18 @@ def test_grasp_mode_lets_through_what_only_the_approach_blocks(ws, spite) -> Non
         Solver(ws, problem, "lrs", strategy="spite")
 
 
-def test_buffer_search_learns_a_failed_move_and_finds_another_way(ws) -> None:
+@pytest.mark.parametrize("strategy", ["buffers", "staged"])
+def test_buffer_search_learns_a_failed_move_and_finds_another_way(ws, strategy) -> None:
     """A move whose motions fail is pruned with its subtree, never tried again among as many objects,
-    and the arrangements below it stay reachable by other moves."""
+    and the arrangements below it stay reachable by other moves (staged: planned again around it)."""
     from slrs.rearrange.motion import MotionFailure, MotionStage
 
     problem = problem_from_names(ws, *NON_MONOTONE, names=["A", "B"])
-    first = Solver(ws, problem, "lrs", strategy="buffers").run()
+    first = Solver(ws, problem, "lrs", strategy=strategy).run()
     assert isinstance(first, Solved)
     a = first.plan.actions[0]
     banned = (a.obj, a.from_p, a.to_p)
-    solver = Solver(ws, problem, "lrs", strategy="buffers")
+    solver = Solver(ws, problem, "lrs", strategy=strategy)
     real, tried = solver.motion.move, []
 
     def move(arr, robot, o, to, deadline, prefer=None):
@@ -128,3 +129,58 @@ def test_buffer_search_learns_a_failed_move_and_finds_another_way(ws) -> None:
     assert banned not in [(x.obj, x.from_p, x.to_p) for x in end.plan.actions]
     assert end.stats.plan_length >= first.stats.plan_length
     assert verify_actions(ws, problem, end.plan.actions) == []
+
+
+def _suite_problem(ws, name: str, index: int):
+    from slrs.bench.suite import INSTANCES_DIR, load_instances
+
+    inst = load_instances(INSTANCES_DIR / name)["instances"][index]
+    return problem_from_names(ws, inst["start"], inst["goal"])
+
+
+def _replay(reach: Reachability, start: tuple[int, ...], moves: list[tuple[int, int]]) -> tuple[int, ...]:
+    """Play moves with the table-based checks (not the bitmask model the planner uses); fail on a blocked one."""
+    arr = tuple(start)
+    for o, to in moves:
+        assert to not in arr and reach.movable(o, arr, to), (o, arr[o], to)
+        arr = tuple(to if j == o else p for j, p in enumerate(arr))
+    return arr
+
+
+def test_staged_planner_solves_a_dense_shelf_and_proves_a_frozen_one_impossible(ws) -> None:
+    """12 objects among 16 placements: the best-first search finds nothing here in seconds; the
+    goal-by-goal planner's plan must replay move by move under the reachability tables. Instance 13
+    has every free placement behind full rows: nothing can move at all, so no plan exists."""
+    from slrs.rearrange.staged import StagedPlanner, occupancy_reachable
+
+    problem = _suite_problem(ws, "shelf_3x6_12objects.json", 0)
+    reach = Reachability(ws.grasps, problem.goal, problem.shapes)
+    task = TaskModel(reach)
+    moves = StagedPlanner(task).plan(tuple(problem.start))
+    assert moves is not None
+    assert _replay(reach, tuple(problem.start), moves) == tuple(problem.goal)
+    assert len(moves) >= task.lower_bound(tuple(problem.start))
+    assert occupancy_reachable(task, tuple(problem.start), tuple(problem.goal)) is True
+
+    frozen = _suite_problem(ws, "shelf_3x6_12objects.json", 13)
+    reach = Reachability(ws.grasps, frozen.goal, frozen.shapes)
+    start = tuple(frozen.start)
+    free = [b for b in range(len(ws.scene.placements)) if b not in start and len(ws.grasps.of_placement(b))]
+    assert not any(reach.movable(o, start, b) for o in range(frozen.n) for b in free)  # independently: stuck
+    task = TaskModel(reach)
+    assert occupancy_reachable(task, start, tuple(frozen.goal)) is False
+    assert StagedPlanner(task).plan(start) is None
+
+
+def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, spite) -> None:
+    from slrs.rearrange.events import FailureKind
+
+    problem = _suite_problem(ws, "shelf_3x6_09objects.json", 2)
+    end = Solver(ws, problem, "slrs", spite=_fresh(spite), strategy="staged", budget_s=300).run()
+    assert isinstance(end, Solved), end
+    assert end.stats.plan_length >= end.stats.lower_bound >= 9
+    assert verify_actions(ws, problem, end.plan.actions) == []
+    frozen = _suite_problem(ws, "shelf_3x6_12objects.json", 13)
+    fail = Solver(ws, frozen, "lrs", strategy="staged").run()
+    assert not isinstance(fail, Solved) and fail.kind == FailureKind.EXHAUSTED
+    assert "cannot be reached" in fail.reason
