@@ -16,6 +16,7 @@ from slrs import (
     REACH_PRUNED,
     ActionFailed,
     ActionValidated,
+    CandidatePlan,
     Expanded,
     Perturbation,
     ReachabilityPruned,
@@ -120,3 +121,21 @@ def test_level_of_detail_folds_pruned_leaves_and_labels_the_focused_branch(run) 
     assert set(branch) <= set(ids)
     ctx = tl.ctx
     assert node_text(leaf, ctx.objects, ctx.placements).startswith(problem.names[leaf.moved] + " ")
+
+
+def test_the_staged_strategy_reads_as_a_goal_by_goal_plan() -> None:
+    """The staged strategy's steps (its plan's moves, one node each, then the candidate) on the timeline:
+    the tree rebuilt from the events is the solver's, and the sentences say what that strategy does."""
+    ws = load_workspace()
+    problem = random_problem(ws, 6, seed=3)
+    solver = Solver(ws, problem, "lrs", 60.0, 0, strategy="staged")
+    tl = SearchTimeline(ExplainContext.of(problem, "lrs", "staged"))
+    for ev in solver.events():
+        tl.append(ev)
+    assert isinstance(tl.steps[-1].event, Solved)
+    want = {n.id: (n.status, n.parent, n.arrangement) for n in solver.tree()}
+    assert {n.id: (n.status, n.parent, n.arrangement) for n in tl.nodes_at(len(tl) - 1)} == want
+    expands = [s for s in tl.steps if isinstance(s.event, Expanded)]
+    assert expands and all("goal-by-goal plan goes on from" in s.sentence for s in expands)
+    cand = [s for s in tl.steps if isinstance(s.event, CandidatePlan)]
+    assert cand and all("goal-by-goal planner's" in s.sentence for s in cand)

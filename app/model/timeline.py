@@ -98,6 +98,9 @@ def explain(event: Event, ctx: ExplainContext) -> str:
         if ctx.strategy == "buffers":
             return (f"expand {where}: queue a move of every object to its goal or to any free placement "
                     f"reachability allows ({_plural(k, 'object')} still off goal)")
+        if ctx.strategy == "staged":
+            return (f"the goal-by-goal plan goes on from {where}: its next move brings an object to its goal "
+                    f"(deepest goals first) or clears one out of the way ({_plural(k, 'object')} still off goal)")
         return (f"expand {where}: one child per object not at its goal ({_plural(k, 'object')}), "
                 f"each moving it straight to its goal")
     if isinstance(event, ReachabilityPruned):
@@ -113,6 +116,10 @@ def explain(event: Event, ctx: ExplainContext) -> str:
                 f"weight {event.weight:.2g}")
     if isinstance(event, CandidatePlan):
         k = len(event.nodes) - 1
+        if ctx.strategy == "staged":
+            return (f"candidate plan: the goal-by-goal planner's {_plural(k, 'action')} reach the goal arrangement; "
+                    f"validate their motions from the nearest validated node down (a failed move is learned "
+                    f"and planned around)")
         return (f"candidate plan: {_plural(k, 'action')} reach the goal arrangement in the tree; "
                 f"validate their motions from the root down (motions are only checked for candidates)")
     if isinstance(event, ActionValidated):
