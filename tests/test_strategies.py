@@ -170,6 +170,10 @@ def test_staged_planner_solves_a_dense_shelf_and_proves_a_frozen_one_impossible(
     task = TaskModel(reach)
     assert occupancy_reachable(task, start, tuple(frozen.goal)) is False
     assert StagedPlanner(task).plan(start) is None
+    from slrs.bench.suite import INSTANCES_DIR, load_instances  # the suite file says so too
+
+    flags = [i["provably_impossible"] for i in load_instances(INSTANCES_DIR / "shelf_3x6_12objects.json")["instances"]]
+    assert flags[13] == {"approach": True, "grasp": True} and flags[0] == {"approach": False, "grasp": False}
 
 
 def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, spite) -> None:

@@ -9,8 +9,11 @@ An instance file (benchmarks/instances/SCENE_NNobjects.json) is one JSON object:
 - `generator`: how the instances were drawn (`slrs.rearrange.problem.random_problem` with the
   given seed: distinct random starts and distinct random goals, every object moving);
 - `instances`: a list of {`id`, `seed`, `start`, `goal`, `objects_to_move`, `lower_bound`},
-  with `start`/`goal` one placement name per object and `lower_bound` the admissible
-  bound on the plan length (slrs.rearrange.taskmodel) per reachability mode.
+  with `start`/`goal` one placement name per object, `lower_bound` the admissible
+  bound on the plan length (slrs.rearrange.taskmodel) per reachability mode, and
+  `provably_impossible` per mode: true if the goal's set of occupied placements cannot be
+  reached from the start's under that mode's reachability tables (no planner can solve it;
+  slrs.rearrange.staged.occupancy_reachable), false if not proved (solvable or unknown).
 
 `slrs bench suite --generate` (re)writes the files; `slrs bench suite` runs planner settings on
 them and writes the same rows, tables and OMPL logs as `slrs bench density`.
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 from slrs.bench.table1 import (
@@ -43,12 +47,16 @@ INSTANCES_DIR = Path(__file__).resolve().parents[2] / "benchmarks" / "instances"
 SUITE = {"shelf_3x6": (3, 6, 9, 12), "shelf_wide": (8, 12, 16, 20)}  # the densities of the suite
 PER_FILE = 20
 BUDGETS = {"shelf_3x6": 30.0, "shelf_wide": 120.0}  # the issue's budgets (LRS used 120 s / 240 s)
+# --generate proves instances impossible by searching at most IMPOSSIBLE_LIMIT occupancies, and only
+# where there are at most IMPOSSIBLE_SPACE of them (a roomy shelf's component is huge and always connected)
+IMPOSSIBLE_LIMIT, IMPOSSIBLE_SPACE = 2000, 20000
 
 
 def generate(out: Path = INSTANCES_DIR, per_file: int = PER_FILE) -> list[Path]:
     """Draw the suite's instances from seeds 0..per_file-1 (the density sweep's trial seeds) and write them."""
     from slrs.rearrange.constraints import REACHABILITY_MODES, Reachability
     from slrs.rearrange.problem import random_problem, usable_placements
+    from slrs.rearrange.staged import occupancy_reachable
     from slrs.rearrange.taskmodel import TaskModel
     from slrs.roadmap.workspace import load_workspace
 
@@ -59,12 +67,15 @@ def generate(out: Path = INSTANCES_DIR, per_file: int = PER_FILE) -> list[Path]:
             items = []
             for t in range(per_file):
                 pr = random_problem(ws, n, t)
-                bounds = {m: TaskModel(Reachability(ws.grasps, pr.goal, pr.shapes, mode=m)).lower_bound(tuple(pr.start))
-                          for m in REACHABILITY_MODES}
+                tasks = {m: TaskModel(Reachability(ws.grasps, pr.goal, pr.shapes, mode=m)) for m in REACHABILITY_MODES}
+                bounds = {m: t.lower_bound(tuple(pr.start)) for m, t in tasks.items()}
+                small = math.comb(len(usable_placements(ws)), n) <= IMPOSSIBLE_SPACE
+                impossible = {m: small and occupancy_reachable(t, tuple(pr.start), tuple(pr.goal),
+                                                               IMPOSSIBLE_LIMIT) is False for m, t in tasks.items()}
                 items.append({"id": f"{scene}-{n:02d}-{t:02d}", "seed": t,
                               "start": pr.placement_names(pr.start), "goal": pr.placement_names(pr.goal),
                               "objects_to_move": sum(a != b for a, b in zip(pr.start, pr.goal)),
-                              "lower_bound": bounds})
+                              "lower_bound": bounds, "provably_impossible": impossible})
             doc = {"format": FORMAT, "version": VERSION, "scene": scene, "objects": n,
                    "placements": len(usable_placements(ws)),
                    "generator": "slrs.rearrange.problem.random_problem(workspace, objects, seed)",
@@ -134,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
     for p in planners:
         parse_planner(p)
     tasks = []
+    impossible: list[str] = []  # instances no planner can solve under the run's reachability tables
     budgets: dict[str, float] = {}
     for f in _files(args):
         doc = load_instances(f)
@@ -141,6 +153,8 @@ def run(args: argparse.Namespace) -> int:
         budget = args.budget or BUDGETS.get(name, 30.0)
         budgets[name] = budget
         chosen = doc["instances"][: args.limit] if args.limit else doc["instances"]
+        mode = args.reachability or "approach"
+        impossible += [str(inst["id"]) for inst in chosen if (inst.get("provably_impossible") or {}).get(mode)]
         for k, inst in enumerate(chosen):
             tasks.append(Trial(doc["scene"], doc["objects"], k, int(inst["seed"]), budget, planners,
                                args.reachability, tuple(inst["start"]), tuple(inst["goal"]), str(inst["id"])))
@@ -150,14 +164,18 @@ def run(args: argparse.Namespace) -> int:
     summary, per_planner = density_summary(rows), planner_summary(rows)
     out = plan_summary_dir(args, "suite")
     write_rows(out, "suite", rows, {"configs": summary, "planners": per_planner, "budgets_s": budgets,
-                                    "wall_s": total})
+                                    "wall_s": total, "provably_impossible": impossible})
     logs = write_ompl_logs(out, rows, budgets, 0, total)
     md = density_markdown(summary, f"Benchmark suite: {len(tasks)} instances ({', '.join(planners)}; reachability "
                                    f"{rows[0]['reachability']}; {total / 60:.1f} min)", per_planner)
+    if impossible:
+        md += (f"\n{len(impossible)} of the {len(tasks)} instances are provably impossible under these reachability "
+               f"tables (the goal's occupied placements cannot be reached from the start's): {', '.join(impossible)}\n")
     (out / "suite.md").write_text(md)
     plot_density(summary, out / "suite.png", per_planner)
     if args.json:
-        print(json.dumps({"planners": per_planner, "configs": summary, "out": str(out), "rows": rows}))
+        print(json.dumps({"planners": per_planner, "configs": summary, "out": str(out), "rows": rows,
+                          "provably_impossible": impossible}))
     else:
         print(md)
         print(f"results in {out}/ (suite_trials.csv, suite_trials.json, suite.md, suite.png, "
