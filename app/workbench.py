@@ -22,6 +22,7 @@ from slrs_app.panels.replay import build_replay_tab, follow_frame, refresh_repla
 from slrs_app.panels.roadmap import (
     apply_toggles,
     build_roadmap_tab,
+    refresh_lod_note,
     refresh_roadmap_tab,
     sweep_markdown,
 )
@@ -180,12 +181,15 @@ class Workbench(EditorListener):
     def labels_changed(self, labels: np.ndarray) -> None:
         self._only_rows()
         self.roadmap_view.set_labels(labels)
+        if getattr(self, "roadmap_tab", None) is not None:
+            refresh_lod_note(self.roadmap_tab, self)
 
     def labels_refreshed(self, labels: np.ndarray, best_path: np.ndarray | None) -> None:
         self._only_rows()
         self.roadmap_view.set_labels(labels)
         self.roadmap_view.show_path(best_path)
         refresh_roadmap_tab(self.roadmap_tab, self)
+        refresh_lod_note(self.roadmap_tab, self)
         refresh_scene_tab(self.scene_tab, self)
 
     def edited(self) -> None:
@@ -358,8 +362,18 @@ class Workbench(EditorListener):
     def _only_rows(self) -> None:
         tab = getattr(self, "roadmap_tab", None)  # labels arrive while the tabs are being built, too
         box, name = (None if tab is None else tab.only_blocked), self.editor.selected
-        on = box is not None and box.value and name is not None and name in self.editor.spite.objects
-        self.roadmap_view.only = blocked_edges(self.editor.spite, name, self._carrying()) if on else None
+        known = name is not None and name in self.editor.spite.objects
+        on = box is not None and box.value and known
+        rv = self.roadmap_view
+        rv.only = blocked_edges(self.editor.spite, name, self._carrying()) if on else None
+        # Level of detail (a roadmap too dense to draw whole): the selected object's edges first, then those near it.
+        dense = rv.max_drawn is not None and rv.segment_count > rv.max_drawn
+        centre = self.editor.layout.centres.get(name) if name is not None else None
+        rv.focus = None if not dense or centre is None else np.asarray(centre, float)
+        if not (dense and known):
+            rv.first = None
+        else:
+            rv.first = rv.only if rv.only is not None else blocked_edges(self.editor.spite, name, self._carrying())
 
     def update_only_blocked(self) -> None:
         """Draw only the edges the selected object makes UNKNOWN (or every edge again)."""

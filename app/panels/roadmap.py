@@ -23,6 +23,7 @@ class RoadmapTab:
     toggles: dict[int, viser.GuiCheckboxHandle]  # by SPITE label
     show_best: viser.GuiCheckboxHandle
     roadmap_info: viser.GuiMarkdownHandle
+    lod_md: viser.GuiMarkdownHandle | None = None  # how many edges the level of detail draws (empty: all)
     pick: viser.GuiCheckboxHandle | None = None  # click an edge to inspect its swept volume
     carrying: viser.GuiCheckboxHandle | None = None
     only_blocked: viser.GuiCheckboxHandle | None = None
@@ -44,12 +45,16 @@ def legend_html(counts: dict[int, int] | None = None) -> str:
 
 def _toggle(bench: Workbench, label: int, box: viser.GuiCheckboxHandle) -> Callable[[viser.GuiEvent], None]:
     """The callback of label `label`'s checkbox: draw those edges or not (in whichever roadmap view is current)."""
-    return lambda _: bench.roadmap_view.set_shown(label, box.value)
+    def toggled(_: viser.GuiEvent) -> None:
+        bench.roadmap_view.set_shown(label, box.value)
+        refresh_lod_note(bench.roadmap_tab, bench)
+    return toggled
 
 
 def build_roadmap_tab(gui: viser.GuiApi, bench: Workbench) -> RoadmapTab:
     """The Roadmap tab's legend and toggles, bound to the workbench's roadmap view (whichever is current)."""
     legend = gui.add_html(legend_html())
+    lod_md = gui.add_markdown("")
     toggles = {label: gui.add_checkbox(f"Show {LABEL_NAMES[label]}", bench.roadmap_view.shown[label])
                for label in (VALID, UNKNOWN, INVALID)}
     for label, box in toggles.items():
@@ -61,7 +66,7 @@ def build_roadmap_tab(gui: viser.GuiApi, bench: Workbench) -> RoadmapTab:
         bench.roadmap_view.set_best_shown(show_best.value)
 
     roadmap_info = gui.add_markdown("")
-    tab = RoadmapTab(legend, toggles, show_best, roadmap_info)
+    tab = RoadmapTab(legend, toggles, show_best, roadmap_info, lod_md=lod_md)
     with gui.add_folder("SPITE: why is an edge unknown?"):
         tab.pick = gui.add_checkbox("Click an edge to inspect it", False,
                                     hint="click near a drawn edge: its swept boxes are drawn and its blocker named")
@@ -114,6 +119,14 @@ def refresh_roadmap_tab(tab: RoadmapTab, bench: Workbench) -> None:
     tab.legend.content = legend_html(counts)
     tab.roadmap_info.content = (f"{len(rm.nodes)} nodes, {len(rm.edges)} edges, drawn as "
                                 f"{rv.segment_count} gripper-path segments")
+
+
+def refresh_lod_note(tab: RoadmapTab, bench: Workbench) -> None:
+    """The level of detail's note under the legend: how many edges are drawn of how many (empty when all are)."""
+    note = bench.roadmap_view.lod_note()
+    text = f"_{note}_" if note else ""
+    if tab.lod_md is not None and tab.lod_md.content != text:
+        tab.lod_md.content = text
 
 
 def apply_toggles(tab: RoadmapTab, bench: Workbench) -> None:

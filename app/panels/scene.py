@@ -151,8 +151,11 @@ def refresh_scene_tab(tab: SceneTab, bench: Workbench) -> None:
         tab.object.value = e.selected  # type: ignore[misc]  # (viser 1.1.1: mypy misses the setter)
     scene = e.ws.scene
     placed = ", ".join(f"{n}: {where(bench, n)}" for n in e.layout.names)
+    rv = bench.roadmap_view
+    drawn, shown = rv.lod_counts
+    lod = f"  \n_edges: drawing {drawn:,} of {shown:,} (level of detail)_" if rv.lod_active else ""
     tab.summary.content = (f"**{scene.name}**: {len(scene.placements)} placements, {len(e.layout.names)} objects  \n"
-                           f"{placed}")
+                           f"{placed}{lod}")
 
 
 def where(bench: Workbench, name: str) -> str:

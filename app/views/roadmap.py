@@ -5,6 +5,13 @@ spaced intermediates (the C-space edge is a straight line, so sampling it at
 even parameters is the same as subsampling its intermediates). All edges live
 in ONE line-segments node because viser rebuilds a node's whole geometry on
 any change; the best path is a second, tiny node so highlighting it is cheap.
+
+Level of detail: a dense roadmap (100k edges make 400k segments) would drop a
+software-rendered page well below 20 frames per second, so at most `max_drawn`
+segments are drawn, edges chosen by relevance: first the edges the selected
+object blocks, then invalid, unknown and valid ones (the labels shown), within
+each the ones nearest the selected object (else an even sample of the roadmap).
+`lod_note()` says how many are drawn of how many.
 """
 
 from __future__ import annotations
@@ -31,6 +38,8 @@ BEST_PATH_SHOWN = shown_unlit(BEST_PATH_LINE)
 EDGE_THICKNESS_PX = 1.0  # thin enough that the shelf and the objects show through a bundle of edges
 BEST_PATH_THICKNESS_PX = 4.0
 MAX_SEGMENTS_PER_EDGE = 4
+MAX_DRAWN_SEGMENTS = 40_000  # level of detail (benchmarks/workbench.py measures frames per second with it on/off)
+LOD_TIER = {INVALID: 1, UNKNOWN: 2, VALID: 3}  # drawn first: lower tiers (tier 0: the selected object's edges)
 
 
 def tool_points(ws: Workspace, Q: np.ndarray) -> np.ndarray:
@@ -52,11 +61,24 @@ def edge_polylines(ws: Workspace, edges: np.ndarray, max_segments: int) -> tuple
 class RoadmapView:
     """One line-segments node for all edges; `set_labels` recolours it from SPITE labels."""
 
-    def __init__(self, server: viser.ViserServer, ws: Workspace, max_segments: int = MAX_SEGMENTS_PER_EDGE) -> None:
+    def __init__(self, server: viser.ViserServer, ws: Workspace, max_segments: int = MAX_SEGMENTS_PER_EDGE,
+                 max_drawn: int | None = MAX_DRAWN_SEGMENTS) -> None:
         self.server = server
         self.ws = ws
-        self.points, self.owner = edge_polylines(ws, np.arange(len(ws.roadmap.edges)), max_segments)
-        self.labels = np.full(len(ws.roadmap.edges), VALID, dtype=np.int8)
+        E = len(ws.roadmap.edges)
+        self.points, self.owner = edge_polylines(ws, np.arange(E), max_segments)
+        self.labels = np.full(E, VALID, dtype=np.int8)
+        # Level of detail: at most `max_drawn` segments (None: no limit), the most relevant edges first.
+        self.max_drawn = max_drawn
+        self.focus: np.ndarray | None = None  # a world point (the selected object): edges nearer it come first
+        self.first: np.ndarray | None = None  # edge rows drawn before any other (the selected object's blocked ones)
+        self.lod_counts = (0, 0)  # (edges drawn, edges the shown labels select), after the last send
+        self._edge_segments = np.bincount(self.owner, minlength=E)
+        mids = np.zeros((E, 3))
+        np.add.at(mids, self.owner, self.points.mean(axis=1))
+        self._edge_mid = mids / np.maximum(self._edge_segments, 1)[:, None]
+        # Without a focus, an even sample of the roadmap: a fixed random order (deterministic).
+        self._rank = np.random.default_rng(0).permutation(E).astype(float) / max(E, 1)
         # The ~10k free edges fill the arm's whole reach and hide the scene, so they start hidden: what
         # shows is what the objects change (unknown and invalid edges) and the best path.
         self.shown = {VALID: False, UNKNOWN: True, INVALID: True}
@@ -99,17 +121,67 @@ class RoadmapView:
         self.only = None if edges is None else np.asarray(edges, dtype=np.int64)
         self._send()
 
+    def shown_edges(self) -> np.ndarray:
+        """Edge mask (E,): the edges the shown labels (and `only`) select, before the level of detail."""
+        keep = np.isin(self.labels, [k for k, v in self.shown.items() if v])
+        if self.only is not None:
+            only = np.zeros(len(keep), bool)
+            only[self.only] = True
+            keep &= only
+        return keep
+
+    def lod_edges(self, keep: np.ndarray) -> np.ndarray:
+        """Of the selected edges (mask), those drawn: every one if their segments fit in `max_drawn`, else the most
+        relevant ones that fit (the `first` edges, then by label tier, then nearest the focus or an even sample)."""
+        if self.max_drawn is None or int(self._edge_segments[keep].sum()) <= self.max_drawn:
+            return keep
+        cand = np.flatnonzero(keep)
+        tier = np.zeros(256)
+        for label, t in LOD_TIER.items():
+            tier[np.uint8(label % 256)] = t
+        key = tier[self.labels[cand].view(np.uint8)]
+        if self.first is not None and len(self.first):
+            key[np.isin(cand, self.first)] = 0.0
+        if self.focus is not None:
+            d = np.linalg.norm(self._edge_mid[cand] - self.focus, axis=1)
+            key += d / (d.max() + 1e-9) * 0.999
+        else:
+            key += self._rank[cand] * 0.999
+        order = cand[np.argsort(key, kind="stable")]
+        fits = np.cumsum(self._edge_segments[order]) <= self.max_drawn
+        out = np.zeros(len(keep), bool)
+        out[order[fits]] = True
+        return out
+
+    @property
+    def lod_active(self) -> bool:
+        """The level of detail leaves some selected edges out."""
+        return self.lod_counts[0] < self.lod_counts[1]
+
+    def lod_note(self) -> str:
+        """'drawing 9,800 of 96,000 edges ...' when the level of detail leaves some out, else ''."""
+        drawn, shown = self.lod_counts
+        if drawn >= shown:
+            return ""
+        near = "nearest the selected object" if self.focus is not None else "an even sample of the roadmap"
+        return (f"drawing {drawn:,} of {shown:,} edges ({self.max_drawn:,} segments at most, so the page stays fluid): "
+                f"the selected object's blocked edges first, then invalid, unknown, valid; {near}")
+
     def drawn_rows(self) -> np.ndarray:
         """Rows into `points`/`owner` of the segments currently drawn, in the order sent."""
-        if all(self.shown.values()) and self.only is None:
+        everything = all(self.shown.values()) and self.only is None
+        if everything and (self.max_drawn is None or len(self.points) <= self.max_drawn):
+            self.lod_counts = (len(self.labels), len(self.labels))
             return np.arange(len(self.points))
-        keep = np.isin(self.labels[self.owner], [k for k, v in self.shown.items() if v])
-        if self.only is not None:
-            keep &= np.isin(self.owner, self.only)
-        return np.nonzero(keep)[0]
+        keep = self.shown_edges()
+        drawn = self.lod_edges(keep)
+        self.lod_counts = (int(drawn.sum()), int(keep.sum()))
+        return np.flatnonzero(drawn[self.owner])
 
     def _send(self) -> None:
-        if all(self.shown.values()) and self.only is None:
+        if all(self.shown.values()) and self.only is None and (
+                self.max_drawn is None or len(self.points) <= self.max_drawn):
+            self.lod_counts = (len(self.labels), len(self.labels))
             if len(self.edges.points) != len(self.points):
                 with self.server.atomic():
                     self.edges.points = self.points
