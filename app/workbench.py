@@ -92,10 +92,15 @@ class Workbench(EditorListener):
 
     def _build_views(self, ws: Workspace) -> None:
         """Fresh views of workspace `ws`, replacing whatever the scene showed."""
+        old: SceneView | None = getattr(self, "scene_view", None)
+        fast = old is not None and old.fast
         self.server.scene.reset()
         frame_view(self.server, ws)
         self.scene_view = SceneView(self.server, ws, self._on_marker_click)
         self.roadmap_view = RoadmapView(self.server, ws)
+        rv = self.roadmap_view
+        if fast or (rv.max_drawn is not None and rv.segment_count > rv.max_drawn):  # a dense roadmap: fast lights too
+            self.scene_view.set_fast_rendering(True)
         self.tree_view = TreeView(self.server, on_click=self._on_tree_click, **tree_frame(ws))
         self.sweep_view = SweepView(self.server)
         self.inspected = []

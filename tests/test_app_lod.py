@@ -92,3 +92,15 @@ def test_the_workbench_puts_the_selected_objects_edges_first_and_says_so(bench: 
         rv.max_drawn = 40_000
         bench.labels_changed(bench.editor.spite.edge_labels())
     assert tab.lod_md.content == ""
+
+
+def test_fast_rendering_swaps_the_environment_lighting_for_two_plain_lights(bench: Workbench) -> None:
+    tab, scene = bench.scene_tab, bench.server.scene
+    assert tab.fast is not None and not tab.fast.value and not bench.scene_view.fast  # default roadmap: not dense
+    tab.fast.value = True
+    try:
+        assert bench.scene_view.fast
+        assert all(scene.get_handle_by_name(n) is not None for n in ("/lights/sky", "/lights/key"))
+    finally:
+        tab.fast.value = False
+    assert not bench.scene_view.fast and scene.get_handle_by_name("/lights/key") is None

@@ -35,6 +35,7 @@ class SceneTab:
     upload: viser.GuiUploadButtonHandle
     save: viser.GuiButtonHandle
     new_shape: viser.GuiDropdownHandle  # the shape "Add object" adds (one of the scene's object shapes)
+    fast: viser.GuiCheckboxHandle | None = None  # simple lights (frame rate without a GPU)
 
 
 def build_scene_tab(gui: viser.GuiApi, bench: Workbench) -> SceneTab:
@@ -47,6 +48,9 @@ def build_scene_tab(gui: viser.GuiApi, bench: Workbench) -> SceneTab:
                                  hint="Clicking a placement marker makes it the selected object's goal")
     detailed = gui.add_checkbox("Detailed robot", False,
                                 hint="The URDF's visual meshes (slow without a GPU) instead of its collision meshes")
+    fast = gui.add_checkbox("Fast rendering", False,
+                            hint="simple lights instead of environment lighting and shadows: several times the frame "
+                                 "rate without a GPU")
     with gui.add_folder("Objects"):
         new_shape = gui.add_dropdown("New object", shape_options(bench), initial_value=shape_options(bench)[0],
                                      hint="The shape of the object 'Add object' puts on the shelf")
@@ -85,6 +89,10 @@ def build_scene_tab(gui: viser.GuiApi, bench: Workbench) -> SceneTab:
     @detailed.on_update
     def _(_: viser.GuiEvent) -> None:
         bench.scene_view.set_detailed_robot(detailed.value)
+
+    @fast.on_update
+    def _(_: viser.GuiEvent) -> None:
+        bench.scene_view.set_fast_rendering(bool(fast.value))
 
     @add_obj.on_click
     @g
@@ -129,7 +137,7 @@ def build_scene_tab(gui: viser.GuiApi, bench: Workbench) -> SceneTab:
             event.client.send_file_download(name, content)
 
     return SceneTab(summary, obj, free, goal_mode, detailed, add_obj, remove_obj, clear_goal, problem_seed,
-                    problem_objects, random, bundled, load, upload, save, new_shape)
+                    problem_objects, random, bundled, load, upload, save, new_shape, fast=fast)
 
 
 def shape_options(bench: Workbench) -> tuple[str, ...]:
@@ -149,6 +157,8 @@ def refresh_scene_tab(tab: SceneTab, bench: Workbench) -> None:
         tab.new_shape.options = shapes
     if e.selected is not None and tab.object.value != e.selected:
         tab.object.value = e.selected  # type: ignore[misc]  # (viser 1.1.1: mypy misses the setter)
+    if tab.fast is not None and bool(tab.fast.value) != bench.scene_view.fast:
+        tab.fast.value = bench.scene_view.fast  # type: ignore[misc]  # (a dense scene switches it on)
     scene = e.ws.scene
     placed = ", ".join(f"{n}: {where(bench, n)}" for n in e.layout.names)
     rv = bench.roadmap_view

@@ -25,6 +25,7 @@ MARKER_COLOR = (150, 150, 160)
 ROBOT_COLOR = (0.68, 0.71, 0.76)
 MARKER_GOAL_COLOR = (250, 250, 250)
 OBSTACLE_COLOR = (150, 120, 95)
+FAST_KEY_FROM = (-1.0, 0.8, 2.0)  # where the fast-rendering key light shines from (towards the origin)
 
 
 def _load_urdf(path: Path, collision: bool) -> yourdfpy.URDF:
@@ -70,6 +71,7 @@ class SceneView:
                  on_marker_click: Callable[[viser.SceneNodePointerEvent], None] | None = None) -> None:
         self.server = server
         self.ws = ws
+        self.fast = False  # simple lights instead of the environment map (set_fast_rendering)
         self.objects: dict[str, viser.MeshHandle] = {}
         self.ghosts: dict[str, viser.MeshHandle] = {}
         self.controls: dict[str, viser.TransformControlsHandle] = {}
@@ -115,6 +117,26 @@ class SceneView:
         self.urdf: ViserUrdf | None = None
         self.robot_q = np.asarray(self.ws.home, dtype=float).copy()
         self.set_detailed_robot(False)
+
+    def set_fast_rendering(self, fast: bool) -> None:
+        """Light the scene with a hemisphere and a key light (no shadows) instead of viser's environment map and
+        shadowed default lights: in software WebGL the environment lighting costs most of a frame (measured 4x
+        the frame rate without it, benchmarks/workbench.py), at the price of flatter shading."""
+        scene = self.server.scene
+        self.fast = fast
+        if fast:
+            scene.configure_environment_map(None)
+            scene.configure_default_lights(enabled=False, cast_shadow=False)
+            # (three.js lights take their direction from their position: the sky is up, the key light comes from
+            # the front left and above, like the initial camera)
+            scene.add_light_hemisphere("/lights/sky", sky_color=(255, 255, 255), ground_color=(110, 100, 90),
+                                       intensity=1.6, position=(0.0, 0.0, 1.0))
+            scene.add_light_directional("/lights/key", color=(255, 255, 255), intensity=2.0,
+                                        position=FAST_KEY_FROM, cast_shadow=False)
+        else:
+            scene.remove_by_name("/lights")
+            scene.configure_default_lights(enabled=True, cast_shadow=True)
+            scene.configure_environment_map()
 
     def set_detailed_robot(self, detailed: bool) -> None:
         """Draw the robot with the URDF's visual meshes (detailed) or its collision meshes (what the checks use).
