@@ -163,7 +163,8 @@ def test_both_algorithms_validate_paths_with_the_one_lazy_loop(ws, spite, algori
 
     for module in (slrs.rearrange.motion, slrs.spite.labels):
         monkeypatch.setattr(module, "lazy_shortest_path", spy)
-    problem = problem_from_names(ws, ["r1c2", "r0c2"], ["r0c0", "r0c5"], names=["A", "B"])
+    # B at r0c3 leaves an edge on sLRS's paths UNKNOWN (with B at r0c2 SPITE finds them all VALID: no check).
+    problem = problem_from_names(ws, ["r1c2", "r0c3"], ["r0c0", "r0c5"], names=["A", "B"])
     solver, events = solve(ws, _fresh(spite), problem, algorithm)
     assert isinstance(events[-1], Solved)
     stats = solver.stats()
@@ -260,18 +261,20 @@ def test_slrs_weighs_with_transfer_estimate(ws, spite) -> None:
 
 
 def test_weighting_sees_objects_not_the_shelf_graze_every_transfer_has(ws, spite) -> None:
-    """The held object rides millimetres above the board, so SPITE leaves held edges near the shelf UNKNOWN
-    whatever the arrangement; the weighting counts only what objects block, so a transfer is not blind."""
+    """The held object rides millimetres above the board at every grasp; what it does against the shelf is
+    settled when SPITE is built, so with no object about those held edges are VALID (or INVALID where it
+    truly meets the shelf), and the weighting counts only what objects block: a transfer is not blind."""
     import numpy as np
 
     from slrs.rearrange.weighting import object_free_share, transfer_estimate
-    from slrs.spite.held_static import STATIC_UNKNOWN
+    from slrs.spite.held_static import STATIC_HIT
     from slrs.spite.labels import VALID
 
     sp = _fresh(spite)
-    E = sp.E
-    grazing = np.flatnonzero(np.asarray(sp.vol.held_static[:E]) == STATIC_UNKNOWN)[:200]
-    assert len(grazing) and not (sp.edge_labels(held=True)[grazing] == VALID).any()
+    rm = ws.roadmap
+    grazing = np.flatnonzero(np.isin(rm.edges, rm.grasp_node).any(axis=1))
+    grazing = grazing[np.asarray(sp.vol.held_static[grazing]) != STATIC_HIT]
+    assert len(grazing) > 100 and (sp.edge_labels(held=True)[grazing] == VALID).all()
     assert object_free_share(sp, grazing, True) == 1.0  # no object: nothing can block them
     sp.set_arrangement({"A": ws.scene.object_centres()[ws.scene.placement_names().index("r0c2")]})
     _, by_held = sp.blocked("A")

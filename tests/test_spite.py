@@ -392,3 +392,28 @@ def test_compiled_and_numpy_moves_keep_the_same_counts_and_marks(ws, sp):
     assert all(np.array_equal(a, b) for a, b in zip(s1, s2))
     assert np.array_equal(c1, c2) and np.array_equal(m1[0], m2[0]) and np.array_equal(m1[1], m2[1])
     assert c1.min() >= 0 and c1.max() > 0 and not m1[1][0].all() and m1[1][0].any()
+
+
+def test_held_object_just_above_its_board_is_settled_at_build_time(ws, sp, ref):
+    """Carried into its grasp pose the object hangs 2 mm above its board, far less than half a volume step
+    of motion: the per-sample clearance test can decide none of the edges at a grasp node. What the statics
+    decide is settled at build time (ws.motion), so while holding they are VALID or INVALID with no object
+    about, never UNKNOWN. Those declared free are free under the dense reference; and the reference does
+    find collisions among those declared colliding, so calling everything free would fail here."""
+    from slrs.spite.held_static import STATIC_FREE, STATIC_HIT, STATIC_UNKNOWN
+
+    rm, hs = ws.roadmap, sp.vol.held_static
+    approach = np.flatnonzero(np.isin(rm.edges, rm.grasp_node).any(axis=1))
+    assert len(approach) > 100
+    assert np.mean(hs[approach] == STATIC_UNKNOWN) <= 0.05
+    sp.set_arrangement({})
+    lab = sp.edge_labels(held=True)[approach]
+    assert np.array_equal(lab == VALID, hs[approach] == STATIC_FREE)
+    assert np.array_equal(lab == INVALID, hs[approach] == STATIC_HIT)
+    rng = np.random.default_rng(2)
+    free = rng.choice(approach[hs[approach] == STATIC_FREE], 12, replace=False)
+    nowhere = np.zeros((0, 3))
+    bad = [int(e) for e in free if ref.edge_collides(rm.nodes[rm.edges[e, 0]], rm.nodes[rm.edges[e, 1]], nowhere, True)]
+    assert bad == [], f"edges settled free while holding collide: {bad}"
+    hit = approach[hs[approach] == STATIC_HIT]
+    assert any(ref.edge_collides(rm.nodes[rm.edges[e, 0]], rm.nodes[rm.edges[e, 1]], nowhere, True) for e in hit)

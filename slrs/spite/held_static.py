@@ -3,7 +3,7 @@
 The roadmap was validated without a held object, so a transfer edge may make
 the held part graze the shelf or the arm. Boxes alone answer "maybe" for a
 third of the edges; these answers never change with the arrangement, so they
-are settled here with fcl, sample by sample along each element:
+are settled here, per element (edge or node) and way of holding:
 
 - a volume sample whose inflated held box meets no static box grown by the
   safety margin (or non-gripper arm box, in that body's frame) is free around it;
@@ -13,9 +13,17 @@ are settled here with fcl, sample by sample along each element:
   the margin, proves the whole stretch free in continuous time with the margin
   kept (the margin is ws.motion's: none from the surfaces objects stand on, nor
   from the arm, where only contact counts);
-- a collision at the sample makes the element STATIC_HIT (INVALID when
-  holding, whatever the objects do); anything in between stays
-  STATIC_UNKNOWN (exact-checked lazily, as before).
+- a collision at a sample makes the element STATIC_HIT;
+- what the samples leave undecided (an object carried 2 mm above its board, a
+  motion that starts or ends beside a post) is asked of the continuous-time
+  motion checker (ws.motion, held object only, against the statics and the arm):
+  the very question and checker the planner's exact edge checks use
+  (slrs.roadmap.lazy.EdgeValidator), so its "free" is STATIC_FREE and its "not
+  free" is STATIC_HIT. Only several ways of holding that disagree leave an
+  element STATIC_UNKNOWN.
+
+STATIC_HIT means "never free while holding, whatever the objects do" (INVALID
+when holding).
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ from slrs.geometry.obb import obbs_overlap
 if TYPE_CHECKING:
     from slrs.roadmap.workspace import Workspace
     from slrs.spite.volumes import Parts
+    from slrs.validity.collision import Held
 
 STATIC_FREE, STATIC_UNKNOWN, STATIC_HIT = 0, 1, 2
 
@@ -52,7 +61,10 @@ class HeldStatic:
         self.held_frame = int(parts.frame[-1])
         self.tool_offset = parts.offset[-1] @ np.linalg.inv(_part_in_tool(ws))  # tool link in the held part's frame
         self.kinds = []
-        for k in ws.held_kinds():
+        self.held = ws.held_kinds()
+        self.motion = ws.motion
+        self.nodes, self.edges = ws.roadmap.nodes, ws.roadmap.edges
+        for k in self.held:
             c, R, h = k.shape.local_box()
             self.kinds.append((fcl.CollisionObject(k.shape.fcl_geometry()), k.shape, k.tool_T_object, c, R, h))
         self.shelf = []
@@ -75,13 +87,39 @@ class HeldStatic:
         return sorted({f for _, f, *_ in self.bodies})
 
     def resolve(self, F: np.ndarray, world_bound: np.ndarray, rel_bound: dict[int, np.ndarray],
-                owner: np.ndarray, n_el: int) -> np.ndarray:
-        """(n_el,) int8 status of the batch's elements from its samples' FK frames F (n, dof+1, 4, 4).
+                owner: np.ndarray, el: np.ndarray) -> np.ndarray:
+        """(len(el),) int8 status of the batch's elements `el` (edges 0..E-1, then nodes) from its samples'
+        FK frames F (n, dof+1, 4, 4), then the continuous-time checker for what the samples leave open.
 
         world_bound (n,): how far any point of a held object moves within half a step either side
         of the sample; rel_bound[f] (n,): the same relative to FK frame f. owner (n,): element of each
         sample, 0-based within the batch.
         """
+        k = self.sampled(F, world_bound, rel_bound, owner, len(el))
+        for i, held in enumerate(self.held):
+            self.settle_motions(k[i], el, held)
+        return np.where((k == STATIC_FREE).all(axis=0), STATIC_FREE,
+                        np.where((k == STATIC_HIT).all(axis=0), STATIC_HIT, STATIC_UNKNOWN)).astype(np.int8)
+
+    def settle_motions(self, status: np.ndarray, el: np.ndarray, held: Held) -> None:
+        """Decide the STATIC_UNKNOWN elements of one way of holding with ws.motion, in place.
+
+        An edge is its straight motion, a node the motion that stays there (one configuration)."""
+        todo = np.flatnonzero(status == STATIC_UNKNOWN)
+        if len(todo) == 0:
+            return
+        E = len(self.edges)
+        e = el[todo]
+        is_edge = e < E
+        ends = np.empty((len(e), 2), np.int64)
+        ends[is_edge] = self.edges[e[is_edge]]
+        ends[~is_edge] = (e[~is_edge] - E)[:, None]
+        free = self.motion.segments_free(self.nodes[ends[:, 0]], self.nodes[ends[:, 1]], None, held, held_only=True)
+        status[todo] = np.where(free, STATIC_FREE, STATIC_HIT)
+
+    def sampled(self, F: np.ndarray, world_bound: np.ndarray, rel_bound: dict[int, np.ndarray],
+                owner: np.ndarray, n_el: int) -> np.ndarray:
+        """(kinds, n_el) int8 status per way of holding from the samples alone (see resolve)."""
         n = len(F)
         tool = F[:, self.held_frame] @ self.tool_offset
         per_kind = []
@@ -104,9 +142,7 @@ class HeldStatic:
             out = np.zeros(n_el, np.int8)
             np.maximum.at(out, owner, status)
             per_kind.append(out)
-        k = np.stack(per_kind)
-        return np.where((k == STATIC_FREE).all(axis=0), STATIC_FREE,
-                        np.where((k == STATIC_HIT).all(axis=0), STATIC_HIT, STATIC_UNKNOWN)).astype(np.int8)
+        return np.stack(per_kind)
 
     def _settle(self, held: fcl.CollisionObject, obj: fcl.CollisionObject, G: np.ndarray, idx: np.ndarray,
                 bound: np.ndarray, status: np.ndarray, Tb: np.ndarray | None = None) -> None:

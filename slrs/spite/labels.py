@@ -17,9 +17,9 @@ what it blocked. Labels:
 With `held=True` (or a `Held`: how the arm holds the carried object) the labels
 are for carrying: the held part's boxes count too, and what the held object does against the
 static obstacles and the arm itself (which no object move changes) was settled
-at build time with fcl for every way of holding (slrs.spite.held_static):
-INVALID where it collides, UNKNOWN only where neither a collision nor
-continuous-time clearance (with the margin) could be shown. Exact results are kept per way of
+at build time for every way of holding (slrs.spite.held_static: fcl at the samples,
+then the continuous-time checker ws.motion for the rest): INVALID where it is not
+free, UNKNOWN only where ways of holding disagree. Exact results are kept per way of
 holding, since a free check with one held shape says nothing about another.
 
 Objects have shapes: each is queried with its shape's bounding box at its pose

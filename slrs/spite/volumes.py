@@ -341,7 +341,7 @@ def build_volumes(ws: Workspace, chunk: int = CHUNK, progress: ProgressFn = no_p
             ilo[p * K + k0:p * K + k1] = np.minimum.reduceat(X[:, :3] - ext, local, axis=0)
             ihi[p * K + k0:p * K + k1] = np.maximum.reduceat(X[:, :3] + ext, local, axis=0)
         rel = _relative_bounds(dq[owner], r, drift[owner], parts, static.frames())
-        held_static[el] = static.resolve(F, grow[:, -1], rel, owner - lo_e, len(el))
+        held_static[el] = static.resolve(F, grow[:, -1], rel, owner - lo_e, el)
         progress("spite: swept volumes", int(hi_e), E + N)
     progress("spite: AABB tree", 0, 1)
     t0 = time.perf_counter()
@@ -389,7 +389,8 @@ def volumes_key(ws: Workspace, chunk: int, substeps: int) -> str:
     arrays: list = [CENTRE_UNIT, rm.nodes, rm.edges, rm.resolution, robot.base_pose, robot.joint_fixed,
                     robot.joint_axes, robot.joint_prismatic, robot.link_frame, robot.link_offset,
                     robot.link_index(robot.tool_link), robot.lower, robot.upper, ws.checker.held_excluded,
-                    chunk, substeps, PAD, LEAF_SIZE, ws.motion.margin, json.dumps(sorted(ws.motion.supports))]
+                    chunk, substeps, PAD, LEAF_SIZE, ws.motion.margin, json.dumps(sorted(ws.motion.supports)),
+                    ws.motion.resolution]
     for b in robot.bodies:
         arrays += [b.frame, b.offset, b.obb_centre, b.obb_rot, b.obb_half, b.mesh.vertices, b.mesh.faces]
     for k in ws.held_kinds():  # every way of holding: shape and pose in the tool frame
@@ -404,4 +405,6 @@ def volumes_key(ws: Workspace, chunk: int, substeps: int) -> str:
         obb.obbs_overlap, bvh.build_tree,
         bvh._round, bvh._by_depth, bvh.expand_ranges, interpolation.edge_steps, interpolation.interpolate_many,
         robot_mod.Robot.frames, robot_mod._times, robot_mod.axis_angle_matrices)
-    return cache.make_key("spite-volumes", cache.array_digest(*arrays), code)
+    # The held object's undecided elements are settled by the continuous-time checker: its modules decide.
+    motion = cache.source_digest("slrs.validity.continuous", "slrs.validity.sweep")
+    return cache.make_key("spite-volumes", cache.array_digest(*arrays), code, motion)
