@@ -417,3 +417,34 @@ def test_held_object_just_above_its_board_is_settled_at_build_time(ws, sp, ref):
     assert bad == [], f"edges settled free while holding collide: {bad}"
     hit = approach[hs[approach] == STATIC_HIT]
     assert any(ref.edge_collides(rm.nodes[rm.edges[e, 0]], rm.nodes[rm.edges[e, 1]], nowhere, True) for e in hit)
+
+
+def test_packed_layout_keeps_every_item_bound_and_the_tree(ws, sp):
+    """The compiled walk's layout (kernel.packed): each item's uint8 bounds, decoded as the kernel decodes them,
+    contain its float32 bounds (a chunk it drops would be an object the labels miss); nodes sit in depth-first
+    pre-order with the same boxes and children; each item's boxes are its chunk's, in order."""
+    from slrs.geometry.bvh import expand_ranges
+    from slrs.spite import kernel
+
+    t, vol = sp.vol.tree, sp.vol
+    nf, ni, lq, ib, pf, pi, bx, base, unit, cu = kernel.packed(vol)
+    pre = kernel.preorder(t.children)
+    assert np.array_equal(np.sort(pre), np.arange(t.nodes))
+    assert np.array_equal(nf[pre, 0:3], t.lo) and np.array_equal(ni[pre, 8], t.start)
+    inner = t.children[:, 0] >= 0
+    assert np.array_equal(ni[pre[inner], 6], pre[inner] + 1)  # first child right after its parent
+    assert np.array_equal(ni[pre[inner], 7], pre[t.children[inner, 1]])
+    leaves = np.flatnonzero(~inner)
+    owner = pre[np.repeat(leaves, t.stop[leaves] - t.start[leaves])]
+    at = np.concatenate([np.arange(a, b) for a, b in zip(t.start[leaves], t.stop[leaves])])
+    lo = lq[owner, 0:3] + ib[at, 0:3] * lq[owner, 3:6]
+    hi = lq[owner, 0:3] + ib[at, 3:6] * lq[owner, 3:6]
+    assert np.all(lo <= t.item_lo[at]) and np.all(hi >= t.item_hi[at])
+    assert np.mean(hi - lo) < 1.05 * np.mean(t.item_hi - t.item_lo) + 1e-3  # and barely looser
+    item = t.order.astype(np.int64)
+    K, S = len(vol.chunk_elem), vol.samples
+    part, ch = item // K, item % K
+    rows, _ = expand_ranges(part * S + vol.chunk_start[ch], part * S + vol.chunk_stop[ch])
+    assert np.array_equal(bx[:, 0:3], vol.offset[rows]) and np.array_equal(bx[:, 3:6], vol.quat[rows])
+    assert np.array_equal(bx[:, 7], vol.extra[rows, 2])
+    assert np.array_equal(pi[:, 3], vol.chunk_elem[ch] * 2 + (part == vol.parts - 1))

@@ -5,11 +5,13 @@ compact boxes of candidate chunks (slrs.geometry.obb.quat_unpack, quat_rotation)
 run the separating-axis test of slrs.geometry.obb (all 15 axes).
 
 - compiled (numba, when importable): one call per object move (move_keys) that
-  releases the object's old keys, descends the tree, skips a chunk as soon as its
-  (element, arm/held) is already blocked, tests a chunk's boxes middle first and
-  stops at its first meeting box, with the 15 axes one by one in the order that
-  rejects soonest (_apart), then updates the blocker counts and exact-check marks.
-  No Python per candidate or per element.
+  releases the object's old keys, descends the tree, collects candidate chunks in
+  batches, tests every candidate's middle box and then the other boxes of those
+  whose (element, arm/held) is still unblocked, stopping at a chunk's first meeting
+  box, with the 15 axes one by one in the order that rejects soonest (_apart), then
+  updates the blocker counts and exact-check marks. No Python per candidate or per
+  element. It reads a packed copy of the volumes laid out for the walk (`packed`):
+  the update is bound by memory latency, so what one step reads sits together.
 - numpy (fallback, or SLRS_NUMBA=0): the tree query, then the middle box of
   every candidate chunk, then the other boxes of chunks still unblocked, as
   whole-array operations. About 1 ms per update.
@@ -34,6 +36,7 @@ if TYPE_CHECKING:
 
 EPS = 1e-6  # widening of the 9 edge-pair axes, as in obbs_meet_box
 _unpack: Any = None  # the compiled geometry, set by _compile (numba resolves them at compile time)
+_test_c: Any = None
 _rot: Any = None
 _apart_c: Any = None
 _blocked_c: Any = None
@@ -86,73 +89,115 @@ def _apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, 
     return abs(d1 * r02 - d0 * r12) > b0 * a12 + b1 * a02 + h0 * a21 + h1 * a20 + EPS
 
 
-def _box_meets(origin, offset, cu, quat, extra, base, unit, item, row, part, qc, qh):
-    h0 = base[part, 0] + extra[row, 0] * unit[part]
-    h1 = base[part, 1] + extra[row, 1] * unit[part]
-    h2 = base[part, 2] + extra[row, 2] * unit[part]
-    d0 = (np.float64(origin[item, 0]) + offset[row, 0] * cu) - qc[0]
-    d1 = (np.float64(origin[item, 1]) + offset[row, 1] * cu) - qc[1]
-    d2 = (np.float64(origin[item, 2]) + offset[row, 2] * cu) - qc[2]
-    x, y, z, w = _unpack(np.int64(quat[row, 0]), np.int64(quat[row, 1]), np.int64(quat[row, 2]))
+def _box_meets(pf, bx, base, unit, cu, pos, row, part, qc, qh):
+    """Does box `row` of the packed boxes (chunk at tree position `pos`) meet the query box (centre qc, half qh)?"""
+    e01 = np.int64(bx[row, 6]) & 0xFFFF  # two uint8 extra half extents packed in one int16
+    h0 = base[part, 0] + (e01 & 255) * unit[part]
+    h1 = base[part, 1] + (e01 >> 8) * unit[part]
+    h2 = base[part, 2] + bx[row, 7] * unit[part]
+    d0 = (np.float64(pf[pos, 0]) + bx[row, 0] * cu) - qc[0]
+    d1 = (np.float64(pf[pos, 1]) + bx[row, 1] * cu) - qc[1]
+    d2 = (np.float64(pf[pos, 2]) + bx[row, 2] * cu) - qc[2]
+    x, y, z, w = _unpack(np.int64(bx[row, 3]), np.int64(bx[row, 4]), np.int64(bx[row, 5]))
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(x, y, z, w)
     return not _apart_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, qh[0], qh[1], qh[2])
 
 
-def _blocked(lo, hi, children, start, stop, order, item_lo, item_hi, chunk_elem, chunk_start, chunk_stop,
-             origin, offset, cu, quat, extra, base, unit, K, S, held_part, box, mark, out):
+def _test(cand, n, pf, pi, bx, base, unit, cu, qc, qh, mark, out, n_out):
+    """Test candidate chunks cand[:n] (tree positions): their keys go to out[n_out:] (marked); returns
+    (n_out, boxes tested, touch).
+
+    Two passes first only read what the tests will need (the candidates' records, then their middle boxes
+    and marks): no load there waits on another, so the memory system fetches them all at once instead of
+    one cache miss per candidate in turn. `touch` sums what they read, so the compiler keeps the loads.
+    Then every candidate's middle box, and only then the other boxes of candidates still unblocked: a
+    chunk that misses costs all its boxes, and most misses belong to an element another chunk blocks."""
+    touch = 0
+    for i in range(n):
+        touch += pi[cand[i], 5]
+    for i in range(n):
+        pos = cand[i]
+        touch += bx[pi[pos, 4] + ((pi[pos, 5] & 255) - 1) // 2, 0] + mark[pi[pos, 3]]
+    n_boxes = 0
+    for i in range(n):
+        pos = cand[i]
+        key = pi[pos, 3]
+        if mark[key]:
+            continue
+        n_boxes += 1
+        if _box_meets(pf, bx, base, unit, cu, pos, pi[pos, 4] + ((pi[pos, 5] & 255) - 1) // 2, pi[pos, 5] >> 8,
+                      qc, qh):
+            mark[key] = True
+            out[n_out] = key
+            n_out += 1
+    for i in range(n):
+        pos = cand[i]
+        key = pi[pos, 3]
+        if mark[key]:
+            continue
+        r0 = pi[pos, 4]
+        nr = pi[pos, 5] & 255
+        part = pi[pos, 5] >> 8
+        mid = r0 + (nr - 1) // 2
+        for row in range(r0, r0 + nr):
+            if row != mid:
+                n_boxes += 1
+                if _box_meets(pf, bx, base, unit, cu, pos, row, part, qc, qh):
+                    mark[key] = True
+                    out[n_out] = key
+                    n_out += 1
+                    break
+    return n_out, n_boxes, touch
+
+
+CANDIDATES = 1024  # candidate chunks collected before they are tested (one batch of parallel memory reads)
+
+
+def _blocked(nf, ni, lq, ib, pf, pi, bx, base, unit, cu, box, mark, out):
     """Keys (unsorted, in out[:n]) of the (element, arm/held) pairs with a box meeting `box` (2, 3) float64,
-    and the numbers of candidate chunks and of boxes tested. The float32 bounds are compared as float64,
-    exactly. `mark` is left all False."""
+    the numbers of candidate chunks and of boxes tested, and `touch` (see _test), on the layout of `packed`.
+    The float32 bounds are compared as float64, exactly. `mark` is left all False."""
     qlo0, qlo1, qlo2 = box[0, 0], box[0, 1], box[0, 2]
     qhi0, qhi1, qhi2 = box[1, 0], box[1, 1], box[1, 2]
     qc = (box[0] + box[1]) / 2.0
     qh = (box[1] - box[0]) / 2.0
     stack = np.empty(128, np.int64)
+    cand = np.empty(CANDIDATES, np.int64)
     stack[0] = 0
     top = 1
+    n_cand = 0
     n_out = 0
     n_items = 0
     n_boxes = 0
+    touch = 0
     while top > 0:
         top -= 1
         node = stack[top]
-        if (lo[node, 0] > qhi0 or lo[node, 1] > qhi1 or lo[node, 2] > qhi2
-                or hi[node, 0] < qlo0 or hi[node, 1] < qlo1 or hi[node, 2] < qlo2):
+        if (nf[node, 0] > qhi0 or nf[node, 1] > qhi1 or nf[node, 2] > qhi2
+                or nf[node, 3] < qlo0 or nf[node, 4] < qlo1 or nf[node, 5] < qlo2):
             continue
-        if children[node, 0] >= 0:
-            stack[top] = children[node, 0]
-            stack[top + 1] = children[node, 1]
+        if ni[node, 6] >= 0:  # first child on top: visited first
+            stack[top] = ni[node, 7]
+            stack[top + 1] = ni[node, 6]
             top += 2
             continue
-        for pos in range(start[node], stop[node]):
-            if (item_lo[pos, 0] > qhi0 or item_lo[pos, 1] > qhi1 or item_lo[pos, 2] > qhi2
-                    or item_hi[pos, 0] < qlo0 or item_hi[pos, 1] < qlo1 or item_hi[pos, 2] < qlo2):
+        l0, l1, l2, s0, s1, s2 = lq[node, 0], lq[node, 1], lq[node, 2], lq[node, 3], lq[node, 4], lq[node, 5]
+        for pos in range(ni[node, 8], ni[node, 9]):  # the leaf's item bounds, decoded outward (see packed)
+            if (l0 + ib[pos, 0] * s0 > qhi0 or l1 + ib[pos, 1] * s1 > qhi1 or l2 + ib[pos, 2] * s2 > qhi2
+                    or l0 + ib[pos, 3] * s0 < qlo0 or l1 + ib[pos, 4] * s1 < qlo1 or l2 + ib[pos, 5] * s2 < qlo2):
                 continue
             n_items += 1
-            item = order[pos]
-            part = item // K
-            ch = item - part * K
-            key = chunk_elem[ch] * 2 + (1 if part == held_part else 0)
-            if mark[key]:
-                continue
-            r0 = part * S + chunk_start[ch]
-            r1 = part * S + chunk_stop[ch]
-            mid = (r0 + r1 - 1) // 2
-            n_boxes += 1
-            hit = _box_meets(origin, offset, cu, quat, extra, base, unit, item, mid, part, qc, qh)
-            row = r0
-            while not hit and row < r1:
-                if row != mid:
-                    n_boxes += 1
-                    hit = _box_meets(origin, offset, cu, quat, extra, base, unit, item, row, part, qc, qh)
-                row += 1
-            if hit:
-                mark[key] = True
-                out[n_out] = key
-                n_out += 1
+            cand[n_cand] = pos
+            n_cand += 1
+            if n_cand == CANDIDATES:
+                n_out, nb, t = _test_c(cand, n_cand, pf, pi, bx, base, unit, cu, qc, qh, mark, out, n_out)
+                n_boxes += nb
+                touch += t
+                n_cand = 0
+    n_out, nb, t = _test_c(cand, n_cand, pf, pi, bx, base, unit, cu, qc, qh, mark, out, n_out)
     for i in range(n_out):
         mark[out[i]] = False
-    return n_out, n_items, n_boxes
+    return n_out, n_items, n_boxes + nb, touch + t
 
 
 def _clear(keys, count, step, invalid, verified, release):
@@ -170,19 +215,16 @@ def _clear(keys, count, step, invalid, verified, release):
                 invalid[r, e] = False
 
 
-def _move(lo, hi, children, start, stop, order, item_lo, item_hi, chunk_elem, chunk_start, chunk_stop,
-          origin, offset, cu, quat, extra, base, unit, K, S, held_part, box, mark, out, old, count, invalid,
-          verified, place):
+def _move(nf, ni, lq, ib, pf, pi, bx, base, unit, cu, box, mark, out, old, count, invalid, verified, place):
     """One object move in one call: release `old` keys, then (if `place`) block what meets `box`;
     returns the number of new keys, sorted in out[:n]."""
     _clear(old, count, -1, invalid, verified, True)
     if not place:
-        return 0
-    n, _, _ = _blocked_c(lo, hi, children, start, stop, order, item_lo, item_hi, chunk_elem, chunk_start,
-                         chunk_stop, origin, offset, cu, quat, extra, base, unit, K, S, held_part, box, mark, out)
+        return 0, 0
+    n, _, _, touch = _blocked_c(nf, ni, lq, ib, pf, pi, bx, base, unit, cu, box, mark, out)
     out[:n].sort()
     _clear(out[:n], count, 1, invalid, verified, False)
-    return n
+    return n, touch
 
 
 def _voxel_keys(X, lo, hi, origin, h, dims, elem, stride, out):
@@ -225,6 +267,7 @@ def _compile(numba):
     g["_rot"] = numba.njit(inline="always")(quat_rotation)
     g["_apart_c"] = numba.njit(inline="always")(_apart)
     g["_box_meets"] = numba.njit(inline="always")(_box_meets)
+    g["_test_c"] = numba.njit(inline="always")(_test)
     g["_clear"] = numba.njit(inline="always")(_clear)
     out = []
     for f in (_blocked, _voxel_keys, _move):
@@ -254,16 +297,113 @@ def voxel_keys(X: np.ndarray, lo: np.ndarray, hi: np.ndarray, origin: np.ndarray
 
 
 def _tree_args(vol: Volumes) -> tuple:
-    """The arrays the compiled kernels read, in their order (kept on the volumes: built once)."""
-    args = vol.__dict__.get("_kernel_args")
+    """The packed arrays the compiled kernels read, in their order (kept on the volumes: packed once)."""
+    args = vol.__dict__.get("_packed")
     if args is None:
-        t = vol.tree
-        args = (t.lo, t.hi, t.children, t.start, t.stop, t.order, t.item_lo, t.item_hi, vol.chunk_elem,
-                vol.chunk_start, vol.chunk_stop, vol.origin, vol.offset, float(vol.centre_unit), vol.quat, vol.extra,
-                np.ascontiguousarray(vol.base, dtype=np.float64), np.ascontiguousarray(vol.unit, dtype=np.float64),
-                len(vol.chunk_elem), int(vol.samples), int(vol.parts) - 1)
-        vol.__dict__["_kernel_args"] = args
+        args = packed(vol)
+        vol.__dict__["_packed"] = args
     return args
+
+
+def packed(vol: Volumes) -> tuple:
+    """The volumes and their tree laid out for the compiled walk: what one step of it reads is adjacent.
+
+    The update is bound by memory latency, not arithmetic: between two moves other work (in the bench, the
+    DRMs' maps) evicts the caches, and the stored layout spreads one candidate chunk over nine arrays (item
+    bounds, item id, element, first and last sample, origin; each box's offset, quaternion and extra half
+    extents). Packed, in tree order:
+
+    - nodes (n, 10) float32 [lo 3, hi 3, then as int32: child 0, child 1, first, last tree position], in
+      depth-first pre-order: the walk (first child first) moves forward through them, as through the items;
+    - item bounds (n, 6) uint8 [lo 3, hi 3], what the walk scans (a quarter of the float32 bytes), in steps of
+      their leaf's box: leaf (nodes, 6) float64 [lo 3, step 3]; lo + k * step rounded outward, so a chunk
+      is never dropped that its float32 bounds keep (it only lets a few more reach the exact box test);
+    - what a candidate item needs (n, 6) float32 [origin 3, then as int32: key (element * 2 + held), first
+      packed box, boxes | part << 8];
+    - boxes (b, 8) int16 [offset 3, quaternion 3, extra half extents 0 and 1 as one uint16, extra 2], each
+      chunk's boxes together and in the order of the chunks' tree positions, so a leaf's boxes are close too.
+
+    About 16 bytes per box and 48 per item more in memory (not on disk): built when first needed.
+    Returns (nodes_f, nodes_i, leaf, item_bounds, items_f, items_i, boxes, base, unit, centre_unit), nodes_i
+    and items_i being int32 views of nodes_f and items_f.
+    """
+    t = vol.tree
+    K, S, held = len(vol.chunk_elem), int(vol.samples), int(vol.parts) - 1
+    if vol.boxes_count >= 2**31 or t.size >= 2**31:
+        raise ValueError(f"volumes too large for the compiled kernel: {vol.boxes_count} boxes, {t.size} items")
+    pre = preorder(t.children)
+    nf = np.empty((t.nodes, 10), np.float32)
+    ni = nf.view(np.int32)
+    nf[pre, 0:3], nf[pre, 3:6] = t.lo, t.hi
+    ni[pre, 6:8] = np.where(t.children >= 0, pre[np.maximum(t.children, 0)], -1)
+    ni[pre, 8], ni[pre, 9] = t.start, t.stop
+    item = t.order.astype(np.int64)
+    part = item // K
+    ch = item - part * K
+    first = part * S + vol.chunk_start[ch]
+    n_rows = (vol.chunk_stop[ch] - vol.chunk_start[ch]).astype(np.int64)
+    if len(n_rows) and n_rows.max() > 255:
+        raise ValueError(f"chunks of up to 255 samples fit the compiled kernel's layout, got {int(n_rows.max())}")
+    lq, ib = _quantised_bounds(t, pre)
+    pf = np.empty((t.size, 6), np.float32)
+    pi = pf.view(np.int32)
+    pf[:, 0:3] = vol.origin[item]
+    pi[:, 3] = vol.chunk_elem[ch].astype(np.int64) * 2 + (part == held)
+    pi[:, 4] = np.cumsum(n_rows) - n_rows
+    pi[:, 5] = n_rows | (part << 8)
+    rows, _ = expand_ranges(first, first + n_rows)
+    bx = np.empty((len(rows), 8), np.int16)
+    bx[:, 0:3], bx[:, 3:6] = vol.offset[rows], vol.quat[rows]
+    extra = vol.extra[rows].astype(np.uint16)
+    bx[:, 6] = (extra[:, 0] | (extra[:, 1] << 8)).view(np.int16)
+    bx[:, 7] = extra[:, 2]
+    return (nf, ni, lq, ib, pf, pi, bx, np.ascontiguousarray(vol.base, dtype=np.float64),
+            np.ascontiguousarray(vol.unit, dtype=np.float64), float(vol.centre_unit))
+
+
+def _quantised_bounds(t, pre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Leaf frames (nodes, 6) float64 [lo, step] at pre-order rows and item bounds (items, 6) uint8 such that
+    lo + k * step (float64, this very expression) is <= an item's lower bounds and >= its upper ones."""
+    leaves = np.flatnonzero(t.children[:, 0] < 0)
+    leaves = leaves[np.argsort(t.start[leaves], kind="stable")]
+    owner = np.repeat(leaves, t.stop[leaves] - t.start[leaves])  # leaf of each tree position
+    if len(owner) != t.size:
+        raise ValueError("tree leaves do not cover the items once each")
+    lo = t.lo.astype(np.float64)
+    # 254 steps over the box, rounded up: 255 of them always reach past its top.
+    step = np.nextafter((t.hi.astype(np.float64) - lo) / 254.0, np.inf)
+    lq = np.zeros((t.nodes, 6))
+    lq[pre, 0:3], lq[pre, 3:6] = lo, step
+    nlo, st = lo[owner], step[owner]
+    ilo, ihi = t.item_lo.astype(np.float64), t.item_hi.astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kl = np.clip(np.nan_to_num(np.floor((ilo - nlo) / st)), 0, 255)
+        kh = np.clip(np.nan_to_num(np.ceil((ihi - nlo) / st)), 0, 255)
+    for _ in range(3):  # float rounding: move a step outward where the decoded bound is inside the item's
+        kl = np.where((nlo + kl * st > ilo) & (kl > 0), kl - 1, kl)
+        kh = np.where((nlo + kh * st < ihi) & (kh < 255), kh + 1, kh)
+    if np.any(nlo + kl * st > ilo) or np.any(nlo + kh * st < ihi):
+        raise ValueError("item bounds do not fit their leaf's box")
+    return lq, np.concatenate([kl, kh], axis=1).astype(np.uint8)
+
+
+def preorder(children: np.ndarray) -> np.ndarray:
+    """(n,) position of each tree node in depth-first pre-order (a node, its first child's subtree, then its
+    second's), from children (n, 2) (-1 at leaves; node 0 the root, children deeper than their parent)."""
+    from slrs.geometry.bvh import _by_depth
+
+    n = len(children)
+    levels = _by_depth(children)
+    size = np.ones(n, np.int64)
+    for lv in reversed(levels):
+        inner = lv[children[lv, 0] >= 0]
+        size[inner] += size[children[inner, 0]] + size[children[inner, 1]]
+    pre = np.zeros(n, np.int64)
+    for lv in levels:
+        inner = lv[children[lv, 0] >= 0]
+        pre[children[inner, 0]] = pre[inner] + 1
+        pre[children[inner, 1]] = pre[inner] + 1 + size[children[inner, 0]]
+    return pre
 
 
 def blocked_keys(vol: Volumes, box: np.ndarray, mark: np.ndarray, engine: str | None = None,
@@ -283,7 +423,7 @@ def blocked_keys(vol: Volumes, box: np.ndarray, mark: np.ndarray, engine: str | 
             raise RuntimeError("the numba engine is not available (numba not installed or SLRS_NUMBA=0)")
         if out is None or len(out) < len(mark):
             out = np.empty(len(mark), np.int64)
-        n, items, boxes = _blocked_compiled(*_tree_args(vol), box, mark, out)
+        n, items, boxes, _ = _blocked_compiled(*_tree_args(vol), box, mark, out)
         return np.sort(out[:n]), int(items), int(boxes)
     return _blocked_numpy(vol, box, mark)
 
@@ -298,7 +438,7 @@ def move_keys(vol: Volumes, box: np.ndarray | None, old: np.ndarray, count: np.n
     if engine == "numba" and _move_compiled is not None and vol.tree.size:
         place = box is not None
         q = np.ascontiguousarray(box, dtype=np.float64) if place else _NO_BOX
-        n = _move_compiled(*_tree_args(vol), q, mark, out, old, count, invalid, verified, place)
+        n, _ = _move_compiled(*_tree_args(vol), q, mark, out, old, count, invalid, verified, place)
         return out[:n].copy()
     if engine == "numba" and _move_compiled is None:
         raise RuntimeError("the numba engine is not available (numba not installed or SLRS_NUMBA=0)")
