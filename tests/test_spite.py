@@ -448,3 +448,23 @@ def test_packed_layout_keeps_every_item_bound_and_the_tree(ws, sp):
     assert np.array_equal(bx[:, 0:3], vol.offset[rows]) and np.array_equal(bx[:, 3:6], vol.quat[rows])
     assert np.array_equal(bx[:, 7], vol.extra[rows, 2])
     assert np.array_equal(pi[:, 3], vol.chunk_elem[ch] * 2 + (part == vol.parts - 1))
+
+
+def test_bench_targets_check_each_number_against_its_bound():
+    """`slrs bench spite`'s "targets": each bound decided by its own number (a record at the bounds passes, and
+    nudging any one number past its bound fails that target alone); the 100k row is judged only when present."""
+    from slrs.bench.spite import targets
+
+    r = {"spite_update_ms_median": 0.25, "spite_update_ms_p95": 1.0, "spite_faster_than_every_drm": True,
+         "false_unknown_rate": 0.15, "spite_sharper_than_every_drm": True, "held_unknown_share": 0.15,
+         "held_true_collision_share": 0.1, "unsound_edges": 0}
+    assert all(targets(r).values()) and "scaling_100k_le_0.5ms" not in targets(r)
+    worse = {"spite_update_ms_median": 0.26, "spite_update_ms_p95": 1.01, "false_unknown_rate": 0.151,
+             "held_unknown_share": 0.151, "unsound_edges": 1, "spite_faster_than_every_drm": False}
+    for k, v in worse.items():
+        failed = [name for name, ok in targets({**r, k: v}).items() if not ok]
+        assert len(failed) == 1, (k, failed)
+    big = {**r, "scaling": [{"edges": 1_000, "update_ms_median": 0.9}, {"edges": 101_019, "update_ms_median": 0.5}]}
+    assert targets(big)["scaling_100k_le_0.5ms"]
+    big["scaling"][1]["update_ms_median"] = 0.51
+    assert not targets(big)["scaling_100k_le_0.5ms"]

@@ -27,7 +27,7 @@ import numpy as np
 from slrs.core import cache
 from slrs.core.progress import ProgressFn, TqdmProgress, no_progress
 from slrs.spite.drm import Drm, VoxelMap, build_voxel_map
-from slrs.spite.kernel import ENGINE
+from slrs.spite.kernel import ENGINE, packed_nbytes
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite
 from slrs.spite.volumes import CHUNK, SUBSTEPS, volumes_key
 
@@ -174,6 +174,7 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
         "unsound_edges": quality["unsound"], "drm": drm_rows,
         "engine": ENGINE, "spite_numpy_update_ms_median": numpy_ms,
         "volumes_bytes": sp.vol.nbytes, "bytes_per_edge": sp.vol.nbytes / max(sp.E, 1),
+        "kernel_bytes": packed_nbytes(sp.vol),
         "held_unknown_share": quality["held_unknown"] / max(quality["held_edges"], 1),
         "held_true_collision_share": quality["held_colliding"] / max(quality["held_edges"], 1),
         "held_static": {"free": int(np.sum(sp.vol.held_static[:sp.E] == 0)),
@@ -379,7 +380,7 @@ def scaling(ws, seed: int, progress: ProgressFn, moves: int = SCALING_MOVES) -> 
         m, p = _ms(ts)
         rows.append({"edges": sp.E, "nodes": sp.N, "boxes": sp.vol.boxes_count, "tree_items": sp.vol.tree.size,
                      "volumes_bytes": sp.vol.nbytes, "bytes_per_edge": sp.vol.nbytes / max(sp.E, 1),
-                     "cache_file_bytes": _file_bytes(w),
+                     "kernel_bytes": packed_nbytes(sp.vol), "cache_file_bytes": _file_bytes(w),
                      "build_s": sp.build_s, "load_s": load_s, "cached": sp.cached,
                      "update_ms_median": m, "update_ms_p95": p, "blocked_per_update": float(np.mean(blocked)),
                      "unknown_share": float(np.mean(sp.edge_labels() == UNKNOWN))})
@@ -401,6 +402,7 @@ def run(args: argparse.Namespace) -> int:
         big, mid = res["scaling"][2], res["scaling"][1]
         res["scaling_update_growth"] = big["update_ms_median"] / mid["update_ms_median"]
         res["scaling_edge_growth"] = big["edges"] / mid["edges"]
+    res["targets"] = targets(res)
     if getattr(args, "out", None):
         from pathlib import Path
 
@@ -414,6 +416,28 @@ def run(args: argparse.Namespace) -> int:
     else:
         _print(res)
     return 0
+
+
+TARGET_MEDIAN_MS, TARGET_P95_MS, TARGET_SCALING_MS = 0.25, 1.0, 0.5
+TARGET_FALSE_UNKNOWN, TARGET_HELD_RATIO = 0.15, 1.5
+
+
+def targets(r: dict) -> dict[str, bool]:
+    """The speed, sharpness and soundness targets SPITE is held to, each checked on this run's numbers
+    (the scaling one only when the run has a ~100k-edge roadmap)."""
+    out = {
+        "update_median_le_0.25ms": r["spite_update_ms_median"] <= TARGET_MEDIAN_MS,
+        "update_p95_le_1ms": r["spite_update_ms_p95"] <= TARGET_P95_MS,
+        "faster_than_every_drm": r["spite_faster_than_every_drm"],
+        "false_unknowns_le_15pct": r["false_unknown_rate"] <= TARGET_FALSE_UNKNOWN,
+        "sharper_than_every_drm": r["spite_sharper_than_every_drm"],
+        "held_unknown_le_1.5x_true": r["held_unknown_share"] <= TARGET_HELD_RATIO * r["held_true_collision_share"],
+        "no_unsound_edges": r["unsound_edges"] == 0,
+    }
+    big = [s for s in r.get("scaling", []) if s["edges"] >= 90_000]
+    if big:
+        out["scaling_100k_le_0.5ms"] = all(s["update_ms_median"] <= TARGET_SCALING_MS for s in big)
+    return out
 
 
 def _print(r: dict) -> None:
@@ -438,7 +462,8 @@ def _print(r: dict) -> None:
           f"{r['drm_build_s']:.1f} s = {r['drm_build_over_spite']:.1f}x SPITE's")
     print(f"  numpy fallback   {r['spite_numpy_update_ms_median']:8.3f} ms median (engine {r['engine']} above)")
     print(f"  engine {r['engine']}; volumes {r['volumes_bytes'] / 1e6:.1f} MB "
-          f"= {r['bytes_per_edge']:,.0f} bytes per edge")
+          f"= {r['bytes_per_edge']:,.0f} bytes per edge (+{r.get('kernel_bytes', 0) / 1e6:.1f} MB in memory: the "
+          "compiled kernel's packed copy)")
     print(f"  holding: {r['held_unknown_share']:.1%} of edges unknown, {r['held_true_collision_share']:.1%} truly "
           f"collide (x{r['held_unknown_share'] / max(r['held_true_collision_share'], 1e-12):.2f}); held part vs shelf "
           f"and arm settled at build: {r['held_static']}")
@@ -458,3 +483,5 @@ def _print(r: dict) -> None:
                   f"({s['update_ms_p95']:.3f} p95), "
                   f"{s['blocked_per_update']:.0f} elements blocked per move")
         print(f"    {r['scaling_edge_growth']:.1f}x the edges -> {r['scaling_update_growth']:.2f}x the update time")
+    if "targets" in r:
+        print("  targets: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in r["targets"].items()))

@@ -305,6 +305,12 @@ def _tree_args(vol: Volumes) -> tuple:
     return args
 
 
+def packed_nbytes(vol: Volumes) -> int:
+    """Bytes of the compiled kernel's packed copy of `vol` (0 until an update has built it)."""
+    args = vol.__dict__.get("_packed") or ()
+    return int(sum(a.nbytes for a in args if isinstance(a, np.ndarray) and a.base is None))
+
+
 def packed(vol: Volumes) -> tuple:
     """The volumes and their tree laid out for the compiled walk: what one step of it reads is adjacent.
 
