@@ -468,3 +468,24 @@ def test_bench_targets_check_each_number_against_its_bound():
     assert targets(big)["scaling_100k_le_0.5ms"]
     big["scaling"][1]["update_ms_median"] = 0.51
     assert not targets(big)["scaling_100k_le_0.5ms"]
+
+
+def test_compiled_quaternion_decoding_is_the_stored_formats():
+    """The compiled kernel decodes quaternions with its own copy of obb.quat_unpack (math.sqrt for ** 0.5):
+    bit for bit the same as the numpy decoding the boxes were encoded against, for all four dropped
+    components, the clamp at zero and the extreme codes."""
+    from slrs.geometry.obb import quat_unpack
+    from slrs.spite import kernel
+
+    if kernel.ENGINE != "numba":
+        pytest.skip("numba not available")
+    import numba
+
+    rng = np.random.default_rng(4)
+    c = rng.integers(-32768, 32768, (20_000, 3))
+    c[:4] = [[32767, 32767, 32767], [-32768, -32768, -32768], [0, 0, 0], [1, 1, 0]]
+    compiled = numba.njit(kernel._unpack_sqrt)
+    got = np.array([compiled(*map(int, row)) for row in c])
+    want = np.stack(quat_unpack(c[:, 0], c[:, 1], c[:, 2]), axis=1)
+    assert np.array_equal(got, want)
+    assert len(np.unique((c[:, 0] & 1) + 2 * (c[:, 1] & 1))) == 4

@@ -23,13 +23,14 @@ compiler, and the kernel stays Python source that the fallback shares.
 
 from __future__ import annotations
 
+import math
 import os
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from slrs.geometry.bvh import expand_ranges
-from slrs.geometry.obb import obbs_meet_box, quat_rotation, quat_unpack
+from slrs.geometry.obb import QUAT_SCALE, obbs_meet_box, quat_rotation, quat_unpack
 
 if TYPE_CHECKING:
     from slrs.spite.volumes import Volumes
@@ -87,6 +88,21 @@ def _apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, 
     if abs(d1 * r01 - d0 * r11) > b0 * a11 + b1 * a01 + h2 * a20 + h0 * a22 + EPS:
         return True
     return abs(d1 * r02 - d0 * r12) > b0 * a12 + b1 * a02 + h0 * a21 + h1 * a20 + EPS
+
+
+def _unpack_sqrt(c0, c1, c2):
+    """slrs.geometry.obb.quat_unpack for compiled scalars, its square root spelt math.sqrt: numpy computes
+    `m ** 0.5` on arrays as the (correctly rounded) square root, numba as a general power about 20 ns
+    slower per box. Same values (tests/test_spite.py compares them on every branch)."""
+    idx = (c0 & 1) + 2 * (c1 & 1)
+    a = (c0 >> 1) / QUAT_SCALE
+    b = (c1 >> 1) / QUAT_SCALE
+    c = (c2 >> 1) / QUAT_SCALE
+    m = (1.0 - a * a - b * b - c * c)
+    m = (m + abs(m)) * 0.5
+    m = math.sqrt(m)
+    return (a + (m - a) * (idx == 0), b + (a - b) * (idx == 0) + (m - b) * (idx == 1),
+            b + (m - b) * (idx == 2) + (c - b) * (idx == 3), c + (m - c) * (idx == 3))
 
 
 def _box_meets(pf, bx, base, unit, cu, pos, row, part, qc, qh):
@@ -261,9 +277,9 @@ def _compile(numba):
     import inspect
 
     g = globals()
-    tag = hashlib.sha256("".join(inspect.getsource(f) for f in (quat_unpack, quat_rotation))
+    tag = hashlib.sha256(("".join(inspect.getsource(f) for f in (quat_unpack, quat_rotation)) + repr(QUAT_SCALE))
                          .encode()).hexdigest()[:10]
-    g["_unpack"] = numba.njit(inline="always")(quat_unpack)
+    g["_unpack"] = numba.njit(inline="always")(_unpack_sqrt)
     g["_rot"] = numba.njit(inline="always")(quat_rotation)
     g["_apart_c"] = numba.njit(inline="always")(_apart)
     g["_box_meets"] = numba.njit(inline="always")(_box_meets)
