@@ -427,7 +427,7 @@ def test_packed_layout_keeps_every_item_bound_and_the_tree(ws, sp):
     from slrs.spite import kernel
 
     t, vol = sp.vol.tree, sp.vol
-    nf, ni, lq, ib, pf, pi, bx, base, unit, cu = kernel.packed(vol)
+    nf, ni, lq, ib, pf, pi, bx, ba, base, unit, cu = kernel.packed(vol)
     pre = kernel.preorder(t.children)
     assert np.array_equal(np.sort(pre), np.arange(t.nodes))
     assert np.array_equal(nf[pre, 0:3], t.lo) and np.array_equal(ni[pre, 8], t.start)
@@ -448,6 +448,19 @@ def test_packed_layout_keeps_every_item_bound_and_the_tree(ws, sp):
     assert np.array_equal(bx[:, 0:3], vol.offset[rows]) and np.array_equal(bx[:, 3:6], vol.quat[rows])
     assert np.array_equal(bx[:, 7], vol.extra[rows, 2])
     assert np.array_equal(pi[:, 3], vol.chunk_elem[ch] * 2 + (part == vol.parts - 1))
+    # Each box's uint8 world bounds, decoded in its chunk's frame, contain the box (its 8 corners).
+    pos = np.repeat(np.arange(t.size), pi[:, 5] & 255)
+    pick = np.random.default_rng(7).choice(len(rows), 20_000, replace=False)
+    X = vol.boxes(rows[pick])
+    corners = X[:, None, :3] + np.einsum("nij,ncj->nci", X[:, 3:12].reshape(-1, 3, 3),
+                                         kernel_corners()[None] * X[:, None, 12:15])
+    frame_lo, step = pf[pos[pick], 6:9].astype(float), pf[pos[pick], 9:12].astype(float)
+    assert np.all(frame_lo[:, None] + ba[pick, None, 0:3] * step[:, None] <= corners)
+    assert np.all(frame_lo[:, None] + ba[pick, None, 3:6] * step[:, None] >= corners)
+
+
+def kernel_corners() -> np.ndarray:
+    return np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
 
 
 def test_bench_targets_check_each_number_against_its_bound():

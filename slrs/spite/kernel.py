@@ -38,6 +38,7 @@ if TYPE_CHECKING:
 EPS = 1e-6  # widening of the 9 edge-pair axes, as in obbs_meet_box
 _unpack: Any = None  # the compiled geometry, set by _compile (numba resolves them at compile time)
 _test_c: Any = None
+_outside_c: Any = None
 _rot: Any = None
 _apart_c: Any = None
 _blocked_c: Any = None
@@ -119,30 +120,43 @@ def _box_meets(pf, bx, base, unit, cu, pos, row, part, qc, qh):
     return not _apart_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, qh[0], qh[1], qh[2])
 
 
-def _test(cand, n, pf, pi, bx, base, unit, cu, qc, qh, mark, out, n_out):
+def _outside(pf, ba, pos, row, box):
+    """Is box `row`'s world bounding box (uint8 steps of its chunk's bounds, decoded outward) clear of `box`?
+    A cheap first test: it settles most boxes that miss without decoding their rotation."""
+    l0, l1, l2 = np.float64(pf[pos, 6]), np.float64(pf[pos, 7]), np.float64(pf[pos, 8])
+    s0, s1, s2 = np.float64(pf[pos, 9]), np.float64(pf[pos, 10]), np.float64(pf[pos, 11])
+    return (l0 + ba[row, 0] * s0 > box[1, 0] or l1 + ba[row, 1] * s1 > box[1, 1] or l2 + ba[row, 2] * s2 > box[1, 2]
+            or l0 + ba[row, 3] * s0 < box[0, 0] or l1 + ba[row, 4] * s1 < box[0, 1]
+            or l2 + ba[row, 5] * s2 < box[0, 2])
+
+
+def _test(cand, n, pf, pi, bx, ba, base, unit, cu, box, qc, qh, mark, out, n_out):
     """Test candidate chunks cand[:n] (tree positions): their keys go to out[n_out:] (marked); returns
     (n_out, boxes tested, touch).
 
-    Two passes first only read what the tests will need (the candidates' records, then their middle boxes
-    and marks): no load there waits on another, so the memory system fetches them all at once instead of
-    one cache miss per candidate in turn. `touch` sums what they read, so the compiler keeps the loads.
+    Two passes first only read what the tests will need (the candidates' records, then their middle boxes'
+    bounds and marks): no load there waits on another, so the memory system fetches them all at once instead
+    of one cache miss per candidate in turn. `touch` sums what they read, so the compiler keeps the loads.
     Then every candidate's middle box, and only then the other boxes of candidates still unblocked: a
-    chunk that misses costs all its boxes, and most misses belong to an element another chunk blocks."""
+    chunk that misses costs all its boxes, and most misses belong to an element another chunk blocks.
+    Each box is first tested by its world bounding box (_outside), then by the separating axes."""
     touch = 0
     for i in range(n):
         touch += pi[cand[i], 5]
     for i in range(n):
         pos = cand[i]
-        touch += bx[pi[pos, 4] + ((pi[pos, 5] & 255) - 1) // 2, 0] + mark[pi[pos, 3]]
+        touch += ba[pi[pos, 4] + ((pi[pos, 5] & 255) - 1) // 2, 0] + mark[pi[pos, 3]]
     n_boxes = 0
     for i in range(n):
         pos = cand[i]
         key = pi[pos, 3]
         if mark[key]:
             continue
+        mid = pi[pos, 4] + ((pi[pos, 5] & 255) - 1) // 2
+        if _outside_c(pf, ba, pos, mid, box):
+            continue
         n_boxes += 1
-        if _box_meets(pf, bx, base, unit, cu, pos, pi[pos, 4] + ((pi[pos, 5] & 255) - 1) // 2, pi[pos, 5] >> 8,
-                      qc, qh):
+        if _box_meets(pf, bx, base, unit, cu, pos, mid, pi[pos, 5] >> 8, qc, qh):
             mark[key] = True
             out[n_out] = key
             n_out += 1
@@ -156,7 +170,7 @@ def _test(cand, n, pf, pi, bx, base, unit, cu, qc, qh, mark, out, n_out):
         part = pi[pos, 5] >> 8
         mid = r0 + (nr - 1) // 2
         for row in range(r0, r0 + nr):
-            if row != mid:
+            if row != mid and not _outside_c(pf, ba, pos, row, box):
                 n_boxes += 1
                 if _box_meets(pf, bx, base, unit, cu, pos, row, part, qc, qh):
                     mark[key] = True
@@ -169,7 +183,7 @@ def _test(cand, n, pf, pi, bx, base, unit, cu, qc, qh, mark, out, n_out):
 CANDIDATES = 1024  # candidate chunks collected before they are tested (one batch of parallel memory reads)
 
 
-def _blocked(nf, ni, lq, ib, pf, pi, bx, base, unit, cu, box, mark, out):
+def _blocked(nf, ni, lq, ib, pf, pi, bx, ba, base, unit, cu, box, mark, out):
     """Keys (unsorted, in out[:n]) of the (element, arm/held) pairs with a box meeting `box` (2, 3) float64,
     the numbers of candidate chunks and of boxes tested, and `touch` (see _test), on the layout of `packed`.
     The float32 bounds are compared as float64, exactly. `mark` is left all False."""
@@ -206,11 +220,11 @@ def _blocked(nf, ni, lq, ib, pf, pi, bx, base, unit, cu, box, mark, out):
             cand[n_cand] = pos
             n_cand += 1
             if n_cand == CANDIDATES:
-                n_out, nb, t = _test_c(cand, n_cand, pf, pi, bx, base, unit, cu, qc, qh, mark, out, n_out)
+                n_out, nb, t = _test_c(cand, n_cand, pf, pi, bx, ba, base, unit, cu, box, qc, qh, mark, out, n_out)
                 n_boxes += nb
                 touch += t
                 n_cand = 0
-    n_out, nb, t = _test_c(cand, n_cand, pf, pi, bx, base, unit, cu, qc, qh, mark, out, n_out)
+    n_out, nb, t = _test_c(cand, n_cand, pf, pi, bx, ba, base, unit, cu, box, qc, qh, mark, out, n_out)
     for i in range(n_out):
         mark[out[i]] = False
     return n_out, n_items, n_boxes + nb, touch + t
@@ -231,13 +245,13 @@ def _clear(keys, count, step, invalid, verified, release):
                 invalid[r, e] = False
 
 
-def _move(nf, ni, lq, ib, pf, pi, bx, base, unit, cu, box, mark, out, old, count, invalid, verified, place):
+def _move(nf, ni, lq, ib, pf, pi, bx, ba, base, unit, cu, box, mark, out, old, count, invalid, verified, place):
     """One object move in one call: release `old` keys, then (if `place`) block what meets `box`;
     returns the number of new keys, sorted in out[:n]."""
     _clear(old, count, -1, invalid, verified, True)
     if not place:
         return 0, 0
-    n, _, _, touch = _blocked_c(nf, ni, lq, ib, pf, pi, bx, base, unit, cu, box, mark, out)
+    n, _, _, touch = _blocked_c(nf, ni, lq, ib, pf, pi, bx, ba, base, unit, cu, box, mark, out)
     out[:n].sort()
     _clear(out[:n], count, 1, invalid, verified, False)
     return n, touch
@@ -266,6 +280,36 @@ def _voxel_keys(X, lo, hi, origin, h, dims, elem, stride, out):
     return n
 
 
+def _bounds(pf, pi, bx, base, unit, cu, ba):
+    """Compiled _bounds_numpy, decoding each box as the kernel does; returns how many bounds fail to fit."""
+    bad = 0
+    for pos in range(len(pi)):
+        part = pi[pos, 5] >> 8
+        for row in range(pi[pos, 4], pi[pos, 4] + (pi[pos, 5] & 255)):
+            e01 = np.int64(bx[row, 6]) & 0xFFFF
+            h0 = base[part, 0] + (e01 & 255) * unit[part]
+            h1 = base[part, 1] + (e01 >> 8) * unit[part]
+            h2 = base[part, 2] + bx[row, 7] * unit[part]
+            x, y, z, w = _unpack(np.int64(bx[row, 3]), np.int64(bx[row, 4]), np.int64(bx[row, 5]))
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(x, y, z, w)
+            e = (abs(r00) * h0 + abs(r01) * h1 + abs(r02) * h2, abs(r10) * h0 + abs(r11) * h1 + abs(r12) * h2,
+                 abs(r20) * h0 + abs(r21) * h1 + abs(r22) * h2)
+            for k in range(3):
+                c = np.float64(pf[pos, k]) + bx[row, k] * cu
+                lo = np.float64(pf[pos, 6 + k])
+                st = np.float64(pf[pos, 9 + k])
+                kl = 0.0
+                kh = 0.0
+                if st > 0:
+                    kl = min(max(np.floor((c - e[k] - lo) / st) - 1.0, 0.0), 255.0)
+                    kh = min(max(np.ceil((c + e[k] - lo) / st) + 1.0, 0.0), 255.0)
+                if lo + kl * st > c - e[k] or lo + kh * st < c + e[k]:
+                    bad += 1
+                ba[row, k] = np.uint8(kl)
+                ba[row, 3 + k] = np.uint8(kh)
+    return bad
+
+
 # The compiled engine. These are plain Python functions (never called uncompiled); numba compiles
 # them at first use and caches the machine code on disk. The cache is named after the source of the
 # geometry they inline from slrs.geometry.obb, because numba only notices edits to this file.
@@ -284,9 +328,10 @@ def _compile(numba):
     g["_apart_c"] = numba.njit(inline="always")(_apart)
     g["_box_meets"] = numba.njit(inline="always")(_box_meets)
     g["_test_c"] = numba.njit(inline="always")(_test)
+    g["_outside_c"] = numba.njit(inline="always")(_outside)
     g["_clear"] = numba.njit(inline="always")(_clear)
     out = []
-    for f in (_blocked, _voxel_keys, _move):
+    for f in (_blocked, _voxel_keys, _move, _bounds):
         f.__qualname__ = f"{f.__name__}_{tag}"
         out.append(numba.njit(cache=True, nogil=True)(f))
         if f is _blocked:
@@ -295,7 +340,8 @@ def _compile(numba):
 
 
 _numba = _load_numba()
-_blocked_compiled, _voxel_compiled, _move_compiled = _compile(_numba) if _numba is not None else (None, None, None)
+_blocked_compiled, _voxel_compiled, _move_compiled, _bounds_compiled = (
+    _compile(_numba) if _numba is not None else (None, None, None, None))
 ENGINE = "numba" if _blocked_compiled is not None else "numpy"
 
 
@@ -340,14 +386,16 @@ def packed(vol: Volumes) -> tuple:
     - item bounds (n, 6) uint8 [lo 3, hi 3], what the walk scans (a quarter of the float32 bytes), in steps of
       their leaf's box: leaf (nodes, 6) float64 [lo 3, step 3]; lo + k * step rounded outward, so a chunk
       is never dropped that its float32 bounds keep (it only lets a few more reach the exact box test);
-    - what a candidate item needs (n, 6) float32 [origin 3, then as int32: key (element * 2 + held), first
-      packed box, boxes | part << 8];
+    - what a candidate item needs (n, 12) float32 [origin 3, then as int32: key (element * 2 + held), first
+      packed box, boxes | part << 8, then the chunk's float32 bounds' lo 3 and a step 3];
     - boxes (b, 8) int16 [offset 3, quaternion 3, extra half extents 0 and 1 as one uint16, extra 2], each
-      chunk's boxes together and in the order of the chunks' tree positions, so a leaf's boxes are close too.
+      chunk's boxes together and in the order of the chunks' tree positions, so a leaf's boxes are close too;
+    - each box's world bounding box (b, 6) uint8 in steps of its chunk's bounds, rounded outward and one
+      step wider (a first test that needs no rotation: most boxes that miss fail it).
 
-    About 16 bytes per box and 48 per item more in memory (not on disk): built when first needed.
-    Returns (nodes_f, nodes_i, leaf, item_bounds, items_f, items_i, boxes, base, unit, centre_unit), nodes_i
-    and items_i being int32 views of nodes_f and items_f.
+    About 22 bytes per box and 54 per item more in memory (not on disk): built when first needed.
+    Returns (nodes_f, nodes_i, leaf, item_bounds, items_f, items_i, boxes, box_bounds, base, unit,
+    centre_unit), nodes_i and items_i being int32 views of nodes_f and items_f.
     """
     t = vol.tree
     K, S, held = len(vol.chunk_elem), int(vol.samples), int(vol.parts) - 1
@@ -367,7 +415,7 @@ def packed(vol: Volumes) -> tuple:
     if len(n_rows) and n_rows.max() > 255:
         raise ValueError(f"chunks of up to 255 samples fit the compiled kernel's layout, got {int(n_rows.max())}")
     lq, ib = _quantised_bounds(t, pre)
-    pf = np.empty((t.size, 6), np.float32)
+    pf = np.empty((t.size, 12), np.float32)
     pi = pf.view(np.int32)
     pf[:, 0:3] = vol.origin[item]
     pi[:, 3] = vol.chunk_elem[ch].astype(np.int64) * 2 + (part == held)
@@ -379,8 +427,58 @@ def packed(vol: Volumes) -> tuple:
     extra = vol.extra[rows].astype(np.uint16)
     bx[:, 6] = (extra[:, 0] | (extra[:, 1] << 8)).view(np.int16)
     bx[:, 7] = extra[:, 2]
-    return (nf, ni, lq, ib, pf, pi, bx, np.ascontiguousarray(vol.base, dtype=np.float64),
-            np.ascontiguousarray(vol.unit, dtype=np.float64), float(vol.centre_unit))
+    base, unit = np.ascontiguousarray(vol.base, dtype=np.float64), np.ascontiguousarray(vol.unit, dtype=np.float64)
+    ba = _box_bounds(vol, t, pf, pi, bx, base, unit)
+    return (nf, ni, lq, ib, pf, pi, bx, ba, base, unit, float(vol.centre_unit))
+
+
+BOUNDS_BATCH = 500_000  # boxes decoded at a time by _box_bounds (bounds its memory)
+
+
+def _box_bounds(vol: Volumes, t, pf: np.ndarray, pi: np.ndarray, bx: np.ndarray, base: np.ndarray,
+                unit: np.ndarray) -> np.ndarray:
+    """Fill each tree position's chunk frame (pf[:, 6:9] lo, pf[:, 9:12] step, float32) and return per packed
+    box its world bounds (b, 6) uint8 [lo 3, hi 3]: lo + k * step (float64 of the float32s) contains the box
+    as the kernel decodes it, rounded outward and one step wider."""
+    lo32 = t.item_lo.astype(np.float32)
+    ext = (t.item_hi.astype(np.float64) - lo32) / 254.0
+    st32 = ext.astype(np.float32)
+    pf[:, 6:9] = lo32
+    pf[:, 9:12] = np.where(st32 < ext, np.nextafter(st32, np.float32(np.inf)), st32)
+    ba = np.empty((len(bx), 6), np.uint8)
+    if _bounds_compiled is not None:
+        bad = _bounds_compiled(pf, pi, bx, base, unit, float(vol.centre_unit), ba)
+    else:
+        bad = _bounds_numpy(vol, t, pf, pi, ba)
+    if bad:
+        raise ValueError(f"{bad} boxes' bounds do not fit their chunk's")
+    return ba
+
+
+def _bounds_numpy(vol: Volumes, t, pf: np.ndarray, pi: np.ndarray, ba: np.ndarray) -> int:
+    """_bounds without numba (numpy decoding, BOUNDS_BATCH boxes at a time)."""
+    item = t.order.astype(np.int64)
+    K, S = len(vol.chunk_elem), int(vol.samples)
+    part, ch = item // K, item % K
+    first = part * S + vol.chunk_start[ch]
+    n_rows = (pi[:, 5] & 255).astype(np.int64)
+    cut = np.searchsorted(np.cumsum(n_rows), np.arange(BOUNDS_BATCH, len(ba) + BOUNDS_BATCH, BOUNDS_BATCH))
+    bad = 0
+    for p0, p1 in zip(np.concatenate([[0], cut[:-1] + 1]), cut + 1):
+        p1 = min(int(p1), len(pi))
+        if p0 >= p1:
+            continue
+        rows, owner = expand_ranges(first[p0:p1], first[p0:p1] + n_rows[p0:p1])
+        X = vol.boxes(rows)
+        e = np.einsum("nij,nj->ni", np.abs(X[:, 3:12].reshape(-1, 3, 3)), X[:, 12:15])
+        lo, st = pf[p0 + owner, 6:9].astype(np.float64), pf[p0 + owner, 9:12].astype(np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kl = np.clip(np.nan_to_num(np.floor((X[:, :3] - e - lo) / st)) - 1, 0, 255)
+            kh = np.clip(np.nan_to_num(np.ceil((X[:, :3] + e - lo) / st)) + 1, 0, 255)
+        at = slice(int(pi[p0, 4]), int(pi[p0, 4]) + len(rows))
+        ba[at, 0:3], ba[at, 3:6] = kl, kh
+        bad += int(np.sum(lo + kl * st > X[:, :3] - e) + np.sum(lo + kh * st < X[:, :3] + e))
+    return bad
 
 
 def _quantised_bounds(t, pre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
