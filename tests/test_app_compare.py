@@ -99,6 +99,9 @@ def test_the_workbench_steps_both_trees_together_and_an_edit_drops_the_compariso
             assert f"step {shown + 1} of {len(run)}" in sec.steps_html.content
         sec.side.value = False  # back to the solver's tree, the pair kept
         assert bench.tree_view.visible and bench.paired is run
+        sec.side.value = True
+        bench.solver_tab.step_btn.value = True  # stepping the solver brings its own tree back
+        assert bench.tree_view.visible and not bench.side_by_side and bench.paired is run
         bench.editor.select("red")
         bench.edited()
         assert bench.paired is None and bench.tree_view.visible and sec.side.disabled

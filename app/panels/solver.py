@@ -139,6 +139,8 @@ def build_solver_tab(gui: viser.GuiApi, bench: Workbench) -> SolverTab:
     def advance(action: Callable[[], object]) -> Callable[[viser.GuiEvent], None]:
         def run(event: viser.GuiEvent) -> None:
             settings()
+            if bench.side_by_side:  # stepping the solver: its own tree comes back (the pair is kept)
+                bench.set_side_by_side(False)
             action()
         return g(run)
 
