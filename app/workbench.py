@@ -380,6 +380,14 @@ class Workbench(EditorListener):
         else:
             rv.first = rv.only if rv.only is not None else blocked_edges(self.editor.spite, name, self._carrying())
 
+    def set_max_drawn(self, segments: int | None) -> None:
+        """The level of detail's budget: draw at most this many gripper-path segments (None: every edge)."""
+        with self.editor.lock:
+            self.roadmap_view.max_drawn = segments
+            self._only_rows()
+            self.roadmap_view.set_labels(self.roadmap_view.labels)
+        refresh_lod_note(self.roadmap_tab, self)
+
     def update_only_blocked(self) -> None:
         """Draw only the edges the selected object makes UNKNOWN (or every edge again)."""
         with self.editor.lock:

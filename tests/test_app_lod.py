@@ -73,8 +73,10 @@ def test_the_workbench_puts_the_selected_objects_edges_first_and_says_so(bench: 
     rv, tab = bench.roadmap_view, bench.roadmap_tab
     assert tab.lod_md is not None
     assert tab.lod_md.content == ""  # the default roadmap fits: everything is drawn, no note
-    rv.max_drawn = 1500
+    assert tab.max_drawn is not None
+    tab.max_drawn.value = 1500  # the Roadmap tab's budget
     try:
+        assert rv.max_drawn == 1500
         bench.editor.select("red")
         bench.labels_changed(bench.editor.spite.edge_labels())
         red = blocked_edges(bench.editor.spite, "red")
@@ -89,8 +91,7 @@ def test_the_workbench_puts_the_selected_objects_edges_first_and_says_so(bench: 
             assert drawn <= red_set
         assert tab.lod_md.content.startswith(f"_drawing {len(drawn):,} of ")
     finally:
-        rv.max_drawn = 40_000
-        bench.labels_changed(bench.editor.spite.edge_labels())
+        tab.max_drawn.value = 40_000
     assert tab.lod_md.content == ""
 
 

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import viser
 from slrs_app.panels.common import legend_box, swatch
-from slrs_app.views.roadmap import BEST_PATH_SHOWN, LABEL_NAMES, SHOWN_COLORS
+from slrs_app.views.roadmap import BEST_PATH_SHOWN, LABEL_NAMES, MAX_DRAWN_SEGMENTS, SHOWN_COLORS
 
 from slrs import INVALID, UNKNOWN, VALID
 
@@ -24,6 +24,7 @@ class RoadmapTab:
     show_best: viser.GuiCheckboxHandle
     roadmap_info: viser.GuiMarkdownHandle
     lod_md: viser.GuiMarkdownHandle | None = None  # how many edges the level of detail draws (empty: all)
+    max_drawn: viser.GuiNumberHandle | None = None  # the level of detail's segment budget
     pick: viser.GuiCheckboxHandle | None = None  # click an edge to inspect its swept volume
     carrying: viser.GuiCheckboxHandle | None = None
     only_blocked: viser.GuiCheckboxHandle | None = None
@@ -66,7 +67,18 @@ def build_roadmap_tab(gui: viser.GuiApi, bench: Workbench) -> RoadmapTab:
         bench.roadmap_view.set_best_shown(show_best.value)
 
     roadmap_info = gui.add_markdown("")
-    tab = RoadmapTab(legend, toggles, show_best, roadmap_info, lod_md=lod_md)
+    max_drawn = gui.add_number("Segments drawn at most", MAX_DRAWN_SEGMENTS, min=1000, step=1000,
+                               hint="level of detail: more shows more edges of a dense roadmap, fewer keeps a page "
+                                    "without a GPU fluid (the most relevant edges are drawn first)")
+    tab = RoadmapTab(legend, toggles, show_best, roadmap_info, lod_md=lod_md, max_drawn=max_drawn)
+
+    @max_drawn.on_update
+    def _(_: viser.GuiEvent) -> None:
+        v = max_drawn.value
+        if not np.isfinite(v) or v < 1:
+            return
+        bench.set_max_drawn(int(v))
+
     with gui.add_folder("SPITE: why is an edge unknown?"):
         tab.pick = gui.add_checkbox("Click an edge to inspect it", False,
                                     hint="click near a drawn edge: its swept boxes are drawn and its blocker named")
@@ -132,6 +144,8 @@ def refresh_lod_note(tab: RoadmapTab, bench: Workbench) -> None:
 def apply_toggles(tab: RoadmapTab, bench: Workbench) -> None:
     """A loaded scene brings a new roadmap view: it draws what the tab's toggles say."""
     rv = bench.roadmap_view
+    if tab.max_drawn is not None and rv.max_drawn != int(tab.max_drawn.value):
+        bench.set_max_drawn(int(tab.max_drawn.value))
     for label, box in tab.toggles.items():
         if rv.shown[label] != box.value:
             rv.set_shown(label, box.value)
