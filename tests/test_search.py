@@ -129,14 +129,15 @@ def test_time_between_events_does_not_count_against_the_budget(ws) -> None:
     import time
 
     problem = problem_from_names(ws, ["r1c2", "r0c2"], ["r0c0", "r0c5"], names=["A", "B"])
-    solver = Solver(ws, problem, "lrs", budget_s=1.0)
+    # A budget ample for this two-object problem even on a loaded machine; the pauses add up to more.
+    solver = Solver(ws, problem, "lrs", budget_s=4.0)
     events, slept = [], 0.0
     t0 = time.perf_counter()
     for e in solver.events():
         events.append(e)
         during = solver.stats()
-        time.sleep(0.15)  # a user stepping slowly: > 1 s in total, more than the whole budget
-        slept += 0.15
+        time.sleep(0.6)  # a user stepping slowly: more than the whole budget in total
+        slept += 0.6
         assert solver.stats().total_s == during.total_s  # the snapshot does not run on while paused
     wall = time.perf_counter() - t0
     assert slept > solver.budget_s
