@@ -187,4 +187,4 @@ def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, spite) -> None:
     frozen = _suite_problem(ws, "shelf_3x6_12objects.json", 13)
     fail = Solver(ws, frozen, "lrs", strategy="staged").run()
     assert not isinstance(fail, Solved) and fail.kind == FailureKind.EXHAUSTED
-    assert "cannot be reached" in fail.reason
+    assert fail.reason.startswith("no plan exists") and "cannot be reached" in fail.reason

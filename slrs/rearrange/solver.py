@@ -410,12 +410,11 @@ class Solver:
                     if moves is not None:
                         break
             if moves is None:
-                proof = occupancy_reachable(self.task, tuple(self.problem.start), goal)
-                why = ("the goal's occupied placements cannot be reached from the start's under the reachability "
-                       "constraints, so no plan exists" if proof is False else
-                       "the goal-by-goal planner found no plan under the reachability constraints and the "
-                       "motions learned to fail")
-                return self._failed(f"{NO_PLAN} ({why})", FailureKind.EXHAUSTED)
+                if occupancy_reachable(self.task, tuple(self.problem.start), goal) is False:
+                    return self._failed("no plan exists: the goal's occupied placements cannot be reached from the "
+                                        "start's under the reachability constraints", FailureKind.EXHAUSTED)
+                return self._failed(f"{NO_PLAN} (the goal-by-goal planner found no plan under the reachability "
+                                    f"constraints and the motions learned to fail)", FailureKind.EXHAUSTED)
             if self.spite is not None:
                 moves = rebuffer(self.task, start.arr, moves, self._buffer_score, self._allowed)
             leaf = start
