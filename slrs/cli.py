@@ -170,11 +170,11 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
             b.add_argument("--large-budget", type=seconds, default=120.0,
                            help="time budget per query on the large scene (s)")
             b.add_argument("--planners", nargs="+", default=None,
-                           help="ALGORITHM[+STRATEGY] settings (default: lrs slrs slrs+spite slrs+buffers)")
+                           help="ALGORITHM[+STRATEGY] settings (default: lrs slrs slrs+spite slrs+buffers slrs+staged)")
         b.set_defaults(func=_lazy(f"slrs.bench.table1:run_{name}"))
     b = bsub.add_parser("suite", help="planner settings on the committed benchmark instances (benchmarks/instances)")
     b.add_argument("instances", nargs="*", help="instance files or folders (default benchmarks/instances)")
-    b.add_argument("--planners", nargs="+", default=["lrs", "slrs", "slrs+spite", "slrs+buffers"],
+    b.add_argument("--planners", nargs="+", default=["lrs", "slrs", "slrs+spite", "slrs+buffers", "slrs+staged"],
                    help="ALGORITHM[+STRATEGY] settings")
     b.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None)
     b.add_argument("--budget", type=seconds, default=None,
