@@ -184,6 +184,9 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--dask-scheduler", default=None)
     b.add_argument("--out", default=None, help="folder for the results (default benchmarks/results/suite)")
     b.add_argument("--generate", action="store_true", help="(re)write the instance files instead of running")
+    b.add_argument("--task-only", action="store_true",
+                   help="only the staged task planner under the reachability tables (no motions): per instance "
+                        "solved or proved impossible, plan length, bound, seconds")
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=_lazy("slrs.bench.suite:run"))
 

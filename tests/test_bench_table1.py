@@ -151,3 +151,23 @@ def test_suite_runs_committed_instances_and_refuses_bad_files(tmp_path, capsys) 
     bad.write_text("{")
     with pytest.raises(BenchError, match="bad.json: not JSON"):
         load_instances(bad)
+
+
+def test_suite_task_only_plans_or_proves_impossible(tmp_path, capsys) -> None:
+    """--task-only: the staged planner alone; instance 13 of the 12-object file is frozen (proved impossible)."""
+    from slrs.bench.suite import INSTANCES_DIR, load_instances, run
+
+    doc = json.loads((INSTANCES_DIR / "shelf_3x6_12objects.json").read_text())
+    doc["instances"] = [doc["instances"][0], doc["instances"][13]]
+    path = tmp_path / "two.json"
+    path.write_text(json.dumps(doc))
+    assert len(load_instances(path)["instances"]) == 2
+    args = argparse.Namespace(instances=[str(path)], planners=["lrs"], reachability=None, budget=None, limit=None,
+                              workers=1, dask_scheduler=None, out=str(tmp_path / "out"), generate=False, json=True,
+                              task_only=True)
+    assert run(args) == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert [(r["solved"], r["impossible"]) for r in rows] == [(True, False), (False, True)]
+    assert rows[0]["plan_length"] >= rows[0]["lower_bound"] >= 12
+    md = (tmp_path / "out" / "task_only.md").read_text()
+    assert "| shelf_3x6 | 12 | approach | 1/2 | 1 |" in md

@@ -141,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
         for p in generate(Path(args.instances[0]) if args.instances else INSTANCES_DIR):
             print(p)
         return 0
+    if getattr(args, "task_only", False):
+        return run_task_only(args)
     planners = tuple(args.planners)
     for p in planners:
         parse_planner(p)
@@ -180,4 +182,72 @@ def run(args: argparse.Namespace) -> int:
         print(md)
         print(f"results in {out}/ (suite_trials.csv, suite_trials.json, suite.md, suite.png, "
               f"{len(logs)} OMPL logs in ompl/)")
+    return 0
+
+
+def task_only(doc: dict, mode: str, limit: int | None = None) -> list[dict]:
+    """The staged task planner alone on one instance file (no motions, no time budget): per instance,
+    whether it found a plan (checked move by move) or proved the instance impossible, its length, the bound
+    and the seconds it took."""
+    import time
+
+    from slrs.rearrange.constraints import Reachability
+    from slrs.rearrange.problem import problem_from_names
+    from slrs.rearrange.staged import StagedPlanner, occupancy_reachable, possible
+    from slrs.rearrange.taskmodel import TaskModel
+    from slrs.roadmap.workspace import load_workspace
+
+    ws = load_workspace(doc["scene"])
+    rows = []
+    for inst in doc["instances"][:limit] if limit else doc["instances"]:
+        pr = problem_from_names(ws, inst["start"], inst["goal"])
+        task = TaskModel(Reachability(ws.grasps, pr.goal, pr.shapes, mode=mode))
+        start, planner = tuple(pr.start), StagedPlanner(task)
+        t0 = time.perf_counter()
+        moves = planner.plan(start)
+        seconds = time.perf_counter() - t0
+        if moves is not None and not possible(task, start, moves):
+            raise BenchError(f"{inst['id']}: the staged plan is not possible under the tables (a planner bug)")
+        impossible = moves is None and occupancy_reachable(task, start, tuple(pr.goal)) is False
+        rows.append({"id": str(inst["id"]), "scene": ws.scene.name, "objects": doc["objects"], "reachability": mode,
+                     "solved": moves is not None, "impossible": impossible,
+                     "plan_length": None if moves is None else len(moves),
+                     "lower_bound": task.lower_bound(start), "seconds": seconds, "expansions": planner.expansions})
+    return rows
+
+
+def _mean(xs: list) -> float:
+    return sum(xs) / len(xs) if xs else float("nan")
+
+
+def task_markdown(rows: list[dict]) -> str:
+    out = ["| Scene | Objects | Reachability | Solved | Proved impossible | Plan length (mean) | Bound (mean) | "
+           "Seconds (mean) | Seconds (max) |", "|---|---|---|---|---|---|---|---|---|"]
+    for key in dict.fromkeys((r["scene"], r["objects"], r["reachability"]) for r in rows):
+        mine = [r for r in rows if (r["scene"], r["objects"], r["reachability"]) == key]
+        ok = [r for r in mine if r["solved"]]
+        out.append(f"| {key[0]} | {key[1]} | {key[2]} | {len(ok)}/{len(mine)} | {sum(r['impossible'] for r in mine)} | "
+                   f"{_mean([r['plan_length'] for r in ok]):.1f} | {_mean([r['lower_bound'] for r in ok]):.1f} | "
+                   f"{_mean([r['seconds'] for r in mine]):.2f} | {max(r['seconds'] for r in mine):.2f} |")
+    return "\n".join(out) + "\n"
+
+
+def run_task_only(args: argparse.Namespace) -> int:
+    """`slrs bench suite --task-only`: the task planner alone on the instance files."""
+    from tqdm import tqdm
+
+    mode = args.reachability or "approach"
+    rows: list[dict] = []
+    for f in tqdm(_files(args), desc="instance files", disable=args.json):
+        rows += task_only(load_instances(f), mode, args.limit)
+    md = "# Staged task planner alone (no motions)\n\n" + task_markdown(rows)
+    out = plan_summary_dir(args, "suite")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "task_only.json").write_text(json.dumps(rows, indent=1))
+        (out / "task_only.md").write_text(md)
+    except OSError as e:
+        raise BenchError(f"{out}: cannot write results ({e.strerror})") from None
+    print(json.dumps({"rows": rows, "out": str(out)}) if args.json
+          else md + f"\nresults in {out}/ (task_only.json, task_only.md)")
     return 0
