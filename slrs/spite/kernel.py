@@ -432,7 +432,8 @@ def packed(vol: Volumes) -> tuple:
     return (nf, ni, lq, ib, pf, pi, bx, ba, base, unit, float(vol.centre_unit))
 
 
-BOUNDS_BATCH = 500_000  # boxes decoded at a time by _box_bounds (bounds its memory)
+BOUNDS_BATCH = 500_000  # boxes decoded at a time by _bounds_numpy (bounds its memory)
+FRAME_SLACK = 1e-6  # m a chunk's frame for its boxes' bounds reaches beyond the chunk's float32 bounds
 
 
 def _box_bounds(vol: Volumes, t, pf: np.ndarray, pi: np.ndarray, bx: np.ndarray, base: np.ndarray,
@@ -440,8 +441,12 @@ def _box_bounds(vol: Volumes, t, pf: np.ndarray, pi: np.ndarray, bx: np.ndarray,
     """Fill each tree position's chunk frame (pf[:, 6:9] lo, pf[:, 9:12] step, float32) and return per packed
     box its world bounds (b, 6) uint8 [lo 3, hi 3]: lo + k * step (float64 of the float32s) contains the box
     as the kernel decodes it, rounded outward and one step wider."""
-    lo32 = t.item_lo.astype(np.float32)
-    ext = (t.item_hi.astype(np.float64) - lo32) / 254.0
+    # The frame is the chunk's bounds widened by FRAME_SLACK: the item bounds come from numpy's decoding, the
+    # kernel's may differ in the last bit, and a box touching its chunk's bounds must still fit the frame.
+    lo64 = t.item_lo.astype(np.float64) - FRAME_SLACK
+    lo32 = lo64.astype(np.float32)
+    lo32 = np.where(lo32 > lo64, np.nextafter(lo32, np.float32(-np.inf)), lo32).astype(np.float32)
+    ext = (t.item_hi.astype(np.float64) + FRAME_SLACK - lo32) / 254.0
     st32 = ext.astype(np.float32)
     pf[:, 6:9] = lo32
     pf[:, 9:12] = np.where(st32 < ext, np.nextafter(st32, np.float32(np.inf)), st32)
