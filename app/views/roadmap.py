@@ -39,7 +39,8 @@ EDGE_THICKNESS_PX = 1.0  # thin enough that the shelf and the objects show throu
 BEST_PATH_THICKNESS_PX = 4.0
 MAX_SEGMENTS_PER_EDGE = 4
 MAX_DRAWN_SEGMENTS = 40_000  # level of detail (benchmarks/workbench.py measures frames per second with it on/off)
-LOD_TIER = {INVALID: 1, UNKNOWN: 2, VALID: 3}  # drawn first: lower tiers (tier 0: the selected object's edges)
+LOD_TIER = {INVALID: 1, UNKNOWN: 2, VALID: 3}
+LOD_FOCUS_CELL = 0.02  # m: the nearest-first order is re-sorted when the focus moves to another cell this big  # drawn first: lower tiers (tier 0: the selected object's edges)
 
 
 def tool_points(ws: Workspace, Q: np.ndarray) -> np.ndarray:
@@ -79,6 +80,8 @@ class RoadmapView:
         self._edge_mid = mids / np.maximum(self._edge_segments, 1)[:, None]
         # Without a focus, an even sample of the roadmap: a fixed random order (deterministic).
         self._rank = np.random.default_rng(0).permutation(E).astype(float) / max(E, 1)
+        self._order_key: object = ()  # the focus cell `_order` was sorted for
+        self._order = np.arange(E)
         # The ~10k free edges fill the arm's whole reach and hide the scene, so they start hidden: what
         # shows is what the objects change (unknown and invalid edges) and the best path.
         self.shown = {VALID: False, UNKNOWN: True, INVALID: True}
@@ -130,27 +133,40 @@ class RoadmapView:
             keep &= only
         return keep
 
+    def _lod_order(self) -> np.ndarray:
+        """Every edge row, nearest the focus first (or in the fixed even-sample order without one); cached while
+        the focus stays within the same LOD_FOCUS_CELL, so a drag update only walks it."""
+        key = None if self.focus is None else tuple(np.round(np.asarray(self.focus) / LOD_FOCUS_CELL).astype(int))
+        if self._order_key != key:
+            if self.focus is None:
+                self._order = np.argsort(self._rank)
+            else:
+                self._order = np.argsort(np.linalg.norm(self._edge_mid - np.asarray(self.focus), axis=1))
+            self._order_key = key
+        return self._order
+
     def lod_edges(self, keep: np.ndarray) -> np.ndarray:
         """Of the selected edges (mask), those drawn: every one if their segments fit in `max_drawn`, else the most
         relevant ones that fit (the `first` edges, then by label tier, then nearest the focus or an even sample)."""
         if self.max_drawn is None or int(self._edge_segments[keep].sum()) <= self.max_drawn:
             return keep
-        cand = np.flatnonzero(keep)
-        tier = np.zeros(256)
+        order = self._lod_order()
+        tier = np.zeros(256, np.int8)
         for label, t in LOD_TIER.items():
             tier[np.uint8(label % 256)] = t
-        key = tier[self.labels[cand].view(np.uint8)]
+        t_edge = tier[self.labels.view(np.uint8)]
         if self.first is not None and len(self.first):
-            key[np.isin(cand, self.first)] = 0.0
-        if self.focus is not None:
-            d = np.linalg.norm(self._edge_mid[cand] - self.focus, axis=1)
-            key += d / (d.max() + 1e-9) * 0.999
-        else:
-            key += self._rank[cand] * 0.999
-        order = cand[np.argsort(key, kind="stable")]
-        fits = np.cumsum(self._edge_segments[order]) <= self.max_drawn
+            t_edge[self.first] = 0
         out = np.zeros(len(keep), bool)
-        out[order[fits]] = True
+        budget = self.max_drawn
+        for t in range(4):  # tier by tier, each walked in the cached order
+            rows = order[keep[order] & (t_edge[order] == t)]
+            segs = np.cumsum(self._edge_segments[rows])
+            fits = segs <= budget
+            out[rows[fits]] = True
+            if not fits.all():
+                break
+            budget -= int(segs[-1]) if len(segs) else 0
         return out
 
     @property
