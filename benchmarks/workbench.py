@@ -1,6 +1,14 @@
-"""Workbench latency on the default roadmap: drag update -> new edge colours sent, and time to a ready page.
+"""Workbench latency: drag update -> new edge colours sent, time to a ready page, frames per second.
 
     python benchmarks/workbench.py [--scene shelf_3x6] [--moves 60] [--pages 3] [--screenshot static/workbench.png]
+    python benchmarks/workbench.py --dense [--moves 40] [--pages 2] [--fps-seconds 6]
+
+--dense: the wide shelf (38 placements) with a 17,000-sample PRM (about 100k edges, built and cached on the first
+run, SPITE's volumes too) and 20 objects, measured with the edge level of detail on (at most
+RoadmapView.max_drawn segments drawn) and off (every edge the shown labels select: the baseline), in the same run.
+
+Frames per second: the camera orbits continuously for a few seconds in headless Chromium's software renderer
+(SwiftShader) at 1280x720, one render per animation frame; frames counted by three.js's renderer.
 
 Drag: the workbench's real pipeline (pose check, SPITE update, labels, colours
 assigned to the line node, i.e. queued for the websocket), timed per update
@@ -20,6 +28,7 @@ import os
 import statistics
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +38,8 @@ from slrs_app.model.rules import footprints_overlap
 from slrs_app.views.roadmap import LINE_COLORS
 from slrs_app.workbench import Workbench
 
+from slrs import random_problem
+from slrs.model.scene import Scene, scene_from_dict, scene_path
 from slrs.rearrange.events import Solved
 from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import VALID, Spite
@@ -36,9 +47,24 @@ from slrs.spite.labels import VALID, Spite
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+DENSE_BASE = "shelf_wide"  # 38 placements: room for 20 objects
+DENSE_SAMPLES = 17_000  # PRM samples for about 100k roadmap edges on it (15,000 gave 91,300)
+DENSE_OBJECTS = 20
 DRAG_TARGET_MS = 50.0
 PAGE_TARGET_S = 5.0
+FPS_TARGET = 20.0
 READY_NODES = ("/shelf/board", "/robot", "/roadmap/edges", "/objects/red/body", "/goals/red", "/placements")
+
+
+def dense_scene(base: str = DENSE_BASE, samples: int = DENSE_SAMPLES) -> Scene:
+    """The bundled `base` scene with a PRM of `samples` samples instead of its own (about 100k edges for the wide
+    shelf at 15,000): the roadmap, grasps and SPITE volumes are built once and cached by content like any scene's."""
+    path = scene_path(base)
+    data = tomllib.loads(path.read_text())
+    data["name"] = f"{data['name']}_{samples}"
+    data["description"] = f"{data.get('description', base)}, PRM of {samples} samples (workbench benchmark)"
+    data["planner"]["samples"] = samples
+    return scene_from_dict(data, path)
 
 
 def drag_path(editor: Editor, name: str, n: int) -> list[np.ndarray]:
@@ -107,8 +133,9 @@ def summary(ms: list[float]) -> str:
     return f"median {statistics.median(ms):7.2f} ms   p90 {np.percentile(ms, 90):7.2f} ms   (n={len(ms)})"
 
 
-def page_ready_s(browser, url: str) -> float:
-    """Seconds from navigation until every scene node exists in three.js and a frame has been drawn.
+def page_ready_s(browser, url: str, nodes: tuple[str, ...] = READY_NODES, keep: bool = False):
+    """Seconds from navigation until every scene node exists in three.js and a frame has been drawn (with `keep`:
+    also the page, left open).
 
     Polls on a 100 ms timer: Playwright's default polls once per animation frame, and in software WebGL
     a frame of this scene can take long enough to inflate the number severalfold.
@@ -118,11 +145,40 @@ def page_ready_s(browser, url: str) -> float:
     t0 = time.perf_counter()
     page = open_viser_page(browser, url, timeout_s=120.0)
     page.wait_for_function("(ns) => ns.every(n => window.__viserMutable?.nodeRefFromName?.[n] != null)",
-                           arg=list(READY_NODES), polling=100, timeout=120_000)
+                           arg=list(nodes), polling=100, timeout=300_000)
     page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
     dt = time.perf_counter() - t0
+    if keep:
+        return dt, page
     page.close()
     return dt
+
+
+FPS_JS = """async (seconds) => {
+  const m = window.__viserMutable, info = window.__viserTestpoints.rendererInfo, cc = m.cameraControl;
+  const f0 = info.render.frame, t0 = performance.now();
+  let ticks = 0;
+  while (performance.now() - t0 < seconds * 1000) {
+    cc.rotate(0.004, 0, false);  // orbit a little every frame, as a user dragging the view would
+    m.requestRender();
+    await new Promise(r => requestAnimationFrame(r));
+    ticks += 1;
+  }
+  const s = (performance.now() - t0) / 1000;
+  return [ticks / s, (info.render.frame - f0) / s];
+}"""
+
+
+def frames_per_second(page, seconds: float) -> float:
+    """Frames per second while the camera orbits for `seconds` (the page's own renderer counts the frames)."""
+    from tests.browser import hide_toasts
+
+    hide_toasts(page)
+    page.evaluate(FPS_JS, 1.0)  # warm-up: shaders compiled, buffers uploaded
+    # Frames shown: animation frames that rendered (the renderer's count alone would also count any extra
+    # render passes; animation frames alone would count ticks with nothing drawn).
+    ticks, renders = page.evaluate(FPS_JS, seconds)
+    return float(min(ticks, renders))
 
 
 def stage_mid_replay(bench: Workbench) -> int:
@@ -163,13 +219,128 @@ def readme_screenshot(browser, url: str, bench: Workbench, out: Path) -> None:
           f" {len(bench.tree_view.nodes)} tree nodes)")
 
 
+def dense_workbench(args: argparse.Namespace, server: viser.ViserServer) -> Workbench:
+    """The workbench on the dense scene, its problem replaced by a random one with `args.objects` objects (seed 0),
+    the first object selected (its blocked edges and the edges near it come first in the level of detail)."""
+    from slrs.core.progress import TqdmProgress
+
+    t0 = time.perf_counter()
+    ws = load_workspace(dense_scene(samples=args.samples), progress=TqdmProgress())
+    spite = Spite.build(ws, progress=TqdmProgress())
+    print(f"dense scene {ws.scene.name}: {len(ws.roadmap.nodes):,} roadmap nodes, {len(ws.roadmap.edges):,} edges"
+          f" (loaded or built in {time.perf_counter() - t0:.0f} s)")
+    t0 = time.perf_counter()
+    bench = Workbench(server, ws, spite)
+    prob = random_problem(ws, args.objects, 0)
+    bench.editor.set_problem(prob.names, prob.start, prob.goal, prob.shapes)
+    bench.editor.select(prob.names[0])
+    rv = bench.roadmap_view
+    print(f"  workbench up in {time.perf_counter() - t0:.1f} s: {args.objects} objects, {rv.segment_count:,}"
+          f" gripper-path segments, at most {rv.max_drawn:,} drawn")
+    return bench
+
+
+NO_LIMIT = 10**9  # "no level of detail": a budget no roadmap reaches
+# (label, every label shown (valid edges too) or the default view, segment budget, fast lights)
+MODES = (("default view, LOD 40k, fast lights", False, 40_000, True),
+         ("default view, env lighting", False, 40_000, False),
+         ("all edges, LOD 40k, fast lights", True, 40_000, True),
+         ("all edges, LOD 10k, fast lights", True, 10_000, True),
+         ("all edges, no LOD, fast lights", True, NO_LIMIT, True))
+
+
+def set_mode(bench: Workbench, every: bool, limit: int, fast: bool) -> None:
+    """Through the panel, as a user would: valid edges shown or not, the segment budget, fast lights or not."""
+    tab = bench.roadmap_tab
+    assert tab.max_drawn is not None and bench.scene_tab.fast is not None
+    tab.toggles[VALID].value = every
+    tab.max_drawn.value = limit
+    bench.scene_tab.fast.value = fast
+
+
+def run_dense(args: argparse.Namespace) -> int:
+    """Drag latency, page-ready time and frames per second on the dense scene in the default view and with every
+    edge shown, level of detail and fast lights on and off; page modes interleaved over `args.rounds` rounds (the
+    machine's load drifts) and the medians compared."""
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        bench = dense_workbench(args, server)
+        rv, e = bench.roadmap_view, bench.editor
+        name = e.selected
+        assert name is not None
+        poses = drag_path(e, name, args.moves)
+        res: dict[str, dict[str, list[float]]] = {m[0]: {"drag": [], "ready": [], "fps": []} for m in MODES}
+        print(f"drag update -> new edge colours sent (server side, {len(poses)} updates of {name}):")
+        for label, every, limit, fast in MODES:
+            if not fast:
+                continue  # (the lights do not change the server's work)
+            set_mode(bench, every, limit, fast)
+            ms = time_drags(bench, poses, name)
+            res[label]["drag"] = ms
+            print(f"  {label:36s} {summary(ms)}; drawing {rv.lod_counts[0]:,} of {rv.lod_counts[1]:,} edges"
+                  f" ({len(rv.edges.points):,} segments)")
+        if args.pages:
+            from playwright.sync_api import sync_playwright
+
+            from tests.browser import launch_browser
+
+            url = f"http://127.0.0.1:{server.get_port()}"
+            nodes = ("/shelf/board", "/robot", "/roadmap/edges", f"/objects/{name}/body", "/placements")
+            print(f"page ready and frames per second at 1280x720 (headless Chromium, software WebGL), modes"
+                  f" interleaved, {args.pages} round(s), {args.fps_seconds:.0f} s of orbiting each:")
+            with sync_playwright() as pw:
+                browser = launch_browser(pw)
+                for r in range(args.pages):
+                    for label, every, limit, fast in MODES:
+                        set_mode(bench, every, limit, fast)
+                        dt, page = page_ready_s(browser, url, nodes, keep=True)
+                        f = frames_per_second(page, args.fps_seconds)
+                        page.close()
+                        res[label]["ready"].append(dt)
+                        res[label]["fps"].append(f)
+                        print(f"  round {r + 1} {label:36s} ready {dt:6.2f} s, {f:6.2f} frames/s"
+                              f" ({len(rv.edges.points):,} segments; load {os.getloadavg()[0]:.1f})", flush=True)
+                browser.close()
+        set_mode(bench, *MODES[0][1:])
+        load = ', '.join(f'{x:.1f}' for x in os.getloadavg())
+        print(f"load average while measuring: {load} on {os.cpu_count()} cores")
+        ok = {True: "OK", False: "MISSED"}
+        med = {k: {q: statistics.median(v) if v else float("nan") for q, v in d.items()} for k, d in res.items()}
+        print("medians (same run):")
+        for label, *_ in MODES:
+            m = med[label]
+            print(f"  {label:36s} drag {m['drag']:7.2f} ms  ready {m['ready']:6.2f} s  {m['fps']:6.2f} frames/s")
+        a, b = med[MODES[0][0]], med[MODES[1][0]]
+        c, d, x = med[MODES[2][0]], med[MODES[3][0]], med[MODES[4][0]]
+        drag_ok = ok[a['drag'] <= DRAG_TARGET_MS]
+        print(f"  default view: drag {a['drag']:.1f} ms (target {DRAG_TARGET_MS:.0f} -> {drag_ok});"
+              f" ready {a['ready']:.2f} s (target {PAGE_TARGET_S:.0f} -> {ok[a['ready'] <= PAGE_TARGET_S]});"
+              f" {a['fps']:.2f} frames/s (target {FPS_TARGET:.0f} -> {ok[a['fps'] >= FPS_TARGET]}),"
+              f" fast lights {a['fps'] / b['fps']:.2f}x the environment lighting's")
+        print(f"  all edges: LOD 40k {c['fps'] / x['fps']:.2f}x and LOD 10k {d['fps'] / x['fps']:.2f}x the frame rate"
+              f" without LOD; page ready {x['ready'] / c['ready']:.2f}x / {x['ready'] / d['ready']:.2f}x faster;"
+              f" drag {x['drag'] / c['drag']:.2f}x / {x['drag'] / d['drag']:.2f}x faster")
+    finally:
+        server.stop()
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scene", default=None)
     ap.add_argument("--moves", type=int, default=60)
-    ap.add_argument("--pages", type=int, default=5, help="page loads to time per robot style (0: skip)")
+    ap.add_argument("--pages", type=int, default=5,
+                    help="page loads to time per robot style (--dense: rounds of the page modes; 0: skip)")
     ap.add_argument("--screenshot", type=Path, default=None, help="also write the README screenshot here")
+    ap.add_argument("--fps-seconds", type=float, default=6.0, help="seconds of orbiting per frame-rate measurement")
+    ap.add_argument("--dense", action="store_true",
+                    help=f"{DENSE_OBJECTS} objects on {DENSE_BASE} with a {DENSE_SAMPLES}-sample PRM (~100k edges), "
+                         "level of detail on vs off")
+    ap.add_argument("--samples", type=int, default=DENSE_SAMPLES, help="--dense: PRM samples")
+    ap.add_argument("--objects", type=int, default=DENSE_OBJECTS, help="--dense: objects on the shelf")
     args = ap.parse_args()
+    if args.dense:
+        return run_dense(args)
 
     ws = load_workspace(args.scene)
     spite = Spite.build(ws)
@@ -202,6 +373,11 @@ def main() -> int:
                     verdict = 'OK' if ml <= PAGE_TARGET_S else 'MISSED'
                     print(f"  default: {ml:.2f} s vs target {PAGE_TARGET_S:.0f} s -> {verdict}"
                           f" ({md / ml:.2f}x faster than detailed)")
+                    _, page = page_ready_s(browser, url, keep=True)
+                    f = frames_per_second(page, args.fps_seconds)
+                    page.close()
+                    print(f"frames per second at 1280x720 while orbiting (software WebGL): {f:.1f}"
+                          f" vs target {FPS_TARGET:.0f} -> {'OK' if f >= FPS_TARGET else 'MISSED'}")
                 browser.close()
         load = ', '.join(f'{x:.1f}' for x in os.getloadavg())
         print(f"load average while measuring: {load} on {os.cpu_count()} cores")
