@@ -10,11 +10,11 @@ share. The solver weighs actions with it and the workbench highlights the same p
 
 The share is the paper's "known valid edges / edges", with SPITE's labels taken
 against the objects: an edge SPITE leaves UNKNOWN only because the held object
-passes within its motion bound of the shelf (volumes.held_static, arrangement-
-independent) counts as free here. On the bundled shelves the held object rides
-2 mm above the board (SUPPORT_CLEARANCE), well inside the half-step motion bound,
-so every held edge near the shelf is such an edge; counting them as unknown made
-every transfer's likelihood 0 (every weight inf) and sLRS's bias blind.
+may meet the shelf (volumes.held_static, arrangement-independent) counts as free
+here. SPITE settles nearly all of those at build time with the continuous-time
+checker (the held object rides 2 mm above the board, inside its per-sample motion
+bound), so this matters only where several ways of holding disagree; counting them
+as unknown once made every transfer's likelihood 0 and sLRS's bias blind.
 """
 
 from __future__ import annotations
