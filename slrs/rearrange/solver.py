@@ -90,6 +90,7 @@ from slrs.rearrange.motion import (
     LazyRoadmap,
     MotionFailure,
     MotionLayer,
+    MotionStage,
     PathFinder,
     SpitePaths,
     arrange_spite,
@@ -496,15 +497,20 @@ class Solver:
                 self._queue_move(n, o, to, arr, depth)
 
     def _known_to_fail(self, o: int, frm: int, to: int, occ: int) -> bool:
-        """Did moving o from `frm` to `to` fail its motions among a subset of the placements in `occ`?
-        (More objects only remove free grasps and roadmap edges, so it would fail again.)"""
-        return any(m & occ == m for m in self._move_fails.get((o, frm, to), ()))
+        """Did moving o from `frm` to `to` (or picking o at `frm` at all) fail its motions among a subset
+        of the placements in `occ`? (More objects only remove free grasps and roadmap edges, so it would
+        fail again.)"""
+        fails = self._move_fails
+        return any(m & occ == m for key in ((o, frm, to), (o, frm, -1)) for m in fails.get(key, ()))
 
-    def _learn_failure(self, p: _Node, c: _Node) -> None:
-        """Remember c's failed move, and let the arrangements of its pruned subtree be reached another way."""
+    def _learn_failure(self, p: _Node, c: _Node, stage: MotionStage) -> None:
+        """Remember c's failed move, and let the arrangements of its pruned subtree be reached another way.
+        A failed transit (no pick grasp of the object reachable) fails whatever the target: it is
+        remembered for every target (-1)."""
         assert c.moved is not None and c.to_p is not None
         occ = self.task.occupancy(p.arr) & ~(1 << p.arr[c.moved])
-        self._move_fails.setdefault((c.moved, p.arr[c.moved], c.to_p), []).append(occ)
+        to = -1 if stage in (MotionStage.TRANSIT, MotionStage.NO_PICK_GRASP) else c.to_p
+        self._move_fails.setdefault((c.moved, p.arr[c.moved], to), []).append(occ)
 
     def _queue_move(self, n: _Node, o: int, to: int, arr: Arrangement, depth: int) -> None:
         """Queue the move in both queues, with the parent's estimates (one action less if it reaches
@@ -600,7 +606,7 @@ class Solver:
             if isinstance(res, MotionFailure):
                 pruned = self._motion_prune(c)
                 if self.strategy in (Strategy.BUFFERS, Strategy.STAGED):
-                    self._learn_failure(p, c)
+                    self._learn_failure(p, c, res.stage)
                     for i in pruned:
                         self._queued_depth.pop(self.nodes[i].arr, None)
                 yield ActionFailed(c.snapshot(), res.reason, tuple(pruned), self._t())
