@@ -39,8 +39,8 @@ EDGE_THICKNESS_PX = 1.0  # thin enough that the shelf and the objects show throu
 BEST_PATH_THICKNESS_PX = 4.0
 MAX_SEGMENTS_PER_EDGE = 4
 MAX_DRAWN_SEGMENTS = 40_000  # level of detail (benchmarks/workbench.py measures frames per second with it on/off)
-LOD_TIER = {INVALID: 1, UNKNOWN: 2, VALID: 3}
-LOD_FOCUS_CELL = 0.02  # m: the nearest-first order is re-sorted when the focus moves to another cell this big  # drawn first: lower tiers (tier 0: the selected object's edges)
+LOD_TIER = {INVALID: 1, UNKNOWN: 2, VALID: 3}  # drawn first: lower tiers (tier 0: the selected object's edges)
+LOD_FOCUS_CELL = 0.02  # m: the nearest-first order is re-sorted when the focus moves to another cell this big
 
 
 def tool_points(ws: Workspace, Q: np.ndarray) -> np.ndarray:
