@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import viser
@@ -66,6 +66,16 @@ def open_viser_page(browser: Browser, url: str, timeout_s: float = 30.0) -> Page
         timeout=timeout_s * 1000,
     )
     return page
+
+
+def poll_until(cond: Callable[[], bool], timeout_s: float = 15.0, interval_s: float = 0.1) -> bool:
+    """Poll `cond` until it holds or `timeout_s` passes; its last answer."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(interval_s)
+    return cond()
 
 
 def wait_for_node(page: Page, name: str, timeout_s: float = 15.0) -> None:

@@ -16,7 +16,7 @@ from slrs_app.workbench import Workbench
 
 from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import Spite
-from tests.browser import drag, hide_toasts, project_to_screen, screenshot
+from tests.browser import drag, hide_toasts, poll_until, project_to_screen, screenshot
 
 pytestmark = pytest.mark.browser
 
@@ -54,12 +54,7 @@ def open_workbench(page_for: Callable[[viser.ViserServer], Page], bench: Workben
 
 
 def wait_until(cond: Callable[[], bool], timeout_s: float = 15.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.05)
-    return cond()
+    return poll_until(cond, timeout_s, interval_s=0.05)
 
 
 def test_page_loads_and_shows_the_scene(page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> None:

@@ -4,7 +4,6 @@ finds itself from the two solvers' own event lists (screenshot in test-artifacts
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Hashable, Iterator
 
 import numpy as np
@@ -14,7 +13,7 @@ from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
 from slrs import Event, Solver, Spite, load_workspace
-from tests.browser import hide_toasts, screenshot
+from tests.browser import hide_toasts, poll_until, screenshot
 
 pytestmark = pytest.mark.browser
 
@@ -38,12 +37,7 @@ def bench() -> Iterator[Workbench]:
 
 
 def wait_until(cond: Callable[[], bool], timeout_s: float = 60.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.1)
-    return cond()
+    return poll_until(cond, timeout_s)
 
 
 def what_it_did(ev: Event) -> tuple[Hashable, ...]:

@@ -10,7 +10,6 @@ screen, chosen from the page's own projection of the drawn edges: the server's r
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Iterator
 
 import numpy as np
@@ -20,7 +19,7 @@ from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
 from slrs import Spite, blocked_edges, load_workspace
-from tests.browser import hide_toasts, screenshot
+from tests.browser import hide_toasts, poll_until, screenshot
 
 pytestmark = pytest.mark.browser
 
@@ -46,12 +45,7 @@ def bench() -> Iterator[Workbench]:
 
 
 def wait_until(cond: Callable[[], bool], timeout_s: float = 30.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.1)
-    return cond()
+    return poll_until(cond, timeout_s)
 
 
 def point_segment_px(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -3,7 +3,6 @@ robot and the explanation together, at 1280x720 and 1440x900 (screenshots in tes
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Iterator
 
 import numpy as np
@@ -13,7 +12,7 @@ from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
 from slrs import Solved, Spite, load_workspace
-from tests.browser import hide_toasts, screenshot
+from tests.browser import hide_toasts, poll_until, screenshot
 
 pytestmark = pytest.mark.browser
 
@@ -37,12 +36,7 @@ def bench() -> Iterator[Workbench]:
 
 
 def wait_until(cond: Callable[[], bool], timeout_s: float = 20.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.1)
-    return cond()
+    return poll_until(cond, timeout_s)
 
 
 def tool_node(page: Page, tool_link: str) -> str:
