@@ -49,16 +49,6 @@ class ReferenceArm:
         return out
 
     @cached_property
-    def _spheres(self) -> dict[str, tuple[np.ndarray, float]]:
-        """Bounding sphere (centre, radius) of each collision geometry in its own frame."""
-        out = {}
-        for name, mesh in self.urdf.collision_scene.geometry.items():
-            v = np.asarray(mesh.vertices, float)
-            c = (v.min(0) + v.max(0)) / 2.0
-            out[name] = (c, float(np.linalg.norm(v - c, axis=1).max()))
-        return out
-
-    @cached_property
     def _hulls(self) -> dict[str, np.ndarray]:
         """Convex-hull vertices (V, 3) of each collision geometry in its own frame: their posed bounds hold it."""
         return {name: np.asarray(mesh.convex_hull.vertices, float)
@@ -133,22 +123,7 @@ class ReferenceArm:
 
     def posed(self, q: np.ndarray) -> list[tuple[str, fcl.CollisionObject]]:
         """(link name, fcl object) for every collision geometry at configuration q."""
-        return [(link, obj) for link, obj, _, _ in self.posed_spheres(q)]
-
-    def posed_spheres(self, q: np.ndarray) -> list[tuple[str, fcl.CollisionObject, np.ndarray, float]]:
-        """(link name, fcl object, world bounding-sphere centre, radius) for every collision geometry at q."""
-        self.urdf.update_cfg(dict(zip(self.joint_names, q)))
-        scene = self.urdf.collision_scene
-        out = []
-        for node in scene.graph.nodes_geometry:
-            T, geom = scene.graph[node]
-            T = self.base_pose @ T
-            obj = self._models[geom]
-            obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
-            link = scene.graph.transforms.parents.get(node, node)
-            c, rad = self._spheres[geom]
-            out.append((link, obj, T[:3, :3] @ c + T[:3, 3], rad))
-        return out
+        return [(link, obj) for link, obj, _, _ in self.posed_bounds(q)]
 
     def hits(self, q: np.ndarray, obstacles: list[fcl.CollisionObject]) -> bool:
         """Does any link touch any obstacle at q?"""
@@ -289,18 +264,6 @@ def shape_bounds(shape: dict, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]
         half = np.full(3, float(shape["radius"]))
     ext = np.abs(R) @ half
     return t - ext, t + ext
-
-
-def shape_radius(shape: dict) -> float:
-    """Radius of a sphere about the pose's origin that holds a plan file's shape entry."""
-    kind = shape["type"]
-    if kind == "box":
-        return float(np.linalg.norm(shape["size"]) / 2.0)
-    if kind == "cylinder":
-        return float(np.hypot(shape["radius"], shape["height"] / 2.0))
-    if kind == "sphere":
-        return float(shape["radius"])
-    return float(np.linalg.norm(np.asarray(shape["vertices"], float), axis=1).max())
 
 
 NEAR = 0.02  # m: pairs farther apart than this are not measured by PlanReplay
