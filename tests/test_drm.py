@@ -79,3 +79,27 @@ def test_drm_interface_errors(ws, sp):
         build_voxel_map(sp.vol, _region(ws), 0.0)
     d.remove("a")
     assert not d.edge_blocked().any()
+
+
+def test_drm_margin_voxelises_the_grown_object_box(ws, sp):
+    """With a safety margin the map blocks what the object's box grown by the margin touches (a superset of
+    what the bare box blocks, strictly larger somewhere); a bad margin is refused."""
+    vm = build_voxel_map(sp.vol, _region(ws), 0.04)
+    m = 0.01
+    bare, grown = Drm(vm, sp.E, sp.N, ws.scene.cylinder), Drm(vm, sp.E, sp.N, ws.scene.cylinder, margin=m)
+    rng = np.random.default_rng(1)
+    base = ws.scene.object_centres()
+    more = 0
+    for i in range(10):
+        c = base[rng.integers(len(base))] + [*rng.uniform(-0.02, 0.02, 2), 0.0]
+        for d in (bare, grown):
+            (d.add if i == 0 else d.update)("a", c)
+        box = ws.scene.cylinder.aabb_at(c)
+        want = np.zeros(sp.E + sp.N, bool)
+        want[vm.elements_in(box + [[-m], [m]])] = True
+        assert np.array_equal(grown._count > 0, want)
+        assert np.all(grown.edge_blocked() >= bare.edge_blocked())
+        more += int(np.sum(grown.edge_blocked() & ~bare.edge_blocked()))
+    assert more > 0
+    with pytest.raises(DrmError, match="margin"):
+        Drm(vm, sp.E, sp.N, ws.scene.cylinder, margin=-0.001)

@@ -8,9 +8,16 @@ jumps plus a few cm of jitter, so poses are off the grid):
   (on the first few moves: each takes about a second);
 - DRM at several voxel sizes: build time (cached after the first run, the
   stored time is the one measured then), update time;
-- label quality at a few arrangements: the false-unknown rate (unknown edges
-  that an exact check at the roadmap resolution finds free), and soundness
-  (valid edges that a dense exact check at resolution/4 finds colliding);
+- label quality at a few arrangements, against the planner's own notion of free (the truth):
+  a roadmap edge is free when its whole straight motion keeps the scene's safety margin
+  from every object, in continuous time (ws.motion, asked exactly as the planner asks it:
+  slrs.roadmap.lazy.EdgeValidator). The false-unknown rate is the share of unknown edges the
+  truth finds free; an edge labelled valid that the truth finds not free is unsound. SPITE and
+  every DRM are judged by the same truth, and both keep the margin (SPITE grows every object
+  box by it, the DRM voxelises the grown box), as they must to be sound for that planner;
+- the same false-unknown rates against the bench's earlier truth, a sampled fcl check at the
+  roadmap resolution with no margin (keys ending in `_sampled_no_margin`), so runs stay
+  comparable with earlier ones;
 - a scaling table over PRM roadmaps of about 1k, 10k and 100k edges of the same scene.
 """
 
@@ -26,6 +33,7 @@ import numpy as np
 
 from slrs.core import cache
 from slrs.core.progress import ProgressFn, TqdmProgress, no_progress
+from slrs.roadmap.lazy import EdgeValidator
 from slrs.spite.drm import Drm, VoxelMap, build_voxel_map
 from slrs.spite.kernel import ENGINE, packed_nbytes
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite
@@ -95,7 +103,23 @@ def load_or_build_drm(sp: Spite, ws, h: float, progress: ProgressFn) -> VoxelMap
     return vm
 
 
+def truth_name(ws) -> str:
+    """What the bench's truth is, for its output."""
+    return f"continuous, margin {ws.motion.margin * 1000:g} mm"
+
+
+def _truth_free(validator: EdgeValidator, edges: np.ndarray, objects: np.ndarray,
+                held: bool = False) -> np.ndarray:
+    """The planner's own answer for roadmap edges among `objects` (carrying ws.held if `held`): the whole
+    straight motion keeps the safety margin, in continuous time (ws.motion through the EdgeValidator, which
+    remembers every (edge, object) answer, so arrangements sharing an object placement share its checks)."""
+    if len(edges) == 0:
+        return np.ones(0, bool)
+    return validator.edges_free(np.asarray(edges, np.int64), objects, held)
+
+
 def _exact_free(ws, edges: np.ndarray, objects: np.ndarray, resolution: float) -> np.ndarray:
+    """The earlier truth: fcl at samples `resolution` apart, no margin (a sampled check, kept for comparison)."""
     rm = ws.roadmap
     return ws.checker.edges_free(rm.nodes[rm.edges[edges, 0]], rm.nodes[rm.edges[edges, 1]], resolution,
                                  objects=objects, check_self=False, check_static=False)
@@ -111,7 +135,8 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
     t0 = time.perf_counter()
     sp = Spite.build(ws, progress=progress, use_cache=False)
     spite_build_s = time.perf_counter() - t0
-    drms = {h: Drm(load_or_build_drm(sp, ws, h, progress), sp.E, sp.N, ws.scene.cylinder) for h in VOXELS}
+    margin = ws.motion.margin
+    drms = {h: Drm(load_or_build_drm(sp, ws, h, progress), sp.E, sp.N, ws.scene.cylinder, margin) for h in VOXELS}
     names = list(ws.scene.object_names) or ["obj0", "obj1", "obj2"]
     start, seq = random_moves(ws, names, moves, seed)
     for n, c in start.items():
@@ -121,9 +146,11 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
     t_sp: list[float] = []
     t_drm: dict[float, list[float]] = {h: [] for h in VOXELS}
     t_exact: list[float] = []
-    quality: dict[str, Any] = {"unknown": 0, "unknown_free": 0, "valid_checked": 0, "unsound": 0, "checks": 0,
-               "drm_unknown": {h: 0 for h in VOXELS}, "drm_unknown_free": {h: 0 for h in VOXELS},
-               "held_unknown": 0, "held_colliding": 0, "held_edges": 0, "arrangements": []}
+    per_drm = ("drm_unknown", "drm_unknown_free", "drm_unknown_free_sampled", "drm_valid_checked", "drm_unsound")
+    quality: dict[str, Any] = {"unknown": 0, "unknown_free": 0, "unknown_free_sampled": 0, "valid_checked": 0,
+                               "unsound": 0, "checks": 0, "held_unknown": 0, "held_colliding": 0,
+                               "held_colliding_sampled": 0, "held_edges": 0, "arrangements": [],
+                               "validator": EdgeValidator(ws), **{k: {h: 0 for h in VOXELS} for k in per_drm}}
     res = ws.roadmap.resolution
     for i, (n, c) in enumerate(seq):
         t = time.perf_counter()
@@ -153,8 +180,13 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
                          "entries": int(len(d.vmap.elems)), "cells": d.vmap.cells,
                          "map_bytes": int(d.vmap.elems.nbytes + d.vmap.start.nbytes),
                          "false_unknown_rate": quality["drm_unknown_free"][h] / unk if unk else 0.0,
-                         "unknown_edges": unk})
+                         "unknown_edges": unk, "margin_m": d.margin,
+                         "unsound_edges": quality["drm_unsound"][h],
+                         "valid_edges_checked": quality["drm_valid_checked"][h],
+                         "false_unknown_rate_sampled_no_margin":
+                             quality["drm_unknown_free_sampled"][h] / unk if unk else 0.0})
     fu = quality["unknown_free"] / quality["unknown"] if quality["unknown"] else 0.0
+    fu_sampled = quality["unknown_free_sampled"] / quality["unknown"] if quality["unknown"] else 0.0
     # DRM sizes whose false-unknown rate is no better than SPITE's: the fair comparison points.
     fair = [r for r in drm_rows if r["false_unknown_rate"] >= fu] or drm_rows
     best = min(fair, key=lambda r: r["false_unknown_rate"])
@@ -169,6 +201,7 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
         "drm_false_unknown_rate": best["false_unknown_rate"],
         "drm_build_over_spite": (best["build_s"] + boxes_s) / spite_build_s,
         "spite_update_over_drm": spm / best["update_ms_median"],
+        "truth": truth_name(ws), "margin_m": margin, "false_unknown_rate_sampled_no_margin": fu_sampled,
         "false_unknown_rate": fu, "unknown_edges": quality["unknown"],
         "quality_arrangements": quality["checks"], "valid_edges_dense_checked": quality["valid_checked"],
         "unsound_edges": quality["unsound"], "drm": drm_rows,
@@ -177,12 +210,15 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
         "kernel_bytes": packed_nbytes(sp.vol),
         "held_unknown_share": quality["held_unknown"] / max(quality["held_edges"], 1),
         "held_true_collision_share": quality["held_colliding"] / max(quality["held_edges"], 1),
+        "held_true_collision_share_sampled_no_margin":
+            quality["held_colliding_sampled"] / max(quality["held_edges"], 1),
+        "drm_unsound_edges": sum(r["unsound_edges"] for r in drm_rows),
         "held_static": {"free": int(np.sum(sp.vol.held_static[:sp.E] == 0)),
                         "unknown": int(np.sum(sp.vol.held_static[:sp.E] == 1)),
                         "colliding": int(np.sum(sp.vol.held_static[:sp.E] == 2))},
         "spite_faster_than_every_drm": all(spm < r["update_ms_median"] for r in drm_rows),
         "spite_sharper_than_every_drm": all(fu < r["false_unknown_rate"] for r in drm_rows),
-        "_arrangements": quality["arrangements"],
+        "_arrangements": quality["arrangements"], "_validator": quality["validator"],
     }
 
 
@@ -205,38 +241,56 @@ def _numpy_engine_ms(ws, sp: Spite, start: dict, seq: list) -> float:
 
 
 def _quality(ws, sp: Spite, drms: dict[float, Drm], q: dict) -> None:
-    """Exact truth for the current arrangement: unknown edges (SPITE's and every DRM's) at the roadmap
-    resolution, and every SPITE-valid edge densely at resolution/4."""
+    """The truth (continuous time, safety margin: `_truth_free`) for the current arrangement: on every edge
+    SPITE or a DRM leaves unknown (false unknowns), and on every edge SPITE or a DRM calls valid (soundness);
+    the earlier sampled no-margin truth on the unknown ones too; and, carrying ws.held, on SPITE's unknown edges."""
     objs = np.stack(list(sp.objects.values()))
+    val: EdgeValidator = q["validator"]
     lab = sp.edge_labels()
     res = ws.roadmap.resolution
-    union = lab == UNKNOWN
-    for d in drms.values():
-        union |= d.edge_blocked()
-    cand = np.nonzero(union)[0]
-    free = np.zeros(sp.E, bool)
-    free[cand] = _exact_free(ws, cand, objs, res)
+    blocked = {h: d.edge_blocked() for h, d in drms.items()}
     unk = lab == UNKNOWN
+    union = unk.copy()
+    for b in blocked.values():
+        union |= b
+    cand = np.nonzero(union)[0]
+    truth = np.ones(sp.E, bool)  # filled below wherever some label depends on it
+    truth[cand] = _truth_free(val, cand, objs)
+    sampled = np.zeros(sp.E, bool)
+    sampled[cand] = _exact_free(ws, cand, objs, res)
     q["unknown"] += int(unk.sum())
-    q["unknown_free"] += int((free & unk).sum())
-    for h, d in drms.items():
-        b = d.edge_blocked()
+    q["unknown_free"] += int((truth & unk).sum())
+    q["unknown_free_sampled"] += int((sampled & unk).sum())
+    for h, b in blocked.items():
         q["drm_unknown"][h] += int(b.sum())
-        q["drm_unknown_free"][h] += int((free & b).sum())
-    valid = np.nonzero(lab == VALID)[0]
-    ok = _exact_free(ws, valid, objs, res / 4.0)
-    q["valid_checked"] += len(valid)
-    q["unsound"] += int((~ok).sum())
+        q["drm_unknown_free"][h] += int((truth & b).sum())
+        q["drm_unknown_free_sampled"][h] += int((sampled & b).sum())
+    # Soundness: every edge SPITE or a DRM calls valid, against the same truth (a SPITE-valid edge a DRM
+    # blocks was asked above already).
+    valid = lab == VALID
+    said_free = valid.copy()
+    for b in blocked.values():
+        said_free |= ~b
+    todo = np.nonzero(said_free & ~union)[0]
+    truth[todo] = _truth_free(val, todo, objs)
+    q["valid_checked"] += int(valid.sum())
+    q["unsound"] += int((valid & ~truth).sum())
+    for h, b in blocked.items():
+        q["drm_valid_checked"][h] += int((~b).sum())
+        q["drm_unsound"][h] += int((~b & ~truth).sum())
     q["checks"] += 1
-    # Carrying the held object: unknown edges, and edges that truly collide (INVALID ones were found by
-    # exact checks; VALID ones are free by construction; the UNKNOWN ones are checked here).
+    # Carrying the held object: unknown edges, and edges that truly collide (INVALID ones: ws.motion refused the
+    # held object against the statics or the arm at build time; VALID ones are free by construction; the
+    # UNKNOWN ones are asked here).
     hl = sp.edge_labels(held=True)
     hu = np.nonzero(hl == UNKNOWN)[0]
+    hfree = _truth_free(val, hu, objs, held=True)
     rm = ws.roadmap
-    hfree = ws.checker.edges_free(rm.nodes[rm.edges[hu, 0]], rm.nodes[rm.edges[hu, 1]], res, objects=objs,
-                                  held=ws.held)
+    hsampled = ws.checker.edges_free(rm.nodes[rm.edges[hu, 0]], rm.nodes[rm.edges[hu, 1]], res, objects=objs,
+                                     held=ws.held)
     q["held_unknown"] += len(hu)
     q["held_colliding"] += int((~hfree).sum() + (hl == INVALID).sum())
+    q["held_colliding_sampled"] += int((~hsampled).sum() + (hl == INVALID).sum())
     q["held_edges"] += sp.E
 
 
@@ -247,10 +301,11 @@ TRADEOFF_SUBSTEPS = (1, 2, 4)  # volume samples per roadmap-resolution step
 
 def tradeoff(ws, res: dict, moves: int, seed: int, progress: ProgressFn) -> list[dict]:
     """False-unknown rate vs update time vs memory for SPITE at several volume sample densities, on the
-    moves and label-quality arrangements of `res` (the DRM rows of `res` are the other points of the plot)."""
+    moves and label-quality arrangements of `res` (the DRM rows of `res` are the other points of the plot),
+    against the same truth as `compare` (its validator, so answers it already has are not asked again)."""
     names = list(ws.scene.object_names) or ["obj0", "obj1", "obj2"]
     start, seq = random_moves(ws, names, moves, seed)
-    truth: list[dict[int, bool]] = [{} for _ in res["_arrangements"]]
+    sampled: list[dict[int, bool]] = [{} for _ in res["_arrangements"]]  # the earlier truth, per arrangement
     rows = []
     for sub in TRADEOFF_SUBSTEPS:
         sp = Spite.build(ws, progress=progress, substeps=sub)
@@ -260,20 +315,22 @@ def tradeoff(ws, res: dict, moves: int, seed: int, progress: ProgressFn) -> list
             t = time.perf_counter()
             sp.update(n, c)
             ts.append(time.perf_counter() - t)
-        unknown = free = 0
-        for arr, known in zip(res["_arrangements"], truth):
+        unknown = free = free_sampled = 0
+        for arr, known in zip(res["_arrangements"], sampled):
             sp.set_arrangement(arr)
             cand = np.nonzero(sp.edge_labels() == UNKNOWN)[0]
+            objs = np.stack(list(arr.values()))
             todo = np.array([e for e in cand if e not in known], dtype=int)
             if len(todo):
-                objs = np.stack(list(arr.values()))
                 known.update(zip(todo.tolist(), _exact_free(ws, todo, objs, ws.roadmap.resolution).tolist()))
             unknown += len(cand)
-            free += sum(known[e] for e in cand.tolist())
+            free += int(_truth_free(res["_validator"], cand, objs).sum())
+            free_sampled += sum(known[e] for e in cand.tolist())
         m, p = _ms(ts)
         rows.append({"substeps": sub, "boxes": sp.vol.boxes_count, "volumes_bytes": sp.vol.nbytes,
                      "bytes_per_edge": sp.vol.nbytes / max(sp.E, 1), "update_ms_median": m, "update_ms_p95": p,
-                     "false_unknown_rate": free / unknown if unknown else 0.0, "build_s": sp.build_s})
+                     "false_unknown_rate": free / unknown if unknown else 0.0, "build_s": sp.build_s,
+                     "false_unknown_rate_sampled_no_margin": free_sampled / unknown if unknown else 0.0})
         progress("spite: trade-off", len(rows), len(TRADEOFF_SUBSTEPS))
         del sp
     return rows
@@ -397,6 +454,7 @@ def run(args: argparse.Namespace) -> int:
     if getattr(args, "tradeoff", True):
         res["tradeoff"] = tradeoff(ws, res, args.moves, args.seed, progress)
     res.pop("_arrangements")
+    res.pop("_validator")
     if args.scaling:
         res["scaling"] = scaling(ws, args.seed, progress)
         big, mid = res["scaling"][2], res["scaling"][1]
@@ -447,15 +505,18 @@ def _print(r: dict) -> None:
     print(f"  SPITE update     {r['spite_update_ms_median']:8.3f} ms median, {r['spite_update_ms_p95']:.3f} ms p95")
     print(f"  exact re-check   {r['exact_update_ms_median']:8.1f} ms median ({r['exact_moves']} moves)"
           f"  -> SPITE {r['speedup_vs_exact']:,.0f}x faster")
+    print(f"  truth            {r.get('truth', 'sampled, no margin')} (ws.motion, as the planner asks it)")
     print(f"  false unknowns   {r['false_unknown_rate']:8.1%} of {r['unknown_edges']} unknown edges "
-          f"({r['quality_arrangements']} arrangements)")
-    print(f"  unsound edges    {r['unsound_edges']:8d} of {r['valid_edges_dense_checked']} valid edges "
-          "checked densely (resolution/4)")
-    print("  DRM (same boxes, voxelised):")
+          f"({r['quality_arrangements']} arrangements; "
+          f"{r.get('false_unknown_rate_sampled_no_margin', float('nan')):.1%} against a sampled no-margin check)")
+    print(f"  unsound edges    {r['unsound_edges']:8d} of {r['valid_edges_dense_checked']} valid edges checked")
+    print("  DRM (same boxes, voxelised; objects grown by the same margin):")
     for d in r["drm"]:
         print(f"    {d['voxel_m'] * 100:4.1f} cm: voxelise {d['build_s']:7.1f} s, "
               f"update {d['update_ms_median']:.3f} ms median ({d['update_ms_p95']:.3f} p95), "
-              f"false unknowns {d['false_unknown_rate']:.1%}, {d['entries']:,} entries")
+              f"false unknowns {d['false_unknown_rate']:.1%} "
+              f"({d.get('false_unknown_rate_sampled_no_margin', float('nan')):.1%} sampled, no margin), "
+              f"unsound {d.get('unsound_edges', 0)} of {d.get('valid_edges_checked', 0)}, {d['entries']:,} entries")
     print(f"  vs DRM at {r['drm_voxel_m'] * 100:g} cm (the most accurate, "
           f"still {r['drm_false_unknown_rate']:.1%} false unknowns): "
           f"SPITE update x{r['spite_update_over_drm']:.2f} of DRM's, DRM build "

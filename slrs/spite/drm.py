@@ -12,6 +12,10 @@ as cells grow, and a build cost that grows with the cube of 1/cell size.
 
 Objects can only stand inside the shelf, so the grid covers the shelf's bounds
 (plus a margin) rather than the whole reach of the arm: a choice in DRM's favour.
+
+A planner that keeps a safety margin from every object (ws.motion) needs the map to
+keep it too: `Drm(..., margin=m)` voxelises every object's box grown by m, as SPITE
+queries its tree with the grown box; without it the map is unsound for that planner.
 """
 
 from __future__ import annotations
@@ -132,12 +136,16 @@ def build_voxel_map(vol: Volumes, region: np.ndarray, h: float, progress: Progre
 class Drm:
     """Dynamic roadmap labels from a voxel map: the same object interface as slrs.spite.labels.Spite (empty arm only).
 
-    An object is voxelised by its shape's bounding box at its pose; `shape` is the default for
-    objects given by a centre or pose alone.
+    An object is voxelised by its shape's bounding box at its pose, grown by `margin` metres on
+    every side (the planner's safety margin: an element outside every grown box keeps the margin);
+    `shape` is the default for objects given by a centre or pose alone.
     """
 
-    def __init__(self, vmap: VoxelMap, n_edges: int, n_nodes: int, shape: Shape) -> None:
+    def __init__(self, vmap: VoxelMap, n_edges: int, n_nodes: int, shape: Shape, margin: float = 0.0) -> None:
+        if not (np.isfinite(margin) and margin >= 0):
+            raise DrmError(f"margin must be a finite distance >= 0 metres, got {margin!r}")
         self.vmap = vmap
+        self.margin = float(margin)
         self.E, self.N = n_edges, n_nodes
         self._shape = shape
         self._count = np.zeros(n_edges + n_nodes, np.int32)
@@ -151,7 +159,7 @@ class Drm:
         if c.shape not in ((3,), (4, 4)) or not np.all(np.isfinite(c)):
             raise DrmError(f"object {name!r}: centre must be 3 finite numbers (or a 4x4 pose), got {centre!r}")
         obj = Placed(shape or self._shape, as_pose(c), name)
-        box = obj.aabb()
+        box = self._box(obj)
         top = self.vmap.origin + self.vmap.dims * self.vmap.h
         if np.any(box[0] < self.vmap.origin) or np.any(box[1] > top):
             raise DrmError(f"object {name!r}: centre {np.round(obj.pose[:3, 3], 3).tolist()} is outside the voxel grid "
@@ -177,8 +185,12 @@ class Drm:
         self._count[self._blocked.pop(name)] -= 1
         del self._objects[name]
 
+    def _box(self, c: Placed) -> np.ndarray:
+        """The axis-aligned box (2, 3) an object is voxelised by: its bounds at its pose, grown by the margin."""
+        return c.aabb() + np.array([[-self.margin], [self.margin]])
+
     def _place(self, name: str, c: Placed) -> None:
-        blk = self.vmap.elements_in(c.aabb())
+        blk = self.vmap.elements_in(self._box(c))
         self._count[blk] += 1
         self._blocked[name] = blk
         self._objects[name] = c
