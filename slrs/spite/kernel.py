@@ -340,6 +340,10 @@ def _compile(numba):
 
 
 _numba = _load_numba()
+_blocked_compiled: Any
+_voxel_compiled: Any
+_move_compiled: Any
+_bounds_compiled: Any
 _blocked_compiled, _voxel_compiled, _move_compiled, _bounds_compiled = (
     _compile(_numba) if _numba is not None else (None, None, None, None))
 ENGINE = "numba" if _blocked_compiled is not None else "numpy"
@@ -559,6 +563,14 @@ def move_keys(vol: Volumes, box: np.ndarray | None, old: np.ndarray, count: np.n
     what meets `box` (2, 3). Updates the per-key blocker counts `count` (2 * elements, int32) and clears the
     exact-check marks `invalid` / `verified` (modes, elements) the change may invalidate, in place; returns
     the sorted new keys. With the numba engine, one compiled call and no Python per element."""
+    args = vol.__dict__.get("_packed")
+    if engine is None and args is not None and ENGINE == "numba":  # the hot path: as few Python steps as can be
+        if box is None:
+            n, _ = _move_compiled(*args, _NO_BOX, mark, out, old, count, invalid, verified, False)
+        else:
+            n, _ = _move_compiled(*args, np.ascontiguousarray(box, dtype=np.float64), mark, out, old, count, invalid,
+                                  verified, True)
+        return out[:n].copy()
     engine = engine or ENGINE
     if engine == "numba" and _move_compiled is not None and vol.tree.size:
         place = box is not None

@@ -106,8 +106,7 @@ class Spite:
         # Exact-check results, per mode (0: empty arm, 1, 2, ...: holding, one per way of holding):
         # INVALID marks, checked-free marks, and held-object-vs-static failures.
         self._modes: dict[tuple, int] = {self._hold_key(ws.held): 1}
-        self._invalid = np.zeros((2, n_el), bool)
-        self._verified = np.zeros((2, n_el), bool)
+        self._set_marks(np.zeros((n_el, 2, 2), bool))
         self._static_invalid_held = np.zeros((2, n_el), bool)
         self._lengths = rm.lengths
         self._scratch = np.zeros(2 * (self.E + self.N), bool)  # blocked_by_box's marks, kept all False between calls
@@ -191,6 +190,21 @@ class Spite:
         T[0, 3], T[1, 3], T[2, 3] = x, y, z
         return Placed(self._default_shape if shape is None else shape, T, name)
 
+    def _upright_box(self, shape: Shape, c: np.ndarray) -> np.ndarray | None:
+        """_object_box of `shape` upright at the float64 centre c (3,), or None when c is outside the bounds
+        (NaN too) or the shape is unhashable: those take the full check and its error messages."""
+        lo, hi = self._bounds_list
+        x, y, z = c.tolist()
+        if not (lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]):
+            return None
+        try:
+            b = self._upright.get(shape)
+        except TypeError:
+            return None
+        if b is None:
+            b = self._upright[shape] = shape.aabb(np.eye(4)) + self._grow
+        return b + c
+
     def _object_box(self, c: Placed) -> np.ndarray:
         """The axis-aligned box (2, 3) an object is queried with: its shape's bounds at its pose, grown by the
         safety margin (an element clear of the grown box keeps the margin from the object)."""
@@ -222,8 +236,18 @@ class Spite:
 
     def update(self, name: str, centre: np.ndarray | Placed, shape: Shape | None = None) -> None:
         """Move an object (keeping its shape unless given): release what it blocked, then block what it meets."""
-        self._check_name(name, present=True)
-        c = self._check_centre(name, centre, shape or self._objects[name].shape)
+        o = self._objects.get(name) if type(name) is str else None
+        if o is None:
+            self._check_name(name, present=True)  # raises
+            return
+        if shape is None and type(centre) is np.ndarray and centre.shape == (3,) and centre.dtype == np.float64:
+            box = self._upright_box(o.shape, centre)  # the hot path: a bare centre, the object's shape upright
+            if box is not None:
+                T = _EYE4.copy()
+                T[:3, 3] = centre
+                self._move(name, Placed(o.shape, T, name), box)
+                return
+        c = self._check_centre(name, centre, shape or o.shape)
         self._move(name, c)
 
     def remove(self, name: str) -> None:
@@ -256,12 +280,15 @@ class Spite:
         blk = _split(self._keys[name])
         return blk.arm, blk.held
 
-    def _move(self, name: str, c: Placed | None) -> None:
-        """Release what `name` blocked (if present), then block what `c` meets (unless None), in one kernel
-        call: counts and exact-check marks change only where the object's blocking did (slrs.spite.kernel)."""
+    def _move(self, name: str, c: Placed | None, box: np.ndarray | None = None) -> None:
+        """Release what `name` blocked (if present), then block what `c` meets (unless None; `box`: its
+        _object_box if known), in one kernel call: counts and exact-check marks change only where the object's
+        blocking did (slrs.spite.kernel)."""
         old = self._keys.pop(name, _NONE)
-        self._keys[name] = move_keys(self.vol, None if c is None else self._object_box(c), old, self._count,
-                                     self._invalid, self._verified, self._scratch, self._out)
+        if c is not None and box is None:
+            box = self._object_box(c)
+        self._keys[name] = move_keys(self.vol, box, old, self._count, self._invalid, self._verified, self._scratch,
+                                     self._out)
         if c is None:
             del self._keys[name]
         else:
@@ -296,10 +323,20 @@ class Spite:
         key = self._hold_key(h)
         if key not in self._modes:
             self._modes[key] = len(self._modes) + 1
-            for k in ("_invalid", "_verified", "_static_invalid_held"):
-                a = getattr(self, k)
-                setattr(self, k, np.vstack([a, np.zeros((1, a.shape[1]), bool)]))
+            marks = np.zeros((self._marks.shape[0], self._marks.shape[1] + 1, 2), bool)
+            marks[:, :-1] = self._marks
+            self._set_marks(marks)
+            a = self._static_invalid_held
+            self._static_invalid_held = np.vstack([a, np.zeros((1, a.shape[1]), bool)])
         return self._modes[key]
+
+    def _set_marks(self, marks: np.ndarray) -> None:
+        """Keep the exact-check marks (elements, modes, 2) [invalid, verified]: `_invalid` and `_verified` are
+        (modes, elements) views of it. An element's marks share a cache line, so an update that clears them for
+        a few hundred scattered elements (slrs.spite.kernel._clear) touches one line per element, not four."""
+        self._marks = marks
+        self._invalid = marks[:, :, 0].T
+        self._verified = marks[:, :, 1].T
 
     def _labels(self, held: bool | Held) -> np.ndarray:
         m = self._mode(held)
