@@ -103,3 +103,33 @@ def test_drm_margin_voxelises_the_grown_object_box(ws, sp):
     assert more > 0
     with pytest.raises(DrmError, match="margin"):
         Drm(vm, sp.E, sp.N, ws.scene.cylinder, margin=-0.001)
+
+
+def test_bench_charges_every_labeller_by_the_same_truth(ws, sp):
+    """`slrs bench spite`'s quality accounting: an edge the truth refuses counts as unsound for whoever called
+    it valid (SPITE, or a DRM that blocks nothing), and an unknown edge the truth accepts as a false unknown."""
+    from slrs.bench import spite as bench
+    from slrs.spite.labels import UNKNOWN, VALID, Spite
+
+    s = Spite(ws, sp.vol, 0.0, True)
+    s.set_arrangement(dict(zip(["a", "b"], ws.scene.object_centres()[[0, 4]])))
+    lab = s.edge_labels()
+    valid, unknown = np.flatnonzero(lab == VALID), np.flatnonzero(lab == UNKNOWN)
+    refused = np.concatenate([valid[:3], unknown[: len(unknown) // 2]])  # what the stand-in truth calls not free
+
+    class Truth:
+        def edges_free(self, edges, objects, held):
+            return ~np.isin(edges, refused)
+
+    class Blind:  # a DRM that blocks nothing: every edge valid
+        def edge_blocked(self):
+            return np.zeros(s.E, bool)
+
+    q = {k: 0 for k in ("unknown", "unknown_free", "unknown_free_sampled", "valid_checked", "unsound", "checks",
+                        "held_unknown", "held_colliding", "held_colliding_sampled", "held_edges")}
+    q.update({k: {0.1: 0} for k in ("drm_unknown", "drm_unknown_free", "drm_unknown_free_sampled",
+                                    "drm_valid_checked", "drm_unsound")}, validator=Truth(), arrangements=[])
+    bench._quality(ws, s, {0.1: Blind()}, q)
+    assert q["unsound"] == 3 and q["valid_checked"] == len(valid)
+    assert q["drm_unsound"][0.1] == len(refused) and q["drm_valid_checked"][0.1] == s.E
+    assert q["unknown"] == len(unknown) and q["unknown_free"] == len(unknown) - len(unknown) // 2
