@@ -354,10 +354,15 @@ def plot_tradeoff(res: dict, path) -> None:
                         xytext=(4, 4), fontsize=8)
         dx = [d[key] if key != "bytes" else d["map_bytes"] * scale for d in res["drm"]]
         ax.plot(dx, [100 * d["false_unknown_rate"] for d in res["drm"]], "s--", color="tab:red", label="DRM")
+        if key == "update_ms_median":  # the trade-off times SPITE alone; the DRMs share a loop with SPITE
+            ax.plot([res["spite_update_ms_median"]], [100 * res["false_unknown_rate"]], "D", color="tab:green",
+                    label=f"SPITE, {SUBSTEPS} sub, in the DRMs' loop")
         for x, d in zip(dx, res["drm"]):
             ax.annotate(f"{d['voxel_m'] * 100:g} cm", (x, 100 * d["false_unknown_rate"]), textcoords="offset points",
                         xytext=(4, -10), fontsize=8)
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
         ax.set_xlabel(label)
         ax.set_ylabel("false unknowns (% of unknown edges)")
         ax.grid(True, which="both", alpha=0.3)
