@@ -284,3 +284,15 @@ def test_weighting_sees_objects_not_the_shelf_graze_every_transfer_has(ws, spite
     problem = problem_from_names(ws, ["r1c2", "r0c3"], ["r0c0", "r0c5"], names=["A", "B"])
     est = transfer_estimate(ws, _fresh(spite), problem.names, problem.start, 1, problem.goal[1])
     assert 0.0 < est.likelihood <= 1.0 and est.weight < float("inf")
+
+
+def test_lrs_prunes_only_actions_the_roadmap_has_no_free_path_for(ws) -> None:
+    """The default problem: with its lazy search capped at 60 searches, LRS motion-pruned moving blue
+    r2c2 -> r1c1, which has motions (sLRS's uncapped search found them). Uncapped, every action of
+    the plan validates first time."""
+    from slrs.rearrange.problem import problem_from_scene
+
+    problem = problem_from_scene(ws)
+    end = Solver(ws, problem, "lrs", budget_s=120, seed=0).run()
+    assert isinstance(end, Solved), end
+    assert end.stats.motion_prunes == 0 and end.stats.action_validations == end.stats.plan_length

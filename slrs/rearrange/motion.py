@@ -137,9 +137,14 @@ def _deadline_check(deadline: float) -> Callable[[], None]:
 
 
 class LazyRoadmap:
-    """LRS's lazy search: shortest roadmap path, exact-check it, remove failed edges, repeat."""
+    """LRS's lazy search: shortest roadmap path, exact-check it, remove failed edges, repeat.
 
-    def __init__(self, ws: Workspace, validator: EdgeValidator, max_searches: int = 60,
+    It searches until a path checks free or no path is left (every search removes at least one
+    edge, and the query's deadline bounds it), so a failure means the roadmap has no free path,
+    as with SpitePaths. (`max_searches` caps it for experiments; a capped failure is not a proof.)
+    """
+
+    def __init__(self, ws: Workspace, validator: EdgeValidator, max_searches: int | None = None,
                  problem: Problem | None = None) -> None:
         self.ws = ws
         self.problem = problem
