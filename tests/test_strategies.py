@@ -188,3 +188,40 @@ def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, spite) -> None:
     fail = Solver(ws, frozen, "lrs", strategy="staged").run()
     assert not isinstance(fail, Solved) and fail.kind == FailureKind.EXHAUSTED
     assert fail.reason.startswith("no plan exists") and "cannot be reached" in fail.reason
+
+
+def test_grasp_mode_motion_validation_commits_to_the_pick_grasp_its_transit_reached(ws) -> None:
+    """LRS's validation (the paper's regime): once a transit reaches a pick grasp, the action fails if
+    no transfer leaves from it, without going back to another pick grasp; approach mode tries them all."""
+    import numpy as np
+
+    from slrs.rearrange.motion import MotionFailure, MotionLayer, MotionStage
+
+    problem = problem_from_names(ws, ["r0c2"], ["r0c4"], names=["A"])
+    reach = Reachability(ws.grasps, problem.goal, problem.shapes, mode="grasp")
+    picks = reach.object_grasps(0, problem.start[0], tuple(problem.start))
+    assert len(picks) >= 2
+    first_pre = int(ws.roadmap.pregrasp_node[picks[0]])
+
+    class Finder:  # every empty-arm path exists; no carrying path leaves the first pick grasp's pre-grasp
+        searches = 0
+
+        def find(self, a, b, arr, skip, held, deadline):
+            return None if held is not False and a == first_pre else [a, b]
+
+    class AllFree:
+        checks = 0
+
+        def pairs_free(self, pairs, objects, held):
+            return np.ones(len(pairs), dtype=bool)
+
+    home = int(ws.roadmap.home_node)
+    for commit in (False, True):
+        layer = MotionLayer(ws, problem, reach, Finder(), AllFree(), commit_pick=commit)  # type: ignore[arg-type]
+        res = layer.move(tuple(problem.start), home, 0, problem.goal[0], float("inf"))
+        if commit:
+            assert isinstance(res, MotionFailure) and res.stage == MotionStage.TRANSFER
+        else:
+            assert not isinstance(res, MotionFailure) and res.pick_grasp != picks[0]
+    assert Solver(ws, problem, "lrs", reachability="grasp").motion.commit_pick
+    assert not Solver(ws, problem, "lrs").motion.commit_pick

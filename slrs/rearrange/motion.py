@@ -225,6 +225,7 @@ class MotionLayer:
     reach: Reachability
     finder: PathFinder
     validator: EdgeValidator
+    commit_pick: bool = False  # LRS's validation: keep the first pick grasp whose transit works (see move)
     actions: int = 0
     seconds: float = 0.0
 
@@ -263,7 +264,10 @@ class MotionLayer:
         """Validate moving object o from arr[o] to placement `to`, the arm starting at roadmap node `robot`.
 
         Grasp pairs are tried in stored order (a preferred pair first); the first that yields all
-        three motions wins.
+        three motions wins. With `commit_pick` (the "grasp" reachability mode, the paper's regime)
+        validation commits, as the original LRS's does, to the first pick grasp whose transit
+        works (the preferred one first): if no place grasp then gives a transfer and retreat, the
+        action fails, without going back to another pick grasp.
         """
         t0 = time.perf_counter()
         self.actions += 1
@@ -302,6 +306,9 @@ class MotionLayer:
                 motions = [self._motion(TRANSIT, t_nodes, None), self._motion(TRANSFER, c_nodes, name),
                            self._motion(RETREAT, [gr2, pre2], None)]
                 return ActionMotions(o, arr[o], to, int(g), int(g2), motions)
+            if self.commit_pick:
+                return MotionFailure(MotionStage.TRANSFER, f"no collision-free transfer for {name} from the pick "
+                                                           f"grasp its transit reached (committed, as LRS does)")
         stage = MotionStage.TRANSFER if transit_ok else MotionStage.TRANSIT
         return MotionFailure(stage, f"no collision-free {stage} for {name} with any of its free grasps")
 

@@ -184,7 +184,7 @@ class Solver:
             finder = SpitePaths(ws, problem, self.spite, self.validator)
         else:
             finder = LazyRoadmap(ws, self.validator, problem=problem)
-        self.motion = MotionLayer(ws, problem, self.reach, finder, self.validator)
+        self.motion = MotionLayer(ws, problem, self.reach, finder, self.validator, commit_pick=mode == "grasp")
         start = tuple(problem.start)
         self._stats = Stats(self.algorithm, strategy=self.strategy.value, reachability=mode,
                             objects_to_move=sum(a != b for a, b in zip(problem.start, problem.goal)),
