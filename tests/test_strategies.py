@@ -190,6 +190,41 @@ def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, spite) -> None:
     assert fail.reason.startswith("no plan exists") and "cannot be reached" in fail.reason
 
 
+def test_improve_shortcuts_a_detour_down_to_the_breadth_first_optimum(ws) -> None:
+    """A plan that parks B twice and moves A away and back is shortcut to the optimum (3 actions,
+    found independently by breadth-first search); every move still replays under the tables."""
+    from slrs.rearrange.staged import improve, possible, shortest_within
+
+    problem = problem_from_names(ws, *NON_MONOTONE, names=["A", "B"])
+    reach = Reachability(ws.grasps, problem.goal, problem.shapes)
+    task, start = TaskModel(reach), tuple(problem.start)
+    names = [p.name for p in ws.scene.placements]
+    x, y, z = names.index("r0c0"), names.index("r0c5"), names.index("r1c0")
+    detour = [(1, x), (1, y), (0, z), (0, problem.goal[0]), (1, problem.goal[1])]
+    assert possible(task, start, detour)
+    better, _ = improve(task, start, detour)
+    assert len(better) == _optimum(task, start) == 3
+    assert _replay(reach, start, better) == tuple(problem.goal)
+    direct, _ = shortest_within(task, start, tuple(problem.goal), 10, 10_000)
+    assert direct is not None and len(direct) == 3
+    assert shortest_within(task, start, tuple(problem.goal), 3, 10_000)[0] is None  # nothing shorter than 3
+
+
+def test_improve_shortens_a_dense_shelf_plan_and_keeps_it_possible(ws) -> None:
+    """9 objects on shelf_3x6 (suite instance 3): the goal-by-goal plan has 16 actions; shortcuts
+    bring it down (to 13, the optimum found by A* over the same model in the session-4 notes)."""
+    from slrs.rearrange.staged import StagedPlanner, improve
+
+    problem = _suite_problem(ws, "shelf_3x6_09objects.json", 3)
+    reach = Reachability(ws.grasps, problem.goal, problem.shapes)
+    task, start = TaskModel(reach), tuple(problem.start)
+    plan = StagedPlanner(task).plan(start)
+    assert plan is not None
+    better, spent = improve(task, start, plan)
+    assert spent > 0 and task.lower_bound(start) <= len(better) < len(plan)
+    assert _replay(reach, start, better) == tuple(problem.goal)
+
+
 def test_grasp_mode_motion_validation_commits_to_the_pick_grasp_its_transit_reached(ws) -> None:
     """LRS's validation (the paper's regime): once a transit reaches a pick grasp, the action fails if
     no transfer leaves from it, without going back to another pick grasp; approach mode tries them all."""

@@ -38,6 +38,7 @@ the start's at all, no plan exists under these constraints.
 
 from __future__ import annotations
 
+import copy
 import heapq
 from collections import deque
 from collections.abc import Callable
@@ -49,6 +50,8 @@ Move = tuple[int, int]  # (object, target placement)
 # allowed(object, from, to, occupancy of the others): False for moves known to fail their motions
 Allowed = Callable[[int, int, int, int], bool]
 STAGE_LIMIT = 3000  # A* expansions per stage attempt
+# improve: stretches of at most WINDOW moves, WINDOW_LIMIT A* expansions each, IMPROVE_BUDGET in all
+WINDOW, WINDOW_LIMIT, IMPROVE_BUDGET = 12, 400, 20000
 
 
 def depths(task: TaskModel) -> list[int]:
@@ -112,6 +115,94 @@ def shorten(task: TaskModel, start: Arrangement, moves: list[Move], allowed: All
                 moves, changed = cand, True
                 break
     return moves
+
+
+def retargeted(task: TaskModel, goal: Arrangement) -> TaskModel:
+    """The same reachability model with another goal (its lower bound then bounds the moves to `goal`)."""
+    t = copy.copy(task)
+    t.goal = tuple(goal)
+    return t
+
+
+def shortest_within(task: TaskModel, a: Arrangement, b: Arrangement, fewer_than: int, limit: int,
+                    allowed: Allowed | None = None) -> tuple[list[Move] | None, int]:
+    """A plan from a to b with fewer than `fewer_than` moves (the shortest such), or None; and the
+    expansions spent. A* with the admissible bound towards b; it gives up after `limit` expansions."""
+    t = retargeted(task, b)
+    h0 = t.lower_bound(a)
+    if h0 >= fewer_than:
+        return None, 0
+    heap: list[tuple[int, int, Arrangement]] = [(h0, 0, a)]
+    best = {a: 0}
+    parents: dict[Arrangement, tuple[Arrangement, int, int] | None] = {a: None}
+    exp = 0
+    while heap:
+        f, d, cur = heapq.heappop(heap)
+        if f >= fewer_than or exp >= limit:
+            break
+        if best[cur] < d:
+            continue
+        if cur == b:
+            moves: list[Move] = []
+            node = parents[cur]
+            while node is not None:
+                prev, o, to = node
+                moves.append((o, to))
+                node = parents[prev]
+            return moves[::-1], exp
+        exp += 1
+        occ_all = task.occupancy(cur)
+        for o, s in enumerate(cur):
+            others = occ_all & ~(1 << s)
+            if not task.can_pick(s, others):
+                continue
+            for to in range(task.P):
+                if to == s or not task.can_place(to, others):
+                    continue
+                nxt = tuple(to if j == o else p for j, p in enumerate(cur))
+                # objects off b need a move each: a cheap bound before the full one
+                if d + 1 + sum(x != y for x, y in zip(nxt, b)) >= fewer_than or best.get(nxt, 1 << 30) <= d + 1:
+                    continue
+                if allowed is not None and not allowed(o, s, to, others):
+                    continue
+                h = t.lower_bound(nxt)
+                if d + 1 + h >= fewer_than:
+                    continue
+                best[nxt], parents[nxt] = d + 1, (cur, o, to)
+                heapq.heappush(heap, (d + 1 + h, d + 1, nxt))
+    return None, exp
+
+
+def improve(task: TaskModel, start: Arrangement, moves: list[Move], allowed: Allowed | None = None,
+            window: int = WINDOW, limit: int = WINDOW_LIMIT, budget: int = IMPROVE_BUDGET,
+            check: Callable[[], None] | None = None) -> tuple[list[Move], int]:
+    """Shortcut the plan: replace stretches of at most `window` moves (longest first) by a shorter
+    way between the same two arrangements, found by `shortest_within` (at most `limit` expansions
+    each, `budget` in all, so the result is deterministic); then `shorten`. Returns the plan (still
+    possible, never longer) and the expansions spent."""
+    moves = shorten(task, start, moves, allowed)
+    spent = 0
+    changed = True
+    while changed and spent < budget:
+        changed = False
+        arrs = [start]
+        for m in moves:
+            arrs.append(apply(arrs[-1], [m]))
+        for w in range(min(window, len(moves)), 1, -1):
+            for i in range(len(moves) - w + 1):
+                if spent >= budget:
+                    break
+                if check is not None:
+                    check()
+                sub, exp = shortest_within(task, arrs[i], arrs[i + w], w, min(limit, budget - spent), allowed)
+                spent += exp
+                if sub is not None:
+                    moves = moves[:i] + sub + moves[i + w:]
+                    changed = True
+                    break
+            if changed:
+                break
+    return shorten(task, start, moves, allowed), spent
 
 
 def rebuffer(task: TaskModel, start: Arrangement, moves: list[Move], score: Callable[[Arrangement, int, int], float],
