@@ -30,9 +30,10 @@ from slrs import (
 
 @pytest.fixture(scope="module")
 def run():
-    """LRS on 5 random objects (seed 0): every event kind but sLRS's weights; the tree after every step."""
+    """LRS on 4 random objects (seed 8): every event kind but sLRS's weights; the tree after every step.
+    (Since LRS's roadmap search is no longer capped, motion prunes are rarer; this instance has one.)"""
     ws = load_workspace()
-    problem = random_problem(ws, 5, seed=0)
+    problem = random_problem(ws, 4, seed=8)
     solver = Solver(ws, problem, "lrs", 60.0, 0)
     tl = SearchTimeline(ExplainContext.of(problem, "lrs"))
     trees = []
