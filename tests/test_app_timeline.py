@@ -30,10 +30,9 @@ from slrs import (
 
 @pytest.fixture(scope="module")
 def run():
-    """LRS on 4 random objects (seed 8): every event kind but sLRS's weights; the tree after every step.
-    (Since LRS's roadmap search is no longer capped, motion prunes are rarer; this instance has one.)"""
+    """LRS on 5 random objects (seed 0): every event kind but sLRS's weights; the tree after every step."""
     ws = load_workspace()
-    problem = random_problem(ws, 4, seed=8)
+    problem = random_problem(ws, 5, seed=0)
     solver = Solver(ws, problem, "lrs", 60.0, 0)
     tl = SearchTimeline(ExplainContext.of(problem, "lrs"))
     trees = []

@@ -286,13 +286,21 @@ def test_weighting_sees_objects_not_the_shelf_graze_every_transfer_has(ws, spite
     assert 0.0 < est.likelihood <= 1.0 and est.weight < float("inf")
 
 
-def test_lrs_prunes_only_actions_the_roadmap_has_no_free_path_for(ws) -> None:
-    """The default problem: with its lazy search capped at 60 searches, LRS motion-pruned moving blue
-    r2c2 -> r1c1, which has motions (sLRS's uncapped search found them). Uncapped, every action of
-    the plan validates first time."""
+def test_a_motion_prune_from_lrs_search_limit_is_labelled_as_one(ws) -> None:
+    """The default problem: LRS's lazy search (60 searches per query) gives up on moving blue
+    r2c2 -> r1c1, which has motions; the prune says it is a search limit, not a proof. Without
+    the limit every action of the plan validates first time."""
+    from slrs.rearrange.events import ActionFailed
     from slrs.rearrange.problem import problem_from_scene
 
     problem = problem_from_scene(ws)
-    end = Solver(ws, problem, "lrs", budget_s=120, seed=0).run()
+    events = list(Solver(ws, problem, "lrs", budget_s=120, seed=0).events())
+    end, fails = events[-1], [e for e in events if isinstance(e, ActionFailed)]
+    assert isinstance(end, Solved), end
+    assert fails and all("search limit" in e.reason for e in fails)
+    assert end.stats.search_limit_prunes == end.stats.motion_prunes == len(fails)
+    solver = Solver(ws, problem, "lrs", budget_s=120, seed=0)
+    solver.motion.finder.max_searches = None  # type: ignore[attr-defined]
+    end = solver.run()
     assert isinstance(end, Solved), end
     assert end.stats.motion_prunes == 0 and end.stats.action_validations == end.stats.plan_length

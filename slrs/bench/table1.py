@@ -62,7 +62,8 @@ ROW_FIELDS = ["scene", "placements", "objects", "density", "trial", "seed", "alg
               "reachability_prunes", "motion_prunes", "perturbations", "motion_validations", "action_validations",
               "roadmap_queries",
               "expansions", "candidates", "nodes", "plan_length", "search_s", "motion_s", "total_s", "start", "goal",
-              "planner", "strategy", "reachability", "objects_to_move", "lower_bound", "buffer_moves", "instance"]
+              "planner", "strategy", "reachability", "objects_to_move", "lower_bound", "buffer_moves", "instance",
+              "search_limit_prunes"]
 DEFAULT_PLANNERS = ("lrs", "slrs", "slrs+spite", "slrs+buffers", "slrs+staged")  # the density sweep's ablation
 
 

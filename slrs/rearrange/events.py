@@ -80,6 +80,7 @@ class Stats:
     solved: bool = False
     reachability_prunes: int = 0
     motion_prunes: int = 0
+    search_limit_prunes: int = 0  # of the motion prunes: a roadmap search stopped at its limit (LRS), not a proof
     learned_prunes: int = 0  # "buffers": moves skipped because the same move failed among fewer objects
     perturbations: int = 0
     motion_validations: int = 0  # exact edge checks

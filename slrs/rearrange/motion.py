@@ -139,18 +139,20 @@ def _deadline_check(deadline: float) -> Callable[[], None]:
 class LazyRoadmap:
     """LRS's lazy search: shortest roadmap path, exact-check it, remove failed edges, repeat.
 
-    It searches until a path checks free or no path is left (every search removes at least one
-    edge, and the query's deadline bounds it), so a failure means the roadmap has no free path,
-    as with SpitePaths. (`max_searches` caps it for experiments; a capped failure is not a proof.)
+    At most `max_searches` searches per query (LRS's per-query budget; None: until a path checks
+    free or none is left). A query that stops at that limit while the roadmap still has an
+    unchecked path is not a proof that no path exists: `limited` counts those, so that the
+    motion layer labels the failure as a search limit (SpitePaths searches until it knows).
     """
 
-    def __init__(self, ws: Workspace, validator: EdgeValidator, max_searches: int | None = None,
+    def __init__(self, ws: Workspace, validator: EdgeValidator, max_searches: int | None = 60,
                  problem: Problem | None = None) -> None:
         self.ws = ws
         self.problem = problem
         self.validator = validator
         self.max_searches = max_searches
         self.searches = 0
+        self.limited = 0  # queries that gave up at max_searches with a path still unchecked
         self._lengths = ws.roadmap.lengths
 
     def find(self, a: int, b: int, arr: Arrangement, skip: int | None, held: bool | Held,
@@ -164,6 +166,9 @@ class LazyRoadmap:
                                  record=marks.record, max_searches=self.max_searches,
                                  before_search=_deadline_check(deadline))
         self.searches += res.searches
+        if (res.nodes is None and self.max_searches is not None and res.searches >= self.max_searches
+                and self.ws.roadmap.shortest_path(a, b, marks.weights) is not None):
+            self.limited += 1
         return res.nodes
 
 
@@ -210,6 +215,7 @@ class MotionFailure:
 
     stage: MotionStage
     reason: str
+    search_limited: bool = False  # a roadmap search gave up at its limit: not proved infeasible
 
 
 @dataclass
@@ -271,10 +277,16 @@ class MotionLayer:
         """
         t0 = time.perf_counter()
         self.actions += 1
+        limited = getattr(self.finder, "limited", 0)
         try:
-            return self._move(arr, robot, o, to, deadline, prefer)
+            res = self._move(arr, robot, o, to, deadline, prefer)
         finally:
             self.seconds += time.perf_counter() - t0
+        if isinstance(res, MotionFailure) and getattr(self.finder, "limited", 0) > limited:
+            cap = getattr(self.finder, "max_searches", None)
+            res = MotionFailure(res.stage, f"{res.reason} (search limit: a roadmap search stopped after {cap} "
+                                           f"searches, so the motion is not proved infeasible)", True)
+        return res
 
     def _move(self, arr: Arrangement, robot: int, o: int, to: int, deadline: float,
               prefer: tuple[int, int] | None) -> ActionMotions | MotionFailure:

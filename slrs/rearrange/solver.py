@@ -605,6 +605,7 @@ class Solver:
             res = self.motion.move(p.arr, p.robot, c.moved, c.to_p, self._deadline, c.prefer)
             if isinstance(res, MotionFailure):
                 pruned = self._motion_prune(c)
+                self._stats.search_limit_prunes += res.search_limited
                 if self.strategy in (Strategy.BUFFERS, Strategy.STAGED):
                     self._learn_failure(p, c, res.stage)
                     for i in pruned:
