@@ -138,4 +138,9 @@ def test_the_staged_strategy_reads_as_a_goal_by_goal_plan() -> None:
     expands = [s for s in tl.steps if isinstance(s.event, Expanded)]
     assert expands and all("goal-by-goal plan goes on from" in s.sentence for s in expands)
     cand = [s for s in tl.steps if isinstance(s.event, CandidatePlan)]
-    assert cand and all("goal-by-goal planner's" in s.sentence for s in cand)
+    first = [s for s in cand if s.event.replaces is None]
+    assert first and all("goal-by-goal planner's" in s.sentence for s in first)
+    # the shortening pass's candidates say what they would replace
+    for s in cand:
+        if s.event.replaces is not None:
+            assert s.sentence.startswith(f"shorter plan: the validated plan of {s.event.replaces} actions")

@@ -177,13 +177,19 @@ def test_staged_planner_solves_a_dense_shelf_and_proves_a_frozen_one_impossible(
 
 
 def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, spite) -> None:
-    from slrs.rearrange.events import FailureKind
+    from slrs.rearrange.events import CandidatePlan, FailureKind
 
     problem = _suite_problem(ws, "shelf_3x6_09objects.json", 2)
-    end = Solver(ws, problem, "slrs", spite=_fresh(spite), strategy="staged", budget_s=300).run()
+    events = list(Solver(ws, problem, "slrs", spite=_fresh(spite), strategy="staged", budget_s=300).events())
+    end = events[-1]
     assert isinstance(end, Solved), end
-    assert end.stats.plan_length >= end.stats.lower_bound >= 9
+    s = end.stats
+    assert s.plan_length >= s.lower_bound >= 9
     assert verify_actions(ws, problem, end.plan.actions) == []
+    # the shortening pass: the first validated plan (25 actions) is shortcut and re-validated
+    shorter = [e for e in events if isinstance(e, CandidatePlan) and e.replaces is not None]
+    assert shorter and s.shortened > 0 and s.plan_length == s.first_plan_length - s.shortened
+    assert all(len(e.nodes) - 1 < e.replaces for e in shorter)
     frozen = _suite_problem(ws, "shelf_3x6_12objects.json", 13)
     fail = Solver(ws, frozen, "lrs", strategy="staged").run()
     assert not isinstance(fail, Solved) and fail.kind == FailureKind.EXHAUSTED

@@ -223,6 +223,8 @@ class SolverSession:
             lik = "" if ev.likelihood is None else f" (likelihood {ev.likelihood:.2f})"
             return f"weigh {move(ev.node)}: {ev.weight:.2f}{lik}"
         if isinstance(ev, CandidatePlan):
+            if ev.replaces is not None:
+                return f"shorter candidate plan through {len(ev.nodes) - 1} actions (was {ev.replaces})"
             return f"candidate plan through {len(ev.nodes) - 1} actions"
         if isinstance(ev, ActionValidated):
             return f"validated {move(ev.node)}"

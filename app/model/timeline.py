@@ -116,6 +116,10 @@ def explain(event: Event, ctx: ExplainContext) -> str:
                 f"weight {event.weight:.2g}")
     if isinstance(event, CandidatePlan):
         k = len(event.nodes) - 1
+        if event.replaces is not None:
+            return (f"shorter plan: the validated plan of {_plural(event.replaces, 'action')} has a shortcut of "
+                    f"{_plural(k, 'action')} (moves merged or dropped at the task level); validate the changed "
+                    f"actions and keep it only if every one has motions")
         if ctx.strategy == "staged":
             return (f"candidate plan: the goal-by-goal planner's {_plural(k, 'action')} reach the goal arrangement; "
                     f"validate their motions from the nearest validated node down (a failed move is learned "

@@ -63,7 +63,7 @@ ROW_FIELDS = ["scene", "placements", "objects", "density", "trial", "seed", "alg
               "roadmap_queries",
               "expansions", "candidates", "nodes", "plan_length", "search_s", "motion_s", "total_s", "start", "goal",
               "planner", "strategy", "reachability", "objects_to_move", "lower_bound", "buffer_moves", "instance",
-              "search_limit_prunes"]
+              "shortened", "first_plan_length", "first_plan_s", "search_limit_prunes"]
 DEFAULT_PLANNERS = ("lrs", "slrs", "slrs+spite", "slrs+buffers", "slrs+staged")  # the density sweep's ablation
 
 

@@ -91,6 +91,9 @@ class Stats:
     nodes: int = 0
     plan_length: int = 0
     buffer_moves: int = 0  # actions of the plan that put an object somewhere other than its goal
+    shortened: int = 0  # actions the plan-shortening pass removed from the validated plan (re-validated)
+    first_plan_length: int = 0  # "buffers", "staged": the first validated plan, before the shortening pass
+    first_plan_s: float = 0.0  # when it was validated (the shortening pass then runs within the budget)
     objects_to_move: int = 0  # objects not at their goal at the start (each needs an action)
     lower_bound: int = 0  # admissible bound on the plan length under the run's reachability constraints
     strategy: str = "random"
@@ -132,6 +135,7 @@ class Weighted:
 class CandidatePlan:
     nodes: tuple[int, ...]  # ids from the root to the goal leaf
     t: float
+    replaces: int | None = None  # a shortening of the validated plan of this many actions (None: a first plan)
 
 
 @dataclass(frozen=True)

@@ -97,7 +97,7 @@ from slrs.rearrange.motion import (
     verify_actions,
 )
 from slrs.rearrange.problem import Problem
-from slrs.rearrange.staged import StagedPlanner, apply, occupancy_reachable, rebuffer
+from slrs.rearrange.staged import StagedPlanner, apply, improve, occupancy_reachable, rebuffer
 from slrs.rearrange.taskmodel import TaskModel
 from slrs.rearrange.weighting import (
     MAX_PAIRS,
@@ -120,6 +120,7 @@ STRATEGIES = tuple(s.value for s in Strategy)
 HEURISTIC_WEIGHT = 2.0  # "buffers": f = actions so far + this x the lower bound on the actions left
 # "buffers" with sLRS: f += penalty x (min(weight, cap) - 1); 0: weights only break ties
 WEIGHT_PENALTY, WEIGHT_CAP = 0.0, 10.0
+SHORTEN_ROUNDS = 4  # the plan-shortening pass on a validated plan: at most this many shorter candidates
 _PRUNED = (NodeStatus.MOTION_PRUNED, NodeStatus.REACH_PRUNED)
 
 
@@ -389,7 +390,7 @@ class Solver:
             n.queued = False
             if n.arr == goal:
                 if (yield from self._validate(n, candidate=True)):
-                    return self._solved(n)
+                    return (yield from self._shorten_validated(n))
                 continue
             yield from self._expand_buffers(n)
 
@@ -418,21 +419,71 @@ class Solver:
                                     f"constraints and the motions learned to fail)", FailureKind.EXHAUSTED)
             if self.spite is not None:
                 moves = rebuffer(self.task, start.arr, moves, self._buffer_score, self._allowed)
-            leaf = start
-            for o, to in moves:
-                if leaf.status == NodeStatus.OPEN:
-                    leaf.status = NodeStatus.EXPANDED
-                yield Expanded(leaf.snapshot(), self._t())
-                c = self._new(leaf, apply(leaf.arr, [(o, to)]), o, NodeStatus.OPEN)
-                if self.spite is not None:
-                    event, _ = self._weigh_lazily(c)
-                    yield event
-                else:
-                    yield Weighted(c.snapshot(), 1.0, None, None, self._t())
-                leaf = c
+            leaf = yield from self._grow(start, moves)
             if (yield from self._validate(leaf, candidate=True)):
-                return self._solved(leaf)
+                return (yield from self._shorten_validated(leaf))
             n = next(a for a in reversed(self._branch(leaf)) if a.actual)
+
+    def _grow(self, start: _Node, moves: list[tuple[int, int]]) -> Generator[Event, None, _Node]:
+        """Make a task plan into a branch of the tree below `start` (each move weighed); its leaf."""
+        leaf = start
+        for o, to in moves:
+            if leaf.status == NodeStatus.OPEN:
+                leaf.status = NodeStatus.EXPANDED
+            yield Expanded(leaf.snapshot(), self._t())
+            c = self._new(leaf, apply(leaf.arr, [(o, to)]), o, NodeStatus.OPEN)
+            if self.spite is not None:
+                event, _ = self._weigh_lazily(c)
+                yield event
+            else:
+                yield Weighted(c.snapshot(), 1.0, None, None, self._t())
+            leaf = c
+        return leaf
+
+    def _shorten_validated(self, leaf: _Node) -> Generator[Event, None, Solved | Failed]:
+        """The plan-shortening pass on a validated plan ("buffers", "staged").
+
+        The plan is first re-checked exactly (so a verified plan is in hand). Then its moves are
+        shortcut at the task level (staged.improve, avoiding the moves learned to fail), and the
+        shorter plan is made into a branch from the last validated node it shares and validated
+        like any candidate plan: kept only if every action has motions and the whole plan passes
+        the same exact re-check. Repeated while that gives shorter plans, at most SHORTEN_ROUNDS
+        candidates, and only while the budget leaves time for the re-check (estimated from the
+        first one's)."""
+        t0 = time.perf_counter()
+        best, result = leaf, self._solved(leaf)
+        if isinstance(result, Failed):
+            return result
+        check_s = (time.perf_counter() - t0) / max(1, leaf.depth)  # the exact re-check's seconds per action
+        self._stats.first_plan_s, self._stats.first_plan_length = self._t(), leaf.depth
+        for _ in range(SHORTEN_ROUNDS):
+            branch = self._branch(best)
+            moves = [(c.moved, c.to_p) for c in branch[1:]]
+            try:
+                new, spent = improve(self.task, branch[0].arr, moves, self._allowed,  # type: ignore[arg-type]
+                                     check=self._check_time)
+            except BudgetExceeded:
+                break
+            self._stats.expansions += spent
+            if len(new) >= len(moves):
+                break
+            k = next((i for i, (m, x) in enumerate(zip(new, moves)) if m != x), len(new))
+            if self.spite is not None:
+                new = new[:k] + rebuffer(self.task, branch[k].arr, new[k:], self._buffer_score, self._allowed)
+            try:
+                cand = yield from self._grow(branch[k], new[k:])
+                ok = yield from self._validate(cand, candidate=True, replaces=len(moves))
+            except BudgetExceeded:
+                break
+            if not ok:
+                continue
+            if self._deadline - time.perf_counter() < 2.0 * check_s * len(new):
+                break  # no time left to re-check it: keep the verified plan
+            shorter = self._solved(cand)
+            if isinstance(shorter, Solved):
+                self._stats.shortened += len(moves) - len(new)
+                best = cand
+        return self._solved(best, verified=True)
 
     def _allowed(self, o: int, frm: int, to: int, occ: int) -> bool:
         """Not a move known to fail its motions among these objects (the staged planner's filter)."""
@@ -589,13 +640,14 @@ class Solver:
             out.append(self.nodes[out[-1].parent])
         return out[::-1]
 
-    def _validate(self, n: _Node, candidate: bool) -> Generator[Event, None, bool]:
-        """Validate the branch to n from its nearest actual ancestor. True if every action has motions."""
+    def _validate(self, n: _Node, candidate: bool, replaces: int | None = None) -> Generator[Event, None, bool]:
+        """Validate the branch to n from its nearest actual ancestor. True if every action has motions.
+        `replaces`: the length of the validated plan a shorter candidate would replace."""
         branch = self._branch(n)
         if candidate:
             self._stats.candidates += 1
             n.status = NodeStatus.CANDIDATE
-            yield CandidatePlan(tuple(b.id for b in branch), self._t())
+            yield CandidatePlan(tuple(b.id for b in branch), self._t(), replaces)
         for c in branch:
             if c.actual:
                 continue
@@ -764,11 +816,12 @@ class Solver:
 
     # -- the end ----------------------------------------------------------------------------
 
-    def _solved(self, leaf: _Node) -> Solved | Failed:
+    def _solved(self, leaf: _Node, verified: bool = False) -> Solved | Failed:
+        """The validated plan ending at leaf, re-checked exactly (`verified`: it already passed that check)."""
         branch = self._branch(leaf)[1:]
         actions = [b.action for b in branch if b.action is not None]
         assert len(actions) == len(branch), "every node of a validated branch has its action"
-        errors = verify_actions(self.ws, self.problem, actions)
+        errors = [] if verified else verify_actions(self.ws, self.problem, actions)
         if errors:
             return self._failed("the plan failed the final continuous-time check: " + "; ".join(errors[:3]),
                                 FailureKind.FINAL_CHECK)
