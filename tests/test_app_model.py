@@ -326,3 +326,26 @@ def test_a_refused_drop_of_an_object_two_tabs_drag_at_once_still_lands_on_a_plac
     assert editor.layout.placement_of["red"] is not None
     np.testing.assert_allclose(editor.layout.centres["red"], red0)  # the nearest free placement: where it was
     spite_sees_the_layout(editor)
+
+
+def test_footprints_overlap_agrees_with_every_pair_checked_one_by_one(ws) -> None:
+    """The bounds prefilter (only pairs whose boxes meet go to fcl) must not change any answer."""
+    from slrs_app.model.layout import object_pose
+    from slrs_app.model.rules import CONTACT_TOL, footprints_overlap
+
+    from slrs import Placed, overlap_depth
+
+    rng = np.random.default_rng(3)
+    shapes = ws.scene.shapes
+    z = ws.scene.object_centres()[0, 2]
+
+    def placed(n: int) -> list[Placed]:
+        return [Placed(shapes[int(rng.integers(len(shapes)))],
+                       object_pose(np.array([*rng.uniform([0.4, -0.3], [0.8, 0.3]), z]), float(rng.uniform(0, 6.3))))
+                for _ in range(n)]
+
+    a, b = placed(30), placed(30)
+    got = footprints_overlap(a, b)
+    want = np.array([[overlap_depth(x, y) > CONTACT_TOL for y in b] for x in a])
+    assert want.any() and not want.all()  # both answers occur, so the comparison means something
+    np.testing.assert_array_equal(got, want)

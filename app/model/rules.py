@@ -23,9 +23,13 @@ class PoseRefused(SlrsError):
 def footprints_overlap(objects: list[Placed], others: list[Placed]) -> np.ndarray:
     """(N, M) bool: does placed shape objects[i] overlap others[j] (deeper than CONTACT_TOL)?"""
     out = np.zeros((len(objects), len(others)), dtype=bool)
-    for i, a in enumerate(objects):
-        for j, b in enumerate(others):
-            out[i, j] = overlap_depth(a, b) > CONTACT_TOL
+    if not objects or not others:
+        return out
+    # Only pairs whose bounds meet can overlap: a drop's snap tests every placement against every object.
+    A, B = np.array([o.aabb() for o in objects]), np.array([o.aabb() for o in others])
+    near = np.all(A[:, None, 0] <= B[None, :, 1], axis=-1) & np.all(B[None, :, 0] <= A[:, None, 1], axis=-1)
+    for i, j in zip(*np.nonzero(near)):
+        out[i, j] = overlap_depth(objects[i], others[j]) > CONTACT_TOL
     return out
 
 

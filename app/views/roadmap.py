@@ -99,6 +99,7 @@ class RoadmapView:
         self.best_shown = True
         self.has_path = False
         self.path_edges: np.ndarray | None = None  # edge rows of the highlighted path
+        self._sent_key: tuple[object, ...] | None = None  # the drawing last sent (see _drawing_key)
         self.sends = 0  # how many times new edge colours went out (tests and the benchmark read it)
         self.only: np.ndarray | None = None  # edge rows to draw (an object's blocked edges); None: all shown labels
 
@@ -194,7 +195,20 @@ class RoadmapView:
         self.lod_counts = (int(drawn.sum()), int(keep.sum()))
         return np.flatnonzero(drawn[self.owner])
 
+    def _drawing_key(self) -> tuple[object, ...]:
+        """Everything the drawing depends on: a send with the same key would send the same arrays again."""
+        cell = None if self.focus is None else tuple(np.round(np.asarray(self.focus) / LOD_FOCUS_CELL).astype(int))
+        return (self.labels.tobytes(), tuple(self.shown.items()), self.max_drawn, cell,
+                None if self.only is None else self.only.tobytes(),
+                None if self.first is None else np.asarray(self.first).tobytes())
+
     def _send(self) -> None:
+        # A drop refreshes the labels twice (the drop, then the session reset); at a burst of drops from several
+        # tabs, sending the same edges again would only queue megabytes to every page.
+        key = self._drawing_key()
+        if key == self._sent_key:
+            return
+        self._sent_key = key
         if all(self.shown.values()) and self.only is None and (
                 self.max_drawn is None or len(self.points) <= self.max_drawn):
             self.lod_counts = (len(self.labels), len(self.labels))

@@ -153,12 +153,15 @@ class SceneView:
         self.urdf = ViserUrdf(self.server, _load_urdf(path, collision=not detailed), root_node_name="/robot",
                               load_meshes=detailed, load_collision_meshes=not detailed,
                               collision_mesh_color_override=None if detailed else ROBOT_COLOR)
-        self.set_robot(self.robot_q)
+        self.set_robot(self.robot_q, force=True)
 
-    def set_robot(self, q: np.ndarray) -> None:
-        """Pose the robot at joint configuration `q` (in `ws.robot.joint_names` order)."""
+    def set_robot(self, q: np.ndarray, force: bool = False) -> None:
+        """Pose the robot at joint configuration `q` (in `ws.robot.joint_names` order); nothing is sent when it
+        already stands there (every edit puts it back at home) unless `force`."""
         urdf = self.urdf
         assert urdf is not None, "set_detailed_robot creates the robot drawing first"
+        if not force and np.array_equal(np.asarray(q, dtype=float), self.robot_q):
+            return
         names = urdf.get_actuated_joint_names()
         by_name = dict(zip(self.ws.robot.joint_names, np.asarray(q, dtype=float)))
         with self.server.atomic():

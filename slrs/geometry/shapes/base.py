@@ -245,7 +245,8 @@ def overlap_depth(a: Placed, b: Placed) -> float:
     """
     import fcl
 
-    if not (np.all(a.aabb()[0] <= b.aabb()[1]) and np.all(b.aabb()[0] <= a.aabb()[1])):
+    A, B = a.aabb(), b.aabb()
+    if not (np.all(A[0] <= B[1]) and np.all(B[0] <= A[1])):
         return 0.0
     objs = []
     for p in (a, b):
