@@ -13,6 +13,7 @@ from typing import Literal
 import numpy as np
 import viser
 from slrs_app.model.compare import ALGORITHMS, PairedRun
+from slrs_app.model.debounce import Debounce
 from slrs_app.model.editor import Editor, EditorListener
 from slrs_app.model.picking import pick_segment
 from slrs_app.model.replay import Replay
@@ -50,6 +51,7 @@ from slrs import (
 )
 
 MESSAGES_KEPT = 50
+SETTLE_S = 0.3  # s after the last edit (and no drag in progress) that the objects' poses are sent again
 
 
 class Workbench(EditorListener):
@@ -62,6 +64,9 @@ class Workbench(EditorListener):
         self.messages: list[tuple[str, str]] = []  # recent notifications (title, body), newest last
         self.editor = Editor(ws, spite if spite is not None else Spite.build(ws, progress=progress))
         self.session = SolverSession(self.editor)
+        # Once the drags stop: every tab gets every object's pose again (SceneView.resend_objects says why).
+        self.settle = Debounce(self._resend_objects, SETTLE_S, ready=lambda: not self.editor.dragging(),
+                               name="slrs-settle")
         self.replay = Replay(self.editor, self._show_frame)
         self.clicked_node: int | None = None  # the tree node last clicked (its subtree can be shown)
         self.shown_step = -1  # the timeline step the views show
@@ -203,8 +208,15 @@ class Workbench(EditorListener):
         self.session.reset()
         apply_toggles(self.roadmap_tab, self)
         self.edits += 1
+        self.settle.poke()
         if self.paired is not None:
             self.set_paired(None)
+
+    def _resend_objects(self) -> None:
+        if not self.server.get_clients():
+            return  # no tab to repair (a tab that connects later gets every pose anyway), or the server stopped
+        with self.editor.lock:
+            self.scene_view.resend_objects()
 
     def refused(self, title: str, body: str, client: object | None) -> None:
         self.notify(title, body, client, color="red")  # type: ignore[arg-type]

@@ -352,3 +352,36 @@ def test_a_ray_through_a_drawn_edge_picks_it_draws_its_swept_boxes_and_names_its
     finally:
         tab.only_blocked.value = False
         bench.clear_inspection()
+
+
+def _last_pose_message(bench: Workbench, name: str) -> object:
+    """The newest SetPositionMessage of object `name` in the buffer that viser replays to every tab."""
+    buf = bench.server._websock_server.get_message_buffer()
+    with buf.buffer_lock:
+        msgs = [m for m in buf.message_from_id.values()
+                if type(m).__name__ == "SetPositionMessage" and m.name == f"/objects/{name}"]
+    return msgs[-1]
+
+
+def test_a_drop_racing_a_drag_update_of_another_tab_still_reaches_the_dragging_tab(bench: Workbench,
+                                                                                  monkeypatch) -> None:
+    """viser lets a drag update's broadcast (which skips the dragging tab) replace the drop's pose for every tab;
+    once the drags stop, the workbench sends every pose again, to every tab."""
+    monkeypatch.setattr(bench.server, "get_clients", lambda: {7: object()})  # a tab is connected: client 7
+    e = bench.editor
+    target = e.ws.scene.object_centres()[free_spot(e, "red")]
+    calls = bench.settle.calls
+    drag(e, "red", [target])
+    h = bench.scene_view.controls["red"]
+    np.testing.assert_allclose(h.position, target)
+    # The race, as viser's update handler and our drop interleave: the dragging tab (client 7) sent an update,
+    # the drop's pose was written meanwhile, and the update's broadcast then went out with the drop's pose.
+    h._impl_aux.sync_cb(7, h)
+    raced = _last_pose_message(bench, "red")
+    assert raced.excluded_self_client == 7  # so tab 7 would keep showing its own drag pose
+    assert bench.settle.wait_idle(10.0) and bench.settle.calls > calls  # the drop poked the settle
+    bench.settle.poke()  # the race happened after the drop's settle was due: the next edit's settle repairs it
+    assert bench.settle.wait_idle(10.0)
+    fixed = _last_pose_message(bench, "red")
+    assert fixed.excluded_self_client is None
+    np.testing.assert_allclose(fixed.position, target)

@@ -351,6 +351,12 @@ class Editor:
         # Coalesced per object, and an end is never replaced: another object's updates cannot lose this drop.
         self.drag_worker.submit((name, np.asarray(centre, dtype=float), phase), key=name, final=phase == "end")
 
+    def dragging(self) -> bool:
+        """Is some object's drag still in progress, or one of its events still waiting to be processed?"""
+        with self._drag_lock:
+            active = any(not d.ended for d in self._drags.values())
+        return active or self.drag_worker.pending() > 0
+
     def _process_drag(self, item: tuple[str, np.ndarray, str]) -> None:
         name, centre, phase = item
         with self.lock:

@@ -202,6 +202,22 @@ class SceneView:
         self.controls[name].position = T[:3, 3]
         self.controls[name].wxyz = matrix_to_wxyz(T[:3, :3])
 
+    def resend_objects(self) -> None:
+        """Send every object's pose again, to every tab, even where the server thinks a tab has it already.
+
+        viser keeps one buffer of pose messages for all tabs and lets a newer message of a node replace an
+        older one, also when the newer one skips a tab (the broadcast of a drag update skips the dragging tab):
+        when a drop's pose and a drag update of the same object race, the dragging tab can miss the drop.
+        Setting a different pose and then the real one in one atomic block queues one message for every tab.
+        """
+        with self.server.atomic():
+            for h in self.controls.values():
+                pos, wxyz = np.array(h.position, dtype=float), np.array(h.wxyz, dtype=float)
+                h.position = pos + 1.0
+                h.position = pos
+                h.wxyz = -wxyz  # the same rotation, but other numbers
+                h.wxyz = wxyz
+
     def set_goal(self, name: str, pose: np.ndarray | None) -> None:
         """Show `name`'s goal ghost at `pose` (4x4, or a centre); None hides it."""
         ghost = self.ghosts[name]
