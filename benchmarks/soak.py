@@ -1,7 +1,7 @@
 """The full workbench soak of issue 10: 5 browser tabs, 1,000 drags (4 tabs dragging at once through viser's
 client) while the fifth clicks Step, Run to end and Reset; see tests/soak.py (tests/test_app_soak.py runs 150).
 
-    python benchmarks/soak.py [--drags 1000] [--tabs 5] [--objects 5] [--json]
+    python benchmarks/soak.py [--drags 1000] [--tabs 5] [--objects 5] [--pause-ms 4] [--json]
 
 Prints how long the drags took, how long after the server went quiet every tab showed the server's state
 (issue 10 asks for < 1 s), and the checks: server tracebacks, overlapping objects, objects sharing a
@@ -36,6 +36,7 @@ def main() -> int:
     ap.add_argument("--tabs", type=int, default=5)
     ap.add_argument("--objects", type=int, default=5, help="objects on shelf_3x6 (it has 3; more are added)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--pause-ms", type=int, default=4, help="pause after each drag message in a tab (ms)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     ws = load_workspace()
@@ -46,7 +47,8 @@ def main() -> int:
             bench.editor.add_object()
         with sync_playwright() as pw:
             browser = launch_browser(pw)
-            r = run_soak(bench, browser, server_url(server), tabs=args.tabs, drags=args.drags, seed=args.seed)
+            r = run_soak(bench, browser, server_url(server), tabs=args.tabs, drags=args.drags, seed=args.seed,
+                         pause_ms=args.pause_ms)
             browser.close()
     finally:
         server.stop()
@@ -55,7 +57,7 @@ def main() -> int:
         print(json.dumps({**asdict(r), "ok": ok}))
     else:
         print(f"{r.drags} drags from {r.tabs - 1} tabs in {r.seconds:.1f} s, solver clicks {r.solver_clicks}; "
-              f"{r.drops_processed} drag events processed")
+              f"{r.drops_processed} drag events processed; the server was quiet {r.drain_s:.1f} s after the last drag")
         print(f"every tab showed the server's state {r.converge_s:.2f} s after the server went quiet (target < 1 s)")
         print(f"tracebacks {len(r.tracebacks)}, overlaps {r.overlaps}, shared placements {r.shared_placements}, "
               f"off the grid {r.off_grid}, tab mismatches {len(r.mismatches)}: {'OK' if ok else 'FAILED'}")

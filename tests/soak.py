@@ -21,7 +21,8 @@ from types import TracebackType
 from typing import Any, TextIO
 
 import numpy as np
-from playwright.sync_api import Browser, Page
+from playwright.sync_api import Browser, Locator, Page
+from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 from slrs_app.model.rules import footprints_overlap
 from slrs_app.workbench import Workbench
 
@@ -138,7 +139,8 @@ class SoakResult:
     mismatches: list[str] = field(default_factory=list)
     off_grid: list[str] = field(default_factory=list)  # objects left between placements (a drop that never landed)
     drops_processed: int = 0
-    clicks_while_dragging: int = 0  # solver clicks made while some tab's drags were still in flight
+    clicks_while_dragging: int = 0  # solver clicks made while drags were still being sent or processed
+    drain_s: float = 0.0  # from the last drag sent to the server quiet (its backlog of drops worked through)
 
 
 # From the start, frames at ~10 a second and the canvas hidden: the checks read the page's scene state (three.js
@@ -215,6 +217,23 @@ def overlaps(bench: Workbench) -> tuple[list[tuple[str, str]], list[int]]:
     return pairs, shared
 
 
+def press(buttons: dict[str, Locator], name: str, tries: int = 9, timeout_ms: int = 10_000) -> str:
+    """Click button `name`, or Reset when it is disabled, as a user would (a finished run cannot step or run:
+    it ends at once when a drop leaves an object between placements); returns the button clicked. A button
+    enabled when looked at can be disabled by the time the click lands (the page catches up with an earlier
+    click), so each try is short and looks again."""
+    for _ in range(tries - 1):
+        b = name if buttons[name].is_enabled() else "Reset"
+        try:
+            buttons[b].click(timeout=timeout_ms)
+            return b
+        except PlaywrightTimeoutError:
+            continue
+    b = name if buttons[name].is_enabled() else "Reset"
+    buttons[b].click(timeout=timeout_ms)
+    return b
+
+
 def run_soak(bench: Workbench, browser: Browser, url: str, tabs: int = 5, drags: int = 1000, updates: int = 3,
              pause_ms: int = 4, seed: int = 0, converge_timeout_s: float = 30.0) -> SoakResult:
     """`tabs` - 1 tabs share `drags` drags; the last tab clicks Step, Run to end and Reset until they are done."""
@@ -240,11 +259,12 @@ def run_soak(bench: Workbench, browser: Browser, url: str, tabs: int = 5, drags:
         # Click until the drags are done and the cycle has gone round once: on a busy machine a click can take
         # seconds, and a count of clicks made while the drags ran would only measure the machine.
         while True:
-            dragging = not all(p.evaluate("() => window.__soak !== null") for p in draggers)
+            # In flight: a tab is still sending drags, or the server still has drops of them to process.
+            dragging = e.drag_worker.pending() > 0 or not all(p.evaluate("() => window.__soak !== null")
+                                                              for p in draggers)
             if not dragging and k >= len(cycle):
                 break
-            b = cycle[k % len(cycle)]
-            buttons[b].click(timeout=90_000)
+            b = press(buttons, cycle[k % len(cycle)])
             clicks[b] += 1
             during += dragging
             k += 1
@@ -252,14 +272,20 @@ def run_soak(bench: Workbench, browser: Browser, url: str, tabs: int = 5, drags:
         seconds = time.monotonic() - t0
         sent = [p.evaluate("() => window.__soak") for p in draggers]
         assert sent == per_tab, f"a tab's drag loop failed: {sent}"
-        buttons["Reset"].click(timeout=90_000)
-        clicks["Reset"] += 1
+        clicks[press(buttons, "Reset")] += 1
         # Quiet: the drops are processed and no solver runs (the Reset click reaches the server asynchronously).
-        deadline = time.monotonic() + converge_timeout_s
-        while time.monotonic() < deadline and (e.drag_worker.pending() or bench.session.running):
+        # Scripted drags arrive far faster than hands make them and every drag end is processed, so the server may
+        # still work through a backlog: wait while it makes progress, fail once it stalls.
+        done, stalled_since = e.drag_worker.processed, time.monotonic()
+        while e.drag_worker.pending() or bench.session.running:
+            if e.drag_worker.processed != done:
+                done, stalled_since = e.drag_worker.processed, time.monotonic()
+            assert time.monotonic() - stalled_since < converge_timeout_s, "the drag worker made no progress"
             time.sleep(0.02)
         assert e.drag_worker.wait_idle(converge_timeout_s)
         quiet = time.monotonic()
+        drain = quiet - (t0 + seconds)
+        deadline = quiet + converge_timeout_s
         wrong = mismatches(bench, pages)
         while wrong and time.monotonic() < deadline:
             time.sleep(0.02)
@@ -272,4 +298,4 @@ def run_soak(bench: Workbench, browser: Browser, url: str, tabs: int = 5, drags:
     for p in pages + [late]:
         close_tab(p)
     return SoakResult(sum(per_tab), tabs, clicks, seconds, converge, tap.tracebacks, pairs, shared, wrong, off,
-                      e.drag_worker.processed, during)
+                      e.drag_worker.processed, during, drain)

@@ -37,7 +37,9 @@ def bench() -> Iterator[Workbench]:
 
 
 def test_five_tabs_dragging_and_solving_end_consistent(bench: Workbench, browser: Browser) -> None:
-    r = run_soak(bench, browser, server_url(bench.server), tabs=5, drags=150)
+    # 20 ms between drag messages (a drag of 3 updates in 80 ms, still faster than a hand): the drags then last
+    # long enough that solver clicks land among them even when the server keeps up with every drop.
+    r = run_soak(bench, browser, server_url(bench.server), tabs=5, drags=150, pause_ms=20)
     assert r.tracebacks == [], r.tracebacks[:3]
     assert r.overlaps == [] and r.shared_placements == [], (r.overlaps, r.shared_placements)
     assert r.mismatches == [], r.mismatches[:10]
