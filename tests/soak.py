@@ -143,14 +143,21 @@ class SoakResult:
     drain_s: float = 0.0  # from the last drag sent to the server quiet (its backlog of drops worked through)
 
 
-# From the start, frames at ~10 a second and the canvas hidden: the checks read the page's scene state (three.js
-# objects and pose records, which its frame loop still updates; viser handles messages once a frame), and all
-# pages' WebGL runs in one software-rendering GPU process: pages drawing 60 frames a second kept a new page from
-# mounting for minutes on two busy cores.
+# From the start, frames at ~10 a second, the canvas hidden and nothing rasterised: the checks read the page's
+# scene state (three.js objects and pose records, which its frame loop still updates; viser handles messages once a
+# frame), and WebGL here is software rendering: pages drawing 60 frames a second kept a new page from mounting for
+# minutes on two busy cores, and at 10 frames the tall control page spent 60% of its time blocked in WebGL calls
+# waiting for its GPU process to rasterise, so that its buttons could not be clicked for 90 s at a time.
 FRAME_MS = 100
 HIDE_JS = """{
   const raf = window.requestAnimationFrame.bind(window);
   window.requestAnimationFrame = (cb) => setTimeout(() => raf(cb), FRAME_MS);
+  const draws = ["clear", "drawArrays", "drawElements", "drawArraysInstanced", "drawElementsInstanced",
+                 "drawRangeElements"];
+  for (const C of [window.WebGLRenderingContext, window.WebGL2RenderingContext]) {
+    if (!C) continue;
+    for (const f of draws) if (C.prototype[f]) C.prototype[f] = function () {};
+  }
 }
 document.addEventListener("DOMContentLoaded", () => {
   const s = document.createElement("style");
@@ -221,17 +228,20 @@ def press(buttons: dict[str, Locator], name: str, tries: int = 9, timeout_ms: in
     """Click button `name`, or Reset when it is disabled, as a user would (a finished run cannot step or run:
     it ends at once when a drop leaves an object between placements); returns the button clicked. A button
     enabled when looked at can be disabled by the time the click lands (the page catches up with an earlier
-    click), so each try is short and looks again."""
-    for _ in range(tries - 1):
-        b = name if buttons[name].is_enabled() else "Reset"
+    click), so each try is short and looks again; a page that lost its connection on a starved machine comes
+    back on its first tab, so the Solver tab is opened again."""
+    page = buttons[name].page
+    for k in range(tries):
         try:
+            if buttons[name].count() == 0:
+                page.get_by_role("tab", name="Solver").click(timeout=timeout_ms)
+            b = name if buttons[name].is_enabled(timeout=timeout_ms) else "Reset"
             buttons[b].click(timeout=timeout_ms)
             return b
         except PlaywrightTimeoutError:
-            continue
-    b = name if buttons[name].is_enabled() else "Reset"
-    buttons[b].click(timeout=timeout_ms)
-    return b
+            if k == tries - 1:
+                raise
+    raise AssertionError("unreachable")
 
 
 def run_soak(bench: Workbench, browser: Browser, url: str, tabs: int = 5, drags: int = 1000, updates: int = 3,
