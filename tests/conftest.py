@@ -94,3 +94,21 @@ def ws():
     from slrs.roadmap.workspace import load_workspace
 
     return load_workspace()
+
+
+@pytest.fixture(scope="module")
+def bench() -> Iterator[Any]:
+    """The workbench on the default scene, on a viser server of its own, shared by the tests of one module (its
+    own workspace and SPITE, so no other module's edits reach it). A module that needs another one (objects
+    added, a fresh one per test) defines its own `bench`."""
+    from slrs_app.workbench import Workbench
+
+    from slrs.roadmap.workspace import load_workspace
+    from slrs.spite.labels import Spite
+
+    w = load_workspace()
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        yield Workbench(server, w, Spite.build(w))
+    finally:
+        server.stop()

@@ -6,7 +6,7 @@ Screenshots go to test-artifacts/ (workbench_loaded, workbench_after_drag, workb
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -14,7 +14,6 @@ import viser
 from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
-from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import Spite
 from tests.browser import drag, hide_toasts, poll_until, project_to_screen, screenshot
 
@@ -32,16 +31,6 @@ PROPS_SUM_JS = """([name, key]) => {
   for (let i = 0; i < a.length; i += 7) t += a[i] * ((i % 13) + 1);
   return t;
 }"""
-
-
-@pytest.fixture(scope="module")
-def bench() -> Iterator[Workbench]:
-    ws = load_workspace()
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield Workbench(server, ws, Spite.build(ws))
-    finally:
-        server.stop()
 
 
 def open_workbench(page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> Page:

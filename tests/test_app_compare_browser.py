@@ -4,7 +4,7 @@ finds itself from the two solvers' own event lists (screenshot in test-artifacts
 
 from __future__ import annotations
 
-from collections.abc import Callable, Hashable, Iterator
+from collections.abc import Callable, Hashable
 
 import numpy as np
 import pytest
@@ -12,7 +12,7 @@ import viser
 from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
-from slrs import Event, Solver, Spite, load_workspace
+from slrs import Event, Solver, Spite
 from tests.browser import hide_toasts, poll_until, screenshot
 
 pytestmark = pytest.mark.browser
@@ -24,16 +24,6 @@ WORLD_JS = """(name) => { const m = window.__viserMutable; const o = m.nodeRefFr
   o.updateWorldMatrix(true, false); const v = m.camera.position.clone().setFromMatrixPosition(o.matrixWorld);
   const root = m.nodeRefFromName['']; root.updateWorldMatrix(true, false);
   v.applyMatrix4(root.matrixWorld.clone().invert()); return v.toArray(); }"""
-
-
-@pytest.fixture(scope="module")
-def bench() -> Iterator[Workbench]:
-    ws = load_workspace()
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield Workbench(server, ws, Spite.build(ws))
-    finally:
-        server.stop()
 
 
 def wait_until(cond: Callable[[], bool], timeout_s: float = 60.0) -> bool:

@@ -4,25 +4,12 @@ note saying how many are drawn of how many."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
-import pytest
 import viser
 from slrs_app.views.roadmap import RoadmapView
 from slrs_app.workbench import Workbench
 
-from slrs import INVALID, UNKNOWN, VALID, Spite, blocked_edges, load_workspace
-
-
-@pytest.fixture(scope="module")
-def bench() -> Iterator[Workbench]:
-    ws = load_workspace()
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield Workbench(server, ws, Spite.build(ws))
-    finally:
-        server.stop()
+from slrs import INVALID, UNKNOWN, VALID, blocked_edges
 
 
 def drawn_edges(rv: RoadmapView) -> set[int]:

@@ -10,7 +10,7 @@ screen, chosen from the page's own projection of the drawn edges: the server's r
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -18,7 +18,7 @@ import viser
 from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
-from slrs import Spite, blocked_edges, load_workspace
+from slrs import blocked_edges
 from tests.browser import hide_toasts, poll_until, screenshot
 
 pytestmark = pytest.mark.browser
@@ -32,16 +32,6 @@ PROJECT_MANY_JS = """(pts) => { const m = window.__viserMutable; const cam = m.c
   return pts.map(([x, y, z]) => { const v = cam.position.clone().set(x, y, z).applyMatrix4(root.matrixWorld);
     v.project(cam); return [r.left + (v.x + 1) / 2 * r.width, r.top + (1 - v.y) / 2 * r.height, v.z]; }); }"""
 CANVAS_OWNS_JS = """(xys) => xys.map(([x, y]) => document.elementFromPoint(x, y) === window.__viserMutable.canvas)"""
-
-
-@pytest.fixture(scope="module")
-def bench() -> Iterator[Workbench]:
-    ws = load_workspace()
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield Workbench(server, ws, Spite.build(ws))
-    finally:
-        server.stop()
 
 
 def wait_until(cond: Callable[[], bool], timeout_s: float = 30.0) -> bool:

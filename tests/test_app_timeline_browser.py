@@ -3,7 +3,7 @@ robot and the explanation together, at 1280x720 and 1440x900 (screenshots in tes
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -11,7 +11,7 @@ import viser
 from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
-from slrs import Solved, Spite, load_workspace
+from slrs import Solved
 from tests.browser import hide_toasts, poll_until, screenshot
 
 pytestmark = pytest.mark.browser
@@ -23,16 +23,6 @@ WORLD_JS = """(name) => { const m = window.__viserMutable; const o = m.nodeRefFr
   o.updateWorldMatrix(true, false); const v = m.camera.position.clone().setFromMatrixPosition(o.matrixWorld);
   const root = m.nodeRefFromName['']; root.updateWorldMatrix(true, false);
   v.applyMatrix4(root.matrixWorld.clone().invert()); return v.toArray(); }"""
-
-
-@pytest.fixture(scope="module")
-def bench() -> Iterator[Workbench]:
-    ws = load_workspace()
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield Workbench(server, ws, Spite.build(ws))
-    finally:
-        server.stop()
 
 
 def wait_until(cond: Callable[[], bool], timeout_s: float = 20.0) -> bool:
