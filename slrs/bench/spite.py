@@ -1,11 +1,12 @@
-"""`slrs bench spite`: SPITE updates against exact re-validation and a DRM voxel map, on the same moves.
+"""`slrs bench spite`: SPITE updates against re-validating every edge and a DRM voxel map, on the same moves.
 
 One run, one roadmap, one sequence of random object moves (whole-placement
 jumps plus a few cm of jitter, so poses are off the grid):
 
 - SPITE: a fresh build (timed), then per move the update time;
-- exact re-validation: every edge re-checked with fcl against the moved object
-  (on the first few moves: each takes about a second);
+- sampled re-validation: every edge re-checked with fcl against the moved object at samples the
+  roadmap resolution apart (on the first few moves: each takes about a second; the JSON keys keep
+  their old name `exact_update_ms_median`, though the check is sampled, not exact);
 - DRM at several voxel sizes: build time (cached after the first run, the
   stored time is the one measured then), update time;
 - label quality at a few arrangements, against the planner's own notion of free (the truth):
@@ -41,7 +42,7 @@ from slrs.spite.volumes import CHUNK, SUBSTEPS, volumes_key
 
 JITTER = 0.02  # m, uniform in x and y around a placement
 VOXELS = (0.02, 0.01, 0.005)  # m, DRM cell sizes (5 mm: ~10 min to build the first time, cached after)
-EXACT_MOVES = 5  # moves timed for exact re-validation
+EXACT_MOVES = 5  # moves timed for the sampled re-validation of every edge
 NUMPY_MOVES = 50  # moves timed with the numpy fallback engine
 QUALITY_EVERY = 50  # moves between label-quality checks
 SCALING_SAMPLES = (150, 1_500, 17_000)  # plain-PRM samples for roadmaps of about 1k, 10k and 100k edges
@@ -118,7 +119,7 @@ def _truth_free(validator: EdgeValidator, edges: np.ndarray, objects: np.ndarray
     return validator.edges_free(np.asarray(edges, np.int64), objects, held)
 
 
-def _exact_free(ws, edges: np.ndarray, objects: np.ndarray, resolution: float) -> np.ndarray:
+def _sampled_free(ws, edges: np.ndarray, objects: np.ndarray, resolution: float) -> np.ndarray:
     """The earlier truth: fcl at samples `resolution` apart, no margin (a sampled check, kept for comparison)."""
     rm = ws.roadmap
     return ws.checker.edges_free(rm.nodes[rm.edges[edges, 0]], rm.nodes[rm.edges[edges, 1]], resolution,
@@ -131,7 +132,7 @@ def _ms(ts: list[float]) -> tuple[float, float]:
 
 
 def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
-    """SPITE vs exact re-validation vs DRM on one roadmap and one move sequence."""
+    """SPITE vs sampled re-validation of every edge vs DRM on one roadmap and one move sequence."""
     t0 = time.perf_counter()
     sp = Spite.build(ws, progress=progress, use_cache=False)
     spite_build_s = time.perf_counter() - t0
@@ -162,7 +163,7 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
             t_drm[h].append(time.perf_counter() - t)
         if i < EXACT_MOVES:
             t = time.perf_counter()
-            _exact_free(ws, np.arange(sp.E), c[None], res)
+            _sampled_free(ws, np.arange(sp.E), c[None], res)
             t_exact.append(time.perf_counter() - t)
         if i % QUALITY_EVERY == QUALITY_EVERY - 1 or i == len(seq) - 1 and quality["checks"] == 0:
             _quality(ws, sp, drms, quality)
@@ -257,7 +258,7 @@ def _quality(ws, sp: Spite, drms: dict[float, Drm], q: dict) -> None:
     truth = np.ones(sp.E, bool)  # filled below wherever some label depends on it
     truth[cand] = _truth_free(val, cand, objs)
     sampled = np.zeros(sp.E, bool)
-    sampled[cand] = _exact_free(ws, cand, objs, res)
+    sampled[cand] = _sampled_free(ws, cand, objs, res)
     q["unknown"] += int(unk.sum())
     q["unknown_free"] += int((truth & unk).sum())
     q["unknown_free_sampled"] += int((sampled & unk).sum())
@@ -322,7 +323,7 @@ def tradeoff(ws, res: dict, moves: int, seed: int, progress: ProgressFn) -> list
             objs = np.stack(list(arr.values()))
             todo = np.array([e for e in cand if e not in known], dtype=int)
             if len(todo):
-                known.update(zip(todo.tolist(), _exact_free(ws, todo, objs, ws.roadmap.resolution).tolist()))
+                known.update(zip(todo.tolist(), _sampled_free(ws, todo, objs, ws.roadmap.resolution).tolist()))
             unknown += len(cand)
             free += int(_truth_free(res["_validator"], cand, objs).sum())
             free_sampled += sum(known[e] for e in cand.tolist())
@@ -508,7 +509,7 @@ def _print(r: dict) -> None:
           f"{r['tree_items']:,} tree items; {r['moves']} random moves")
     print(f"  SPITE build      {r['spite_build_s']:8.2f} s")
     print(f"  SPITE update     {r['spite_update_ms_median']:8.3f} ms median, {r['spite_update_ms_p95']:.3f} ms p95")
-    print(f"  exact re-check   {r['exact_update_ms_median']:8.1f} ms median ({r['exact_moves']} moves)"
+    print(f"  sampled re-check {r['exact_update_ms_median']:8.1f} ms median ({r['exact_moves']} moves)"
           f"  -> SPITE {r['speedup_vs_exact']:,.0f}x faster")
     print(f"  truth            {r.get('truth', 'sampled, no margin')} (ws.motion, as the planner asks it)")
     print(f"  false unknowns   {r['false_unknown_rate']:8.1%} of {r['unknown_edges']} unknown edges "
