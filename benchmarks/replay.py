@@ -7,6 +7,7 @@ own check_plan. Prints one JSON line per plan on stderr as it goes, and one JSON
 deepest contact found (m), how many plans exceed 0.01 mm, and check_plan's disagreements.
 
     python benchmarks/replay.py --plans 500 [--scenes shelf_3x6 shelf_mixed shelf_obstacle] [--factor 16]
+    python benchmarks/replay.py --plans 20 --scenes shelf_3x6 --objects 9 --strategy staged
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from slrs.rearrange.events import Solved  # noqa: E402
 from slrs.rearrange.plan_file import check_plan, parse_plan, plan_to_dict  # noqa: E402
 from slrs.rearrange.problem import random_problem  # noqa: E402
-from slrs.rearrange.solver import Solver  # noqa: E402
+from slrs.rearrange.solver import STRATEGIES, Solver  # noqa: E402
 from slrs.roadmap.workspace import load_workspace  # noqa: E402
 from tests.independent import PlanReplay  # noqa: E402
 
@@ -35,13 +36,16 @@ def main() -> int:
     ap.add_argument("--scenes", nargs="+", default=["shelf_3x6", "shelf_mixed", "shelf_obstacle"])
     ap.add_argument("--algorithms", nargs="+", default=["lrs", "slrs"], choices=["lrs", "slrs"])
     ap.add_argument("--objects", type=int, default=3)
+    ap.add_argument("--strategy", default="random", choices=STRATEGIES,
+                    help="the solver's search strategy (buffers and staged also shorten validated plans)")
     ap.add_argument("--budget", type=float, default=30.0)
     ap.add_argument("--factor", type=int, default=16, help="samples per waypoint step (resolution / factor)")
     ap.add_argument("--scan", type=int, default=32, help="fine samples around each segment's closest approach")
     args = ap.parse_args()
     t0 = time.perf_counter()
     out = {"plans": 0, "unsolved": 0, "deepest_m": 0.0, "closest_m": float("inf"), "deeper_than_0.01mm": 0,
-           "check_plan_rejects": 0, "factor": args.factor, "per_scene": {}}
+           "check_plan_rejects": 0, "factor": args.factor, "strategy": args.strategy, "objects": args.objects,
+           "per_scene": {}}
     per = -(-args.plans // len(args.scenes))  # plans per scene
     for scene in args.scenes:
         ws = load_workspace(scene)
@@ -59,7 +63,8 @@ def main() -> int:
             for alg in args.algorithms:
                 if rec["plans"] >= per:
                     break
-                end = Solver(ws, problem, alg, args.budget, seed=seed, spite=sp if alg == "slrs" else None).run()
+                end = Solver(ws, problem, alg, args.budget, seed=seed, spite=sp if alg == "slrs" else None,
+                             strategy=args.strategy).run()
                 if not isinstance(end, Solved):
                     out["unsolved"] += 1
                     continue
