@@ -134,10 +134,14 @@ class RoadmapView:
             keep &= only
         return keep
 
+    def _focus_cell(self) -> tuple[int, ...] | None:
+        """The LOD_FOCUS_CELL the focus is in (None without a focus): the drawing changes only when it does."""
+        return None if self.focus is None else tuple(np.round(np.asarray(self.focus) / LOD_FOCUS_CELL).astype(int))
+
     def _lod_order(self) -> np.ndarray:
         """Every edge row, nearest the focus first (or in the fixed even-sample order without one); cached while
         the focus stays within the same LOD_FOCUS_CELL, so a drag update only walks it."""
-        key = None if self.focus is None else tuple(np.round(np.asarray(self.focus) / LOD_FOCUS_CELL).astype(int))
+        key = self._focus_cell()
         if self._order_key != key:
             if self.focus is None:
                 self._order = np.argsort(self._rank)
@@ -197,8 +201,7 @@ class RoadmapView:
 
     def _drawing_key(self) -> tuple[object, ...]:
         """Everything the drawing depends on: a send with the same key would send the same arrays again."""
-        cell = None if self.focus is None else tuple(np.round(np.asarray(self.focus) / LOD_FOCUS_CELL).astype(int))
-        return (self.labels.tobytes(), tuple(self.shown.items()), self.max_drawn, cell,
+        return (self.labels.tobytes(), tuple(self.shown.items()), self.max_drawn, self._focus_cell(),
                 None if self.only is None else self.only.tobytes(),
                 None if self.first is None else np.asarray(self.first).tobytes())
 
