@@ -563,14 +563,6 @@ def move_keys(vol: Volumes, box: np.ndarray | None, old: np.ndarray, count: np.n
     what meets `box` (2, 3). Updates the per-key blocker counts `count` (2 * elements, int32) and clears the
     exact-check marks `invalid` / `verified` (modes, elements) the change may invalidate, in place; returns
     the sorted new keys. With the numba engine, one compiled call and no Python per element."""
-    args = vol.__dict__.get("_packed")
-    if engine is None and args is not None and ENGINE == "numba":  # the hot path: as few Python steps as can be
-        if box is None:
-            n, _ = _move_compiled(*args, _NO_BOX, mark, out, old, count, invalid, verified, False)
-        else:
-            n, _ = _move_compiled(*args, np.ascontiguousarray(box, dtype=np.float64), mark, out, old, count, invalid,
-                                  verified, True)
-        return out[:n].copy()
     engine = engine or ENGINE
     if engine == "numba" and _move_compiled is not None and vol.tree.size:
         place = box is not None
