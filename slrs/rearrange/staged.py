@@ -152,24 +152,18 @@ def shortest_within(task: TaskModel, a: Arrangement, b: Arrangement, fewer_than:
             return moves[::-1], exp
         exp += 1
         occ_all = task.occupancy(cur)
-        for o, s in enumerate(cur):
-            others = occ_all & ~(1 << s)
-            if not task.can_pick(s, others):
+        for o, to in task.moves(cur):
+            nxt = tuple(to if j == o else p for j, p in enumerate(cur))
+            # objects off b need a move each: a cheap bound before the full one
+            if d + 1 + sum(x != y for x, y in zip(nxt, b)) >= fewer_than or best.get(nxt, 1 << 30) <= d + 1:
                 continue
-            for to in range(task.P):
-                if to == s or not task.can_place(to, others):
-                    continue
-                nxt = tuple(to if j == o else p for j, p in enumerate(cur))
-                # objects off b need a move each: a cheap bound before the full one
-                if d + 1 + sum(x != y for x, y in zip(nxt, b)) >= fewer_than or best.get(nxt, 1 << 30) <= d + 1:
-                    continue
-                if allowed is not None and not allowed(o, s, to, others):
-                    continue
-                h = t.lower_bound(nxt)
-                if d + 1 + h >= fewer_than:
-                    continue
-                best[nxt], parents[nxt] = d + 1, (cur, o, to)
-                heapq.heappush(heap, (d + 1 + h, d + 1, nxt))
+            if allowed is not None and not allowed(o, cur[o], to, occ_all & ~(1 << cur[o])):
+                continue
+            h = t.lower_bound(nxt)
+            if d + 1 + h >= fewer_than:
+                continue
+            best[nxt], parents[nxt] = d + 1, (cur, o, to)
+            heapq.heappush(heap, (d + 1 + h, d + 1, nxt))
     return None, exp
 
 
