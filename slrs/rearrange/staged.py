@@ -42,6 +42,7 @@ import copy
 import heapq
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from slrs.rearrange.constraints import Arrangement
 from slrs.rearrange.taskmodel import TaskModel
@@ -128,18 +129,62 @@ def shortest_within(task: TaskModel, a: Arrangement, b: Arrangement, fewer_than:
                     allowed: Allowed | None = None) -> tuple[list[Move] | None, int]:
     """A plan from a to b with fewer than `fewer_than` moves (the shortest such), or None; and the
     expansions spent. A* with the admissible bound towards b; it gives up after `limit` expansions."""
+    moves, _, exp = _astar(task, a, b, fewer_than, limit, allowed, deeper_first=False)
+    return moves, exp
+
+
+@dataclass(frozen=True)
+class Optimum:
+    """What an optimal task search established: a shortest plan (if it finished) and a proven bound.
+
+    `bound` is a length no plan under the reachability tables can beat: the optimum's length when
+    `moves` is set, else the least estimate left on A*'s frontier when it stopped (at least the
+    instance's lower bound). `impossible`: the search ran out of arrangements, so no plan exists."""
+
+    moves: list[Move] | None
+    bound: int
+    expansions: int
+    impossible: bool = False
+
+    @property
+    def proven(self) -> bool:
+        return self.moves is not None
+
+
+def optimum(task: TaskModel, start: Arrangement, limit: int, allowed: Allowed | None = None,
+            check: Callable[[], None] | None = None) -> Optimum:
+    """The shortest plan from `start` to the task's goal under the reachability tables (A* with the
+    admissible bound, deeper nodes first among equal estimates), or, after `limit` expansions, the
+    bound it proved. Deterministic; no motions. What any planner's plan length is measured against."""
+    if start == task.goal:
+        return Optimum([], 0, 0)
+    none = 1 << 30
+    moves, bound, exp = _astar(task, start, task.goal, none, limit, allowed, deeper_first=True, check=check)
+    if moves is None and bound >= none:
+        return Optimum(None, task.lower_bound(start), exp, impossible=True)
+    return Optimum(moves, len(moves) if moves is not None else bound, exp)
+
+
+def _astar(task: TaskModel, a: Arrangement, b: Arrangement, fewer_than: int, limit: int,
+           allowed: Allowed | None, deeper_first: bool, check: Callable[[], None] | None = None
+           ) -> tuple[list[Move] | None, int, int]:
+    """A* from a to b over plans shorter than `fewer_than`: (the shortest plan or None, a proven lower
+    bound on its length, expansions). Without a plan the bound is the least f left when it stopped
+    (`fewer_than` once nothing is left)."""
     t = retargeted(task, b)
     h0 = t.lower_bound(a)
     if h0 >= fewer_than:
-        return None, 0
+        return None, fewer_than, 0
+    tie = -1 if deeper_first else 1
     heap: list[tuple[int, int, Arrangement]] = [(h0, 0, a)]
     best = {a: 0}
     parents: dict[Arrangement, tuple[Arrangement, int, int] | None] = {a: None}
     exp = 0
     while heap:
-        f, d, cur = heapq.heappop(heap)
+        f, dt, cur = heapq.heappop(heap)
+        d = dt * tie
         if f >= fewer_than or exp >= limit:
-            break
+            return None, min(f, fewer_than), exp
         if best[cur] < d:
             continue
         if cur == b:
@@ -149,8 +194,10 @@ def shortest_within(task: TaskModel, a: Arrangement, b: Arrangement, fewer_than:
                 prev, o, to = node
                 moves.append((o, to))
                 node = parents[prev]
-            return moves[::-1], exp
+            return moves[::-1], d, exp
         exp += 1
+        if check is not None and exp % 1024 == 0:
+            check()
         occ_all = task.occupancy(cur)
         for o, to in task.moves(cur):
             nxt = tuple(to if j == o else p for j, p in enumerate(cur))
@@ -163,8 +210,8 @@ def shortest_within(task: TaskModel, a: Arrangement, b: Arrangement, fewer_than:
             if d + 1 + h >= fewer_than:
                 continue
             best[nxt], parents[nxt] = d + 1, (cur, o, to)
-            heapq.heappush(heap, (d + 1 + h, d + 1, nxt))
-    return None, exp
+            heapq.heappush(heap, (d + 1 + h, (d + 1) * tie, nxt))
+    return None, fewer_than, exp
 
 
 def improve(task: TaskModel, start: Arrangement, moves: list[Move], allowed: Allowed | None = None,
