@@ -190,10 +190,24 @@ def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, spite) -> None:
     shorter = [e for e in events if isinstance(e, CandidatePlan) and e.replaces is not None]
     assert shorter and s.shortened > 0 and s.plan_length == s.first_plan_length - s.shortened
     assert all(len(e.nodes) - 1 < e.replaces for e in shorter)
+    assert s.task_optimum == 0 or s.plan_length >= s.task_optimum  # 0: moves learned to fail, none proven
     frozen = _suite_problem(ws, "shelf_3x6_12objects.json", 13)
     fail = Solver(ws, frozen, "lrs", strategy="staged").run()
     assert not isinstance(fail, Solved) and fail.kind == FailureKind.EXHAUSTED
     assert fail.reason.startswith("no plan exists") and "cannot be reached" in fail.reason
+
+
+def test_staged_solver_ends_with_the_task_optimum_when_no_move_fails(ws) -> None:
+    """9-object suite instance 3: the goal-by-goal plan has 16 actions, the optimum under the tables is
+    13 (also found by a separate A* run in the session-4 notes); every move of it has motions, so the
+    shortening pass ends with a 13-action plan and reports it as the proven optimum."""
+    problem = _suite_problem(ws, "shelf_3x6_09objects.json", 3)
+    end = Solver(ws, problem, "lrs", strategy="staged", budget_s=300).run()
+    assert isinstance(end, Solved), end
+    s = end.stats
+    assert s.motion_prunes == 0 and s.first_plan_length > 13
+    assert s.plan_length == s.task_optimum == 13
+    assert verify_actions(ws, problem, end.plan.actions) == []
 
 
 def test_improve_shortcuts_a_detour_down_to_the_breadth_first_optimum(ws) -> None:
@@ -214,6 +228,29 @@ def test_improve_shortcuts_a_detour_down_to_the_breadth_first_optimum(ws) -> Non
     direct, _ = shortest_within(task, start, tuple(problem.goal), 10, 10_000)
     assert direct is not None and len(direct) == 3
     assert shortest_within(task, start, tuple(problem.goal), 3, 10_000)[0] is None  # nothing shorter than 3
+
+
+def test_optimum_matches_breadth_first_search_and_its_early_bound_is_a_bound(ws) -> None:
+    """staged.optimum (A*) against an independent breadth-first search over the same moves, in both
+    reachability modes; stopped early it proves only a bound, never above the optimum; a frozen shelf
+    (suite 12-object instance 13) is reported impossible."""
+    from slrs.rearrange.staged import optimum
+
+    for seed, n in ((3, 3), (11, 3), (21, 4), (5, 4)):
+        problem = random_problem(ws, n, seed)
+        for mode in ("approach", "grasp"):
+            reach = Reachability(ws.grasps, problem.goal, problem.shapes, mode=mode)
+            task, start = TaskModel(reach), tuple(problem.start)
+            best = _optimum(task, start)
+            opt = optimum(task, start, 100_000)
+            assert opt.proven and len(opt.moves) == opt.bound == best, (seed, mode)
+            assert _replay(reach, start, opt.moves) == tuple(problem.goal)
+            early = optimum(task, start, 1)
+            assert task.lower_bound(start) <= early.bound <= best
+    frozen = _suite_problem(ws, "shelf_3x6_12objects.json", 13)
+    task = TaskModel(Reachability(ws.grasps, frozen.goal, frozen.shapes))
+    stuck = optimum(task, tuple(frozen.start), 100_000)
+    assert stuck.impossible and stuck.moves is None
 
 
 def test_improve_shortens_a_dense_shelf_plan_and_keeps_it_possible(ws) -> None:

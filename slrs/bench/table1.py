@@ -40,8 +40,9 @@ EXTRA_METRICS = [  # in the aggregates and the density table, not in Table I
     ("excess_over_objects", "Plan length - objects to move"),
     ("excess_over_bound", "Plan length - lower bound"),
     ("buffer_moves", "Buffer moves"),
+    ("excess_over_optimum", "Plan length - task optimum (trials where it was proven)"),
 ]
-SOLVED_ONLY = {"plan_length", "excess_over_objects", "excess_over_bound", "buffer_moves"}
+SOLVED_ONLY = {"plan_length", "excess_over_objects", "excess_over_bound", "buffer_moves", "excess_over_optimum"}
 
 
 def _value(row: dict, key: str) -> float | None:
@@ -49,6 +50,9 @@ def _value(row: dict, key: str) -> float | None:
         return float(row["plan_length"]) - float(row["objects_to_move"]) if "objects_to_move" in row else None
     if key == "excess_over_bound":
         return float(row["plan_length"]) - float(row["lower_bound"]) if "lower_bound" in row else None
+    if key == "excess_over_optimum":  # 0 (or absent): the run did not prove an optimum
+        opt = float(row.get("task_optimum") or 0)
+        return float(row["plan_length"]) - opt if opt > 0 else None
     return float(row[key]) if key in row else None
 
 
@@ -63,7 +67,7 @@ ROW_FIELDS = ["scene", "placements", "objects", "density", "trial", "seed", "alg
               "roadmap_queries",
               "expansions", "candidates", "nodes", "plan_length", "search_s", "motion_s", "total_s", "start", "goal",
               "planner", "strategy", "reachability", "objects_to_move", "lower_bound", "buffer_moves", "instance",
-              "shortened", "first_plan_length", "first_plan_s", "search_limit_prunes"]
+              "shortened", "first_plan_length", "first_plan_s", "search_limit_prunes", "task_optimum"]
 DEFAULT_PLANNERS = ("lrs", "slrs", "slrs+spite", "slrs+buffers", "slrs+staged")  # the density sweep's ablation
 
 
@@ -376,7 +380,8 @@ def run_table1(args: argparse.Namespace) -> int:
 PLANNER_METRICS = [  # the density table's columns: (key, label, statistic)
     ("total_s", "Time mean (s)", "mean"), ("total_s", "Time median (s)", "median"),
     ("plan_length", "Plan length", "mean"), ("excess_over_objects", "Plan - objects", "mean"),
-    ("excess_over_bound", "Plan - bound", "mean"), ("motion_prunes", "Motion prunes", "mean"),
+    ("excess_over_bound", "Plan - bound", "mean"), ("excess_over_optimum", "Plan - optimum", "mean"),
+    ("motion_prunes", "Motion prunes", "mean"),
     ("motion_validations", "Exact edge checks", "mean"), ("action_validations", "Actions validated", "mean"),
     ("perturbations", "Perturbations", "mean"),
 ]

@@ -96,6 +96,7 @@ class Stats:
     first_plan_s: float = 0.0  # when it was validated (the shortening pass then runs within the budget)
     objects_to_move: int = 0  # objects not at their goal at the start (each needs an action)
     lower_bound: int = 0  # admissible bound on the plan length under the run's reachability constraints
+    task_optimum: int = 0  # "buffers", "staged": the shortest plan under those constraints (A*), 0 if not proven
     strategy: str = "random"
     reachability: str = "approach"
     search_s: float = 0.0

@@ -97,7 +97,7 @@ from slrs.rearrange.motion import (
     verify_actions,
 )
 from slrs.rearrange.problem import Problem
-from slrs.rearrange.staged import StagedPlanner, apply, improve, occupancy_reachable, rebuffer
+from slrs.rearrange.staged import StagedPlanner, apply, improve, occupancy_reachable, optimum, rebuffer
 from slrs.rearrange.taskmodel import TaskModel
 from slrs.rearrange.weighting import (
     MAX_PAIRS,
@@ -121,6 +121,7 @@ HEURISTIC_WEIGHT = 2.0  # "buffers": f = actions so far + this x the lower bound
 # "buffers" with sLRS: f += penalty x (min(weight, cap) - 1); 0: weights only break ties
 WEIGHT_PENALTY, WEIGHT_CAP = 0.0, 10.0
 SHORTEN_ROUNDS = 4  # the plan-shortening pass on a validated plan: at most this many shorter candidates
+OPTIMUM_LIMIT = 30000  # A* expansions the shortening pass may spend on the task-level optimum, over all rounds
 _PRUNED = (NodeStatus.MOTION_PRUNED, NodeStatus.REACH_PRUNED)
 
 
@@ -443,28 +444,28 @@ class Solver:
     def _shorten_validated(self, leaf: _Node) -> Generator[Event, None, Solved | Failed]:
         """The plan-shortening pass on a validated plan ("buffers", "staged").
 
-        The plan is first re-checked exactly (so a verified plan is in hand). Then its moves are
-        shortcut at the task level (staged.improve, avoiding the moves learned to fail), and the
-        shorter plan is made into a branch from the last validated node it shares and validated
-        like any candidate plan: kept only if every action has motions and the whole plan passes
-        the same exact re-check. Repeated while that gives shorter plans, at most SHORTEN_ROUNDS
-        candidates, and only while the budget leaves time for the re-check (estimated from the
-        first one's)."""
+        The plan is first re-checked exactly (so a verified plan is in hand). Then a shorter plan
+        is sought at the task level, avoiding the moves learned to fail: the optimum under the
+        reachability tables (staged.optimum, while its expansions last), else shortcuts of the
+        plan (staged.improve). The shorter plan is made into a branch from the last validated
+        node it shares and validated like any candidate plan: kept only if every action has
+        motions and the whole plan passes the same exact re-check. Repeated while that gives
+        shorter plans, at most SHORTEN_ROUNDS candidates, and only while the budget leaves time
+        for the re-check (estimated from the first one's). A plan the optimum matches ends it."""
         t0 = time.perf_counter()
         best, result = leaf, self._solved(leaf)
         if isinstance(result, Failed):
             return result
         check_s = (time.perf_counter() - t0) / max(1, leaf.depth)  # the exact re-check's seconds per action
         self._stats.first_plan_s, self._stats.first_plan_length = self._t(), leaf.depth
+        left = OPTIMUM_LIMIT
         for _ in range(SHORTEN_ROUNDS):
             branch = self._branch(best)
             moves = [(c.moved, c.to_p) for c in branch[1:]]
             try:
-                new, spent = improve(self.task, branch[0].arr, moves, self._allowed,  # type: ignore[arg-type]
-                                     check=self._check_time)
+                new, left = self._shorter(branch[0].arr, moves, left)  # type: ignore[arg-type]
             except BudgetExceeded:
                 break
-            self._stats.expansions += spent
             if len(new) >= len(moves):
                 break
             k = next((i for i, (m, x) in enumerate(zip(new, moves)) if m != x), len(new))
@@ -484,6 +485,26 @@ class Solver:
                 self._stats.shortened += len(moves) - len(new)
                 best = cand
         return self._solved(best, verified=True)
+
+    def _shorter(self, start: Arrangement, moves: list[tuple[int, int]], left: int
+                 ) -> tuple[list[tuple[int, int]], int]:
+        """A plan shorter than `moves` at the task level, or `moves` if none is found; and the optimum
+        expansions left. The optimum first (it also proves a plan shortest: `Stats.task_optimum`, if no
+        move has been learned to fail), then staged.improve."""
+        if left > 0:
+            opt = optimum(self.task, start, left, self._allowed, check=self._check_time)
+            left -= opt.expansions
+            self._stats.expansions += opt.expansions
+            if opt.moves is not None:
+                if not self._move_fails:
+                    self._stats.task_optimum = len(opt.moves)
+                if len(opt.moves) < len(moves):
+                    return opt.moves, left
+                if len(opt.moves) == len(moves):
+                    return moves, left  # already as short as the tables allow
+        new, spent = improve(self.task, start, moves, self._allowed, check=self._check_time)
+        self._stats.expansions += spent
+        return new, left
 
     def _allowed(self, o: int, frm: int, to: int, occ: int) -> bool:
         """Not a move known to fail its motions among these objects (the staged planner's filter)."""
