@@ -187,6 +187,9 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--task-only", action="store_true",
                    help="only the staged task planner under the reachability tables (no motions): per instance "
                         "solved or proved impossible, plan length, bound, seconds")
+    b.add_argument("--optimal", type=count(0, 100_000_000), default=0, metavar="EXPANSIONS",
+                   help="with --task-only: also the shortest plan under the tables (A*, at most EXPANSIONS "
+                        "expansions per instance; a bound it proved when it stops early)")
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=_lazy("slrs.bench.suite:run"))
 

@@ -143,6 +143,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if getattr(args, "task_only", False):
         return run_task_only(args)
+    if getattr(args, "optimal", 0):
+        raise BenchError(f"--optimal {args.optimal}: only with --task-only (the solver's own shortening pass "
+                         f"already seeks the optimum; see Stats.task_optimum)")
     planners = tuple(args.planners)
     for p in planners:
         parse_planner(p)
@@ -185,15 +188,16 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def task_only(doc: dict, mode: str, limit: int | None = None) -> list[dict]:
+def task_only(doc: dict, mode: str, limit: int | None = None, optimal: int = 0) -> list[dict]:
     """The staged task planner alone on one instance file (no motions, no time budget): per instance,
     whether it found a plan (checked move by move) or proved the instance impossible, its length, the bound
-    and the seconds it took."""
+    and the seconds it took. With `optimal` expansions, also the shortest plan under the same tables
+    (staged.optimum): `optimum` (None unless proven), `optimum_bound` (what no plan can beat) and its seconds."""
     import time
 
     from slrs.rearrange.constraints import Reachability
     from slrs.rearrange.problem import problem_from_names
-    from slrs.rearrange.staged import StagedPlanner, occupancy_reachable, possible
+    from slrs.rearrange.staged import StagedPlanner, occupancy_reachable, optimum, possible
     from slrs.rearrange.taskmodel import TaskModel
     from slrs.roadmap.workspace import load_workspace
 
@@ -209,10 +213,18 @@ def task_only(doc: dict, mode: str, limit: int | None = None) -> list[dict]:
         if moves is not None and not possible(task, start, moves):
             raise BenchError(f"{inst['id']}: the staged plan is not possible under the tables (a planner bug)")
         impossible = moves is None and occupancy_reachable(task, start, tuple(pr.goal)) is False
-        rows.append({"id": str(inst["id"]), "scene": ws.scene.name, "objects": doc["objects"], "reachability": mode,
-                     "solved": moves is not None, "impossible": impossible,
-                     "plan_length": None if moves is None else len(moves),
-                     "lower_bound": task.lower_bound(start), "seconds": seconds, "expansions": planner.expansions})
+        row = {"id": str(inst["id"]), "scene": ws.scene.name, "objects": doc["objects"], "reachability": mode,
+               "solved": moves is not None, "impossible": impossible,
+               "plan_length": None if moves is None else len(moves),
+               "lower_bound": task.lower_bound(start), "seconds": seconds, "expansions": planner.expansions}
+        if optimal and not impossible:
+            t0 = time.perf_counter()
+            opt = optimum(task, start, optimal)
+            if opt.moves is not None and not possible(task, start, opt.moves):
+                raise BenchError(f"{inst['id']}: the optimal plan is not possible under the tables (a planner bug)")
+            row |= {"optimum": None if opt.moves is None else len(opt.moves), "optimum_bound": opt.bound,
+                    "optimum_seconds": time.perf_counter() - t0, "optimum_expansions": opt.expansions}
+        rows.append(row)
     return rows
 
 
@@ -221,14 +233,27 @@ def _mean(xs: list) -> float:
 
 
 def task_markdown(rows: list[dict]) -> str:
-    out = ["| Scene | Objects | Reachability | Solved | Proved impossible | Plan length (mean) | Bound (mean) | "
-           "Seconds (mean) | Seconds (max) |", "|---|---|---|---|---|---|---|---|---|"]
+    optimal = any("optimum_bound" in r for r in rows)
+    head = ("| Scene | Objects | Reachability | Solved | Proved impossible | Plan length (mean) | Bound (mean) | "
+            "Seconds (mean) | Seconds (max) |")
+    rule = "|---|---|---|---|---|---|---|---|---|"
+    if optimal:
+        head += " Optimum proven | Optimum (mean, proven) | Bound (mean, same instances) | Optimum seconds (max) |"
+        rule += "---|---|---|---|"
+    out = [head, rule]
     for key in dict.fromkeys((r["scene"], r["objects"], r["reachability"]) for r in rows):
         mine = [r for r in rows if (r["scene"], r["objects"], r["reachability"]) == key]
         ok = [r for r in mine if r["solved"]]
-        out.append(f"| {key[0]} | {key[1]} | {key[2]} | {len(ok)}/{len(mine)} | {sum(r['impossible'] for r in mine)} | "
-                   f"{_mean([r['plan_length'] for r in ok]):.1f} | {_mean([r['lower_bound'] for r in ok]):.1f} | "
-                   f"{_mean([r['seconds'] for r in mine]):.2f} | {max(r['seconds'] for r in mine):.2f} |")
+        line = (f"| {key[0]} | {key[1]} | {key[2]} | {len(ok)}/{len(mine)} | {sum(r['impossible'] for r in mine)} | "
+                f"{_mean([r['plan_length'] for r in ok]):.1f} | {_mean([r['lower_bound'] for r in ok]):.1f} | "
+                f"{_mean([r['seconds'] for r in mine]):.2f} | {max(r['seconds'] for r in mine):.2f} |")
+        if optimal:
+            tried = [r for r in mine if "optimum_bound" in r]
+            proven = [r for r in tried if r["optimum"] is not None]
+            secs = [r["optimum_seconds"] for r in tried]
+            line += (f" {len(proven)}/{len(tried)} | {_mean([r['optimum'] for r in proven]):.2f} | "
+                     f"{_mean([r['lower_bound'] for r in proven]):.2f} | {max(secs) if secs else float('nan'):.2f} |")
+        out.append(line)
     return "\n".join(out) + "\n"
 
 
@@ -239,7 +264,7 @@ def run_task_only(args: argparse.Namespace) -> int:
     mode = args.reachability or "approach"
     rows: list[dict] = []
     for f in tqdm(_files(args), desc="instance files", disable=args.json):
-        rows += task_only(load_instances(f), mode, args.limit)
+        rows += task_only(load_instances(f), mode, args.limit, getattr(args, "optimal", 0))
     md = "# Staged task planner alone (no motions)\n\n" + task_markdown(rows)
     out = plan_summary_dir(args, "suite")
     try:
