@@ -171,3 +171,27 @@ def test_suite_task_only_plans_or_proves_impossible(tmp_path, capsys) -> None:
     assert rows[0]["plan_length"] >= rows[0]["lower_bound"] >= 12
     md = (tmp_path / "out" / "task_only.md").read_text()
     assert "| shelf_3x6 | 12 | approach | 1/2 | 1 |" in md
+
+
+def test_suite_task_only_optimal_reports_optima_beside_the_staged_plans(tmp_path, capsys) -> None:
+    """--task-only --optimal: 9-object instances 3 and 19 have optima 13 and 12 under the approach tables
+    (A* in the session-4/5 notes); never longer than the staged plan, never below the bound. Without
+    --task-only the option is refused."""
+    from slrs.bench.suite import INSTANCES_DIR, run
+    from slrs.bench.table1 import BenchError
+
+    doc = json.loads((INSTANCES_DIR / "shelf_3x6_09objects.json").read_text())
+    doc["instances"] = [doc["instances"][3], doc["instances"][19]]
+    path = tmp_path / "two.json"
+    path.write_text(json.dumps(doc))
+    args = argparse.Namespace(instances=[str(path)], planners=["lrs"], reachability=None, budget=None, limit=None,
+                              workers=1, dask_scheduler=None, out=str(tmp_path / "out"), generate=False, json=True,
+                              task_only=True, optimal=50_000)
+    assert run(args) == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert [r["optimum"] for r in rows] == [13, 12]
+    assert all(r["lower_bound"] <= r["optimum"] == r["optimum_bound"] <= r["plan_length"] for r in rows)
+    assert "| 2/2 | 12.50 |" in (tmp_path / "out" / "task_only.md").read_text()
+    args.task_only = False
+    with pytest.raises(BenchError, match="--optimal 50000: only with --task-only"):
+        run(args)
