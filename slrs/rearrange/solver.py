@@ -463,7 +463,8 @@ class Solver:
             branch = self._branch(best)
             moves = [(c.moved, c.to_p) for c in branch[1:]]
             try:
-                new, left = self._shorter(branch[0].arr, moves, left)  # type: ignore[arg-type]
+                new, left = self._shorter(branch[0].arr, moves, left,  # type: ignore[arg-type]
+                                          reserve=2.0 * check_s * len(moves))
             except BudgetExceeded:
                 break
             if len(new) >= len(moves):
@@ -486,13 +487,18 @@ class Solver:
                 best = cand
         return self._solved(best, verified=True)
 
-    def _shorter(self, start: Arrangement, moves: list[tuple[int, int]], left: int
+    def _shorter(self, start: Arrangement, moves: list[tuple[int, int]], left: int, reserve: float
                  ) -> tuple[list[tuple[int, int]], int]:
         """A plan shorter than `moves` at the task level, or `moves` if none is found; and the optimum
         expansions left. The optimum first (it also proves a plan shortest: `Stats.task_optimum`, if no
-        move has been learned to fail), then staged.improve."""
+        move has been learned to fail), then staged.improve. The optimum stops (BudgetExceeded) once
+        less than `reserve` seconds are left, the time a shorter plan's exact re-check would need."""
+        def check() -> None:
+            if time.perf_counter() > self._deadline - reserve:
+                raise BudgetExceeded("no time left to re-check a shorter plan")
+
         if left > 0:
-            opt = optimum(self.task, start, left, self._allowed, check=self._check_time)
+            opt = optimum(self.task, start, left, self._allowed, check=check)
             left -= opt.expansions
             self._stats.expansions += opt.expansions
             if opt.moves is not None:

@@ -196,7 +196,7 @@ def _astar(task: TaskModel, a: Arrangement, b: Arrangement, fewer_than: int, lim
                 node = parents[prev]
             return moves[::-1], d, exp
         exp += 1
-        if check is not None and exp % 1024 == 0:
+        if check is not None and exp % 256 == 0:
             check()
         occ_all = task.occupancy(cur)
         for o, to in task.moves(cur):
