@@ -121,7 +121,11 @@ HEURISTIC_WEIGHT = 2.0  # "buffers": f = actions so far + this x the lower bound
 # "buffers" with sLRS: f += penalty x (min(weight, cap) - 1); 0: weights only break ties
 WEIGHT_PENALTY, WEIGHT_CAP = 0.0, 10.0
 SHORTEN_ROUNDS = 4  # the plan-shortening pass on a validated plan: at most this many shorter candidates
-OPTIMUM_LIMIT = 30000  # A* expansions the shortening pass may spend on the task-level optimum, over all rounds
+# The shortening pass's search for the task-level optimum, in successors its A* generates over all rounds
+# (about 50 us each in Python, in any scene): first a probe, then the rest only if the bound the probe
+# proved is within OPTIMUM_GAP actions of the shortcut plan (on 12-object or wide shelves it is not:
+# A* would spend the budget there without finishing, so the pass stops looking for the optimum).
+OPTIMUM_WORK, OPTIMUM_PROBE, OPTIMUM_GAP = 600_000, 50_000, 5
 _PRUNED = (NodeStatus.MOTION_PRUNED, NodeStatus.REACH_PRUNED)
 
 
@@ -458,7 +462,7 @@ class Solver:
             return result
         check_s = (time.perf_counter() - t0) / max(1, leaf.depth)  # the exact re-check's seconds per action
         self._stats.first_plan_s, self._stats.first_plan_length = self._t(), leaf.depth
-        left = OPTIMUM_LIMIT
+        left = OPTIMUM_WORK
         for _ in range(SHORTEN_ROUNDS):
             branch = self._branch(best)
             moves = [(c.moved, c.to_p) for c in branch[1:]]
@@ -490,27 +494,37 @@ class Solver:
     def _shorter(self, start: Arrangement, moves: list[tuple[int, int]], left: int, reserve: float
                  ) -> tuple[list[tuple[int, int]], int]:
         """A plan shorter than `moves` at the task level, or `moves` if none is found; and the optimum
-        expansions left. The optimum first (it also proves a plan shortest: `Stats.task_optimum`, if no
-        move has been learned to fail), then staged.improve. The optimum stops (BudgetExceeded) once
-        less than `reserve` seconds are left, the time a shorter plan's exact re-check would need."""
+        search's work left (of OPTIMUM_WORK). First staged.improve's shortcuts, then the optimum (which
+        also proves a plan shortest: `Stats.task_optimum`, if no move has been learned to fail). The
+        optimum stops (BudgetExceeded) once less than `reserve` seconds are left, the time a shorter
+        plan's exact re-check would need."""
+        new, spent = improve(self.task, start, moves, self._allowed, check=self._check_time)
+        self._stats.expansions += spent
+        if left <= 0:
+            return new, left
+
         def check() -> None:
             if time.perf_counter() > self._deadline - reserve:
                 raise BudgetExceeded("no time left to re-check a shorter plan")
 
-        if left > 0:
-            opt = optimum(self.task, start, left, self._allowed, check=check)
-            left -= opt.expansions
+        try:
+            opt = optimum(self.task, start, 1 << 30, self._allowed, check, max_work=min(left, OPTIMUM_PROBE))
+            work = opt.work
             self._stats.expansions += opt.expansions
-            if opt.moves is not None:
-                if not self._move_fails:
-                    self._stats.task_optimum = len(opt.moves)
-                if len(opt.moves) < len(moves):
-                    return opt.moves, left
-                if len(opt.moves) == len(moves):
-                    return moves, left  # already as short as the tables allow
-        new, spent = improve(self.task, start, moves, self._allowed, check=self._check_time)
-        self._stats.expansions += spent
-        return new, left
+            if opt.moves is None and not opt.impossible:
+                if len(new) - opt.bound > OPTIMUM_GAP or left <= work:
+                    return new, 0  # out of A*'s reach here: not tried again in later rounds
+                opt = optimum(self.task, start, 1 << 30, self._allowed, check, max_work=left - work)  # further
+                work += opt.work
+                self._stats.expansions += opt.expansions
+        except BudgetExceeded:
+            return new, 0  # the shortcut plan may still fit in the time left
+        left = max(0, left - work)
+        if opt.moves is None:
+            return new, left
+        if not self._move_fails:
+            self._stats.task_optimum = len(opt.moves)
+        return (opt.moves if len(opt.moves) < len(new) else new), left
 
     def _allowed(self, o: int, frm: int, to: int, occ: int) -> bool:
         """Not a move known to fail its motions among these objects (the staged planner's filter)."""
