@@ -69,6 +69,8 @@ _EXPORTS = {
     "VALIDATED": "slrs.rearrange.solver",
     "PERTURBATION": "slrs.rearrange.solver",
     "Event": "slrs.rearrange.events",
+    "Strategy": "slrs.rearrange.events",
+    "REACHABILITY_MODES": "slrs.rearrange.constraints",
     "TreeNode": "slrs.rearrange.events",
     "Stats": "slrs.rearrange.events",
     "Expanded": "slrs.rearrange.events",

@@ -174,6 +174,36 @@ def test_step_adds_tree_nodes_and_run_solves_and_replay_moves_the_robot(bench: W
         np.testing.assert_allclose(bench.scene_view.controls[name].position, e.layout.centres[name])
 
 
+def test_the_solver_tab_runs_the_chosen_strategy_and_reachability_tables(bench: Workbench) -> None:
+    """A non-monotone pair (A waits for B to leave its goal; B cannot be placed behind A): the staged
+    strategy finds the 3-action optimum without a perturbation, in the grasp tables chosen in the tab;
+    back on LRS's random perturbations and the scene's tables, the same problem needs perturbations."""
+    e, tab = bench.editor, bench.solver_tab
+    assert tab.strategy is not None and tab.reachability is not None
+    names = e.ws.scene.placement_names()
+    e.set_problem(["A", "B"], [names.index("r1c2"), names.index("r0c2")], [names.index("r0c2"), names.index("r2c2")])
+    tab.algorithm.value = "lrs"
+    tab.strategy.value = "staged"
+    tab.reachability.value = "grasp"
+    click(tab.run_btn)
+    assert bench.session.wait(120.0)
+    res = bench.session.result
+    assert isinstance(res, Solved), res
+    s = res.stats
+    assert (s.algorithm, s.strategy, s.reachability) == ("lrs", "staged", "grasp")
+    assert s.plan_length == s.task_optimum == 3 and s.perturbations == 0
+    assert "staged, grasp" in tab.stats_md.content and "3 (lower bound 3, the shortest possible" in tab.stats_md.content
+    tab.strategy.value = "random"
+    tab.reachability.value = "scene default"
+    assert bench.session.result is None  # a changed setting starts a fresh session
+    click(tab.run_btn)
+    assert bench.session.wait(120.0)
+    res = bench.session.result
+    assert isinstance(res, Solved), res
+    assert (res.stats.strategy, res.stats.reachability) == ("random", e.ws.scene.planner.reachability)
+    assert res.stats.perturbations >= 1
+
+
 def test_goals_random_problem_and_scene_file_round_trip(bench: Workbench, tmp_path) -> None:
     e = bench.editor
     e.select("red")

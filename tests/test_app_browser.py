@@ -132,3 +132,21 @@ def test_the_page_shows_the_workbench_view_even_if_opened_while_the_workspace_lo
         root.updateWorldMatrix(true, false);
         const p = m.camera.position.clone().applyMatrix4(root.matrixWorld.clone().invert()); return p.toArray(); }""")
     np.testing.assert_allclose(dist, position, atol=1e-3)
+
+
+def test_choosing_a_strategy_and_reachability_in_the_page_reaches_the_solver(
+        page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> None:
+    """A user picks 'staged' and 'grasp' in the Solver tab's dropdowns and presses Run to end: the server's
+    run uses them, and the statistics the page shows say so."""
+    page = open_workbench(page_for, bench)
+    page.get_by_role("tab", name="Solver").click()
+    for label, option in (("Strategy", "staged"), ("Reachability", "grasp")):
+        page.get_by_role("combobox", name=label).click()
+        page.get_by_role("option", name=option, exact=True).click()
+    assert wait_until(lambda: (bench.session.strategy, bench.session.reachability) == ("staged", "grasp"))
+    page.get_by_role("button", name="Run to end").click()
+    assert wait_until(lambda: bench.session.result is not None, 120.0)
+    stats = bench.session.result.stats
+    assert (stats.strategy, stats.reachability) == ("staged", "grasp") and stats.solved, stats
+    page.get_by_text("staged, grasp").wait_for(timeout=15_000)
+    screenshot(page, "workbench_staged_strategy")

@@ -120,15 +120,17 @@ class PairedRun:
         return out
 
 
-def run_both(ws: Workspace, problem: Problem, budget_s: float, seed: int) -> PairedRun:
-    """Run LRS and sLRS to the end on `problem` with `seed`, recording every event."""
+def run_both(ws: Workspace, problem: Problem, budget_s: float, seed: int, strategy: str = "random",
+             reachability: str | None = None) -> PairedRun:
+    """Run LRS and sLRS to the end on `problem` with `seed` (both with `strategy` and the `reachability`
+    tables, None: the scene's), recording every event."""
     spite = Spite.build(ws)  # its own SPITE (from the cache), so the workbench's labels are untouched
     events: dict[str, list[Event]] = {}
     timelines: dict[str, SearchTimeline] = {}
     stats: dict[str, Stats] = {}
     for alg in ALGORITHMS:
-        solver = Solver(ws, problem, alg, budget_s, seed, spite=spite)
-        tl = SearchTimeline(ExplainContext.of(problem, alg))
+        solver = Solver(ws, problem, alg, budget_s, seed, spite=spite, strategy=strategy, reachability=reachability)
+        tl = SearchTimeline(ExplainContext.of(problem, alg, strategy))
         evs: list[Event] = []
         for ev in solver.events():
             evs.append(ev)
@@ -141,6 +143,7 @@ def run_both(ws: Workspace, problem: Problem, budget_s: float, seed: int) -> Pai
                      first_weight_difference(a, b))
 
 
-def compare(ws: Workspace, problem: Problem, budget_s: float, seed: int) -> dict[str, Stats]:
+def compare(ws: Workspace, problem: Problem, budget_s: float, seed: int, strategy: str = "random",
+            reachability: str | None = None) -> dict[str, Stats]:
     """Final statistics of LRS and of sLRS on `problem`."""
-    return run_both(ws, problem, budget_s, seed).stats
+    return run_both(ws, problem, budget_s, seed, strategy, reachability).stats

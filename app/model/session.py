@@ -44,6 +44,8 @@ class SolverSession:
     def __init__(self, editor: Editor) -> None:
         self.editor = editor
         self.algorithm = "slrs"
+        self.strategy = "random"  # how objects get out of each other's way (slrs.Strategy values)
+        self.reachability: str | None = None  # the constraint tables; None: the scene's default
         self.budget_s = 120.0
         self.seed = 0
         self.solver: Solver | None = None
@@ -84,11 +86,15 @@ class SolverSession:
         if self._events is None:
             e = self.editor
             problem = e.solver_problem()
+            needs_spite = self.algorithm == "slrs" or self.strategy == "spite"
             self.solver = Solver(e.ws, problem, self.algorithm, self.budget_s, self.seed,
-                                 spite=e.spite if self.algorithm == "slrs" else None)
+                                 spite=e.spite if needs_spite else None, strategy=self.strategy,
+                                 reachability=self.reachability)
             self._events = self.solver.events()
-            self.timeline = SearchTimeline(ExplainContext.of(problem, self.algorithm))
-            self.log.append(f"{self.algorithm.upper()} on {problem.describe()}")
+            self.timeline = SearchTimeline(ExplainContext.of(problem, self.algorithm, self.strategy))
+            mode = self.reachability or e.ws.scene.planner.reachability
+            self.log.append(f"{self.algorithm.upper()} ({self.strategy} strategy, {mode} reachability) "
+                            f"on {problem.describe()}")
         return self._events
 
     # -- stepping --------------------------------------------------------------------------

@@ -25,8 +25,10 @@ from slrs import (
     OPEN,
     PERTURBATION,
     REACH_PRUNED,
+    REACHABILITY_MODES,
     VALIDATED,
     Stats,
+    Strategy,
 )
 
 if TYPE_CHECKING:
@@ -40,6 +42,12 @@ ALGORITHM_COLORS = {"lrs": "#8c8c8c", "slrs": "#1f77b4"}
 METRICS = (("motion_validations", "edge checks"), ("candidates", "candidate plans"),
            ("motion_prunes", "motion prunes"), ("total_s", "time (s)"))
 LOG_SHOWN = 15  # newest event-log lines shown
+SCENE_DEFAULT = "scene default"  # the Reachability dropdown's entry for the scene's own [planner] reachability
+STRATEGY_HINT = ("how objects get out of each other's way: random (LRS's perturbations), spite (SPITE picks "
+                 "the object and buffer), buffers (best-first search with buffer moves), staged (goal by goal, "
+                 "for dense shelves)")
+REACHABILITY_HINT = ("reachability constraints: approach (the whole pre-grasp to grasp approach must be free) or "
+                     "grasp (the paper's: only the grasp configuration; the approach is left to motion validation)")
 
 
 @dataclass
@@ -58,6 +66,8 @@ class SolverTab:
     compare_btn: viser.GuiButtonHandle
     # Added with the first result: a plot element makes every page load plotly.js, slowing it by seconds.
     compare_plot: viser.GuiPlotlyHandle | None = None
+    strategy: viser.GuiDropdownHandle | None = None
+    reachability: viser.GuiDropdownHandle | None = None
     timeline: TimelineSection | None = None
     compare: CompareSection | None = None  # LRS and sLRS side by side
 
@@ -78,12 +88,26 @@ def stats_markdown(s: Stats | None) -> str:
     if s is None:
         return "_no run yet: Step, Next candidate or Run_"
     rows = [("solved", "yes" if s.solved else ("no: " + s.reason if s.reason else "not yet")),
+            ("strategy, reachability", f"{s.strategy}, {s.reachability}"),
             ("reachability prunes", s.reachability_prunes), ("motion prunes", s.motion_prunes),
             ("perturbations", s.perturbations), ("candidate plans", s.candidates),
             ("motion validations (edge checks)", s.motion_validations), ("roadmap queries", s.roadmap_queries),
-            ("expansions", s.expansions), ("tree nodes", s.nodes), ("plan length", s.plan_length),
+            ("expansions", s.expansions), ("tree nodes", s.nodes), ("plan length", plan_length_text(s)),
             ("motion time (s)", f"{s.motion_s:.2f}"), ("total time (s)", f"{s.total_s:.2f}")]
     return "| metric | value |\n|---|---|\n" + "\n".join(f"| {k} | {v} |" for k, v in rows)
+
+
+def plan_length_text(s: Stats) -> str:
+    """The plan's length against what no plan can beat: the lower bound, and the proven optimum when known."""
+    if not s.solved:
+        return f"- (lower bound {s.lower_bound})"
+    text = f"{s.plan_length} (lower bound {s.lower_bound}"
+    if s.task_optimum:
+        same = s.plan_length == s.task_optimum
+        text += ", the shortest possible" if same else f", shortest possible {s.task_optimum}"
+    if s.shortened:
+        text += f"; first plan {s.first_plan_length}"
+    return text + ")"
 
 
 def compare_figure(results: dict[str, Stats]) -> go.Figure:
@@ -105,6 +129,10 @@ def build_solver_tab(gui: viser.GuiApi, bench: Workbench) -> SolverTab:
     """The Solver tab's controls, bound to the workbench's solver session."""
     c, g = bench.session, guarded(bench.notify)
     algorithm = gui.add_dropdown("Algorithm", ("slrs", "lrs"), initial_value=c.algorithm)
+    strategy = gui.add_dropdown("Strategy", tuple(str(x) for x in Strategy), initial_value=c.strategy,
+                                hint=STRATEGY_HINT)
+    reachability = gui.add_dropdown("Reachability", (SCENE_DEFAULT, *REACHABILITY_MODES),
+                                    initial_value=c.reachability or SCENE_DEFAULT, hint=REACHABILITY_HINT)
     solver_seed = gui.add_number("Solver seed", c.seed, step=1)
     budget = gui.add_number("Budget (s)", c.budget_s, min=1.0, step=1.0)
     step_btn = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT, hint="one solver event")
@@ -122,18 +150,21 @@ def build_solver_tab(gui: viser.GuiApi, bench: Workbench) -> SolverTab:
                                      hint="run LRS and sLRS with the solver seed; step their trees side by side")
         compare = build_compare_section(gui, bench)
     tab = SolverTab(algorithm, solver_seed, budget, step_btn, next_btn, run_btn, reset_btn, tree_legend, stats_md,
-                    log_md, compare_folder, compare_btn, timeline=timeline, compare=compare)
+                    log_md, compare_folder, compare_btn, timeline=timeline, compare=compare, strategy=strategy,
+                    reachability=reachability)
 
     def settings() -> None:
         c.algorithm = algorithm.value
+        c.strategy = strategy.value
+        c.reachability = None if reachability.value == SCENE_DEFAULT else reachability.value
         c.seed = int(solver_seed.value)
         c.budget_s = float(budget.value)
 
-    def changed(_: viser.GuiEvent) -> None:  # another algorithm, seed or budget: a fresh session
+    def changed(_: viser.GuiEvent) -> None:  # another algorithm, strategy, tables, seed or budget: a fresh session
         c.reset()
         settings()
 
-    for h in (algorithm, solver_seed, budget):
+    for h in (algorithm, strategy, reachability, solver_seed, budget):
         h.on_update(changed)
 
     def advance(action: Callable[[], object]) -> Callable[[viser.GuiEvent], None]:
@@ -164,7 +195,9 @@ def build_solver_tab(gui: viser.GuiApi, bench: Workbench) -> SolverTab:
 
         def work() -> None:
             try:
-                run = run_both(bench.editor.ws, problem, float(budget.value), int(solver_seed.value))
+                mode = None if reachability.value == SCENE_DEFAULT else reachability.value
+                run = run_both(bench.editor.ws, problem, float(budget.value), int(solver_seed.value), strategy.value,
+                               mode)
                 results = run.stats
                 if bench.edits == generation:  # (an edit meanwhile: the runs belong to the old problem)
                     bench.set_paired(run)
