@@ -191,6 +191,17 @@ def test_goals_are_set_cleared_and_never_shared(editor: Editor) -> None:
     assert editor.listener.refusals[-1][2] == "tab-2" and "already the goal" in editor.listener.refusals[-1][1]  # type: ignore[attr-defined]
 
 
+def test_random_problems_may_have_more_objects_than_there_are_colour_names(editor: Editor) -> None:
+    """A dense shelf from the Objects field: 12 objects on shelf_3x6's 16 placements, named by colour and
+    then obj0, obj1, ...; each on its own placement with its own goal, and SPITE holds all of them."""
+    editor.random_problem(seed=5, n_objects=12)
+    p = editor.layout
+    assert len(p.names) == len(set(p.names)) == 12 and "obj0" in p.names
+    assert len({p.placement_of[n] for n in p.names}) == 12 and len({p.goals[n] for n in p.names}) == 12
+    assert editor.solver_problem().n == 12
+    spite_sees_the_layout(editor)
+
+
 def test_random_problems_are_reproducible_and_reach_spite_and_the_solver(editor: Editor) -> None:
     editor.random_problem(seed=3, n_objects=4)
     first = dict(editor.layout.placement_of), dict(editor.layout.goals)

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 from slrs_app.model.latest import Latest
 from slrs_app.model.layout import (
-    NAMED_COLORS,
     Layout,
     layout_from_scene,
     layout_on_placements,
@@ -271,7 +270,9 @@ class Editor:
         seed_i = _whole(seed, "Seed", 0, 2**32 - 1)
         names = list(self.layout.names)
         n = _whole(n_objects, "Objects", 1, len(self.ws.scene.placements)) if n_objects else len(names) or 3
-        names = (names + [c for c in NAMED_COLORS if c not in names])[:n]
+        names = names[:n]
+        while len(names) < n:  # colour names first, then obj0, obj1, ... (more objects than colours)
+            names.append(new_object_name(names))
         shapes = [self.layout.shapes[m] if m in self.layout.shapes else s
                   for m, s in zip(names, self.ws.scene.shapes_for(names))]
         prob = random_problem(self.ws, n, seed_i, names=names, shapes=shapes)

@@ -15,6 +15,7 @@ if TYPE_CHECKING:
     from slrs_app.workbench import Workbench
 
 NO_OBJECT = "(none)"
+MAX_OBJECTS = 64  # the Objects field's upper end; the editor refuses more than the scene has placements
 
 
 @dataclass
@@ -59,7 +60,8 @@ def build_scene_tab(gui: viser.GuiApi, bench: Workbench) -> SceneTab:
         clear_goal = gui.add_button("Clear selected goal")
     with gui.add_folder("Random problem"):
         problem_seed = gui.add_number("Seed", 0, step=1)
-        problem_objects = gui.add_number("Objects", max(len(e.layout.names), 1), min=1, max=12, step=1)
+        problem_objects = gui.add_number("Objects", max(len(e.layout.names), 1), min=1, max=MAX_OBJECTS, step=1,
+                                         hint="objects in a random problem (at most the scene's placements)")
         random = gui.add_button("Draw random problem", icon=viser.Icon.DICE)
     with gui.add_folder("File"):
         # No path fields: files come from the user's machine (upload) and go back to it (download), so
