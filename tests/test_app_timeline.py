@@ -14,6 +14,7 @@ from slrs_app.views.tree import labelled, node_text, visible_nodes
 from slrs import (
     MOTION_PRUNED,
     REACH_PRUNED,
+    VALIDATED,
     ActionFailed,
     ActionValidated,
     CandidatePlan,
@@ -22,6 +23,7 @@ from slrs import (
     ReachabilityPruned,
     Solved,
     Solver,
+    TreeNode,
     Weighted,
     load_workspace,
     random_problem,
@@ -144,3 +146,46 @@ def test_the_staged_strategy_reads_as_a_goal_by_goal_plan() -> None:
     for s in cand:
         if s.event.replaces is not None:
             assert s.sentence.startswith(f"shorter plan: the validated plan of {s.event.replaces} actions")
+
+
+def _chain(n: int, branch_at: int | None = None) -> list[TreeNode]:
+    """A staged plan's tree: a chain of n actions (a second chain from `branch_at`: the re-planned tail)."""
+    nodes = [TreeNode(0, None, (0,), None, None, None, 0, VALIDATED, 1.0)]
+    for i in range(1, n + 1):
+        nodes.append(TreeNode(i, i - 1, (0,), 0, 0, 1, i, VALIDATED, 1.0))
+    if branch_at is not None:
+        for k, i in enumerate(range(n + 1, 2 * n + 1 - branch_at)):
+            nodes.append(TreeNode(i, branch_at if k == 0 else i - 1, (0,), 0, 0, 1, branch_at + k + 1, VALIDATED, 1.0))
+    return nodes
+
+
+@pytest.mark.parametrize("n,branch_at", [(3, None), (19, None), (19, 5)])
+def test_tree_labels_never_overlap_and_keep_the_focused_node(n: int, branch_at: int | None) -> None:
+    """A 19-action chain in the tree's 0.45 m would smear 20 labels into one another: only labels whose
+    boxes (as drawn) are apart are kept, the focused node's first; a short chain keeps every label."""
+    import viser
+    from slrs_app.views.tree import TreeView
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        view = TreeView(server, origin=(0.0, 0.0, 1.0))
+        view.names = (("red",), ("r0c0", "r0c1"))
+        nodes = _chain(n, branch_at)
+        focus = nodes[-1].id
+        view.set_nodes(nodes, focus=focus)
+        shown = view.nodes
+        ids = list(view.labels)
+        parents = {t.parent for t in shown}
+        index = {t.id: k for k, t in enumerate(shown)}
+        boxes = [view.label_box(view.positions[index[i]], i not in parents) for i in ids]
+        for a in range(len(boxes)):
+            for b in range(a):
+                p, q = boxes[a], boxes[b]
+                assert p[1] <= q[0] or q[1] <= p[0] or p[3] <= q[2] or q[3] <= p[2], (ids[a], ids[b])
+        assert focus in ids and 0 in ids
+        if n == 3:
+            assert len(ids) == len(shown)
+        else:
+            assert 3 <= len(ids) < len(shown)
+    finally:
+        server.stop()

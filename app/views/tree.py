@@ -54,6 +54,8 @@ SHAPE_OF: dict[str, str] = {REACH_PRUNED: "cube", MOTION_PRUNED: "diamond", PERT
 SHAPE_TEXT = {"sphere": "sphere", "cube": "cube", "diamond": "diamond", "cone": "cone"}
 ALL_LABELS_UP_TO = 30  # a tree this small labels every node
 MAX_LABELS = 40
+# A label's box in the tree's plane (m) at the default view (labels have a fixed screen size): across and up.
+LABEL_W, LABEL_H = 0.1, 0.025  # 0.1: one level_step, so a small tree keeps every label
 
 
 def node_text(n: TreeNode, objects: Sequence[str], placements: Sequence[str]) -> str:
@@ -383,6 +385,7 @@ class TreeView:
             ids = labelled(shown, self.focus, self.highlight)
             if self.mark is not None and self.mark[0] in index and self.mark[0] not in ids:
                 ids.append(self.mark[0])
+            ids = self.uncluttered(shown, ids)
             for i in ids:
                 t = shown[index[i]]
                 text = node_text(t, objects, placements)
@@ -407,6 +410,37 @@ class TreeView:
                 self.labels[i] = text
             else:
                 h.position = tuple(p)
+
+    def label_box(self, p: np.ndarray, leaf: bool) -> tuple[float, float, float, float]:
+        """(u0, u1, v0, v1): where the label of a node at world position p sits in the tree's plane (u across,
+        v up), as drawn: above an inner node, to the right of a leaf."""
+        u, v = float(p @ self.across), float(p[2])
+        if leaf:
+            return u, u + LABEL_W, v - LABEL_H / 2, v + LABEL_H / 2
+        return u - LABEL_W / 2, u + LABEL_W / 2, v, v + LABEL_H
+
+    def uncluttered(self, shown: Sequence[TreeNode], ids: Sequence[int]) -> list[int]:
+        """The labels of `ids` that can be read: taken in priority order (the focused and marked nodes, the
+        root, the focused node's branch and the highlighted nodes, then as given), a label whose box would
+        overlap a kept one is dropped. A long chain (a staged plan) then shows every few actions instead of a smear."""
+        by_id = {t.id: k for k, t in enumerate(shown)}
+        parents = {t.parent for t in shown}
+        tier = {i: 2 for i in self.highlight}  # 0: focus and mark, 1: the root, 2: focus branch, highlights
+        j = self.focus
+        while j is not None and j in by_id:
+            tier[j] = 2
+            j = shown[by_id[j]].parent
+        tier |= {t.id: 1 for t in shown if t.parent is None or t.parent not in by_id}
+        tier |= {i: 0 for i in (self.focus, self.mark[0] if self.mark else None) if i is not None}
+        kept: list[int] = []
+        boxes: list[tuple[float, float, float, float]] = []
+        for k in sorted(range(len(ids)), key=lambda k: (tier.get(ids[k], 3), k)):
+            i = ids[k]
+            b = self.label_box(self.positions[by_id[i]], i not in parents)
+            if all(b[1] <= c[0] or c[1] <= b[0] or b[3] <= c[2] or c[3] <= b[2] for c in boxes):
+                kept.append(i)
+                boxes.append(b)
+        return kept
 
     def _click_handler(self, rows: list[int]) -> Callable[[viser.SceneNodePointerEvent], None]:
         def clicked(event: viser.SceneNodePointerEvent) -> None:
