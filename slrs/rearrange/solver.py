@@ -449,9 +449,9 @@ class Solver:
         """The plan-shortening pass on a validated plan ("buffers", "staged").
 
         The plan is first re-checked exactly (so a verified plan is in hand). Then a shorter plan
-        is sought at the task level, avoiding the moves learned to fail: the optimum under the
-        reachability tables (staged.optimum, while its expansions last), else shortcuts of the
-        plan (staged.improve). The shorter plan is made into a branch from the last validated
+        is sought at the task level, avoiding the moves learned to fail (`_shorter`: shortcuts by
+        staged.improve, then the optimum under the reachability tables by staged.optimum where it
+        is within reach). The shorter plan is made into a branch from the last validated
         node it shares and validated like any candidate plan: kept only if every action has
         motions and the whole plan passes the same exact re-check. Repeated while that gives
         shorter plans, at most SHORTEN_ROUNDS candidates, and only while the budget leaves time
