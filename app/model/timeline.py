@@ -131,8 +131,12 @@ def explain(event: Event, ctx: ExplainContext) -> str:
         return f"motion validated: {ctx.action(event.node)} has collision-free motions ({kinds})"
     if isinstance(event, ActionFailed):
         k = len(event.pruned)
-        return (f"motion validation failed: {ctx.action(event.node)}: {event.reason}; "
+        text = (f"motion validation failed: {ctx.action(event.node)}: {event.reason}; "
                 f"{_plural(k, 'node')} motion-pruned")
+        if event.blockers:
+            names = ", ".join(ctx.objects[j] for j in event.blockers)
+            text += f"; in its way: {names} (the move waits until they have all moved)"
+        return text
     if isinstance(event, Perturbation):
         obj = ctx.objects[event.obj]
         if event.node is None or event.buffer is None:

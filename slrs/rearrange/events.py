@@ -82,6 +82,8 @@ class Stats:
     motion_prunes: int = 0
     search_limit_prunes: int = 0  # of the motion prunes: a roadmap search stopped at its limit (LRS), not a proof
     learned_prunes: int = 0  # "buffers": moves skipped because the same move failed among fewer objects
+    learned_blockers: int = 0  # failed motions whose blockers were named (a move waits until they are all gone)
+    blocker_resets: int = 0  # times those learned blockers were dropped because they left no plan
     perturbations: int = 0
     motion_validations: int = 0  # exact edge checks
     action_validations: int = 0  # actions (pick-and-place moves) sent to the motion layer
@@ -152,6 +154,9 @@ class ActionFailed:
     reason: str
     pruned: tuple[int, ...]  # the node and its subtree, now motion-pruned
     t: float
+    # objects found in the way of the failed motion ("buffers", "staged" with SPITE; slrs.rearrange.blockers):
+    # the re-plan clears them all before trying this move again
+    blockers: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)

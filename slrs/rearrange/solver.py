@@ -62,6 +62,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from slrs.core.errors import SlrsError
+from slrs.rearrange.blockers import BlockerFinder
 from slrs.rearrange.constraints import REACHABILITY_MODES, Arrangement, Reachability
 from slrs.rearrange.events import (
     NO_PLAN,
@@ -207,6 +208,10 @@ class Solver:
         self._queued_depth: dict[Arrangement, tuple[int, int]] = {}
         # "buffers": moves (object, from, to) whose motions failed, with the occupancy (bitmask) they failed among
         self._move_fails: dict[tuple[int, int, int], list[int]] = {}
+        # the same moves (target -1: any) -> placements that must all be empty before they are tried again
+        # (the objects found in the way of their failed motions; slrs.rearrange.blockers, needs a SPITE)
+        self._must_clear: dict[tuple[int, int, int], int] = {}
+        self._blocker_finder: BlockerFinder | None = None
         self._seq = 0
         self._fixed: FixedPathEstimator | None = None  # "buffers" with sLRS: the cheap per-move weights
         self._t0 = 0.0
@@ -404,7 +409,7 @@ class Solver:
         validated node, made into a branch of the tree and validated lazily as a candidate plan; a
         move whose motions fail is learned (never planned again among a superset of the objects it
         failed among) and the rest planned again, from the nearest validated ancestor that has a plan."""
-        planner = StagedPlanner(self.task, allowed=self._allowed, check=self._check_time)
+        planner = StagedPlanner(self.task, allowed=self._allowed, check=self._check_time, clear=self._clear_first)
         goal = tuple(self.problem.goal)
         n = root
         while True:
@@ -416,6 +421,10 @@ class Solver:
                     self._stats.expansions = planner.expansions
                     if moves is not None:
                         break
+            if moves is None and self._must_clear:
+                self._must_clear.clear()  # the named blockers are a generalisation: drop them, plan again
+                self._stats.blocker_resets += 1
+                continue
             if moves is None:
                 if occupancy_reachable(self.task, tuple(self.problem.start), goal) is False:
                     return self._failed("no plan exists: the goal's occupied placements cannot be reached from the "
@@ -591,18 +600,43 @@ class Solver:
     def _known_to_fail(self, o: int, frm: int, to: int, occ: int) -> bool:
         """Did moving o from `frm` to `to` (or picking o at `frm` at all) fail its motions among a subset
         of the placements in `occ`? (More objects only remove free grasps and roadmap edges, so it would
-        fail again.)"""
+        fail again.) Or is one of the placements found in the way of such a failure still occupied?"""
+        clear = self._must_clear
+        if clear and (clear.get((o, frm, to), 0) | clear.get((o, frm, -1), 0)) & occ:
+            return True
         fails = self._move_fails
         return any(m & occ == m for key in ((o, frm, to), (o, frm, -1)) for m in fails.get(key, ()))
 
-    def _learn_failure(self, p: _Node, c: _Node, stage: MotionStage) -> None:
+    def _clear_first(self, o: int, frm: int, to: int) -> int:
+        """Placements that must be empty before o may leave `frm` (for `to`; -1: for any target)."""
+        clear = self._must_clear
+        return clear.get((o, frm, -1), 0) | (clear.get((o, frm, to), 0) if to >= 0 else 0)
+
+    def _learn_failure(self, p: _Node, c: _Node, stage: MotionStage) -> tuple[int, ...]:
         """Remember c's failed move, and let the arrangements of its pruned subtree be reached another way.
         A failed transit (no pick grasp of the object reachable) fails whatever the target: it is
-        remembered for every target (-1)."""
+        remembered for every target (-1). With a SPITE, the objects in the way of the failed motion are
+        named (slrs.rearrange.blockers) and the move waits until their placements are all empty; they
+        are returned (object indices)."""
         assert c.moved is not None and c.to_p is not None
-        occ = self.task.occupancy(p.arr) & ~(1 << p.arr[c.moved])
+        o, frm = c.moved, p.arr[c.moved]
+        occ = self.task.occupancy(p.arr) & ~(1 << frm)
         to = -1 if stage in (MotionStage.TRANSIT, MotionStage.NO_PICK_GRASP) else c.to_p
-        self._move_fails.setdefault((c.moved, p.arr[c.moved], to), []).append(occ)
+        self._move_fails.setdefault((o, frm, to), []).append(occ)
+        finder = self._blocker_finder
+        sp = self.spite if self.spite is not None else self._guide
+        if finder is None and sp is not None:
+            finder = self._blocker_finder = BlockerFinder(self.ws, self.problem, self.reach, sp, self.validator)
+        if finder is None or stage not in (MotionStage.TRANSIT, MotionStage.TRANSFER):
+            return ()
+        assert p.robot is not None  # failures happen validating from an actual node
+        found = finder.transit(p.arr, p.robot, o) if stage == MotionStage.TRANSIT else finder.transfer(p.arr, o, to)
+        found &= occ
+        if not found:
+            return ()
+        self._stats.learned_blockers += 1
+        self._must_clear[(o, frm, to)] = self._must_clear.get((o, frm, to), 0) | found
+        return tuple(j for j, q in enumerate(p.arr) if j != o and (found >> q) & 1)
 
     def _queue_move(self, n: _Node, o: int, to: int, arr: Arrangement, depth: int) -> None:
         """Queue the move in both queues, with the parent's estimates (one action less if it reaches
@@ -699,11 +733,12 @@ class Solver:
             if isinstance(res, MotionFailure):
                 pruned = self._motion_prune(c)
                 self._stats.search_limit_prunes += res.search_limited
+                blockers: tuple[int, ...] = ()
                 if self.strategy in (Strategy.BUFFERS, Strategy.STAGED):
-                    self._learn_failure(p, c, res.stage)
+                    blockers = self._learn_failure(p, c, res.stage)
                     for i in pruned:
                         self._queued_depth.pop(self.nodes[i].arr, None)
-                yield ActionFailed(c.snapshot(), res.reason, tuple(pruned), self._t())
+                yield ActionFailed(c.snapshot(), res.reason, tuple(pruned), self._t(), blockers)
                 for arr in {self.nodes[i].arr for i in pruned}:
                     yield from self._revive(arr)
                 return False

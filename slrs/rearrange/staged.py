@@ -50,6 +50,9 @@ from slrs.rearrange.taskmodel import TaskModel
 Move = tuple[int, int]  # (object, target placement)
 # allowed(object, from, to, occupancy of the others): False for moves known to fail their motions
 Allowed = Callable[[int, int, int, int], bool]
+# clear(object, from, to): placements that must be empty before the object may leave `from` for `to`
+# (to -1: for any target); learned from the blockers of failed motions (slrs.rearrange.blockers)
+Clear = Callable[[int, int, int], int]
 STAGE_LIMIT = 3000  # A* expansions per stage attempt
 # improve: stretches of at most WINDOW moves, WINDOW_LIMIT A* expansions each, IMPROVE_BUDGET in all
 WINDOW, WINDOW_LIMIT, IMPROVE_BUDGET = 12, 400, 20000
@@ -318,8 +321,9 @@ class StagedPlanner:
     """Plans under one problem's reachability model, goal by goal (see the module doc)."""
 
     def __init__(self, task: TaskModel, allowed: Allowed | None = None, check: Callable[[], None] | None = None,
-                 stage_limit: int = STAGE_LIMIT) -> None:
+                 stage_limit: int = STAGE_LIMIT, clear: Clear | None = None) -> None:
         self.task, self.allowed, self.check, self.stage_limit = task, allowed, check, stage_limit
+        self.clear = clear
         self.goal = tuple(task.goal)
         self.n = len(self.goal)
         self.depth = depths(task)
@@ -338,13 +342,17 @@ class StagedPlanner:
                                       and not any(not t.pick[g] & locked for g in t.of[q])]
         return r
 
-    def _h(self, occ: int, pa: int, g: int, locked: int) -> int | None:
-        """Admissible estimate of the stage's moves left (None: a's goal is out of reach for good)."""
+    def _h(self, occ: int, pa: int, g: int, locked: int, a: int | None = None) -> int | None:
+        """Admissible estimate of the stage's moves left (None: a's goal is out of reach for good).
+        With `clear` (and object a given), the placements a must wait to be emptied count as in the way."""
         t = self.task
         shut = sum((occ >> q) & 1 for q in self._shut_in(locked | (1 << g)))
         if pa == g:
             return shut
         occ_a = occ & ~(1 << pa)
+        first = 0 if self.clear is None or a is None else self.clear(a, pa, -1)
+        if first & locked:
+            return None  # a has to wait for a placement that stays filled
         best = None
         for gp in t.of[pa]:
             mp = t.pick[gp]
@@ -354,7 +362,7 @@ class StagedPlanner:
                 mq = t.place[gq]
                 if mq & locked:
                     continue
-                c = ((mp | mq | (1 << g)) & occ_a).bit_count()
+                c = ((mp | mq | first | (1 << g)) & occ_a).bit_count()
                 if best is None or c < best:
                     best = c
         return None if best is None else best + 1 + shut
@@ -364,6 +372,8 @@ class StagedPlanner:
         where it stands and at its goal, and, recursively, in the way of picking those."""
         t, g = self.task, self.goal[a]
         z = 1 << g
+        if self.clear is not None:  # placements a must wait to be emptied (learned from failed motions)
+            z |= self.clear(a, arr[a], g) & ~locked
         for p, masks in ((arr[a], t.pick), (g, t.place)):
             for gr in t.of[p]:
                 if not masks[gr] & locked:
@@ -395,7 +405,7 @@ class StagedPlanner:
     def _astar(self, arr: Arrangement, a: int, locked: int, zone: int | None) -> list[Move] | None:
         t, goal, g = self.task, self.goal, self.goal[a]
         occ0 = t.occupancy(arr)
-        h0 = self._h(occ0, arr[a], g, locked)
+        h0 = self._h(occ0, arr[a], g, locked, a)
         if h0 is None:
             return None
         best = {(occ0, arr[a]): 0}
@@ -438,7 +448,7 @@ class StagedPlanner:
                     key = (nocc, pa)
                     if best.get(key, 1 << 30) <= d + 1:
                         continue
-                    hh = self._h(nocc, pa, g, locked)
+                    hh = self._h(nocc, pa, g, locked, a)
                     if hh is None:
                         continue
                     best[key] = d + 1
@@ -459,7 +469,7 @@ class StagedPlanner:
             locked |= 1 << goal[j]
 
         def cost(j: int) -> int:
-            h = self._h(occ, arr[j], goal[j], locked)
+            h = self._h(occ, arr[j], goal[j], locked, j)
             return 1 << 20 if h is None else h
 
         return sorted((j for j in range(self.n) if j not in done),
