@@ -83,7 +83,7 @@ class Stats:
     search_limit_prunes: int = 0  # of the motion prunes: a roadmap search stopped at its limit (LRS), not a proof
     learned_prunes: int = 0  # "buffers": moves skipped because the same move failed among fewer objects
     learned_blockers: int = 0  # failed motions whose blockers were named (a move waits until they are all gone)
-    blocker_resets: int = 0  # times those learned blockers were dropped because they left no plan
+    blocker_resets: int = 0  # "staged": re-plans that found no plan clearing them and planned without them
     perturbations: int = 0
     motion_validations: int = 0  # exact edge checks
     action_validations: int = 0  # actions (pick-and-place moves) sent to the motion layer

@@ -127,6 +127,9 @@ SHORTEN_ROUNDS = 4  # the plan-shortening pass on a validated plan: at most this
 # proved is within OPTIMUM_GAP actions of the shortcut plan (on 12-object or wide shelves it is not:
 # A* would spend the budget there without finishing, so the pass stops looking for the optimum).
 OPTIMUM_WORK, OPTIMUM_PROBE, OPTIMUM_GAP = 600_000, 50_000, 5
+# "staged": a re-plan under learned blockers may spend this many times the first plan's A* expansions (at least
+# the minimum) before planning without them
+BLOCKER_PLAN_FACTOR, BLOCKER_PLAN_MIN = 3, 2000
 _PRUNED = (NodeStatus.MOTION_PRUNED, NodeStatus.REACH_PRUNED)
 
 
@@ -212,6 +215,8 @@ class Solver:
         # (the objects found in the way of their failed motions; slrs.rearrange.blockers, needs a SPITE)
         self._must_clear: dict[tuple[int, int, int], int] = {}
         self._blocker_finder: BlockerFinder | None = None
+        self._blockers_on = True  # off while the staged planner plans without them (they left no plan)
+        self._plan_cost = 0  # A* expansions of the first staged plan (bounds the tries with learned blockers)
         self._seq = 0
         self._fixed: FixedPathEstimator | None = None  # "buffers" with sLRS: the cheap per-move weights
         self._t0 = 0.0
@@ -414,17 +419,7 @@ class Solver:
         n = root
         while True:
             self._check_time()
-            moves, start = None, n
-            for a in reversed(self._branch(n)):  # the deepest validated node first
-                if a.actual:
-                    moves, start = planner.plan(a.arr), a
-                    self._stats.expansions = planner.expansions
-                    if moves is not None:
-                        break
-            if moves is None and self._must_clear:
-                self._must_clear.clear()  # the named blockers are a generalisation: drop them, plan again
-                self._stats.blocker_resets += 1
-                continue
+            moves, start, named = self._staged_plan(planner, n)
             if moves is None:
                 if occupancy_reachable(self.task, tuple(self.problem.start), goal) is False:
                     return self._failed("no plan exists: the goal's occupied placements cannot be reached from the "
@@ -432,11 +427,42 @@ class Solver:
                 return self._failed(f"{NO_PLAN} (the goal-by-goal planner found no plan under the reachability "
                                     f"constraints and the motions learned to fail)", FailureKind.EXHAUSTED)
             if self.spite is not None:
-                moves = rebuffer(self.task, start.arr, moves, self._buffer_score, self._allowed)
+                self._blockers_on = named  # buffers re-chosen under the rules the plan was made with
+                try:
+                    moves = rebuffer(self.task, start.arr, moves, self._buffer_score, self._allowed)
+                finally:
+                    self._blockers_on = True
             leaf = yield from self._grow(start, moves)
             if (yield from self._validate(leaf, candidate=True)):
                 return (yield from self._shorten_validated(leaf))
             n = next(a for a in reversed(self._branch(leaf)) if a.actual)
+
+    def _staged_plan(self, planner: StagedPlanner, n: _Node) -> tuple[list[tuple[int, int]] | None, _Node, bool]:
+        """A task plan from n's deepest validated ancestor: (moves, the node they start from, whether
+        the learned blockers were kept). With learned blockers, first a plan that clears them, from the
+        deepest validated node and within a bounded effort (they are a generalisation and may leave no
+        plan); then, and without them, from the deepest validated ancestor that has a plan."""
+        actual = [a for a in reversed(self._branch(n)) if a.actual]
+        if self._must_clear:
+            limit = max(BLOCKER_PLAN_MIN, BLOCKER_PLAN_FACTOR * self._plan_cost)
+            moves = planner.plan(actual[0].arr, max_expansions=limit)
+            self._stats.expansions = planner.expansions
+            if moves is not None:
+                return moves, actual[0], True
+            self._stats.blocker_resets += 1
+        self._blockers_on = False
+        try:
+            for a in actual:
+                before = planner.expansions
+                moves = planner.plan(a.arr)
+                self._stats.expansions = planner.expansions
+                if not self._plan_cost:
+                    self._plan_cost = planner.expansions - before
+                if moves is not None:
+                    return moves, a, False
+        finally:
+            self._blockers_on = True
+        return None, n, False
 
     def _grow(self, start: _Node, moves: list[tuple[int, int]]) -> Generator[Event, None, _Node]:
         """Make a task plan into a branch of the tree below `start` (each move weighed); its leaf."""
@@ -602,7 +628,7 @@ class Solver:
         of the placements in `occ`? (More objects only remove free grasps and roadmap edges, so it would
         fail again.) Or is one of the placements found in the way of such a failure still occupied?"""
         clear = self._must_clear
-        if clear and (clear.get((o, frm, to), 0) | clear.get((o, frm, -1), 0)) & occ:
+        if clear and self._blockers_on and (clear.get((o, frm, to), 0) | clear.get((o, frm, -1), 0)) & occ:
             return True
         fails = self._move_fails
         return any(m & occ == m for key in ((o, frm, to), (o, frm, -1)) for m in fails.get(key, ()))
@@ -610,6 +636,8 @@ class Solver:
     def _clear_first(self, o: int, frm: int, to: int) -> int:
         """Placements that must be empty before o may leave `frm` (for `to`; -1: for any target)."""
         clear = self._must_clear
+        if not clear or not self._blockers_on:
+            return 0
         return clear.get((o, frm, -1), 0) | (clear.get((o, frm, to), 0) if to >= 0 else 0)
 
     def _learn_failure(self, p: _Node, c: _Node, stage: MotionStage) -> tuple[int, ...]:
@@ -625,7 +653,7 @@ class Solver:
         self._move_fails.setdefault((o, frm, to), []).append(occ)
         finder = self._blocker_finder
         sp = self.spite if self.spite is not None else self._guide
-        if finder is None and sp is not None:
+        if finder is None and sp is not None and self.strategy == Strategy.STAGED:
             finder = self._blocker_finder = BlockerFinder(self.ws, self.problem, self.reach, sp, self.validator)
         if finder is None or stage not in (MotionStage.TRANSIT, MotionStage.TRANSFER):
             return ()

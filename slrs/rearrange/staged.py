@@ -475,9 +475,11 @@ class StagedPlanner:
         return sorted((j for j in range(self.n) if j not in done),
                       key=lambda j: (-self.depth[goal[j]], arr[j] != goal[j], cost(j), j))
 
-    def plan(self, arr: Arrangement, max_stages: int = 400) -> list[Move] | None:
-        """A plan from arr to the goal (shortened), or None if the stages found none."""
+    def plan(self, arr: Arrangement, max_stages: int = 400, max_expansions: int | None = None) -> list[Move] | None:
+        """A plan from arr to the goal (shortened), or None if the stages found none (within `max_stages`
+        stage attempts and, if given, about `max_expansions` A* expansions: checked between stages)."""
         start = tuple(arr)
+        spent = self.expansions
         # (arrangement, locked, done, moves so far, candidates left); depth-first over stage choices
         stack: list[tuple[Arrangement, int, frozenset[int], list[Move], list[int] | None]] = [
             (start, 0, frozenset(), [], None)]
@@ -491,7 +493,7 @@ class StagedPlanner:
             while cands:
                 a, cands = cands[0], cands[1:]
                 tried += 1
-                if tried > max_stages:
+                if tried > max_stages or (max_expansions is not None and self.expansions - spent > max_expansions):
                     return None
                 ms = self.stage(cur, a, locked)
                 if ms is None:
