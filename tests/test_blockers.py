@@ -85,3 +85,47 @@ def test_solver_learns_a_named_blocker_and_never_retries_while_it_stays(ws) -> N
     ctx = ExplainContext.of(problem, "lrs", "staged")
     text = explain(fails[0], ctx)
     assert "in its way: C" in text and "blocked by the test" in text
+
+
+def test_named_blockers_are_enough_to_clear_the_way(ws) -> None:
+    """On a dense shelf, for every object that has a free pick grasp: without the objects named as its
+    transit's blockers (the rest left standing), an exact lazy roadmap search (uncapped) finds a transit
+    from home, so clearing them is enough; with none named there is one among all the objects. (On these
+    start arrangements no transit from home is blocked; the wide shelf's blocked transits come mid-plan.)"""
+    from slrs.bench.suite import INSTANCES_DIR, load_instances
+    from slrs.spite.labels import Spite
+
+    inst = load_instances(INSTANCES_DIR / "shelf_3x6_12objects.json")["instances"][0]
+    problem = problem_from_names(ws, inst["start"], inst["goal"])
+    assert _check_transits(ws, problem, Spite.build(ws), int(ws.roadmap.home_node)) >= 0
+
+
+def _check_transits(ws, problem, spite, home: int) -> int:
+    """The test above on one start arrangement; how many objects had blockers named."""
+    from slrs.rearrange.blockers import BlockerFinder
+    from slrs.rearrange.motion import LazyRoadmap, MotionLayer
+    from slrs.roadmap.lazy import EdgeValidator
+
+    reach = Reachability(ws.grasps, problem.goal, problem.shapes)
+    finder = BlockerFinder(ws, problem, reach, spite, EdgeValidator(ws))
+    arr, named = tuple(problem.start), 0
+    for o in range(problem.n):
+        if not len(reach.object_grasps(o, arr[o], arr)):
+            continue
+        found = finder.transit(arr, home, o)
+        assert found & ~reach_occupancy(arr, o) == 0  # only placements of other objects
+        keep = [j for j in range(problem.n) if j == o or not (found >> arr[j]) & 1]
+        sub = problem_from_names(ws, [ws.scene.placements[arr[j]].name for j in keep],
+                                 [ws.scene.placements[problem.goal[j]].name for j in keep])
+        sub_arr, so = tuple(sub.start), keep.index(o)
+        sub_reach = Reachability(ws.grasps, sub.goal, sub.shapes)
+        layer = MotionLayer(ws, sub, sub_reach, LazyRoadmap(ws, EdgeValidator(ws), max_searches=None, problem=sub),
+                            EdgeValidator(ws))
+        picks = sub_reach.object_grasps(so, sub_arr[so], sub_arr)
+        assert any(layer.transit(home, sub_arr, int(g), float("inf")) is not None for g in picks), o
+        named += found != 0
+    return named
+
+
+def reach_occupancy(arr: tuple[int, ...], o: int) -> int:
+    return sum(1 << p for j, p in enumerate(arr) if j != o)
