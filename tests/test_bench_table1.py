@@ -37,6 +37,8 @@ def test_table1_writes_rows_table_and_plot_that_agree(local_run, capsys) -> None
         csv_rows = list(csv.DictReader(f))
     assert [(r["trial"], r["algorithm"], r["motion_validations"]) for r in csv_rows] == \
         [(str(r["trial"]), r["algorithm"], str(r["motion_validations"])) for r in rows]
+    # the shortening pass's and the named blockers' counters are row columns too (0 for LRS's random strategy)
+    assert all(r["task_optimum"] == r["learned_blockers"] == r["blocker_resets"] == 0 for r in rows)
     # Both algorithms saw the same problem in every trial, and every trial ended solved or out of budget.
     for t in range(3):
         pair = [r for r in rows if r["trial"] == t]

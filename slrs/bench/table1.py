@@ -67,7 +67,8 @@ ROW_FIELDS = ["scene", "placements", "objects", "density", "trial", "seed", "alg
               "roadmap_queries",
               "expansions", "candidates", "nodes", "plan_length", "search_s", "motion_s", "total_s", "start", "goal",
               "planner", "strategy", "reachability", "objects_to_move", "lower_bound", "buffer_moves", "instance",
-              "shortened", "first_plan_length", "first_plan_s", "search_limit_prunes", "task_optimum"]
+              "shortened", "first_plan_length", "first_plan_s", "search_limit_prunes", "task_optimum",
+              "learned_blockers", "blocker_resets"]
 DEFAULT_PLANNERS = ("lrs", "slrs", "slrs+spite", "slrs+buffers", "slrs+staged")  # the density sweep's ablation
 
 
