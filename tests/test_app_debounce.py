@@ -12,11 +12,11 @@ def test_a_burst_of_pokes_makes_one_call_after_the_last() -> None:
     times: list[float] = []
     d = Debounce(lambda: times.append(time.monotonic()), delay_s=0.2)
     for _ in range(5):
+        before = time.monotonic()  # read before the poke: the delay runs from a moment inside poke()
         d.poke()
-        last = time.monotonic()
         time.sleep(0.05)
     assert d.wait_idle(5.0)
-    assert len(times) == 1 and times[0] - last >= 0.2 - 1e-3
+    assert len(times) == 1 and times[0] - before >= 0.2 - 1e-9  # float rounding only
 
 
 def test_the_call_waits_until_ready() -> None:
