@@ -224,6 +224,9 @@ def overlaps(bench: Workbench) -> tuple[list[tuple[str, str]], list[int]]:
     return pairs, shared
 
 
+MAX_ROUNDS_AFTER = 4  # rounds of the click cycle after the drags, at most, for every button to be clicked
+
+
 def press(buttons: dict[str, Locator], name: str, tries: int = 9, timeout_ms: int = 10_000) -> str:
     """Click button `name`, or Reset when it is disabled, as a user would (a finished run cannot step or run:
     it ends at once when a drop leaves an object between placements); returns the button clicked. A button
@@ -265,15 +268,19 @@ def run_soak(bench: Workbench, browser: Browser, url: str, tabs: int = 5, drags:
                           {"names": names, "targets": targets, "n": n, "updates": updates, "seed": seed + i,
                            "pause_ms": pause_ms})
         cycle = ("Step", "Step", "Run to end", "Step", "Reset")
-        k = during = 0
-        # Click until the drags are done and the cycle has gone round once: on a busy machine a click can take
-        # seconds, and a count of clicks made while the drags ran would only measure the machine.
+        k = during = after = 0
+        # Click until the drags are done and every button has been clicked: on a busy machine a click can take
+        # seconds, and a count of clicks made while the drags ran would only measure the machine. A button
+        # is disabled while a step is still running, and press() then clicks Reset instead, so one round of
+        # the cycle may never run to the end; the rounds after the drags are bounded.
         while True:
             # In flight: a tab is still sending drags, or the server still has drops of them to process.
             dragging = e.drag_worker.pending() > 0 or not all(p.evaluate("() => window.__soak !== null")
                                                               for p in draggers)
-            if not dragging and k >= len(cycle):
+            every = min(clicks.values()) >= 1
+            if not dragging and k >= len(cycle) and (every or after >= MAX_ROUNDS_AFTER * len(cycle)):
                 break
+            after += not dragging
             b = press(buttons, cycle[k % len(cycle)])
             clicks[b] += 1
             during += dragging
