@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import pytest
+
 from slrs.rearrange.constraints import Reachability
 from slrs.rearrange.events import ActionFailed, Solved
-from slrs.rearrange.motion import MotionFailure, MotionStage, verify_actions
+from slrs.rearrange.motion import LazyRoadmap, MotionFailure, MotionLayer, MotionStage, verify_actions
 from slrs.rearrange.problem import problem_from_names
 from slrs.rearrange.solver import Solver
 from slrs.rearrange.staged import StagedPlanner, possible
 from slrs.rearrange.taskmodel import TaskModel
+from slrs.roadmap.lazy import EdgeValidator
 
 # A deep in the shelf, C and D in the front row; every object moves one column.
 THREE = (["r2c1", "r0c5", "r0c0"], ["r2c2", "r0c4", "r0c1"])
@@ -129,3 +132,41 @@ def _check_transits(ws, problem, spite, home: int) -> int:
 
 def reach_occupancy(arr: tuple[int, ...], o: int) -> int:
     return sum(1 << p for j, p in enumerate(arr) if j != o)
+
+
+# Found by running the staged sLRS on shelf_3x6-09-02 (benchmarks/instances): carrying the object on the
+# first placement listed to r2c3, deep in the shelf, fails; the finder names the front-row objects in its way.
+REAL_TRANSFERS = [
+    (["r0c0", "r0c2", "r0c5", "r1c1", "r1c0", "r1c5", "r2c4", "r2c2", "r0c3"], 3, "r2c3", {"r0c3"}),
+    (["r0c0", "r0c2", "r0c5", "r0c4", "r1c0", "r1c5", "r2c4", "r2c2", "r0c3"], 3, "r2c3", {"r0c3", "r0c5"}),
+]
+
+
+@pytest.mark.parametrize("names, o, to, named", REAL_TRANSFERS)
+def test_a_real_blocked_transfer_names_its_blockers_and_clearing_them_frees_it(ws, names, o, to, named) -> None:
+    """Real geometry, no stubs: an exact, uncapped motion search finds no transfer among all the objects; the
+    blocker finder names the expected placements; and without the objects standing there (the rest left in
+    place) the same uncapped search finds every motion of the move."""
+    from slrs.rearrange.blockers import BlockerFinder
+    from slrs.spite.labels import Spite
+
+    def layer_for(keep: list[int]):
+        goal = [to if j == o else names[j] for j in keep]  # the move's own end: o at `to`
+        sub = problem_from_names(ws, [names[j] for j in keep], goal)
+        reach = Reachability(ws.grasps, sub.goal, sub.shapes)
+        lazy = LazyRoadmap(ws, EdgeValidator(ws), max_searches=None, problem=sub)
+        return sub, reach, MotionLayer(ws, sub, reach, lazy, EdgeValidator(ws))
+
+    everyone = list(range(len(names)))
+    problem, reach, layer = layer_for(everyone)
+    arr, target, home = tuple(problem.start), _placement(ws, to), int(ws.roadmap.home_node)
+    res = layer.move(arr, home, o, target, float("inf"))
+    assert isinstance(res, MotionFailure) and res.stage == MotionStage.TRANSFER, res
+    finder = BlockerFinder(ws, problem, reach, Spite.build(ws), EdgeValidator(ws))
+    found = finder.transfer(arr, o, target)
+    assert {p.name for p in ws.scene.placements if (found >> p.index) & 1} == named
+    keep = [j for j in everyone if names[j] not in named]
+    sub, _, sub_layer = layer_for(keep)
+    freed = sub_layer.move(tuple(sub.start), home, keep.index(o), target, float("inf"))
+    assert not isinstance(freed, MotionFailure), freed
+    assert verify_actions(ws, sub, [freed]) == []  # and the motions found are free in continuous time
