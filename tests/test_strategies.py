@@ -75,6 +75,69 @@ def test_lower_bound_never_exceeds_the_optimum(ws) -> None:
             assert 3 <= task.lower_bound(start) <= _optimum(task, start)
 
 
+def _reference_bound(task: TaskModel, arr: tuple[int, ...]) -> int:
+    """The lower bound as the taskmodel module doc defines it, computed plainly (sets, every pair, networkx's
+    strongly connected components) for comparison with the bitmask version the searches call."""
+    import networkx as nx
+
+    goal = task.goal
+    mis = [i for i in range(task.n) if arr[i] != goal[i]]
+    if not mis:
+        return 0
+
+    def alone(a: int) -> set[int]:  # placements that by themselves block every pick grasp of a or place grasp
+        m = task.alone_pick[arr[a]] | task.alone_place[goal[a]]
+        return {p for p in range(task.P) if (m >> p) & 1}
+
+    g = nx.DiGraph()
+    g.add_nodes_from(mis)
+    for a in mis:
+        for b in mis:
+            if b != a and (arr[b] == goal[a] or arr[b] in alone(a)):
+                g.add_edge(b, a)  # b must move before a
+            if b != a and goal[b] in alone(a):
+                g.add_edge(a, b)  # a must move before b
+    alive = list(mis)
+    pairs = 0
+    for v in mis:
+        if v not in alive:
+            continue
+        for u in sorted(g.successors(v), key=mis.index):
+            if u in alive and u != v and g.has_edge(u, v):
+                alive = [x for x in alive if x not in (u, v)]
+                pairs += 1
+                break
+    rest = g.subgraph(alive)
+    cycles = sum(1 for c in nx.strongly_connected_components(rest)
+                 if len(c) > 1 or any(rest.has_edge(v, v) for v in c))
+    extra = 2 * sum(1 for j in range(task.n) if arr[j] == goal[j] and any(arr[j] in alone(a) for a in mis))
+    return len(mis) + pairs + cycles + extra
+
+
+@pytest.mark.parametrize("objects", [9, 12])
+def test_lower_bound_matches_its_definition_on_dense_arrangements(ws, objects) -> None:
+    """The bitmask lower bound against a plain computation of the same definition, on arrangements a random
+    walk of allowed moves meets (cycles in the precedence graph, objects at their goal in the way)."""
+    import random
+
+    rng, seen = random.Random(objects), {"cycles": 0}
+    for seed in range(4):
+        problem = random_problem(ws, objects, seed)
+        task = TaskModel(Reachability(ws.grasps, problem.goal, problem.shapes))
+        arr = tuple(problem.start)
+        for _ in range(150):
+            bound = task.lower_bound(arr)
+            assert bound == _reference_bound(task, arr), arr
+            mis = sum(p != q for p, q in zip(arr, problem.goal))
+            seen["cycles"] += bound > mis
+            moves = task.moves(arr)
+            if not moves:
+                break
+            o, to = moves[rng.randrange(len(moves))]
+            arr = tuple(to if j == o else p for j, p in enumerate(arr))
+    assert seen["cycles"] > 0  # the walk met arrangements where the bound counts more than the objects off goal
+
+
 def test_buffer_search_plans_respect_the_bound_and_are_rechecked(ws) -> None:
     problem = random_problem(ws, 6, 7)
     end = Solver(ws, problem, "lrs", strategy="buffers", budget_s=120).run()

@@ -120,34 +120,45 @@ class TaskModel:
         return mis + 2 * must.bit_count() + soft
 
     def lower_bound(self, arr: Arrangement) -> int:
-        """Admissible: no plan from `arr` (under these constraints) has fewer actions. See the module doc."""
-        goal = self.goal
+        """Admissible: no plan from `arr` (under these constraints) has fewer actions. See the module doc.
+
+        Called for every successor an A* generates (most of the task searches' time), so the precedence
+        graph is built from bitmasks: per object not at its goal, only the placements that alone block it
+        are visited, not every other object."""
+        goal, ap, al = self.goal, self.alone_pick, self.alone_place
         mis = [i for i in range(self.n) if arr[i] != goal[i]]
         if not mis:
             return 0
-        extra = 0
+        at: dict[int, int] = {}  # placement -> index in mis of the object standing there
+        goal_at: dict[int, int] = {}  # placement -> index in mis of the object whose goal it is
+        cells = goals = blocks = 0
+        for k, b in enumerate(mis):
+            at[arr[b]], goal_at[goal[b]] = k, k
+            cells |= 1 << arr[b]
+            goals |= 1 << goal[b]
+        done = 0  # placements of the objects at their goal
         for j in range(self.n):
-            if arr[j] != goal[j]:
-                continue
-            bit = 1 << arr[j]
-            if any((self.alone_pick[arr[a]] | self.alone_place[goal[a]]) & bit for a in mis):
-                extra += 2
-        idx = {a: k for k, a in enumerate(mis)}
-        succ = [0] * len(mis)  # bit k of succ[idx[b]]: b must move before mis[k]
-        at = {arr[b]: idx[b] for b in mis}
-        goal_at = {goal[b]: idx[b] for b in mis}
-        for a in mis:
-            ka = idx[a]
-            blk = self.alone_pick[arr[a]] | self.alone_place[goal[a]]
+            if arr[j] == goal[j]:
+                done |= 1 << arr[j]
+        succ = [0] * len(mis)  # bit k of succ[kb]: mis[kb] must move before mis[k]
+        for ka, a in enumerate(mis):
+            blk = ap[arr[a]] | al[goal[a]]
+            blocks |= blk
             kb = at.get(goal[a])
-            if kb is not None:
+            if kb is not None:  # standing on a's goal
                 succ[kb] |= 1 << ka
-            for cell, kb in at.items():
-                if kb != ka and (blk >> cell) & 1:
-                    succ[kb] |= 1 << ka
-            for cell, kb in goal_at.items():
-                if kb != ka and (blk >> cell) & 1:
-                    succ[ka] |= 1 << kb
+            m = blk & cells & ~(1 << arr[a])  # standing where it alone blocks a
+            while m:
+                low = m & -m
+                succ[at[low.bit_length() - 1]] |= 1 << ka
+                m ^= low
+            m = blk & goals & ~(1 << goal[a])  # its goal alone blocks a
+            while m:
+                low = m & -m
+                succ[ka] |= 1 << goal_at[low.bit_length() - 1]
+                m ^= low
+        # an object at its goal that alone blocks one not at its goal leaves and comes back
+        extra = 2 * (blocks & done).bit_count()
         return len(mis) + disjoint_cycles(succ) + extra
 
 
@@ -158,6 +169,34 @@ def _bits(x: int) -> list[int]:
         out.append(low.bit_length() - 1)
         x ^= low
     return out
+
+
+def _closure(start: int, edges: list[int], alive: int) -> int:
+    """Vertices reachable from the set `start` in one or more steps along `edges` (bitmask rows), within `alive`."""
+    seen, frontier = 0, start
+    while frontier:
+        nxt = 0
+        while frontier:
+            low = frontier & -frontier
+            nxt |= edges[low.bit_length() - 1]
+            frontier ^= low
+        frontier = nxt & alive & ~seen
+        seen |= frontier
+    return seen
+
+
+def _peel(alive: int, edges: list[int]) -> int:
+    """`alive` without, repeatedly, the vertices none of whose `edges` (bitmask rows) lead to an alive vertex."""
+    while True:
+        keep, x = 0, alive
+        while x:
+            low = x & -x
+            if edges[low.bit_length() - 1] & alive:
+                keep |= low
+            x ^= low
+        if keep == alive:
+            return alive
+        alive = keep
 
 
 def disjoint_cycles(succ: list[int]) -> int:
@@ -174,24 +213,37 @@ def disjoint_cycles(succ: list[int]) -> int:
         if not (alive >> v) & 1:
             continue
         mutual = succ[v] & alive & ~(1 << v)
-        for u in _bits(mutual):
+        while mutual:
+            low = mutual & -mutual
+            u = low.bit_length() - 1
             if (succ[u] >> v) & 1:
-                alive &= ~((1 << v) | (1 << u))
+                alive &= ~((1 << v) | low)
                 count += 1
                 break
-    reach = [0] * m
-    for v in _bits(alive):
-        seen, frontier = 0, succ[v] & alive
-        while frontier:
-            seen |= frontier
-            nxt = 0
-            for u in _bits(frontier):
-                nxt |= succ[u]
-            frontier = nxt & alive & ~seen
-        reach[v] = seen
+            mutual ^= low
+    # Vertices with no successor left, and then those with no predecessor left, are on no cycle: peel them
+    # off first (in the mostly acyclic graphs of a search, usually all of them), then count the components
+    # with a cycle among the rest.
+    alive = _peel(alive, succ)
+    if not alive:
+        return count
+    pred = [0] * m
+    x = alive
+    while x:
+        low = x & -x
+        y = succ[low.bit_length() - 1] & alive
+        while y:
+            lu = y & -y
+            pred[lu.bit_length() - 1] |= low
+            y ^= lu
+        x ^= low
+    alive = _peel(_peel(alive, pred), succ)
     done = 0
     for v in _bits(alive):
-        if (reach[v] >> v) & 1 and not (done >> v) & 1:
+        if (done >> v) & 1:
+            continue
+        ahead = _closure(1 << v, succ, alive)
+        if (ahead >> v) & 1:  # v is on a cycle: its component is what it reaches and what reaches it
             count += 1
-            done |= sum(1 << u for u in _bits(reach[v]) if (reach[u] >> v) & 1) | (1 << v)
+            done |= (ahead & _closure(1 << v, pred, alive)) | (1 << v)
     return count
