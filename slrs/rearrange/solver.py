@@ -531,17 +531,17 @@ class Solver:
         """A plan shorter than `moves` at the task level, or `moves` if none is found; and the optimum
         search's work left (of OPTIMUM_WORK). First staged.improve's shortcuts, then the optimum (which
         also proves a plan shortest: `Stats.task_optimum`, if no move has been learned to fail). The
-        optimum stops (BudgetExceeded) once less than `reserve` seconds are left, the time a shorter
-        plan's exact re-check would need."""
-        new, spent = improve(self.task, start, moves, self._allowed, check=self._check_time)
-        self._stats.expansions += spent
-        if left <= 0:
-            return new, left
+        shortcuts and the optimum stop (BudgetExceeded) once less than `reserve` seconds are left, the time a
+        shorter plan's exact re-check would need."""
 
         def check() -> None:
             if time.perf_counter() > self._deadline - reserve:
                 raise BudgetExceeded("no time left to re-check a shorter plan")
 
+        new, spent = improve(self.task, start, moves, self._allowed, check=check)
+        self._stats.expansions += spent
+        if left <= 0:
+            return new, left
         try:
             opt = optimum(self.task, start, 1 << 30, self._allowed, check, max_work=min(left, OPTIMUM_PROBE))
             work = opt.work
