@@ -134,8 +134,8 @@ def reach_occupancy(arr: tuple[int, ...], o: int) -> int:
     return sum(1 << p for j, p in enumerate(arr) if j != o)
 
 
-# Found by running the staged sLRS on shelf_3x6-09-02 (benchmarks/instances): carrying the object on the
-# first placement listed to r2c3, deep in the shelf, fails; the finder names the front-row objects in its way.
+# Found by running the staged sLRS on shelf_3x6-09-02 (benchmarks/instances): carrying object 3 (on r1c1, or on
+# r0c4) deep into r2c3 fails; the finder names the front-row objects in its way.
 REAL_TRANSFERS = [
     (["r0c0", "r0c2", "r0c5", "r1c1", "r1c0", "r1c5", "r2c4", "r2c2", "r0c3"], 3, "r2c3", {"r0c3"}),
     (["r0c0", "r0c2", "r0c5", "r0c4", "r1c0", "r1c5", "r2c4", "r2c2", "r0c3"], 3, "r2c3", {"r0c3", "r0c5"}),

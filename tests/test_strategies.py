@@ -120,7 +120,7 @@ def test_lower_bound_matches_its_definition_on_dense_arrangements(ws, objects) -
     walk of allowed moves meets (cycles in the precedence graph, objects at their goal in the way)."""
     import random
 
-    rng, seen = random.Random(objects), {"cycles": 0}
+    rng, above = random.Random(objects), 0
     for seed in range(4):
         problem = random_problem(ws, objects, seed)
         task = TaskModel(Reachability(ws.grasps, problem.goal, problem.shapes))
@@ -129,13 +129,13 @@ def test_lower_bound_matches_its_definition_on_dense_arrangements(ws, objects) -
             bound = task.lower_bound(arr)
             assert bound == _reference_bound(task, arr), arr
             mis = sum(p != q for p, q in zip(arr, problem.goal))
-            seen["cycles"] += bound > mis
+            above += bound > mis
             moves = task.moves(arr)
             if not moves:
                 break
             o, to = moves[rng.randrange(len(moves))]
             arr = tuple(to if j == o else p for j, p in enumerate(arr))
-    assert seen["cycles"] > 0  # the walk met arrangements where the bound counts more than the objects off goal
+    assert above > 0  # the walk met arrangements where the bound counts more than the objects off their goal
 
 
 def test_buffer_search_plans_respect_the_bound_and_are_rechecked(ws) -> None:
