@@ -123,7 +123,7 @@ HEURISTIC_WEIGHT = 2.0  # "buffers": f = actions so far + this x the lower bound
 WEIGHT_PENALTY, WEIGHT_CAP = 0.0, 10.0
 SHORTEN_ROUNDS = 4  # the plan-shortening pass on a validated plan: at most this many shorter candidates
 # The shortening pass's search for the task-level optimum, in successors its A* generates over all rounds
-# (25-30 us each in Python at 9 objects on shelf_3x6, more with more objects): first a probe, then the rest
+# (about 15 us each in Python at 9 objects on shelf_3x6, idle; more with more objects): first a probe, then the rest
 # only if the bound the probe proved is within OPTIMUM_GAP actions of the shortcut plan (on 12-object or wide
 # shelves it is not: A* would spend the budget there without finishing, so the pass stops looking for the optimum).
 OPTIMUM_WORK, OPTIMUM_PROBE, OPTIMUM_GAP = 600_000, 50_000, 5
