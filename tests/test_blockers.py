@@ -106,8 +106,6 @@ def test_named_blockers_are_enough_to_clear_the_way(ws) -> None:
 def _check_transits(ws, problem, spite, home: int) -> int:
     """The test above on one start arrangement; how many objects had blockers named."""
     from slrs.rearrange.blockers import BlockerFinder
-    from slrs.rearrange.motion import LazyRoadmap, MotionLayer
-    from slrs.roadmap.lazy import EdgeValidator
 
     reach = Reachability(ws.grasps, problem.goal, problem.shapes)
     finder = BlockerFinder(ws, problem, reach, spite, EdgeValidator(ws))
@@ -118,12 +116,9 @@ def _check_transits(ws, problem, spite, home: int) -> int:
         found = finder.transit(arr, home, o)
         assert found & ~reach_occupancy(arr, o) == 0  # only placements of other objects
         keep = [j for j in range(problem.n) if j == o or not (found >> arr[j]) & 1]
-        sub = problem_from_names(ws, [ws.scene.placements[arr[j]].name for j in keep],
-                                 [ws.scene.placements[problem.goal[j]].name for j in keep])
+        sub, sub_reach, layer = _exact_layer(ws, [ws.scene.placements[arr[j]].name for j in keep],
+                                             [ws.scene.placements[problem.goal[j]].name for j in keep])
         sub_arr, so = tuple(sub.start), keep.index(o)
-        sub_reach = Reachability(ws.grasps, sub.goal, sub.shapes)
-        layer = MotionLayer(ws, sub, sub_reach, LazyRoadmap(ws, EdgeValidator(ws), max_searches=None, problem=sub),
-                            EdgeValidator(ws))
         picks = sub_reach.object_grasps(so, sub_arr[so], sub_arr)
         assert any(layer.transit(home, sub_arr, int(g), float("inf")) is not None for g in picks), o
         named += found != 0
@@ -132,6 +127,15 @@ def _check_transits(ws, problem, spite, home: int) -> int:
 
 def reach_occupancy(arr: tuple[int, ...], o: int) -> int:
     return sum(1 << p for j, p in enumerate(arr) if j != o)
+
+
+def _exact_layer(ws, start: list[str], goal: list[str]):
+    """(problem, reachability, motion layer) for these placements, the layer's roadmap search uncapped: it
+    fails only where no roadmap path is free."""
+    sub = problem_from_names(ws, start, goal)
+    reach = Reachability(ws.grasps, sub.goal, sub.shapes)
+    lazy = LazyRoadmap(ws, EdgeValidator(ws), max_searches=None, problem=sub)
+    return sub, reach, MotionLayer(ws, sub, reach, lazy, EdgeValidator(ws))
 
 
 # Found by running the staged sLRS on shelf_3x6-09-02 (benchmarks/instances): carrying object 3 (on r1c1, or on
@@ -150,12 +154,8 @@ def test_a_real_blocked_transfer_names_its_blockers_and_clearing_them_frees_it(w
     from slrs.rearrange.blockers import BlockerFinder
     from slrs.spite.labels import Spite
 
-    def layer_for(keep: list[int]):
-        goal = [to if j == o else names[j] for j in keep]  # the move's own end: o at `to`
-        sub = problem_from_names(ws, [names[j] for j in keep], goal)
-        reach = Reachability(ws.grasps, sub.goal, sub.shapes)
-        lazy = LazyRoadmap(ws, EdgeValidator(ws), max_searches=None, problem=sub)
-        return sub, reach, MotionLayer(ws, sub, reach, lazy, EdgeValidator(ws))
+    def layer_for(keep: list[int]):  # the move's own end is the goal: o at `to`
+        return _exact_layer(ws, [names[j] for j in keep], [to if j == o else names[j] for j in keep])
 
     everyone = list(range(len(names)))
     problem, reach, layer = layer_for(everyone)
