@@ -350,6 +350,9 @@ def test_grasp_mode_motion_validation_commits_to_the_pick_grasp_its_transit_reac
         def find(self, a, b, arr, skip, held, deadline):
             return None if held is not False and a == first_pre else [a, b]
 
+        def edge_free(self, u, v, arr, skip, held):
+            return True
+
     class AllFree:
         checks = 0
 

@@ -128,6 +128,10 @@ class PathFinder(Protocol):
              deadline: float) -> list[int] | None:
         ...
 
+    def edge_free(self, u: int, v: int, arr: Arrangement, skip: int | None, held: bool | Held) -> bool:
+        """Is the straight motion u -> v (a grasp's approach) free among the objects of arr but `skip`?"""
+        ...
+
 
 def _deadline_check(deadline: float) -> Callable[[], None]:
     def check() -> None:
@@ -171,6 +175,15 @@ class LazyRoadmap:
             self.limited += 1
         return res.nodes
 
+    def edge_free(self, u: int, v: int, arr: Arrangement, skip: int | None, held: bool | Held) -> bool:
+        """An exact check (LRS knows nothing in advance)."""
+        return _exact_edge_free(self.ws, self.validator, self.problem, u, v, arr, skip, held)
+
+
+def _exact_edge_free(ws: Workspace, validator: EdgeValidator, problem: Problem | None, u: int, v: int,
+                     arr: Arrangement, skip: int | None, held: bool | Held) -> bool:
+    return bool(validator.pairs_free(np.array([[u, v]]), obstacles(ws, problem, arr, skip), held)[0])
+
 
 class SpitePaths:
     """sLRS's semi-lazy validation: SPITE labels the roadmap; only UNKNOWN edges are exact-checked."""
@@ -191,6 +204,14 @@ class SpitePaths:
         res = self.spite.validate_path(a, b, self.validator, held=held)
         self.searches += res.searches
         return res.nodes
+
+    def edge_free(self, u: int, v: int, arr: Arrangement, skip: int | None, held: bool | Held) -> bool:
+        """SPITE's labels first (and its memory of exact results); an exact check only if they do not know."""
+        e = self.ws.roadmap.edge_index.get((min(u, v), max(u, v)))
+        if e is None:
+            return _exact_edge_free(self.ws, self.validator, self.problem, u, v, arr, skip, held)
+        arrange_spite(self.ws, self.spite, self.problem.names, arr, skip, self.problem.shapes)
+        return bool(self.spite.edges_free([e], self.validator, held)[0])
 
 
 def arrange_spite(ws: Workspace, spite: Spite, names: tuple[str, ...] | list[str], arr: Arrangement,
@@ -240,8 +261,7 @@ class MotionLayer:
         return Motion(kind, list(nodes), dense_path(Q, self.ws.roadmap.resolution), held)
 
     def _edge_ok(self, u: int, v: int, arr: Arrangement, skip: int | None, held: bool | Held) -> bool:
-        objects = obstacles(self.ws, self.problem, arr, skip)
-        return bool(self.validator.pairs_free(np.array([[u, v]]), objects, held)[0])
+        return self.finder.edge_free(u, v, arr, skip, held)
 
     def transit(self, robot: int, arr: Arrangement, g: int, deadline: float) -> list[int] | None:
         """Empty arm: robot node -> pre-grasp of g -> grasp of g, among all objects in arr."""

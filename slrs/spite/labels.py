@@ -14,6 +14,13 @@ what it blocked. Labels:
 - INVALID: a continuous-time check (ws.motion, the whole motion with the safety margin) found it
   not free; cleared when an object that blocked it at the time moves or is removed.
 
+Exact results are remembered by who was in the way: an element's result depends only on
+the objects whose grown boxes meet its outer approximation (no other object can touch
+it), so each result is kept with those objects' shapes and poses (per way of holding),
+and when the same objects stand in the same places again, the result comes back
+without a check (INVALID or checked free). A search returns to the same few placements
+over and over, so this is what lets sLRS know a move fails before validating it again.
+
 With `held=True` (or a `Held`: how the arm holds the carried object) the labels
 are for carrying: the held part's boxes count too, and what the held object does against the
 static obstacles and the arm itself (which no object move changes) was settled
@@ -108,6 +115,15 @@ class Spite:
         self._modes: dict[tuple, int] = {self._hold_key(ws.held): 1}
         self._set_marks(np.zeros((n_el, 2, 2), bool))
         self._static_invalid_held = np.zeros((2, n_el), bool)
+        # The memory of exact results: per key, the XOR of the ids of the objects blocking it (an id per
+        # distinct shape and pose), and (mode, element, those signatures) -> free.
+        self._sig = np.zeros(2 * n_el, np.uint64)
+        self._oid: dict[str, int] = {}
+        self._ids: dict[tuple, int] = {}
+        self._id_rng = np.random.default_rng(0x5917E)
+        self._memo: dict[tuple[int, int, int, int], bool] = {}
+        self._has_memo = np.zeros(n_el, bool)
+        self.recalled = 0  # exact results brought back by the memory (each one an exact check not needed)
         self._lengths = rm.lengths
         self._scratch = np.zeros(2 * (self.E + self.N), bool)  # blocked_by_box's marks, kept all False between calls
         self._default_shape = ws.scene.shapes[0]
@@ -287,12 +303,62 @@ class Spite:
         old = self._keys.pop(name, _NONE)
         if c is not None and box is None:
             box = self._object_box(c)
-        self._keys[name] = move_keys(self.vol, box, old, self._count, self._invalid, self._verified, self._scratch,
-                                     self._out)
+        new = move_keys(self.vol, box, old, self._count, self._invalid, self._verified, self._scratch, self._out)
+        self._keys[name] = new
+        if len(old):
+            self._sig[old] ^= np.uint64(self._oid[name])
         if c is None:
             del self._keys[name]
+            self._oid.pop(name, None)
         else:
             self._objects[name] = c
+            self._oid[name] = oid = self._object_id(c)
+            if len(new):
+                self._sig[new] ^= np.uint64(oid)
+        if self._memo:
+            self._recall(np.concatenate([old, new]) >> 1)
+
+    def _object_id(self, c: Placed) -> int:
+        """A random 64-bit id per distinct (shape, pose): the memory's name for "this object, standing here"."""
+        try:
+            key: tuple = (c.shape, c.pose.tobytes())
+            hash(key)
+        except TypeError:  # an unhashable shape: known by identity
+            key = (id(c.shape), c.pose.tobytes())
+        oid = self._ids.get(key)
+        if oid is None:
+            oid = self._ids[key] = int(self._id_rng.integers(1, 2**63)) * 2 + 1
+        return oid
+
+    def _signature(self, e: int) -> tuple[int, int]:
+        """Who blocks element e: the XOR of the blockers' ids by arm boxes, and by held-object boxes."""
+        return int(self._sig[2 * e]), int(self._sig[2 * e + 1])
+
+    def _remember(self, elements: np.ndarray, m: int, free: bool) -> None:
+        for e in elements.tolist():
+            arm, by_held = self._signature(e)
+            self._memo[(m, e, arm, by_held if m else 0)] = free
+        self._has_memo[elements] = True
+
+    def _recall(self, elements: np.ndarray) -> None:
+        """Bring back remembered exact results for these elements, where the same objects block them."""
+        el = np.unique(elements[self._has_memo[elements]])
+        if not len(el):
+            return
+        rows = self._invalid.shape[0]
+        memo = self._memo
+        for e in el.tolist():
+            arm, by_held = self._signature(e)
+            for m in range(rows):
+                free = memo.get((m, e, arm, by_held if m else 0))
+                if free is None:
+                    continue
+                if free and not self._verified[m, e]:
+                    self._verified[m, e] = True
+                    self.recalled += 1
+                elif not free and not self._invalid[m, e]:
+                    self._invalid[m, e] = True
+                    self.recalled += 1
 
     def _place(self, name: str, c: Placed) -> None:
         self._move(name, c)
@@ -414,6 +480,23 @@ class Spite:
             record=lambda edges, free: self._mark(edges, free, held),
             search_until_known=True)  # weights follow the marks: search again after they change
 
+    def edges_free(self, edges: np.ndarray | list[int], validator: EdgeValidator, held: bool | Held = False
+                   ) -> np.ndarray:
+        """bool (K,) for roadmap edge rows among the current objects, semi-lazily: VALID or checked-free
+        edges are free and INVALID ones are not without a check; the rest are exact-checked with
+        `validator` (which counts them) and the results marked (and remembered)."""
+        e = np.asarray(edges, dtype=np.int64).reshape(-1)
+        if len(e) and (e.min() < 0 or e.max() >= self.E):
+            raise SpiteError(f"edge rows must be in 0..{self.E - 1}, got {e.tolist()}")
+        lab = self._labels(held)[: self.E][e]
+        out = (lab == VALID) | self._verified[self._mode(held)][e]
+        ask = np.nonzero(~out & (lab != INVALID))[0]
+        if len(ask):
+            free = validator.edges_free(e[ask], self._object_array(), held)
+            self._mark(e[ask], free, held)
+            out[ask] = free
+        return out
+
     def _object_array(self) -> list[Placed]:
         """The current objects, for exact checks (each with its shape at its pose)."""
         return list(self._objects.values())
@@ -427,10 +510,14 @@ class Spite:
 
     def _mark(self, edges: np.ndarray, free: np.ndarray, held: bool | Held) -> None:
         m = self._mode(held)
-        self._verified[m][edges[free]] = True
+        ok = edges[free]
+        self._verified[m][ok] = True
         bad = edges[~free]
         by_object = (self._arm_count[bad] > 0) | ((self._held_count[bad] > 0) if m else False)
         self._invalid[m][bad[by_object]] = True
+        blocked = (self._arm_count[ok] > 0) | ((self._held_count[ok] > 0) if m else False)
+        self._remember(ok[blocked], m, True)
+        self._remember(bad[by_object], m, False)
         if m:
             # Held object against a static obstacle or the arm: no object move can fix it.
             self._static_invalid_held[m][bad[~by_object]] = True
