@@ -189,3 +189,26 @@ def test_tree_labels_never_overlap_and_keep_the_focused_node(n: int, branch_at: 
             assert 3 <= len(ids) < len(shown)
     finally:
         server.stop()
+
+
+def test_slrs_prunes_from_spite_knowledge_are_shown_as_such() -> None:
+    """sLRS in the paper's regime on shelf_3x6_front (a trial where LRS motion-prunes 45 times): moves SPITE
+    already knows have no motion are pruned when generated; the timeline says so, and its tree stays the
+    solver's."""
+    from slrs.spite.labels import Spite
+
+    ws = load_workspace("shelf_3x6_front")
+    problem = random_problem(ws, 3, seed=12)
+    solver = Solver(ws, problem, "slrs", 60.0, 12, spite=Spite.build(ws), reachability="grasp")
+    tl = SearchTimeline(ExplainContext.of(problem, "slrs"))
+    for ev in solver.events():
+        tl.append(ev)
+    known = [s for s in tl.steps if isinstance(s.event, ActionFailed) and s.event.known]
+    assert known and all(s.kind == StepKind.MOTION_PRUNE for s in known)
+    for s in known:
+        n = s.event.node
+        assert s.sentence.startswith("pruned by SPITE: ") and "no motion validation" in s.sentence
+        assert f"{problem.names[n.moved]} {tl.ctx.placements[n.from_p]} -> {tl.ctx.placements[n.to_p]}" in s.sentence
+    final = {n.id: n.status for n in tl.nodes_at(len(tl) - 1)}
+    assert final == {n.id: n.status for n in solver.tree()}
+    assert all(final[s.event.node.id] == MOTION_PRUNED for s in known)

@@ -1,4 +1,4 @@
-"""SPITE's memory of exact results (slrs.spite.labels).
+"""SPITE's memory of exact results, and the sLRS prune it allows (slrs.spite.labels, weighting.known_to_fail).
 
 An exact result for a roadmap edge depends only on the objects whose boxes meet the edge's
 swept volume, so SPITE brings it back when the same objects stand in the same places again.
@@ -11,6 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from slrs.rearrange.constraints import Reachability
+from slrs.rearrange.events import ActionFailed
+from slrs.rearrange.motion import LazyRoadmap, MotionFailure, MotionLayer, verify_actions
+from slrs.rearrange.problem import random_problem
+from slrs.rearrange.solver import Solved, Solver
 from slrs.roadmap.lazy import EdgeValidator
 from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite
@@ -85,3 +90,61 @@ def test_every_answer_given_without_a_check_agrees_with_a_fresh_exact_check(ws, 
             assert np.array_equal(got, truth)
             answered += len(ask) - counting.checks
     assert answered > 0  # the memory answered some (else this test checked nothing)
+
+
+def test_slrs_prunes_only_moves_the_exact_motion_search_cannot_do():
+    """A grasp-mode trial on shelf_3x6_front where LRS prunes 45 times: sLRS prunes moves when it
+    generates them because SPITE already knows they have no motion. Each such move is checked
+    with an exact, uncapped roadmap search over every grasp pair: none has a motion. The plan
+    found is re-checked exactly."""
+    front = load_workspace("shelf_3x6_front")
+    problem = random_problem(front, 3, 12)
+    solver = Solver(front, problem, "slrs", 60, seed=12, spite=Spite.build(front), reachability="grasp")
+    known: list[ActionFailed] = []
+    end = None
+    for ev in solver.events():
+        if isinstance(ev, ActionFailed) and ev.known:
+            known.append(ev)
+        end = ev
+    assert isinstance(end, Solved)
+    assert verify_actions(front, problem, list(end.plan.actions)) == []
+    assert end.stats.spite_prunes == len(known) > 0
+    reach = Reachability(front.grasps, problem.goal, problem.shapes, mode="grasp")
+    exact = EdgeValidator(front)
+    layer = MotionLayer(front, problem, reach, LazyRoadmap(front, exact, max_searches=None, problem=problem), exact)
+    home = int(front.roadmap.home_node)
+    for ev in known[:6]:
+        parent = solver.nodes[ev.node.parent]
+        robot = parent.robot if parent.actual and parent.robot is not None else home
+        res = layer.move(parent.arr, robot, ev.node.moved, ev.node.arrangement[ev.node.moved], float("inf"))
+        assert isinstance(res, MotionFailure), ev
+
+
+def test_a_move_is_known_to_fail_only_after_exact_checks_found_it():
+    """Before any exact check SPITE knows of no collision with an object, so no move is known to fail
+    (whatever its likelihood); once the motion layer's search has failed a move, SPITE knows it, and the
+    move is known to fail again when the same objects stand in the same places."""
+    from slrs.rearrange.motion import SpitePaths
+    from slrs.rearrange.weighting import known_to_fail
+
+    front = load_workspace("shelf_3x6_front")
+    sp = Spite.build(front)
+    home = int(front.roadmap.home_node)
+    seen_fail = False
+    for seed in range(50):
+        if seen_fail and seed >= 6:
+            break
+        problem = random_problem(front, 3, seed)
+        reach = Reachability(front.grasps, problem.goal, problem.shapes, mode="grasp")
+        for o in range(3):
+            arr, to = tuple(problem.start), problem.goal[o]
+            if to in arr or reach.violates(o, arr) is not None:
+                continue
+            fresh = Spite(front, sp.vol, 0.0, True)
+            assert not known_to_fail(front, fresh, problem.names, arr, o, to, home, reach)
+            v = EdgeValidator(front)
+            layer = MotionLayer(front, problem, reach, SpitePaths(front, problem, fresh, v), v)
+            if isinstance(layer.move(arr, home, o, to, float("inf")), MotionFailure):
+                seen_fail = True
+                assert known_to_fail(front, fresh, problem.names, arr, o, to, home, reach)
+    assert seen_fail  # some start move fails (else the second half checked nothing)

@@ -235,6 +235,8 @@ class SolverSession:
         if isinstance(ev, ActionValidated):
             return f"validated {move(ev.node)}"
         if isinstance(ev, ActionFailed):
+            if ev.known:
+                return f"SPITE-prune {move(ev.node)}: known to have no motion"
             return f"motion-prune {move(ev.node)}: {ev.reason} ({len(ev.pruned)} nodes)"
         if isinstance(ev, Perturbation):
             if ev.node is None:

@@ -131,6 +131,10 @@ def explain(event: Event, ctx: ExplainContext) -> str:
         return f"motion validated: {ctx.action(event.node)} has collision-free motions ({kinds})"
     if isinstance(event, ActionFailed):
         k = len(event.pruned)
+        if event.known:
+            return (f"pruned by SPITE: {ctx.action(event.node)} has no motion: every roadmap way is cut by "
+                    f"edges already found colliding with the objects standing where they are now "
+                    f"(no motion validation needed)")
         text = (f"motion validation failed: {ctx.action(event.node)}: {event.reason}; "
                 f"{_plural(k, 'node')} motion-pruned")
         if event.blockers:

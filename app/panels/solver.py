@@ -90,7 +90,8 @@ def stats_markdown(s: Stats | None) -> str:
     rows = [("solved", "yes" if s.solved else ("no: " + s.reason if s.reason else "not yet")),
             ("strategy, reachability", f"{s.strategy}, {s.reachability}"),
             ("reachability prunes", s.reachability_prunes), ("motion prunes", s.motion_prunes),
-            ("perturbations", s.perturbations), ("candidate plans", s.candidates),
+            ("SPITE prunes (known to fail)", s.spite_prunes), ("perturbations", s.perturbations),
+            ("candidate plans", s.candidates),
             ("motion validations (edge checks)", s.motion_validations), ("roadmap queries", s.roadmap_queries),
             ("expansions", s.expansions), ("tree nodes", s.nodes), ("plan length", plan_length_text(s)),
             ("motion time (s)", f"{s.motion_s:.2f}"), ("total time (s)", f"{s.total_s:.2f}")]

@@ -29,6 +29,7 @@ ALGORITHMS = ("lrs", "slrs")
 METRICS = [
     ("reachability_prunes", "Reachability prunes"),
     ("motion_prunes", "Motion prunes"),
+    ("spite_prunes", "SPITE prunes (sLRS: known to fail when generated, not validated)"),
     ("perturbations", "Perturbations"),
     ("total_s", "Time taken (s)"),
     ("motion_validations", "Motion validations (exact edge checks)"),
@@ -68,7 +69,7 @@ ROW_FIELDS = ["scene", "placements", "objects", "density", "trial", "seed", "alg
               "expansions", "candidates", "nodes", "plan_length", "search_s", "motion_s", "total_s", "start", "goal",
               "planner", "strategy", "reachability", "objects_to_move", "lower_bound", "buffer_moves", "instance",
               "shortened", "first_plan_length", "first_plan_s", "search_limit_prunes", "task_optimum",
-              "learned_blockers", "blocker_resets"]
+              "learned_blockers", "blocker_resets", "spite_prunes"]
 DEFAULT_PLANNERS = ("lrs", "slrs", "slrs+spite", "slrs+buffers", "slrs+staged")  # the density sweep's ablation
 
 

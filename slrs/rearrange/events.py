@@ -82,6 +82,7 @@ class Stats:
     motion_prunes: int = 0
     search_limit_prunes: int = 0  # of the motion prunes: a roadmap search stopped at its limit (LRS), not a proof
     learned_prunes: int = 0  # "buffers": moves skipped because the same move failed among fewer objects
+    spite_prunes: int = 0  # sLRS: moves pruned when generated, SPITE's exact results showing they have no motion
     learned_blockers: int = 0  # failed motions whose blockers were named (a move waits until they are all gone)
     blocker_resets: int = 0  # "staged": re-plans that found no plan clearing them and planned without them
     perturbations: int = 0
@@ -157,6 +158,9 @@ class ActionFailed:
     # objects found in the way of the failed motion ("buffers", "staged" with SPITE; slrs.rearrange.blockers):
     # the re-plan clears them all before trying this move again
     blockers: tuple[int, ...] = ()
+    # sLRS pruned it when it was generated: SPITE's remembered exact results already show it has no motion,
+    # so it was never motion-validated (counted in Stats.spite_prunes, not motion_prunes)
+    known: bool = False
 
 
 @dataclass(frozen=True)

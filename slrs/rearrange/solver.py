@@ -104,6 +104,7 @@ from slrs.rearrange.weighting import (
     MAX_PAIRS,
     FixedPathEstimator,
     action_estimate,
+    known_to_fail,
     transfer_estimate,
 )
 from slrs.roadmap.lazy import EdgeValidator
@@ -121,6 +122,8 @@ STRATEGIES = tuple(s.value for s in Strategy)
 HEURISTIC_WEIGHT = 2.0  # "buffers": f = actions so far + this x the lower bound on the actions left
 # "buffers" with sLRS: f += penalty x (min(weight, cap) - 1); 0: weights only break ties
 WEIGHT_PENALTY, WEIGHT_CAP = 0.0, 10.0
+KNOWN_TO_FAIL = ("SPITE already knows it has no motion: every roadmap way is cut by edges found colliding "
+                 "with these objects standing where they are now (pruned without motion validation)")
 SHORTEN_ROUNDS = 4  # the plan-shortening pass on a validated plan: at most this many shorter candidates
 # The shortening pass's search for the task-level optimum, in successors its A* generates over all rounds
 # (about 15 us each in Python at 9 objects on shelf_3x6, idle; more with more objects): first a probe, then the rest
@@ -708,8 +711,20 @@ class Solver:
         self._check_time()
         weight, likelihood, path, prefer = self._weigh(n, o, self.problem.goal[o])
         c.weight, c.prefer = weight, prefer
+        if likelihood == 0.0 and self._spite_knows_it_fails(n, o, self.problem.goal[o]):
+            c.status = NodeStatus.MOTION_PRUNED
+            self._stats.spite_prunes += 1
+            yield ActionFailed(c.snapshot(), KNOWN_TO_FAIL, (c.id,), self._t(), known=True)
+            return
         self._push(c)
         yield Weighted(c.snapshot(), weight, likelihood, path, self._t())
+
+    def _spite_knows_it_fails(self, n: _Node, o: int, to: int) -> bool:
+        """sLRS's semi-lazy prune: SPITE's exact results so far already show the move from n has no motion
+        (weighting.known_to_fail), so it is pruned now rather than in a candidate plan's validation."""
+        assert self.spite is not None  # a likelihood comes only from SPITE
+        return known_to_fail(self.ws, self.spite, self.problem.names, n.arr, o, to, n.robot if n.actual else None,
+                             self.reach, self.problem.shapes)
 
     def _weigh(self, n: _Node, o: int, to: int, pairs: int | None = None
                ) -> tuple[float, float | None, tuple[int, ...] | None, tuple[int, int] | None]:

@@ -151,6 +151,56 @@ def action_estimate(ws: Workspace, spite: Spite, names: tuple[str, ...] | list[s
     return TransferEstimate(share, est.nodes, est.edges, est.grasps)
 
 
+def known_to_fail(ws: Workspace, spite: Spite, names: tuple[str, ...] | list[str], arr: Arrangement,
+                  o: int, to: int, robot: int | None, reach: Reachability,
+                  shapes: tuple[int, ...] | list[int] | None = None) -> bool:
+    """Does SPITE already know that moving object o to placement `to` has no roadmap motion?
+
+    True only if every free pick grasp is cut off, by edges SPITE knows to collide (INVALID:
+    found colliding by an exact check with the same objects in the way, or the held object
+    against the shelf): its transit from roadmap node `robot` (skipped when None: the arm's node
+    is not known yet) or its approach, or else every transfer to a free place grasp that holds
+    o the same way (the retreat from the pick, the roadmap path, the place approach). The
+    motion layer searches the same roadmap against the same objects, so it would fail too,
+    whichever grasps it tries in whatever order; a sufficient condition, never a guess.
+
+    Side effect: SPITE's objects are left as `arr` without o (see transfer_estimate).
+    """
+    shapes = reach.shapes if shapes is None else shapes
+    picks = reach.object_grasps(o, arr[o], arr)
+    places = reach.object_grasps(o, to, arr, carrying=True)
+    if len(picks) == 0 or len(places) == 0:
+        return True
+    rm, grasps = ws.roadmap, ws.grasps
+    open_picks = [int(g) for g in picks]
+    if robot is not None:
+        arrange_spite(ws, spite, names, arr, None, shapes)
+        empty = spite.edge_labels(False)
+        open_picks = [g for g in open_picks
+                      if empty[rm.edge_of(int(rm.pregrasp_node[g]), int(rm.grasp_node[g]))] != INVALID
+                      and spite.best_path(int(robot), int(rm.pregrasp_node[g]), held=False) is not None]
+        if not open_picks:
+            return True
+    arrange_spite(ws, spite, names, arr, o, shapes)
+    for g in open_picks:
+        held = ws.held_of(g)
+        lab = spite.edge_labels(held)
+        pre = int(rm.pregrasp_node[g])
+        if lab[rm.edge_of(int(rm.grasp_node[g]), pre)] == INVALID:
+            continue
+        same = grasps.same_hold(g)
+        for g2 in places:
+            g2 = int(g2)
+            if not same[g2]:
+                continue
+            pre2 = int(rm.pregrasp_node[g2])
+            if lab[rm.edge_of(pre2, int(rm.grasp_node[g2]))] == INVALID:
+                continue
+            if spite.best_path(pre, pre2, held=held) is not None:
+                return False
+    return True
+
+
 class FixedPathEstimator:
     """Cheap sLRS weights for searches that weigh far more moves than LRS's tree (the "buffers" strategy).
 
