@@ -121,7 +121,7 @@ class Spite:
         self._oid: dict[str, int] = {}
         self._ids: dict[tuple, int] = {}
         self._id_rng = np.random.default_rng(0x5917E)
-        self._memo: dict[tuple[int, int, int, int], bool] = {}
+        self._memo: dict[tuple[int, ...], bool] = {}
         self._has_memo = np.zeros(n_el, bool)
         self.recalled = 0  # exact results brought back by the memory (each one an exact check not needed)
         self._lengths = rm.lengths
@@ -330,14 +330,17 @@ class Spite:
             oid = self._ids[key] = int(self._id_rng.integers(1, 2**63)) * 2 + 1
         return oid
 
-    def _signature(self, e: int) -> tuple[int, int]:
-        """Who blocks element e: the XOR of the blockers' ids by arm boxes, and by held-object boxes."""
-        return int(self._sig[2 * e]), int(self._sig[2 * e + 1])
+    def _signature(self, e: int, m: int) -> tuple[int, int, int, int]:
+        """Who blocks element e in mode m: the XOR of the blockers' ids and their number, by arm boxes and
+        (when holding) by held-object boxes. (The counts keep two objects at one pose, whose ids cancel,
+        apart from none.)"""
+        if not m:
+            return int(self._sig[2 * e]), int(self._count[2 * e]), 0, 0
+        return int(self._sig[2 * e]), int(self._count[2 * e]), int(self._sig[2 * e + 1]), int(self._count[2 * e + 1])
 
     def _remember(self, elements: np.ndarray, m: int, free: bool) -> None:
         for e in elements.tolist():
-            arm, by_held = self._signature(e)
-            self._memo[(m, e, arm, by_held if m else 0)] = free
+            self._memo[(m, e, *self._signature(e, m))] = free
         self._has_memo[elements] = True
 
     def _recall(self, elements: np.ndarray) -> None:
@@ -348,9 +351,8 @@ class Spite:
         rows = self._invalid.shape[0]
         memo = self._memo
         for e in el.tolist():
-            arm, by_held = self._signature(e)
             for m in range(rows):
-                free = memo.get((m, e, arm, by_held if m else 0))
+                free = memo.get((m, e, *self._signature(e, m)))
                 if free is None:
                     continue
                 if free and not self._verified[m, e]:
