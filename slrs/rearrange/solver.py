@@ -12,6 +12,9 @@ Both algorithms run the same code; only `_weigh` differs:
 - reaching the goal arrangement gives a candidate plan, validated action by
   action from the nearest already-validated ancestor; a failed action prunes its
   subtree (a motion prune) and the search resumes;
+- sLRS prunes a move when it generates it if SPITE already knows it has no motion
+  (weighting.known_to_fail: edges found colliding, with the same objects in the
+  way, cut off every way to do it): a SPITE prune, counted apart from motion prunes;
 - when no open node is left, LRS's perturbation: a random node of the tree (its
   branch validated first), a random object not at its goal, moved to a random
   free buffer placement (motion-validated, at most two buffers), and the search
