@@ -82,7 +82,7 @@ class Stats:
     motion_prunes: int = 0
     search_limit_prunes: int = 0  # of the motion prunes: a roadmap search stopped at its limit (LRS), not a proof
     learned_prunes: int = 0  # "buffers": moves skipped because the same move failed among fewer objects
-    spite_prunes: int = 0  # sLRS: moves pruned when generated, SPITE's exact results showing they have no motion
+    spite_prunes: int = 0  # sLRS: moves (tree children, perturbation tries) SPITE knows have no motion, not validated
     learned_blockers: int = 0  # failed motions whose blockers were named (a move waits until they are all gone)
     blocker_resets: int = 0  # "staged": re-plans that found no plan clearing them and planned without them
     perturbations: int = 0

@@ -14,7 +14,8 @@ Both algorithms run the same code; only `_weigh` differs:
   subtree (a motion prune) and the search resumes;
 - sLRS prunes a move when it generates it if SPITE already knows it has no motion
   (weighting.known_to_fail: edges found colliding, with the same objects in the
-  way, cut off every way to do it): a SPITE prune, counted apart from motion prunes;
+  way, cut off every way to do it): a SPITE prune, counted apart from motion prunes
+  (a perturbation skips such a buffer move the same way);
 - when no open node is left, LRS's perturbation: a random node of the tree (its
   branch validated first), a random object not at its goal, moved to a random
   free buffer placement (motion-validated, at most two buffers), and the search
@@ -839,6 +840,10 @@ class Solver:
             if arr in self._alive:
                 continue
             assert n.robot is not None  # n is actual
+            if self.spite is not None and known_to_fail(self.ws, self.spite, self.problem.names, n.arr, o, b, n.robot,
+                                                        self.reach, self.problem.shapes):
+                self._stats.spite_prunes += 1  # a buffer move SPITE knows has no motion: not validated
+                continue
             res = self.motion.move(n.arr, n.robot, o, b, self._deadline)
             if isinstance(res, MotionFailure):
                 continue
