@@ -840,8 +840,7 @@ class Solver:
             if arr in self._alive:
                 continue
             assert n.robot is not None  # n is actual
-            if self.spite is not None and known_to_fail(self.ws, self.spite, self.problem.names, n.arr, o, b, n.robot,
-                                                        self.reach, self.problem.shapes):
+            if self.spite is not None and self._spite_knows_it_fails(n, o, b):
                 self._stats.spite_prunes += 1  # a buffer move SPITE knows has no motion: not validated
                 continue
             res = self.motion.move(n.arr, n.robot, o, b, self._deadline)

@@ -320,12 +320,12 @@ class Spite:
 
     def _object_id(self, c: Placed) -> int:
         """A random 64-bit id per distinct (shape, pose): the memory's name for "this object, standing here"."""
+        key: tuple = (c.shape, c.pose.tobytes())
         try:
-            key: tuple = (c.shape, c.pose.tobytes())
-            hash(key)
+            oid = self._ids.get(key)
         except TypeError:  # an unhashable shape: known by identity
-            key = (id(c.shape), c.pose.tobytes())
-        oid = self._ids.get(key)
+            key = (id(c.shape), key[1])
+            oid = self._ids.get(key)
         if oid is None:
             oid = self._ids[key] = int(self._id_rng.integers(1, 2**63)) * 2 + 1
         return oid
@@ -512,13 +512,12 @@ class Spite:
 
     def _mark(self, edges: np.ndarray, free: np.ndarray, held: bool | Held) -> None:
         m = self._mode(held)
-        ok = edges[free]
+        ok, bad = edges[free], edges[~free]
         self._verified[m][ok] = True
-        bad = edges[~free]
-        by_object = (self._arm_count[bad] > 0) | ((self._held_count[bad] > 0) if m else False)
+        met = (self._arm_count[edges] > 0) | ((self._held_count[edges] > 0) if m else False)  # by some object
+        by_object = met[~free]
         self._invalid[m][bad[by_object]] = True
-        blocked = (self._arm_count[ok] > 0) | ((self._held_count[ok] > 0) if m else False)
-        self._remember(ok[blocked], m, True)
+        self._remember(ok[met[free]], m, True)
         self._remember(bad[by_object], m, False)
         if m:
             # Held object against a static obstacle or the arm: no object move can fix it.
