@@ -134,6 +134,26 @@ def test_the_page_shows_the_workbench_view_even_if_opened_while_the_workspace_lo
     np.testing.assert_allclose(dist, position, atol=1e-3)
 
 
+def test_the_initial_view_shows_arm_shelf_and_tree_beside_the_panel_at_both_window_sizes(
+        page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> None:
+    """At 1280x720 and 1440x900 (a taller window sees less to the sides), every corner of the shelf, of the arm's
+    bodies at home and of the search tree's area projects inside the canvas and left of the control panel, as
+    the page lays the panel out."""
+    from slrs_app.views.camera import framed_points
+
+    page = open_workbench(page_for, bench)
+    points = framed_points(bench.editor.ws)
+    for width, height in ((1280, 720), (1440, 900)):
+        page.set_viewport_size({"width": width, "height": height})
+        page.wait_for_timeout(500)
+        panel_left = page.get_by_role("tab", name="Scene").bounding_box()["x"]  # type: ignore[index]
+        assert width - 450 < panel_left < width - 300, panel_left
+        xy = np.array([project_to_screen(page, p) for p in points])
+        assert xy[:, 0].min() > 0 and xy[:, 0].max() < panel_left, (width, xy[:, 0].min(), xy[:, 0].max())
+        assert xy[:, 1].min() > 0 and xy[:, 1].max() < height, (height, xy[:, 1].min(), xy[:, 1].max())
+        screenshot(page, f"workbench_framed_{width}")
+
+
 def test_choosing_a_strategy_and_reachability_in_the_page_reaches_the_solver(
         page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> None:
     """A user picks 'staged' and 'grasp' in the Solver tab's dropdowns and presses Run to end: the server's

@@ -1,7 +1,8 @@
 """Where the camera starts and where the search tree stands, so arm, shelf and tree share the initial view.
 
-Tuned on 1280x720 screenshots (benchmarks/workbench.py --screenshot). Plain
-numpy except `frame_view`, which points a server's initial camera.
+The view is solved for, not tuned: the nearest camera (from a fixed direction) that fits the shelf, the arm
+and the tree beside the panel at both window sizes the project checks (1280x720 and 1440x900). Plain numpy
+except `frame_view`, which points a server's initial camera.
 """
 
 from __future__ import annotations
@@ -14,14 +15,15 @@ import viser
 from slrs import Workspace
 
 CAMERA_DIRECTION = (-1.0, 0.6, 1.0)  # from the scene towards the camera: front (-x), left (+y), above
-CAMERA_DISTANCE = 1.45  # for a scene of CAMERA_FRAMED's size; scaled for others
-CAMERA_FOV_DEG = 50.0
-CAMERA_PAN = 0.30  # metres the view is panned right, so the scene clears the panel on the right of the canvas
-CAMERA_FRAMED = (1.29, 0.72)  # the width and height (m) that CAMERA_DISTANCE frames (those of shelf_3x6's view)
+CAMERA_FOV_DEG = 50.0  # vertical, as viser's camera takes it
+FRAMED_VIEWPORTS = ((1280, 720), (1440, 900))  # window sizes (px) the initial view is made to fit
+FRAME_PANEL_PX = 400  # the control panel's share of the canvas' right edge, with its margin
+FRAME_MARGIN_PX = 16  # kept free around what the view frames
 TREE_WIDTH = 0.42  # metres the tree's levels spread over (left to right)
 TREE_HEIGHT = 1.05  # metres its leaves spread over (top to bottom)
 TREE_GAP = 0.04  # between the shelf and the tree, on screen
 TREE_ABOVE = 0.15  # the root's height above the shelf's top
+TREE_LABEL = 0.10  # metres the labels beside the tree's rightmost nodes reach further right
 
 
 def shelf_bounds(ws: Workspace) -> np.ndarray:
@@ -53,20 +55,70 @@ def tree_frame(ws: Workspace) -> dict[str, Any]:
     return {"origin": origin, "across": right, "width": TREE_WIDTH, "height": TREE_HEIGHT}
 
 
-def camera_pose(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
-    """Initial camera (position, look_at): from the front-left and above the shelf (as in the paper's Fig. 4),
-    at the middle of the arm, shelf and tree, panned so they sit in the part of the canvas the panel leaves free.
-    The distance grows with the scene (wider or taller shelves) so everything stays in view."""
+def arm_corners(ws: Workspace) -> np.ndarray:
+    """The corners (8 per body, 3) of the arm's collision bodies' bounding boxes at its home configuration."""
+    signs = np.array(np.meshgrid([-1.0, 1.0], [-1.0, 1.0], [-1.0, 1.0])).reshape(3, -1).T
+    poses = ws.robot.body_poses(ws.home)[0]
+    out = [pose[:3, :3] @ (b.obb_centre + (b.obb_rot @ (signs * b.obb_half).T).T).T + pose[:3, 3:]
+           for pose, b in zip(poses, ws.robot.bodies)]
+    return np.hstack(out).T if out else ws.robot.base_pose[None, :3, 3]
+
+
+def framed_points(ws: Workspace) -> np.ndarray:
+    """The points (n, 3) the initial view must show: the shelf's corners, the arm at home and the search
+    tree's area (its top and bottom corners, with room for the labels beside its leaves)."""
     lo, hi = shelf_bounds(ws)
     tree = tree_frame(ws)
-    back, right = view_axes()
     corners = np.array(np.meshgrid(*zip(lo, hi))).reshape(3, -1).T
-    points = np.vstack([corners, ws.robot.base_pose[:3, 3], tree["origin"], tree["origin"] + right * TREE_WIDTH])
-    target = (points.min(axis=0) + points.max(axis=0)) / 2.0
-    target[2] = (points[:, 2].min() + hi[2]) / 2.0  # from the robot's base to the shelf's top
-    scale = max(np.ptp(points @ right) / CAMERA_FRAMED[0], np.ptp(points[:, 2]) / CAMERA_FRAMED[1])
-    look_at = target + right * CAMERA_PAN * scale
-    return look_at + back * CAMERA_DISTANCE * scale, look_at
+    top_left, across = tree["origin"], tree["across"] * (tree["width"] + TREE_LABEL)
+    down = np.array([0.0, 0.0, tree["height"]])
+    return np.vstack([corners, arm_corners(ws), top_left, top_left + across,
+                      top_left - down, top_left + across - down])
+
+
+def _offsets(points: np.ndarray, distance: float, axis: np.ndarray, lo: float, hi: float) -> tuple[float, float]:
+    """For a camera `distance` behind the look-at point along `back`, the interval of look-at offsets along
+    `axis` (a screen axis) that keep every point's normalised screen coordinate (the tangent of its angle,
+    divided by the half field of view on that axis) within [lo, hi]."""
+    back, _ = view_axes()
+    depth = distance - points @ back  # in front of the camera: the points' depth seen from it
+    along = points @ axis
+    return float(np.max(along - hi * depth)), float(np.min(along - lo * depth))
+
+
+def camera_pose(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
+    """Initial camera (position, look_at): from the front-left and above the shelf (as in the paper's Fig. 4),
+    as near as lets the arm, shelf and tree fit the part of the canvas the panel leaves free in every
+    FRAMED_VIEWPORTS size (viser's field of view is vertical, so a taller window sees less to the sides), and
+    centred in it. Wider or taller shelves are seen from further away."""
+    back, right = view_axes()
+    up = np.cross(back, right)
+    points = framed_points(ws)
+    centre = (points.min(axis=0) + points.max(axis=0)) / 2.0
+    points = points - centre
+    tan_v = float(np.tan(np.deg2rad(CAMERA_FOV_DEG) / 2.0))
+
+    def fit(distance: float) -> tuple[float, float, float, float] | None:
+        """The look-at offsets (right, up) that fit at `distance`, centred, and how much room is left."""
+        us, vs = [], []
+        for w, h in FRAMED_VIEWPORTS:
+            tan_h = tan_v * w / h
+            left, usable = -1.0 + 2.0 * FRAME_MARGIN_PX / w, 1.0 - 2.0 * (FRAME_PANEL_PX + FRAME_MARGIN_PX) / w
+            us.append(_offsets(points, distance, right, left * tan_h, usable * tan_h))
+            edge = 1.0 - 2.0 * FRAME_MARGIN_PX / h
+            vs.append(_offsets(points, distance, up, -edge * tan_v, edge * tan_v))
+        (u0, u1), (v0, v1) = [(max(a for a, _ in iv), min(b for _, b in iv)) for iv in (us, vs)]
+        return None if u0 > u1 or v0 > v1 else ((u0 + u1) / 2.0, (v0 + v1) / 2.0, u1 - u0, v1 - v0)
+
+    near, far = 0.1, 1.0
+    while fit(far) is None:
+        near, far = far, far * 2.0
+    for _ in range(40):  # bisect to the nearest distance that fits
+        mid = (near + far) / 2.0
+        near, far = (near, mid) if fit(mid) is not None else (mid, far)
+    u, v, _, _ = fit(far)  # type: ignore[misc]
+    look_at = centre + right * u + up * v
+    return look_at + back * far, look_at
 
 
 def frame_view(server: viser.ViserServer, ws: Workspace) -> None:
@@ -78,8 +130,8 @@ def frame_view(server: viser.ViserServer, ws: Workspace) -> None:
 
 
 COMPARE_SHARE = 0.42  # of the tree's height each of the two compared trees gets (the rest: gap and titles)
-COMPARE_INSET = 0.04  # metres the compared trees stand nearer the shelf (the upper one is nearer the camera and
-# would lose its root off the canvas' left edge at 1440x900)
+COMPARE_INSET = 0.04  # metres the compared trees stand nearer the shelf (the upper one is nearer the camera,
+# so its root would otherwise stand left of the tree area the view frames)
 
 
 def compare_frames(ws: Workspace) -> list[dict[str, Any]]:
