@@ -65,6 +65,7 @@ _EXPORTS = {
     "EXPANDED": "slrs.rearrange.solver",
     "REACH_PRUNED": "slrs.rearrange.solver",
     "MOTION_PRUNED": "slrs.rearrange.solver",
+    "SPITE_PRUNED": "slrs.rearrange.solver",
     "CANDIDATE": "slrs.rearrange.solver",
     "VALIDATED": "slrs.rearrange.solver",
     "PERTURBATION": "slrs.rearrange.solver",

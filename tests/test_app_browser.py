@@ -94,7 +94,7 @@ def test_step_button_grows_the_tree(page_for: Callable[[viser.ViserServer], Page
     step = page.get_by_role("button", name="Step", exact=True)
     # Nodes are drawn by status shape, one batched mesh per shape under /tree/nodes.
     shown = ("() => { const st = window.__viserSceneTree.getState(); let n = 0;"
-             " for (const k of ['sphere', 'cube', 'diamond', 'cone']) { const s = st['/tree/nodes/' + k];"
+             " for (const k of ['sphere', 'cube', 'diamond', 'cross', 'cone']) { const s = st['/tree/nodes/' + k];"
              " if (s) n += s.message.props.batched_positions.length / 3; } return n; }")
     counts: list[int] = []
     for _ in range(3):

@@ -18,7 +18,7 @@ from tests.browser import hide_toasts, poll_until, screenshot
 pytestmark = pytest.mark.browser
 
 COUNT_JS = """(prefix) => { const st = window.__viserSceneTree.getState(); let n = 0;
-  for (const k of ['sphere', 'cube', 'diamond', 'cone']) { const s = st[prefix + '/nodes/' + k];
+  for (const k of ['sphere', 'cube', 'diamond', 'cross', 'cone']) { const s = st[prefix + '/nodes/' + k];
     if (s) n += s.message.props.batched_positions.length / 3; } return n; }"""
 WORLD_JS = """(name) => { const m = window.__viserMutable; const o = m.nodeRefFromName[name]; if (!o) return null;
   o.updateWorldMatrix(true, false); const v = m.camera.position.clone().setFromMatrixPosition(o.matrixWorld);

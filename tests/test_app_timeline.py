@@ -14,6 +14,7 @@ from slrs_app.views.tree import labelled, node_text, visible_nodes
 from slrs import (
     MOTION_PRUNED,
     REACH_PRUNED,
+    SPITE_PRUNED,
     VALIDATED,
     ActionFailed,
     ActionValidated,
@@ -211,4 +212,4 @@ def test_slrs_prunes_from_spite_knowledge_are_shown_as_such() -> None:
         assert f"{problem.names[n.moved]} {tl.ctx.placements[n.from_p]} -> {tl.ctx.placements[n.to_p]}" in s.sentence
     final = {n.id: n.status for n in tl.nodes_at(len(tl) - 1)}
     assert final == {n.id: n.status for n in solver.tree()}
-    assert all(final[s.event.node.id] == MOTION_PRUNED for s in known)
+    assert all(final[s.event.node.id] == SPITE_PRUNED for s in known)

@@ -19,6 +19,7 @@ from slrs import (
     CANDIDATE,
     MOTION_PRUNED,
     REACH_PRUNED,
+    SPITE_PRUNED,
     ActionFailed,
     ActionValidated,
     CandidatePlan,
@@ -205,7 +206,7 @@ class SearchTimeline:
         if isinstance(event, ActionFailed):
             for i in event.pruned:
                 old = st.nodes.get(i)
-                if i != event.node.id and old is not None and old.status != REACH_PRUNED:
+                if i != event.node.id and old is not None and old.status not in (REACH_PRUNED, SPITE_PRUNED):
                     changes.append(replace(old, status=MOTION_PRUNED))
         if isinstance(event, ActionValidated):
             q = (event.node.id, np.asarray(event.action.motions[-1].path[-1], dtype=float))

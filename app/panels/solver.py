@@ -26,6 +26,7 @@ from slrs import (
     PERTURBATION,
     REACH_PRUNED,
     REACHABILITY_MODES,
+    SPITE_PRUNED,
     VALIDATED,
     Stats,
     Strategy,
@@ -36,7 +37,8 @@ if TYPE_CHECKING:
 
 TREE_STATUS_TEXT = {
     OPEN: "open (not expanded yet)", EXPANDED: "expanded", REACH_PRUNED: "reachability-pruned",
-    MOTION_PRUNED: "motion-pruned (a motion failed)", CANDIDATE: "on a candidate plan",
+    MOTION_PRUNED: "motion-pruned (a motion failed)",
+    SPITE_PRUNED: "SPITE-pruned (sLRS: its motions are known to fail; not validated)", CANDIDATE: "on a candidate plan",
     VALIDATED: "validated (motions checked)", PERTURBATION: "perturbation (object to a buffer)"}
 ALGORITHM_COLORS = {"lrs": "#8c8c8c", "slrs": "#1f77b4"}
 METRICS = (("motion_validations", "edge checks"), ("candidates", "candidate plans"),
@@ -72,7 +74,7 @@ class SolverTab:
     compare: CompareSection | None = None  # LRS and sLRS side by side
 
 
-SHAPE_SYMBOLS = {"sphere": "&#9679;", "cube": "&#9632;", "diamond": "&#9670;", "cone": "&#9650;"}
+SHAPE_SYMBOLS = {"sphere": "&#9679;", "cube": "&#9632;", "diamond": "&#9670;", "cross": "&#10006;", "cone": "&#9650;"}
 
 
 def tree_legend_html() -> str:

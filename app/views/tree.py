@@ -1,7 +1,8 @@
 """The (s)LRS search tree drawn as a layered tree standing beside the shelf.
 
 Nodes are batched meshes, one per shape (status by colour AND shape: spheres for nodes the search keeps,
-cubes for reachability-pruned, diamonds for motion-pruned, cones for perturbations), one instance per node,
+cubes for reachability-pruned, diamonds for motion-pruned, crosses for moves sLRS prunes from what SPITE
+already knows, cones for perturbations), one instance per node,
 clickable; the parent links one line-segments node. The layout is a tidy layered one: depth goes sideways,
 leaves are spread evenly in DFS order and each parent sits level with the middle of its children, recomputed
 whole on every refresh (cheap for thousands of nodes).
@@ -30,6 +31,7 @@ from slrs import (
     OPEN,
     PERTURBATION,
     REACH_PRUNED,
+    SPITE_PRUNED,
     VALIDATED,
     TreeNode,
 )
@@ -39,6 +41,7 @@ STATUS_COLORS: dict[str, tuple[int, int, int]] = {
     EXPANDED: (60, 120, 220),
     REACH_PRUNED: (235, 140, 30),
     MOTION_PRUNED: (215, 35, 35),
+    SPITE_PRUNED: (200, 30, 130),
     CANDIDATE: (160, 80, 210),
     VALIDATED: (40, 170, 70),
     PERTURBATION: (20, 175, 175),
@@ -49,9 +52,10 @@ LINK_THICKNESS_PX = 2.0
 HALO_COLOR = (255, 205, 0)
 FOCUS_COLOR = (20, 20, 20)
 MARK_COLOR = (230, 0, 160)  # where two searches part (LRS vs sLRS side by side)
-PRUNED = (REACH_PRUNED, MOTION_PRUNED)
-SHAPE_OF: dict[str, str] = {REACH_PRUNED: "cube", MOTION_PRUNED: "diamond", PERTURBATION: "cone"}  # else sphere
-SHAPE_TEXT = {"sphere": "sphere", "cube": "cube", "diamond": "diamond", "cone": "cone"}
+PRUNED = (REACH_PRUNED, MOTION_PRUNED, SPITE_PRUNED)
+SHAPE_OF: dict[str, str] = {REACH_PRUNED: "cube", MOTION_PRUNED: "diamond", SPITE_PRUNED: "cross",
+                            PERTURBATION: "cone"}  # else sphere
+SHAPE_TEXT = {"sphere": "sphere", "cube": "cube", "diamond": "diamond", "cross": "cross", "cone": "cone"}
 ALL_LABELS_UP_TO = 30  # a tree this small labels every node
 MAX_LABELS = 40
 # A label's box in the tree's plane (m) at the default view (labels have a fixed screen size): across and up.
@@ -136,7 +140,24 @@ def _merge(verts: list[np.ndarray], faces: list[np.ndarray], at: np.ndarray) -> 
     return v, f
 
 
-def _shape_meshes() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def _cross(across: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """An X of two bars in the tree's plane (spanned by `across` and the vertical), so it reads as one from
+    the initial view."""
+    across = np.asarray(across, dtype=float)
+    normal = np.cross(across, [0.0, 0.0, 1.0])
+    frame = np.column_stack([across, normal / max(np.linalg.norm(normal), 1e-9), [0.0, 0.0, 1.0]])
+    verts: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
+    for angle in (np.pi / 4, -np.pi / 4):
+        bar = trimesh.creation.box((2.4, 0.7, 0.55))
+        c, s = np.cos(angle), np.sin(angle)
+        spin = np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])  # about the plane's normal
+        faces.append(np.asarray(bar.faces) + 8 * len(verts))
+        verts.append(np.asarray(bar.vertices) @ spin.T @ frame.T)
+    return np.vstack(verts).astype(np.float32), np.vstack(faces).astype(np.uint32)
+
+
+def _shape_meshes(across: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     sphere = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
     cube = trimesh.creation.box((1.6, 1.6, 1.6))
     cone = trimesh.creation.cone(radius=1.1, height=2.0)
@@ -144,6 +165,7 @@ def _shape_meshes() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     out = {name: (m.vertices.astype(np.float32), m.faces.astype(np.uint32))
            for name, m in (("sphere", sphere), ("cube", cube), ("cone", cone))}
     out["diamond"] = _octahedron()
+    out["cross"] = _cross(across)
     return out
 
 
@@ -216,7 +238,7 @@ class TreeView:
         self.names: tuple[Sequence[str], Sequence[str]] = ((), ())  # object and placement names for labels
         self.positions = np.zeros((0, 3))
         self.radius = max_radius
-        self._shapes = _shape_meshes()
+        self._shapes = _shape_meshes(self.across)
         self._verts, self._faces = self._shapes["sphere"]
         self._groups: dict[str, tuple[viser.BatchedMeshHandle, list[int]]] = {}  # shape -> (mesh, node rows)
         self._links: viser.LineSegmentsHandle | None = None

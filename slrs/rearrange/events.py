@@ -34,6 +34,7 @@ class NodeStatus(StrEnum):
     EXPANDED = "expanded"
     REACH_PRUNED = "reachability-pruned"  # its action breaks a reachability constraint
     MOTION_PRUNED = "motion-pruned"  # its action, or one above it, has no collision-free motion
+    SPITE_PRUNED = "spite-pruned"  # sLRS: SPITE's exact results already show its action has no motion (not validated)
     CANDIDATE = "candidate"  # the goal leaf of a candidate plan
     VALIDATED = "validated"  # its action has validated motions
     PERTURBATION = "perturbation"  # an object moved to a buffer (validated on creation)

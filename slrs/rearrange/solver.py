@@ -120,6 +120,7 @@ if TYPE_CHECKING:
 # The statuses under their old names (the workbench imports these).
 OPEN, EXPANDED, REACH_PRUNED, MOTION_PRUNED = (NodeStatus.OPEN, NodeStatus.EXPANDED, NodeStatus.REACH_PRUNED,
                                                NodeStatus.MOTION_PRUNED)
+SPITE_PRUNED = NodeStatus.SPITE_PRUNED
 CANDIDATE, VALIDATED, PERTURBATION = NodeStatus.CANDIDATE, NodeStatus.VALIDATED, NodeStatus.PERTURBATION
 ALGORITHMS = tuple(a.value for a in Algorithm)
 STRATEGIES = tuple(s.value for s in Strategy)
@@ -137,7 +138,7 @@ OPTIMUM_WORK, OPTIMUM_PROBE, OPTIMUM_GAP = 600_000, 50_000, 5
 # "staged": a re-plan under learned blockers may spend this many times the first plan's A* expansions (at least
 # the minimum) before planning without them
 BLOCKER_PLAN_FACTOR, BLOCKER_PLAN_MIN = 3, 2000
-_PRUNED = (NodeStatus.MOTION_PRUNED, NodeStatus.REACH_PRUNED)
+_PRUNED = (NodeStatus.MOTION_PRUNED, NodeStatus.REACH_PRUNED, NodeStatus.SPITE_PRUNED)
 
 
 @dataclass
@@ -716,7 +717,7 @@ class Solver:
         weight, likelihood, path, prefer = self._weigh(n, o, self.problem.goal[o])
         c.weight, c.prefer = weight, prefer
         if likelihood == 0.0 and self._spite_knows_it_fails(n, o, self.problem.goal[o]):
-            c.status = NodeStatus.MOTION_PRUNED
+            c.status = NodeStatus.SPITE_PRUNED
             self._stats.spite_prunes += 1
             yield ActionFailed(c.snapshot(), KNOWN_TO_FAIL, (c.id,), self._t(), known=True)
             return
@@ -799,7 +800,7 @@ class Solver:
         stack, out = [c.id], []
         while stack:
             k = self.nodes[stack.pop()]
-            if k.status != NodeStatus.REACH_PRUNED:
+            if k.status not in (NodeStatus.REACH_PRUNED, NodeStatus.SPITE_PRUNED):  # leaves keep their own reason
                 k.status, k.queued = NodeStatus.MOTION_PRUNED, False
                 if self._alive.get(k.arr) == k.id:
                     del self._alive[k.arr]
