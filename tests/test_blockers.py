@@ -100,16 +100,16 @@ def test_named_blockers_are_enough_to_clear_the_way(ws) -> None:
 
     inst = load_instances(INSTANCES_DIR / "shelf_3x6_12objects.json")["instances"][0]
     problem = problem_from_names(ws, inst["start"], inst["goal"])
-    assert _check_transits(ws, problem, Spite.build(ws), int(ws.roadmap.home_node)) >= 0
+    _check_transits(ws, problem, Spite.build(ws), int(ws.roadmap.home_node))
 
 
-def _check_transits(ws, problem, spite, home: int) -> int:
-    """The test above on one start arrangement; how many objects had blockers named."""
+def _check_transits(ws, problem, spite, home: int) -> None:
+    """The test above on one start arrangement (it asserts for each object)."""
     from slrs.rearrange.blockers import BlockerFinder
 
     reach = Reachability(ws.grasps, problem.goal, problem.shapes)
     finder = BlockerFinder(ws, problem, reach, spite, EdgeValidator(ws))
-    arr, named = tuple(problem.start), 0
+    arr = tuple(problem.start)
     for o in range(problem.n):
         if not len(reach.object_grasps(o, arr[o], arr)):
             continue
@@ -121,8 +121,6 @@ def _check_transits(ws, problem, spite, home: int) -> int:
         sub_arr, so = tuple(sub.start), keep.index(o)
         picks = sub_reach.object_grasps(so, sub_arr[so], sub_arr)
         assert any(layer.transit(home, sub_arr, int(g), float("inf")) is not None for g in picks), o
-        named += found != 0
-    return named
 
 
 def reach_occupancy(arr: tuple[int, ...], o: int) -> int:
