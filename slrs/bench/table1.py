@@ -478,7 +478,7 @@ def plot_density(summary: list[dict], path: Path, planners: list[dict] | None = 
                         "o-", label=planner)
             ax.set_title(f"{scene}: {label}", fontsize=9)
             ax.set_xlabel("objects")
-        if axes[row][0].get_lines():
+        if axes[row][0].get_legend_handles_labels()[0]:
             axes[row][0].legend(fontsize=8)
     for ax, key, label in zip(axes[-1], ("ratio_motion_validations", "ratio_time"),
                               ("sLRS / LRS mean motion validations", "sLRS / LRS mean time")):
@@ -489,7 +489,7 @@ def plot_density(summary: list[dict], path: Path, planners: list[dict] | None = 
         ax.axhline(1.0, color="#999", lw=0.8, ls="--")
         ax.set_xlabel("objects / graspable placements")
         ax.set_title(label, fontsize=9)
-        if ax.get_lines():
+        if ax.get_legend_handles_labels()[0]:  # (the reference line at 1 has no label)
             ax.legend(fontsize=8)
     for ax in axes[-1][2:]:
         ax.axis("off")
