@@ -329,24 +329,24 @@ class StagedPlanner:
         self.depth = depths(task)
         self.expansions = 0  # A* expansions over all stages, for the statistics
         self.stages = 0  # stage attempts
-        self._dead: dict[int, list[int]] = {}
+        self._dead: dict[int, int] = {}
 
     # -- one stage -----------------------------------------------------------------------
 
-    def _shut_in(self, locked: int) -> list[int]:
-        """Placements (not locked) from which nothing can be picked while `locked` is occupied."""
+    def _shut_in(self, locked: int) -> int:
+        """Placements (not locked; a bitmask) from which nothing can be picked while `locked` is occupied."""
         r = self._dead.get(locked)
         if r is None:
             t = self.task
-            r = self._dead[locked] = [q for q in range(t.P) if t.of[q] and not (locked >> q) & 1
-                                      and not any(not t.pick[g] & locked for g in t.of[q])]
+            r = self._dead[locked] = sum(1 << q for q in range(t.P) if t.of[q] and not (locked >> q) & 1
+                                         and not any(not t.pick[g] & locked for g in t.of[q]))
         return r
 
     def _h(self, occ: int, pa: int, g: int, locked: int, a: int | None = None) -> int | None:
         """Admissible estimate of the stage's moves left (None: a's goal is out of reach for good).
         With `clear` (and object a given), the placements a must wait to be emptied count as in the way."""
         t = self.task
-        shut = sum((occ >> q) & 1 for q in self._shut_in(locked | (1 << g)))
+        shut = (occ & self._shut_in(locked | (1 << g))).bit_count()
         if pa == g:
             return shut
         occ_a = occ & ~(1 << pa)
@@ -410,10 +410,11 @@ class StagedPlanner:
             return None
         best = {(occ0, arr[a]): 0}
         parents: dict[Arrangement, tuple[Arrangement, int, int] | None] = {}
-        heap: list[tuple] = [(h0, h0, 0, 0, tuple(arr), occ0, None)]
+        at0 = sum(arr[j] == goal[j] for j in range(self.n))
+        heap: list[tuple] = [(h0, h0, -at0, 0, tuple(arr), occ0, None)]
         exp = 0
         while heap and exp < self.stage_limit:
-            _, h, _, d, cur, occ, came = heapq.heappop(heap)
+            _, h, neg_at, d, cur, occ, came = heapq.heappop(heap)
             if cur in parents:
                 continue
             parents[cur] = came
@@ -429,6 +430,7 @@ class StagedPlanner:
             exp += 1
             if self.check is not None and exp % 256 == 0:
                 self.check()
+            free, freed_by = self._placeable(occ)
             for o in range(self.n):
                 s = cur[o]
                 if (locked >> s) & 1 or (zone is not None and o != a and not (zone >> s) & 1):
@@ -436,14 +438,16 @@ class StagedPlanner:
                 others = occ & ~(1 << s)
                 if not t.can_pick(s, others):
                     continue
-                for to in range(t.P):
-                    if to == s or ((locked | others) >> to) & 1 or (o != a and to == g):
-                        continue
-                    if not t.can_place(to, others):
-                        continue
+                # targets t.can_place allows with o lifted, in increasing order (the order decides ties in `best`)
+                targets = (free | freed_by.get(s, 0)) & ~(locked | others | (1 << s) | (0 if o == a else 1 << g))
+                at_o = neg_at + (s == goal[o])
+                while targets:
+                    low = targets & -targets
+                    targets ^= low
+                    to = low.bit_length() - 1
                     if self.allowed is not None and not self.allowed(o, s, to, others):
                         continue
-                    nocc = others | (1 << to)
+                    nocc = others | low
                     pa = to if o == a else cur[a]
                     key = (nocc, pa)
                     if best.get(key, 1 << 30) <= d + 1:
@@ -452,11 +456,34 @@ class StagedPlanner:
                     if hh is None:
                         continue
                     best[key] = d + 1
-                    nxt = tuple(to if j == o else p for j, p in enumerate(cur))
-                    at = sum(nxt[j] == goal[j] for j in range(self.n))
-                    heapq.heappush(heap, (d + 1 + hh, hh, -at, d + 1, nxt, nocc, (cur, o, to)))
+                    nxt = cur[:o] + (to,) + cur[o + 1:]
+                    heapq.heappush(heap, (d + 1 + hh, hh, at_o - (to == goal[o]), d + 1, nxt, nocc, (cur, o, to)))
         self.expansions += exp
         return None
+
+    def _placeable(self, occ: int) -> tuple[int, dict[int, int]]:
+        """Where an object can be put down among `occ` less the lifted one: the placements with a place grasp
+        no placement of `occ` blocks (for any lifted object), and per placement s, those whose only blocker
+        of some place grasp is s (free once the object on s is lifted). The stage search's successor filter,
+        computed once per expansion instead of per object and target."""
+        t = self.task
+        free, freed_by = 0, dict[int, int]()
+        for q in range(t.P):
+            sole = 0
+            for gr in t.of[q]:
+                m = t.place[gr] & occ
+                if not m:
+                    free |= 1 << q
+                    break
+                if not m & (m - 1):
+                    sole |= m
+            else:
+                while sole:
+                    b = sole & -sole
+                    sole ^= b
+                    k = b.bit_length() - 1
+                    freed_by[k] = freed_by.get(k, 0) | (1 << q)
+        return free, freed_by
 
     # -- the plan ------------------------------------------------------------------------
 
