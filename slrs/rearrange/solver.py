@@ -222,6 +222,7 @@ class Solver:
         # the same moves (target -1: any) -> placements that must all be empty before they are tried again
         # (the objects found in the way of their failed motions; slrs.rearrange.blockers, needs a SPITE)
         self._must_clear: dict[tuple[int, int, int], int] = {}
+        self._learned_to: dict[tuple[int, int], set[int]] = {}  # (object, from) -> targets (>= 0) in either
         self._blocker_finder: BlockerFinder | None = None
         self._blockers_on = True  # off while the staged planner plans without them (they left no plan)
         self._plan_cost = 0  # A* expansions of the first staged plan (bounds the tries with learned blockers)
@@ -422,7 +423,8 @@ class Solver:
         validated node, made into a branch of the tree and validated lazily as a candidate plan; a
         move whose motions fail is learned (never planned again among a superset of the objects it
         failed among) and the rest planned again, from the nearest validated ancestor that has a plan."""
-        planner = StagedPlanner(self.task, allowed=self._allowed, check=self._check_time, clear=self._clear_first)
+        planner = StagedPlanner(self.task, allowed=self._allowed, check=self._check_time, clear=self._clear_first,
+                                forbidden=self._forbidden)
         goal = tuple(self.problem.goal)
         n = root
         while True:
@@ -576,6 +578,19 @@ class Solver:
             return False
         return True
 
+    def _forbidden(self, o: int, frm: int, occ: int, targets: int) -> int:
+        """The targets (a bitmask, among `targets`) _allowed would refuse for o leaving `frm` among `occ`,
+        counted as learned prunes as _allowed counts them: one lookup per object instead of per target."""
+        if self._known_to_fail(o, frm, -1, occ):
+            out = targets
+        else:
+            out = 0
+            for to in self._learned_to.get((o, frm), ()):
+                if (targets >> to) & 1 and self._known_to_fail(o, frm, to, occ):
+                    out |= 1 << to
+        self._stats.learned_prunes += out.bit_count()
+        return out
+
     def _buffer_score(self, arr: Arrangement, o: int, to: int) -> float:
         """sLRS's preference among buffers: SPITE's likelihood that the move's transfer is free."""
         assert self.spite is not None  # only sLRS rebuffers
@@ -659,6 +674,8 @@ class Solver:
         occ = self.task.occupancy(p.arr) & ~(1 << frm)
         to = -1 if stage in (MotionStage.TRANSIT, MotionStage.NO_PICK_GRASP) else c.to_p
         self._move_fails.setdefault((o, frm, to), []).append(occ)
+        if to >= 0:
+            self._learned_to.setdefault((o, frm), set()).add(to)
         finder = self._blocker_finder
         sp = self.spite if self.spite is not None else self._guide
         if finder is None and sp is not None and self.strategy == Strategy.STAGED:

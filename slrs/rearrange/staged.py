@@ -53,6 +53,8 @@ Allowed = Callable[[int, int, int, int], bool]
 # clear(object, from, to): placements that must be empty before the object may leave `from` for `to`
 # (to -1: for any target); learned from the blockers of failed motions (slrs.rearrange.blockers)
 Clear = Callable[[int, int, int], int]
+# forbidden(object, from, occupancy of the others, targets): the targets (bitmask) `allowed` would refuse
+Forbidden = Callable[[int, int, int, int], int]
 STAGE_LIMIT = 3000  # A* expansions per stage attempt
 # improve: stretches of at most WINDOW moves, WINDOW_LIMIT A* expansions each, IMPROVE_BUDGET in all
 WINDOW, WINDOW_LIMIT, IMPROVE_BUDGET = 12, 400, 20000
@@ -321,9 +323,11 @@ class StagedPlanner:
     """Plans under one problem's reachability model, goal by goal (see the module doc)."""
 
     def __init__(self, task: TaskModel, allowed: Allowed | None = None, check: Callable[[], None] | None = None,
-                 stage_limit: int = STAGE_LIMIT, clear: Clear | None = None) -> None:
+                 stage_limit: int = STAGE_LIMIT, clear: Clear | None = None,
+                 forbidden: Forbidden | None = None) -> None:
         self.task, self.allowed, self.check, self.stage_limit = task, allowed, check, stage_limit
         self.clear = clear
+        self.forbidden = forbidden  # the stage search's faster form of `allowed`, where given
         self.goal = tuple(task.goal)
         self.n = len(self.goal)
         self.depth = depths(task)
@@ -411,6 +415,8 @@ class StagedPlanner:
         best = {(occ0, arr[a]): 0}
         parents: dict[Arrangement, tuple[Arrangement, int, int] | None] = {}
         at0 = sum(arr[j] == goal[j] for j in range(self.n))
+        forbidden = self.forbidden
+        allowed = self.allowed if forbidden is None else None  # (forbidden answers for every target at once)
         heap: list[tuple] = [(h0, h0, -at0, 0, tuple(arr), occ0, None)]
         exp = 0
         while heap and exp < self.stage_limit:
@@ -441,11 +447,13 @@ class StagedPlanner:
                 # targets t.can_place allows with o lifted, in increasing order (the order decides ties in `best`)
                 targets = (free | freed_by.get(s, 0)) & ~(locked | others | (1 << s) | (0 if o == a else 1 << g))
                 at_o = neg_at + (s == goal[o])
+                if forbidden is not None and targets:
+                    targets &= ~forbidden(o, s, others, targets)
                 while targets:
                     low = targets & -targets
                     targets ^= low
                     to = low.bit_length() - 1
-                    if self.allowed is not None and not self.allowed(o, s, to, others):
+                    if allowed is not None and not allowed(o, s, to, others):
                         continue
                     nocc = others | low
                     pa = to if o == a else cur[a]
