@@ -222,7 +222,8 @@ class Solver:
         # the same moves (target -1: any) -> placements that must all be empty before they are tried again
         # (the objects found in the way of their failed motions; slrs.rearrange.blockers, needs a SPITE)
         self._must_clear: dict[tuple[int, int, int], int] = {}
-        self._learned_to: dict[tuple[int, int], set[int]] = {}  # (object, from) -> targets (>= 0) in either
+        # (object, from) -> the targets (>= 0) with entries in _move_fails (and so maybe in _must_clear)
+        self._learned_to: dict[tuple[int, int], set[int]] = {}
         self._blocker_finder: BlockerFinder | None = None
         self._blockers_on = True  # off while the staged planner plans without them (they left no plan)
         self._plan_cost = 0  # A* expansions of the first staged plan (bounds the tries with learned blockers)
