@@ -239,6 +239,51 @@ def test_staged_planner_solves_a_dense_shelf_and_proves_a_frozen_one_impossible(
     assert flags[13] == {"approach": True, "grasp": True} and flags[0] == {"approach": False, "grasp": False}
 
 
+def test_stage_search_fast_filters_agree_with_their_definitions(ws) -> None:
+    """The stage A*'s per-expansion successor filter gives, for every lifted object, exactly the targets
+    TaskModel.can_place allows among the others (on arrangements from random walks of a 12-object shelf);
+    and a planner told the refused targets as a mask (`forbidden`) plans exactly as one asking `allowed` per
+    target, with the same expansions, under a rule that refuses one move in seven."""
+    import random
+
+    from slrs.rearrange.staged import StagedPlanner
+
+    problem = _suite_problem(ws, "shelf_3x6_12objects.json", 0)
+    task = TaskModel(Reachability(ws.grasps, problem.goal, problem.shapes))
+    planner = StagedPlanner(task)
+    rng, arr, checked = random.Random(3), tuple(problem.start), 0
+    for _ in range(300):
+        occ = task.occupancy(arr)
+        free, freed_by = planner._placeable(occ)
+        for s in arr:
+            others = occ & ~(1 << s)
+            fast = (free | freed_by.get(s, 0)) & ~others
+            slow = sum(1 << q for q in range(task.P) if task.can_place(q, others))
+            assert fast & ~(1 << s) == slow & ~(1 << s), (arr, s)
+            checked += 1
+        moves = task.moves(arr)
+        assert moves  # (this instance can always move something)
+        o, to = rng.choice(moves)
+        arr = tuple(to if j == o else p for j, p in enumerate(arr))
+    assert checked == 300 * problem.n
+
+    def allowed(o: int, frm: int, to: int, occ: int) -> bool:
+        return (o * 7 + frm * 5 + to * 3 + occ.bit_count()) % 7 != 0
+
+    refused = []
+
+    def forbidden(o: int, frm: int, occ: int, targets: int) -> int:
+        out = sum(1 << to for to in range(task.P) if (targets >> to) & 1 and not allowed(o, frm, to, occ))
+        refused.append(out.bit_count())
+        return out
+
+    start = tuple(problem.start)
+    per_target, masked = StagedPlanner(task, allowed=allowed), StagedPlanner(task, allowed=allowed, forbidden=forbidden)
+    plan = per_target.plan(start)
+    assert plan is not None and masked.plan(start) == plan
+    assert masked.expansions == per_target.expansions > 0 and sum(refused) > 0
+
+
 def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, spite) -> None:
     from slrs.rearrange.events import CandidatePlan, FailureKind
 
