@@ -32,6 +32,7 @@ _EXPORTS = {
     "TqdmProgress": "slrs.core.progress",
     "require": "slrs.core.extras",
     "aabb_overlap": "slrs.geometry.obb",
+    "obb_world": "slrs.geometry.obb",
     "Placed": "slrs.geometry.shapes",
     "Shape": "slrs.geometry.shapes",
     "overlap_depth": "slrs.geometry.shapes",

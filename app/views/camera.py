@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from slrs import Workspace
+from slrs import Workspace, obb_world
 
 CAMERA_DIRECTION = (-1.0, 0.6, 1.0)  # from the scene towards the camera: front (-x), left (+y), above
 CAMERA_FOV_DEG = 50.0  # vertical, as viser's camera takes it
@@ -58,10 +58,12 @@ def tree_frame(ws: Workspace) -> dict[str, Any]:
 def arm_corners(ws: Workspace) -> np.ndarray:
     """The corners (8 per body, 3) of the arm's collision bodies' bounding boxes at its home configuration."""
     signs = np.array(np.meshgrid([-1.0, 1.0], [-1.0, 1.0], [-1.0, 1.0])).reshape(3, -1).T
-    poses = ws.robot.body_poses(ws.home)[0]
-    out = [pose[:3, :3] @ (b.obb_centre + (b.obb_rot @ (signs * b.obb_half).T).T).T + pose[:3, 3:]
-           for pose, b in zip(poses, ws.robot.bodies)]
-    return np.hstack(out).T if out else ws.robot.base_pose[None, :3, 3]
+    poses = ws.robot.body_poses(ws.home)
+    out = []
+    for k, b in enumerate(ws.robot.bodies):
+        c, R, h = obb_world(poses[:, k], b.obb_centre, b.obb_rot, b.obb_half)
+        out.append(c[0] + (signs * h[0]) @ R[0].T)
+    return np.vstack(out) if out else ws.robot.base_pose[None, :3, 3]
 
 
 def framed_points(ws: Workspace) -> np.ndarray:
@@ -76,11 +78,11 @@ def framed_points(ws: Workspace) -> np.ndarray:
                       top_left - down, top_left + across - down])
 
 
-def _offsets(points: np.ndarray, distance: float, axis: np.ndarray, lo: float, hi: float) -> tuple[float, float]:
+def _offsets(points: np.ndarray, back: np.ndarray, distance: float, axis: np.ndarray, lo: float,
+             hi: float) -> tuple[float, float]:
     """For a camera `distance` behind the look-at point along `back`, the interval of look-at offsets along
-    `axis` (a screen axis) that keep every point's normalised screen coordinate (the tangent of its angle,
-    divided by the half field of view on that axis) within [lo, hi]."""
-    back, _ = view_axes()
+    `axis` (a screen axis) that keep every point's screen coordinate (the tangent of its angle from the view
+    axis) within [lo, hi]."""
     depth = distance - points @ back  # in front of the camera: the points' depth seen from it
     along = points @ axis
     return float(np.max(along - hi * depth)), float(np.min(along - lo * depth))
@@ -98,17 +100,17 @@ def camera_pose(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
     points = points - centre
     tan_v = float(np.tan(np.deg2rad(CAMERA_FOV_DEG) / 2.0))
 
-    def fit(distance: float) -> tuple[float, float, float, float] | None:
-        """The look-at offsets (right, up) that fit at `distance`, centred, and how much room is left."""
+    def fit(distance: float) -> tuple[float, float] | None:
+        """The look-at offsets (right, up) that fit at `distance`, centred in the room left; None if none do."""
         us, vs = [], []
         for w, h in FRAMED_VIEWPORTS:
             tan_h = tan_v * w / h
             left, usable = -1.0 + 2.0 * FRAME_MARGIN_PX / w, 1.0 - 2.0 * (FRAME_PANEL_PX + FRAME_MARGIN_PX) / w
-            us.append(_offsets(points, distance, right, left * tan_h, usable * tan_h))
+            us.append(_offsets(points, back, distance, right, left * tan_h, usable * tan_h))
             edge = 1.0 - 2.0 * FRAME_MARGIN_PX / h
-            vs.append(_offsets(points, distance, up, -edge * tan_v, edge * tan_v))
+            vs.append(_offsets(points, back, distance, up, -edge * tan_v, edge * tan_v))
         (u0, u1), (v0, v1) = [(max(a for a, _ in iv), min(b for _, b in iv)) for iv in (us, vs)]
-        return None if u0 > u1 or v0 > v1 else ((u0 + u1) / 2.0, (v0 + v1) / 2.0, u1 - u0, v1 - v0)
+        return None if u0 > u1 or v0 > v1 else ((u0 + u1) / 2.0, (v0 + v1) / 2.0)
 
     near, far = 0.1, 1.0
     while fit(far) is None:
@@ -116,7 +118,9 @@ def camera_pose(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
     for _ in range(40):  # bisect to the nearest distance that fits
         mid = (near + far) / 2.0
         near, far = (near, mid) if fit(mid) is not None else (mid, far)
-    u, v, _, _ = fit(far)  # type: ignore[misc]
+    offsets = fit(far)
+    assert offsets is not None  # `far` always fits
+    u, v = offsets
     look_at = centre + right * u + up * v
     return look_at + back * far, look_at
 
