@@ -174,7 +174,8 @@ class Solver:
 
     def __init__(self, ws: Workspace, problem: Problem, algorithm: str = "slrs", budget_s: float = 30.0,
                  seed: int = 0, spite: Spite | None = None, max_perturbations: int = 100,
-                 strategy: str = "random", reachability: str | None = None) -> None:
+                 strategy: str = "random", reachability: str | None = None,
+                 max_expansions: int | None = None) -> None:
         if algorithm not in ALGORITHMS:
             raise SlrsError(f"unknown algorithm {algorithm!r} (choose one of {', '.join(ALGORITHMS)})")
         if strategy not in STRATEGIES:
@@ -182,8 +183,10 @@ class Solver:
         mode = ws.scene.planner.reachability if reachability is None else reachability
         if mode not in REACHABILITY_MODES:
             raise SlrsError(f"unknown reachability mode {mode!r} (choose one of {', '.join(REACHABILITY_MODES)})")
-        if budget_s <= 0:
+        if not budget_s > 0:
             raise SlrsError(f"time budget must be positive, got {budget_s}")
+        if max_expansions is not None and max_expansions <= 0:
+            raise SlrsError(f"expansion budget must be positive, got {max_expansions}")
         self.algorithm, self.strategy = Algorithm(algorithm), Strategy(strategy)
         if self.algorithm == Algorithm.SLRS and spite is None:
             raise SlrsError("sLRS needs a SPITE of the workspace: Solver(ws, problem, 'slrs', spite=Spite.build(ws))")
@@ -191,6 +194,11 @@ class Solver:
             raise SlrsError("the 'spite' strategy needs a SPITE of the workspace: Solver(..., spite=Spite.build(ws))")
         self.ws, self.problem = ws, problem
         self.budget_s, self.seed, self.max_perturbations = float(budget_s), int(seed), int(max_perturbations)
+        # A bound on the search's work (Stats.expansions) that, unlike the time budget, does not depend on the
+        # machine's load: a query that passes it fails as one that runs out of time does. It is checked where the
+        # time is (between steps, and every 256 A* expansions while the staged planner plans), so a query may
+        # go a little past it, by the same amount on every run.
+        self.max_expansions = max_expansions
         self.weigh_pairs = MAX_PAIRS  # sLRS: (pick, place) grasp pairs whose transfer paths SPITE estimates per action
         self.reach = Reachability(ws.grasps, problem.goal, problem.shapes, mode)
         self.task = TaskModel(self.reach)
@@ -325,9 +333,13 @@ class Solver:
         self._alive[n.arr] = n.id
         heapq.heappush(self._heap2 if qi else self._heap, self._key(n, qi))
 
-    def _check_time(self) -> None:
+    def _check_time(self, expansions: int = 0) -> None:
+        """End the search (BudgetExceeded) once its time or its expansion budget is spent; `expansions`
+        is a running count the statistics do not hold yet (the staged planner's A* while it plans)."""
         if time.perf_counter() > self._deadline:
             raise BudgetExceeded("time budget exhausted during the search")
+        if self.max_expansions is not None and max(expansions, self._stats.expansions) > self.max_expansions:
+            raise BudgetExceeded("expansion budget exhausted during the search")
 
     # -- the search ----------------------------------------------------------------------
 
@@ -424,7 +436,8 @@ class Solver:
         validated node, made into a branch of the tree and validated lazily as a candidate plan; a
         move whose motions fail is learned (never planned again among a superset of the objects it
         failed among) and the rest planned again, from the nearest validated ancestor that has a plan."""
-        planner = StagedPlanner(self.task, allowed=self._allowed, check=self._check_time, clear=self._clear_first,
+        planner = StagedPlanner(self.task, allowed=self._allowed, check=lambda: self._check_time(planner.expansions),
+                                clear=self._clear_first,
                                 forbidden=self._forbidden)
         goal = tuple(self.problem.goal)
         n = root
