@@ -24,7 +24,7 @@ from slrs.rearrange.events import Solved  # noqa: E402
 from slrs.rearrange.plan_file import check_plan, parse_plan, plan_to_dict  # noqa: E402
 from slrs.rearrange.problem import random_problem  # noqa: E402
 from slrs.rearrange.solver import STRATEGIES, Solver  # noqa: E402
-from slrs.roadmap.workspace import load_workspace  # noqa: E402
+from slrs.workspace import load_workspace  # noqa: E402
 from tests.independent import PlanReplay  # noqa: E402
 
 DEPTH = 1e-5  # m: 0.01 mm

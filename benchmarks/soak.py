@@ -24,8 +24,8 @@ sys.path.insert(0, str(REPO))
 
 from slrs_app.workbench import Workbench  # noqa: E402
 
-from slrs.roadmap.workspace import load_workspace  # noqa: E402
 from slrs.spite.labels import Spite  # noqa: E402
+from slrs.workspace import load_workspace  # noqa: E402
 from tests.browser import launch_browser, server_url  # noqa: E402
 from tests.soak import run_soak  # noqa: E402
 

@@ -41,8 +41,8 @@ from slrs_app.workbench import Workbench
 from slrs import random_problem
 from slrs.model.scene import Scene, scene_from_dict, scene_path
 from slrs.rearrange.events import Solved
-from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import VALID, Spite
+from slrs.workspace import load_workspace
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))

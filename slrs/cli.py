@@ -62,7 +62,7 @@ SEED = count(0, 2**32 - 1)
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    from slrs.roadmap.workspace import load_workspace
+    from slrs.workspace import load_workspace
 
     progress = TqdmProgress(disable=args.json)
     ws = load_workspace(args.scene, progress=progress, use_cache=not args.rebuild)

@@ -91,7 +91,7 @@ def page_for(
 @pytest.fixture(scope="session")
 def ws():
     """The default scene's workspace (built once, then loaded from the cache)."""
-    from slrs.roadmap.workspace import load_workspace
+    from slrs.workspace import load_workspace
 
     return load_workspace()
 
@@ -103,8 +103,8 @@ def bench() -> Iterator[Any]:
     added, a fresh one per test) defines its own `bench`."""
     from slrs_app.workbench import Workbench
 
-    from slrs.roadmap.workspace import load_workspace
     from slrs.spite.labels import Spite
+    from slrs.workspace import load_workspace
 
     w = load_workspace()
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)

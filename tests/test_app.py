@@ -21,8 +21,8 @@ from viser._gui_handles import UploadedFile
 
 from slrs.model.scene import SCENES_DIR, load_scene
 from slrs.rearrange.events import Solved
-from slrs.roadmap.workspace import Workspace, load_workspace
 from slrs.spite.labels import VALID, Spite
+from slrs.workspace import Workspace, load_workspace
 
 
 @pytest.fixture(scope="module")

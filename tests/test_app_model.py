@@ -18,8 +18,8 @@ from slrs_app.model.editor import Editor, EditorListener
 from slrs_app.model.latest import Latest
 from slrs_app.model.rules import PoseRefused
 
-from slrs.roadmap.workspace import Workspace, load_workspace
 from slrs.spite.labels import Spite
+from slrs.workspace import Workspace, load_workspace
 
 
 class Recorder(EditorListener):

@@ -16,8 +16,8 @@ from slrs_app.model.editor import Editor
 from slrs_app.workbench import Workbench
 
 from slrs.model.scene import load_scene
-from slrs.roadmap.workspace import Workspace, load_workspace
 from slrs.spite.labels import Spite
+from slrs.workspace import Workspace, load_workspace
 from tests.test_app_model import Recorder, drop
 from tests.test_scene_import import small_scene
 

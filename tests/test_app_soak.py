@@ -15,8 +15,8 @@ import viser
 from playwright.sync_api import Browser
 from slrs_app.workbench import Workbench
 
-from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import Spite
+from slrs.workspace import load_workspace
 from tests.browser import server_url
 from tests.soak import run_soak
 

@@ -65,8 +65,8 @@ def test_bad_cache_settings_are_one_line_errors(cache_dir, monkeypatch, capsys):
 
 
 def test_the_volumes_key_follows_what_decides_the_arrays():
-    from slrs.roadmap.workspace import load_workspace
     from slrs.spite.volumes import CHUNK, SUBSTEPS, volumes_key
+    from slrs.workspace import load_workspace
 
     ws = load_workspace()
     k = volumes_key(ws, CHUNK, SUBSTEPS)
@@ -75,3 +75,38 @@ def test_the_volumes_key_follows_what_decides_the_arrays():
     moved = dataclasses.replace(ws.roadmap, nodes=ws.roadmap.nodes + 1e-9)
     assert volumes_key(dataclasses.replace(ws, roadmap=moved), CHUNK, SUBSTEPS) != k
     assert volumes_key(ws, CHUNK, SUBSTEPS + 1) != k
+
+
+def test_the_workspace_key_covers_every_build_module_and_nothing_else(tmp_path):
+    """Edited on a copy of the sources: a shape module's edit, or a new shape module, changes the key's code
+    part; an edit to the workbench or to the planner (rearrange) does not."""
+    import shutil
+    from pathlib import Path
+
+    from slrs.workspace import build_digest
+
+    repo = Path(cache.SOURCE_ROOT)
+    skip = shutil.ignore_patterns("__pycache__", "*.pyc")
+    shutil.copytree(repo / "slrs", tmp_path / "slrs", ignore=skip)
+    shutil.copytree(Path(__file__).resolve().parents[1] / "app", tmp_path / "app", ignore=skip)
+    key = build_digest(tmp_path)
+    assert key == build_digest()  # the copy is what the installed key hashes
+
+    def edited(rel: str, text: str = "\n# edited\n") -> str:
+        path = tmp_path / rel
+        before = path.read_text() if path.exists() else None
+        path.write_text((before or "") + text)
+        try:
+            return build_digest(tmp_path)
+        finally:
+            if before is None:
+                path.unlink()
+            else:
+                path.write_text(before)
+
+    assert edited("slrs/geometry/shapes/sphere.py") != key
+    assert edited("slrs/geometry/shapes/cone.py", '"""A new shape type."""\n') != key
+    assert edited("slrs/workspace.py") != key
+    assert edited("app/panels/solver.py") == key
+    assert edited("slrs/rearrange/solver.py") == key
+    assert build_digest(tmp_path) == key

@@ -9,7 +9,6 @@ import pytest
 
 from slrs.geometry.shapes import Box, Cylinder, Placed
 from slrs.model.scene import load_scene
-from slrs.roadmap.workspace import robot_for
 from slrs.validity.collision import CollisionChecker
 from slrs.validity.continuous import MotionChecker
 from slrs.validity.sweep import (
@@ -18,6 +17,7 @@ from slrs.validity.sweep import (
     tail_sums,
     velocity_bound,
 )
+from slrs.workspace import robot_for
 
 CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
 

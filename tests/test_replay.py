@@ -14,7 +14,7 @@ from slrs.rearrange.events import Solved
 from slrs.rearrange.plan_file import check_plan, parse_plan, plan_to_dict
 from slrs.rearrange.problem import random_problem
 from slrs.rearrange.solver import Solver
-from slrs.roadmap.workspace import load_workspace
+from slrs.workspace import load_workspace
 from tests.independent import PlanReplay
 
 DEPTH = 1e-5  # m: the deepest contact allowed (0.01 mm)

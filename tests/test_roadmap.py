@@ -14,7 +14,7 @@ from slrs.core import cache
 from slrs.model.scene import SCENES_DIR, scene_from_dict
 from slrs.roadmap.graph import RoadmapError
 from slrs.roadmap.prm import GRASP, PREGRASP
-from slrs.roadmap.workspace import load_workspace
+from slrs.workspace import load_workspace
 from tests.independent import ReferenceArm, fcl_box
 
 

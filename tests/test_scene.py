@@ -91,7 +91,7 @@ def test_bad_fields_are_named(tmp_path: Path, change, pattern: str) -> None:
 
 def test_not_a_serial_arm_is_reported_when_the_robot_loads(tmp_path: Path) -> None:
     from slrs.model.robot import RobotError
-    from slrs.roadmap.workspace import robot_for
+    from slrs.workspace import robot_for
 
     urdf = tmp_path / "branchy.urdf"
     link = '<link name="{0}"><collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link>'
@@ -129,7 +129,7 @@ def test_invalid_toml_is_reported_with_the_file(tmp_path: Path) -> None:
     ],
 )
 def test_joint_space_fields_are_checked_against_the_robot(tmp_path: Path, field: str, value, pattern: str) -> None:
-    from slrs.roadmap.workspace import robot_for
+    from slrs.workspace import robot_for
 
     data = _default()
     data["robot"][field] = value

@@ -117,7 +117,7 @@ def test_planning_scenes_that_repeat_parts_through_aliases_are_refused(tmp_path:
 
 @pytest.fixture(scope="module")
 def small_ws(tmp_path_factory):
-    from slrs.roadmap.workspace import load_workspace
+    from slrs.workspace import load_workspace
 
     return load_workspace(load_scene(small_scene(tmp_path_factory.mktemp("moveit"))))
 

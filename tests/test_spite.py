@@ -16,9 +16,9 @@ from hypothesis import strategies as st
 
 from slrs.geometry.obb import obbs_meet_box, obbs_overlap, pack_obbs
 from slrs.roadmap.lazy import EdgeValidator
-from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite, SpiteError
 from slrs.validity.interpolation import interpolate
+from slrs.workspace import load_workspace
 
 
 @pytest.fixture(scope="module")

@@ -17,8 +17,8 @@ from slrs.rearrange.motion import LazyRoadmap, MotionFailure, MotionLayer, verif
 from slrs.rearrange.problem import random_problem
 from slrs.rearrange.solver import Solved, Solver
 from slrs.roadmap.lazy import EdgeValidator
-from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite
+from slrs.workspace import load_workspace
 
 
 @pytest.fixture(scope="module")

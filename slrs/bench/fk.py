@@ -26,7 +26,7 @@ def _yourdfpy_fk(urdf_path: str, joint_names: list[str], links: list[str], Q: np
 
 def run(args: argparse.Namespace) -> int:
     from slrs.grasping.grasps import sampling_bounds
-    from slrs.roadmap.workspace import load_workspace
+    from slrs.workspace import load_workspace
 
     ws = load_workspace(args.scene)
     robot = ws.robot

@@ -452,7 +452,7 @@ def scaling(ws, seed: int, progress: ProgressFn, moves: int = SCALING_MOVES) -> 
 
 
 def run(args: argparse.Namespace) -> int:
-    from slrs.roadmap.workspace import load_workspace
+    from slrs.workspace import load_workspace
 
     progress = TqdmProgress(disable=args.json) if not args.json else no_progress
     ws = load_workspace(args.scene, progress=progress)

@@ -58,7 +58,7 @@ def generate(out: Path = INSTANCES_DIR, per_file: int = PER_FILE) -> list[Path]:
     from slrs.rearrange.problem import random_problem, usable_placements
     from slrs.rearrange.staged import occupancy_reachable
     from slrs.rearrange.taskmodel import TaskModel
-    from slrs.roadmap.workspace import load_workspace
+    from slrs.workspace import load_workspace
 
     paths = []
     for scene, counts in SUITE.items():
@@ -199,7 +199,7 @@ def task_only(doc: dict, mode: str, limit: int | None = None, optimal: int = 0) 
     from slrs.rearrange.problem import problem_from_names
     from slrs.rearrange.staged import StagedPlanner, occupancy_reachable, optimum, possible
     from slrs.rearrange.taskmodel import TaskModel
-    from slrs.roadmap.workspace import load_workspace
+    from slrs.workspace import load_workspace
 
     ws = load_workspace(doc["scene"])
     rows = []

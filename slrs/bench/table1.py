@@ -115,8 +115,8 @@ _RESOURCES: dict = {}  # per process: scene -> (workspace, SPITE), loaded once
 
 def _resources(scene: str | None):
     if scene not in _RESOURCES:
-        from slrs.roadmap.workspace import load_workspace
         from slrs.spite.labels import Spite
+        from slrs.workspace import load_workspace
 
         ws = load_workspace(scene)
         spite = Spite.build(ws)
@@ -208,8 +208,8 @@ def run_trials(tasks: list[Trial], workers: int | None, scheduler: str | None, q
 def _prepare(scene: str | None, quiet: bool) -> str:
     """Build (or load) the workspace and SPITE once here, so workers only ever read the cache; the scene's name."""
     from slrs.core.progress import TqdmProgress
-    from slrs.roadmap.workspace import load_workspace
     from slrs.spite.labels import Spite
+    from slrs.workspace import load_workspace
 
     progress = TqdmProgress(disable=quiet)
     ws = load_workspace(scene, progress=progress)
@@ -220,7 +220,7 @@ def _prepare(scene: str | None, quiet: bool) -> str:
 def _tasks(scene: str | None, objects: int, trials: int, seed: int, budget: float,
            planners: tuple[str, ...] = ALGORITHMS, reachability: str | None = None) -> list[Trial]:
     from slrs.rearrange.problem import random_problem
-    from slrs.roadmap.workspace import load_workspace
+    from slrs.workspace import load_workspace
 
     if trials < 1:
         raise BenchError(f"--trials must be at least 1, got {trials}")

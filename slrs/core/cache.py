@@ -4,10 +4,10 @@ A file is trusted only if it names the same key and its arrays hash to the
 checksum stored beside them; anything else (stale, truncated, corrupt) is
 reported as a miss and rebuilt by the caller.
 
-Keys should hash what really decides the arrays: the input arrays
-(array_digest) and the source of the functions that compute them
-(code_digest), not whole modules, so an unrelated edit does not throw away
-minutes of building. The folder is capped (SLRS_CACHE_MAX_GB, default 10):
+Keys hash what decides the arrays: the input arrays (array_digest) and the
+source of every module of the packages that compute them (source_digest, which
+walks the package folders, so a module added to one is covered without being
+listed anywhere). The folder is capped (SLRS_CACHE_MAX_GB, default 10):
 after each save the least recently used files go until the rest fit. A hit
 refreshes a file's modification time, which is what "recently used" means here
 (access times are often not kept by the file system).
@@ -37,19 +37,38 @@ def cache_dir() -> Path:
     return Path(os.environ.get("SLRS_CACHE_DIR", Path.home() / ".cache" / "slrs"))
 
 
-def source_digest(*modules: str) -> str:
-    """Hash of the source of the modules that produce a cached artefact.
+SOURCE_ROOT = Path(__file__).resolve().parents[2]  # the folder holding the slrs package
+
+
+def source_files(*names: str, root: Path | None = None) -> list[Path]:
+    """The source files of packages and modules given by dotted name ("slrs.geometry", "slrs.workspace").
+
+    A package is its folder walked (every .py file, subpackages included), so a module added to it is
+    found without being listed; a module is its file. `root` is the folder the names are found in
+    (default: where this copy of slrs is installed)."""
+    root = SOURCE_ROOT if root is None else Path(root)
+    out: list[Path] = []
+    for name in names:
+        base = root.joinpath(*name.split("."))
+        if base.is_dir() and (base / "__init__.py").is_file():
+            out += sorted(p for p in base.rglob("*.py") if "__pycache__" not in p.parts)
+        elif base.with_suffix(".py").is_file():
+            out.append(base.with_suffix(".py"))
+        else:
+            raise ValueError(f"cannot hash {name!r}: no package or module of that name under {root}")
+    return out
+
+
+def source_digest(*names: str, root: Path | None = None) -> str:
+    """Hash of the source of these packages and modules (see source_files): each file's path and bytes.
 
     Part of every key, so editing the code that built a file invalidates it too.
     """
-    from importlib.util import find_spec
-
+    root = SOURCE_ROOT if root is None else Path(root)
     h = hashlib.sha256()
-    for m in modules:
-        spec = find_spec(m)
-        if spec is None or spec.origin is None:
-            raise ValueError(f"cannot hash module {m!r}: not found")
-        h.update(Path(spec.origin).read_bytes())
+    for f in source_files(*names, root=root):
+        h.update(f.relative_to(root).as_posix().encode() + b"\0")
+        h.update(f.read_bytes() + b"\0")
     return h.hexdigest()
 
 

@@ -34,9 +34,9 @@ from slrs.rearrange.constraints import Arrangement, Reachability
 from slrs.rearrange.motion import obstacles
 from slrs.rearrange.problem import Problem
 from slrs.roadmap.lazy import EdgeValidator
-from slrs.roadmap.workspace import Workspace
 from slrs.spite.held_static import STATIC_HIT
 from slrs.validity.collision import Held
+from slrs.workspace import Workspace
 
 if TYPE_CHECKING:
     from slrs.spite.labels import Spite

@@ -40,9 +40,9 @@ from slrs.geometry.shapes import Placed
 from slrs.rearrange.constraints import Arrangement, Reachability
 from slrs.rearrange.problem import Problem
 from slrs.roadmap.lazy import EdgeMarks, EdgeValidator, lazy_shortest_path
-from slrs.roadmap.workspace import Workspace
 from slrs.validity.collision import Held
 from slrs.validity.interpolation import interpolate
+from slrs.workspace import Workspace
 
 if TYPE_CHECKING:
     from slrs.spite.labels import Spite

@@ -35,7 +35,7 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError,
 
 from slrs.core.errors import SlrsError
 from slrs.rearrange.events import Failed, Plan, Solved, Stats
-from slrs.roadmap.workspace import Workspace
+from slrs.workspace import Workspace
 
 FORMAT = "slrs-plan"
 VERSION = 3
@@ -563,7 +563,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     """
     from slrs.core.progress import TqdmProgress
     from slrs.rearrange.solver import Solver
-    from slrs.roadmap.workspace import load_workspace
+    from slrs.workspace import load_workspace
 
     progress = TqdmProgress(disable=args.json)
     ws = load_workspace(args.scene, progress=progress)

@@ -16,7 +16,7 @@ import numpy as np
 
 from slrs.core.errors import SlrsError
 from slrs.model.scene import Scene
-from slrs.roadmap.workspace import Workspace
+from slrs.workspace import Workspace
 
 
 class ProblemError(SlrsError):

@@ -112,7 +112,7 @@ from slrs.rearrange.weighting import (
     transfer_estimate,
 )
 from slrs.roadmap.lazy import EdgeValidator
-from slrs.roadmap.workspace import Workspace
+from slrs.workspace import Workspace
 
 if TYPE_CHECKING:
     from slrs.spite.labels import Spite

@@ -26,10 +26,10 @@ import numpy as np
 
 from slrs.rearrange.constraints import Arrangement, Reachability
 from slrs.rearrange.motion import arrange_spite
-from slrs.roadmap.workspace import Workspace
 from slrs.spite.held_static import STATIC_HIT
 from slrs.spite.labels import INVALID, VALID
 from slrs.validity.collision import Held
+from slrs.workspace import Workspace
 
 if TYPE_CHECKING:
     from slrs.spite.labels import Spite

@@ -20,13 +20,28 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import pairwise
+from typing import Protocol
 
 import numpy as np
 
 from slrs.geometry.shapes import Placed
 from slrs.roadmap.graph import Roadmap
-from slrs.roadmap.workspace import Workspace
 from slrs.validity.collision import Held, Objects, held_or_none
+from slrs.validity.continuous import MotionChecker
+
+
+class RoadmapSpace(Protocol):
+    """What lazy validation needs of a workspace (slrs.workspace.Workspace is one): the roadmap, how the
+    first shape's grasps hold their object, and the continuous-time motion checker."""
+
+    @property
+    def roadmap(self) -> Roadmap: ...
+
+    @property
+    def held(self) -> Held: ...
+
+    @property
+    def motion(self) -> MotionChecker: ...
 
 
 @dataclass
@@ -122,7 +137,7 @@ class EdgeValidator:
     about (the solver's "motion validations"); `computed` counts (edge, obstacle) checks run.
     """
 
-    def __init__(self, ws: Workspace) -> None:
+    def __init__(self, ws: RoadmapSpace) -> None:
         self.ws = ws
         self.checks = 0  # edges asked about so far
         self.computed = 0  # (edge, obstacle group) pairs actually checked

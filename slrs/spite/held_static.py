@@ -36,9 +36,9 @@ import numpy as np
 from slrs.geometry.obb import obbs_overlap
 
 if TYPE_CHECKING:
-    from slrs.roadmap.workspace import Workspace
     from slrs.spite.volumes import Parts
     from slrs.validity.collision import Held
+    from slrs.workspace import Workspace
 
 STATIC_FREE, STATIC_UNKNOWN, STATIC_HIT = 0, 1, 2
 

@@ -54,7 +54,7 @@ from slrs.spite.volumes import CHUNK, SUBSTEPS, Volumes, build_volumes, volumes_
 from slrs.validity.collision import Held, held_or_none
 
 if TYPE_CHECKING:
-    from slrs.roadmap.workspace import Workspace
+    from slrs.workspace import Workspace
 
 VALID, UNKNOWN, INVALID = 0, 1, 2
 

@@ -29,7 +29,7 @@ from slrs.validity import sweep
 from slrs.validity.interpolation import edge_steps, interpolate_many
 
 if TYPE_CHECKING:
-    from slrs.roadmap.workspace import Workspace
+    from slrs.workspace import Workspace
 
 CHUNK = 8  # samples per tree leaf item: smaller = tighter boxes but more items
 SUBSTEPS = 2  # volume samples per roadmap-resolution step: more = thinner inflation, more boxes
@@ -372,19 +372,16 @@ def _relative_bounds(dq: np.ndarray, r: np.ndarray, drift: np.ndarray, parts: Pa
     return {f: 0.5 * np.einsum("nj,nj->n", dq[:, f:], r[:, f:, h] + drift[:, f:, h]) + PAD for f in frames}
 
 
+# The packages (walked, every module) whose code decides the volumes: the boxes and their bounds (geometry,
+# model, validity.sweep), the held object's static answers (validity.continuous) and the build itself.
+BUILD_SOURCES = ("slrs.geometry", "slrs.model", "slrs.validity", "slrs.spite")
+
+
 def volumes_key(ws: Workspace, chunk: int, substeps: int) -> str:
-    """Cache key of a build: what decides the arrays, and nothing else.
-
-    The inputs as arrays (roadmap nodes, edges and resolution; the robot's kinematics and bodies; the
-    held object; the shelf) and the source of the functions that compute the boxes, the held-part
-    resolution and the tree. Editing a docstring elsewhere, the runtime labeller, the planners or the
-    rest of collision.py keeps the cache; any change to the roadmap or to these functions rebuilds.
-    """
-    from slrs.geometry import bvh, obb
-    from slrs.model import robot as robot_mod
-    from slrs.spite import held_static
-    from slrs.validity import interpolation
-
+    """Cache key of a build: the inputs as arrays (roadmap nodes, edges and resolution; the robot's kinematics
+    and bodies; the held object; the shelf; the motion checker's settings) and the source of every module of
+    BUILD_SOURCES. The workspace key itself is not part of it: the planner code and the objects' size, which
+    it covers too, change no swept box."""
     rm, robot = ws.roadmap, ws.robot
     arrays: list = [CENTRE_UNIT, rm.nodes, rm.edges, rm.resolution, robot.base_pose, robot.joint_fixed,
                     robot.joint_axes, robot.joint_prismatic, robot.link_frame, robot.link_offset,
@@ -397,14 +394,4 @@ def volumes_key(ws: Workspace, chunk: int, substeps: int) -> str:
         arrays += [json.dumps(k.shape.to_dict(), sort_keys=True), k.tool_T_object]
     for st in ws.scene.statics:
         arrays += [json.dumps(st.shape.to_dict(), sort_keys=True), st.pose]
-    code = cache.code_digest(
-        build_volumes, robot_parts, _box_inside, _uncovered, part_obbs, axis_distances, motion_halves,
-        second_order, _element_samples, _relative_bounds, Volumes, held_part, held_static.HeldStatic,
-        held_static._mesh, held_static._part_in_tool,
-        obb.encode_obbs, obb.decode_obbs, obb.quat_rotation, obb.quat_unpack, obb.quat_pack, obb._quat_matrix,
-        obb.obbs_overlap, bvh.build_tree,
-        bvh._round, bvh._by_depth, bvh.expand_ranges, interpolation.edge_steps, interpolation.interpolate_many,
-        robot_mod.Robot.frames, robot_mod._times, robot_mod.axis_angle_matrices)
-    # The held object's undecided elements are settled by the continuous-time checker: its modules decide.
-    motion = cache.source_digest("slrs.validity.continuous", "slrs.validity.sweep")
-    return cache.make_key("spite-volumes", cache.array_digest(*arrays), code, motion)
+    return cache.make_key("spite-volumes", cache.array_digest(*arrays), cache.source_digest(*BUILD_SOURCES))

@@ -1,8 +1,10 @@
 """Everything planning needs for one scene, built once and cached: robot, checker, grasps, roadmap.
 
 `load_workspace` is the entry point the CLI, the benchmarks and the workbench
-share. Its cache key hashes the scene geometry and planner settings, the
-robot's files and the library version, so any change rebuilds.
+share: the composition root above the roadmap and grasping layers. Its cache
+key hashes the scene geometry and planner settings, the robot's files, the
+library version and the source of every module of the packages that build the
+arrays, so any change to them rebuilds.
 """
 
 from __future__ import annotations
@@ -20,17 +22,13 @@ from slrs.grasping.grasps import GraspSet, compute_grasps, held_object, home_con
 from slrs.model.robot import Robot, RobotError, load_robot
 from slrs.model.scene import Scene, SceneError, load_scene
 from slrs.roadmap.graph import Roadmap
-from slrs.roadmap.prm import build_roadmap
+from slrs.roadmap.prm import _unconnected, build_roadmap
 from slrs.validity.collision import CollisionChecker, Held
 from slrs.validity.continuous import MotionChecker
 
-# The modules whose code decides what the cached grasps and roadmap contain.
-BUILD_MODULES = ("slrs.geometry.transforms", "slrs.geometry.obb", "slrs.geometry.shapes.base",
-                 "slrs.geometry.shapes.cylinder", "slrs.geometry.shapes.box", "slrs.geometry.shapes.sphere",
-                 "slrs.geometry.shapes.mesh", "slrs.model.robot", "slrs.model.scene", "slrs.model.scene_spec",
-                 "slrs.model.moveit", "slrs.validity.interpolation", "slrs.validity.collision", "slrs.validity.sweep",
-                 "slrs.validity.continuous", "slrs.grasping.ik",
-                 "slrs.grasping.grasps", "slrs.roadmap.graph", "slrs.roadmap.prm")
+# The packages (walked, every module) whose code decides what the cached grasps and roadmap contain, and this
+# module: a shape, robot or checker module added to one of them is part of the key without being listed.
+BUILD_SOURCES = ("slrs.geometry", "slrs.model", "slrs.validity", "slrs.grasping", "slrs.roadmap", "slrs.workspace")
 
 
 @dataclass
@@ -73,8 +71,6 @@ class Workspace:
 
     def summary(self) -> dict:
         """The `slrs build --json` record."""
-        from slrs.roadmap.prm import _unconnected
-
         rm = self.roadmap
         req = np.concatenate([rm.grasp_node, rm.pregrasp_node, [rm.home_node]])
         return {
@@ -138,8 +134,15 @@ def motion_checker(scene: Scene, checker: CollisionChecker) -> MotionChecker:
                          SAMPLE_SPACING * scene.planner.resolution)
 
 
+def build_digest(root: Path | None = None) -> str:
+    """Hash of the source of BUILD_SOURCES (found under `root`, default the installed slrs)."""
+    return cache.source_digest(*BUILD_SOURCES, root=root)
+
+
 def workspace_key(scene: Scene, robot: Robot) -> str:
-    code = cache.source_digest(*BUILD_MODULES)
+    """Cache key of a scene's grasps and roadmap: its geometry and settings, the robot's files, the library
+    version and the source of every module that builds them."""
+    code = build_digest()
     return cache.make_key(scene.geometry_digest(), robot.file_digest, slrs.__version__, code)
 
 
