@@ -143,14 +143,14 @@ def test_valid_edges_are_collision_free_under_a_dense_independent_check(ws, sp, 
 def _points_outside(ws, vol, edges) -> int:
     """Sub-sampled mesh vertices (and held-cylinder rim points) that, at 8 points per volume step, lie
     outside every box of their frame at the nearest volume sample."""
-    from slrs.spite.volumes import robot_parts
+    from slrs.spite.volumes import spite_parts
 
     rm = ws.roadmap
     S = vol.samples
     starts = {}
     for k, e in zip(vol.chunk_start, vol.chunk_elem):
         starts.setdefault(int(e), int(k))
-    parts = robot_parts(ws)
+    parts = spite_parts(ws)
     outside = 0
     for e in edges:
         qa, qb = rm.nodes[rm.edges[e, 0]], rm.nodes[rm.edges[e, 1]]

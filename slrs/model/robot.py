@@ -19,12 +19,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import cast
 
+import fcl
 import numpy as np
 import trimesh
 import yourdfpy
 from lxml import etree
 
 from slrs.core.errors import SlrsError
+from slrs.geometry.fcl_objects import collision_object, mesh_model
 from slrs.geometry.transforms import axis_angle_matrices
 
 
@@ -93,6 +95,10 @@ class Body:
     obb_centre: np.ndarray  # (3,) in the link frame
     obb_rot: np.ndarray  # (3,3) in the link frame
     obb_half: np.ndarray  # (3,)
+
+    def collision_object(self) -> fcl.CollisionObject:
+        """A new fcl collision object of the body's mesh (in the link frame; pose it with setTransform)."""
+        return collision_object(mesh_model(self.mesh.vertices, self.mesh.faces))
 
 
 @dataclass

@@ -425,10 +425,7 @@ def _named_placements(spec: SceneSpec, shapes: list[Shape], obstacles: list[Plac
 
 
 def _collide(a: Shape, Ta: np.ndarray, b: Shape, Tb: np.ndarray) -> bool:
-    oa, ob = fcl.CollisionObject(a.fcl_geometry()), fcl.CollisionObject(b.fcl_geometry())
-    Ga, Gb = a.geometry_pose(Ta), b.geometry_pose(Tb)
-    oa.setTransform(fcl.Transform(Ga[:3, :3], Ga[:3, 3]))
-    ob.setTransform(fcl.Transform(Gb[:3, :3], Gb[:3, 3]))
+    oa, ob = a.collision_object(Ta), b.collision_object(Tb)
     return fcl.collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
 
 

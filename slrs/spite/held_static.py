@@ -33,53 +33,46 @@ from typing import TYPE_CHECKING
 import fcl
 import numpy as np
 
+from slrs.geometry.fcl_objects import fcl_transform
 from slrs.geometry.obb import obbs_overlap
+from slrs.validity.collision import Held
+from slrs.validity.sweep import Parts
 
 if TYPE_CHECKING:
-    from slrs.spite.volumes import Parts
-    from slrs.validity.collision import Held
     from slrs.workspace import Workspace
 
 STATIC_FREE, STATIC_UNKNOWN, STATIC_HIT = 0, 1, 2
 
 
-def _mesh(vertices: np.ndarray, faces: np.ndarray) -> fcl.BVHModel:
-    m = fcl.BVHModel()
-    m.beginModel(len(vertices), len(faces))
-    m.addSubModel(np.asarray(vertices, dtype=float), np.asarray(faces, dtype=np.int32))
-    m.endModel()
-    return m
-
-
 class HeldStatic:
     """fcl objects for every way of holding an object, the static obstacles and the arm bodies a held
     object must not touch. A status holds for all ways of holding (the labels share it): FREE only if
-    free with each, HIT only if colliding with each."""
+    free with each, HIT only if colliding with each.
 
-    def __init__(self, ws: Workspace, parts: Parts, pad: float) -> None:
+    `parts` ends with the held part, whose frame is `tool_T_part` in the tool frame
+    (slrs.spite.volumes.held_part)."""
+
+    def __init__(self, ws: Workspace, parts: Parts, pad: float, tool_T_part: np.ndarray) -> None:
         self.pad = pad
         self.held_frame = int(parts.frame[-1])
-        self.tool_offset = parts.offset[-1] @ np.linalg.inv(_part_in_tool(ws))  # tool link in the held part's frame
+        self.tool_offset = parts.offset[-1] @ np.linalg.inv(tool_T_part)  # tool link in the held part's frame
         self.kinds = []
         self.held = ws.held_kinds()
         self.motion = ws.motion
         self.nodes, self.edges = ws.roadmap.nodes, ws.roadmap.edges
         for k in self.held:
             c, R, h = k.shape.local_box()
-            self.kinds.append((fcl.CollisionObject(k.shape.fcl_geometry()), k.shape, k.tool_T_object, c, R, h))
+            self.kinds.append((k.shape.collision_object(), k.shape, k.tool_T_object, c, R, h))
         self.shelf = []
         margin, supports = ws.motion.margin, ws.motion.supports
         for b in ws.scene.statics:
-            o = fcl.CollisionObject(b.shape.fcl_geometry())
-            g = b.shape.geometry_pose(b.pose)
-            o.setTransform(fcl.Transform(g[:3, :3], g[:3, 3]))
             c, R, h = b.obb()
-            self.shelf.append((o, c, R, h, 0.0 if b.name in supports else margin))
+            self.shelf.append((b.collision_object(), c, R, h, 0.0 if b.name in supports else margin))
         robot = ws.robot
         self.bodies = []
         for i in np.nonzero(~ws.checker.held_excluded)[0]:
             body = robot.bodies[i]
-            self.bodies.append((fcl.CollisionObject(_mesh(body.mesh.vertices, body.mesh.faces)), int(body.frame),
+            self.bodies.append((body.collision_object(), int(body.frame),
                                 body.offset, body.obb_centre, body.obb_rot, body.obb_half))
 
     def frames(self) -> list[int]:
@@ -150,18 +143,12 @@ class HeldStatic:
         for i in idx:
             if status[i] == STATIC_HIT:
                 continue
-            held.setTransform(fcl.Transform(G[i, :3, :3], G[i, :3, 3]))
+            held.setTransform(fcl_transform(G[i]))
             if Tb is not None:
-                obj.setTransform(fcl.Transform(Tb[i, :3, :3], Tb[i, :3, 3]))
+                obj.setTransform(fcl_transform(Tb[i]))
             d = fcl.distance(held, obj, fcl.DistanceRequest(), fcl.DistanceResult())
             if d <= 0.0 and fcl.collide(held, obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
                 status[i] = STATIC_HIT
             elif d <= bound[i] + self.pad:
                 status[i] = STATIC_UNKNOWN
 
-
-def _part_in_tool(ws: Workspace) -> np.ndarray:
-    """tool_T_part of the held part (slrs.spite.volumes.held_part), to get back from the part's frame to the tool."""
-    from slrs.spite.volumes import held_part
-
-    return held_part(ws)[0]

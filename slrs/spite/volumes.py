@@ -27,6 +27,7 @@ from slrs.geometry.obb import decode_obbs, encode_obbs
 from slrs.spite.held_static import HeldStatic
 from slrs.validity import sweep
 from slrs.validity.interpolation import edge_steps, interpolate_many
+from slrs.validity.sweep import Parts, robot_parts
 
 if TYPE_CHECKING:
     from slrs.workspace import Workspace
@@ -37,23 +38,6 @@ LEAF_SIZE = 16  # tree items per leaf (measured best for chunked swept volumes)
 PAD = 1e-5  # m added to every half extent: covers float32 storage and rounding
 BUILD_CONFIGS = 40_000  # configurations per build batch (bounds peak memory)
 CENTRE_UNIT = 2e-5  # m per step of a stored box centre's offset from its chunk's origin (range +-0.65 m)
-
-
-@dataclass
-class Parts:
-    """The rigid parts SPITE bounds: arm collision bodies, then the held object (last)."""
-
-    frame: np.ndarray  # (P,) FK frame index
-    offset: np.ndarray  # (P, 4, 4) part pose in that frame
-    obb_centre: np.ndarray  # (P, 3) in the part frame
-    obb_rot: np.ndarray  # (P, 3, 3)
-    obb_half: np.ndarray  # (P, 3)
-    reach: np.ndarray  # (dof, P): bound on the distance of any point of part p from joint j's axis
-    held_ok: np.ndarray  # (P,) parts allowed to touch the held object (the gripper, and itself)
-
-    @property
-    def count(self) -> int:
-        return len(self.frame)
 
 
 def held_part(ws: Workspace) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -72,39 +56,13 @@ def held_part(ws: Workspace) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     return np.eye(4), (lo + hi) / 2.0, np.eye(3), (hi - lo) / 2.0
 
 
-def robot_parts(ws: Workspace) -> Parts:
-    """Arm bodies plus the held object, with configuration-independent reach bounds per joint."""
+def spite_parts(ws: Workspace) -> Parts:
+    """The parts SPITE bounds: the arm bodies not covered by another body's box, then the held part (last)."""
     robot = ws.robot
-    bodies = _uncovered(robot.bodies, ws.checker.held_excluded)
-    frames = [robot.bodies[k].frame for k in bodies]
-    offsets = [robot.bodies[k].offset for k in bodies]
-    centres = [robot.bodies[k].obb_centre for k in bodies]
-    rots = [robot.bodies[k].obb_rot for k in bodies]
-    halves = [robot.bodies[k].obb_half for k in bodies]
     tool = robot.link_index(robot.tool_link)
     tool_T_part, c, R, h = held_part(ws)
-    frames.append(int(robot.link_frame[tool]))
-    offsets.append(robot.link_offset[tool] @ tool_T_part)
-    centres.append(np.asarray(c, dtype=float))
-    rots.append(np.asarray(R, dtype=float))
-    halves.append(np.asarray(h, dtype=float))
-    P, dof = len(frames), robot.dof
-    link_len = np.linalg.norm(robot.joint_fixed[:, :3, 3], axis=1)
-    # A prismatic joint between joint j and the part lengthens the chain by up to its travel.
-    travel = np.where(robot.joint_prismatic, np.maximum(np.abs(robot.lower), np.abs(robot.upper)), 0.0)
-    reach = np.zeros((dof, P))
-    for p in range(P):
-        local = np.linalg.norm(offsets[p][:3, :3] @ centres[p] + offsets[p][:3, 3]) + np.linalg.norm(halves[p])
-        for j in range(min(frames[p], dof)):
-            if robot.joint_prismatic[j]:
-                reach[j, p] = 1.0  # a slide moves every point by exactly |dq|
-                continue
-            # Joint j's axis passes through the origin of frame j+1; the part hangs off frame frames[p].
-            chain = link_len[j + 1 : frames[p]].sum() + travel[j + 1 : frames[p]].sum()
-            reach[j, p] = chain + local
-    held_ok = np.append(ws.checker.held_excluded[bodies], True)
-    return Parts(np.array(frames), np.stack(offsets), np.stack(centres), np.stack(rots), np.stack(halves),
-                 reach, held_ok)
+    return robot_parts(robot, _uncovered(robot.bodies, ws.checker.held_excluded),
+                       (robot.link_offset[tool] @ tool_T_part, c, R, h))
 
 
 _CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
@@ -148,8 +106,8 @@ def part_obbs(F: np.ndarray, parts: Parts) -> tuple[np.ndarray, np.ndarray]:
         Fp = F[:, parts.frame[p]]
         T_R = Fp[:, :3, :3] @ parts.offset[p][:3, :3]
         T_t = Fp[:, :3, :3] @ parts.offset[p][:3, 3] + Fp[:, :3, 3]
-        C[p] = T_R @ parts.obb_centre[p] + T_t
-        R[p] = T_R @ parts.obb_rot[p]
+        C[p] = T_R @ parts.centre[p] + T_t
+        R[p] = T_R @ parts.rot[p]
     return C, R
 
 
@@ -157,7 +115,7 @@ def axis_distances(F: np.ndarray, C: np.ndarray, R: np.ndarray, parts: Parts, ax
                    prismatic: np.ndarray) -> np.ndarray:
     """(N, dof, P): a bound on the distance of any point of part p's box from joint j's axis
     (`slrs.validity.sweep.axis_distances`, the bound the continuous-time checker uses, on SPITE's parts)."""
-    return sweep.axis_distances(F, C, R, parts.frame, parts.obb_half, axes, prismatic)
+    return sweep.axis_distances(F, C, R, parts.frame, parts.half, axes, prismatic)
 
 
 def motion_halves(F: np.ndarray, C: np.ndarray, R: np.ndarray, parts: Parts, axes: np.ndarray,
@@ -188,7 +146,7 @@ def motion_halves(F: np.ndarray, C: np.ndarray, R: np.ndarray, parts: Parts, axe
         w[moved] += dz[None]
     vl = np.abs(np.einsum("pnji,pnj->pni", R, v))  # in the box axes
     wl = np.abs(np.einsum("pnji,pnj->pni", R, w))
-    h = parts.obb_half[:, None, :]
+    h = parts.half[:, None, :]
     rot = np.stack([wl[..., 1] * h[..., 2] + wl[..., 2] * h[..., 1],
                     wl[..., 2] * h[..., 0] + wl[..., 0] * h[..., 2],
                     wl[..., 0] * h[..., 1] + wl[..., 1] * h[..., 0]], axis=-1)
@@ -273,7 +231,7 @@ def build_volumes(ws: Workspace, chunk: int = CHUNK, progress: ProgressFn = no_p
                   substeps: int = SUBSTEPS) -> Volumes:
     """Inflated per-sample part boxes for every edge and node, their chunks, and the AABB tree over chunks."""
     rm, robot = ws.roadmap, ws.robot
-    parts = robot_parts(ws)
+    parts = spite_parts(ws)
     P = parts.count
     E, N = len(rm.edges), len(rm.nodes)
     Qa, Qb = rm.nodes[rm.edges[:, 0]], rm.nodes[rm.edges[:, 1]]
@@ -308,7 +266,7 @@ def build_volumes(ws: Workspace, chunk: int = CHUNK, progress: ProgressFn = no_p
     ilo = np.empty((P * K, 3))
     ihi = np.empty((P * K, 3))
     origin = np.empty((P * K, 3), np.float32)
-    static = HeldStatic(ws, parts, PAD)
+    static = HeldStatic(ws, parts, PAD, held_part(ws)[0])
     # Batches of whole elements, about BUILD_CONFIGS samples each.
     cuts = np.searchsorted(np.cumsum(counts), np.arange(BUILD_CONFIGS, S + BUILD_CONFIGS, BUILD_CONFIGS)) + 1
     bounds = np.unique(np.clip(np.concatenate([[0], cuts, [E + N]]), 0, E + N))
@@ -321,7 +279,7 @@ def build_volumes(ws: Workspace, chunk: int = CHUNK, progress: ProgressFn = no_p
         C, R = part_obbs(F, parts)
         r = axis_distances(F, C, R, parts, robot.joint_axes, robot.joint_prismatic)  # (n, dof, P)
         grow = 0.5 * (dq[owner][:, :, None] * (r + drift[owner])).sum(axis=1) + PAD  # (n, P) any point, any way
-        H = parts.obb_half[:, None, :] + grow.T[:, :, None]  # (P, n, 3)
+        H = parts.half[:, None, :] + grow.T[:, :, None]  # (P, n, 3)
         # Two boxes on the same axes that both contain the sweep: so does their intersection.
         Hd = motion_halves(F, C, R, parts, robot.joint_axes, robot.joint_prismatic, delta[owner], second[owner]) + PAD
         Hs = np.minimum(H, Hd)
@@ -334,9 +292,9 @@ def build_volumes(ws: Workspace, chunk: int = CHUNK, progress: ProgressFn = no_p
             o = (np.add.reduceat(C[p], local, axis=0) / n_in[:, None]).astype(np.float32)
             origin[p * K + k0:p * K + k1] = o
             o_rows = np.repeat(o, n_in, axis=0)
-            offset[at], quat[at], extra[at] = encode_obbs(C[p], R[p], Hs[p], parts.obb_half[p], unit[p], o_rows,
+            offset[at], quat[at], extra[at] = encode_obbs(C[p], R[p], Hs[p], parts.half[p], unit[p], o_rows,
                                                           CENTRE_UNIT)
-            X = decode_obbs(o_rows, offset[at], CENTRE_UNIT, quat[at], extra[at], parts.obb_half[p], unit[p])
+            X = decode_obbs(o_rows, offset[at], CENTRE_UNIT, quat[at], extra[at], parts.half[p], unit[p])
             ext = np.einsum("nij,nj->ni", np.abs(X[:, 3:12].reshape(-1, 3, 3)), X[:, 12:15])
             ilo[p * K + k0:p * K + k1] = np.minimum.reduceat(X[:, :3] - ext, local, axis=0)
             ihi[p * K + k0:p * K + k1] = np.maximum.reduceat(X[:, :3] + ext, local, axis=0)
@@ -348,7 +306,7 @@ def build_volumes(ws: Workspace, chunk: int = CHUNK, progress: ProgressFn = no_p
     tree = build_tree(ilo, ihi, leaf_size=LEAF_SIZE)
     progress("spite: AABB tree", 1, 1)
     i32 = np.int32
-    return Volumes(origin, offset, quat, extra, parts.obb_half.astype(np.float64), unit, chunk_start.astype(i32),
+    return Volumes(origin, offset, quat, extra, parts.half.astype(np.float64), unit, chunk_start.astype(i32),
                    chunk_stop.astype(i32), chunk_elem.astype(i32), held_static, tree, S, P, time.perf_counter() - t0)
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
+from slrs.geometry.fcl_objects import fcl_transform
 from slrs.geometry.obb import obb_aabb, obb_world, obbs_meet_box, pack_obbs
 from slrs.geometry.shapes import Cylinder, Placed, Shape
 from slrs.model.robot import Robot, srdf_disabled_pairs
@@ -45,23 +46,11 @@ def held_or_none(held: bool | Held | None, default: Held) -> Held | None:
     return held
 
 
-def _fcl_transform(T: np.ndarray) -> fcl.Transform:
-    return fcl.Transform(T[:3, :3], T[:3, 3])
-
-
 def _object_transform(T: np.ndarray) -> fcl.Transform:
     """fcl transform of a movable object's geometry: a pure translation when it is not rotated."""
     if T[0, 0] == 1.0 and T[1, 1] == 1.0 and T[2, 2] == 1.0:
         return fcl.Transform(T[:3, 3])
-    return _fcl_transform(T)
-
-
-def _mesh_model(vertices: np.ndarray, faces: np.ndarray) -> fcl.BVHModel:
-    m = fcl.BVHModel()
-    m.beginModel(len(vertices), len(faces))
-    m.addSubModel(np.asarray(vertices, dtype=float), np.asarray(faces, dtype=np.int32))
-    m.endModel()
-    return m
+    return fcl_transform(T)
 
 
 class CollisionChecker:
@@ -70,6 +59,10 @@ class CollisionChecker:
     Movable objects are passed per call, as placed shapes (or as an (M, 3) array of
     centres of `default_shape` objects, upright and unrotated), so the checker holds
     no arrangement state and can be shared freely.
+
+    Its fcl objects are public for the checkers built on it (slrs.validity.continuous): `body_objects`
+    (one per robot body, in the link frame), `static_objects` (posed) with their bounds `static_aabbs`,
+    and `held_object(held)`; they are moved with setTransform before every use.
     """
 
     def __init__(self, robot: Robot, statics: Sequence[Placed], default_shape: Shape | None = None,
@@ -77,13 +70,9 @@ class CollisionChecker:
         self.robot = robot
         self.statics = list(statics)
         self.default_shape = Cylinder(0.02, 0.12) if default_shape is None else default_shape
-        self._bodies = [fcl.CollisionObject(_mesh_model(b.mesh.vertices, b.mesh.faces)) for b in robot.bodies]
-        self._statics = []
-        for ob in self.statics:
-            o = fcl.CollisionObject(ob.shape.fcl_geometry())
-            o.setTransform(_fcl_transform(ob.shape.geometry_pose(ob.pose)))
-            self._statics.append(o)
-        self._static_aabbs = np.stack([b.aabb() for b in self.statics]) if self.statics else np.zeros((0, 2, 3))
+        self.body_objects: list[fcl.CollisionObject] = [b.collision_object() for b in robot.bodies]
+        self.static_objects: list[fcl.CollisionObject] = [ob.collision_object() for ob in self.statics]
+        self.static_aabbs = np.stack([b.aabb() for b in self.statics]) if self.statics else np.zeros((0, 2, 3))
         # One fcl object per movable shape (moved to each pose in turn), and per held shape.
         self._movable: dict[Shape, fcl.CollisionObject] = {}
         self._held_objects: dict[Shape, fcl.CollisionObject] = {}
@@ -117,9 +106,9 @@ class CollisionChecker:
         return pairs
 
     def _pair_hit(self, T: np.ndarray, i: int, j: int) -> bool:
-        a, b = self._bodies[i], self._bodies[j]
-        a.setTransform(_fcl_transform(T[i]))
-        b.setTransform(_fcl_transform(T[j]))
+        a, b = self.body_objects[i], self.body_objects[j]
+        a.setTransform(fcl_transform(T[i]))
+        b.setTransform(fcl_transform(T[j]))
         return fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
 
     # -- geometry helpers -----------------------------------------------------------------
@@ -135,31 +124,34 @@ class CollisionChecker:
             hs.append(h)
         return np.stack(cs, 1), np.stack(rs, 1), np.stack(hs, 1)
 
-    def _held_object(self, held: Held) -> fcl.CollisionObject:
-        """The fcl object of a held shape (one per shape)."""
+    def held_object(self, held: Held) -> fcl.CollisionObject:
+        """The fcl object of a held shape (one per shape, moved to each pose in turn)."""
         if held.shape not in self._held_objects:
-            self._held_objects[held.shape] = fcl.CollisionObject(held.shape.fcl_geometry())
+            self._held_objects[held.shape] = held.shape.collision_object()
         return self._held_objects[held.shape]
 
     def _movable_object(self, shape: Shape) -> fcl.CollisionObject:
         if shape not in self._movable:
-            self._movable[shape] = fcl.CollisionObject(shape.fcl_geometry())
+            self._movable[shape] = shape.collision_object()
         return self._movable[shape]
 
-    def _object_obstacles(self, objects: Objects) -> list[tuple[np.ndarray, fcl.CollisionObject, np.ndarray]]:
-        """(AABB, fcl object, geometry pose) of every movable object."""
+    def placed(self, objects: Objects) -> list[Placed]:
+        """The objects argument of every query as placed shapes: a list of Placed as is, (M, 3) centres as
+        upright, unrotated `default_shape` objects."""
         if objects is None:
             return []
         if isinstance(objects, np.ndarray) or (len(objects) and not isinstance(objects[0], Placed)):
-            shape = self.default_shape
-            C = np.asarray(objects, dtype=float).reshape(-1, 3)
             out = []
-            for c in C:
+            for c in np.asarray(objects, dtype=float).reshape(-1, 3):
                 T = np.eye(4)
                 T[:3, 3] = c
-                out.append((shape.aabb(T), self._movable_object(shape), shape.geometry_pose(T)))
+                out.append(Placed(self.default_shape, T))
             return out
-        return [(o.aabb(), self._movable_object(o.shape), o.shape.geometry_pose(o.pose)) for o in objects]
+        return list(objects)
+
+    def _object_obstacles(self, objects: Objects) -> list[tuple[np.ndarray, fcl.CollisionObject, np.ndarray]]:
+        """(AABB, fcl object, geometry pose) of every movable object."""
+        return [(o.aabb(), self._movable_object(o.shape), o.shape.geometry_pose(o.pose)) for o in self.placed(objects)]
 
     @staticmethod
     def _held_obbs(held: Held, held_T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -192,7 +184,7 @@ class CollisionChecker:
         packed = pack_obbs(C.reshape(-1, 3), R.reshape(-1, 3, 3), H.reshape(-1, 3), np.float64)
         obstacles: list[tuple[np.ndarray, fcl.CollisionObject, np.ndarray | None]] = []
         if check_static:
-            obstacles += [(self._static_aabbs[i], o, None) for i, o in enumerate(self._statics)]
+            obstacles += [(self.static_aabbs[i], o, None) for i, o in enumerate(self.static_objects)]
         obstacles += self._object_obstacles(objects)
         held_T = None
         if held is not None:
@@ -205,8 +197,8 @@ class CollisionChecker:
             for i, k in zip(*np.nonzero(hit & free[:, None])):
                 if not free[i]:
                     continue
-                body = self._bodies[k]
-                body.setTransform(_fcl_transform(Tb[i, k]))
+                body = self.body_objects[k]
+                body.setTransform(fcl_transform(Tb[i, k]))
                 if fcl.collide(body, obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
                     free[i] = False
             if held is not None and held_T is not None:
@@ -221,15 +213,15 @@ class CollisionChecker:
                  free: np.ndarray) -> None:
         hc, hr, half = self._held_obbs(held, held_T)
         hit = obbs_meet_box(pack_obbs(hc, hr, np.broadcast_to(half, (len(held_T), 3)), np.float64), aabb)
-        cyl = self._held_object(held)
+        cyl = self.held_object(held)
         for i in np.nonzero(hit & free)[0]:
-            cyl.setTransform(_fcl_transform(held.shape.geometry_pose(held_T[i])))
+            cyl.setTransform(fcl_transform(held.shape.geometry_pose(held_T[i])))
             if fcl.collide(cyl, obj, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
                 free[i] = False
 
     def _held_vs_bodies(self, Tb: np.ndarray, held_T: np.ndarray, held: Held, free: np.ndarray,
                         C: np.ndarray, R: np.ndarray, H: np.ndarray) -> None:
-        cyl = self._held_object(held)
+        cyl = self.held_object(held)
         hc, hr, half = self._held_obbs(held, held_T)
         ext = np.einsum("nij,j->ni", np.abs(hr), half)
         hbox = np.stack([hc - ext, hc + ext], 1)
@@ -237,9 +229,9 @@ class CollisionChecker:
             bb = obb_aabb(C[:, k], R[:, k], H[:, k])
             near = np.all((bb[:, 0] <= hbox[:, 1]) & (bb[:, 1] >= hbox[:, 0]), axis=1) & free
             for i in np.nonzero(near)[0]:
-                cyl.setTransform(_fcl_transform(held.shape.geometry_pose(held_T[i])))
-                body = self._bodies[k]
-                body.setTransform(_fcl_transform(Tb[i, k]))
+                cyl.setTransform(fcl_transform(held.shape.geometry_pose(held_T[i])))
+                body = self.body_objects[k]
+                body.setTransform(fcl_transform(Tb[i, k]))
                 if fcl.collide(body, cyl, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
                     free[i] = False
 

@@ -31,14 +31,16 @@ import fcl
 import numpy as np
 import trimesh
 
+from slrs.geometry.fcl_objects import fcl_transform
 from slrs.geometry.obb import obbs_overlap
 from slrs.geometry.shapes import Placed
 from slrs.validity.collision import CollisionChecker, Held, Objects
 from slrs.validity.interpolation import edge_steps
 from slrs.validity.sweep import (
+    Parts,
     axis_distances,
     certified_step,
-    chain_reach,
+    robot_parts,
     step_bound_terms,
     tail_sums,
     velocity_bound,
@@ -103,34 +105,15 @@ class Obstacle:
     static: bool  # a static obstacle (the shelf...); False: a movable object
 
 
-def _pose(T: np.ndarray) -> fcl.Transform:
-    return fcl.Transform(T[:3, :3], T[:3, 3])
-
-
 def obstacles_of(checker: CollisionChecker, objects: Objects = None, check_static: bool = True) -> list[Obstacle]:
     """The checker's static obstacles (if check_static) and the movable objects, each with its own posed fcl object."""
     out = []
     if check_static:
-        out += [Obstacle(ob.name, checker._static_aabbs[i], checker._statics[i], True)
+        out += [Obstacle(ob.name, checker.static_aabbs[i], checker.static_objects[i], True)
                 for i, ob in enumerate(checker.statics)]
-    for i, o in enumerate(as_placed(checker, objects)):
-        obj = fcl.CollisionObject(o.shape.fcl_geometry(), _pose(o.shape.geometry_pose(o.pose)))
-        out.append(Obstacle(o.name or f"object {i}", o.aabb(), obj, False))
+    for i, o in enumerate(checker.placed(objects)):
+        out.append(Obstacle(o.name or f"object {i}", o.aabb(), o.collision_object(), False))
     return out
-
-
-def as_placed(checker: CollisionChecker, objects: Objects) -> list[Placed]:
-    """Movable objects as placed shapes: a list of Placed as is, (M, 3) centres as upright default-shape objects."""
-    if objects is None:
-        return []
-    if isinstance(objects, np.ndarray) or (len(objects) and not isinstance(objects[0], Placed)):
-        out = []
-        for c in np.asarray(objects, dtype=float).reshape(-1, 3):
-            T = np.eye(4)
-            T[:3, 3] = c
-            out.append(Placed(checker.default_shape, T))
-        return out
-    return list(objects)
 
 
 def held_geometry(checker: CollisionChecker, held: Held) -> tuple:
@@ -138,7 +121,7 @@ def held_geometry(checker: CollisionChecker, held: Held) -> tuple:
     the object frame: centre (3,), rotation (3, 3), half extents (3,)."""
     c, R, h = held.shape.local_box()
     G = held.shape.geometry_pose(np.eye(4))
-    return (checker._held_object(held), np.asarray(G, float), np.asarray(c, float), np.asarray(R, float),
+    return (checker.held_object(held), np.asarray(G, float), np.asarray(c, float), np.asarray(R, float),
             np.asarray(h, float))
 
 
@@ -182,16 +165,11 @@ class CheckStats:
 
 
 @dataclass
-class _Parts:
-    """The rigid parts checked: the arm's bodies, then (optionally) the held object, each on an FK frame,
-    with their convex pieces flattened (piece q belongs to part piece_part[q])."""
+class _Parts(Parts):
+    """The rigid parts checked (the arm's bodies, then optionally the held object) with the fcl geometry the
+    checker measures: each part's exact object and its convex pieces, flattened (piece q belongs to part
+    piece_part[q])."""
 
-    frame: np.ndarray  # (P,)
-    offset: np.ndarray  # (P, 4, 4) part frame in its FK frame
-    centre: np.ndarray  # (P, 3) enclosing box in the part frame
-    rot: np.ndarray  # (P, 3, 3)
-    half: np.ndarray  # (P, 3)
-    reach: np.ndarray  # (dof, P)
     objs: list  # (P,) fcl objects of the exact geometry (meshes; the held primitive)
     exact: np.ndarray  # (P,) the pieces are the exact geometry
     piece_part: np.ndarray  # (Q,)
@@ -199,11 +177,6 @@ class _Parts:
     piece_centre: np.ndarray  # (Q, 3)
     piece_rot: np.ndarray  # (Q, 3, 3)
     piece_half: np.ndarray  # (Q, 3)
-    held: int | None = None  # index of the held part
-
-    @property
-    def count(self) -> int:
-        return len(self.frame)
 
     def pieces_of(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For parts p (H,): the pieces of each, flattened (piece index, position in p)."""
@@ -299,7 +272,7 @@ class MotionChecker:
 
     def as_placed(self, objects: Objects) -> list[Placed]:
         """The objects argument of every query, as placed shapes."""
-        return as_placed(self.checker, objects)
+        return self.checker.placed(objects)
 
     @property
     def checks(self) -> int:
@@ -313,15 +286,10 @@ class MotionChecker:
         if key in self._parts_cache:
             return self._parts_cache[key]
         robot, ch = self.robot, self.checker
-        frame = [b.frame for b in robot.bodies]
-        offset = [b.offset for b in robot.bodies]
-        centre = [b.obb_centre for b in robot.bodies]
-        rot = [b.obb_rot for b in robot.bodies]
-        half = [b.obb_half for b in robot.bodies]
-        objs = list(ch._bodies)
+        objs = list(ch.body_objects)
         exact = [ex for _, ex in self._pieces]
         pieces = [(k, pc) for k, (pcs, _) in enumerate(self._pieces) for pc in pcs]
-        held_index = None
+        box = None
         if held is not None:
             tool = robot.link_index(robot.tool_link)
             obj, G, c, Rb, h = held_geometry(ch, held)
@@ -329,21 +297,16 @@ class MotionChecker:
             Gi = np.linalg.inv(G)
             c = Gi[:3, :3] @ c + Gi[:3, 3]
             Rb = Gi[:3, :3] @ Rb
-            held_index = len(frame)
-            frame.append(int(robot.link_frame[tool]))
-            offset.append(robot.link_offset[tool] @ held.tool_T_object @ G)
-            centre.append(c)
-            rot.append(Rb)
-            half.append(h)
+            box = (robot.link_offset[tool] @ held.tool_T_object @ G, c, Rb, h)
             objs.append(obj)
             exact.append(True)
-            pieces.append((held_index, Piece(obj, c, Rb, h)))
-        frame_a, offset_a, centre_a, half_a = np.array(frame), np.stack(offset), np.stack(centre), np.stack(half)
-        parts = _Parts(frame_a, offset_a, centre_a, np.stack(rot), half_a,
-                       chain_reach(robot, frame_a, offset_a, centre_a, half_a), objs, np.array(exact),
+            pieces.append((len(robot.bodies), Piece(obj, c, Rb, h)))
+        arm = robot_parts(robot, None, box)
+        parts = _Parts(arm.frame, arm.offset, arm.centre, arm.rot, arm.half, arm.reach, arm.body, arm.held,
+                       objs, np.array(exact),
                        np.array([k for k, _ in pieces]), [pc.obj for _, pc in pieces],
                        np.stack([pc.centre for _, pc in pieces]), np.stack([pc.rot for _, pc in pieces]),
-                       np.stack([pc.half for _, pc in pieces]), held_index)
+                       np.stack([pc.half for _, pc in pieces]))
         self._parts_cache[key] = parts
         return parts
 
@@ -714,7 +677,7 @@ class MotionChecker:
             if blocked[ii[j]]:
                 continue
             ob = parts.piece_obj[sb[k]]
-            ob.setTransform(fcl.Transform(Tb[k, :3, :3], Tb[k, :3, 3]))
+            ob.setTransform(fcl_transform(Tb[k]))
             d = self._distance(parts.piece_obj[sa[k]], Ta[k], ob)
             dmin[j] = min(dmin[j], d)
             if d <= 0.0 and parts.exact[pa[j]] and parts.exact[pb[j]]:
@@ -727,7 +690,7 @@ class MotionChecker:
             self.stats.mesh_queries += 1
             i = ii[j]
             other = parts.objs[pb[j]]
-            other.setTransform(fcl.Transform(T[pb[j], i, :3, :3], T[pb[j], i, :3, 3]))
+            other.setTransform(fcl_transform(T[pb[j], i]))
             dmin[j] = self._distance(parts.objs[pa[j]], T[pa[j], i], other)
             if dmin[j] <= 0.0:
                 blocked[i] = True
@@ -737,7 +700,7 @@ class MotionChecker:
 
     def _distance(self, part: fcl.CollisionObject, T: np.ndarray, other: fcl.CollisionObject) -> float:
         """fcl distance of a part posed at T to another (posed) object, less DIST_TOL; negative when touching."""
-        part.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
+        part.setTransform(fcl_transform(T))
         self.stats.distance_queries += 1
         d = fcl.distance(part, other, fcl.DistanceRequest(), fcl.DistanceResult())
         return -1.0 if d < 0 else d - DIST_TOL

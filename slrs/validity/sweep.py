@@ -10,16 +10,65 @@ gives, for a step of joint motion d (|d_j| = |q_j(t) - q_j(t0)|):
 
 with r_j(t0) a bound on the distance of the part's box from joint j's axis at the
 sample (`axis_distances`) and reach_m a configuration-independent bound on it
-(`chain_reach`). SPITE inflates its swept boxes with this bound (slrs/spite/volumes.py
-has its own copy still); the continuous-time checker (slrs.validity.continuous) uses it
+(`chain_reach`). The parts are `Parts` (`robot_parts`), the one description of the arm's
+rigid parts both users of the bound share: SPITE inflates its swept boxes with it
+(slrs.spite.volumes), and the continuous-time checker (slrs.validity.continuous) uses it
 and `velocity_bound` to decide how far from a sample a motion is certainly clear.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+
 import numpy as np
 
 from slrs.model.robot import Robot
+
+
+@dataclass
+class Parts:
+    """Rigid parts of the arm: collision bodies, then (optionally) a held object, each hanging off an FK
+    frame with an enclosing oriented box in its own frame, and the configuration-independent reach bound."""
+
+    frame: np.ndarray  # (P,) FK frame index
+    offset: np.ndarray  # (P, 4, 4) part frame in its FK frame
+    centre: np.ndarray  # (P, 3) enclosing box in the part frame
+    rot: np.ndarray  # (P, 3, 3)
+    half: np.ndarray  # (P, 3)
+    reach: np.ndarray  # (dof, P) chain_reach: distance bound of any point of part p from joint j's axis
+    body: np.ndarray  # (P,) the robot body of each part, -1 for the held object
+    held: int | None  # index of the held part, None without one
+
+    @property
+    def count(self) -> int:
+        return len(self.frame)
+
+
+def robot_parts(robot: Robot, bodies: Sequence[int] | None = None,
+                held: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None) -> Parts:
+    """The robot's collision bodies `bodies` (default: all, in order), then, if given, a held part on the tool
+    link's FK frame: `held` = (part frame in that FK frame (4, 4), box centre (3,), rotation (3, 3) and half
+    extents (3,) in the part frame)."""
+    idx = list(range(len(robot.bodies))) if bodies is None else [int(k) for k in bodies]
+    frame = [robot.bodies[k].frame for k in idx]
+    offset = [robot.bodies[k].offset for k in idx]
+    centre = [robot.bodies[k].obb_centre for k in idx]
+    rot = [robot.bodies[k].obb_rot for k in idx]
+    half = [robot.bodies[k].obb_half for k in idx]
+    held_index = None
+    if held is not None:
+        tool = robot.link_index(robot.tool_link)
+        held_index = len(frame)
+        frame.append(int(robot.link_frame[tool]))
+        offset.append(held[0])
+        centre.append(np.asarray(held[1], dtype=float))
+        rot.append(np.asarray(held[2], dtype=float))
+        half.append(np.asarray(held[3], dtype=float))
+        idx.append(-1)
+    frame_a, offset_a, centre_a, half_a = np.array(frame), np.stack(offset), np.stack(centre), np.stack(half)
+    return Parts(frame_a, offset_a, centre_a, np.stack(rot), half_a,
+                 chain_reach(robot, frame_a, offset_a, centre_a, half_a), np.array(idx), held_index)
 
 
 def chain_reach(robot: Robot, frame: np.ndarray, offset: np.ndarray, obb_centre: np.ndarray,

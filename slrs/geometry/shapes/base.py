@@ -17,11 +17,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
+import fcl
 import numpy as np
 import trimesh
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from slrs.core.errors import SlrsError
+from slrs.geometry.fcl_objects import collision_object
 
 # m: how much shorter at each end an object is checked while it rests on or slides over a support
 SUPPORT_CLEARANCE = 0.002
@@ -125,6 +127,12 @@ class Shape(ABC):
         """Where the fcl geometry sits when the shape frame is at `pose` (the same pose unless overridden)."""
         return pose
 
+    def collision_object(self, pose: np.ndarray | None = None) -> fcl.CollisionObject:
+        """A new fcl collision object of the shape with its frame at `pose` (None: not placed yet; move it with
+        `setTransform` to `geometry_pose` of the pose it takes)."""
+        geometry = self.fcl_geometry()
+        return collision_object(geometry) if pose is None else collision_object(geometry, self.geometry_pose(pose))
+
     def obb(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Bounding oriented box at a pose: centre (3,), rotation (3, 3), half extents (3,)."""
         c, R, h = self.local_box()
@@ -226,6 +234,10 @@ class Placed:
     def obb(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.shape.obb(self.pose)
 
+    def collision_object(self) -> fcl.CollisionObject:
+        """A new fcl collision object of the shape where it stands."""
+        return self.shape.collision_object(self.pose)
+
     @property
     def half(self) -> np.ndarray:
         """Half extents of the shape's bounding box (a box's half size)."""
@@ -243,15 +255,10 @@ def overlap_depth(a: Placed, b: Placed) -> float:
     The workbench's and the scene files' rule for objects and obstacles: standing side by side or
     resting on a board is fine, overlapping is not.
     """
-    import fcl
-
     A, B = a.aabb(), b.aabb()
     if not (np.all(A[0] <= B[1]) and np.all(B[0] <= A[1])):
         return 0.0
-    objs = []
-    for p in (a, b):
-        G = p.shape.geometry_pose(p.pose)
-        objs.append(fcl.CollisionObject(p.shape.fcl_geometry(), fcl.Transform(G[:3, :3], G[:3, 3])))
+    objs = [a.collision_object(), b.collision_object()]
     res = fcl.CollisionResult()
     if fcl.collide(objs[0], objs[1], fcl.CollisionRequest(num_max_contacts=8, enable_contact=True), res) == 0:
         return 0.0

@@ -7,11 +7,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, ClassVar
 
-import fcl
 import numpy as np
 import trimesh
 from pydantic import Field
 
+from slrs.geometry.fcl_objects import mesh_model
 from slrs.geometry.shapes.base import (
     Shape,
     ShapeError,
@@ -61,11 +61,7 @@ class Mesh(Shape):
         return {"vertices": self.vertices.tolist(), "faces": self.faces.tolist()}
 
     def fcl_geometry(self) -> Any:
-        m = fcl.BVHModel()
-        m.beginModel(len(self.vertices), len(self.faces))
-        m.addSubModel(self.vertices, self.faces.astype(np.int32))
-        m.endModel()
-        return m
+        return mesh_model(self.vertices, self.faces)
 
     def local_box(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
