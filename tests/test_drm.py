@@ -6,9 +6,9 @@ import fcl
 import numpy as np
 import pytest
 
+from slrs.bench.drm import Drm, DrmError, build_voxel_map
 from slrs.geometry.bvh import build_tree
 from slrs.geometry.obb import encode_obbs
-from slrs.spite.drm import Drm, DrmError, build_voxel_map
 from slrs.spite.volumes import Volumes
 from tests.test_spite import sp, ws  # noqa: F401  (shared module fixtures: the cached workspace and SPITE)
 

@@ -245,7 +245,7 @@ def test_named_placements_on_a_box_obstacle_and_mesh_obstacles_from_files(tmp_pa
     ('[[obstacles]]\nname = "m"\ntype = "mesh"\nfile = "part.stl"\n', r"obstacles\.0\.file"),
 ])
 def test_uploaded_scenes_cannot_name_files_on_the_server(extra: str, fld: str) -> None:
-    from slrs.model.scene_text import scene_from_bytes
+    from slrs.model.scene import scene_from_bytes
 
     with pytest.raises(SceneError, match=rf"up\.toml: field {fld}: an uploaded scene cannot name other files"):
         scene_from_bytes(f'name = "x"\n{extra}'.encode(), "up.toml")

@@ -32,13 +32,21 @@ from typing import Any
 
 import numpy as np
 
+from slrs.bench.drm import Drm, VoxelMap, build_voxel_map
 from slrs.core import cache
 from slrs.core.progress import ProgressFn, TqdmProgress, no_progress
+from slrs.grasping.grasps import sampling_bounds
+from slrs.roadmap.graph import Roadmap
 from slrs.roadmap.lazy import EdgeValidator
-from slrs.spite.drm import Drm, VoxelMap, build_voxel_map
+from slrs.spite import kernel
 from slrs.spite.kernel import ENGINE, packed_nbytes
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite
 from slrs.spite.volumes import CHUNK, SUBSTEPS, volumes_key
+from slrs.workspace import load_workspace
+
+# The code that decides a voxel map besides the boxes it voxelises (hashed as arrays): the voxeliser, the
+# geometry it tests with and SPITE's kernel, whose separating-axis test the compiled voxeliser inlines.
+DRM_SOURCES = ("slrs.bench.drm", "slrs.geometry", "slrs.spite.kernel")
 
 JITTER = 0.02  # m, uniform in x and y around a placement
 VOXELS = (0.02, 0.01, 0.005)  # m, DRM cell sizes (5 mm: ~10 min to build the first time, cached after)
@@ -77,14 +85,8 @@ def drm_region(ws) -> np.ndarray:
 def drm_key(vol, h: float, region: np.ndarray) -> str:
     """What decides a voxel map: the boxes it voxelises (the volumes' arrays themselves, so a change to how
     volumes are built that leaves the boxes alone keeps minutes of DRM), the cell size, the region and the
-    voxeliser's code."""
-    from slrs.geometry import bvh, obb
-    from slrs.spite import drm, kernel
-
-    code = cache.code_digest(drm.build_voxel_map, drm.VoxelMap, obb.obbs_meet_box, obb.world_axes_apart,
-                             obb.other_axes_apart, obb.decode_obbs, obb.quat_rotation, obb.quat_unpack,
-                             obb._quat_matrix, bvh.expand_ranges, kernel._voxel_keys, kernel._apart,
-                             kernel.voxel_keys)
+    source of DRM_SOURCES."""
+    code = cache.source_digest(*DRM_SOURCES)
     boxes = cache.array_digest(vol.origin, vol.offset, vol.quat, vol.extra, vol.base, vol.unit, vol.chunk_start,
                                vol.chunk_stop, vol.chunk_elem, vol.samples, vol.parts, vol.centre_unit)
     return cache.make_key("drm", code, boxes, f"{h:.5f}", cache.array_digest(np.round(region, 6)))
@@ -225,8 +227,6 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
 
 def _numpy_engine_ms(ws, sp: Spite, start: dict, seq: list) -> float:
     """Median update time of the numpy fallback engine on the first moves (same volumes, same labels)."""
-    from slrs.spite import kernel
-
     fresh = Spite(ws, sp.vol, 0.0, True)
     fresh.set_arrangement(start)
     saved, kernel.ENGINE = kernel.ENGINE, "numpy"
@@ -383,9 +383,6 @@ def scaling_workspace(ws, samples: int, seed: int, progress: ProgressFn):
     """The scene's workspace with a plain PRM of `samples` shelf-free samples (k nearest, shelf-free edges)."""
     from scipy.spatial import cKDTree
 
-    from slrs.grasping.grasps import sampling_bounds
-    from slrs.roadmap.graph import Roadmap
-
     spec = ws.scene.planner
     key = cache.make_key(ws.key, "scaling-prm", str(samples), str(spec.k), str(seed))
     d = cache.load("scaling", key)
@@ -452,8 +449,6 @@ def scaling(ws, seed: int, progress: ProgressFn, moves: int = SCALING_MOVES) -> 
 
 
 def run(args: argparse.Namespace) -> int:
-    from slrs.workspace import load_workspace
-
     progress = TqdmProgress(disable=args.json) if not args.json else no_progress
     ws = load_workspace(args.scene, progress=progress)
     res = compare(ws, args.moves, args.seed, progress)

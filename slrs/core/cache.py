@@ -16,7 +16,6 @@ refreshes a file's modification time, which is what "recently used" means here
 from __future__ import annotations
 
 import hashlib
-import inspect
 import os
 import sys
 import tempfile
@@ -69,15 +68,6 @@ def source_digest(*names: str, root: Path | None = None) -> str:
     for f in source_files(*names, root=root):
         h.update(f.relative_to(root).as_posix().encode() + b"\0")
         h.update(f.read_bytes() + b"\0")
-    return h.hexdigest()
-
-
-def code_digest(*objs: object) -> str:
-    """Hash of the source of these functions and classes: editing anything else leaves keys unchanged."""
-    h = hashlib.sha256()
-    for o in objs:
-        h.update(f"{getattr(o, '__module__', '')}.{getattr(o, '__qualname__', '')}\0".encode())
-        h.update(inspect.getsource(o).encode())  # type: ignore[arg-type]
     return h.hexdigest()
 
 

@@ -22,6 +22,7 @@ import tomli_w
 from pydantic import ValidationError
 
 from slrs.core.errors import SlrsError
+from slrs.core.files import read_bounded
 from slrs.geometry.shapes import (
     SUPPORT_CLEARANCE,
     Box,
@@ -33,6 +34,8 @@ from slrs.geometry.shapes import (
     yaw_matrix,
 )
 from slrs.geometry.transforms import transform
+from slrs.model.moveit import load_planning_scene
+from slrs.model.robot import RobotError, resolve_uri
 from slrs.model.scene_spec import (
     DEFAULT_SHAPE,
     PLACEMENT_RE,
@@ -48,11 +51,13 @@ from slrs.model.scene_spec import (
     ShapeSpec,
     ShelfSpec,
 )
+from slrs.model.scene_text import MAX_SCENE_BYTES, parse_scene_toml
 
 __all__ = [
     "DEFAULT_SCENE", "PLACEMENT_RE", "SCENES_DIR", "GridSpec", "MoveItSpec", "ObjectsSpec", "ObstacleSpec",
     "Placement", "PlacementSpec", "PlannerSpec", "RobotSpec", "Scene", "SceneError", "SceneSpec", "ShapeSpec",
-    "ShelfSpec", "load_scene", "placement_name", "scene_from_dict", "scene_path", "scene_to_toml",
+    "ShelfSpec", "bundled_scene_names", "load_scene", "placement_name", "scene_from_bytes", "scene_from_dict",
+    "scene_path", "scene_to_toml",
 ]
 
 def _bundled_scenes_dir() -> Path:
@@ -309,8 +314,6 @@ def _shape_field(name: str, fld: str) -> str:
 
 def _obstacles(spec: SceneSpec, where: str, base_dir: Path | None) -> list[Placed]:
     """The [[obstacles]] and the MoveIt planning scene's collision objects, in the world frame."""
-    from slrs.model.moveit import load_planning_scene
-
     out: list[Placed] = []
     for i, ob in enumerate(spec.obstacles):
         at = f"obstacles.{i}"
@@ -524,8 +527,6 @@ def _format_validation(e: ValidationError, where: str) -> str:
 
 def scene_from_dict(data: dict[str, Any], path: Path | None = None) -> Scene:
     """Validate a scene given as a dict (as parsed from TOML); relative files resolve next to `path`."""
-    from slrs.model.robot import RobotError, resolve_uri
-
     where = str(path) if path else "<scene>"
     base_dir = path.parent if path else None
     try:
@@ -577,21 +578,46 @@ def scene_path(name_or_path: str | Path | None) -> Path:
     for cand in (SCENES_DIR / p, SCENES_DIR / f"{p}.toml"):
         if cand.is_file():
             return cand
-    known = ", ".join(sorted(q.stem for q in SCENES_DIR.glob("*.toml")))
+    known = ", ".join(bundled_scene_names())
     raise SceneError(f"scene {str(name_or_path)!r} not found (neither a file nor one of: {known})")
 
 
 def load_scene(name_or_path: str | Path | None = None) -> Scene:
     """Read and validate a scene file (a path, or a bundled scene name)."""
-    from slrs.model.scene_text import MAX_SCENE_BYTES, parse_scene_toml
-
     path = scene_path(name_or_path)
-    try:
-        with path.open("rb") as f:
-            raw = f.read(MAX_SCENE_BYTES + 1)
-    except OSError as e:
-        raise SceneError(f"{path}: cannot read the scene file ({e.strerror})") from None
+    raw = read_bounded(path, MAX_SCENE_BYTES, "scene file", SceneError)
     return scene_from_dict(parse_scene_toml(raw, str(path)), path)
+
+
+def bundled_scene_names() -> list[str]:
+    """Names of the bundled scenes (what `load_scene(name)` accepts besides a path)."""
+    return sorted(q.stem for q in SCENES_DIR.glob("*.toml"))
+
+
+def scene_from_bytes(raw: bytes, name: str) -> Scene:
+    """A scene from file contents that have no place on disk (the workbench's upload), named `name` in errors.
+
+    Such a scene cannot point at files next to it: its robot must be a `package://` URI, and it can have
+    no mesh obstacles from files and no MoveIt planning scene.
+    """
+    where = name or "<upload>"
+    data = parse_scene_toml(raw, where)
+    robot = data.get("robot")
+    urdf = robot.get("urdf") if isinstance(robot, dict) else None
+    if urdf is not None and not (isinstance(urdf, str) and urdf.startswith("package://")):
+        raise SceneError(f"{where}: field robot.urdf: an uploaded scene can only name a package:// URDF "
+                         f"(value {str(urdf)[:80]!r})")
+    files = ["moveit.file"] if data.get("moveit") is not None else []
+    obstacles = data.get("obstacles")
+    if isinstance(obstacles, list):
+        files += [f"obstacles.{i}.file" for i, ob in enumerate(obstacles) if isinstance(ob, dict) and "file" in ob]
+    if files:  # it would be read from the server's disk, relative to wherever the server runs
+        raise SceneError(f"{where}: field {files[0]}: an uploaded scene cannot name other files (meshes and "
+                         "MoveIt scenes load from scene files on disk)")
+    try:
+        return scene_from_dict(data, None)
+    except SceneError as e:
+        raise SceneError(str(e).replace("<scene>", where, 1).splitlines()[0]) from None
 
 
 def scene_to_toml(spec: SceneSpec) -> str:

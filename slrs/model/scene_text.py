@@ -1,7 +1,7 @@
 """Scene file contents as bytes: bounded, decoded and parsed into a dict before validation.
 
-Kept apart from `scene.py` (a roadmap-cache key module) so reading rules can tighten without
-invalidating every cached roadmap. Used for the workbench's uploads, which have no place on disk.
+The reading rules for every scene, from a file (`load_scene`) or from the workbench's uploads, which
+have no place on disk (`scene_from_bytes`); slrs.model.scene validates the dict.
 """
 
 from __future__ import annotations
@@ -9,15 +9,10 @@ from __future__ import annotations
 import tomllib
 from typing import Any
 
-from slrs.model.scene import SCENES_DIR, Scene, SceneError, scene_from_dict
+from slrs.model.scene_spec import SceneError
 
 MAX_SCENE_BYTES = 1_000_000
 MAX_SCENE_DEPTH = 8
-
-
-def bundled_scene_names() -> list[str]:
-    """Names of the bundled scenes (what `load_scene(name)` accepts besides a path)."""
-    return sorted(q.stem for q in SCENES_DIR.glob("*.toml"))
 
 
 def _depth(value: Any) -> int:
@@ -53,29 +48,3 @@ def parse_scene_toml(raw: bytes, where: str) -> dict[str, Any]:
     if _depth(data) > MAX_SCENE_DEPTH:
         raise SceneError(f"{where}: nested deeper than a scene file can be (limit {MAX_SCENE_DEPTH})")
     return data
-
-
-def scene_from_bytes(raw: bytes, name: str) -> Scene:
-    """A scene from file contents that have no place on disk (the workbench's upload), named `name` in errors.
-
-    Such a scene cannot point at files next to it: its robot must be a `package://` URI, and it can have
-    no mesh obstacles from files and no MoveIt planning scene.
-    """
-    where = name or "<upload>"
-    data = parse_scene_toml(raw, where)
-    robot = data.get("robot")
-    urdf = robot.get("urdf") if isinstance(robot, dict) else None
-    if urdf is not None and not (isinstance(urdf, str) and urdf.startswith("package://")):
-        raise SceneError(f"{where}: field robot.urdf: an uploaded scene can only name a package:// URDF "
-                         f"(value {str(urdf)[:80]!r})")
-    files = ["moveit.file"] if data.get("moveit") is not None else []
-    obstacles = data.get("obstacles")
-    if isinstance(obstacles, list):
-        files += [f"obstacles.{i}.file" for i, ob in enumerate(obstacles) if isinstance(ob, dict) and "file" in ob]
-    if files:  # it would be read from the server's disk, relative to wherever the server runs
-        raise SceneError(f"{where}: field {files[0]}: an uploaded scene cannot name other files (meshes and "
-                         "MoveIt scenes load from scene files on disk)")
-    try:
-        return scene_from_dict(data, None)
-    except SceneError as e:
-        raise SceneError(str(e).replace("<scene>", where, 1).splitlines()[0]) from None

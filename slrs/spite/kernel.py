@@ -8,7 +8,7 @@ run the separating-axis test of slrs.geometry.obb (all 15 axes).
   releases the object's old keys, descends the tree, collects candidate chunks in
   batches, tests every candidate's middle box and then the other boxes of those
   whose (element, arm/held) is still unblocked, stopping at a chunk's first meeting
-  box, with the 15 axes one by one in the order that rejects soonest (_apart), then
+  box, with the 15 axes one by one in the order that rejects soonest (apart), then
   updates the blocker counts and exact-check marks. No Python per candidate or per
   element. It reads a packed copy of the volumes laid out for the walk (`packed`):
   the update is bound by memory latency, so what one step reads sits together.
@@ -44,7 +44,8 @@ _apart_c: Any = None
 _blocked_c: Any = None
 
 
-def _load_numba():
+def load_numba() -> Any:
+    """numba, unless it is not installed or SLRS_NUMBA turns it off (then the numpy engines run)."""
     if os.environ.get("SLRS_NUMBA", "1").strip().lower() in ("0", "false", "no", "off"):
         return None
     try:
@@ -54,7 +55,7 @@ def _load_numba():
     return numba
 
 
-def _apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2):
+def apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2):
     """The separating-axis test of slrs.geometry.obb (world_axes_apart, other_axes_apart), axis by axis with an
     early exit, for scalars in compiled loops: the same 15 inequalities, in the order that rejects SPITE's
     candidates soonest (the oriented box's own axes, then the world's, then the 9 edge pairs)."""
@@ -257,29 +258,6 @@ def _move(nf, ni, lq, ib, pf, pi, bx, ba, base, unit, cu, box, mark, out, old, c
     return n, touch
 
 
-def _voxel_keys(X, lo, hi, origin, h, dims, elem, stride, out):
-    """cell * stride + element for every (box, cell) pair whose cell the box meets (the DRM build)."""
-    n = 0
-    for b in range(len(X)):
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = X[b, 3], X[b, 4], X[b, 5], X[b, 6], X[b, 7], X[b, 8], \
-            X[b, 9], X[b, 10], X[b, 11]
-        for i in range(lo[b, 0], hi[b, 0] + 1):
-            d0 = X[b, 0] - ((origin[0] + i * h) + (origin[0] + i * h + h)) / 2.0
-            for j in range(lo[b, 1], hi[b, 1] + 1):
-                d1 = X[b, 1] - ((origin[1] + j * h) + (origin[1] + j * h + h)) / 2.0
-                for k in range(lo[b, 2], hi[b, 2] + 1):
-                    d2 = X[b, 2] - ((origin[2] + k * h) + (origin[2] + k * h + h)) / 2.0
-                    b0 = ((origin[0] + i * h + h) - (origin[0] + i * h)) / 2.0
-                    b1 = ((origin[1] + j * h + h) - (origin[1] + j * h)) / 2.0
-                    b2 = ((origin[2] + k * h + h) - (origin[2] + k * h)) / 2.0
-                    if _apart_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, X[b, 12], X[b, 13],
-                                X[b, 14], b0, b1, b2):
-                        continue
-                    out[n] = ((i * dims[1] + j) * dims[2] + k) * stride + elem[b]
-                    n += 1
-    return n
-
-
 def _bounds(pf, pi, bx, base, unit, cu, ba):
     """Compiled _bounds_numpy, decoding each box as the kernel does; returns how many bounds fail to fit."""
     bad = 0
@@ -325,13 +303,13 @@ def _compile(numba):
                          .encode()).hexdigest()[:10]
     g["_unpack"] = numba.njit(inline="always")(_unpack_sqrt)
     g["_rot"] = numba.njit(inline="always")(quat_rotation)
-    g["_apart_c"] = numba.njit(inline="always")(_apart)
+    g["_apart_c"] = numba.njit(inline="always")(apart)
     g["_box_meets"] = numba.njit(inline="always")(_box_meets)
     g["_test_c"] = numba.njit(inline="always")(_test)
     g["_outside_c"] = numba.njit(inline="always")(_outside)
     g["_clear"] = numba.njit(inline="always")(_clear)
     out = []
-    for f in (_blocked, _voxel_keys, _move, _bounds):
+    for f in (_blocked, _move, _bounds):
         f.__qualname__ = f"{f.__name__}_{tag}"
         out.append(numba.njit(cache=True, nogil=True)(f))
         if f is _blocked:
@@ -339,27 +317,12 @@ def _compile(numba):
     return tuple(out)
 
 
-_numba = _load_numba()
+_numba = load_numba()
 _blocked_compiled: Any
-_voxel_compiled: Any
 _move_compiled: Any
 _bounds_compiled: Any
-_blocked_compiled, _voxel_compiled, _move_compiled, _bounds_compiled = (
-    _compile(_numba) if _numba is not None else (None, None, None, None))
+_blocked_compiled, _move_compiled, _bounds_compiled = _compile(_numba) if _numba is not None else (None, None, None)
 ENGINE = "numba" if _blocked_compiled is not None else "numpy"
-
-
-def voxel_keys(X: np.ndarray, lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, h: float, dims: np.ndarray,
-               elem: np.ndarray, stride: int) -> np.ndarray:
-    """Compiled DRM voxelisation of decoded boxes X (n, 15) over their cell ranges lo..hi (n, 3), inclusive:
-    cell * stride + elem for each cell a box meets (cells as origin + ijk * h .. + h, as the numpy path)."""
-    if _voxel_compiled is None:
-        raise RuntimeError("the numba engine is not available (numba not installed or SLRS_NUMBA=0)")
-    cap = int(((hi - lo + 1).prod(axis=1)).sum())
-    out = np.empty(cap, np.int64)
-    n = _voxel_compiled(np.ascontiguousarray(X), lo.astype(np.int64), hi.astype(np.int64), origin.astype(np.float64),
-                        float(h), dims.astype(np.int64), elem.astype(np.int64), int(stride), out)
-    return out[:n]
 
 
 def _tree_args(vol: Volumes) -> tuple:

@@ -13,6 +13,9 @@ as cells grow, and a build cost that grows with the cube of 1/cell size.
 Objects can only stand inside the shelf, so the grid covers the shelf's bounds
 (plus a margin) rather than the whole reach of the arm: a choice in DRM's favour.
 
+With numba (as SPITE's kernel, slrs.spite.kernel), the voxelisation runs compiled, with the kernel's
+separating-axis test (`kernel.apart`) inlined; the numpy path gives the same cells.
+
 A planner that keeps a safety margin from every object (ws.motion) needs the map to
 keep it too: `Drm(..., margin=m)` voxelises every object's box grown by m, as SPITE
 queries its tree with the grown box; without it the map is unsound for that planner.
@@ -20,8 +23,11 @@ queries its tree with the grown box; without it the map is unsound for that plan
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -39,6 +45,59 @@ class DrmError(SlrsError):
 
 
 PAIR_BATCH = 2_000_000  # (box, cell) pairs tested per batch while building
+
+
+def _voxel_keys(X, lo, hi, origin, h, dims, elem, stride, out):
+    """cell * stride + element for every (box, cell) pair whose cell the box meets (the DRM build)."""
+    n = 0
+    for b in range(len(X)):
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = X[b, 3], X[b, 4], X[b, 5], X[b, 6], X[b, 7], X[b, 8], \
+            X[b, 9], X[b, 10], X[b, 11]
+        for i in range(lo[b, 0], hi[b, 0] + 1):
+            d0 = X[b, 0] - ((origin[0] + i * h) + (origin[0] + i * h + h)) / 2.0
+            for j in range(lo[b, 1], hi[b, 1] + 1):
+                d1 = X[b, 1] - ((origin[1] + j * h) + (origin[1] + j * h + h)) / 2.0
+                for k in range(lo[b, 2], hi[b, 2] + 1):
+                    d2 = X[b, 2] - ((origin[2] + k * h) + (origin[2] + k * h + h)) / 2.0
+                    b0 = ((origin[0] + i * h + h) - (origin[0] + i * h)) / 2.0
+                    b1 = ((origin[1] + j * h + h) - (origin[1] + j * h)) / 2.0
+                    b2 = ((origin[2] + k * h + h) - (origin[2] + k * h)) / 2.0
+                    if _apart_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, X[b, 12], X[b, 13],
+                                X[b, 14], b0, b1, b2):
+                        continue
+                    out[n] = ((i * dims[1] + j) * dims[2] + k) * stride + elem[b]
+                    n += 1
+    return n
+
+
+_apart_c: Any = None  # kernel.apart compiled, set by _compile (numba resolves it when compiling _voxel_keys)
+
+
+def _compile(numba: Any) -> Any:
+    """Compile _voxel_keys (cached on disk across processes). Its cache is named after the source of the test
+    it inlines from slrs.spite.kernel, because numba only notices edits to this file."""
+    global _apart_c
+    _apart_c = numba.njit(inline="always")(kernel.apart)
+    tag = hashlib.sha256(inspect.getsource(kernel.apart).encode()).hexdigest()[:10]
+    _voxel_keys.__qualname__ = f"_voxel_keys_{tag}"
+    return numba.njit(cache=True, nogil=True)(_voxel_keys)
+
+
+_numba = kernel.load_numba()
+_voxel_compiled: Any = _compile(_numba) if _numba is not None else None
+
+
+def voxel_keys(X: np.ndarray, lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, h: float, dims: np.ndarray,
+               elem: np.ndarray, stride: int) -> np.ndarray:
+    """Compiled DRM voxelisation of decoded boxes X (n, 15) over their cell ranges lo..hi (n, 3), inclusive:
+    cell * stride + elem for each cell a box meets (cells as origin + ijk * h .. + h, as the numpy path)."""
+    if _voxel_compiled is None:
+        raise RuntimeError("the numba engine is not available (numba not installed or SLRS_NUMBA=0)")
+    cap = int(((hi - lo + 1).prod(axis=1)).sum())
+    out = np.empty(cap, np.int64)
+    n = _voxel_compiled(np.ascontiguousarray(X), lo.astype(np.int64), hi.astype(np.int64), origin.astype(np.float64),
+                        float(h), dims.astype(np.int64), elem.astype(np.int64), int(stride), out)
+    return out[:n]
 
 
 @dataclass
@@ -103,8 +162,8 @@ def build_voxel_map(vol: Volumes, region: np.ndarray, h: float, progress: Progre
     for a, b in zip(bounds[:-1], bounds[1:]):
         sl = slice(a, b)
         if kernel.ENGINE == "numba":
-            key = np.unique(kernel.voxel_keys(vol.boxes(box_ids[sl]), lo[sl], hi[sl], origin, h, dims,
-                                              sample_elem[box_ids[sl] % S], stride))
+            key = np.unique(voxel_keys(vol.boxes(box_ids[sl]), lo[sl], hi[sl], origin, h, dims,
+                                       sample_elem[box_ids[sl] % S], stride))
             pairs_cell.append(key // stride)
             pairs_elem.append(key % stride)
             progress(f"drm {h * 100:g} cm: voxelise", int(b), len(box_ids))
