@@ -23,8 +23,6 @@ queries its tree with the grown box; without it the map is unsound for that plan
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -78,8 +76,7 @@ def _compile(numba: Any) -> Any:
     it inlines from slrs.spite.kernel, because numba only notices edits to this file."""
     global _apart_c
     _apart_c = numba.njit(inline="always")(kernel.apart)
-    tag = hashlib.sha256(inspect.getsource(kernel.apart).encode()).hexdigest()[:10]
-    _voxel_keys.__qualname__ = f"_voxel_keys_{tag}"
+    _voxel_keys.__qualname__ = f"_voxel_keys_{kernel.compiled_tag(kernel.apart)}"
     return numba.njit(cache=True, nogil=True)(_voxel_keys)
 
 

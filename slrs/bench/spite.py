@@ -28,6 +28,7 @@ import argparse
 import dataclasses
 import json
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -499,6 +500,14 @@ def targets(r: dict) -> dict[str, bool]:
     return out
 
 
+def _print_table(r: dict, key: str, title: str, line: Callable[[dict], str]) -> None:
+    """A titled block of one line per row of r[key], if the run measured it."""
+    if key in r:
+        print(f"  {title}:")
+        for row in r[key]:
+            print("    " + line(row))
+
+
 def _print(r: dict) -> None:
     print(f"scene {r['scene']}: {r['edges']} edges, {r['nodes']} nodes, {r['boxes']:,} swept boxes, "
           f"{r['tree_items']:,} tree items; {r['moves']} random moves")
@@ -531,19 +540,15 @@ def _print(r: dict) -> None:
           f"and arm settled at build: {r['held_static']}")
     print(f"  faster than every DRM: {r['spite_faster_than_every_drm']}; fewer false unknowns than every DRM: "
           f"{r['spite_sharper_than_every_drm']}")
-    if "tradeoff" in r:
-        print("  trade-off (SPITE volume samples per resolution step):")
-        for t in r["tradeoff"]:
-            print(f"    {t['substeps']} substeps: false unknowns {t['false_unknown_rate']:6.1%}, update "
-                  f"{t['update_ms_median']:.3f} ms median ({t['update_ms_p95']:.3f} p95), "
-                  f"{t['volumes_bytes'] / 1e6:7.1f} MB ({t['bytes_per_edge']:,.0f} B/edge), {t['boxes']:,} boxes")
+    _print_table(r, "tradeoff", "trade-off (SPITE volume samples per resolution step)", lambda t: (
+        f"{t['substeps']} substeps: false unknowns {t['false_unknown_rate']:6.1%}, update "
+        f"{t['update_ms_median']:.3f} ms median ({t['update_ms_p95']:.3f} p95), "
+        f"{t['volumes_bytes'] / 1e6:7.1f} MB ({t['bytes_per_edge']:,.0f} B/edge), {t['boxes']:,} boxes"))
+    _print_table(r, "scaling", "scaling (same scene, plain PRMs)", lambda s: (
+        f"{s['edges']:7d} edges, {s['boxes']:>11,} boxes, {s['cache_file_bytes'] / 1e6:6.1f} MB on disk: "
+        f"build {s['build_s']:6.1f} s, update {s['update_ms_median']:.3f} ms median ({s['update_ms_p95']:.3f} p95), "
+        f"{s['blocked_per_update']:.0f} elements blocked per move"))
     if "scaling" in r:
-        print("  scaling (same scene, plain PRMs):")
-        for s in r["scaling"]:
-            print(f"    {s['edges']:7d} edges, {s['boxes']:>11,} boxes, {s['cache_file_bytes'] / 1e6:6.1f} MB on disk: "
-                  f"build {s['build_s']:6.1f} s, update {s['update_ms_median']:.3f} ms median "
-                  f"({s['update_ms_p95']:.3f} p95), "
-                  f"{s['blocked_per_update']:.0f} elements blocked per move")
         print(f"    {r['scaling_edge_growth']:.1f}x the edges -> {r['scaling_update_growth']:.2f}x the update time")
     if "targets" in r:
         print("  targets: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in r["targets"].items()))

@@ -51,22 +51,31 @@ def world_axes_apart(d0, d1, d2, a00, a01, a02, a10, a11, a12, a20, a21, a22, h0
             | (abs(d2) > b2 + a20 * h0 + a21 * h1 + a22 * h2))
 
 
-def other_axes_apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2, eps):
-    """Do the OBB's 3 face axes or the 9 edge-pair axes e_i x a_k separate it from the AABB?
+def face_axes_apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2):
+    """Do the OBB's own 3 face axes a_k separate it from the AABB?
 
-    Same arguments as world_axes_apart but with the signed rotation r; eps widens the 9 cross-product
-    tests so a near-degenerate axis (edges almost parallel) never separates boxes that meet.
+    Same arguments as world_axes_apart but with the signed rotation r: |d . a_k| against
+    h_k + sum_i b_i |R_ik|.
     """
     a00, a01, a02, a10, a11, a12, a20, a21, a22 = (abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), abs(r12),
                                                    abs(r20), abs(r21), abs(r22))
-    # OBB face axes a_k: |d . a_k| against h_k + sum_i b_i |R_ik|.
-    apart = ((abs(d0 * r00 + d1 * r10 + d2 * r20) > h0 + b0 * a00 + b1 * a10 + b2 * a20)
-             | (abs(d0 * r01 + d1 * r11 + d2 * r21) > h1 + b0 * a01 + b1 * a11 + b2 * a21)
-             | (abs(d0 * r02 + d1 * r12 + d2 * r22) > h2 + b0 * a02 + b1 * a12 + b2 * a22))
+    return ((abs(d0 * r00 + d1 * r10 + d2 * r20) > h0 + b0 * a00 + b1 * a10 + b2 * a20)
+            | (abs(d0 * r01 + d1 * r11 + d2 * r21) > h1 + b0 * a01 + b1 * a11 + b2 * a21)
+            | (abs(d0 * r02 + d1 * r12 + d2 * r22) > h2 + b0 * a02 + b1 * a12 + b2 * a22))
+
+
+def edge_axes_apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2, eps):
+    """Do the 9 edge-pair axes e_i x a_k separate the OBB from the AABB?
+
+    Arguments as face_axes_apart; eps widens the 9 cross-product tests so a near-degenerate axis
+    (edges almost parallel) never separates boxes that meet.
+    """
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = (abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), abs(r12),
+                                                   abs(r20), abs(r21), abs(r22))
     # e_0 x a_k: |d2 R_1k - d1 R_2k| against b1 |R_2k| + b2 |R_1k| + h_k1 |R_0k2| + h_k2 |R_0k1|.
-    apart = apart | (abs(d2 * r10 - d1 * r20) > b1 * a20 + b2 * a10 + h1 * a02 + h2 * a01 + eps)
-    apart = apart | (abs(d2 * r11 - d1 * r21) > b1 * a21 + b2 * a11 + h2 * a00 + h0 * a02 + eps)
-    apart = apart | (abs(d2 * r12 - d1 * r22) > b1 * a22 + b2 * a12 + h0 * a01 + h1 * a00 + eps)
+    apart = ((abs(d2 * r10 - d1 * r20) > b1 * a20 + b2 * a10 + h1 * a02 + h2 * a01 + eps)
+             | (abs(d2 * r11 - d1 * r21) > b1 * a21 + b2 * a11 + h2 * a00 + h0 * a02 + eps)
+             | (abs(d2 * r12 - d1 * r22) > b1 * a22 + b2 * a12 + h0 * a01 + h1 * a00 + eps))
     # e_1 x a_k: |d0 R_2k - d2 R_0k| against b2 |R_0k| + b0 |R_2k| + h_k1 |R_1k2| + h_k2 |R_1k1|.
     apart = apart | (abs(d0 * r20 - d2 * r00) > b2 * a00 + b0 * a20 + h1 * a12 + h2 * a11 + eps)
     apart = apart | (abs(d0 * r21 - d2 * r01) > b2 * a01 + b0 * a21 + h2 * a10 + h0 * a12 + eps)
@@ -76,6 +85,14 @@ def other_axes_apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0
     apart = apart | (abs(d1 * r01 - d0 * r11) > b0 * a11 + b1 * a01 + h2 * a20 + h0 * a22 + eps)
     apart = apart | (abs(d1 * r02 - d0 * r12) > b0 * a12 + b1 * a02 + h0 * a21 + h1 * a20 + eps)
     return apart
+
+
+def other_axes_apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2, eps):
+    """Do the OBB's 3 face axes or the 9 edge-pair axes separate it from the AABB (face_axes_apart,
+    edge_axes_apart)?"""
+    r = (r00, r01, r02, r10, r11, r12, r20, r21, r22)
+    return face_axes_apart(d0, d1, d2, *r, h0, h1, h2, b0, b1, b2) | edge_axes_apart(d0, d1, d2, *r, h0, h1, h2, b0,
+                                                                                      b1, b2, eps)
 
 
 def obbs_meet_box(obb: np.ndarray, box: np.ndarray) -> np.ndarray:

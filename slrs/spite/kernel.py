@@ -23,14 +23,25 @@ compiler, and the kernel stays Python source that the fallback shares.
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
 import os
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from slrs.geometry.bvh import expand_ranges
-from slrs.geometry.obb import QUAT_SCALE, obbs_meet_box, quat_rotation, quat_unpack
+from slrs.geometry.obb import (
+    QUAT_SCALE,
+    edge_axes_apart,
+    face_axes_apart,
+    obbs_meet_box,
+    quat_rotation,
+    quat_unpack,
+    world_axes_apart,
+)
 
 if TYPE_CHECKING:
     from slrs.spite.volumes import Volumes
@@ -42,6 +53,9 @@ _outside_c: Any = None
 _rot: Any = None
 _apart_c: Any = None
 _blocked_c: Any = None
+_faces_c: Any = None
+_world_c: Any = None
+_edges_c: Any = None
 
 
 def load_numba() -> Any:
@@ -56,40 +70,16 @@ def load_numba() -> Any:
 
 
 def apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2):
-    """The separating-axis test of slrs.geometry.obb (world_axes_apart, other_axes_apart), axis by axis with an
-    early exit, for scalars in compiled loops: the same 15 inequalities, in the order that rejects SPITE's
-    candidates soonest (the oriented box's own axes, then the world's, then the 9 edge pairs)."""
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = (abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), abs(r12),
-                                                   abs(r20), abs(r21), abs(r22))
-    if abs(d0 * r00 + d1 * r10 + d2 * r20) > h0 + b0 * a00 + b1 * a10 + b2 * a20:
+    """The separating-axis test of slrs.geometry.obb for scalars in compiled loops: the same 15 inequalities
+    (its face, world and edge-pair axes), group by group with an early exit, in the order that rejects
+    SPITE's candidates soonest (the oriented box's own axes, then the world's, then the 9 edge pairs).
+    Compiled only (the obb tests it calls are set by _compile)."""
+    if _faces_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2):
         return True
-    if abs(d0 * r01 + d1 * r11 + d2 * r21) > h1 + b0 * a01 + b1 * a11 + b2 * a21:
+    if _world_c(d0, d1, d2, abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), abs(r12), abs(r20), abs(r21),
+                abs(r22), h0, h1, h2, b0, b1, b2):
         return True
-    if abs(d0 * r02 + d1 * r12 + d2 * r22) > h2 + b0 * a02 + b1 * a12 + b2 * a22:
-        return True
-    if abs(d0) > b0 + a00 * h0 + a01 * h1 + a02 * h2:
-        return True
-    if abs(d1) > b1 + a10 * h0 + a11 * h1 + a12 * h2:
-        return True
-    if abs(d2) > b2 + a20 * h0 + a21 * h1 + a22 * h2:
-        return True
-    if abs(d2 * r10 - d1 * r20) > b1 * a20 + b2 * a10 + h1 * a02 + h2 * a01 + EPS:
-        return True
-    if abs(d2 * r11 - d1 * r21) > b1 * a21 + b2 * a11 + h2 * a00 + h0 * a02 + EPS:
-        return True
-    if abs(d2 * r12 - d1 * r22) > b1 * a22 + b2 * a12 + h0 * a01 + h1 * a00 + EPS:
-        return True
-    if abs(d0 * r20 - d2 * r00) > b2 * a00 + b0 * a20 + h1 * a12 + h2 * a11 + EPS:
-        return True
-    if abs(d0 * r21 - d2 * r01) > b2 * a01 + b0 * a21 + h2 * a10 + h0 * a12 + EPS:
-        return True
-    if abs(d0 * r22 - d2 * r02) > b2 * a02 + b0 * a22 + h0 * a11 + h1 * a10 + EPS:
-        return True
-    if abs(d1 * r00 - d0 * r10) > b0 * a10 + b1 * a00 + h1 * a22 + h2 * a21 + EPS:
-        return True
-    if abs(d1 * r01 - d0 * r11) > b0 * a11 + b1 * a01 + h2 * a20 + h0 * a22 + EPS:
-        return True
-    return abs(d1 * r02 - d0 * r12) > b0 * a12 + b1 * a02 + h0 * a21 + h1 * a20 + EPS
+    return _edges_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2, EPS)
 
 
 def _unpack_sqrt(c0, c1, c2):
@@ -107,17 +97,23 @@ def _unpack_sqrt(c0, c1, c2):
             b + (m - b) * (idx == 2) + (c - b) * (idx == 3), c + (m - c) * (idx == 3))
 
 
-def _box_meets(pf, bx, base, unit, cu, pos, row, part, qc, qh):
-    """Does box `row` of the packed boxes (chunk at tree position `pos`) meet the query box (centre qc, half qh)?"""
+def _box_frame(bx, base, unit, row, part):
+    """Half extents and rotation (row-major) of packed box `row` of part `part`, decoded as stored."""
     e01 = np.int64(bx[row, 6]) & 0xFFFF  # two uint8 extra half extents packed in one int16
     h0 = base[part, 0] + (e01 & 255) * unit[part]
     h1 = base[part, 1] + (e01 >> 8) * unit[part]
     h2 = base[part, 2] + bx[row, 7] * unit[part]
+    x, y, z, w = _unpack(np.int64(bx[row, 3]), np.int64(bx[row, 4]), np.int64(bx[row, 5]))
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(x, y, z, w)
+    return h0, h1, h2, r00, r01, r02, r10, r11, r12, r20, r21, r22
+
+
+def _box_meets(pf, bx, base, unit, cu, pos, row, part, qc, qh):
+    """Does box `row` of the packed boxes (chunk at tree position `pos`) meet the query box (centre qc, half qh)?"""
+    h0, h1, h2, r00, r01, r02, r10, r11, r12, r20, r21, r22 = _box_frame(bx, base, unit, row, part)
     d0 = (np.float64(pf[pos, 0]) + bx[row, 0] * cu) - qc[0]
     d1 = (np.float64(pf[pos, 1]) + bx[row, 1] * cu) - qc[1]
     d2 = (np.float64(pf[pos, 2]) + bx[row, 2] * cu) - qc[2]
-    x, y, z, w = _unpack(np.int64(bx[row, 3]), np.int64(bx[row, 4]), np.int64(bx[row, 5]))
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(x, y, z, w)
     return not _apart_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, qh[0], qh[1], qh[2])
 
 
@@ -264,12 +260,7 @@ def _bounds(pf, pi, bx, base, unit, cu, ba):
     for pos in range(len(pi)):
         part = pi[pos, 5] >> 8
         for row in range(pi[pos, 4], pi[pos, 4] + (pi[pos, 5] & 255)):
-            e01 = np.int64(bx[row, 6]) & 0xFFFF
-            h0 = base[part, 0] + (e01 & 255) * unit[part]
-            h1 = base[part, 1] + (e01 >> 8) * unit[part]
-            h2 = base[part, 2] + bx[row, 7] * unit[part]
-            x, y, z, w = _unpack(np.int64(bx[row, 3]), np.int64(bx[row, 4]), np.int64(bx[row, 5]))
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(x, y, z, w)
+            h0, h1, h2, r00, r01, r02, r10, r11, r12, r20, r21, r22 = _box_frame(bx, base, unit, row, part)
             e = (abs(r00) * h0 + abs(r01) * h1 + abs(r02) * h2, abs(r10) * h0 + abs(r11) * h1 + abs(r12) * h2,
                  abs(r20) * h0 + abs(r21) * h1 + abs(r22) * h2)
             for k in range(3):
@@ -289,21 +280,33 @@ def _bounds(pf, pi, bx, base, unit, cu, ba):
 
 
 # The compiled engine. These are plain Python functions (never called uncompiled); numba compiles
-# them at first use and caches the machine code on disk. The cache is named after the source of the
-# geometry they inline from slrs.geometry.obb, because numba only notices edits to this file.
+# them at first use and caches the machine code on disk, named after the source of the geometry they
+# inline from slrs.geometry.obb (compiled_tag), because numba only notices edits to this file.
+
+
+# What the compiled kernels inline from slrs.geometry.obb.
+INLINED: tuple[Callable[..., Any], ...] = (quat_unpack, quat_rotation, face_axes_apart, world_axes_apart,
+                                          edge_axes_apart)
+
+
+def compiled_tag(*funcs: Any) -> str:
+    """Ten hex digits naming compiled code after the source of the functions it inlines from other modules
+    (INLINED and `funcs`): numba's disk cache only notices edits to the file of the function it compiles."""
+    text = "".join(inspect.getsource(f) for f in (*INLINED, *funcs)) + repr(QUAT_SCALE)
+    return hashlib.sha256(text.encode()).hexdigest()[:10]
 
 
 def _compile(numba):
     """Compile the kernels (cached across processes); module-level functions, so numba can cache them."""
-    import hashlib
-    import inspect
-
     g = globals()
-    tag = hashlib.sha256(("".join(inspect.getsource(f) for f in (quat_unpack, quat_rotation)) + repr(QUAT_SCALE))
-                         .encode()).hexdigest()[:10]
+    tag = compiled_tag()
+    g["_faces_c"] = numba.njit(inline="always")(face_axes_apart)
+    g["_world_c"] = numba.njit(inline="always")(world_axes_apart)
+    g["_edges_c"] = numba.njit(inline="always")(edge_axes_apart)
     g["_unpack"] = numba.njit(inline="always")(_unpack_sqrt)
     g["_rot"] = numba.njit(inline="always")(quat_rotation)
     g["_apart_c"] = numba.njit(inline="always")(apart)
+    g["_box_frame"] = numba.njit(inline="always")(_box_frame)
     g["_box_meets"] = numba.njit(inline="always")(_box_meets)
     g["_test_c"] = numba.njit(inline="always")(_test)
     g["_outside_c"] = numba.njit(inline="always")(_outside)
