@@ -22,7 +22,7 @@ from slrs.grasping.grasps import GraspSet, compute_grasps, held_object, home_con
 from slrs.model.robot import Robot, RobotError, load_robot
 from slrs.model.scene import Scene, SceneError, load_scene
 from slrs.roadmap.graph import Roadmap
-from slrs.roadmap.prm import _unconnected, build_roadmap
+from slrs.roadmap.prm import build_roadmap, unconnected
 from slrs.validity.collision import CollisionChecker, Held
 from slrs.validity.continuous import MotionChecker
 
@@ -80,7 +80,7 @@ class Workspace:
             "grasps": int(len(self.grasps)),
             "placements": len(self.scene.placements),
             "placements_grasped": int(len(np.unique(self.grasps.placement))),
-            "connected": not _unconnected(len(rm.nodes), rm.edges, req),
+            "connected": not unconnected(len(rm.nodes), rm.edges, req),
             "build_s": round(rm.build_s + float(self.grasps_build_s), 3),
             "load_s": round(self.load_s, 3),
             "cached": self.cached,

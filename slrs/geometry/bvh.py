@@ -210,7 +210,7 @@ def build_tree(lo: np.ndarray, hi: np.ndarray, leaf_size: int = 8, dtype: type =
         leaves = leaves[np.argsort(start[leaves])]
         nlo[leaves] = np.minimum.reduceat(ilo, start[leaves], axis=0)
         nhi[leaves] = np.maximum.reduceat(ihi, start[leaves], axis=0)
-    for level in _by_depth(children)[::-1]:
+    for level in by_depth(children)[::-1]:
         lv = level[children[level, 0] >= 0]
         a, b = children[lv, 0], children[lv, 1]
         nlo[lv] = np.minimum(nlo[a], nlo[b])
@@ -222,7 +222,7 @@ def build_tree(lo: np.ndarray, hi: np.ndarray, leaf_size: int = 8, dtype: type =
     return AABBTree(nlo, nhi, children, start, stop, order, ilo, ihi)
 
 
-def _by_depth(children: np.ndarray) -> list[np.ndarray]:
+def by_depth(children: np.ndarray) -> list[np.ndarray]:
     """Node ids grouped by depth, root first."""
     out = [np.array([0])]
     while True:

@@ -12,6 +12,8 @@ for graph algorithms.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -49,8 +51,6 @@ def build_roadmap(scene: Scene, robot: Robot, checker: CollisionChecker, grasps:
 
     `motion` decides nodes and edges (default: one keeping the scene's safety margin).
     """
-    import time
-
     t0 = time.perf_counter()
     spec = scene.planner
     if motion is None:
@@ -81,7 +81,7 @@ def build_roadmap(scene: Scene, robot: Robot, checker: CollisionChecker, grasps:
         ok = _check_edges(motion, nodes, cand, spec.resolution, progress, f"edges (round {rnd + 1})")
         edges.append(cand[ok])
         E = np.vstack(edges)
-        missing = _unconnected(len(nodes), E, np.concatenate([grasp_node, pre_node, [home_node]]))
+        missing = unconnected(len(nodes), E, np.concatenate([grasp_node, pre_node, [home_node]]))
         if not missing:
             break
     else:
@@ -126,7 +126,7 @@ def _check_edges(motion: MotionChecker, nodes: np.ndarray, pairs: np.ndarray, re
     return ok
 
 
-def _unconnected(n: int, edges: np.ndarray, required: np.ndarray) -> list[int]:
+def unconnected(n: int, edges: np.ndarray, required: np.ndarray) -> list[int]:
     """Required nodes outside the component that holds most of them."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components

@@ -28,8 +28,6 @@ when holding).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import fcl
 import numpy as np
 
@@ -37,9 +35,7 @@ from slrs.geometry.fcl_objects import fcl_transform
 from slrs.geometry.obb import obbs_overlap
 from slrs.validity.collision import Held
 from slrs.validity.sweep import Parts
-
-if TYPE_CHECKING:
-    from slrs.workspace import Workspace
+from slrs.workspace import Workspace
 
 STATIC_FREE, STATIC_UNKNOWN, STATIC_HIT = 0, 1, 2
 

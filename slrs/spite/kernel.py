@@ -28,11 +28,11 @@ import inspect
 import math
 import os
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from slrs.geometry.bvh import expand_ranges
+from slrs.geometry.bvh import by_depth, expand_ranges
 from slrs.geometry.obb import (
     QUAT_SCALE,
     edge_axes_apart,
@@ -42,9 +42,7 @@ from slrs.geometry.obb import (
     quat_unpack,
     world_axes_apart,
 )
-
-if TYPE_CHECKING:
-    from slrs.spite.volumes import Volumes
+from slrs.spite.volumes import Volumes
 
 EPS = 1e-6  # widening of the 9 edge-pair axes, as in obbs_meet_box
 _unpack: Any = None  # the compiled geometry, set by _compile (numba resolves them at compile time)
@@ -485,10 +483,8 @@ def _quantised_bounds(t, pre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def preorder(children: np.ndarray) -> np.ndarray:
     """(n,) position of each tree node in depth-first pre-order (a node, its first child's subtree, then its
     second's), from children (n, 2) (-1 at leaves; node 0 the root, children deeper than their parent)."""
-    from slrs.geometry.bvh import _by_depth
-
     n = len(children)
-    levels = _by_depth(children)
+    levels = by_depth(children)
     size = np.ones(n, np.int64)
     for lv in reversed(levels):
         inner = lv[children[lv, 0] >= 0]

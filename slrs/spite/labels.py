@@ -39,7 +39,6 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -52,9 +51,7 @@ from slrs.spite.held_static import STATIC_HIT, STATIC_UNKNOWN
 from slrs.spite.kernel import blocked_keys, move_keys
 from slrs.spite.volumes import CHUNK, SUBSTEPS, Volumes, build_volumes, volumes_key
 from slrs.validity.collision import Held, held_or_none
-
-if TYPE_CHECKING:
-    from slrs.workspace import Workspace
+from slrs.workspace import Workspace
 
 VALID, UNKNOWN, INVALID = 0, 1, 2
 

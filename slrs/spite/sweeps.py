@@ -8,16 +8,13 @@ boxes (slrs.spite.labels); this module names which object, and which boxes, so a
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from slrs.core.errors import SlrsError
 from slrs.geometry.obb import obbs_meet_box
+from slrs.spite.labels import Spite
 from slrs.spite.volumes import _uncovered
-
-if TYPE_CHECKING:
-    from slrs.spite.labels import Spite
 
 HELD_PART = "held object"
 

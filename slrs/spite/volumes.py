@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,9 +27,7 @@ from slrs.spite.held_static import HeldStatic
 from slrs.validity import sweep
 from slrs.validity.interpolation import edge_steps, interpolate_many
 from slrs.validity.sweep import Parts, robot_parts
-
-if TYPE_CHECKING:
-    from slrs.workspace import Workspace
+from slrs.workspace import Workspace
 
 CHUNK = 8  # samples per tree leaf item: smaller = tighter boxes but more items
 SUBSTEPS = 2  # volume samples per roadmap-resolution step: more = thinner inflation, more boxes
