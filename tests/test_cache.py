@@ -77,36 +77,45 @@ def test_the_volumes_key_follows_what_decides_the_arrays():
     assert volumes_key(ws, CHUNK, SUBSTEPS + 1) != k
 
 
-def test_the_workspace_key_covers_every_build_module_and_nothing_else(tmp_path):
-    """Edited on a copy of the sources: a shape module's edit, or a new shape module, changes the key's code
-    part; an edit to the workbench or to the planner (rearrange) does not."""
+def test_the_build_keys_cover_every_build_module_and_nothing_else(tmp_path):
+    """Edited on a copy of the sources: a shape module's edit, or a new shape module, changes the code part of
+    the workspace key and of SPITE's volumes key; an edit to the workbench or to the planner (rearrange) changes
+    neither, and one to SPITE's own modules only the volumes key."""
     import shutil
     from pathlib import Path
 
+    from slrs.spite import volumes
     from slrs.workspace import build_digest
 
     repo = Path(cache.SOURCE_ROOT)
     skip = shutil.ignore_patterns("__pycache__", "*.pyc")
     shutil.copytree(repo / "slrs", tmp_path / "slrs", ignore=skip)
     shutil.copytree(Path(__file__).resolve().parents[1] / "app", tmp_path / "app", ignore=skip)
-    key = build_digest(tmp_path)
-    assert key == build_digest()  # the copy is what the installed key hashes
 
-    def edited(rel: str, text: str = "\n# edited\n") -> str:
+    def keys() -> tuple[str, str]:
+        return build_digest(tmp_path), cache.source_digest(*volumes.BUILD_SOURCES, root=tmp_path)
+
+    key = keys()
+    assert key == (build_digest(), cache.source_digest(*volumes.BUILD_SOURCES))  # the copy hashes as installed
+
+    def edited(rel: str, text: str = "\n# edited\n") -> tuple[bool, bool]:
+        """Which of the two keys an edit (or a new file) changes."""
         path = tmp_path / rel
         before = path.read_text() if path.exists() else None
         path.write_text((before or "") + text)
         try:
-            return build_digest(tmp_path)
+            now = keys()
         finally:
             if before is None:
                 path.unlink()
             else:
                 path.write_text(before)
+        return now[0] != key[0], now[1] != key[1]
 
-    assert edited("slrs/geometry/shapes/sphere.py") != key
-    assert edited("slrs/geometry/shapes/cone.py", '"""A new shape type."""\n') != key
-    assert edited("slrs/workspace.py") != key
-    assert edited("app/panels/solver.py") == key
-    assert edited("slrs/rearrange/solver.py") == key
-    assert build_digest(tmp_path) == key
+    assert edited("slrs/geometry/shapes/sphere.py") == (True, True)
+    assert edited("slrs/geometry/shapes/cone.py", '"""A new shape type."""\n') == (True, True)
+    assert edited("slrs/workspace.py") == (True, False)
+    assert edited("slrs/spite/held_static.py") == (False, True)
+    assert edited("app/panels/solver.py") == (False, False)
+    assert edited("slrs/rearrange/solver.py") == (False, False)
+    assert keys() == key
