@@ -8,7 +8,7 @@ run the separating-axis test of slrs.geometry.obb (all 15 axes).
   releases the object's old keys, descends the tree, collects candidate chunks in
   batches, tests every candidate's middle box and then the other boxes of those
   whose (element, arm/held) is still unblocked, stopping at a chunk's first meeting
-  box, with the 15 axes one by one in the order that rejects soonest (apart), then
+  box, with the 15 axes in groups, in the order that rejects soonest (apart), then
   updates the blocker counts and exact-check marks. No Python per candidate or per
   element. It reads a packed copy of the volumes laid out for the walk (`packed`):
   the update is bound by memory latency, so what one step reads sits together.

@@ -3,6 +3,9 @@
 To add a shape type: write a module here with a frozen dataclass subclassing
 `Shape`, decorated with `register_shape`, import it below, and add its tests to
 tests/test_shapes.py (the generic fcl checks there run over every registered type).
+Its fcl object comes from `fcl_geometry` through `Shape.collision_object`, and the
+cache keys of built workspaces and swept volumes cover the new module without being
+told (they hash every module of slrs.geometry).
 """
 
 from slrs.geometry.shapes.base import (
