@@ -31,7 +31,7 @@ import fcl
 import numpy as np
 import trimesh
 
-from slrs.geometry.fcl_objects import fcl_transform
+from slrs.geometry.fcl_objects import collision_object, fcl_transform
 from slrs.geometry.obb import obbs_overlap
 from slrs.geometry.shapes import Placed
 from slrs.validity.collision import CollisionChecker, Held, Objects
@@ -88,7 +88,7 @@ def convex_pieces(mesh: trimesh.Trimesh) -> tuple[list[Piece], bool]:
     out = []
     for h in hulls:
         faces = np.hstack([np.full((len(h.faces), 1), 3), h.faces]).astype(np.int32).ravel()
-        obj = fcl.CollisionObject(fcl.Convex(np.asarray(h.vertices, dtype=float), len(h.faces), faces))
+        obj = collision_object(fcl.Convex(np.asarray(h.vertices, dtype=float), len(h.faces), faces))
         to_origin, extents = trimesh.bounds.oriented_bounds(h)
         T = np.linalg.inv(to_origin)
         out.append(Piece(obj, T[:3, 3].copy(), T[:3, :3].copy(), np.asarray(extents) / 2.0 + 1e-6))
