@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 from slrs_app.model.timeline import FADE_STEPS, ExplainContext, SearchTimeline, StepKind, explain
-from slrs_app.views.tree import labelled, node_text, visible_nodes
+from slrs_app.model.tree_layout import labelled, node_text, visible_nodes
 
 from slrs import (
     MOTION_PRUNED,

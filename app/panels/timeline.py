@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import viser
 from slrs_app.model.timeline import SearchTimeline, Step
-from slrs_app.views.tree import node_text
+from slrs_app.model.tree_layout import node_text
 
 from slrs import TreeNode
 
