@@ -36,19 +36,8 @@ from slrs_app.views.scene import SceneView
 from slrs_app.views.sweep import SweepView
 from slrs_app.views.tree import TreeView
 
-from slrs import (
-    ProgressFn,
-    Scene,
-    Solved,
-    Spite,
-    TreeNode,
-    Weighted,
-    Workspace,
-    blocked_edges,
-    edge_sweep,
-    load_workspace,
-    no_progress,
-)
+from slrs import ProgressFn, Scene, Solved, Spite, TreeNode, Weighted, Workspace, load_workspace, no_progress
+from slrs.drawing import blocked_edges, edge_sweep
 
 MESSAGES_KEPT = 50
 SETTLE_S = 0.3  # s after the last edit (and no drag in progress) that the objects' poses are sent again

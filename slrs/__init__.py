@@ -1,102 +1,177 @@
 """slrs: semi-lazy rearrangement planning with SPITE dynamic roadmaps.
 
-The public API, importable from the package root (loaded on first use, so
-`import slrs` and `slrs --help` stay fast). The workbench (`slrs_app`) uses
-these names only:
+The names below are the library's API. A minimal run:
 
-- `load_scene(name_or_path)` -> Scene, `load_workspace(scene)` -> Workspace (robot, checker, grasps, roadmap)
-- `Spite.build(ws)`: the dynamic roadmap; `VALID`, `UNKNOWN`, `INVALID` labels
-- `Solver(ws, problem, "lrs")` / `Solver(ws, problem, "slrs", spite=Spite.build(ws))`: the search as an
-  event stream (`events()`, `run()`, `stats()`; the event types, `Stats`, `TreeNode` and the tree-node
-  statuses `OPEN` ... `PERTURBATION`); `transfer_estimate`: the transfer path sLRS's weighting uses
-- `Problem`, `random_problem`, `problem_from_names`, `problem_from_scene`; `save_plan`, `load_plan`, `check_plan`
-- drawing helpers: `interpolate_many` (edge intermediates), `matrix_to_wxyz`, `resolve_uri` (URDF mesh paths),
-  `aabb_overlap`; shapes: `Shape`, `Placed` (a shape at a pose), `overlap_depth`, `yaw_matrix`;
-  scene files: `SceneSpec`, `scene_to_toml`; progress: `ProgressFn`, `no_progress`, `TqdmProgress`
-- `SlrsError`: the base class of every input error; `require(extra, feature)`: a one-line error naming the pip
-  extra to install; `cli_main(argv)`: the `slrs` command
+    ws = slrs.load_workspace("shelf_3x6")          # robot, collision checker, grasps, roadmap (cached)
+    problem = slrs.random_problem(ws, 3, seed=0)
+    solver = slrs.Solver(ws, problem, "slrs", spite=slrs.Spite.build(ws))
+    result = solver.run()                          # slrs.Solved or slrs.Failed
+
+`Solver.events()` yields the same search as typed events (`Expanded`, `ActionValidated`, ...).
+Helpers that only a viewer needs (drawing, tree-status aliases) live in `slrs.drawing`.
+
+Importing `slrs` loads no submodule: each name is imported on first use, so `slrs --help` does not
+pay for numpy, fcl and trimesh. Type checkers read the imports under `TYPE_CHECKING` instead.
 """
 
 from __future__ import annotations
 
 from importlib import import_module
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from slrs.cli import main as cli_main
+    from slrs.core.cache import CacheError
+    from slrs.core.errors import SlrsError
+    from slrs.core.extras import MissingExtraError, require
+    from slrs.core.progress import ProgressFn, TqdmProgress, no_progress
+    from slrs.geometry.shapes import Placed, Shape, ShapeError
+    from slrs.model.robot import RobotError
+    from slrs.model.scene import Scene, SceneSpec, load_scene, scene_to_toml
+    from slrs.model.scene_spec import SceneError
+    from slrs.model.scene_text import bundled_scene_names, scene_from_bytes
+    from slrs.rearrange.constraints import REACHABILITY_MODES
+    from slrs.rearrange.events import (
+        ActionFailed,
+        ActionValidated,
+        Algorithm,
+        CandidatePlan,
+        Event,
+        Expanded,
+        Failed,
+        FailureKind,
+        NodeStatus,
+        Perturbation,
+        PerturbationFailure,
+        Plan,
+        ReachabilityPruned,
+        Solved,
+        Stats,
+        Strategy,
+        TreeNode,
+        Weighted,
+    )
+    from slrs.rearrange.plan_file import PlanFile, PlanFileError, check_plan, load_plan, plan_to_dict, save_plan
+    from slrs.rearrange.problem import Problem, ProblemError, problem_from_names, problem_from_scene, random_problem
+    from slrs.rearrange.solver import Solver
+    from slrs.rearrange.weighting import transfer_estimate
+    from slrs.roadmap.graph import RoadmapError
+    from slrs.roadmap.workspace import Workspace, load_workspace
+    from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite, SpiteError
 
 __version__ = "0.1.0"
 
-# name -> "module" (the same name there) or "module:attribute".
-_EXPORTS = {
-    "SlrsError": "slrs.core.errors",
-    "ProgressFn": "slrs.core.progress",
-    "no_progress": "slrs.core.progress",
-    "TqdmProgress": "slrs.core.progress",
-    "require": "slrs.core.extras",
-    "aabb_overlap": "slrs.geometry.obb",
-    "obb_world": "slrs.geometry.obb",
-    "Placed": "slrs.geometry.shapes",
-    "Shape": "slrs.geometry.shapes",
-    "overlap_depth": "slrs.geometry.shapes",
-    "yaw_matrix": "slrs.geometry.shapes",
-    "matrix_to_wxyz": "slrs.geometry.transforms",
-    "resolve_uri": "slrs.model.robot",
-    "load_scene": "slrs.model.scene",
-    "scene_from_bytes": "slrs.model.scene_text",
-    "bundled_scene_names": "slrs.model.scene_text",
-    "plan_to_dict": "slrs.rearrange.plan_file",
-    "Scene": "slrs.model.scene",
-    "SceneSpec": "slrs.model.scene",
-    "scene_to_toml": "slrs.model.scene",
-    "interpolate_many": "slrs.validity.interpolation",
-    "load_workspace": "slrs.roadmap.workspace",
-    "Workspace": "slrs.roadmap.workspace",
-    "Spite": "slrs.spite.labels",
-    "VALID": "slrs.spite.labels",
-    "UNKNOWN": "slrs.spite.labels",
-    "INVALID": "slrs.spite.labels",
-    "EdgeSweep": "slrs.spite.sweeps",
-    "edge_sweep": "slrs.spite.sweeps",
-    "blocked_edges": "slrs.spite.sweeps",
-    "Problem": "slrs.rearrange.problem",
-    "random_problem": "slrs.rearrange.problem",
-    "problem_from_names": "slrs.rearrange.problem",
-    "problem_from_scene": "slrs.rearrange.problem",
-    "Solver": "slrs.rearrange.solver",
-    "transfer_estimate": "slrs.rearrange.weighting",
-    "OPEN": "slrs.rearrange.solver",
-    "EXPANDED": "slrs.rearrange.solver",
-    "REACH_PRUNED": "slrs.rearrange.solver",
-    "MOTION_PRUNED": "slrs.rearrange.solver",
-    "SPITE_PRUNED": "slrs.rearrange.solver",
-    "CANDIDATE": "slrs.rearrange.solver",
-    "VALIDATED": "slrs.rearrange.solver",
-    "PERTURBATION": "slrs.rearrange.solver",
-    "Event": "slrs.rearrange.events",
-    "Strategy": "slrs.rearrange.events",
-    "REACHABILITY_MODES": "slrs.rearrange.constraints",
-    "TreeNode": "slrs.rearrange.events",
-    "Stats": "slrs.rearrange.events",
-    "Expanded": "slrs.rearrange.events",
-    "ReachabilityPruned": "slrs.rearrange.events",
-    "Weighted": "slrs.rearrange.events",
-    "CandidatePlan": "slrs.rearrange.events",
-    "ActionValidated": "slrs.rearrange.events",
-    "ActionFailed": "slrs.rearrange.events",
-    "Perturbation": "slrs.rearrange.events",
-    "Plan": "slrs.rearrange.events",
-    "Solved": "slrs.rearrange.events",
-    "Failed": "slrs.rearrange.events",
-    "save_plan": "slrs.rearrange.plan_file",
-    "load_plan": "slrs.rearrange.plan_file",
-    "check_plan": "slrs.rearrange.plan_file",
-    "cli_main": "slrs.cli:main",
+# Where each public name lives (the same imports as above; tests/test_api.py checks that they agree).
+# "name:attribute" when the public name differs from the module's.
+_EXPORTS: dict[str, tuple[str, ...]] = {
+    # errors
+    "slrs.core.errors": ("SlrsError",),
+    "slrs.core.extras": ("MissingExtraError", "require"),
+    "slrs.core.cache": ("CacheError",),
+    "slrs.model.robot": ("RobotError",),
+    "slrs.model.scene_spec": ("SceneError",),
+    "slrs.roadmap.graph": ("RoadmapError",),
+    # progress
+    "slrs.core.progress": ("ProgressFn", "TqdmProgress", "no_progress"),
+    # scenes and the shapes in them
+    "slrs.geometry.shapes": ("Placed", "Shape", "ShapeError"),
+    "slrs.model.scene": ("Scene", "SceneSpec", "load_scene", "scene_to_toml"),
+    "slrs.model.scene_text": ("bundled_scene_names", "scene_from_bytes"),
+    # the workspace: robot, collision checker, grasps and roadmap of a scene
+    "slrs.roadmap.workspace": ("Workspace", "load_workspace"),
+    # SPITE and the transfer paths sLRS weighs with it
+    "slrs.spite.labels": ("INVALID", "UNKNOWN", "VALID", "Spite", "SpiteError"),
+    "slrs.rearrange.weighting": ("transfer_estimate",),
+    # problems, the solver and its events
+    "slrs.rearrange.problem": ("Problem", "ProblemError", "problem_from_names", "problem_from_scene",
+                               "random_problem"),
+    "slrs.rearrange.constraints": ("REACHABILITY_MODES",),
+    "slrs.rearrange.solver": ("Solver",),
+    "slrs.rearrange.events": ("ActionFailed", "ActionValidated", "Algorithm", "CandidatePlan", "Event", "Expanded",
+                              "Failed", "FailureKind", "NodeStatus", "Perturbation", "PerturbationFailure", "Plan",
+                              "ReachabilityPruned", "Solved", "Stats", "Strategy", "TreeNode", "Weighted"),
+    # plan files and their check
+    "slrs.rearrange.plan_file": ("PlanFile", "PlanFileError", "check_plan", "load_plan", "plan_to_dict",
+                                 "save_plan"),
+    # the `slrs` command
+    "slrs.cli": ("cli_main:main",),
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = [
+    "INVALID",
+    "REACHABILITY_MODES",
+    "UNKNOWN",
+    "VALID",
+    "ActionFailed",
+    "ActionValidated",
+    "Algorithm",
+    "CacheError",
+    "CandidatePlan",
+    "Event",
+    "Expanded",
+    "Failed",
+    "FailureKind",
+    "MissingExtraError",
+    "NodeStatus",
+    "Perturbation",
+    "PerturbationFailure",
+    "Placed",
+    "Plan",
+    "PlanFile",
+    "PlanFileError",
+    "Problem",
+    "ProblemError",
+    "ProgressFn",
+    "ReachabilityPruned",
+    "RoadmapError",
+    "RobotError",
+    "Scene",
+    "SceneError",
+    "SceneSpec",
+    "Shape",
+    "ShapeError",
+    "SlrsError",
+    "Solved",
+    "Solver",
+    "Spite",
+    "SpiteError",
+    "Stats",
+    "Strategy",
+    "TqdmProgress",
+    "TreeNode",
+    "Weighted",
+    "Workspace",
+    "bundled_scene_names",
+    "check_plan",
+    "cli_main",
+    "load_plan",
+    "load_scene",
+    "load_workspace",
+    "no_progress",
+    "plan_to_dict",
+    "problem_from_names",
+    "problem_from_scene",
+    "random_problem",
+    "require",
+    "save_plan",
+    "scene_from_bytes",
+    "scene_to_toml",
+    "transfer_estimate",
+]
+
+_WHERE = {name.partition(":")[0]: (module, name.partition(":")[2] or name)
+          for module, names in _EXPORTS.items() for name in names}
+
 
 def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        module, _, attr = _EXPORTS[name].partition(":")
-        value = getattr(import_module(module), attr or name)
-        globals()[name] = value  # later look-ups skip this function
+    """Import a public name's module on first use and keep the name, so later look-ups skip this."""
+    if name in _WHERE:
+        module, attr = _WHERE[name]
+        value = getattr(import_module(module), attr)
+        globals()[name] = value
         return value
     raise AttributeError(f"module 'slrs' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

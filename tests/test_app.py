@@ -355,7 +355,7 @@ def test_tree_nodes_stay_apart_and_inside_the_trees_area_beside_the_shelf(bench:
 
 
 def test_a_ray_through_a_drawn_edge_picks_it_draws_its_swept_boxes_and_names_its_blocker(bench: Workbench) -> None:
-    from slrs import blocked_edges
+    from slrs.drawing import blocked_edges
 
     tab, rv = bench.roadmap_tab, bench.roadmap_view
     bench.editor.select("red")

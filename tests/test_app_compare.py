@@ -11,8 +11,6 @@ from slrs_app.model.timeline import ExplainContext, SearchTimeline
 from slrs_app.workbench import Workbench
 
 from slrs import (
-    EXPANDED,
-    OPEN,
     ActionFailed,
     ActionValidated,
     CandidatePlan,
@@ -23,6 +21,7 @@ from slrs import (
     Weighted,
     load_workspace,
 )
+from slrs.drawing import EXPANDED, OPEN
 from slrs.rearrange.motion import ActionMotions
 
 

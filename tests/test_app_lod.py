@@ -9,7 +9,8 @@ import viser
 from slrs_app.views.roadmap import RoadmapView
 from slrs_app.workbench import Workbench
 
-from slrs import INVALID, UNKNOWN, VALID, blocked_edges
+from slrs import INVALID, UNKNOWN, VALID
+from slrs.drawing import blocked_edges
 
 
 def drawn_edges(rv: RoadmapView) -> set[int]:

@@ -344,7 +344,8 @@ def test_footprints_overlap_agrees_with_every_pair_checked_one_by_one(ws) -> Non
     from slrs_app.model.layout import object_pose
     from slrs_app.model.rules import CONTACT_TOL, footprints_overlap
 
-    from slrs import Placed, overlap_depth
+    from slrs import Placed
+    from slrs.drawing import overlap_depth
 
     rng = np.random.default_rng(3)
     shapes = ws.scene.shapes

@@ -18,7 +18,7 @@ import viser
 from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
-from slrs import blocked_edges
+from slrs.drawing import blocked_edges
 from tests.browser import hide_toasts, poll_until, screenshot
 
 pytestmark = pytest.mark.browser

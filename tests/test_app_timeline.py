@@ -12,10 +12,6 @@ from slrs_app.model.timeline import FADE_STEPS, ExplainContext, SearchTimeline, 
 from slrs_app.views.tree import labelled, node_text, visible_nodes
 
 from slrs import (
-    MOTION_PRUNED,
-    REACH_PRUNED,
-    SPITE_PRUNED,
-    VALIDATED,
     ActionFailed,
     ActionValidated,
     CandidatePlan,
@@ -29,6 +25,7 @@ from slrs import (
     load_workspace,
     random_problem,
 )
+from slrs.drawing import MOTION_PRUNED, REACH_PRUNED, SPITE_PRUNED, VALIDATED
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,8 @@ import fcl
 import numpy as np
 import pytest
 
-from slrs import UNKNOWN, SlrsError, Spite, blocked_edges, edge_sweep, load_workspace
+from slrs import UNKNOWN, SlrsError, Spite, load_workspace
+from slrs.drawing import blocked_edges, edge_sweep
 
 
 def fcl_box_meets(c: np.ndarray, R: np.ndarray, h: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:

@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slrs import Placed, Scene, yaw_matrix
+from slrs import Placed, Scene
+from slrs.drawing import yaw_matrix
 
 NAMED_COLORS: dict[str, tuple[int, int, int]] = {
     "red": (220, 50, 47), "green": (60, 170, 70), "blue": (38, 110, 210), "orange": (240, 140, 20),

@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 from slrs_app.model.layout import Layout, object_pose
 
-from slrs import Placed, Scene, SlrsError, overlap_depth
+from slrs import Placed, Scene, SlrsError
+from slrs.drawing import overlap_depth
 
 CONTACT_TOL = 1e-4  # an object standing on a board touches it; only deeper overlaps count
 ON_BOARD_TOL = 1e-3  # how far (m) an object's bottom may be from a board's top and still stand on it

@@ -16,10 +16,6 @@ from enum import StrEnum
 import numpy as np
 
 from slrs import (
-    CANDIDATE,
-    MOTION_PRUNED,
-    REACH_PRUNED,
-    SPITE_PRUNED,
     ActionFailed,
     ActionValidated,
     CandidatePlan,
@@ -33,6 +29,7 @@ from slrs import (
     TreeNode,
     Weighted,
 )
+from slrs.drawing import CANDIDATE, MOTION_PRUNED, REACH_PRUNED, SPITE_PRUNED
 
 CHECKPOINT = 256  # steps between stored copies of the tree's state
 FADE_STEPS = 6  # a change stays highlighted for this many steps, fading

@@ -18,19 +18,8 @@ from slrs_app.panels.compare import CompareSection, build_compare_section
 from slrs_app.panels.timeline import TimelineSection, build_timeline_section
 from slrs_app.views.tree import SHAPE_OF, STATUS_COLORS
 
-from slrs import (
-    CANDIDATE,
-    EXPANDED,
-    MOTION_PRUNED,
-    OPEN,
-    PERTURBATION,
-    REACH_PRUNED,
-    REACHABILITY_MODES,
-    SPITE_PRUNED,
-    VALIDATED,
-    Stats,
-    Strategy,
-)
+from slrs import REACHABILITY_MODES, Stats, Strategy
+from slrs.drawing import CANDIDATE, EXPANDED, MOTION_PRUNED, OPEN, PERTURBATION, REACH_PRUNED, SPITE_PRUNED, VALIDATED
 
 if TYPE_CHECKING:
     from slrs_app.workbench import Workbench

@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 import viser
 
-from slrs import Workspace, obb_world
+from slrs import Workspace
+from slrs.drawing import obb_world
 
 CAMERA_DIRECTION = (-1.0, 0.6, 1.0)  # from the scene towards the camera: front (-x), left (+y), above
 CAMERA_FOV_DEG = 50.0  # vertical, as viser's camera takes it

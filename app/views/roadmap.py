@@ -20,7 +20,8 @@ import numpy as np
 import viser
 from slrs_app.views.colors import line_rgb, shown_unlit
 
-from slrs import INVALID, UNKNOWN, VALID, Workspace, interpolate_many
+from slrs import INVALID, UNKNOWN, VALID, Workspace
+from slrs.drawing import interpolate_many
 
 # The colours the edges should show as (sRGB); LINE_COLORS is what gets sent so that they do (see colors.py).
 LABEL_COLORS: dict[int, tuple[int, int, int]] = {

@@ -18,7 +18,8 @@ import yourdfpy
 from slrs_app.views.colors import instance_rgb
 from viser.extras import ViserUrdf
 
-from slrs import Shape, Workspace, matrix_to_wxyz, resolve_uri
+from slrs import Shape, Workspace
+from slrs.drawing import matrix_to_wxyz, resolve_uri
 
 SHELF_COLOR = (196, 170, 130)
 MARKER_COLOR = (150, 150, 160)

@@ -7,7 +7,7 @@ import numpy as np
 import viser
 from slrs_app.views.colors import line_rgb
 
-from slrs import EdgeSweep
+from slrs.drawing import EdgeSweep
 
 ARM_COLOR = (70, 130, 230)
 HIT_COLOR = (225, 30, 30)

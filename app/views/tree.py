@@ -24,17 +24,8 @@ import trimesh
 import viser
 from slrs_app.views.colors import instance_rgb, line_rgb
 
-from slrs import (
-    CANDIDATE,
-    EXPANDED,
-    MOTION_PRUNED,
-    OPEN,
-    PERTURBATION,
-    REACH_PRUNED,
-    SPITE_PRUNED,
-    VALIDATED,
-    TreeNode,
-)
+from slrs import TreeNode
+from slrs.drawing import CANDIDATE, EXPANDED, MOTION_PRUNED, OPEN, PERTURBATION, REACH_PRUNED, SPITE_PRUNED, VALIDATED
 
 STATUS_COLORS: dict[str, tuple[int, int, int]] = {
     OPEN: (160, 160, 160),
