@@ -77,3 +77,15 @@ def test_the_workbench_uses_only_the_public_api() -> None:
                            for a in node.names), path.name
     for module, names in used.items():
         assert names and names <= allowed[module], (module, names - allowed[module])
+
+
+def test_the_api_reference_documents_every_public_name() -> None:
+    """docs/api/ renders each root name (`::: slrs.NAME`) or names it in its text, and all of slrs.drawing."""
+    import re
+
+    import slrs
+
+    text = "\n".join(p.read_text() for p in sorted((ROOT / "docs" / "api").glob("*.md")))
+    shown = set(re.findall(r"^::: slrs\.(\w+)", text, re.M)) | set(re.findall(r"`slrs\.(\w+)`", text))
+    assert set(slrs.__all__) - shown == set()
+    assert "drawing" in shown

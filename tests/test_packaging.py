@@ -45,7 +45,7 @@ def test_the_extras_hint_names_what_pyproject_installs() -> None:
             name, _, rest = re.split(r"[<>=!~;\s]", req, maxsplit=1)[0].partition("[")
             names |= {name, *rest.rstrip("]").split(",")} - {""}
         assert set(modules) <= names, (extra, names)
-    assert {"slrs[app,bench]"} <= set(declared["test"])
+    assert "slrs[app,bench,docs]" in declared["test"]  # so `bash tests/run` can build the documentation
 
 
 # Runs with the optional extras made unimportable (sys.modules[name] = None makes `import` and find_spec fail).
