@@ -1,10 +1,10 @@
-"""The full workbench soak of issue 10: 5 browser tabs, 1,000 drags (4 tabs dragging at once through viser's
+"""The full workbench soak: 5 browser tabs, 1,000 drags (4 tabs dragging at once through viser's
 client) while the fifth clicks Step, Run to end and Reset; see tests/soak.py (tests/test_app_soak.py runs 150).
 
     python benchmarks/soak.py [--drags 1000] [--tabs 5] [--objects 5] [--pause-ms 4] [--json]
 
 Prints how long the drags took, how long after the server went quiet every tab showed the server's state
-(issue 10 asks for < 1 s), and the checks: server tracebacks, overlapping objects, objects sharing a
+(it should be under a second), and the checks: server tracebacks, overlapping objects, objects sharing a
 placement or left between placements, tabs that differ from the server. Exit status 1 if a check fails.
 """
 
