@@ -371,12 +371,12 @@ class Workbench(EditorListener):
         known = name is not None and name in self.editor.spite.objects
         on = box is not None and box.value and known
         rv = self.roadmap_view
-        rv.only = blocked_edges(self.editor.spite, name, self._carrying()) if on else None
+        rv.only = blocked_edges(self.editor.spite, name, self._carrying()) if on and name is not None else None
         # Level of detail (a roadmap too dense to draw whole): the selected object's edges first, then those near it.
         dense = rv.max_drawn is not None and rv.segment_count > rv.max_drawn
         centre = self.editor.layout.centres.get(name) if name is not None else None
         rv.focus = None if not dense or centre is None else np.asarray(centre, float)
-        if not (dense and known):
+        if not (dense and known) or name is None:
             rv.first = None
         else:
             rv.first = rv.only if rv.only is not None else blocked_edges(self.editor.spite, name, self._carrying())

@@ -39,6 +39,7 @@ from slrs_app.model.rules import (
 from slrs import (
     Problem,
     SceneSpec,
+    Shape,
     SlrsError,
     Spite,
     TreeNode,
@@ -164,7 +165,7 @@ class Editor:
         sc, p = self.ws.scene, self.layout
         return {n: None if g is None else sc.object_pose(g, p.shape_of(n)) for n, g in p.goals.items()}
 
-    def shapes(self) -> dict[str, object]:
+    def shapes(self) -> dict[str, Shape]:
         """Each object's shape (a slrs Shape), by name."""
         return {n: self.ws.scene.shapes[self.layout.shape_of(n)] for n in self.layout.names}
 
@@ -183,14 +184,15 @@ class Editor:
         is known free yet); None without a goal or a path. Objects off the grid count as standing on their
         nearest placement. SPITE is left showing what it showed before."""
         p, name = self.layout, self.selected
-        if name is None or p.goals.get(name) is None:
+        goal = None if name is None else p.goals.get(name)
+        if name is None or goal is None:
             return None
         with self.lock:
-            arr = tuple(p.placement_of.get(n) if p.placement_of.get(n) is not None
+            arr = tuple(at if (at := p.placement_of.get(n)) is not None
                         else nearest_placement(self.ws.scene, p, p.centres[n], n) for n in p.names)
             shown = self.spite.placed  # shapes and poses too, so a carried box comes back turned as it was
             try:
-                est = transfer_estimate(self.ws, self.spite, p.names, arr, p.names.index(name), p.goals[name],
+                est = transfer_estimate(self.ws, self.spite, p.names, arr, p.names.index(name), goal,
                                        any_path=True, shapes=[p.shape_of(n) for n in p.names])
             finally:
                 self.spite.set_arrangement(shown)
@@ -291,14 +293,16 @@ class Editor:
     def solver_problem(self) -> Problem:
         """The edited problem as slrs sees it; every object must stand on a placement and have a goal."""
         p, pl = self.layout, self.ws.scene.placements
+        start, goal = [], []
         for n in p.names:
-            if p.placement_of.get(n) is None:
+            at, to = p.placement_of.get(n), p.goals.get(n)
+            if at is None:
                 raise PoseRefused(f"{n} stands off the placement grid; drop it on a placement to plan")
-            if p.goals.get(n) is None:
+            if to is None:
                 raise PoseRefused(f"{n} has no goal; tick 'Click sets goal' and click a placement")
-        return problem_from_names(self.ws, [pl[p.placement_of[n]].name for n in p.names],
-                                  [pl[p.goals[n]].name for n in p.names], list(p.names),
-                                  [p.shape_of(n) for n in p.names])
+            start.append(pl[at].name)
+            goal.append(pl[to].name)
+        return problem_from_names(self.ws, start, goal, list(p.names), [p.shape_of(n) for n in p.names])
 
     # -- showing other arrangements ---------------------------------------------------------------
     def resync(self) -> None:
@@ -440,7 +444,8 @@ class Editor:
         """The scene file's spec with the problem as currently edited (objects must stand on placements)."""
         p = self.layout
         pl = self.ws.scene.placements
-        off = [n for n in p.names if p.placement_of.get(n) is None]
+        at = {n: p.placement_of.get(n) for n in p.names}
+        off = [n for n, i in at.items() if i is None]
         if off:
             raise PoseRefused(f"cannot save: {', '.join(off)} stand off the placement grid "
                               "(turn off free placement and drop them on one)")
@@ -451,8 +456,8 @@ class Editor:
         objects = spec.objects.model_copy(update={
             "names": list(p.names), "colors": [list(colors[n]) for n in p.names],
             "shapes": None if spec.objects.shapes is None and set(shape_names) <= {"default"} else shape_names,
-            "start": [pl[p.placement_of[n]].name for n in p.names],
-            "goal": None if any(g is None for g in goals) else [pl[g].name for g in goals]})
+            "start": [pl[i].name for i in at.values() if i is not None],
+            "goal": None if any(g is None for g in goals) else [pl[g].name for g in goals if g is not None]})
         return spec.model_copy(update={"objects": objects})
 
     def scene_file(self) -> tuple[str, bytes]:

@@ -95,7 +95,7 @@ def layout_from_scene(scene: Scene) -> Layout:
 def object_colors(scene: Scene, names: list[str]) -> dict[str, tuple[int, int, int]]:
     """Each object's colour: the scene file's `objects.colors`, else its name's colour, else a palette entry."""
     spec = scene.spec.objects
-    given = {n: tuple(c) for n, c in zip(spec.names, spec.colors or [])}
+    given = {n: (c[0], c[1], c[2]) for n, c in zip(spec.names, spec.colors or [])}
     palette = list(NAMED_COLORS.values())
     return {n: given.get(n, NAMED_COLORS.get(n, palette[i % len(palette)])) for i, n in enumerate(names)}
 

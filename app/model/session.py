@@ -20,6 +20,7 @@ from slrs_app.model.timeline import ExplainContext, SearchTimeline, Step
 from slrs import (
     ActionFailed,
     ActionValidated,
+    Algorithm,
     CandidatePlan,
     Event,
     Expanded,
@@ -163,7 +164,7 @@ class SolverSession:
             except StopIteration:
                 return None
             except SlrsError as e:  # a bad problem (no goal, ungraspable placement): end the session with it
-                self.result = Failed(str(e), Stats(self.algorithm, reason=str(e)), 0.0)
+                self.result = Failed(str(e), Stats(Algorithm(self.algorithm), reason=str(e)), 0.0)
                 self.log.append(f"error: {e}")
                 return None
             if isinstance(ev, (Solved, Failed)):
@@ -239,7 +240,7 @@ class SolverSession:
                 return f"SPITE-prune {move(ev.node)}: known to have no motion"
             return f"motion-prune {move(ev.node)}: {ev.reason} ({len(ev.pruned)} nodes)"
         if isinstance(ev, Perturbation):
-            if ev.node is None:
+            if ev.node is None or ev.buffer is None:
                 return f"perturb {objs[ev.obj]} from #{ev.source}: {ev.reason}"
             return f"perturb {objs[ev.obj]} from #{ev.source} to buffer {names[ev.buffer]}"
         if isinstance(ev, Solved):

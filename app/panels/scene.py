@@ -173,6 +173,7 @@ def refresh_scene_tab(tab: SceneTab, bench: Workbench) -> None:
 def where(bench: Workbench, name: str) -> str:
     """'placement -> goal' of object `name` ('free' off the grid, '-' without a goal)."""
     p, pl = bench.editor.layout, bench.editor.ws.scene.placements
-    now = "free" if p.placement_of.get(name) is None else pl[p.placement_of[name]].name
-    goal = "-" if p.goals.get(name) is None else pl[p.goals[name]].name
+    at, to = p.placement_of.get(name), p.goals.get(name)
+    now = "free" if at is None else pl[at].name
+    goal = "-" if to is None else pl[to].name
     return f"{now} -> {goal}"

@@ -24,7 +24,7 @@ from slrs.drawing import CANDIDATE, EXPANDED, MOTION_PRUNED, OPEN, PERTURBATION,
 if TYPE_CHECKING:
     from slrs_app.workbench import Workbench
 
-TREE_STATUS_TEXT = {
+TREE_STATUS_TEXT: dict[str, str] = {
     OPEN: "open (not expanded yet)", EXPANDED: "expanded", REACH_PRUNED: "reachability-pruned",
     MOTION_PRUNED: "motion-pruned (a motion failed)",
     SPITE_PRUNED: "SPITE-pruned (sLRS: its motions are known to fail; not validated)", CANDIDATE: "on a candidate plan",
