@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slrs import Placed, Scene, yaw_matrix
+from slrs import Placed, Scene
+from slrs.drawing import yaw_matrix
 
 NAMED_COLORS: dict[str, tuple[int, int, int]] = {
     "red": (220, 50, 47), "green": (60, 170, 70), "blue": (38, 110, 210), "orange": (240, 140, 20),
@@ -94,7 +95,7 @@ def layout_from_scene(scene: Scene) -> Layout:
 def object_colors(scene: Scene, names: list[str]) -> dict[str, tuple[int, int, int]]:
     """Each object's colour: the scene file's `objects.colors`, else its name's colour, else a palette entry."""
     spec = scene.spec.objects
-    given = {n: tuple(c) for n, c in zip(spec.names, spec.colors or [])}
+    given = {n: (c[0], c[1], c[2]) for n, c in zip(spec.names, spec.colors or [])}
     palette = list(NAMED_COLORS.values())
     return {n: given.get(n, NAMED_COLORS.get(n, palette[i % len(palette)])) for i, n in enumerate(names)}
 
