@@ -14,7 +14,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from slrs import CANDIDATE, MOTION_PRUNED, PERTURBATION, REACH_PRUNED, SPITE_PRUNED, VALIDATED, TreeNode
+from slrs import TreeNode
+from slrs.drawing import CANDIDATE, MOTION_PRUNED, PERTURBATION, REACH_PRUNED, SPITE_PRUNED, VALIDATED
 
 PRUNED = (REACH_PRUNED, MOTION_PRUNED, SPITE_PRUNED)
 ALL_LABELS_UP_TO = 30  # a tree this small labels every node
