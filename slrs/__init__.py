@@ -25,6 +25,7 @@ if TYPE_CHECKING:
     from slrs.core.errors import SlrsError
     from slrs.core.extras import MissingExtraError, require
     from slrs.core.progress import ProgressFn, TqdmProgress, no_progress
+    from slrs.core.version import VERSION as __version__
     from slrs.geometry.shapes import Placed, Shape, ShapeError
     from slrs.model.robot import RobotError
     from slrs.model.scene import Scene, SceneSpec, bundled_scene_names, load_scene, scene_from_bytes, scene_to_toml
@@ -58,8 +59,6 @@ if TYPE_CHECKING:
     from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite, SpiteError
     from slrs.workspace import Workspace, load_workspace
 
-__version__ = "0.1.0"
-
 # Where each public name lives (the same imports as above; tests/test_api.py checks that they agree).
 # "name:attribute" when the public name differs from the module's.
 _EXPORTS: dict[str, tuple[str, ...]] = {
@@ -72,6 +71,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "slrs.roadmap.graph": ("RoadmapError",),
     # progress
     "slrs.core.progress": ("ProgressFn", "TqdmProgress", "no_progress"),
+    "slrs.core.version": ("__version__:VERSION",),
     # scenes and the shapes in them
     "slrs.geometry.shapes": ("Placed", "Shape", "ShapeError"),
     "slrs.model.scene": ("Scene", "SceneSpec", "bundled_scene_names", "load_scene", "scene_from_bytes",
@@ -97,6 +97,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
 }
 
 __all__ = [
+    "__version__",
     "INVALID",
     "REACHABILITY_MODES",
     "UNKNOWN",

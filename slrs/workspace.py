@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-import slrs
 from slrs.core import cache
 from slrs.core.progress import ProgressFn, no_progress
+from slrs.core.version import VERSION
 from slrs.grasping.grasps import GraspSet, compute_grasps, held_object, home_config
 from slrs.model.robot import Robot, RobotError, load_robot
 from slrs.model.scene import Scene, SceneError, load_scene
@@ -143,7 +143,7 @@ def workspace_key(scene: Scene, robot: Robot) -> str:
     """Cache key of a scene's grasps and roadmap: its geometry and settings, the robot's files, the library
     version and the source of every module that builds them."""
     code = build_digest()
-    return cache.make_key(scene.geometry_digest(), robot.file_digest, slrs.__version__, code)
+    return cache.make_key(scene.geometry_digest(), robot.file_digest, VERSION, code)
 
 
 def load_workspace(scene: Scene | str | Path | None = None, progress: ProgressFn = no_progress,

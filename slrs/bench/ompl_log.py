@@ -16,8 +16,8 @@ import platform
 import socket
 from pathlib import Path
 
-import slrs
 from slrs.core.errors import SlrsError
+from slrs.core.version import VERSION
 
 # (row key, OMPL run property name, type). Property names may hold spaces; the type is the last word.
 RUN_PROPERTIES = [
@@ -58,7 +58,7 @@ def log_text(experiment: str, rows: list[dict], seed: int = 0, time_limit: float
     runs = {p: [r for r in rows if r.get("planner", r["algorithm"]) == p] for p in planners}
     counts = {len(v) for v in runs.values()}
     name = experiment.replace(" ", "_")
-    lines = [f"slrs version {slrs.__version__}", f"Experiment {name}",
+    lines = [f"slrs version {VERSION}", f"Experiment {name}",
              f"Running on {socket.gethostname() or 'localhost'}",
              f"Starting at {datetime.datetime.now().strftime('%Y-%m-%d %H:%M:%S')}", "<<<|"]
     lines += [f"{k} = {v}" for k, v in (setup or {}).items()] or ["slrs rearrangement benchmark"]
