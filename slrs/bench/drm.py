@@ -45,7 +45,8 @@ class DrmError(SlrsError):
 PAIR_BATCH = 2_000_000  # (box, cell) pairs tested per batch while building
 
 
-def _voxel_keys(X, lo, hi, origin, h, dims, elem, stride, out):
+def _voxel_keys(X: np.ndarray, lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, h: float, dims: np.ndarray,
+                elem: np.ndarray, stride: int, out: np.ndarray) -> int:
     """cell * stride + element for every (box, cell) pair whose cell the box meets (the DRM build)."""
     n = 0
     for b in range(len(X)):

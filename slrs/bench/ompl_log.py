@@ -15,6 +15,7 @@ import datetime
 import platform
 import socket
 from pathlib import Path
+from typing import Any
 
 import slrs
 from slrs.core.errors import SlrsError
@@ -82,7 +83,7 @@ def log_text(experiment: str, rows: list[dict], seed: int = 0, time_limit: float
     return "\n".join(lines) + "\n"
 
 
-def write_log(path: Path, experiment: str, rows: list[dict], **kw) -> Path:
+def write_log(path: Path, experiment: str, rows: list[dict], **kw: Any) -> Path:
     """Write `log_text(...)` to path (folders created)."""
     path = Path(path)
     try:

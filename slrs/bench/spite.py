@@ -29,6 +29,7 @@ import dataclasses
 import json
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -42,8 +43,8 @@ from slrs.roadmap.lazy import EdgeValidator
 from slrs.spite import kernel
 from slrs.spite.kernel import ENGINE, packed_nbytes
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite
-from slrs.spite.volumes import CHUNK, SUBSTEPS, volumes_key
-from slrs.workspace import load_workspace
+from slrs.spite.volumes import CHUNK, SUBSTEPS, Volumes, volumes_key
+from slrs.workspace import Workspace, load_workspace
 
 # The code that decides a voxel map besides the boxes it voxelises (hashed as arrays): the voxeliser, the
 # geometry it tests with and SPITE's kernel, whose separating-axis test the compiled voxeliser inlines.
@@ -58,7 +59,7 @@ SCALING_SAMPLES = (150, 1_500, 17_000)  # plain-PRM samples for roadmaps of abou
 SCALING_MOVES = 100
 
 
-def random_moves(ws, names: list[str], moves: int,
+def random_moves(ws: Workspace, names: list[str], moves: int,
                  seed: int) -> tuple[dict[str, np.ndarray], list[tuple[str, np.ndarray]]]:
     """A start arrangement on distinct placements and `moves` (object, new centre) moves onto free placements."""
     rng = np.random.default_rng(seed)
@@ -76,14 +77,14 @@ def random_moves(ws, names: list[str], moves: int,
     return start, out
 
 
-def drm_region(ws) -> np.ndarray:
+def drm_region(ws: Workspace) -> np.ndarray:
     """Where objects can be: every placement's cylinder box, widened by the jitter and a margin."""
     boxes = np.stack([ws.scene.cylinder.aabb_at(c) for c in ws.scene.object_centres()])
     pad = JITTER + 0.01
     return np.stack([boxes[:, 0].min(0) - [pad, pad, 0.01], boxes[:, 1].max(0) + [pad, pad, 0.01]])
 
 
-def drm_key(vol, h: float, region: np.ndarray) -> str:
+def drm_key(vol: Volumes, h: float, region: np.ndarray) -> str:
     """What decides a voxel map: the boxes it voxelises (the volumes' arrays themselves, so a change to how
     volumes are built that leaves the boxes alone keeps minutes of DRM), the cell size, the region and the
     source of DRM_SOURCES."""
@@ -93,7 +94,7 @@ def drm_key(vol, h: float, region: np.ndarray) -> str:
     return cache.make_key("drm", code, boxes, f"{h:.5f}", cache.array_digest(np.round(region, 6)))
 
 
-def load_or_build_drm(sp: Spite, ws, h: float, progress: ProgressFn) -> VoxelMap:
+def load_or_build_drm(sp: Spite, ws: Workspace, h: float, progress: ProgressFn) -> VoxelMap:
     """The voxel map at cell size h, from the cache when the volumes and region are unchanged."""
     region = drm_region(ws)
     key = drm_key(sp.vol, h, region)
@@ -107,7 +108,7 @@ def load_or_build_drm(sp: Spite, ws, h: float, progress: ProgressFn) -> VoxelMap
     return vm
 
 
-def truth_name(ws) -> str:
+def truth_name(ws: Workspace) -> str:
     """What the bench's truth is, for its output."""
     return f"continuous, margin {ws.motion.margin * 1000:g} mm"
 
@@ -122,7 +123,7 @@ def _truth_free(validator: EdgeValidator, edges: np.ndarray, objects: np.ndarray
     return validator.edges_free(np.asarray(edges, np.int64), objects, held)
 
 
-def _sampled_free(ws, edges: np.ndarray, objects: np.ndarray, resolution: float) -> np.ndarray:
+def _sampled_free(ws: Workspace, edges: np.ndarray, objects: np.ndarray, resolution: float) -> np.ndarray:
     """The earlier truth: fcl at samples `resolution` apart, no margin (a sampled check, kept for comparison)."""
     rm = ws.roadmap
     return ws.checker.edges_free(rm.nodes[rm.edges[edges, 0]], rm.nodes[rm.edges[edges, 1]], resolution,
@@ -134,7 +135,7 @@ def _ms(ts: list[float]) -> tuple[float, float]:
     return float(np.median(a)), float(np.percentile(a, 95))
 
 
-def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
+def compare(ws: Workspace, moves: int, seed: int, progress: ProgressFn) -> dict:
     """SPITE vs sampled re-validation of every edge vs DRM on one roadmap and one move sequence."""
     t0 = time.perf_counter()
     sp = Spite.build(ws, progress=progress, use_cache=False)
@@ -226,7 +227,7 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
     }
 
 
-def _numpy_engine_ms(ws, sp: Spite, start: dict, seq: list) -> float:
+def _numpy_engine_ms(ws: Workspace, sp: Spite, start: dict, seq: list) -> float:
     """Median update time of the numpy fallback engine on the first moves (same volumes, same labels)."""
     fresh = Spite(ws, sp.vol, 0.0, True)
     fresh.set_arrangement(start)
@@ -242,7 +243,7 @@ def _numpy_engine_ms(ws, sp: Spite, start: dict, seq: list) -> float:
     return _ms(ts)[0]
 
 
-def _quality(ws, sp: Spite, drms: dict[float, Drm], q: dict) -> None:
+def _quality(ws: Workspace, sp: Spite, drms: dict[float, Drm], q: dict) -> None:
     """The truth (continuous time, safety margin: `_truth_free`) for the current arrangement: on every edge
     SPITE or a DRM leaves unknown (false unknowns), and on every edge SPITE or a DRM calls valid (soundness);
     the earlier sampled no-margin truth on the unknown ones too; and, carrying ws.held, on SPITE's unknown edges."""
@@ -301,7 +302,7 @@ def _quality(ws, sp: Spite, drms: dict[float, Drm], q: dict) -> None:
 TRADEOFF_SUBSTEPS = (1, 2, 4)  # volume samples per roadmap-resolution step
 
 
-def tradeoff(ws, res: dict, moves: int, seed: int, progress: ProgressFn) -> list[dict]:
+def tradeoff(ws: Workspace, res: dict, moves: int, seed: int, progress: ProgressFn) -> list[dict]:
     """False-unknown rate vs update time vs memory for SPITE at several volume sample densities, on the
     moves and label-quality arrangements of `res` (the DRM rows of `res` are the other points of the plot),
     against the same truth as `compare` (its validator, so answers it already has are not asked again)."""
@@ -338,7 +339,7 @@ def tradeoff(ws, res: dict, moves: int, seed: int, progress: ProgressFn) -> list
     return rows
 
 
-def plot_tradeoff(res: dict, path) -> None:
+def plot_tradeoff(res: dict, path: Path) -> None:
     """The trade-off as a PNG: false-unknown rate against update time, and against memory."""
     import matplotlib
 
@@ -380,7 +381,7 @@ def plot_tradeoff(res: dict, path) -> None:
 # -- scaling --------------------------------------------------------------------------------------
 
 
-def scaling_workspace(ws, samples: int, seed: int, progress: ProgressFn):
+def scaling_workspace(ws: Workspace, samples: int, seed: int, progress: ProgressFn) -> Workspace:
     """The scene's workspace with a plain PRM of `samples` shelf-free samples (k nearest, shelf-free edges)."""
     from scipy.spatial import cKDTree
 
@@ -412,14 +413,14 @@ def scaling_workspace(ws, samples: int, seed: int, progress: ProgressFn):
     return dataclasses.replace(ws, roadmap=rm, key=cache.make_key(key, "roadmap"))
 
 
-def _file_bytes(ws) -> int:
+def _file_bytes(ws: Workspace) -> int:
     """Size on disk of the workspace's cached volumes file (0 if not cached)."""
 
     p = cache.path_for("spite", volumes_key(ws, CHUNK, SUBSTEPS))
     return p.stat().st_size if p.is_file() else 0
 
 
-def scaling(ws, seed: int, progress: ProgressFn, moves: int = SCALING_MOVES) -> list[dict]:
+def scaling(ws: Workspace, seed: int, progress: ProgressFn, moves: int = SCALING_MOVES) -> list[dict]:
     """Update time against roadmap size, on plain PRMs of ~1k, ~10k and ~100k edges built the same way
     (the scene's own roadmap is denser around the grasps, so it would not compare)."""
     rows = []
@@ -464,8 +465,6 @@ def run(args: argparse.Namespace) -> int:
         res["scaling_edge_growth"] = big["edges"] / mid["edges"]
     res["targets"] = targets(res)
     if getattr(args, "out", None):
-        from pathlib import Path
-
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         (out / "spite.json").write_text(json.dumps(res, indent=1))

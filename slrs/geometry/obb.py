@@ -6,7 +6,16 @@ or packed as rows of 15 numbers (see pack_obbs) where many are tested at once.
 
 from __future__ import annotations
 
+from typing import Any, TypeAlias
+
 import numpy as np
+
+# The elementwise kernels below take numpy arrays (obbs_meet_box, _quat_matrix) and scalars (numba's, in the
+# compiled loops of slrs.spite.kernel) alike, and mix the two in one expression. numpy's stubs cannot type
+# arithmetic between an array-or-scalar union, so these arguments are dynamically typed, under a name that
+# says what they hold.
+Elementwise: TypeAlias = Any  # a float array, or a float scalar
+IntElementwise: TypeAlias = Any  # an integer array, or an integer scalar
 
 
 def obb_world(T: np.ndarray, centre: np.ndarray, rot: np.ndarray,
@@ -38,7 +47,10 @@ def pack_obbs(centres: np.ndarray, rots: np.ndarray, halves: np.ndarray, dtype: 
     return np.concatenate([centres.reshape(n, 3), rots.reshape(n, 9), halves.reshape(n, 3)], axis=1).astype(dtype)
 
 
-def world_axes_apart(d0, d1, d2, a00, a01, a02, a10, a11, a12, a20, a21, a22, h0, h1, h2, b0, b1, b2):
+def world_axes_apart(d0: Elementwise, d1: Elementwise, d2: Elementwise, a00: Elementwise, a01: Elementwise,
+                     a02: Elementwise, a10: Elementwise, a11: Elementwise, a12: Elementwise, a20: Elementwise,
+                     a21: Elementwise, a22: Elementwise, h0: Elementwise, h1: Elementwise, h2: Elementwise,
+                     b0: Elementwise, b1: Elementwise, b2: Elementwise) -> Elementwise:
     """Do the AABB's own 3 face axes separate an oriented box from it?
 
     d: OBB centre minus AABB centre; a_ik = |R_ik| (R's columns are the OBB's axes in the world);
@@ -51,7 +63,10 @@ def world_axes_apart(d0, d1, d2, a00, a01, a02, a10, a11, a12, a20, a21, a22, h0
             | (abs(d2) > b2 + a20 * h0 + a21 * h1 + a22 * h2))
 
 
-def face_axes_apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2):
+def face_axes_apart(d0: Elementwise, d1: Elementwise, d2: Elementwise, r00: Elementwise, r01: Elementwise,
+                    r02: Elementwise, r10: Elementwise, r11: Elementwise, r12: Elementwise, r20: Elementwise,
+                    r21: Elementwise, r22: Elementwise, h0: Elementwise, h1: Elementwise, h2: Elementwise,
+                    b0: Elementwise, b1: Elementwise, b2: Elementwise) -> Elementwise:
     """Do the OBB's own 3 face axes a_k separate it from the AABB?
 
     Same arguments as world_axes_apart but with the signed rotation r: |d . a_k| against
@@ -64,7 +79,10 @@ def face_axes_apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0,
             | (abs(d0 * r02 + d1 * r12 + d2 * r22) > h2 + b0 * a02 + b1 * a12 + b2 * a22))
 
 
-def edge_axes_apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2, eps):
+def edge_axes_apart(d0: Elementwise, d1: Elementwise, d2: Elementwise, r00: Elementwise, r01: Elementwise,
+                    r02: Elementwise, r10: Elementwise, r11: Elementwise, r12: Elementwise, r20: Elementwise,
+                    r21: Elementwise, r22: Elementwise, h0: Elementwise, h1: Elementwise, h2: Elementwise,
+                    b0: Elementwise, b1: Elementwise, b2: Elementwise, eps: Elementwise) -> Elementwise:
     """Do the 9 edge-pair axes e_i x a_k separate the OBB from the AABB?
 
     Arguments as face_axes_apart; eps widens the 9 cross-product tests so a near-degenerate axis
@@ -87,7 +105,10 @@ def edge_axes_apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0,
     return apart
 
 
-def other_axes_apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2, eps):
+def other_axes_apart(d0: Elementwise, d1: Elementwise, d2: Elementwise, r00: Elementwise, r01: Elementwise,
+                     r02: Elementwise, r10: Elementwise, r11: Elementwise, r12: Elementwise, r20: Elementwise,
+                     r21: Elementwise, r22: Elementwise, h0: Elementwise, h1: Elementwise, h2: Elementwise,
+                     b0: Elementwise, b1: Elementwise, b2: Elementwise, eps: Elementwise) -> Elementwise:
     """Do the OBB's 3 face axes or the 9 edge-pair axes separate it from the AABB (face_axes_apart,
     edge_axes_apart)?"""
     r = (r00, r01, r02, r10, r11, r12, r20, r21, r22)
@@ -164,7 +185,8 @@ def obbs_overlap(ca: np.ndarray, ra: np.ndarray, ha: np.ndarray,
 QUAT_SCALE = 16383.0 * 2.0**0.5  # int steps per unit of a stored quaternion component (|component| <= 1/sqrt 2)
 
 
-def quat_unpack(c0, c1, c2):
+def quat_unpack(c0: IntElementwise, c1: IntElementwise,
+                c2: IntElementwise) -> tuple[Elementwise, Elementwise, Elementwise, Elementwise]:
     """Quaternion (x, y, z, w) from its three stored int16 values (see encode_obbs), not normalised.
 
     Arithmetic only (no branches), so it runs on numpy arrays and on scalars in compiled loops alike.
@@ -180,7 +202,7 @@ def quat_unpack(c0, c1, c2):
             b + (m - b) * (idx == 2) + (c - b) * (idx == 3), c + (m - c) * (idx == 3))
 
 
-def quat_rotation(qx, qy, qz, qw):
+def quat_rotation(qx: Elementwise, qy: Elementwise, qz: Elementwise, qw: Elementwise) -> tuple[Elementwise, ...]:
     """Rotation matrix entries r00..r22 (row-major) of a quaternion (any non-zero length).
 
     Arithmetic only, so it runs on numpy arrays and on scalars in compiled loops alike.

@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from slrs.geometry.shapes import Box, Cylinder, Placed, ShapeError, Sphere
-from slrs.geometry.shapes.mesh import MAX_FACES, mesh_from_arrays
+from slrs.geometry.shapes import Box, Cylinder, Placed, Shape, ShapeError, Sphere
+from slrs.geometry.shapes.mesh import MAX_FACES, Mesh, mesh_from_arrays
 from slrs.model.scene_spec import SceneError
 
 BOX, SPHERE, CYLINDER, CONE = 1, 2, 3, 4
@@ -103,12 +103,12 @@ def planning_scene_obstacles(data: Any, where: str, world_T: np.ndarray, prefix:
         if len(out) + len(parts) + len(meshes) > MAX_PARTS:
             raise SceneError(f"{tag}: field meshes: more than {MAX_PARTS} primitives and meshes in all")
         for k, (mesh, pose) in enumerate(zip(meshes, mposes)):
-            shape = _mesh(mesh, f"{tag}: field meshes.{k}")
-            total_faces += len(shape.faces)
+            from_mesh = _mesh(mesh, f"{tag}: field meshes.{k}")
+            total_faces += len(from_mesh.faces)
             if total_faces > MAX_FACES:
                 raise SceneError(f"{tag}: field meshes.{k}: the planning scene's meshes have more than "
                                  f"{MAX_FACES} triangles in all")
-            parts.append((shape, T_obj @ _pose(pose, f"{tag}: field mesh_poses.{k}")))
+            parts.append((from_mesh, T_obj @ _pose(pose, f"{tag}: field mesh_poses.{k}")))
         if not parts:
             raise SceneError(f"{tag}: has no primitives and no meshes")
         for k, (shape, T) in enumerate(parts):
@@ -121,7 +121,7 @@ def _len(x: Any) -> int | str:
     return len(x) if isinstance(x, list) else "no list of"
 
 
-def _primitive(prim: Any, at: str):
+def _primitive(prim: Any, at: str) -> Shape:
     """A SolidPrimitive as a shape: BOX [x, y, z], SPHERE [radius], CYLINDER [height, radius] (axis along z)."""
     if not isinstance(prim, dict):
         raise SceneError(f"{at}: not a primitive (value {prim!r})")
@@ -152,7 +152,7 @@ def _type_name(code: int) -> str:
     return {BOX: "box", SPHERE: "sphere", CYLINDER: "cylinder"}[code]
 
 
-def _mesh(mesh: Any, at: str):
+def _mesh(mesh: Any, at: str) -> Mesh:
     if not isinstance(mesh, dict):
         raise SceneError(f"{at}: not a mesh (value {mesh!r})")
     verts, tris = mesh.get("vertices") or [], mesh.get("triangles") or []

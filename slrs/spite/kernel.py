@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from slrs.geometry.bvh import by_depth, expand_ranges
+from slrs.geometry.bvh import AABBTree, by_depth, expand_ranges
 from slrs.geometry.obb import (
     QUAT_SCALE,
     edge_axes_apart,
@@ -67,7 +67,9 @@ def load_numba() -> Any:
     return numba
 
 
-def apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2):
+def apart(d0: float, d1: float, d2: float, r00: float, r01: float, r02: float, r10: float, r11: float, r12: float,
+          r20: float, r21: float, r22: float, h0: float, h1: float, h2: float, b0: float, b1: float,
+          b2: float) -> bool:
     """The separating-axis test of slrs.geometry.obb for scalars in compiled loops: the same 15 inequalities
     (its face, world and edge-pair axes), group by group with an early exit, in the order that rejects
     SPITE's candidates soonest (the oriented box's own axes, then the world's, then the 9 edge pairs).
@@ -80,7 +82,7 @@ def apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b
     return _edges_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2, EPS)
 
 
-def _unpack_sqrt(c0, c1, c2):
+def _unpack_sqrt(c0: int, c1: int, c2: int) -> tuple[float, float, float, float]:
     """slrs.geometry.obb.quat_unpack for compiled scalars, its square root spelt math.sqrt: numpy computes
     `m ** 0.5` on arrays as the (correctly rounded) square root, numba as a general power about 20 ns
     slower per box. Same values (tests/test_spite.py compares them on every branch)."""
@@ -95,7 +97,7 @@ def _unpack_sqrt(c0, c1, c2):
             b + (m - b) * (idx == 2) + (c - b) * (idx == 3), c + (m - c) * (idx == 3))
 
 
-def _box_frame(bx, base, unit, row, part):
+def _box_frame(bx: np.ndarray, base: np.ndarray, unit: np.ndarray, row: int, part: int) -> tuple[float, ...]:
     """Half extents and rotation (row-major) of packed box `row` of part `part`, decoded as stored."""
     e01 = np.int64(bx[row, 6]) & 0xFFFF  # two uint8 extra half extents packed in one int16
     h0 = base[part, 0] + (e01 & 255) * unit[part]
@@ -106,7 +108,8 @@ def _box_frame(bx, base, unit, row, part):
     return h0, h1, h2, r00, r01, r02, r10, r11, r12, r20, r21, r22
 
 
-def _box_meets(pf, bx, base, unit, cu, pos, row, part, qc, qh):
+def _box_meets(pf: np.ndarray, bx: np.ndarray, base: np.ndarray, unit: np.ndarray, cu: float, pos: int, row: int,
+               part: int, qc: np.ndarray, qh: np.ndarray) -> bool:
     """Does box `row` of the packed boxes (chunk at tree position `pos`) meet the query box (centre qc, half qh)?"""
     h0, h1, h2, r00, r01, r02, r10, r11, r12, r20, r21, r22 = _box_frame(bx, base, unit, row, part)
     d0 = (np.float64(pf[pos, 0]) + bx[row, 0] * cu) - qc[0]
@@ -115,7 +118,7 @@ def _box_meets(pf, bx, base, unit, cu, pos, row, part, qc, qh):
     return not _apart_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, qh[0], qh[1], qh[2])
 
 
-def _outside(pf, ba, pos, row, box):
+def _outside(pf: np.ndarray, ba: np.ndarray, pos: int, row: int, box: np.ndarray) -> bool:
     """Is box `row`'s world bounding box (uint8 steps of its chunk's bounds, decoded outward) clear of `box`?
     A cheap first test: it settles most boxes that miss without decoding their rotation."""
     l0, l1, l2 = np.float64(pf[pos, 6]), np.float64(pf[pos, 7]), np.float64(pf[pos, 8])
@@ -125,7 +128,9 @@ def _outside(pf, ba, pos, row, box):
             or l2 + ba[row, 5] * s2 < box[0, 2])
 
 
-def _test(cand, n, pf, pi, bx, ba, base, unit, cu, box, qc, qh, mark, out, n_out):
+def _test(cand: np.ndarray, n: int, pf: np.ndarray, pi: np.ndarray, bx: np.ndarray, ba: np.ndarray, base: np.ndarray,
+          unit: np.ndarray, cu: float, box: np.ndarray, qc: np.ndarray, qh: np.ndarray, mark: np.ndarray,
+          out: np.ndarray, n_out: int) -> tuple[int, int, int]:
     """Test candidate chunks cand[:n] (tree positions): their keys go to out[n_out:] (marked); returns
     (n_out, boxes tested, touch).
 
@@ -178,7 +183,9 @@ def _test(cand, n, pf, pi, bx, ba, base, unit, cu, box, qc, qh, mark, out, n_out
 CANDIDATES = 1024  # candidate chunks collected before they are tested (one batch of parallel memory reads)
 
 
-def _blocked(nf, ni, lq, ib, pf, pi, bx, ba, base, unit, cu, box, mark, out):
+def _blocked(nf: np.ndarray, ni: np.ndarray, lq: np.ndarray, ib: np.ndarray, pf: np.ndarray, pi: np.ndarray,
+             bx: np.ndarray, ba: np.ndarray, base: np.ndarray, unit: np.ndarray, cu: float, box: np.ndarray,
+             mark: np.ndarray, out: np.ndarray) -> tuple[int, int, int, int]:
     """Keys (unsorted, in out[:n]) of the (element, arm/held) pairs with a box meeting `box` (2, 3) float64,
     the numbers of candidate chunks and of boxes tested, and `touch` (see _test), on the layout of `packed`.
     The float32 bounds are compared as float64, exactly. `mark` is left all False."""
@@ -225,7 +232,8 @@ def _blocked(nf, ni, lq, ib, pf, pi, bx, ba, base, unit, cu, box, mark, out):
     return n_out, n_items, n_boxes + nb, touch + t
 
 
-def _clear(keys, count, step, invalid, verified, release):
+def _clear(keys: np.ndarray, count: np.ndarray, step: int, invalid: np.ndarray, verified: np.ndarray,
+           release: bool) -> None:
     """Label bookkeeping of keys (element * 2 + held) an object starts (step 1) or stops (-1) blocking:
     the per-key blocker counts, and the exact-check marks (rows: 0 empty arm, 1.. ways of holding) that
     the change may invalidate (a new blocker: checked-free; a leaving one: also found-colliding)."""
@@ -240,7 +248,10 @@ def _clear(keys, count, step, invalid, verified, release):
                 invalid[r, e] = False
 
 
-def _move(nf, ni, lq, ib, pf, pi, bx, ba, base, unit, cu, box, mark, out, old, count, invalid, verified, place):
+def _move(nf: np.ndarray, ni: np.ndarray, lq: np.ndarray, ib: np.ndarray, pf: np.ndarray, pi: np.ndarray,
+          bx: np.ndarray, ba: np.ndarray, base: np.ndarray, unit: np.ndarray, cu: float, box: np.ndarray,
+          mark: np.ndarray, out: np.ndarray, old: np.ndarray, count: np.ndarray, invalid: np.ndarray,
+          verified: np.ndarray, place: bool) -> tuple[int, int]:
     """One object move in one call: release `old` keys, then (if `place`) block what meets `box`;
     returns the number of new keys, sorted in out[:n]."""
     _clear(old, count, -1, invalid, verified, True)
@@ -252,7 +263,8 @@ def _move(nf, ni, lq, ib, pf, pi, bx, ba, base, unit, cu, box, mark, out, old, c
     return n, touch
 
 
-def _bounds(pf, pi, bx, base, unit, cu, ba):
+def _bounds(pf: np.ndarray, pi: np.ndarray, bx: np.ndarray, base: np.ndarray, unit: np.ndarray, cu: float,
+            ba: np.ndarray) -> int:
     """Compiled _bounds_numpy, decoding each box as the kernel does; returns how many bounds fail to fit."""
     bad = 0
     for pos in range(len(pi)):
@@ -294,7 +306,7 @@ def compiled_tag(*funcs: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:10]
 
 
-def _compile(numba):
+def _compile(numba: Any) -> tuple[Callable[..., Any], ...]:
     """Compile the kernels (cached across processes); module-level functions, so numba can cache them."""
     g = globals()
     tag = compiled_tag()
@@ -404,7 +416,7 @@ BOUNDS_BATCH = 500_000  # boxes decoded at a time by _bounds_numpy (bounds its m
 FRAME_SLACK = 1e-6  # m a chunk's frame for its boxes' bounds reaches beyond the chunk's float32 bounds
 
 
-def _box_bounds(vol: Volumes, t, pf: np.ndarray, pi: np.ndarray, bx: np.ndarray, base: np.ndarray,
+def _box_bounds(vol: Volumes, t: AABBTree, pf: np.ndarray, pi: np.ndarray, bx: np.ndarray, base: np.ndarray,
                 unit: np.ndarray) -> np.ndarray:
     """Fill each tree position's chunk frame (pf[:, 6:9] lo, pf[:, 9:12] step, float32) and return per packed
     box its world bounds (b, 6) uint8 [lo 3, hi 3]: lo + k * step (float64 of the float32s) contains the box
@@ -428,7 +440,7 @@ def _box_bounds(vol: Volumes, t, pf: np.ndarray, pi: np.ndarray, bx: np.ndarray,
     return ba
 
 
-def _bounds_numpy(vol: Volumes, t, pf: np.ndarray, pi: np.ndarray, ba: np.ndarray) -> int:
+def _bounds_numpy(vol: Volumes, t: AABBTree, pf: np.ndarray, pi: np.ndarray, ba: np.ndarray) -> int:
     """_bounds without numba (numpy decoding, BOUNDS_BATCH boxes at a time)."""
     item = t.order.astype(np.int64)
     K, S = len(vol.chunk_elem), int(vol.samples)
@@ -454,7 +466,7 @@ def _bounds_numpy(vol: Volumes, t, pf: np.ndarray, pi: np.ndarray, ba: np.ndarra
     return bad
 
 
-def _quantised_bounds(t, pre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _quantised_bounds(t: AABBTree, pre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Leaf frames (nodes, 6) float64 [lo, step] at pre-order rows and item bounds (items, 6) uint8 such that
     lo + k * step (float64, this very expression) is <= an item's lower bounds and >= its upper ones."""
     leaves = np.flatnonzero(t.children[:, 0] < 0)

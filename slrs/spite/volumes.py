@@ -23,6 +23,7 @@ from slrs.core import cache
 from slrs.core.progress import ProgressFn, no_progress
 from slrs.geometry.bvh import AABBTree, build_tree
 from slrs.geometry.obb import decode_obbs, encode_obbs
+from slrs.model.robot import Body
 from slrs.spite.held_static import HeldStatic
 from slrs.validity import sweep
 from slrs.validity.interpolation import edge_steps, interpolate_many
@@ -65,9 +66,9 @@ def spite_parts(ws: Workspace) -> Parts:
 _CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
 
 
-def _box_inside(inner, outer) -> bool:
+def _box_inside(inner: Body, outer: Body) -> bool:
     """Is body `inner`'s box inside body `outer`'s box (both in the frame they hang off)?"""
-    def placed(b):
+    def placed(b: Body) -> tuple[np.ndarray, np.ndarray]:
         return b.offset[:3, :3] @ b.obb_centre + b.offset[:3, 3], b.offset[:3, :3] @ b.obb_rot
 
     ci, Ri = placed(inner)
@@ -76,7 +77,7 @@ def _box_inside(inner, outer) -> bool:
     return bool(np.all(np.abs((corners - co) @ Ro) <= outer.obb_half))
 
 
-def _uncovered(bodies: list, held_excluded: np.ndarray) -> list[int]:
+def _uncovered(bodies: list[Body], held_excluded: np.ndarray) -> list[int]:
     """Bodies whose box is not inside the box of another body on the same frame.
 
     A covered body needs no volumes of its own: the covering box, with its own (larger)

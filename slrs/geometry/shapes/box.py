@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import builtins
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Annotated, Any, ClassVar
 
 import fcl
@@ -49,7 +50,8 @@ class Box(Shape):
         object.__setattr__(self, "size", tuple(float(s) for s in self.size))
 
     @classmethod
-    def from_params(cls, params: dict[str, Any], where: str, field: str = "", base_dir=None) -> Box:
+    def from_params(cls, params: dict[str, Any], where: str, field: str = "",
+                    base_dir: Path | None = None) -> Box:
         p = validate_params(BoxParams, params, where, field)
         return cls((p.size[0], p.size[1], p.size[2]), float(np.deg2rad(p.yaw_deg)))
 
