@@ -197,3 +197,95 @@ def test_suite_task_only_optimal_reports_optima_beside_the_staged_plans(tmp_path
     args.task_only = False
     with pytest.raises(BenchError, match="--optimal 50000: only with --task-only"):
         run(args)
+
+
+SEEDS_BOUND = dict(trials=2, workers=1, budget=1000.0, max_expansions=4000)  # counts bound the work, not seconds
+
+
+@pytest.fixture(scope="module")
+def seeds_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("table1_seeds")
+    assert run_table1(_args(out, seeds=[0, 1], **SEEDS_BOUND)) == 0
+    return out, json.loads((out / "table1_trials.json").read_text())
+
+
+def test_seeds_runs_one_set_per_seed_with_the_trials_of_that_seed(seeds_run, tmp_path) -> None:
+    from slrs.bench.table1 import trial_seed
+
+    out, data = seeds_run
+    rows, summary = data["rows"], data["summary"]
+    assert len(rows) == 8 and summary["seeds"] == [0, 1] and summary["seed"] == 0
+    assert [r["seed_set"] for r in rows] == [0] * 4 + [1] * 4
+    assert {r["seed"] for r in rows if r["seed_set"] == 1} == {trial_seed(1, 0), trial_seed(1, 1)}
+    # `--seeds 0 1`'s first set is exactly what `--seed 0` runs
+    assert run_table1(_args(tmp_path, seed=0, **SEEDS_BOUND)) == 0
+    single = json.loads((tmp_path / "table1_trials.json").read_text())
+    key = lambda rs: [tuple(r[k] for k in DETERMINISTIC) for r in rs]  # noqa: E731
+    assert key(single["rows"]) == key(rows[:4])
+    assert single["summary"]["seed_sets"][0]["aggregates"] == summary["seed_sets"][0]["aggregates"]
+    assert single["summary"]["aggregates"] == summary["seed_sets"][0]["aggregates"]
+    with open(out / "table1_trials.csv") as f:
+        assert [r["seed_set"] for r in csv.DictReader(f)] == [str(r["seed_set"]) for r in rows]
+
+
+def test_seeds_reports_each_set_and_the_spread_across_sets(seeds_run) -> None:
+    out, data = seeds_run
+    rows, summary = data["rows"], data["summary"]
+    sets, across = summary["seed_sets"], summary["across_sets"]
+    assert [s["seed"] for s in sets] == [0, 1] and across["seeds"] == [0, 1]
+    assert summary["aggregates"] == json.loads(json.dumps(aggregate(rows)))  # over all 4 trials
+    for s in sets:
+        assert s["aggregates"] == json.loads(json.dumps(aggregate([r for r in rows if r["seed_set"] == s["seed"]])))
+    for alg in ("lrs", "slrs"):
+        for key in ("motion_prunes", "action_validations", "total_s"):
+            means = [s["aggregates"][alg][key]["mean"] for s in sets]
+            got = across["aggregates"][alg][key]
+            assert got["mean"] == pytest.approx(statistics.fmean(means))
+            assert got["std"] == pytest.approx(statistics.stdev(means))
+            assert (got["min"], got["max"], got["sets"]) == (min(means), max(means), 2)
+        rates = [s["aggregates"][alg]["success_rate"] for s in sets]
+        assert across["aggregates"][alg]["success_rate"]["mean"] == pytest.approx(statistics.fmean(rates))
+    lrs_av = across["aggregates"]["lrs"]["action_validations"]["mean"]
+    slrs_av = across["aggregates"]["slrs"]["action_validations"]["mean"]
+    assert across["ratios_of_means"]["action_validations"] == pytest.approx(slrs_av / lrs_av)
+    md = (out / "table1.md").read_text()
+    assert "## Per seed set (2 sets of 2 trials)" in md and "| across 2 sets: mean ± std (min-max) |" in md
+    assert md.count("\n| 0 | 2 | ") == 1 and md.count("\n| 1 | 2 | ") == 1
+    assert "LRS (ours, mean of 2 seed sets)" in md
+
+
+def test_seeds_refuses_a_seed_set_twice(tmp_path) -> None:
+    from slrs.bench.table1 import BenchError
+
+    with pytest.raises(BenchError, match="--seeds"):
+        run_table1(_args(tmp_path, seeds=[3, 3], **SEEDS_BOUND))
+
+
+def test_paper_table_sits_beside_ours_with_both_ratios() -> None:
+    from slrs.bench.table1 import paper_markdown, table1_markdown
+
+    def m(v: float) -> dict:
+        return {"mean": v, "median": v}
+
+    ours = {"lrs": {"reachability_prunes": m(10.0), "motion_prunes": m(2.0), "action_validations": m(8.0),
+                    "motion_validations": m(40.0), "perturbations": m(1.0), "total_s": m(4.0)},
+            "slrs": {"reachability_prunes": m(10.0), "motion_prunes": m(1.0), "action_validations": m(6.0),
+                     "motion_validations": m(10.0), "perturbations": m(0.5), "total_s": m(5.0)}}
+    md = paper_markdown(ours)
+    lines = md.splitlines()
+    assert lines[0].startswith("| Metric (mean per query) | Paper LRS | Paper sLRS | Paper sLRS/LRS | LRS (ours) |")
+    row = {line.split(" | ")[0].lstrip("| "): line for line in lines[2:]}
+    # the paper's means and ratios (Table I), ours and ours' ratios
+    assert row["Motion prunes"] == "| Motion prunes | 2.17 | 1.85 | 0.85 | 2 | 1 | 0.50 |"
+    assert row["Time taken (s)"] == "| Time taken (s) | 17.20 | 16.12 | 0.94 | 4 | 5 | 1.25 |"
+    assert row["Reachability prunes"] == "| Reachability prunes | 18.42 | 18.36 | 1.00 | 10 | 10 | 1 |"
+    assert row["Motion validations (ours: actions motion-validated)"] == \
+        "| Motion validations (ours: actions motion-validated) | - | - | 0.85 (text: 15% fewer) | 8 | 6 | 0.75 |"
+    assert row["Exact edge checks (ours only)"] == "| Exact edge checks (ours only) | - | - | - | 40 | 10 | 0.25 |"
+    assert row["Perturbations"] == "| Perturbations | 3.17 | 3.17 | 1 | 1 | 0.50 | 0.50 |"
+    assert "mean of 3 seed sets" in paper_markdown(ours, sets=3)
+    # Table I's Markdown carries it, with the paper's medians
+    agg = {a: {**{k: m(v["mean"]) for k, v in ours[a].items()}, "plan_length": m(3.0), "spite_prunes": m(0.0),
+               "roadmap_queries": m(1.0), "trials": 1, "solved": 1, "success_rate": 1.0} for a in ours}
+    full = table1_markdown(agg, "t")
+    assert md.rstrip("\n") in full and "| Motion prunes | 0.50 | 0.00 |" in full and "Per seed set" not in full
