@@ -9,6 +9,8 @@ these names only:
 - `Solver(ws, problem, "lrs")` / `Solver(ws, problem, "slrs", spite=Spite.build(ws))`: the search as an
   event stream (`events()`, `run()`, `stats()`; the event types, `Stats`, `TreeNode` and the tree-node
   statuses `OPEN` ... `PERTURBATION`); `transfer_estimate`: the transfer path sLRS's weighting uses
+- the registry of algorithms and strategies: `Algorithm`, `Strategy` (each member's `info`: an `AlgorithmInfo`
+  or `StrategyInfo`), `ALGORITHMS`, `STRATEGIES`, `needs_spite(algorithm, strategy)`, `strategy_help()`
 - `Problem`, `random_problem`, `problem_from_names`, `problem_from_scene`; `save_plan`, `load_plan`, `check_plan`
 - drawing helpers: `interpolate_many` (edge intermediates), `matrix_to_wxyz`, `resolve_uri` (URDF mesh paths),
   `aabb_overlap`; shapes: `Shape`, `Placed` (a shape at a pose), `overlap_depth`, `yaw_matrix`;
@@ -71,7 +73,14 @@ _EXPORTS = {
     "VALIDATED": "slrs.rearrange.solver",
     "PERTURBATION": "slrs.rearrange.solver",
     "Event": "slrs.rearrange.events",
-    "Strategy": "slrs.rearrange.events",
+    "Algorithm": "slrs.rearrange.registry",
+    "Strategy": "slrs.rearrange.registry",
+    "ALGORITHMS": "slrs.rearrange.registry",
+    "STRATEGIES": "slrs.rearrange.registry",
+    "AlgorithmInfo": "slrs.rearrange.registry",
+    "StrategyInfo": "slrs.rearrange.registry",
+    "needs_spite": "slrs.rearrange.registry",
+    "strategy_help": "slrs.rearrange.registry",
     "REACHABILITY_MODES": "slrs.rearrange.constraints",
     "TreeNode": "slrs.rearrange.events",
     "Stats": "slrs.rearrange.events",

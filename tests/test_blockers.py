@@ -67,7 +67,7 @@ def test_solver_learns_a_named_blocker_and_never_retries_while_it_stays(ws) -> N
     a_at, c_at = _placement(ws, "r2c1"), _placement(ws, "r0c5")
     solver = Solver(ws, problem, "lrs", strategy="staged")
     finder = _NamedBlocker(c_at)
-    solver._blocker_finder = finder  # type: ignore[assignment]
+    solver.core.memory.blocker_finder = finder  # type: ignore[assignment]
     real, blocked_tries = solver.motion.move, []
 
     def move(arr, robot, o, to, deadline, prefer=None):

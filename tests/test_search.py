@@ -6,6 +6,7 @@ import pytest
 
 from slrs.core.errors import SlrsError
 from slrs.rearrange.events import (
+    NO_PLAN,
     ActionValidated,
     CandidatePlan,
     Expanded,
@@ -18,7 +19,7 @@ from slrs.rearrange.events import (
 )
 from slrs.rearrange.motion import verify_actions
 from slrs.rearrange.problem import problem_from_names, random_problem
-from slrs.rearrange.solver import NO_PLAN, Solver
+from slrs.rearrange.solver import Solver
 
 
 @pytest.fixture(scope="module")

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from slrs.rearrange.constraints import Reachability
-from slrs.rearrange.events import ActionFailed
+from slrs.rearrange.events import ActionFailed, Solved
 from slrs.rearrange.motion import LazyRoadmap, MotionFailure, MotionLayer, verify_actions
 from slrs.rearrange.problem import random_problem
-from slrs.rearrange.solver import Solved, Solver
+from slrs.rearrange.solver import Solver
 from slrs.roadmap.lazy import EdgeValidator
 from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite

@@ -9,22 +9,7 @@ from enum import StrEnum
 from slrs.rearrange.constraints import Arrangement
 from slrs.rearrange.motion import ActionMotions
 from slrs.rearrange.problem import Problem
-
-
-class Algorithm(StrEnum):
-    """The two solvers (the CLI's --algorithm values, and `algorithm` in plans and statistics)."""
-
-    LRS = "lrs"
-    SLRS = "slrs"
-
-
-class Strategy(StrEnum):
-    """How the solver gets objects out of each other's way (the CLI's --strategy values)."""
-
-    RANDOM = "random"  # LRS's perturbations: random node, object and buffer (the baseline)
-    SPITE = "spite"  # the paper's future work: perturbations whose object and buffer SPITE chooses
-    BUFFERS = "buffers"  # best-first search in which moving to a buffer is an action like any other
-    STAGED = "staged"  # goal-by-goal task plans, deepest goals first (slrs.rearrange.staged), validated lazily
+from slrs.rearrange.registry import Algorithm
 
 
 class NodeStatus(StrEnum):

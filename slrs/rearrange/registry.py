@@ -1,0 +1,111 @@
+"""The algorithms and search strategies, each described once.
+
+Every list of them (the CLI's choices and help, the benchmarks' planners, the workbench's dropdowns,
+hints and timeline sentences) reads this module, so a new strategy is its module in
+`slrs.rearrange.strategies` plus one member of `Strategy` here. The module imports nothing heavy
+(the CLI reads it to build `slrs --help`): a strategy's class is named, not imported, and the solver imports
+it when a query uses it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+# The timeline's sentences for the LRS tree (a strategy may say its own): {where} is the expanded node,
+# {off} the objects still off goal ("2 objects"), {actions} a candidate plan's length ("3 actions").
+TREE_EXPAND = ("expand {where}: one child per object not at its goal ({off}), each moving it straight to its goal")
+TREE_CANDIDATE = ("candidate plan: {actions} reach the goal arrangement in the tree; validate their motions from "
+                  "the root down (motions are only checked for candidates)")
+
+
+@dataclass(frozen=True)
+class AlgorithmInfo:
+    """An algorithm: its value, how the user interface writes it, what it is, whether it weighs with SPITE."""
+
+    value: str
+    label: str
+    description: str
+    needs_spite: bool
+
+
+@dataclass(frozen=True)
+class StrategyInfo:
+    """A strategy: its value, its class ("module:Class", a `SearchStrategy`), a one-line description for
+    the CLI's help and the workbench's hint, whether it needs a SPITE even under LRS, and the timeline's
+    sentences for its expansions and candidate plans (TREE_EXPAND, TREE_CANDIDATE's fields)."""
+
+    value: str
+    target: str
+    description: str
+    needs_spite: bool = False
+    expand_text: str = TREE_EXPAND
+    candidate_text: str = TREE_CANDIDATE
+
+
+class Algorithm(StrEnum):
+    """The two solvers (the CLI's --algorithm values, and `algorithm` in plans and statistics)."""
+
+    info: AlgorithmInfo
+
+    def __new__(cls, info: AlgorithmInfo | str) -> Algorithm:
+        # Runs once per member, with its info, as the class is made; a later call with a value
+        # (`Algorithm("slrs")`) is the enum's look-up and never gets here.
+        assert isinstance(info, AlgorithmInfo)
+        member = str.__new__(cls, info.value)
+        member._value_ = info.value
+        member.info = info
+        return member
+
+    LRS = AlgorithmInfo("lrs", "LRS", "lazy rearrangement search: every action weighs 1", needs_spite=False)
+    SLRS = AlgorithmInfo("slrs", "sLRS", "semi-lazy: actions weighed by SPITE's valid share of their transfer "
+                         "path; moves SPITE knows have no motion are pruned", needs_spite=True)
+
+
+class Strategy(StrEnum):
+    """How the solver gets objects out of each other's way (the CLI's --strategy values)."""
+
+    info: StrategyInfo
+
+    def __new__(cls, info: StrategyInfo | str) -> Strategy:
+        # Runs once per member, with its info, as the class is made; a later call with a value
+        # (`Strategy("staged")`) is the enum's look-up and never gets here.
+        assert isinstance(info, StrategyInfo)
+        member = str.__new__(cls, info.value)
+        member._value_ = info.value
+        member.info = info
+        return member
+
+    RANDOM = StrategyInfo("random", "slrs.rearrange.strategies.random:RandomPerturbations",
+                          "LRS's perturbations: a random node, object and buffer (the baseline)")
+    SPITE = StrategyInfo("spite", "slrs.rearrange.strategies.spite:SpitePerturbations",
+                         "perturbations whose object and buffer SPITE chooses", needs_spite=True)
+    BUFFERS = StrategyInfo(
+        "buffers", "slrs.rearrange.strategies.buffers:BufferSearch",
+        "best-first search in which moving to a buffer is an action like any other",
+        expand_text=("expand {where}: queue a move of every object to its goal or to any free placement "
+                     "reachability allows ({off} still off goal)"))
+    STAGED = StrategyInfo(
+        "staged", "slrs.rearrange.strategies.staged:StagedSearch",
+        "goal-by-goal task plans, deepest goals first, validated lazily (for dense shelves)",
+        expand_text=("the goal-by-goal plan goes on from {where}: its next move brings an object to its goal "
+                     "(deepest goals first) or clears one out of the way ({off} still off goal)"),
+        candidate_text=("candidate plan: the goal-by-goal planner's {actions} reach the goal arrangement; "
+                        "validate their motions from the nearest validated node down (a failed move is learned "
+                        "and planned around)"))
+
+
+ALGORITHMS = tuple(a.value for a in Algorithm)
+STRATEGIES = tuple(s.value for s in Strategy)
+# The benchmarks' default planners: both algorithms as published, then sLRS with every other strategy.
+DEFAULT_PLANNERS = (*ALGORITHMS, *(f"{Algorithm.SLRS}+{s}" for s in Strategy if s != Strategy.RANDOM))
+
+
+def needs_spite(algorithm: str, strategy: str = Strategy.RANDOM) -> bool:
+    """Does a query of this algorithm and strategy need a SPITE from its caller?"""
+    return Algorithm(algorithm).info.needs_spite or Strategy(strategy).info.needs_spite
+
+
+def strategy_help() -> str:
+    """The strategies and what each does, for a CLI option's help or a dropdown's hint."""
+    return "; ".join(f"{s}: {s.info.description}" for s in Strategy)
