@@ -23,7 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from slrs.rearrange.events import Solved  # noqa: E402
 from slrs.rearrange.plan_file import check_plan, parse_plan, plan_to_dict  # noqa: E402
 from slrs.rearrange.problem import random_problem  # noqa: E402
-from slrs.rearrange.solver import STRATEGIES, Solver  # noqa: E402
+from slrs.rearrange.registry import ALGORITHMS, STRATEGIES, needs_spite  # noqa: E402
+from slrs.rearrange.solver import Solver  # noqa: E402
 from slrs.roadmap.workspace import load_workspace  # noqa: E402
 from tests.independent import PlanReplay  # noqa: E402
 
@@ -34,7 +35,7 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--plans", type=int, default=500)
     ap.add_argument("--scenes", nargs="+", default=["shelf_3x6", "shelf_mixed", "shelf_obstacle"])
-    ap.add_argument("--algorithms", nargs="+", default=["lrs", "slrs"], choices=["lrs", "slrs"])
+    ap.add_argument("--algorithms", nargs="+", default=list(ALGORITHMS), choices=ALGORITHMS)
     ap.add_argument("--objects", type=int, default=3)
     ap.add_argument("--strategy", default="random", choices=STRATEGIES,
                     help="the solver's search strategy (buffers and staged also shorten validated plans)")
@@ -50,7 +51,7 @@ def main() -> int:
     for scene in args.scenes:
         ws = load_workspace(scene)
         sp = None
-        if "slrs" in args.algorithms:
+        if any(needs_spite(alg, args.strategy) for alg in args.algorithms):
             from slrs.spite.labels import Spite
 
             sp = Spite.build(ws)
@@ -63,8 +64,8 @@ def main() -> int:
             for alg in args.algorithms:
                 if rec["plans"] >= per:
                     break
-                end = Solver(ws, problem, alg, args.budget, seed=seed, spite=sp if alg == "slrs" else None,
-                             strategy=args.strategy).run()
+                spite = sp if needs_spite(alg, args.strategy) else None
+                end = Solver(ws, problem, alg, args.budget, seed=seed, spite=spite, strategy=args.strategy).run()
                 if not isinstance(end, Solved):
                     out["unsolved"] += 1
                     continue

@@ -16,8 +16,8 @@ from importlib.metadata import entry_points
 from typing import NoReturn
 
 from slrs.core.progress import TqdmProgress
+from slrs.rearrange.registry import ALGORITHMS, DEFAULT_PLANNERS, STRATEGIES, strategy_help
 
-STRATEGY_CHOICES = ("random", "spite", "buffers", "staged")  # slrs.rearrange.events.Strategy (kept import-free here)
 REACHABILITY_CHOICES = ("approach", "grasp")  # slrs.rearrange.constraints.REACHABILITY_MODES
 
 
@@ -110,10 +110,9 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--objects", type=count(1, 64), default=None, help="number of objects for a random problem")
     p.add_argument("--start", nargs="+", default=None, help="start placements, one per object (e.g. r0c1 r1c3)")
     p.add_argument("--goal", nargs="+", default=None, help="goal placements, one per object")
-    p.add_argument("--algorithm", choices=["lrs", "slrs"], default="slrs")
-    p.add_argument("--strategy", choices=list(STRATEGY_CHOICES), default="random",
-                   help="how objects get out of each other's way: LRS's random perturbations, SPITE-guided "
-                        "perturbations, or a best-first search with buffer moves as actions")
+    p.add_argument("--algorithm", choices=list(ALGORITHMS), default="slrs")
+    p.add_argument("--strategy", choices=list(STRATEGIES), default="random",
+                   help=f"how objects get out of each other's way ({strategy_help()})")
     p.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None,
                    help="reachability constraints: the whole approach (default of the scene files) or the "
                         "grasp configuration only (the paper's)")
@@ -160,7 +159,7 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
         b.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None,
                        help="reachability constraints (default: the scene's, 'approach' in the bundled scenes)")
         if name == "table1":
-            b.add_argument("--strategy", choices=list(STRATEGY_CHOICES), default="random",
+            b.add_argument("--strategy", choices=list(STRATEGIES), default="random",
                            help="perturbation strategy of both algorithms (default LRS's random perturbations)")
         if name == "density":
             b.add_argument("--objects", type=count(1, 64), nargs="+", default=[3, 6, 9, 12])
@@ -170,11 +169,11 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
             b.add_argument("--large-budget", type=seconds, default=120.0,
                            help="time budget per query on the large scene (s)")
             b.add_argument("--planners", nargs="+", default=None,
-                           help="ALGORITHM[+STRATEGY] settings (default: lrs slrs slrs+spite slrs+buffers slrs+staged)")
+                           help=f"ALGORITHM[+STRATEGY] settings (default: {' '.join(DEFAULT_PLANNERS)})")
         b.set_defaults(func=_lazy(f"slrs.bench.table1:run_{name}"))
     b = bsub.add_parser("suite", help="planner settings on the committed benchmark instances (benchmarks/instances)")
     b.add_argument("instances", nargs="*", help="instance files or folders (default benchmarks/instances)")
-    b.add_argument("--planners", nargs="+", default=["lrs", "slrs", "slrs+spite", "slrs+buffers", "slrs+staged"],
+    b.add_argument("--planners", nargs="+", default=list(DEFAULT_PLANNERS),
                    help="ALGORITHM[+STRATEGY] settings")
     b.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None)
     b.add_argument("--budget", type=seconds, default=None,

@@ -23,8 +23,8 @@ from typing import Any
 
 from slrs.core.errors import SlrsError
 from slrs.core.extras import require
+from slrs.rearrange.registry import ALGORITHMS, DEFAULT_PLANNERS, STRATEGIES, needs_spite
 
-ALGORITHMS = ("lrs", "slrs")
 # (metric key, label in the table); the first four are the paper's Table I rows.
 METRICS = [
     ("reachability_prunes", "Reachability prunes"),
@@ -70,7 +70,6 @@ ROW_FIELDS = ["scene", "placements", "objects", "density", "trial", "seed", "alg
               "planner", "strategy", "reachability", "objects_to_move", "lower_bound", "buffer_moves", "instance",
               "shortened", "first_plan_length", "first_plan_s", "search_limit_prunes", "task_optimum",
               "learned_blockers", "blocker_resets", "spite_prunes"]
-DEFAULT_PLANNERS = ("lrs", "slrs", "slrs+spite", "slrs+buffers", "slrs+staged")  # the density sweep's ablation
 
 
 class BenchError(SlrsError):
@@ -99,14 +98,11 @@ class Trial:
 
 def parse_planner(planner: str) -> tuple[str, str]:
     """"slrs+spite" -> ("slrs", "spite"); "lrs" -> ("lrs", "random")."""
-    from slrs.rearrange.solver import ALGORITHMS as ALGS
-    from slrs.rearrange.solver import STRATEGIES
-
     alg, _, strategy = planner.partition("+")
     strategy = strategy or "random"
-    if alg not in ALGS or strategy not in STRATEGIES:
+    if alg not in ALGORITHMS or strategy not in STRATEGIES:
         raise BenchError(f"planner {planner!r}: expected ALGORITHM[+STRATEGY] with ALGORITHM one of "
-                         f"{', '.join(ALGS)} and STRATEGY one of {', '.join(STRATEGIES)}")
+                         f"{', '.join(ALGORITHMS)} and STRATEGY one of {', '.join(STRATEGIES)}")
     return alg, strategy
 
 
@@ -149,8 +145,8 @@ def run_trial(trial: Trial) -> list[dict]:
     rows = []
     for planner in trial.algorithms:
         alg, strategy = parse_planner(planner)
-        needs = alg == "slrs" or strategy == "spite"
-        end = Solver(ws, problem, alg, trial.budget, seed=trial.seed, spite=_fresh(spite) if needs else None,
+        end = Solver(ws, problem, alg, trial.budget, seed=trial.seed,
+                     spite=_fresh(spite) if needs_spite(alg, strategy) else None,
                      strategy=strategy, reachability=trial.reachability).run()
         s = end.stats.to_dict()
         rows.append({"scene": ws.scene.name, "placements": P, "objects": trial.objects,

@@ -35,6 +35,7 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError,
 
 from slrs.core.errors import SlrsError
 from slrs.rearrange.events import Failed, Plan, Solved, Stats
+from slrs.rearrange.registry import needs_spite
 from slrs.roadmap.workspace import Workspace
 
 FORMAT = "slrs-plan"
@@ -570,7 +571,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     problem = _problem(ws, args)
     spite = None
     strategy = getattr(args, "strategy", "random")
-    if args.algorithm == "slrs" or strategy == "spite":
+    if needs_spite(args.algorithm, strategy):
         from slrs.spite.labels import Spite
 
         spite = Spite.build(ws, progress=progress)
