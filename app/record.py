@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from slrs import ALGORITHMS
+
 if TYPE_CHECKING:
     from slrs import Problem, Workspace
 
@@ -43,7 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=None,
                    help="draw a random problem with this seed (as `slrs plan --seed`; also the solver's seed)")
     p.add_argument("--objects", type=int, default=None, help="number of objects for a random problem")
-    p.add_argument("--algorithm", choices=["lrs", "slrs"], default="slrs")
+    p.add_argument("--algorithm", choices=ALGORITHMS, default="slrs")
     p.add_argument("--budget", type=float, default=60.0, help="time budget in seconds")
     p.add_argument("--out", default="run.html", help="the HTML file to write (default run.html)")
     p.set_defaults(func=cmd_record)

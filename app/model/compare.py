@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from slrs_app.model.timeline import ExplainContext, SearchTimeline, Step, StepKind
 
 from slrs import (
+    ALGORITHMS,
     ActionFailed,
     ActionValidated,
     CandidatePlan,
@@ -33,7 +34,6 @@ from slrs import (
     Workspace,
 )
 
-ALGORITHMS = ("lrs", "slrs")
 COUNTED = (StepKind.EXPAND, StepKind.REACH_PRUNE, StepKind.WEIGH, StepKind.CANDIDATE, StepKind.VALIDATED,
            StepKind.MOTION_PRUNE, StepKind.PERTURB)
 

@@ -32,6 +32,7 @@ from slrs import (
     Stats,
     TreeNode,
     Weighted,
+    needs_spite,
 )
 
 REFRESH_S = 0.25  # view refresh period while running in the background
@@ -86,9 +87,9 @@ class SolverSession:
         if self._events is None:
             e = self.editor
             problem = e.solver_problem()
-            needs_spite = self.algorithm == "slrs" or self.strategy == "spite"
             self.solver = Solver(e.ws, problem, self.algorithm, self.budget_s, self.seed,
-                                 spite=e.spite if needs_spite else None, strategy=self.strategy,
+                                 spite=e.spite if needs_spite(self.algorithm, self.strategy) else None,
+                                 strategy=self.strategy,
                                  reachability=self.reachability)
             self._events = self.solver.events()
             self.timeline = SearchTimeline(ExplainContext.of(problem, self.algorithm, self.strategy))

@@ -20,6 +20,7 @@ from slrs import (
     MOTION_PRUNED,
     REACH_PRUNED,
     SPITE_PRUNED,
+    STRATEGIES,
     ActionFailed,
     ActionValidated,
     CandidatePlan,
@@ -30,6 +31,8 @@ from slrs import (
     Problem,
     ReachabilityPruned,
     Solved,
+    Strategy,
+    StrategyInfo,
     TreeNode,
     Weighted,
 )
@@ -74,6 +77,10 @@ class ExplainContext:
         buffer = "" if n.to_p == self.goal[n.moved] else " (a buffer, not its goal)"
         return f"{self.objects[n.moved]} {self.placements[n.from_p]} -> {self.placements[n.to_p]}{buffer}"
 
+    def strategy_info(self) -> StrategyInfo:
+        """What the registry says of the run's strategy (LRS's tree search for a name it does not list)."""
+        return Strategy(self.strategy).info if self.strategy in STRATEGIES else Strategy.RANDOM.info
+
     def off_goal(self, n: TreeNode) -> int:
         return sum(p != g for p, g in zip(n.arrangement, self.goal))
 
@@ -96,14 +103,7 @@ def explain(event: Event, ctx: ExplainContext) -> str:
     if isinstance(event, Expanded):
         n, k = event.node, ctx.off_goal(event.node)
         where = "the root (the start arrangement)" if n.moved is None else f"node #{n.id} (after {ctx.action(n)})"
-        if ctx.strategy == "buffers":
-            return (f"expand {where}: queue a move of every object to its goal or to any free placement "
-                    f"reachability allows ({_plural(k, 'object')} still off goal)")
-        if ctx.strategy == "staged":
-            return (f"the goal-by-goal plan goes on from {where}: its next move brings an object to its goal "
-                    f"(deepest goals first) or clears one out of the way ({_plural(k, 'object')} still off goal)")
-        return (f"expand {where}: one child per object not at its goal ({_plural(k, 'object')}), "
-                f"each moving it straight to its goal")
+        return ctx.strategy_info().expand_text.format(where=where, off=_plural(k, "object"))
     if isinstance(event, ReachabilityPruned):
         return f"pruned moving {ctx.action(event.node)}: {event.reason}"
     if isinstance(event, Weighted):
@@ -121,12 +121,7 @@ def explain(event: Event, ctx: ExplainContext) -> str:
             return (f"shorter plan: the validated plan of {_plural(event.replaces, 'action')} has a shortcut of "
                     f"{_plural(k, 'action')} (moves merged or dropped at the task level); validate the changed "
                     f"actions and keep it only if every one has motions")
-        if ctx.strategy == "staged":
-            return (f"candidate plan: the goal-by-goal planner's {_plural(k, 'action')} reach the goal arrangement; "
-                    f"validate their motions from the nearest validated node down (a failed move is learned "
-                    f"and planned around)")
-        return (f"candidate plan: {_plural(k, 'action')} reach the goal arrangement in the tree; "
-                f"validate their motions from the root down (motions are only checked for candidates)")
+        return ctx.strategy_info().candidate_text.format(actions=_plural(k, "action"))
     if isinstance(event, ActionValidated):
         kinds = ", ".join(str(m.kind) for m in event.action.motions)
         return f"motion validated: {ctx.action(event.node)} has collision-free motions ({kinds})"

@@ -12,10 +12,12 @@ import viser
 from slrs_app.model.compare import ALGORITHMS, COUNTED, PairedRun
 from slrs_app.panels.timeline import KIND_COLORS
 
+from slrs import Algorithm
+
 if TYPE_CHECKING:
     from slrs_app.workbench import Workbench
 
-NAMES = {"lrs": "LRS", "slrs": "sLRS"}
+NAMES = {a: Algorithm(a).info.label for a in ALGORITHMS}
 BACK, FORWARD, DIVERGENCE = "\u25c0 both back", "both forward \u25b6", "to the divergence"
 NO_RUN = "_Compare on this problem: both searches run with the same seed, then step them together here_"
 

@@ -19,6 +19,7 @@ from slrs_app.panels.timeline import TimelineSection, build_timeline_section
 from slrs_app.views.tree import SHAPE_OF, STATUS_COLORS
 
 from slrs import (
+    ALGORITHMS,
     CANDIDATE,
     EXPANDED,
     MOTION_PRUNED,
@@ -27,9 +28,10 @@ from slrs import (
     REACH_PRUNED,
     REACHABILITY_MODES,
     SPITE_PRUNED,
+    STRATEGIES,
     VALIDATED,
     Stats,
-    Strategy,
+    strategy_help,
 )
 
 if TYPE_CHECKING:
@@ -45,9 +47,7 @@ METRICS = (("motion_validations", "edge checks"), ("candidates", "candidate plan
            ("motion_prunes", "motion prunes"), ("total_s", "time (s)"))
 LOG_SHOWN = 15  # newest event-log lines shown
 SCENE_DEFAULT = "scene default"  # the Reachability dropdown's entry for the scene's own [planner] reachability
-STRATEGY_HINT = ("how objects get out of each other's way: random (LRS's perturbations), spite (SPITE picks "
-                 "the object and buffer), buffers (best-first search with buffer moves), staged (goal by goal, "
-                 "for dense shelves)")
+STRATEGY_HINT = f"how objects get out of each other's way: {strategy_help()}"
 REACHABILITY_HINT = ("reachability constraints: approach (the whole pre-grasp to grasp approach must be free) or "
                      "grasp (the paper's: only the grasp configuration; the approach is left to motion validation)")
 
@@ -131,8 +131,8 @@ def compare_figure(results: dict[str, Stats]) -> go.Figure:
 def build_solver_tab(gui: viser.GuiApi, bench: Workbench) -> SolverTab:
     """The Solver tab's controls, bound to the workbench's solver session."""
     c, g = bench.session, guarded(bench.notify)
-    algorithm = gui.add_dropdown("Algorithm", ("slrs", "lrs"), initial_value=c.algorithm)
-    strategy = gui.add_dropdown("Strategy", tuple(str(x) for x in Strategy), initial_value=c.strategy,
+    algorithm = gui.add_dropdown("Algorithm", tuple(reversed(ALGORITHMS)), initial_value=c.algorithm)  # sLRS first
+    strategy = gui.add_dropdown("Strategy", STRATEGIES, initial_value=c.strategy,
                                 hint=STRATEGY_HINT)
     reachability = gui.add_dropdown("Reachability", (SCENE_DEFAULT, *REACHABILITY_MODES),
                                     initial_value=c.reachability or SCENE_DEFAULT, hint=REACHABILITY_HINT)
