@@ -3,14 +3,14 @@
 Every list of them (the CLI's choices and help, the benchmarks' planners, the workbench's dropdowns,
 hints and timeline sentences) reads this module, so a new strategy is its module in
 `slrs.rearrange.strategies` plus one member of `Strategy` here. The module imports nothing heavy
-(the CLI reads it to build `slrs --help`): a strategy's class is named, not imported, and the solver imports
-it when a query uses it.
+(the CLI reads it to build `slrs --help`): a strategy's class is named, not imported, and the solver
+imports it when a query uses it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from enum import StrEnum
+from typing import Any, NamedTuple
 
 # The timeline's sentences for the LRS tree (a strategy may say its own): {where} is the expanded node,
 # {off} the objects still off goal ("2 objects"), {actions} a candidate plan's length ("3 actions").
@@ -19,8 +19,7 @@ TREE_CANDIDATE = ("candidate plan: {actions} reach the goal arrangement in the t
                   "the root down (motions are only checked for candidates)")
 
 
-@dataclass(frozen=True)
-class AlgorithmInfo:
+class AlgorithmInfo(NamedTuple):
     """An algorithm: its value, how the user interface writes it, what it is, whether it weighs with SPITE."""
 
     value: str
@@ -29,8 +28,7 @@ class AlgorithmInfo:
     needs_spite: bool
 
 
-@dataclass(frozen=True)
-class StrategyInfo:
+class StrategyInfo(NamedTuple):
     """A strategy: its value, its class ("module:Class", a `SearchStrategy`), a one-line description for
     the CLI's help and the workbench's hint, whether it needs a SPITE even under LRS, and the timeline's
     sentences for its expansions and candidate plans (TREE_EXPAND, TREE_CANDIDATE's fields)."""
@@ -46,16 +44,21 @@ class StrategyInfo:
 class Algorithm(StrEnum):
     """The two solvers (the CLI's --algorithm values, and `algorithm` in plans and statistics)."""
 
-    info: AlgorithmInfo
+    _info: AlgorithmInfo
 
-    def __new__(cls, info: AlgorithmInfo | str) -> Algorithm:
-        # Runs once per member, with its info, as the class is made; a later call with a value
-        # (`Algorithm("slrs")`) is the enum's look-up and never gets here.
-        assert isinstance(info, AlgorithmInfo)
+    def __new__(cls, *fields: Any) -> Algorithm:
+        # Runs once per member as the class is made, with the fields of its AlgorithmInfo (the enum unpacks
+        # tuples); a later call with a value (`Algorithm("slrs")`) is the enum's look-up and never gets here.
+        info = AlgorithmInfo(*fields)
         member = str.__new__(cls, info.value)
         member._value_ = info.value
-        member.info = info
+        member._info = info
         return member
+
+    @property
+    def info(self) -> AlgorithmInfo:
+        """What the registry says of it."""
+        return self._info
 
     LRS = AlgorithmInfo("lrs", "LRS", "lazy rearrangement search: every action weighs 1", needs_spite=False)
     SLRS = AlgorithmInfo("slrs", "sLRS", "semi-lazy: actions weighed by SPITE's valid share of their transfer "
@@ -65,16 +68,21 @@ class Algorithm(StrEnum):
 class Strategy(StrEnum):
     """How the solver gets objects out of each other's way (the CLI's --strategy values)."""
 
-    info: StrategyInfo
+    _info: StrategyInfo
 
-    def __new__(cls, info: StrategyInfo | str) -> Strategy:
-        # Runs once per member, with its info, as the class is made; a later call with a value
-        # (`Strategy("staged")`) is the enum's look-up and never gets here.
-        assert isinstance(info, StrategyInfo)
+    def __new__(cls, *fields: Any) -> Strategy:
+        # Runs once per member as the class is made, with the fields of its StrategyInfo (the enum unpacks
+        # tuples); a later call with a value (`Strategy("staged")`) is the enum's look-up and never gets here.
+        info = StrategyInfo(*fields)
         member = str.__new__(cls, info.value)
         member._value_ = info.value
-        member.info = info
+        member._info = info
         return member
+
+    @property
+    def info(self) -> StrategyInfo:
+        """What the registry says of it."""
+        return self._info
 
     RANDOM = StrategyInfo("random", "slrs.rearrange.strategies.random:RandomPerturbations",
                           "LRS's perturbations: a random node, object and buffer (the baseline)")
