@@ -32,9 +32,11 @@ def test_every_strategy_names_a_search_strategy_and_says_what_it_does(strategy: 
 
 
 def test_the_lists_follow_the_enums() -> None:
-    assert ALGORITHMS == ("lrs", "slrs") and STRATEGIES == ("random", "spite", "buffers", "staged")
+    """The values are an interface (CLI options, plan files, statistics): a new strategy is added after them."""
+    assert ALGORITHMS == ("lrs", "slrs") and STRATEGIES[:4] == ("random", "spite", "buffers", "staged")
     assert Strategy("staged") is Strategy.STAGED and Algorithm("slrs").info.label == "sLRS"
-    assert DEFAULT_PLANNERS == ("lrs", "slrs", "slrs+spite", "slrs+buffers", "slrs+staged")
+    assert DEFAULT_PLANNERS[:5] == ("lrs", "slrs", "slrs+spite", "slrs+buffers", "slrs+staged")
+    assert len(DEFAULT_PLANNERS) == len(ALGORITHMS) + len(STRATEGIES) - 1
     assert needs_spite("slrs") and needs_spite("lrs", "spite") and not needs_spite("lrs", "buffers")
     with pytest.raises(ValueError):
         Strategy("greedy")
