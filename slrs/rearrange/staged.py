@@ -1,4 +1,4 @@
-"""Goal-by-goal task planning for dense shelves (the solver's "staged" strategy).
+"""Goal-by-goal task planning for dense shelves (the planner of the "staged" strategy, rearrange.strategies.staged).
 
 At 12 objects among 16 placements a best-first search over whole arrangements
 finds no plan in seconds: its estimates are flat over thousands of arrangements
