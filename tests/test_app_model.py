@@ -18,8 +18,8 @@ from slrs_app.model.editor import Editor, EditorListener
 from slrs_app.model.latest import Latest
 from slrs_app.model.rules import PoseRefused
 
-from slrs.roadmap.workspace import Workspace, load_workspace
 from slrs.spite.labels import Spite
+from slrs.workspace import Workspace, load_workspace
 
 
 class Recorder(EditorListener):
@@ -344,7 +344,8 @@ def test_footprints_overlap_agrees_with_every_pair_checked_one_by_one(ws) -> Non
     from slrs_app.model.layout import object_pose
     from slrs_app.model.rules import CONTACT_TOL, footprints_overlap
 
-    from slrs import Placed, overlap_depth
+    from slrs import Placed
+    from slrs.drawing import overlap_depth
 
     rng = np.random.default_rng(3)
     shapes = ws.scene.shapes

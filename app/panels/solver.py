@@ -18,26 +18,13 @@ from slrs_app.panels.compare import CompareSection, build_compare_section
 from slrs_app.panels.timeline import TimelineSection, build_timeline_section
 from slrs_app.views.tree import SHAPE_OF, STATUS_COLORS
 
-from slrs import (
-    ALGORITHMS,
-    CANDIDATE,
-    EXPANDED,
-    MOTION_PRUNED,
-    OPEN,
-    PERTURBATION,
-    REACH_PRUNED,
-    REACHABILITY_MODES,
-    SPITE_PRUNED,
-    STRATEGIES,
-    VALIDATED,
-    Stats,
-    strategy_help,
-)
+from slrs import ALGORITHMS, REACHABILITY_MODES, STRATEGIES, Stats, strategy_help
+from slrs.drawing import CANDIDATE, EXPANDED, MOTION_PRUNED, OPEN, PERTURBATION, REACH_PRUNED, SPITE_PRUNED, VALIDATED
 
 if TYPE_CHECKING:
     from slrs_app.workbench import Workbench
 
-TREE_STATUS_TEXT = {
+TREE_STATUS_TEXT: dict[str, str] = {
     OPEN: "open (not expanded yet)", EXPANDED: "expanded", REACH_PRUNED: "reachability-pruned",
     MOTION_PRUNED: "motion-pruned (a motion failed)",
     SPITE_PRUNED: "SPITE-pruned (sLRS: its motions are known to fail; not validated)", CANDIDATE: "on a candidate plan",

@@ -28,17 +28,26 @@ import argparse
 import dataclasses
 import json
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from slrs.bench.drm import Drm, VoxelMap, build_voxel_map
 from slrs.core import cache
 from slrs.core.progress import ProgressFn, TqdmProgress, no_progress
+from slrs.grasping.grasps import sampling_bounds
+from slrs.roadmap.graph import Roadmap
 from slrs.roadmap.lazy import EdgeValidator
-from slrs.spite.drm import Drm, VoxelMap, build_voxel_map
+from slrs.spite import kernel
 from slrs.spite.kernel import ENGINE, packed_nbytes
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite
 from slrs.spite.volumes import CHUNK, SUBSTEPS, volumes_key
+from slrs.workspace import load_workspace
+
+# The code that decides a voxel map besides the boxes it voxelises (hashed as arrays): the voxeliser, the
+# geometry it tests with and SPITE's kernel, whose separating-axis test the compiled voxeliser inlines.
+DRM_SOURCES = ("slrs.bench.drm", "slrs.geometry", "slrs.spite.kernel")
 
 JITTER = 0.02  # m, uniform in x and y around a placement
 VOXELS = (0.02, 0.01, 0.005)  # m, DRM cell sizes (5 mm: ~10 min to build the first time, cached after)
@@ -77,14 +86,8 @@ def drm_region(ws) -> np.ndarray:
 def drm_key(vol, h: float, region: np.ndarray) -> str:
     """What decides a voxel map: the boxes it voxelises (the volumes' arrays themselves, so a change to how
     volumes are built that leaves the boxes alone keeps minutes of DRM), the cell size, the region and the
-    voxeliser's code."""
-    from slrs.geometry import bvh, obb
-    from slrs.spite import drm, kernel
-
-    code = cache.code_digest(drm.build_voxel_map, drm.VoxelMap, obb.obbs_meet_box, obb.world_axes_apart,
-                             obb.other_axes_apart, obb.decode_obbs, obb.quat_rotation, obb.quat_unpack,
-                             obb._quat_matrix, bvh.expand_ranges, kernel._voxel_keys, kernel._apart,
-                             kernel.voxel_keys)
+    source of DRM_SOURCES."""
+    code = cache.source_digest(*DRM_SOURCES)
     boxes = cache.array_digest(vol.origin, vol.offset, vol.quat, vol.extra, vol.base, vol.unit, vol.chunk_start,
                                vol.chunk_stop, vol.chunk_elem, vol.samples, vol.parts, vol.centre_unit)
     return cache.make_key("drm", code, boxes, f"{h:.5f}", cache.array_digest(np.round(region, 6)))
@@ -225,8 +228,6 @@ def compare(ws, moves: int, seed: int, progress: ProgressFn) -> dict:
 
 def _numpy_engine_ms(ws, sp: Spite, start: dict, seq: list) -> float:
     """Median update time of the numpy fallback engine on the first moves (same volumes, same labels)."""
-    from slrs.spite import kernel
-
     fresh = Spite(ws, sp.vol, 0.0, True)
     fresh.set_arrangement(start)
     saved, kernel.ENGINE = kernel.ENGINE, "numpy"
@@ -383,9 +384,6 @@ def scaling_workspace(ws, samples: int, seed: int, progress: ProgressFn):
     """The scene's workspace with a plain PRM of `samples` shelf-free samples (k nearest, shelf-free edges)."""
     from scipy.spatial import cKDTree
 
-    from slrs.grasping.grasps import sampling_bounds
-    from slrs.roadmap.graph import Roadmap
-
     spec = ws.scene.planner
     key = cache.make_key(ws.key, "scaling-prm", str(samples), str(spec.k), str(seed))
     d = cache.load("scaling", key)
@@ -452,8 +450,6 @@ def scaling(ws, seed: int, progress: ProgressFn, moves: int = SCALING_MOVES) -> 
 
 
 def run(args: argparse.Namespace) -> int:
-    from slrs.roadmap.workspace import load_workspace
-
     progress = TqdmProgress(disable=args.json) if not args.json else no_progress
     ws = load_workspace(args.scene, progress=progress)
     res = compare(ws, args.moves, args.seed, progress)
@@ -504,6 +500,14 @@ def targets(r: dict) -> dict[str, bool]:
     return out
 
 
+def _print_table(r: dict, key: str, title: str, line: Callable[[dict], str]) -> None:
+    """A titled block of one line per row of r[key], if the run measured it."""
+    if key in r:
+        print(f"  {title}:")
+        for row in r[key]:
+            print("    " + line(row))
+
+
 def _print(r: dict) -> None:
     print(f"scene {r['scene']}: {r['edges']} edges, {r['nodes']} nodes, {r['boxes']:,} swept boxes, "
           f"{r['tree_items']:,} tree items; {r['moves']} random moves")
@@ -536,19 +540,15 @@ def _print(r: dict) -> None:
           f"and arm settled at build: {r['held_static']}")
     print(f"  faster than every DRM: {r['spite_faster_than_every_drm']}; fewer false unknowns than every DRM: "
           f"{r['spite_sharper_than_every_drm']}")
-    if "tradeoff" in r:
-        print("  trade-off (SPITE volume samples per resolution step):")
-        for t in r["tradeoff"]:
-            print(f"    {t['substeps']} substeps: false unknowns {t['false_unknown_rate']:6.1%}, update "
-                  f"{t['update_ms_median']:.3f} ms median ({t['update_ms_p95']:.3f} p95), "
-                  f"{t['volumes_bytes'] / 1e6:7.1f} MB ({t['bytes_per_edge']:,.0f} B/edge), {t['boxes']:,} boxes")
+    _print_table(r, "tradeoff", "trade-off (SPITE volume samples per resolution step)", lambda t: (
+        f"{t['substeps']} substeps: false unknowns {t['false_unknown_rate']:6.1%}, update "
+        f"{t['update_ms_median']:.3f} ms median ({t['update_ms_p95']:.3f} p95), "
+        f"{t['volumes_bytes'] / 1e6:7.1f} MB ({t['bytes_per_edge']:,.0f} B/edge), {t['boxes']:,} boxes"))
+    _print_table(r, "scaling", "scaling (same scene, plain PRMs)", lambda s: (
+        f"{s['edges']:7d} edges, {s['boxes']:>11,} boxes, {s['cache_file_bytes'] / 1e6:6.1f} MB on disk: "
+        f"build {s['build_s']:6.1f} s, update {s['update_ms_median']:.3f} ms median ({s['update_ms_p95']:.3f} p95), "
+        f"{s['blocked_per_update']:.0f} elements blocked per move"))
     if "scaling" in r:
-        print("  scaling (same scene, plain PRMs):")
-        for s in r["scaling"]:
-            print(f"    {s['edges']:7d} edges, {s['boxes']:>11,} boxes, {s['cache_file_bytes'] / 1e6:6.1f} MB on disk: "
-                  f"build {s['build_s']:6.1f} s, update {s['update_ms_median']:.3f} ms median "
-                  f"({s['update_ms_p95']:.3f} p95), "
-                  f"{s['blocked_per_update']:.0f} elements blocked per move")
         print(f"    {r['scaling_edge_growth']:.1f}x the edges -> {r['scaling_update_growth']:.2f}x the update time")
     if "targets" in r:
         print("  targets: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in r["targets"].items()))

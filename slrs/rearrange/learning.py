@@ -19,7 +19,7 @@ from slrs.rearrange.motion import MotionStage
 from slrs.rearrange.problem import Problem
 from slrs.rearrange.taskmodel import TaskModel
 from slrs.roadmap.lazy import EdgeValidator
-from slrs.roadmap.workspace import Workspace
+from slrs.workspace import Workspace
 
 if TYPE_CHECKING:
     from slrs.spite.labels import Spite

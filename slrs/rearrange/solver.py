@@ -37,7 +37,7 @@ from slrs.rearrange.motion import BudgetExceeded
 from slrs.rearrange.problem import Problem
 from slrs.rearrange.registry import ALGORITHMS, STRATEGIES, Algorithm, Strategy
 from slrs.rearrange.search import SearchCore, SearchStrategy
-from slrs.roadmap.workspace import Workspace
+from slrs.workspace import Workspace
 
 if TYPE_CHECKING:
     from slrs.spite.labels import Spite

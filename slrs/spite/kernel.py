@@ -8,7 +8,7 @@ run the separating-axis test of slrs.geometry.obb (all 15 axes).
   releases the object's old keys, descends the tree, collects candidate chunks in
   batches, tests every candidate's middle box and then the other boxes of those
   whose (element, arm/held) is still unblocked, stopping at a chunk's first meeting
-  box, with the 15 axes one by one in the order that rejects soonest (_apart), then
+  box, with the 15 axes in groups, in the order that rejects soonest (apart), then
   updates the blocker counts and exact-check marks. No Python per candidate or per
   element. It reads a packed copy of the volumes laid out for the walk (`packed`):
   the update is bound by memory latency, so what one step reads sits together.
@@ -23,17 +23,26 @@ compiler, and the kernel stays Python source that the fallback shares.
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
 import os
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
-from slrs.geometry.bvh import expand_ranges
-from slrs.geometry.obb import QUAT_SCALE, obbs_meet_box, quat_rotation, quat_unpack
-
-if TYPE_CHECKING:
-    from slrs.spite.volumes import Volumes
+from slrs.geometry.bvh import by_depth, expand_ranges
+from slrs.geometry.obb import (
+    QUAT_SCALE,
+    edge_axes_apart,
+    face_axes_apart,
+    obbs_meet_box,
+    quat_rotation,
+    quat_unpack,
+    world_axes_apart,
+)
+from slrs.spite.volumes import Volumes
 
 EPS = 1e-6  # widening of the 9 edge-pair axes, as in obbs_meet_box
 _unpack: Any = None  # the compiled geometry, set by _compile (numba resolves them at compile time)
@@ -42,9 +51,13 @@ _outside_c: Any = None
 _rot: Any = None
 _apart_c: Any = None
 _blocked_c: Any = None
+_faces_c: Any = None
+_world_c: Any = None
+_edges_c: Any = None
 
 
-def _load_numba():
+def load_numba() -> Any:
+    """numba, unless it is not installed or SLRS_NUMBA turns it off (then the numpy engines run)."""
     if os.environ.get("SLRS_NUMBA", "1").strip().lower() in ("0", "false", "no", "off"):
         return None
     try:
@@ -54,41 +67,17 @@ def _load_numba():
     return numba
 
 
-def _apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2):
-    """The separating-axis test of slrs.geometry.obb (world_axes_apart, other_axes_apart), axis by axis with an
-    early exit, for scalars in compiled loops: the same 15 inequalities, in the order that rejects SPITE's
-    candidates soonest (the oriented box's own axes, then the world's, then the 9 edge pairs)."""
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = (abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), abs(r12),
-                                                   abs(r20), abs(r21), abs(r22))
-    if abs(d0 * r00 + d1 * r10 + d2 * r20) > h0 + b0 * a00 + b1 * a10 + b2 * a20:
+def apart(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2):
+    """The separating-axis test of slrs.geometry.obb for scalars in compiled loops: the same 15 inequalities
+    (its face, world and edge-pair axes), group by group with an early exit, in the order that rejects
+    SPITE's candidates soonest (the oriented box's own axes, then the world's, then the 9 edge pairs).
+    Compiled only (the obb tests it calls are set by _compile)."""
+    if _faces_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2):
         return True
-    if abs(d0 * r01 + d1 * r11 + d2 * r21) > h1 + b0 * a01 + b1 * a11 + b2 * a21:
+    if _world_c(d0, d1, d2, abs(r00), abs(r01), abs(r02), abs(r10), abs(r11), abs(r12), abs(r20), abs(r21),
+                abs(r22), h0, h1, h2, b0, b1, b2):
         return True
-    if abs(d0 * r02 + d1 * r12 + d2 * r22) > h2 + b0 * a02 + b1 * a12 + b2 * a22:
-        return True
-    if abs(d0) > b0 + a00 * h0 + a01 * h1 + a02 * h2:
-        return True
-    if abs(d1) > b1 + a10 * h0 + a11 * h1 + a12 * h2:
-        return True
-    if abs(d2) > b2 + a20 * h0 + a21 * h1 + a22 * h2:
-        return True
-    if abs(d2 * r10 - d1 * r20) > b1 * a20 + b2 * a10 + h1 * a02 + h2 * a01 + EPS:
-        return True
-    if abs(d2 * r11 - d1 * r21) > b1 * a21 + b2 * a11 + h2 * a00 + h0 * a02 + EPS:
-        return True
-    if abs(d2 * r12 - d1 * r22) > b1 * a22 + b2 * a12 + h0 * a01 + h1 * a00 + EPS:
-        return True
-    if abs(d0 * r20 - d2 * r00) > b2 * a00 + b0 * a20 + h1 * a12 + h2 * a11 + EPS:
-        return True
-    if abs(d0 * r21 - d2 * r01) > b2 * a01 + b0 * a21 + h2 * a10 + h0 * a12 + EPS:
-        return True
-    if abs(d0 * r22 - d2 * r02) > b2 * a02 + b0 * a22 + h0 * a11 + h1 * a10 + EPS:
-        return True
-    if abs(d1 * r00 - d0 * r10) > b0 * a10 + b1 * a00 + h1 * a22 + h2 * a21 + EPS:
-        return True
-    if abs(d1 * r01 - d0 * r11) > b0 * a11 + b1 * a01 + h2 * a20 + h0 * a22 + EPS:
-        return True
-    return abs(d1 * r02 - d0 * r12) > b0 * a12 + b1 * a02 + h0 * a21 + h1 * a20 + EPS
+    return _edges_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, b0, b1, b2, EPS)
 
 
 def _unpack_sqrt(c0, c1, c2):
@@ -106,17 +95,23 @@ def _unpack_sqrt(c0, c1, c2):
             b + (m - b) * (idx == 2) + (c - b) * (idx == 3), c + (m - c) * (idx == 3))
 
 
-def _box_meets(pf, bx, base, unit, cu, pos, row, part, qc, qh):
-    """Does box `row` of the packed boxes (chunk at tree position `pos`) meet the query box (centre qc, half qh)?"""
+def _box_frame(bx, base, unit, row, part):
+    """Half extents and rotation (row-major) of packed box `row` of part `part`, decoded as stored."""
     e01 = np.int64(bx[row, 6]) & 0xFFFF  # two uint8 extra half extents packed in one int16
     h0 = base[part, 0] + (e01 & 255) * unit[part]
     h1 = base[part, 1] + (e01 >> 8) * unit[part]
     h2 = base[part, 2] + bx[row, 7] * unit[part]
+    x, y, z, w = _unpack(np.int64(bx[row, 3]), np.int64(bx[row, 4]), np.int64(bx[row, 5]))
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(x, y, z, w)
+    return h0, h1, h2, r00, r01, r02, r10, r11, r12, r20, r21, r22
+
+
+def _box_meets(pf, bx, base, unit, cu, pos, row, part, qc, qh):
+    """Does box `row` of the packed boxes (chunk at tree position `pos`) meet the query box (centre qc, half qh)?"""
+    h0, h1, h2, r00, r01, r02, r10, r11, r12, r20, r21, r22 = _box_frame(bx, base, unit, row, part)
     d0 = (np.float64(pf[pos, 0]) + bx[row, 0] * cu) - qc[0]
     d1 = (np.float64(pf[pos, 1]) + bx[row, 1] * cu) - qc[1]
     d2 = (np.float64(pf[pos, 2]) + bx[row, 2] * cu) - qc[2]
-    x, y, z, w = _unpack(np.int64(bx[row, 3]), np.int64(bx[row, 4]), np.int64(bx[row, 5]))
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(x, y, z, w)
     return not _apart_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2, qh[0], qh[1], qh[2])
 
 
@@ -257,41 +252,13 @@ def _move(nf, ni, lq, ib, pf, pi, bx, ba, base, unit, cu, box, mark, out, old, c
     return n, touch
 
 
-def _voxel_keys(X, lo, hi, origin, h, dims, elem, stride, out):
-    """cell * stride + element for every (box, cell) pair whose cell the box meets (the DRM build)."""
-    n = 0
-    for b in range(len(X)):
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = X[b, 3], X[b, 4], X[b, 5], X[b, 6], X[b, 7], X[b, 8], \
-            X[b, 9], X[b, 10], X[b, 11]
-        for i in range(lo[b, 0], hi[b, 0] + 1):
-            d0 = X[b, 0] - ((origin[0] + i * h) + (origin[0] + i * h + h)) / 2.0
-            for j in range(lo[b, 1], hi[b, 1] + 1):
-                d1 = X[b, 1] - ((origin[1] + j * h) + (origin[1] + j * h + h)) / 2.0
-                for k in range(lo[b, 2], hi[b, 2] + 1):
-                    d2 = X[b, 2] - ((origin[2] + k * h) + (origin[2] + k * h + h)) / 2.0
-                    b0 = ((origin[0] + i * h + h) - (origin[0] + i * h)) / 2.0
-                    b1 = ((origin[1] + j * h + h) - (origin[1] + j * h)) / 2.0
-                    b2 = ((origin[2] + k * h + h) - (origin[2] + k * h)) / 2.0
-                    if _apart_c(d0, d1, d2, r00, r01, r02, r10, r11, r12, r20, r21, r22, X[b, 12], X[b, 13],
-                                X[b, 14], b0, b1, b2):
-                        continue
-                    out[n] = ((i * dims[1] + j) * dims[2] + k) * stride + elem[b]
-                    n += 1
-    return n
-
-
 def _bounds(pf, pi, bx, base, unit, cu, ba):
     """Compiled _bounds_numpy, decoding each box as the kernel does; returns how many bounds fail to fit."""
     bad = 0
     for pos in range(len(pi)):
         part = pi[pos, 5] >> 8
         for row in range(pi[pos, 4], pi[pos, 4] + (pi[pos, 5] & 255)):
-            e01 = np.int64(bx[row, 6]) & 0xFFFF
-            h0 = base[part, 0] + (e01 & 255) * unit[part]
-            h1 = base[part, 1] + (e01 >> 8) * unit[part]
-            h2 = base[part, 2] + bx[row, 7] * unit[part]
-            x, y, z, w = _unpack(np.int64(bx[row, 3]), np.int64(bx[row, 4]), np.int64(bx[row, 5]))
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(x, y, z, w)
+            h0, h1, h2, r00, r01, r02, r10, r11, r12, r20, r21, r22 = _box_frame(bx, base, unit, row, part)
             e = (abs(r00) * h0 + abs(r01) * h1 + abs(r02) * h2, abs(r10) * h0 + abs(r11) * h1 + abs(r12) * h2,
                  abs(r20) * h0 + abs(r21) * h1 + abs(r22) * h2)
             for k in range(3):
@@ -311,27 +278,39 @@ def _bounds(pf, pi, bx, base, unit, cu, ba):
 
 
 # The compiled engine. These are plain Python functions (never called uncompiled); numba compiles
-# them at first use and caches the machine code on disk. The cache is named after the source of the
-# geometry they inline from slrs.geometry.obb, because numba only notices edits to this file.
+# them at first use and caches the machine code on disk, named after the source of the geometry they
+# inline from slrs.geometry.obb (compiled_tag), because numba only notices edits to this file.
+
+
+# What the compiled kernels inline from slrs.geometry.obb.
+INLINED: tuple[Callable[..., Any], ...] = (quat_unpack, quat_rotation, face_axes_apart, world_axes_apart,
+                                          edge_axes_apart)
+
+
+def compiled_tag(*funcs: Any) -> str:
+    """Ten hex digits naming compiled code after the source of the functions it inlines from other modules
+    (INLINED and `funcs`): numba's disk cache only notices edits to the file of the function it compiles."""
+    text = "".join(inspect.getsource(f) for f in (*INLINED, *funcs)) + repr(QUAT_SCALE)
+    return hashlib.sha256(text.encode()).hexdigest()[:10]
 
 
 def _compile(numba):
     """Compile the kernels (cached across processes); module-level functions, so numba can cache them."""
-    import hashlib
-    import inspect
-
     g = globals()
-    tag = hashlib.sha256(("".join(inspect.getsource(f) for f in (quat_unpack, quat_rotation)) + repr(QUAT_SCALE))
-                         .encode()).hexdigest()[:10]
+    tag = compiled_tag()
+    g["_faces_c"] = numba.njit(inline="always")(face_axes_apart)
+    g["_world_c"] = numba.njit(inline="always")(world_axes_apart)
+    g["_edges_c"] = numba.njit(inline="always")(edge_axes_apart)
     g["_unpack"] = numba.njit(inline="always")(_unpack_sqrt)
     g["_rot"] = numba.njit(inline="always")(quat_rotation)
-    g["_apart_c"] = numba.njit(inline="always")(_apart)
+    g["_apart_c"] = numba.njit(inline="always")(apart)
+    g["_box_frame"] = numba.njit(inline="always")(_box_frame)
     g["_box_meets"] = numba.njit(inline="always")(_box_meets)
     g["_test_c"] = numba.njit(inline="always")(_test)
     g["_outside_c"] = numba.njit(inline="always")(_outside)
     g["_clear"] = numba.njit(inline="always")(_clear)
     out = []
-    for f in (_blocked, _voxel_keys, _move, _bounds):
+    for f in (_blocked, _move, _bounds):
         f.__qualname__ = f"{f.__name__}_{tag}"
         out.append(numba.njit(cache=True, nogil=True)(f))
         if f is _blocked:
@@ -339,27 +318,12 @@ def _compile(numba):
     return tuple(out)
 
 
-_numba = _load_numba()
+_numba = load_numba()
 _blocked_compiled: Any
-_voxel_compiled: Any
 _move_compiled: Any
 _bounds_compiled: Any
-_blocked_compiled, _voxel_compiled, _move_compiled, _bounds_compiled = (
-    _compile(_numba) if _numba is not None else (None, None, None, None))
+_blocked_compiled, _move_compiled, _bounds_compiled = _compile(_numba) if _numba is not None else (None, None, None)
 ENGINE = "numba" if _blocked_compiled is not None else "numpy"
-
-
-def voxel_keys(X: np.ndarray, lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, h: float, dims: np.ndarray,
-               elem: np.ndarray, stride: int) -> np.ndarray:
-    """Compiled DRM voxelisation of decoded boxes X (n, 15) over their cell ranges lo..hi (n, 3), inclusive:
-    cell * stride + elem for each cell a box meets (cells as origin + ijk * h .. + h, as the numpy path)."""
-    if _voxel_compiled is None:
-        raise RuntimeError("the numba engine is not available (numba not installed or SLRS_NUMBA=0)")
-    cap = int(((hi - lo + 1).prod(axis=1)).sum())
-    out = np.empty(cap, np.int64)
-    n = _voxel_compiled(np.ascontiguousarray(X), lo.astype(np.int64), hi.astype(np.int64), origin.astype(np.float64),
-                        float(h), dims.astype(np.int64), elem.astype(np.int64), int(stride), out)
-    return out[:n]
 
 
 def _tree_args(vol: Volumes) -> tuple:
@@ -519,10 +483,8 @@ def _quantised_bounds(t, pre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def preorder(children: np.ndarray) -> np.ndarray:
     """(n,) position of each tree node in depth-first pre-order (a node, its first child's subtree, then its
     second's), from children (n, 2) (-1 at leaves; node 0 the root, children deeper than their parent)."""
-    from slrs.geometry.bvh import _by_depth
-
     n = len(children)
-    levels = _by_depth(children)
+    levels = by_depth(children)
     size = np.ones(n, np.int64)
     for lv in reversed(levels):
         inner = lv[children[lv, 0] >= 0]
