@@ -34,7 +34,6 @@ if TYPE_CHECKING:
     from slrs.rearrange.events import (
         ActionFailed,
         ActionValidated,
-        Algorithm,
         CandidatePlan,
         Event,
         Expanded,
@@ -47,12 +46,21 @@ if TYPE_CHECKING:
         ReachabilityPruned,
         Solved,
         Stats,
-        Strategy,
         TreeNode,
         Weighted,
     )
     from slrs.rearrange.plan_file import PlanFile, PlanFileError, check_plan, load_plan, plan_to_dict, save_plan
     from slrs.rearrange.problem import Problem, ProblemError, problem_from_names, problem_from_scene, random_problem
+    from slrs.rearrange.registry import (
+        ALGORITHMS,
+        STRATEGIES,
+        Algorithm,
+        AlgorithmInfo,
+        Strategy,
+        StrategyInfo,
+        needs_spite,
+        strategy_help,
+    )
     from slrs.rearrange.solver import Solver
     from slrs.rearrange.weighting import transfer_estimate
     from slrs.roadmap.graph import RoadmapError
@@ -86,9 +94,12 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
                                "random_problem"),
     "slrs.rearrange.constraints": ("REACHABILITY_MODES",),
     "slrs.rearrange.solver": ("Solver",),
-    "slrs.rearrange.events": ("ActionFailed", "ActionValidated", "Algorithm", "CandidatePlan", "Event", "Expanded",
-                              "Failed", "FailureKind", "NodeStatus", "Perturbation", "PerturbationFailure", "Plan",
-                              "ReachabilityPruned", "Solved", "Stats", "Strategy", "TreeNode", "Weighted"),
+    "slrs.rearrange.events": ("ActionFailed", "ActionValidated", "CandidatePlan", "Event", "Expanded", "Failed",
+                              "FailureKind", "NodeStatus", "Perturbation", "PerturbationFailure", "Plan",
+                              "ReachabilityPruned", "Solved", "Stats", "TreeNode", "Weighted"),
+    # the algorithms and strategies, each described once (what the CLI, benchmarks and workbench list)
+    "slrs.rearrange.registry": ("ALGORITHMS", "STRATEGIES", "Algorithm", "AlgorithmInfo", "Strategy", "StrategyInfo",
+                                "needs_spite", "strategy_help"),
     # plan files and their check
     "slrs.rearrange.plan_file": ("PlanFile", "PlanFileError", "check_plan", "load_plan", "plan_to_dict",
                                  "save_plan"),
@@ -98,13 +109,16 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
 
 __all__ = [
     "__version__",
+    "ALGORITHMS",
     "INVALID",
     "REACHABILITY_MODES",
+    "STRATEGIES",
     "UNKNOWN",
     "VALID",
     "ActionFailed",
     "ActionValidated",
     "Algorithm",
+    "AlgorithmInfo",
     "CacheError",
     "CandidatePlan",
     "Event",
@@ -137,6 +151,7 @@ __all__ = [
     "SpiteError",
     "Stats",
     "Strategy",
+    "StrategyInfo",
     "TqdmProgress",
     "TreeNode",
     "Weighted",
@@ -147,6 +162,7 @@ __all__ = [
     "load_plan",
     "load_scene",
     "load_workspace",
+    "needs_spite",
     "no_progress",
     "plan_to_dict",
     "problem_from_names",
@@ -156,6 +172,7 @@ __all__ = [
     "save_plan",
     "scene_from_bytes",
     "scene_to_toml",
+    "strategy_help",
     "transfer_estimate",
 ]
 
