@@ -20,11 +20,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from slrs.model.plan_format import parse_plan  # noqa: E402
 from slrs.rearrange.events import Solved  # noqa: E402
-from slrs.rearrange.plan_file import check_plan, parse_plan, plan_to_dict  # noqa: E402
+from slrs.rearrange.plan_file import plan_to_dict  # noqa: E402
 from slrs.rearrange.problem import random_problem  # noqa: E402
 from slrs.rearrange.registry import ALGORITHMS, STRATEGIES, needs_spite  # noqa: E402
 from slrs.rearrange.solver import Solver  # noqa: E402
+from slrs.validity.plan_check import check_plan  # noqa: E402
 from slrs.workspace import load_workspace  # noqa: E402
 from tests.independent import PlanReplay  # noqa: E402
 

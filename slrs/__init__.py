@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from slrs.core.progress import ProgressFn, TqdmProgress, no_progress
     from slrs.core.version import VERSION as __version__
     from slrs.geometry.shapes import Placed, Shape, ShapeError
+    from slrs.model.plan_format import PlanFile, PlanFileError, load_plan
     from slrs.model.robot import RobotError
     from slrs.model.scene import Scene, SceneSpec, bundled_scene_names, load_scene, scene_from_bytes, scene_to_toml
     from slrs.model.scene_spec import SceneError
@@ -49,7 +50,7 @@ if TYPE_CHECKING:
         TreeNode,
         Weighted,
     )
-    from slrs.rearrange.plan_file import PlanFile, PlanFileError, check_plan, load_plan, plan_to_dict, save_plan
+    from slrs.rearrange.plan_file import plan_to_dict, save_plan
     from slrs.rearrange.problem import Problem, ProblemError, problem_from_names, problem_from_scene, random_problem
     from slrs.rearrange.registry import (
         ALGORITHMS,
@@ -65,6 +66,7 @@ if TYPE_CHECKING:
     from slrs.rearrange.weighting import transfer_estimate
     from slrs.roadmap.graph import RoadmapError
     from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite, SpiteError
+    from slrs.validity.plan_check import check_plan
     from slrs.workspace import Workspace, load_workspace
 
 # Where each public name lives (the same imports as above; tests/test_api.py checks that they agree).
@@ -101,8 +103,9 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "slrs.rearrange.registry": ("ALGORITHMS", "STRATEGIES", "Algorithm", "AlgorithmInfo", "Strategy", "StrategyInfo",
                                 "needs_spite", "strategy_help"),
     # plan files and their check
-    "slrs.rearrange.plan_file": ("PlanFile", "PlanFileError", "check_plan", "load_plan", "plan_to_dict",
-                                 "save_plan"),
+    "slrs.model.plan_format": ("PlanFile", "PlanFileError", "load_plan"),
+    "slrs.rearrange.plan_file": ("plan_to_dict", "save_plan"),
+    "slrs.validity.plan_check": ("check_plan",),
     # the `slrs` command
     "slrs.cli": ("cli_main:main",),
 }

@@ -21,8 +21,8 @@ import pytest
 from slrs import SlrsError
 from slrs.cli import main
 from slrs.core import cache
+from slrs.model.plan_format import load_plan
 from slrs.model.scene import SCENES_DIR
-from slrs.rearrange.plan_file import load_plan
 
 BASE = (SCENES_DIR / "shelf_3x6.toml").read_text()
 

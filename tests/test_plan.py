@@ -9,17 +9,12 @@ import numpy as np
 import pytest
 
 from slrs.cli import main
+from slrs.model.plan_format import PlanFileError, load_plan, parse_plan
 from slrs.rearrange.events import Solved
-from slrs.rearrange.plan_file import (
-    PlanFileError,
-    check_plan,
-    load_plan,
-    parse_plan,
-    plan_to_dict,
-    save_plan,
-)
+from slrs.rearrange.plan_file import plan_to_dict, save_plan
 from slrs.rearrange.problem import problem_from_names
 from slrs.rearrange.solver import Solver
+from slrs.validity.plan_check import check_plan
 from tests.independent import ReferenceArm, plan_replay
 
 

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import pytest
 
+from slrs.model.plan_format import parse_plan
 from slrs.rearrange.events import Solved
-from slrs.rearrange.plan_file import check_plan, parse_plan, plan_to_dict
+from slrs.rearrange.plan_file import plan_to_dict
 from slrs.rearrange.problem import random_problem
 from slrs.rearrange.solver import Solver
+from slrs.validity.plan_check import check_plan
 from slrs.workspace import load_workspace
 from tests.independent import PlanReplay
 

@@ -13,11 +13,13 @@ import yaml
 
 from slrs.geometry.shapes import Box, Cylinder, Mesh, Sphere
 from slrs.model.moveit import load_planning_scene
+from slrs.model.plan_format import parse_plan
 from slrs.model.scene import SceneError, load_scene
 from slrs.rearrange.events import Solved
-from slrs.rearrange.plan_file import check_plan, parse_plan, plan_to_dict
+from slrs.rearrange.plan_file import plan_to_dict
 from slrs.rearrange.problem import problem_from_scene
 from slrs.rearrange.solver import Solver
+from slrs.validity.plan_check import check_plan
 from tests.independent import plan_replay
 
 HALF_TURN_Z = {"x": 0.0, "y": 0.0, "z": 1.0, "w": 0.0}  # 180 degrees about z
