@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from slrs.core.progress import ProgressFn, TqdmProgress, no_progress
     from slrs.core.version import VERSION as __version__
     from slrs.geometry.shapes import Placed, Shape, ShapeError
+    from slrs.model.plan_format import PlanFile, PlanFileError, load_plan
     from slrs.model.robot import RobotError
     from slrs.model.scene import Scene, SceneSpec, bundled_scene_names, load_scene, scene_from_bytes, scene_to_toml
     from slrs.model.scene_spec import SceneError
@@ -34,7 +35,6 @@ if TYPE_CHECKING:
     from slrs.rearrange.events import (
         ActionFailed,
         ActionValidated,
-        Algorithm,
         CandidatePlan,
         Event,
         Expanded,
@@ -47,16 +47,26 @@ if TYPE_CHECKING:
         ReachabilityPruned,
         Solved,
         Stats,
-        Strategy,
         TreeNode,
         Weighted,
     )
-    from slrs.rearrange.plan_file import PlanFile, PlanFileError, check_plan, load_plan, plan_to_dict, save_plan
+    from slrs.rearrange.plan_file import plan_to_dict, save_plan
     from slrs.rearrange.problem import Problem, ProblemError, problem_from_names, problem_from_scene, random_problem
+    from slrs.rearrange.registry import (
+        ALGORITHMS,
+        STRATEGIES,
+        Algorithm,
+        AlgorithmInfo,
+        Strategy,
+        StrategyInfo,
+        needs_spite,
+        strategy_help,
+    )
     from slrs.rearrange.solver import Solver
     from slrs.rearrange.weighting import transfer_estimate
     from slrs.roadmap.graph import RoadmapError
     from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite, SpiteError
+    from slrs.validity.plan_check import check_plan
     from slrs.workspace import Workspace, load_workspace
 
 # Where each public name lives (the same imports as above; tests/test_api.py checks that they agree).
@@ -86,25 +96,32 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
                                "random_problem"),
     "slrs.rearrange.constraints": ("REACHABILITY_MODES",),
     "slrs.rearrange.solver": ("Solver",),
-    "slrs.rearrange.events": ("ActionFailed", "ActionValidated", "Algorithm", "CandidatePlan", "Event", "Expanded",
-                              "Failed", "FailureKind", "NodeStatus", "Perturbation", "PerturbationFailure", "Plan",
-                              "ReachabilityPruned", "Solved", "Stats", "Strategy", "TreeNode", "Weighted"),
+    "slrs.rearrange.events": ("ActionFailed", "ActionValidated", "CandidatePlan", "Event", "Expanded", "Failed",
+                              "FailureKind", "NodeStatus", "Perturbation", "PerturbationFailure", "Plan",
+                              "ReachabilityPruned", "Solved", "Stats", "TreeNode", "Weighted"),
+    # the algorithms and strategies, each described once (what the CLI, benchmarks and workbench list)
+    "slrs.rearrange.registry": ("ALGORITHMS", "STRATEGIES", "Algorithm", "AlgorithmInfo", "Strategy", "StrategyInfo",
+                                "needs_spite", "strategy_help"),
     # plan files and their check
-    "slrs.rearrange.plan_file": ("PlanFile", "PlanFileError", "check_plan", "load_plan", "plan_to_dict",
-                                 "save_plan"),
+    "slrs.model.plan_format": ("PlanFile", "PlanFileError", "load_plan"),
+    "slrs.rearrange.plan_file": ("plan_to_dict", "save_plan"),
+    "slrs.validity.plan_check": ("check_plan",),
     # the `slrs` command
     "slrs.cli": ("cli_main:main",),
 }
 
 __all__ = [
     "__version__",
+    "ALGORITHMS",
     "INVALID",
     "REACHABILITY_MODES",
+    "STRATEGIES",
     "UNKNOWN",
     "VALID",
     "ActionFailed",
     "ActionValidated",
     "Algorithm",
+    "AlgorithmInfo",
     "CacheError",
     "CandidatePlan",
     "Event",
@@ -137,6 +154,7 @@ __all__ = [
     "SpiteError",
     "Stats",
     "Strategy",
+    "StrategyInfo",
     "TqdmProgress",
     "TreeNode",
     "Weighted",
@@ -147,6 +165,7 @@ __all__ = [
     "load_plan",
     "load_scene",
     "load_workspace",
+    "needs_spite",
     "no_progress",
     "plan_to_dict",
     "problem_from_names",
@@ -156,6 +175,7 @@ __all__ = [
     "save_plan",
     "scene_from_bytes",
     "scene_to_toml",
+    "strategy_help",
     "transfer_estimate",
 ]
 
