@@ -222,8 +222,9 @@ def test_seeds_runs_one_set_per_seed_with_the_trials_of_that_seed(seeds_run, tmp
     single = json.loads((tmp_path / "table1_trials.json").read_text())
     key = lambda rs: [tuple(r[k] for k in DETERMINISTIC) for r in rs]  # noqa: E731
     assert key(single["rows"]) == key(rows[:4])
-    assert single["summary"]["seed_sets"][0]["aggregates"] == summary["seed_sets"][0]["aggregates"]
-    assert single["summary"]["aggregates"] == summary["seed_sets"][0]["aggregates"]
+    counts = lambda agg: {a: {k: v for k, v in d.items() if k != "total_s"} for a, d in agg.items()}  # noqa: E731
+    assert counts(single["summary"]["seed_sets"][0]["aggregates"]) == counts(summary["seed_sets"][0]["aggregates"])
+    assert single["summary"]["aggregates"] == single["summary"]["seed_sets"][0]["aggregates"]
     with open(out / "table1_trials.csv") as f:
         assert [r["seed_set"] for r in csv.DictReader(f)] == [str(r["seed_set"]) for r in rows]
 

@@ -43,6 +43,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         if name == "table1":
             b.add_argument("--strategy", choices=list(STRATEGIES), default="random",
                            help="perturbation strategy of both algorithms (default LRS's random perturbations)")
+            b.add_argument("--seeds", type=SEED, nargs="+", default=None, metavar="SEED",
+                           help="one set of --trials trials per seed, each the set --seed SEED runs; reports "
+                                "every set's means and their mean and spread across sets (instead of --seed)")
+            b.add_argument("--max-expansions", type=count(1, 1_000_000_000), default=None, metavar="N",
+                           help="also bound each query's search by N expansions (a count, the same on any machine)")
         if name == "density":
             b.add_argument("--objects", type=count(1, 64), nargs="+", default=[3, 6, 9, 12])
             b.add_argument("--large-scene", default="shelf_wide")
