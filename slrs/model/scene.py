@@ -229,6 +229,7 @@ class Scene:
         d.pop("description", None)
         d.pop("name", None)
         d["planner"].pop("reachability", None)  # chooses between tables that are always built
+        d["planner"].pop("max_perturbations", None)  # a limit of the solver's, not of what is built
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 

@@ -155,6 +155,9 @@ class PlannerSpec(_Strict):
     # other objects) or "grasp" (the paper's: only the grasp configuration; the approach is left to
     # motion validation). Both tables are always built, so this does not change the cached roadmap.
     reachability: Literal["approach", "grasp"] = "approach"
+    # LRS's perturbations (an object moved to a buffer, the local search run again from there) per query before
+    # the solver gives up, besides the time budget; like `reachability`, it does not change the cached roadmap.
+    max_perturbations: Annotated[int, Field(ge=1, le=100_000)] = 100
     # Clearance (m) every motion keeps from the static obstacles and the movable objects, along its whole
     # length (a held object and the gripper keep no margin from the surfaces objects stand on, only non-contact).
     safety_margin: Annotated[float, Field(ge=0, le=0.05)] = 0.002

@@ -66,7 +66,7 @@ class Solver:
     """
 
     def __init__(self, ws: Workspace, problem: Problem, algorithm: str = "slrs", budget_s: float = 30.0,
-                 seed: int = 0, spite: Spite | None = None, max_perturbations: int = 100,
+                 seed: int = 0, spite: Spite | None = None, max_perturbations: int | None = None,
                  strategy: str = "random", reachability: str | None = None,
                  max_expansions: int | None = None) -> None:
         if algorithm not in ALGORITHMS:
@@ -88,6 +88,8 @@ class Solver:
             raise SlrsError(f"the {self.strategy.value!r} strategy needs a SPITE of the workspace: "
                             f"Solver(..., spite=Spite.build(ws))")
         self.ws, self.problem = ws, problem
+        if max_perturbations is None:  # the scene's limit (planner.max_perturbations, 100 unless it says)
+            max_perturbations = ws.scene.planner.max_perturbations
         self.budget_s, self.seed, self.max_perturbations = float(budget_s), int(seed), int(max_perturbations)
         # A bound on the search's work (Stats.expansions) that, unlike the time budget, does not depend on the
         # machine's load: a query that passes it fails as one that runs out of time does. It is checked where the
