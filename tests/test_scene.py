@@ -53,7 +53,7 @@ def test_default_scene_is_the_papers_setup() -> None:
         assert not inside.any()
 
 
-@pytest.mark.parametrize("name", ["shelf_3x6", "shelf_dense", "shelf_two_levels", "shelf_4x8"])
+@pytest.mark.parametrize("name", ["shelf_3x6", "shelf_dense", "shelf_two_levels", "shelf_4x8", "shelf_3x6_paper"])
 def test_bundled_scenes_load(name: str) -> None:
     sc = load_scene(name)
     assert sc.start is not None and len(sc.start) == len(sc.object_names)
@@ -249,3 +249,37 @@ def test_uploaded_scenes_cannot_name_files_on_the_server(extra: str, fld: str) -
 
     with pytest.raises(SceneError, match=rf"up\.toml: field {fld}: an uploaded scene cannot name other files"):
         scene_from_bytes(f'name = "x"\n{extra}'.encode(), "up.toml")
+
+
+def test_max_perturbations_is_a_solver_limit_outside_the_build_key() -> None:
+    paper = load_scene("shelf_3x6_paper")
+    assert paper.planner.max_perturbations == 400 and load_scene("shelf_3x6").planner.max_perturbations == 100
+    data = tomllib.loads((SCENES_DIR / "shelf_3x6_paper.toml").read_text())
+    data["planner"]["max_perturbations"] = 100
+    assert scene_from_dict(data).geometry_digest() == paper.geometry_digest()  # the same cached roadmap
+    data["planner"]["max_perturbations"] = 0
+    with pytest.raises(SceneError, match="max_perturbations"):
+        scene_from_dict(data)
+
+
+@pytest.mark.slow
+def test_paper_scene_has_free_grasps_whose_approach_is_blocked() -> None:
+    """shelf_3x6_paper's point: a grasp free of the other objects whose approach is not, more often than on
+    shelf_3x6_front (the paper's Fig. 2), with every one of the 16 placements graspable."""
+    from slrs.grasping.grasps import compute_grasps, home_config
+    from slrs.validity.collision import CollisionChecker
+    from slrs.workspace import motion_checker, robot_for
+
+    def approach_only(name: str) -> tuple[int, int]:
+        scene = load_scene(name)
+        robot = robot_for(scene)
+        checker = CollisionChecker(robot, scene.statics, scene.shapes[0], scene.spec.robot.gripper_links,
+                                   home=home_config(scene, robot))
+        g = compute_grasps(scene, robot, checker, motion=motion_checker(scene, checker))
+        assert g.pick_blockers_grasp is not None and g.place_blockers_grasp is not None
+        only = (g.pick_blockers & ~g.pick_blockers_grasp).sum() + (g.place_blockers & ~g.place_blockers_grasp).sum()
+        return len(set(g.placement.tolist())), int(only)
+
+    placed, paper = approach_only("shelf_3x6_paper")
+    _, front = approach_only("shelf_3x6_front")
+    assert placed == 16 and paper >= 20 and paper >= 3 * front
