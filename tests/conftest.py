@@ -1,114 +1,47 @@
-"""Shared pytest fixtures: a throwaway viser server and a headless Chromium driver."""
+"""Fixtures every test folder shares: the default scene's workspace, the small mixed-shape scene's, and a SPITE.
+
+Nothing here imports the workbench, viser or Playwright: the library's tests (tests/lib/) run with the library
+alone; the workbench's fixtures live in tests/app/conftest.py.
+"""
 
 from __future__ import annotations
 
-import os
-import re
-from collections.abc import Callable, Iterator
-from pathlib import Path
-from typing import Any
+from collections.abc import Callable
 
 import pytest
-import viser
-from playwright.sync_api import Browser, Page, sync_playwright
 
-from tests.browser import (
-    ARTIFACTS_DIR,
-    CHROMIUM_PATH,
-    launch_browser,
-    open_viser_page,
-    server_url,
-)
-
-
-@pytest.hookimpl(wrapper=True)
-def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[Any]) -> Any:
-    """Stash each phase's report on the item so fixtures can see if the test failed."""
-    rep = yield
-    setattr(item, f"rep_{rep.when}", rep)
-    return rep
-
-
-@pytest.fixture
-def viser_server() -> Iterator[viser.ViserServer]:
-    """A viser server on a free localhost port, stopped after the test."""
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield server
-    finally:
-        server.stop()
+from slrs.model.scene import load_scene
+from slrs.roadmap.workspace import Workspace, load_workspace
+from slrs.spite.labels import Spite
+from tests.scenes import small_scene
 
 
 @pytest.fixture(scope="session")
-def browser() -> Iterator[Browser]:
-    """Session-wide headless system Chromium (``/usr/bin/chromium``).
-
-    Skipped when Chromium is missing locally; under ``CI`` a missing browser is an error.
-    """
-    if not Path(CHROMIUM_PATH).exists():
-        msg = f"{CHROMIUM_PATH} not found (install Debian's 'chromium' or run tests/run)"
-        if os.environ.get("CI"):
-            pytest.fail(f"CI: {msg}", pytrace=False)
-        pytest.skip(msg)
-    with sync_playwright() as pw:
-        b = launch_browser(pw)
-        try:
-            yield b
-        finally:
-            b.close()
-
-
-@pytest.fixture
-def page_for(
-    browser: Browser, request: pytest.FixtureRequest
-) -> Iterator[Callable[[viser.ViserServer], Page]]:
-    """Factory: ``page_for(server)`` opens a ready viser page for ``server``.
-
-    Pages are closed at teardown; if the test failed, each page's final state is
-    saved to ``test-artifacts/FAILED-<test>-<i>.png`` first.
-    """
-    pages: list[Page] = []
-
-    def _open(server: viser.ViserServer) -> Page:
-        page = open_viser_page(browser, server_url(server))
-        pages.append(page)
-        return page
-
-    yield _open
-
-    rep = getattr(request.node, "rep_call", None)
-    failed = rep is not None and rep.failed
-    slug = re.sub(r"[^A-Za-z0-9_.-]+", "_", request.node.name)
-    for i, page in enumerate(pages):
-        try:
-            if failed and not page.is_closed():
-                ARTIFACTS_DIR.mkdir(parents=True, exist_ok=True)
-                page.screenshot(path=str(ARTIFACTS_DIR / f"FAILED-{slug}-{i}.png"))
-        finally:
-            page.close()
-
-
-@pytest.fixture(scope="session")
-def ws():
-    """The default scene's workspace (built once, then loaded from the cache)."""
-    from slrs.roadmap.workspace import load_workspace
-
+def ws() -> Workspace:
+    """The default scene's workspace (built once, then loaded from the cache); tests only read it."""
     return load_workspace()
 
 
+@pytest.fixture(scope="session")
+def small_ws(tmp_path_factory: pytest.TempPathFactory) -> Workspace:
+    """The workspace of tests.scenes.small_scene: three objects of mixed shapes among MoveIt obstacles."""
+    return load_workspace(load_scene(small_scene(tmp_path_factory.mktemp("moveit"))))
+
+
+@pytest.fixture(scope="session")
+def front_ws() -> Workspace:
+    """shelf_3x6_front's workspace: the paper's regime, where many moves have no motion."""
+    return load_workspace("shelf_3x6_front")
+
+
 @pytest.fixture(scope="module")
-def bench() -> Iterator[Any]:
-    """The workbench on the default scene, on a viser server of its own, shared by the tests of one module (its
-    own workspace and SPITE, so no other module's edits reach it). A module that needs another one (objects
-    added, a fresh one per test) defines its own `bench`."""
-    from slrs_app.workbench import Workbench
+def spite(ws: Workspace) -> Spite:
+    """A SPITE of `ws`, shared by the tests of one module (solvers and edits move its objects, so each module
+    starts from its own)."""
+    return Spite.build(ws)
 
-    from slrs.roadmap.workspace import load_workspace
-    from slrs.spite.labels import Spite
 
-    w = load_workspace()
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield Workbench(server, w, Spite.build(w))
-    finally:
-        server.stop()
+@pytest.fixture
+def fresh_spite(spite: Spite) -> Callable[[], Spite]:
+    """Factory: a new SPITE on the module's volumes (no rebuild), with no objects placed and nothing remembered."""
+    return lambda: Spite(spite.ws, spite.vol, spite.build_s, spite.cached)

@@ -11,7 +11,7 @@ import pytest
 import viser
 from playwright.sync_api import Page
 
-from tests.browser import (
+from tests.app.browser import (
     drag,
     hide_toasts,
     node_to_screen,

@@ -21,7 +21,7 @@ def test_the_workbench_uses_only_the_public_api() -> None:
 
     import slrs
 
-    app = Path(__file__).resolve().parent.parent / "app"
+    app = Path(__file__).resolve().parents[2] / "app"
     used = set()
     for path in sorted(app.rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text(), str(path))):

@@ -16,19 +16,8 @@ from hypothesis import strategies as st
 
 from slrs.geometry.obb import obbs_meet_box, obbs_overlap, pack_obbs
 from slrs.roadmap.lazy import EdgeValidator
-from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite, SpiteError
 from slrs.validity.interpolation import interpolate
-
-
-@pytest.fixture(scope="module")
-def ws():
-    return load_workspace()
-
-
-@pytest.fixture(scope="module")
-def sp(ws):
-    return Spite.build(ws)
 
 
 class DenseReference:
@@ -124,11 +113,11 @@ poses = st.lists(st.tuples(st.integers(0, 15), st.floats(-0.04, 0.04), st.floats
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(poses=poses, held=st.booleans(), seed=st.integers(0, 2**31 - 1))
-def test_valid_edges_are_collision_free_under_a_dense_independent_check(ws, sp, ref, poses, held, seed):
+def test_valid_edges_are_collision_free_under_a_dense_independent_check(ws, spite, ref, poses, held, seed):
     base = ws.scene.object_centres()
     centres = np.stack([base[p % len(base)] + [dx, dy, dz] for p, dx, dy, dz in poses])
-    sp.set_arrangement({f"o{i}": c for i, c in enumerate(centres)})
-    lab = sp.edge_labels(held)
+    spite.set_arrangement({f"o{i}": c for i, c in enumerate(centres)})
+    lab = spite.edge_labels(held)
     valid = np.nonzero(lab == VALID)[0]
     rng = np.random.default_rng(seed)
     sample = _near_edges(ws, valid, centres, 24, rng)
@@ -184,15 +173,15 @@ def _points_outside(ws, vol, edges) -> int:
     return outside
 
 
-def test_swept_boxes_contain_every_mesh_vertex_between_samples(ws, sp):
+def test_swept_boxes_contain_every_mesh_vertex_between_samples(ws, spite):
     """The inflation bound itself: at 8 points per volume step, every (sub-sampled) vertex of every body
     lies in a box of its frame at the nearest volume sample. And the check can fail: with the stored
     inflation halved (a mutant of the bound) vertices do leave the boxes."""
     import dataclasses
 
     edges = np.random.default_rng(3).choice(len(ws.roadmap.edges), 30, replace=False)
-    assert _points_outside(ws, sp.vol, edges) == 0
-    shrunk = dataclasses.replace(sp.vol, extra=sp.vol.extra // 2)
+    assert _points_outside(ws, spite.vol, edges) == 0
+    shrunk = dataclasses.replace(spite.vol, extra=spite.vol.extra // 2)
     assert _points_outside(ws, shrunk, edges[:10]) > 0
 
 
@@ -236,36 +225,36 @@ def test_box_tests_agree_with_fcl():
     assert np.array_equal(obbs_overlap(c, R, h, c2, R2, h2), ref2)
 
 
-def test_moving_an_object_away_restores_the_labels(ws, sp):
+def test_moving_an_object_away_restores_the_labels(ws, spite):
     base = ws.scene.object_centres()
-    sp.set_arrangement({})
-    assert np.all(sp.edge_labels() == VALID)
-    empty_held = sp.edge_labels(held=True).copy()
-    sp.add("a", base[3])
-    blocked = sp.edge_labels() == UNKNOWN
+    spite.set_arrangement({})
+    assert np.all(spite.edge_labels() == VALID)
+    empty_held = spite.edge_labels(held=True).copy()
+    spite.add("a", base[3])
+    blocked = spite.edge_labels() == UNKNOWN
     assert blocked.any()
-    sp.add("b", base[9])
-    sp.update("a", base[14])
-    sp.update("a", base[3])
-    sp.remove("b")
-    assert np.array_equal(sp.edge_labels() == UNKNOWN, blocked)
-    sp.remove("a")
-    assert np.all(sp.edge_labels() == VALID) and np.all(sp.node_labels() == VALID)
-    assert np.array_equal(sp.edge_labels(held=True), empty_held)
+    spite.add("b", base[9])
+    spite.update("a", base[14])
+    spite.update("a", base[3])
+    spite.remove("b")
+    assert np.array_equal(spite.edge_labels() == UNKNOWN, blocked)
+    spite.remove("a")
+    assert np.all(spite.edge_labels() == VALID) and np.all(spite.node_labels() == VALID)
+    assert np.array_equal(spite.edge_labels(held=True), empty_held)
 
 
-def test_labels_do_not_depend_on_the_order_of_moves(ws, sp):
+def test_labels_do_not_depend_on_the_order_of_moves(ws, spite):
     base = ws.scene.object_centres()
-    sp.set_arrangement({"x": base[0], "y": base[5], "z": base[10]})
-    sp.update("x", base[7])
-    sp.update("z", base[1])
-    a = sp.edge_labels(), sp.node_labels(True)
-    fresh = Spite(ws, sp.vol, 0.0, True)
+    spite.set_arrangement({"x": base[0], "y": base[5], "z": base[10]})
+    spite.update("x", base[7])
+    spite.update("z", base[1])
+    a = spite.edge_labels(), spite.node_labels(True)
+    fresh = Spite(ws, spite.vol, 0.0, True)
     fresh.set_arrangement({"z": base[1], "x": base[7], "y": base[5]})
     assert np.array_equal(fresh.edge_labels(), a[0]) and np.array_equal(fresh.node_labels(True), a[1])
 
 
-def test_semi_lazy_validation_marks_invalid_and_clears_it_when_the_object_moves(ws, sp, ref):
+def test_semi_lazy_validation_marks_invalid_and_clears_it_when_the_object_moves(ws, spite, ref):
     """Known answer from the grasp tables: an object at p blocks the approach edge of grasp g."""
     rm, gs = ws.roadmap, ws.grasps
     base = ws.scene.object_centres()
@@ -273,34 +262,34 @@ def test_semi_lazy_validation_marks_invalid_and_clears_it_when_the_object_moves(
     pre, grasp = int(rm.pregrasp_node[g]), int(rm.grasp_node[g])
     e = rm.edge_of(pre, grasp)
     assert ref.edge_collides(rm.nodes[pre], rm.nodes[grasp], base[p][None], False)
-    sp.set_arrangement({"blocker": base[p]})
-    assert sp.edge_labels()[e] == UNKNOWN
+    spite.set_arrangement({"blocker": base[p]})
+    assert spite.edge_labels()[e] == UNKNOWN
     validator = EdgeValidator(ws)
-    res = sp.validate_path(pre, grasp, validator)
+    res = spite.validate_path(pre, grasp, validator)
     assert validator.checks >= 1 and res.searches >= 2
-    assert sp.edge_labels()[e] == INVALID
+    assert spite.edge_labels()[e] == INVALID
     if res.nodes is not None:
         assert res.nodes[0] == pre and res.nodes[-1] == grasp
         for u, v in zip(res.nodes[:-1], res.nodes[1:]):
             assert not ref.edge_collides(rm.nodes[u], rm.nodes[v], base[p][None], False)
-    assert sp.best_path(pre, grasp) is None or e not in sp.best_path(pre, grasp).edges
+    assert spite.best_path(pre, grasp) is None or e not in spite.best_path(pre, grasp).edges
     far = int(np.argmax(np.linalg.norm(base - base[p], axis=1)))
-    sp.update("blocker", base[far])
-    assert sp.edge_labels()[e] != INVALID
+    spite.update("blocker", base[far])
+    assert spite.edge_labels()[e] != INVALID
 
 
-def test_best_path_prefers_valid_edges_and_reports_the_ratio(ws, sp):
+def test_best_path_prefers_valid_edges_and_reports_the_ratio(ws, spite):
     rm = ws.roadmap
     base = ws.scene.object_centres()
-    sp.set_arrangement({"a": base[2], "b": base[8]})
+    spite.set_arrangement({"a": base[2], "b": base[8]})
     a, b = int(rm.home_node), int(rm.pregrasp_node[len(rm.pregrasp_node) // 2])
-    est = sp.best_path(a, b)
+    est = spite.best_path(a, b)
     assert est is not None and est.nodes[0] == a and est.nodes[-1] == b
-    lab = sp.edge_labels()
+    lab = spite.edge_labels()
     assert np.array_equal(est.labels, lab[est.edges])
     assert est.likelihood == pytest.approx(np.mean(lab[est.edges] == VALID))
     assert [rm.edge_of(u, v) for u, v in zip(est.nodes[:-1], est.nodes[1:])] == est.edges
-    same = sp.best_path(a, a)
+    same = spite.best_path(a, a)
     assert same.nodes == [a] and same.edges == [] and same.likelihood == 1.0
 
 
@@ -315,29 +304,29 @@ def test_best_path_prefers_valid_edges_and_reports_the_ratio(ws, sp):
     (lambda s: s.set_arrangement({"a": np.array([0.5, 0.0, 0.3]), "b": np.array([0.0, 0.0, -40.0])}), "far outside"),
     (lambda s: s.best_path(0, 10**7), "not a roadmap node"),
 ])
-def test_bad_input_raises_and_leaves_labels_unchanged(ws, sp, call, match):
+def test_bad_input_raises_and_leaves_labels_unchanged(ws, spite, call, match):
     base = ws.scene.object_centres()
-    sp.set_arrangement({"a": base[6]})
-    before = sp.edge_labels().copy(), sp.edge_labels(True).copy(), sp.objects
+    spite.set_arrangement({"a": base[6]})
+    before = spite.edge_labels().copy(), spite.edge_labels(True).copy(), spite.objects
     with pytest.raises(SpiteError, match=match):
-        call(sp)
-    assert np.array_equal(sp.edge_labels(), before[0]) and np.array_equal(sp.edge_labels(True), before[1])
-    assert sp.objects.keys() == before[2].keys() and np.array_equal(sp.objects["a"], before[2]["a"])
+        call(spite)
+    assert np.array_equal(spite.edge_labels(), before[0]) and np.array_equal(spite.edge_labels(True), before[1])
+    assert spite.objects.keys() == before[2].keys() and np.array_equal(spite.objects["a"], before[2]["a"])
 
 
-def test_build_is_cached_on_the_workspace_key(ws, sp):
+def test_build_is_cached_on_the_workspace_key(ws, spite):
     again = Spite.build(ws)
     assert again.cached
-    assert np.array_equal(again.vol.offset, sp.vol.offset) and np.array_equal(again.vol.extra, sp.vol.extra)
+    assert np.array_equal(again.vol.offset, spite.vol.offset) and np.array_equal(again.vol.extra, spite.vol.extra)
 
 
-def test_update_engines_agree_with_a_brute_force_box_scan(ws, sp):
+def test_update_engines_agree_with_a_brute_force_box_scan(ws, spite):
     """The compiled and the numpy engine block exactly what testing every box of every chunk whose
     bounds meet the query finds (bounds by a linear scan, not the tree)."""
     from slrs.geometry.bvh import brute_force_query, expand_ranges
     from slrs.spite import kernel
 
-    vol, tree = sp.vol, sp.vol.tree
+    vol, tree = spite.vol, spite.vol.tree
     K, S = len(vol.chunk_elem), vol.samples
     item_lo = np.empty_like(tree.item_lo)
     item_hi = np.empty_like(tree.item_hi)
@@ -345,7 +334,7 @@ def test_update_engines_agree_with_a_brute_force_box_scan(ws, sp):
     engines = ["numpy"] + (["numba"] if kernel.ENGINE == "numba" else [])
     rng = np.random.default_rng(5)
     base = ws.scene.object_centres()
-    mark = np.zeros(2 * (sp.E + sp.N), bool)
+    mark = np.zeros(2 * (spite.E + spite.N), bool)
     for i in range(6):
         c = base[rng.integers(len(base))] + [*rng.uniform(-0.04, 0.04, 2), 0.0]
         box = ws.scene.cylinder.aabb_at(c) if i % 2 else ws.scene.cylinder.aabb_at(c) * [[1.0], [1.0]] + [[0], [0.03]]
@@ -361,14 +350,14 @@ def test_update_engines_agree_with_a_brute_force_box_scan(ws, sp):
             assert not mark.any()
 
 
-def test_compiled_and_numpy_moves_keep_the_same_counts_and_marks(ws, sp):
+def test_compiled_and_numpy_moves_keep_the_same_counts_and_marks(ws, spite):
     """One move sequence (adds, jittered moves, a rotated pose, removals) through both engines' move_keys:
     the same blocked keys, blocker counts and cleared exact-check marks (three modes: empty arm, two holds)."""
     from slrs.spite import kernel
 
     if kernel.ENGINE != "numba":
         pytest.skip("numba not available")
-    vol, n = sp.vol, 2 * (sp.E + sp.N)
+    vol, n = spite.vol, 2 * (spite.E + spite.N)
     base = ws.scene.object_centres()
     state = {}
     for eng in ("numba", "numpy"):
@@ -394,7 +383,7 @@ def test_compiled_and_numpy_moves_keep_the_same_counts_and_marks(ws, sp):
     assert c1.min() >= 0 and c1.max() > 0 and not m1[1][0].all() and m1[1][0].any()
 
 
-def test_held_object_just_above_its_board_is_settled_at_build_time(ws, sp, ref):
+def test_held_object_just_above_its_board_is_settled_at_build_time(ws, spite, ref):
     """Carried into its grasp pose the object hangs 2 mm above its board, far less than half a volume step
     of motion: the per-sample clearance test can decide none of the edges at a grasp node. What the statics
     decide is settled at build time (ws.motion), so while holding they are VALID or INVALID with no object
@@ -402,12 +391,12 @@ def test_held_object_just_above_its_board_is_settled_at_build_time(ws, sp, ref):
     find collisions among those declared colliding, so calling everything free would fail here."""
     from slrs.spite.held_static import STATIC_FREE, STATIC_HIT, STATIC_UNKNOWN
 
-    rm, hs = ws.roadmap, sp.vol.held_static
+    rm, hs = ws.roadmap, spite.vol.held_static
     approach = np.flatnonzero(np.isin(rm.edges, rm.grasp_node).any(axis=1))
     assert len(approach) > 100
     assert np.mean(hs[approach] == STATIC_UNKNOWN) <= 0.05
-    sp.set_arrangement({})
-    lab = sp.edge_labels(held=True)[approach]
+    spite.set_arrangement({})
+    lab = spite.edge_labels(held=True)[approach]
     assert np.array_equal(lab == VALID, hs[approach] == STATIC_FREE)
     assert np.array_equal(lab == INVALID, hs[approach] == STATIC_HIT)
     rng = np.random.default_rng(2)
@@ -419,14 +408,14 @@ def test_held_object_just_above_its_board_is_settled_at_build_time(ws, sp, ref):
     assert any(ref.edge_collides(rm.nodes[rm.edges[e, 0]], rm.nodes[rm.edges[e, 1]], nowhere, True) for e in hit)
 
 
-def test_packed_layout_keeps_every_item_bound_and_the_tree(ws, sp):
+def test_packed_layout_keeps_every_item_bound_and_the_tree(ws, spite):
     """The compiled walk's layout (kernel.packed): each item's uint8 bounds, decoded as the kernel decodes them,
     contain its float32 bounds (a chunk it drops would be an object the labels miss); nodes sit in depth-first
     pre-order with the same boxes and children; each item's boxes are its chunk's, in order."""
     from slrs.geometry.bvh import expand_ranges
     from slrs.spite import kernel
 
-    t, vol = sp.vol.tree, sp.vol
+    t, vol = spite.vol.tree, spite.vol
     nf, ni, lq, ib, pf, pi, bx, ba, base, unit, cu = kernel.packed(vol)
     pre = kernel.preorder(t.children)
     assert np.array_equal(np.sort(pre), np.arange(t.nodes))

@@ -26,15 +26,13 @@ from slrs import (
     Solver,
     TreeNode,
     Weighted,
-    load_workspace,
     random_problem,
 )
 
 
 @pytest.fixture(scope="module")
-def run():
+def run(ws):
     """LRS on 5 random objects (seed 0): every event kind but sLRS's weights; the tree after every step."""
-    ws = load_workspace()
     problem = random_problem(ws, 5, seed=0)
     solver = Solver(ws, problem, "lrs", 60.0, 0)
     tl = SearchTimeline(ExplainContext.of(problem, "lrs"))
@@ -126,10 +124,9 @@ def test_level_of_detail_folds_pruned_leaves_and_labels_the_focused_branch(run) 
     assert node_text(leaf, ctx.objects, ctx.placements).startswith(problem.names[leaf.moved] + " ")
 
 
-def test_the_staged_strategy_reads_as_a_goal_by_goal_plan() -> None:
+def test_the_staged_strategy_reads_as_a_goal_by_goal_plan(ws) -> None:
     """The staged strategy's steps (its plan's moves, one node each, then the candidate) on the timeline:
     the tree rebuilt from the events is the solver's, and the sentences say what that strategy does."""
-    ws = load_workspace()
     problem = random_problem(ws, 6, seed=3)
     solver = Solver(ws, problem, "lrs", 60.0, 0, strategy="staged")
     tl = SearchTimeline(ExplainContext.of(problem, "lrs", "staged"))
@@ -192,13 +189,13 @@ def test_tree_labels_never_overlap_and_keep_the_focused_node(n: int, branch_at: 
         server.stop()
 
 
-def test_slrs_prunes_from_spite_knowledge_are_shown_as_such() -> None:
+def test_slrs_prunes_from_spite_knowledge_are_shown_as_such(front_ws) -> None:
     """sLRS in the paper's regime on shelf_3x6_front (a trial where LRS motion-prunes 45 times): moves SPITE
     already knows have no motion are pruned when generated; the timeline says so, and its tree stays the
     solver's."""
     from slrs.spite.labels import Spite
 
-    ws = load_workspace("shelf_3x6_front")
+    ws = front_ws
     problem = random_problem(ws, 3, seed=12)
     solver = Solver(ws, problem, "slrs", 60.0, 12, spite=Spite.build(ws), reachability="grasp")
     tl = SearchTimeline(ExplainContext.of(problem, "slrs"))

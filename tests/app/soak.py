@@ -26,7 +26,7 @@ from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 from slrs_app.model.rules import footprints_overlap
 from slrs_app.workbench import Workbench
 
-from tests.browser import CHROMIUM_ARGS, CHROMIUM_PATH
+from tests.app.browser import CHROMIUM_ARGS, CHROMIUM_PATH
 
 SOAK_VIEWPORT = {"width": 480, "height": 360}  # small pages: five browser pages share two cores
 CONTROL_VIEWPORT = {"width": 800, "height": 1000}

@@ -21,13 +21,6 @@ from slrs.rearrange.problem import problem_from_names, random_problem
 from slrs.rearrange.solver import NO_PLAN, Solver
 
 
-@pytest.fixture(scope="module")
-def spite(ws):
-    from slrs.spite.labels import Spite
-
-    return Spite.build(ws)
-
-
 def solve(ws, spite, problem, algorithm, **kw):
     solver = Solver(ws, problem, algorithm, spite=spite if algorithm == "slrs" else None, **kw)
     events = list(solver.events())
@@ -148,7 +141,7 @@ def test_time_between_events_does_not_count_against_the_budget(ws) -> None:
 
 
 @pytest.mark.parametrize("algorithm", ["lrs", "slrs"])
-def test_both_algorithms_validate_paths_with_the_one_lazy_loop(ws, spite, algorithm, monkeypatch) -> None:
+def test_both_algorithms_validate_paths_with_the_one_lazy_loop(ws, fresh_spite, algorithm, monkeypatch) -> None:
     import slrs.rearrange.motion
     import slrs.roadmap.lazy
     import slrs.spite.labels
@@ -166,16 +159,12 @@ def test_both_algorithms_validate_paths_with_the_one_lazy_loop(ws, spite, algori
         monkeypatch.setattr(module, "lazy_shortest_path", spy)
     # B at r0c3 leaves an edge on sLRS's paths UNKNOWN (with B at r0c2 SPITE finds them all VALID: no check).
     problem = problem_from_names(ws, ["r1c2", "r0c3"], ["r0c0", "r0c5"], names=["A", "B"])
-    solver, events = solve(ws, _fresh(spite), problem, algorithm)
+    solver, events = solve(ws, fresh_spite(), problem, algorithm)
     assert isinstance(events[-1], Solved)
     stats = solver.stats()
     assert asked and stats.roadmap_queries >= len(asked)
     # The validator counted the loop's exact checks, plus the straight grasp approaches checked beside it.
     assert sum(asked) < stats.motion_validations == events[-1].stats.motion_validations
-
-
-def _fresh(spite):
-    return type(spite)(spite.ws, spite.vol, spite.build_s, spite.cached)
 
 
 def test_slrs_needs_an_explicit_spite(ws) -> None:
@@ -251,17 +240,17 @@ def test_transfer_estimate_picks_the_grasp_pair_whose_path_is_most_known_free(ws
     assert est.likelihood == 1.0 and len(fake.asked) == 2 and est.weight == 1.0
 
 
-def test_slrs_weighs_with_transfer_estimate(ws, spite) -> None:
+def test_slrs_weighs_with_transfer_estimate(ws, fresh_spite) -> None:
     from slrs.rearrange.weighting import transfer_estimate
 
     problem = problem_from_names(ws, ["r1c2", "r0c2"], ["r0c0", "r0c5"], names=["A", "B"])
-    est = transfer_estimate(ws, _fresh(spite), problem.names, problem.start, 1, problem.goal[1])
-    events = list(Solver(ws, problem, "slrs", spite=_fresh(spite)).events())
+    est = transfer_estimate(ws, fresh_spite(), problem.names, problem.start, 1, problem.goal[1])
+    events = list(Solver(ws, problem, "slrs", spite=fresh_spite()).events())
     first = next(e for e in events if isinstance(e, Weighted) and e.node.moved == 1 and e.node.parent == 0)
     assert (first.weight, first.likelihood, first.path) == (est.weight, est.likelihood, est.nodes)
 
 
-def test_weighting_sees_objects_not_the_shelf_graze_every_transfer_has(ws, spite) -> None:
+def test_weighting_sees_objects_not_the_shelf_graze_every_transfer_has(ws, fresh_spite) -> None:
     """The held object rides millimetres above the board at every grasp; what it does against the shelf is
     settled when SPITE is built, so with no object about those held edges are VALID (or INVALID where it
     truly meets the shelf), and the weighting counts only what objects block: a transfer is not blind."""
@@ -271,7 +260,7 @@ def test_weighting_sees_objects_not_the_shelf_graze_every_transfer_has(ws, spite
     from slrs.spite.held_static import STATIC_HIT
     from slrs.spite.labels import VALID
 
-    sp = _fresh(spite)
+    sp = fresh_spite()
     rm = ws.roadmap
     grazing = np.flatnonzero(np.isin(rm.edges, rm.grasp_node).any(axis=1))
     grazing = grazing[np.asarray(sp.vol.held_static[grazing]) != STATIC_HIT]
@@ -282,7 +271,7 @@ def test_weighting_sees_objects_not_the_shelf_graze_every_transfer_has(ws, spite
     hit = np.intersect1d(by_held, grazing)
     assert len(hit) and object_free_share(sp, hit, True) == 0.0
     problem = problem_from_names(ws, ["r1c2", "r0c3"], ["r0c0", "r0c5"], names=["A", "B"])
-    est = transfer_estimate(ws, _fresh(spite), problem.names, problem.start, 1, problem.goal[1])
+    est = transfer_estimate(ws, fresh_spite(), problem.names, problem.start, 1, problem.goal[1])
     assert 0.0 < est.likelihood <= 1.0 and est.weight < float("inf")
 
 

@@ -14,53 +14,11 @@ import time
 
 import numpy as np
 import pytest
-from slrs_app.model.editor import Editor, EditorListener
+from slrs_app.model.editor import Editor
 from slrs_app.model.latest import Latest
 from slrs_app.model.rules import PoseRefused
 
-from slrs.roadmap.workspace import Workspace, load_workspace
-from slrs.spite.labels import Spite
-
-
-class Recorder(EditorListener):
-    """Remembers what the editor told it."""
-
-    def __init__(self) -> None:
-        self.refusals: list[tuple[str, str, object | None]] = []
-        self.edits = 0
-        self.resets = 0
-        self.shown: list[dict[str, np.ndarray]] = []
-        self.best: list[np.ndarray | None] = []
-
-    def refused(self, title: str, body: str, client: object | None) -> None:
-        self.refusals.append((title, body, client))
-
-    def edited(self) -> None:
-        self.edits += 1
-
-    def objects_reset(self) -> None:
-        self.resets += 1
-
-    def objects_shown(self, centres: dict[str, np.ndarray], robot: np.ndarray | None) -> None:
-        self.shown.append(centres)
-
-    def labels_refreshed(self, labels: np.ndarray, best_path: np.ndarray | None) -> None:
-        self.best.append(best_path)
-
-
-@pytest.fixture(scope="module")
-def ws() -> Workspace:
-    return load_workspace()
-
-
-@pytest.fixture(scope="module")
-def spite(ws: Workspace) -> Spite:
-    return Spite.build(ws)
-
-
-@pytest.fixture
-def editor(ws: Workspace, spite: Spite) -> Editor:
-    return Editor(ws, spite, Recorder())
+from tests.app.editing import drop
 
 
 def at(editor: Editor, placement: str) -> np.ndarray:
@@ -69,14 +27,6 @@ def at(editor: Editor, placement: str) -> np.ndarray:
 
 def index(editor: Editor, placement: str) -> int:
     return editor.ws.scene.placement_names().index(placement)
-
-
-def drop(editor: Editor, name: str, points: list[np.ndarray], client: object | None = None) -> None:
-    editor.drag(name, editor.layout.centres[name], "start", client)
-    for p in points:
-        editor.drag(name, p, "update", client)
-    editor.drag(name, points[-1], "end", client)
-    assert editor.drag_worker.wait_idle(10.0)
 
 
 def spite_sees_the_layout(editor: Editor) -> None:

@@ -17,27 +17,12 @@ from slrs.rearrange.motion import LazyRoadmap, MotionFailure, MotionLayer, verif
 from slrs.rearrange.problem import random_problem
 from slrs.rearrange.solver import Solved, Solver
 from slrs.roadmap.lazy import EdgeValidator
-from slrs.roadmap.workspace import load_workspace
 from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite
 
 
-@pytest.fixture(scope="module")
-def ws():
-    return load_workspace()
-
-
-@pytest.fixture(scope="module")
-def vol(ws):
-    return Spite.build(ws).vol
-
-
-def _fresh(ws, vol) -> Spite:
-    return Spite(ws, vol, 0.0, True)
-
-
-def test_an_exact_result_comes_back_when_the_same_object_stands_there_again(ws, vol):
+def test_an_exact_result_comes_back_when_the_same_object_stands_there_again(ws, fresh_spite):
     """Known answer from the grasp tables: an object at p blocks the approach edge of grasp g."""
-    sp = _fresh(ws, vol)
+    sp = fresh_spite()
     rm, gs = ws.roadmap, ws.grasps
     base = ws.scene.object_centres()
     g, p = (int(x[0]) for x in np.nonzero(gs.pick_blockers[:, :, 0]))
@@ -65,11 +50,11 @@ def test_an_exact_result_comes_back_when_the_same_object_stands_there_again(ws, 
 
 @pytest.mark.parametrize("held", [False, True])
 @pytest.mark.parametrize("seed", [0, 1])
-def test_every_answer_given_without_a_check_agrees_with_a_fresh_exact_check(ws, vol, held, seed):
+def test_every_answer_given_without_a_check_agrees_with_a_fresh_exact_check(ws, fresh_spite, held, seed):
     """Random arrangements of three objects, revisiting the same placements; every edge the memory
     answers without asking its validator (VALID, checked free, INVALID) is checked again from scratch."""
     rng = np.random.default_rng(seed)
-    sp = _fresh(ws, vol)
+    sp = fresh_spite()
     base = ws.scene.object_centres()
     places = rng.choice(len(base), size=6, replace=False)  # few placements, so arrangements recur
     answered = 0
@@ -92,12 +77,12 @@ def test_every_answer_given_without_a_check_agrees_with_a_fresh_exact_check(ws, 
     assert answered > 0  # the memory answered some (else this test checked nothing)
 
 
-def test_slrs_prunes_only_moves_the_exact_motion_search_cannot_do():
+def test_slrs_prunes_only_moves_the_exact_motion_search_cannot_do(front_ws):
     """A grasp-mode trial on shelf_3x6_front where LRS prunes 45 times: sLRS prunes moves when it
     generates them because SPITE already knows they have no motion. Each such move is checked
     with an exact, uncapped roadmap search over every grasp pair: none has a motion. The plan
     found is re-checked exactly."""
-    front = load_workspace("shelf_3x6_front")
+    front = front_ws
     problem = random_problem(front, 3, 12)
     solver = Solver(front, problem, "slrs", 60, seed=12, spite=Spite.build(front), reachability="grasp")
     known: list[ActionFailed] = []
@@ -120,14 +105,14 @@ def test_slrs_prunes_only_moves_the_exact_motion_search_cannot_do():
         assert isinstance(res, MotionFailure), ev
 
 
-def test_a_move_is_known_to_fail_only_after_exact_checks_found_it():
+def test_a_move_is_known_to_fail_only_after_exact_checks_found_it(front_ws):
     """Before any exact check SPITE knows of no collision with an object, so no move is known to fail
     (whatever its likelihood); once the motion layer's search has failed a move, SPITE knows it, and the
     move is known to fail again when the same objects stand in the same places."""
     from slrs.rearrange.motion import SpitePaths
     from slrs.rearrange.weighting import known_to_fail
 
-    front = load_workspace("shelf_3x6_front")
+    front = front_ws
     sp = Spite.build(front)
     home = int(front.roadmap.home_node)
     seen_fail = False

@@ -64,11 +64,9 @@ def test_bad_cache_settings_are_one_line_errors(cache_dir, monkeypatch, capsys):
     assert capsys.readouterr().err.count("\n") == 1
 
 
-def test_the_volumes_key_follows_what_decides_the_arrays():
-    from slrs.roadmap.workspace import load_workspace
+def test_the_volumes_key_follows_what_decides_the_arrays(ws):
     from slrs.spite.volumes import CHUNK, SUBSTEPS, volumes_key
 
-    ws = load_workspace()
     k = volumes_key(ws, CHUNK, SUBSTEPS)
     # The workspace key covers the planner code and the objects' size; neither changes a swept box.
     assert volumes_key(dataclasses.replace(ws, key="edited collision.py"), CHUNK, SUBSTEPS) == k

@@ -15,17 +15,6 @@ from slrs.rearrange.solver import Solver
 from slrs.rearrange.taskmodel import TaskModel
 
 
-@pytest.fixture(scope="module")
-def spite(ws):
-    from slrs.spite.labels import Spite
-
-    return Spite.build(ws)
-
-
-def _fresh(spite):
-    return type(spite)(spite.ws, spite.vol, spite.build_s, spite.cached)
-
-
 def _optimum(task: TaskModel, start: tuple[int, ...]) -> int:
     """Fewest actions to the goal under the reachability constraints, by breadth-first search."""
     goal = tuple(task.goal)
@@ -49,9 +38,9 @@ NON_MONOTONE = (["r1c2", "r0c2"], ["r0c2", "r2c2"])
 
 @pytest.mark.parametrize("algorithm,strategy", [("lrs", "buffers"), ("slrs", "buffers"), ("lrs", "spite"),
                                                 ("slrs", "spite"), ("lrs", "staged"), ("slrs", "staged")])
-def test_informed_strategies_solve_a_non_monotone_instance(ws, spite, algorithm, strategy) -> None:
+def test_informed_strategies_solve_a_non_monotone_instance(ws, fresh_spite, algorithm, strategy) -> None:
     problem = problem_from_names(ws, *NON_MONOTONE, names=["A", "B"])
-    solver = Solver(ws, problem, algorithm, spite=_fresh(spite), strategy=strategy, seed=1)
+    solver = Solver(ws, problem, algorithm, spite=fresh_spite(), strategy=strategy, seed=1)
     events = list(solver.events())
     end = events[-1]
     assert isinstance(end, Solved), end
@@ -146,7 +135,7 @@ def test_buffer_search_plans_respect_the_bound_and_are_rechecked(ws) -> None:
     assert verify_actions(ws, problem, end.plan.actions) == []
 
 
-def test_grasp_mode_lets_through_what_only_the_approach_blocks(ws, spite) -> None:
+def test_grasp_mode_lets_through_what_only_the_approach_blocks(ws, fresh_spite) -> None:
     g = ws.grasps
     # Somewhere the approach is blocked but the grasp configuration is not: grasp mode frees it.
     gi, p, _ = (int(x[0]) for x in (g.pick_blockers & ~g.pick_blockers_grasp).nonzero())
@@ -154,7 +143,7 @@ def test_grasp_mode_lets_through_what_only_the_approach_blocks(ws, spite) -> Non
     approach, grasp = Reachability(g, (0,), mode="approach"), Reachability(g, (0,), mode="grasp")
     assert gi not in approach.free_grasps(at, [p]) and gi in grasp.free_grasps(at, [p])
     problem = random_problem(ws, 3, 2)
-    end = Solver(ws, problem, "slrs", spite=_fresh(spite), reachability="grasp", seed=2).run()
+    end = Solver(ws, problem, "slrs", spite=fresh_spite(), reachability="grasp", seed=2).run()
     assert isinstance(end, Solved) and end.stats.reachability == "grasp"
     assert verify_actions(ws, problem, end.plan.actions) == []
     with pytest.raises(SlrsError, match="unknown reachability mode 'side'"):
@@ -284,11 +273,11 @@ def test_stage_search_fast_filters_agree_with_their_definitions(ws) -> None:
     assert masked.expansions == per_target.expansions > 0 and sum(refused) > 0
 
 
-def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, spite) -> None:
+def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, fresh_spite) -> None:
     from slrs.rearrange.events import CandidatePlan, FailureKind
 
     problem = _suite_problem(ws, "shelf_3x6_09objects.json", 2)
-    events = list(Solver(ws, problem, "slrs", spite=_fresh(spite), strategy="staged", budget_s=300).events())
+    events = list(Solver(ws, problem, "slrs", spite=fresh_spite(), strategy="staged", budget_s=300).events())
     end = events[-1]
     assert isinstance(end, Solved), end
     s = end.stats

@@ -15,7 +15,7 @@ from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
 from slrs.spite.labels import Spite
-from tests.browser import drag, hide_toasts, poll_until, project_to_screen, screenshot
+from tests.app.browser import drag, hide_toasts, poll_until, project_to_screen, screenshot
 
 pytestmark = pytest.mark.browser
 

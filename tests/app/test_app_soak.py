@@ -8,35 +8,20 @@ placement, and every tab (and one opened afterwards) showing each object where t
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import pytest
-import viser
 from playwright.sync_api import Browser
 from slrs_app.workbench import Workbench
 
-from slrs.roadmap.workspace import load_workspace
-from slrs.spite.labels import Spite
-from tests.browser import server_url
-from tests.soak import run_soak
+from tests.app.browser import server_url
+from tests.app.soak import run_soak
 
 pytestmark = pytest.mark.browser
 
 
-@pytest.fixture
-def bench() -> Iterator[Workbench]:
-    ws = load_workspace()
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        b = Workbench(server, ws, Spite.build(ws))
-        b.editor.add_object()  # five objects: more drops land near or on another one
-        b.editor.add_object()
-        yield b
-    finally:
-        server.stop()
-
-
-def test_five_tabs_dragging_and_solving_end_consistent(bench: Workbench, browser: Browser) -> None:
+def test_five_tabs_dragging_and_solving_end_consistent(fresh_bench: Workbench, browser: Browser) -> None:
+    bench = fresh_bench
+    bench.editor.add_object()  # five objects: more drops land near or on another one
+    bench.editor.add_object()
     # 20 ms between drag messages (a drag of 3 updates in 80 ms, still faster than a hand): the drags then last
     # long enough that solver clicks land among them even when the server keeps up with every drop.
     r = run_soak(bench, browser, server_url(bench.server), tabs=5, drags=150, pause_ms=20)

@@ -24,11 +24,9 @@ from tests.independent import ReferenceArm, plan_replay
 
 
 @pytest.fixture(scope="module")
-def solved(ws):
-    from slrs.spite.labels import Spite
-
+def solved(ws, spite):
     problem = problem_from_names(ws, ["r1c2", "r0c2", "r1c4"], ["r0c2", "r2c2", "r0c0"])
-    end = Solver(ws, problem, "slrs", spite=Spite.build(ws), seed=1).run()
+    end = Solver(ws, problem, "slrs", spite=spite, seed=1).run()
     assert isinstance(end, Solved), end
     return end
 

@@ -12,7 +12,7 @@ from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
 from slrs import Solved
-from tests.browser import hide_toasts, poll_until, screenshot
+from tests.app.browser import hide_toasts, poll_until, screenshot
 
 pytestmark = pytest.mark.browser
 

@@ -16,7 +16,7 @@ import viser
 from playwright.sync_api import Browser
 from slrs_app.origin import allowed_request, origin_checked_server
 
-from tests.browser import open_viser_page
+from tests.app.browser import open_viser_page
 
 SECRET = "workbench-state-7f3a"
 

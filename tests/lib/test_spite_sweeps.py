@@ -7,7 +7,7 @@ import fcl
 import numpy as np
 import pytest
 
-from slrs import UNKNOWN, SlrsError, Spite, blocked_edges, edge_sweep, load_workspace
+from slrs import UNKNOWN, SlrsError, Spite, blocked_edges, edge_sweep
 
 
 def fcl_box_meets(c: np.ndarray, R: np.ndarray, h: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
@@ -16,13 +16,11 @@ def fcl_box_meets(c: np.ndarray, R: np.ndarray, h: np.ndarray, lo: np.ndarray, h
     return fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
 
 
-@pytest.fixture(scope="module")
-def spite() -> Spite:
-    ws = load_workspace()
-    sp = Spite.build(ws)
+@pytest.fixture(scope="module", autouse=True)
+def red_and_green(ws, spite: Spite) -> None:
+    """The module's SPITE with two objects placed, red and green."""
     C = ws.scene.object_centres()
-    sp.set_arrangement({"red": C[3], "green": C[10]})
-    return sp
+    spite.set_arrangement({"red": C[3], "green": C[10]})
 
 
 def test_an_unknown_edge_names_its_blockers_and_their_boxes_meet_them_by_fcl(spite: Spite) -> None:

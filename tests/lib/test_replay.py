@@ -20,13 +20,6 @@ from tests.independent import PlanReplay
 DEPTH = 1e-5  # m: the deepest contact allowed (0.01 mm)
 
 
-@pytest.fixture(scope="module")
-def spite(ws):
-    from slrs.spite.labels import Spite
-
-    return Spite.build(ws)
-
-
 def _replay(ws, problem, algorithm: str, seed: int, spite=None, must_solve: bool = True) -> bool:
     end = Solver(ws, problem, algorithm, 60.0, seed=seed, spite=spite).run()
     if not must_solve and not isinstance(end, Solved):

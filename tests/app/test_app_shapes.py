@@ -7,34 +7,19 @@ obstacles from a MoveIt planning scene (a bottle standing on the board among the
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 import pytest
-import viser
 from slrs_app.model.editor import Editor
 from slrs_app.workbench import Workbench
 
-from slrs.model.scene import load_scene
-from slrs.roadmap.workspace import Workspace, load_workspace
-from slrs.spite.labels import Spite
-from tests.test_app_model import Recorder, drop
-from tests.test_scene_import import small_scene
+from slrs.roadmap.workspace import Workspace
+from tests.app.editing import drop
 
 
 @pytest.fixture(scope="module")
-def ws(tmp_path_factory) -> Workspace:
-    return load_workspace(load_scene(small_scene(tmp_path_factory.mktemp("mixed"))))
-
-
-@pytest.fixture(scope="module")
-def spite(ws: Workspace) -> Spite:
-    return Spite.build(ws)
-
-
-@pytest.fixture
-def editor(ws: Workspace, spite: Spite) -> Editor:
-    return Editor(ws, spite, Recorder())
+def ws(small_ws: Workspace) -> Workspace:
+    """This module's workspace is the small mixed-shape scene's (the shared `spite`, `editor`, `fresh_bench` follow)."""
+    return small_ws
 
 
 def test_objects_keep_their_shapes_in_the_layout_and_in_spite(editor: Editor) -> None:
@@ -75,20 +60,11 @@ def test_added_objects_have_the_chosen_shape_and_are_saved_with_it(editor: Edito
     assert spec.objects.shapes[spec.objects.names.index(name)] == "crate"
 
 
-@pytest.fixture
-def bench(ws: Workspace, spite: Spite) -> Iterator[Workbench]:
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield Workbench(server, ws, spite)
-    finally:
-        server.stop()
-
-
-def test_the_view_draws_each_shape_and_the_obstacles(bench: Workbench) -> None:
-    sc = bench.editor.ws.scene
-    for n in bench.editor.layout.names:
-        shape = sc.shapes[bench.editor.layout.shape_of(n)]
-        V = np.asarray(bench.scene_view.objects[n].vertices)
+def test_the_view_draws_each_shape_and_the_obstacles(fresh_bench: Workbench) -> None:
+    sc = fresh_bench.editor.ws.scene
+    for n in fresh_bench.editor.layout.names:
+        shape = sc.shapes[fresh_bench.editor.layout.shape_of(n)]
+        V = np.asarray(fresh_bench.scene_view.objects[n].vertices)
         np.testing.assert_allclose(V.max(axis=0) - V.min(axis=0), 2 * shape.local_box()[2], atol=1e-6)
-    nodes = {name for name in bench.server.scene._handle_from_node_name}
+    nodes = {name for name in fresh_bench.server.scene._handle_from_node_name}
     assert {f"/obstacles/{o.name}" for o in sc.obstacles} <= nodes

@@ -10,7 +10,6 @@ from slrs.geometry.bvh import build_tree
 from slrs.geometry.obb import encode_obbs
 from slrs.spite.drm import Drm, DrmError, build_voxel_map
 from slrs.spite.volumes import Volumes
-from tests.test_spite import sp, ws  # noqa: F401  (shared module fixtures: the cached workspace and SPITE)
 
 
 def _region(ws, pad=0.03):
@@ -18,15 +17,15 @@ def _region(ws, pad=0.03):
     return np.stack([boxes[:, 0].min(0) - pad, boxes[:, 1].max(0) + pad])
 
 
-def test_drm_blocks_everything_spite_blocks(ws, sp):
-    vm = build_voxel_map(sp.vol, _region(ws), 0.04)
+def test_drm_blocks_everything_spite_blocks(ws, spite):
+    vm = build_voxel_map(spite.vol, _region(ws), 0.04)
     rng = np.random.default_rng(0)
     base = ws.scene.object_centres()
     more = 0
     for _ in range(30):
         c = base[rng.integers(len(base))] + [*rng.uniform(-0.02, 0.02, 2), 0.0]
         box = ws.scene.cylinder.aabb_at(c)
-        spite = sp.blocked_by_box(box).arm
+        spite = spite.blocked_by_box(box).arm
         drm = vm.elements_in(box)
         assert np.all(np.isin(spite, drm)), "DRM missed an element SPITE's exact test blocks"
         more += len(drm) - len(spite)
@@ -63,9 +62,9 @@ def test_voxelisation_marks_exactly_the_cells_a_box_meets():
     assert np.array_equal(got, np.array(sorted(want)))
 
 
-def test_drm_interface_errors(ws, sp):
-    vm = build_voxel_map(sp.vol, _region(ws), 0.08)
-    d = Drm(vm, sp.E, sp.N, ws.scene.cylinder)
+def test_drm_interface_errors(ws, spite):
+    vm = build_voxel_map(spite.vol, _region(ws), 0.08)
+    d = Drm(vm, spite.E, spite.N, ws.scene.cylinder)
     c = ws.scene.object_centres()[0]
     d.add("a", c)
     assert d.edge_blocked().any()
@@ -76,17 +75,17 @@ def test_drm_interface_errors(ws, sp):
     with pytest.raises(DrmError, match="no object named"):
         d.remove("b")
     with pytest.raises(DrmError, match="positive"):
-        build_voxel_map(sp.vol, _region(ws), 0.0)
+        build_voxel_map(spite.vol, _region(ws), 0.0)
     d.remove("a")
     assert not d.edge_blocked().any()
 
 
-def test_drm_margin_voxelises_the_grown_object_box(ws, sp):
+def test_drm_margin_voxelises_the_grown_object_box(ws, spite):
     """With a safety margin the map blocks what the object's box grown by the margin touches (a superset of
     what the bare box blocks, strictly larger somewhere); a bad margin is refused."""
-    vm = build_voxel_map(sp.vol, _region(ws), 0.04)
+    vm = build_voxel_map(spite.vol, _region(ws), 0.04)
     m = 0.01
-    bare, grown = Drm(vm, sp.E, sp.N, ws.scene.cylinder), Drm(vm, sp.E, sp.N, ws.scene.cylinder, margin=m)
+    bare, grown = Drm(vm, spite.E, spite.N, ws.scene.cylinder), Drm(vm, spite.E, spite.N, ws.scene.cylinder, margin=m)
     rng = np.random.default_rng(1)
     base = ws.scene.object_centres()
     more = 0
@@ -95,23 +94,23 @@ def test_drm_margin_voxelises_the_grown_object_box(ws, sp):
         for d in (bare, grown):
             (d.add if i == 0 else d.update)("a", c)
         box = ws.scene.cylinder.aabb_at(c)
-        want = np.zeros(sp.E + sp.N, bool)
+        want = np.zeros(spite.E + spite.N, bool)
         want[vm.elements_in(box + [[-m], [m]])] = True
         assert np.array_equal(grown._count > 0, want)
         assert np.all(grown.edge_blocked() >= bare.edge_blocked())
         more += int(np.sum(grown.edge_blocked() & ~bare.edge_blocked()))
     assert more > 0
     with pytest.raises(DrmError, match="margin"):
-        Drm(vm, sp.E, sp.N, ws.scene.cylinder, margin=-0.001)
+        Drm(vm, spite.E, spite.N, ws.scene.cylinder, margin=-0.001)
 
 
-def test_bench_charges_every_labeller_by_the_same_truth(ws, sp):
+def test_bench_charges_every_labeller_by_the_same_truth(ws, spite):
     """`slrs bench spite`'s quality accounting: an edge the truth refuses counts as unsound for whoever called
     it valid (SPITE, or a DRM that blocks nothing), and an unknown edge the truth accepts as a false unknown."""
     from slrs.bench import spite as bench
     from slrs.spite.labels import UNKNOWN, VALID, Spite
 
-    s = Spite(ws, sp.vol, 0.0, True)
+    s = Spite(ws, spite.vol, 0.0, True)
     s.set_arrangement(dict(zip(["a", "b"], ws.scene.object_centres()[[0, 4]])))
     lab = s.edge_labels()
     valid, unknown = np.flatnonzero(lab == VALID), np.flatnonzero(lab == UNKNOWN)

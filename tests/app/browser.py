@@ -26,7 +26,7 @@ from pathlib import Path
 import viser
 from playwright.sync_api import Browser, Page, Playwright
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS_DIR = Path(os.environ.get("SLRS_TEST_ARTIFACTS", REPO_ROOT / "test-artifacts"))
 CHROMIUM_PATH = "/usr/bin/chromium"
 CHROMIUM_ARGS = [

@@ -13,7 +13,7 @@ from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
 from slrs import Event, Solver, Spite
-from tests.browser import hide_toasts, poll_until, screenshot
+from tests.app.browser import hide_toasts, poll_until, screenshot
 
 pytestmark = pytest.mark.browser
 

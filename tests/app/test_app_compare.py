@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import viser
 from slrs_app.model.compare import PairedRun, first_divergence, first_weight_difference
 from slrs_app.model.timeline import ExplainContext, SearchTimeline
 from slrs_app.workbench import Workbench
@@ -17,11 +16,9 @@ from slrs import (
     ActionValidated,
     CandidatePlan,
     Expanded,
-    Spite,
     Stats,
     TreeNode,
     Weighted,
-    load_workspace,
 )
 from slrs.rearrange.motion import ActionMotions
 
@@ -70,41 +67,38 @@ def test_counters_follow_the_shared_step_and_a_short_run_stays_on_its_last_step(
     assert run.counters(0)["lrs"]["expand"] == 1 and run.counters(0)["lrs"]["weigh"] == 0
 
 
-def test_the_workbench_steps_both_trees_together_and_an_edit_drops_the_comparison() -> None:
+def test_the_workbench_steps_both_trees_together_and_an_edit_drops_the_comparison(
+        fresh_bench: Workbench) -> None:
     from slrs_app.model.compare import run_both
 
-    ws = load_workspace()
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        bench = Workbench(server, ws, Spite.build(ws))
-        run = run_both(ws, bench.editor.solver_problem(), 60.0, 0)
-        bench.set_paired(run)
-        assert bench.side_by_side and not bench.tree_view.visible
-        assert all(v.visible for v in bench.compare_views.values())
-        sec = bench.solver_tab.compare
-        assert sec is not None and not sec.side.disabled and sec.side.value
-        d = run.divergence
-        assert d is not None
-        for k in (0, d - 1, d, len(run) + 5):
-            sec.scrub.value = k + 1  # the one slider drives both trees
-            shown = min(k, len(run) - 1)
-            assert bench.compare_step == shown
-            for alg, view in bench.compare_views.items():
-                j = run.step_index(alg, shown)
-                assert [n.id for n in view.nodes] == [n.id for n in run.timelines[alg].nodes_at(j)]
-                focus = run.timelines[alg].steps[d].focus
-                assert (view.mark is not None) == (shown >= d), (k, view.mark)
-                if view.mark is not None:
-                    assert view.mark[0] == focus
-            assert f"step {shown + 1} of {len(run)}" in sec.steps_html.content
-        sec.side.value = False  # back to the solver's tree, the pair kept
-        assert bench.tree_view.visible and bench.paired is run
-        sec.side.value = True
-        bench.solver_tab.step_btn.value = True  # stepping the solver brings its own tree back
-        assert bench.tree_view.visible and not bench.side_by_side and bench.paired is run
-        bench.editor.select("red")
-        bench.edited()
-        assert bench.paired is None and bench.tree_view.visible and sec.side.disabled
-        assert not any(v.visible for v in bench.compare_views.values())
-    finally:
-        server.stop()
+    bench = fresh_bench
+    ws = bench.editor.ws
+    run = run_both(ws, bench.editor.solver_problem(), 60.0, 0)
+    bench.set_paired(run)
+    assert bench.side_by_side and not bench.tree_view.visible
+    assert all(v.visible for v in bench.compare_views.values())
+    sec = bench.solver_tab.compare
+    assert sec is not None and not sec.side.disabled and sec.side.value
+    d = run.divergence
+    assert d is not None
+    for k in (0, d - 1, d, len(run) + 5):
+        sec.scrub.value = k + 1  # the one slider drives both trees
+        shown = min(k, len(run) - 1)
+        assert bench.compare_step == shown
+        for alg, view in bench.compare_views.items():
+            j = run.step_index(alg, shown)
+            assert [n.id for n in view.nodes] == [n.id for n in run.timelines[alg].nodes_at(j)]
+            focus = run.timelines[alg].steps[d].focus
+            assert (view.mark is not None) == (shown >= d), (k, view.mark)
+            if view.mark is not None:
+                assert view.mark[0] == focus
+        assert f"step {shown + 1} of {len(run)}" in sec.steps_html.content
+    sec.side.value = False  # back to the solver's tree, the pair kept
+    assert bench.tree_view.visible and bench.paired is run
+    sec.side.value = True
+    bench.solver_tab.step_btn.value = True  # stepping the solver brings its own tree back
+    assert bench.tree_view.visible and not bench.side_by_side and bench.paired is run
+    bench.editor.select("red")
+    bench.edited()
+    assert bench.paired is None and bench.tree_view.visible and sec.side.disabled
+    assert not any(v.visible for v in bench.compare_views.values())
