@@ -1,5 +1,5 @@
 """The full workbench soak of issue 10: 5 browser tabs, 1,000 drags (4 tabs dragging at once through viser's
-client) while the fifth clicks Step, Run to end and Reset; see tests/soak.py (tests/test_app_soak.py runs 150).
+client) while the fifth clicks Step, Run to end and Reset; see tests/app/soak.py (tests/app/test_app_soak.py runs 150).
 
     python benchmarks/soak.py [--drags 1000] [--tabs 5] [--objects 5] [--pause-ms 4] [--json]
 
@@ -26,8 +26,8 @@ from slrs_app.workbench import Workbench  # noqa: E402
 
 from slrs.roadmap.workspace import load_workspace  # noqa: E402
 from slrs.spite.labels import Spite  # noqa: E402
-from tests.browser import launch_browser, server_url  # noqa: E402
-from tests.soak import run_soak  # noqa: E402
+from tests.app.browser import launch_browser, server_url  # noqa: E402
+from tests.app.soak import run_soak  # noqa: E402
 
 
 def main() -> int:

@@ -140,7 +140,7 @@ def page_ready_s(browser, url: str, nodes: tuple[str, ...] = READY_NODES, keep: 
     Polls on a 100 ms timer: Playwright's default polls once per animation frame, and in software WebGL
     a frame of this scene can take long enough to inflate the number severalfold.
     """
-    from tests.browser import open_viser_page
+    from tests.app.browser import open_viser_page
 
     t0 = time.perf_counter()
     page = open_viser_page(browser, url, timeout_s=120.0)
@@ -171,7 +171,7 @@ FPS_JS = """async (seconds) => {
 
 def frames_per_second(page, seconds: float) -> float:
     """Frames per second while the camera orbits for `seconds` (the page's own renderer counts the frames)."""
-    from tests.browser import hide_toasts
+    from tests.app.browser import hide_toasts
 
     hide_toasts(page)
     page.evaluate(FPS_JS, 1.0)  # warm-up: shaders compiled, buffers uploaded
@@ -203,7 +203,7 @@ def stage_mid_replay(bench: Workbench) -> int:
 def readme_screenshot(browser, url: str, bench: Workbench, out: Path) -> None:
     """The README picture: sLRS's run on the default problem, mid-replay (the arm carrying a cylinder), its tree
     beside the shelf, the unknown/invalid edges and the carried object's best path, the Solver tab's legend."""
-    from tests.browser import hide_toasts, open_viser_page, wait_for_node, wait_stable
+    from tests.app.browser import hide_toasts, open_viser_page, wait_for_node, wait_stable
 
     k = stage_mid_replay(bench)
     page = open_viser_page(browser, url, timeout_s=120.0)
@@ -282,7 +282,7 @@ def run_dense(args: argparse.Namespace) -> int:
         if args.pages:
             from playwright.sync_api import sync_playwright
 
-            from tests.browser import launch_browser
+            from tests.app.browser import launch_browser
 
             url = f"http://127.0.0.1:{server.get_port()}"
             nodes = ("/shelf/board", "/robot", "/roadmap/edges", f"/objects/{name}/body", "/placements")
@@ -351,7 +351,7 @@ def main() -> int:
         if args.pages or args.screenshot:
             from playwright.sync_api import sync_playwright
 
-            from tests.browser import launch_browser
+            from tests.app.browser import launch_browser
 
             url = f"http://127.0.0.1:{server.get_port()}"
             with sync_playwright() as pw:

@@ -1,6 +1,6 @@
 """Helpers for driving a viser page in headless Chromium via Playwright (sync API).
 
-Typical use (the fixtures in ``tests/conftest.py`` wrap the first two steps)::
+Typical use (the fixtures in ``tests/app/conftest.py`` wrap the first two steps)::
 
     browser = launch_browser(playwright)
     page = open_viser_page(browser, f"http://127.0.0.1:{server.get_port()}")

@@ -1,6 +1,6 @@
 """A workbench soak: several browser tabs drag objects at once while another tab steps, runs and resets the solver.
 
-Shared by tests/test_app_soak.py (a short run) and benchmarks/soak.py (the full 5 tabs x 1,000 drags).
+Shared by tests/app/test_app_soak.py (a short run) and benchmarks/soak.py (the full 5 tabs x 1,000 drags).
 
 Drags are driven from each page's own JavaScript through viser's client (`__viserMutable.sendMessage`), with
 the same messages and the same local pose bookkeeping as a mouse drag of a transform gizmo (drag start,

@@ -1,7 +1,7 @@
 """The workbench on objects of several shapes among static obstacles: the rules use each object's own shape,
 SPITE is told each one's shape, and the view draws each shape's mesh and the obstacles.
 
-The scene is test_scene_import's small one: a tall cylinder, a short cylinder and a box on a 2 x 3 grid, with
+The scene is tests.scenes' small one: a tall cylinder, a short cylinder and a box on a 2 x 3 grid, with
 obstacles from a MoveIt planning scene (a bottle standing on the board among them).
 """
 

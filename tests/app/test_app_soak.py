@@ -1,5 +1,5 @@
 """Workbench consistency under load, in real headless Chromium: 5 tabs, 4 of them dragging objects at once (through
-viser's client, see tests/soak.py) while the fifth clicks Step, Run to end and Reset.
+viser's client, see tests/app/soak.py) while the fifth clicks Step, Run to end and Reset.
 
 The full soak (1,000 drags) is benchmarks/soak.py; this one runs 150, enough to interleave drops, refused drops,
 solver steps and resets many times. It ends with no server exception, no two objects overlapping or sharing a

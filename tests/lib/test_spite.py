@@ -2,7 +2,7 @@
 
 The reference here builds its own fcl objects from the URDF collision meshes
 (robot.bodies[k].mesh), object cylinders and shelf boxes; it shares nothing
-with slrs.collision. Poses come from slrs FK, which tests/test_robot.py checks
+with slrs.collision. Poses come from slrs FK, which tests/lib/test_robot.py checks
 against yourdfpy.
 """
 
