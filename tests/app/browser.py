@@ -87,6 +87,40 @@ def wait_for_node(page: Page, name: str, timeout_s: float = 15.0) -> None:
     )
 
 
+def wait_for_nodes(page: Page, names: Sequence[str], timeout_s: float = 60.0) -> None:
+    """Wait until every scene node in ``names`` exists in three.js, polling on a timer (Playwright's default
+    polls every animation frame, and software-WebGL frames of the workbench's scene are slow)."""
+    page.wait_for_function("(ns) => ns.every(n => window.__viserMutable?.nodeRefFromName?.[n] != null)",
+                           arg=list(names), polling=100, timeout=timeout_s * 1000)
+
+
+def wait_for_text(page: Page, text: str, timeout_s: float = 60.0) -> None:
+    """Wait until the page's visible text contains ``text`` (a panel's sentence, a step counter)."""
+    page.wait_for_function("(t) => document.body.innerText.includes(t)", arg=text, polling=100,
+                           timeout=timeout_s * 1000)
+
+
+# The search-tree views draw one batched mesh per node status shape under PREFIX/nodes/.
+_TREE_NODES_JS = """(prefix) => { const st = window.__viserSceneTree.getState(); let n = 0;
+  for (const k of ['sphere', 'cube', 'diamond', 'cross', 'cone']) { const s = st[prefix + '/nodes/' + k];
+    if (s) n += s.message.props.batched_positions.length / 3; } return n; }"""
+
+_WORLD_JS = """(name) => { const m = window.__viserMutable; const o = m.nodeRefFromName[name]; if (!o) return null;
+  o.updateWorldMatrix(true, false); const v = m.camera.position.clone().setFromMatrixPosition(o.matrixWorld);
+  const root = m.nodeRefFromName['']; root.updateWorldMatrix(true, false);
+  v.applyMatrix4(root.matrixWorld.clone().invert()); return v.toArray(); }"""
+
+
+def tree_nodes_drawn(page: Page, prefix: str = "/tree") -> int:
+    """How many search-tree nodes the page draws under ``prefix`` (the solver's tree, or a compared one)."""
+    return int(page.evaluate(_TREE_NODES_JS, prefix))
+
+
+def node_world(page: Page, name: str) -> list[float] | None:
+    """Where the page has scene node ``name``'s origin, in viser world coordinates; None if it has no such node."""
+    return page.evaluate(_WORLD_JS, name)
+
+
 def hide_toasts(page: Page) -> None:
     """Hide Mantine notification toasts so they don't cover the canvas or screenshots."""
     page.add_style_tag(

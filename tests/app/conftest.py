@@ -35,6 +35,14 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[Any]) -> 
     return rep
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Every test that drives Chromium carries the `browser` marker, so `-m "not browser"` leaves them all out."""
+    unmarked = [i.nodeid for i in items if "browser" in getattr(i, "fixturenames", ()) and
+                i.get_closest_marker("browser") is None]
+    if unmarked:
+        raise pytest.UsageError("tests using the browser fixture without @pytest.mark.browser: " + ", ".join(unmarked))
+
+
 @pytest.fixture
 def viser_server() -> Iterator[viser.ViserServer]:
     """A viser server on a free localhost port, stopped after the test."""

@@ -26,7 +26,7 @@ from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 from slrs_app.model.rules import footprints_overlap
 from slrs_app.workbench import Workbench
 
-from tests.app.browser import CHROMIUM_ARGS, CHROMIUM_PATH
+from tests.app.browser import CHROMIUM_ARGS, CHROMIUM_PATH, wait_for_nodes
 
 SOAK_VIEWPORT = {"width": 480, "height": 360}  # small pages: five browser pages share two cores
 CONTROL_VIEWPORT = {"width": 800, "height": 1000}
@@ -173,8 +173,7 @@ def open_tab(browser: Browser, url: str, viewport: dict[str, int] | None = None)
     page = own.new_page(viewport=viewport or SOAK_VIEWPORT)  # type: ignore[arg-type]
     page.add_init_script(HIDE_JS)
     page.goto(url, wait_until="domcontentloaded", timeout=60_000)
-    page.wait_for_function("(ns) => ns.every(n => window.__viserMutable?.nodeRefFromName?.[n] != null)",
-                           arg=list(READY_NODES), polling=200, timeout=90_000)
+    wait_for_nodes(page, READY_NODES, 90.0)
     return page
 
 

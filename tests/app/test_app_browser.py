@@ -15,7 +15,15 @@ from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
 from slrs.spite.labels import Spite
-from tests.app.browser import drag, hide_toasts, poll_until, project_to_screen, screenshot
+from tests.app.browser import (
+    drag,
+    hide_toasts,
+    poll_until,
+    project_to_screen,
+    screenshot,
+    tree_nodes_drawn,
+    wait_for_nodes,
+)
 
 pytestmark = pytest.mark.browser
 
@@ -35,9 +43,7 @@ PROPS_SUM_JS = """([name, key]) => {
 
 def open_workbench(page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> Page:
     page = page_for(bench.server)
-    # A timer, not Playwright's per-animation-frame polling: software-WebGL frames of this scene are slow.
-    page.wait_for_function("(ns) => ns.every(n => window.__viserMutable?.nodeRefFromName?.[n] != null)",
-                           arg=list(SCENE_NODES), polling=100, timeout=60_000)
+    wait_for_nodes(page, SCENE_NODES)
     hide_toasts(page)
     return page
 
@@ -92,10 +98,6 @@ def test_step_button_grows_the_tree(page_for: Callable[[viser.ViserServer], Page
     page = open_workbench(page_for, bench)
     page.get_by_role("tab", name="Solver").click()
     step = page.get_by_role("button", name="Step", exact=True)
-    # Nodes are drawn by status shape, one batched mesh per shape under /tree/nodes.
-    shown = ("() => { const st = window.__viserSceneTree.getState(); let n = 0;"
-             " for (const k of ['sphere', 'cube', 'diamond', 'cross', 'cone']) { const s = st['/tree/nodes/' + k];"
-             " if (s) n += s.message.props.batched_positions.length / 3; } return n; }")
     counts: list[int] = []
     for _ in range(3):
         before = len(bench.tree_view.nodes)
@@ -105,11 +107,11 @@ def test_step_button_grows_the_tree(page_for: Callable[[viser.ViserServer], Page
         deadline = time.monotonic() + 15.0
         while time.monotonic() < deadline:
             n = len(bench.tree_view.nodes)
-            if n > before and page.evaluate(shown) == n:
+            if n > before and tree_nodes_drawn(page) == n:
                 break
             time.sleep(0.1)
         counts.append(len(bench.tree_view.nodes))
-        assert page.evaluate(shown) == counts[-1] > before, (before, counts)
+        assert tree_nodes_drawn(page) == counts[-1] > before, (before, counts)
     assert counts[0] >= 1 and counts[-1] > counts[0], counts
     screenshot(page, "workbench_tree")
 

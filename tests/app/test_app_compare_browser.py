@@ -13,18 +13,17 @@ from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
 from slrs import Event, Solver, Spite
-from tests.app.browser import hide_toasts, poll_until, screenshot
+from tests.app.browser import (
+    hide_toasts,
+    node_world,
+    poll_until,
+    screenshot,
+    tree_nodes_drawn,
+    wait_for_nodes,
+    wait_for_text,
+)
 
 pytestmark = pytest.mark.browser
-
-COUNT_JS = """(prefix) => { const st = window.__viserSceneTree.getState(); let n = 0;
-  for (const k of ['sphere', 'cube', 'diamond', 'cross', 'cone']) { const s = st[prefix + '/nodes/' + k];
-    if (s) n += s.message.props.batched_positions.length / 3; } return n; }"""
-WORLD_JS = """(name) => { const m = window.__viserMutable; const o = m.nodeRefFromName[name]; if (!o) return null;
-  o.updateWorldMatrix(true, false); const v = m.camera.position.clone().setFromMatrixPosition(o.matrixWorld);
-  const root = m.nodeRefFromName['']; root.updateWorldMatrix(true, false);
-  v.applyMatrix4(root.matrixWorld.clone().invert()); return v.toArray(); }"""
-
 
 def wait_until(cond: Callable[[], bool], timeout_s: float = 60.0) -> bool:
     return poll_until(cond, timeout_s)
@@ -64,8 +63,7 @@ def test_side_by_side_trees_step_together_and_the_divergence_is_marked_where_the
     assert 1 < d < min(len(a), len(b)), d  # (the default problem's searches part after a shared start)
 
     page = page_for(bench.server)
-    page.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/roadmap/edges'] != null",
-                           polling=100, timeout=60_000)
+    wait_for_nodes(page, ["/roadmap/edges"])
     hide_toasts(page)
     page.get_by_role("tab", name="Solver").click()
     page.get_by_text("LRS vs sLRS", exact=True).click()
@@ -80,10 +78,9 @@ def test_side_by_side_trees_step_together_and_the_divergence_is_marked_where_the
         assert wait_until(lambda: bench.compare_step == k), (bench.compare_step, k)
         for alg, evs in events.items():
             want = nodes_after(evs, k)
-            assert wait_until(lambda p=f"/compare/{alg}", n=want: page.evaluate(COUNT_JS, p) == n), \
-                (alg, k, page.evaluate(COUNT_JS, f"/compare/{alg}"), want)
-        page.wait_for_function("(t) => document.body.innerText.includes(t)", arg=f"step {k + 1} of {len(run)}",
-                               polling=100, timeout=60_000)
+            assert wait_until(lambda p=f"/compare/{alg}", n=want: tree_nodes_drawn(page, p) == n), \
+                (alg, k, tree_nodes_drawn(page, f"/compare/{alg}"), want)
+        wait_for_text(page, f"step {k + 1} of {len(run)}")
 
     shows(0)
     # The solver's own tree gives way to the two compared ones.
@@ -91,19 +88,18 @@ def test_side_by_side_trees_step_together_and_the_divergence_is_marked_where_the
     assert page.evaluate("() => window.__viserMutable.nodeRefFromName['/compare/slrs'].visible") is True
     page.get_by_role("button", name="both forward \u25b6").click()
     shows(1)
-    assert page.evaluate(WORLD_JS, "/compare/lrs/mark") is None  # not parted yet: no mark
+    assert node_world(page, "/compare/lrs/mark") is None  # not parted yet: no mark
     page.get_by_role("button", name="to the divergence").click()
     shows(d)
-    page.wait_for_function("(t) => document.body.innerText.includes(t)", arg=f"The searches part at step {d + 1}",
-                           polling=100, timeout=60_000)
+    wait_for_text(page, f"The searches part at step {d + 1}")
     for alg, evs in events.items():
         node = getattr(evs[d], "node", None)
         assert node is not None
         at = bench.compare_views[alg].position_of(node.id)
         assert at is not None
-        assert wait_until(lambda n=f"/compare/{alg}/mark": page.evaluate(WORLD_JS, n) is not None)
-        np.testing.assert_allclose(page.evaluate(WORLD_JS, f"/compare/{alg}/mark"), at, atol=1e-4)
+        assert wait_until(lambda n=f"/compare/{alg}/mark": node_world(page, n) is not None)
+        np.testing.assert_allclose(node_world(page, f"/compare/{alg}/mark"), at, atol=1e-4)
     screenshot(page, "compare_1280", timeout_s=1.0)
     page.get_by_role("button", name="\u25c0 both back").click()
     shows(d - 1)
-    assert wait_until(lambda: page.evaluate(WORLD_JS, "/compare/slrs/mark") is None)  # before the parting: none
+    assert wait_until(lambda: node_world(page, "/compare/slrs/mark") is None)  # before the parting: none

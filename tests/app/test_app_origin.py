@@ -73,6 +73,7 @@ def _server_with_state(server: viser.ViserServer) -> viser.ViserServer:
     return server
 
 
+@pytest.mark.browser
 def test_page_from_another_origin_cannot_connect(browser: Browser, other_origin: tuple[int, dict[str, bytes]]) -> None:
     attacker_port, pages = other_origin
     plain = _server_with_state(viser.ViserServer(host="127.0.0.1", port=0, verbose=False))

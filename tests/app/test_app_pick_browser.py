@@ -19,7 +19,7 @@ from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
 from slrs import blocked_edges
-from tests.app.browser import hide_toasts, poll_until, screenshot
+from tests.app.browser import hide_toasts, poll_until, screenshot, wait_for_nodes, wait_for_text
 
 pytestmark = pytest.mark.browser
 
@@ -72,8 +72,7 @@ def test_clicking_a_drawn_edge_draws_its_swept_boxes_and_names_its_blocker(
     tab, rv = bench.roadmap_tab, bench.roadmap_view
     assert tab.only_blocked is not None and tab.pick is not None
     page = page_for(bench.server)
-    page.wait_for_function("(ns) => ns.every(n => window.__viserMutable?.nodeRefFromName?.[n] != null)",
-                           arg=list(SCENE_NODES), polling=100, timeout=60_000)
+    wait_for_nodes(page, SCENE_NODES)
     hide_toasts(page)
     bench.editor.select("red")
     # The user's way in: the Roadmap tab, 'Only edges the selected object blocks', 'Click an edge to inspect it'.
@@ -107,10 +106,8 @@ def test_clicking_a_drawn_edge_draws_its_swept_boxes_and_names_its_blocker(
     assert picks == [edge] and bench.inspected == [edge], (picks, edge)
     # The page names the blocker and draws the boxes, red where red meets them, and the picked path thick.
     text = f"edge {edge} is UNKNOWN because red"
-    page.wait_for_function("(t) => document.body.innerText.includes(t)", arg=text, polling=100, timeout=30_000)
-    for name in ("/sweep/arm", "/sweep/hit", "/sweep/edge"):
-        page.wait_for_function("(n) => window.__viserMutable?.nodeRefFromName?.[n] != null", arg=name,
-                               polling=100, timeout=30_000)
+    wait_for_text(page, text, 30.0)
+    wait_for_nodes(page, ("/sweep/arm", "/sweep/hit", "/sweep/edge"), 30.0)
     sweep = bench.sweep_view.sweeps[0]
     assert sweep.edge == edge and "red" in sweep.blockers and sweep.hit.any()
     picked = int((rv.owner == edge).sum())

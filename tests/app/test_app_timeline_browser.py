@@ -12,18 +12,17 @@ from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
 from slrs import Solved
-from tests.app.browser import hide_toasts, poll_until, screenshot
+from tests.app.browser import (
+    hide_toasts,
+    node_world,
+    poll_until,
+    screenshot,
+    tree_nodes_drawn,
+    wait_for_nodes,
+    wait_for_text,
+)
 
 pytestmark = pytest.mark.browser
-
-TREE_COUNT_JS = """() => { const st = window.__viserSceneTree.getState(); let n = 0;
-  for (const k of ['sphere', 'cube', 'diamond', 'cross', 'cone']) { const s = st['/tree/nodes/' + k];
-    if (s) n += s.message.props.batched_positions.length / 3; } return n; }"""
-WORLD_JS = """(name) => { const m = window.__viserMutable; const o = m.nodeRefFromName[name];
-  o.updateWorldMatrix(true, false); const v = m.camera.position.clone().setFromMatrixPosition(o.matrixWorld);
-  const root = m.nodeRefFromName['']; root.updateWorldMatrix(true, false);
-  v.applyMatrix4(root.matrixWorld.clone().invert()); return v.toArray(); }"""
-
 
 def wait_until(cond: Callable[[], bool], timeout_s: float = 20.0) -> bool:
     return poll_until(cond, timeout_s)
@@ -41,29 +40,28 @@ def check_step(page: Page, bench: Workbench, k: int) -> None:
     assert tl is not None
     assert wait_until(lambda: bench.shown_step == k), (bench.shown_step, k)
     nodes = tl.nodes_at(k)
-    assert wait_until(lambda: page.evaluate(TREE_COUNT_JS) == len(nodes)), (page.evaluate(TREE_COUNT_JS), len(nodes))
+    assert wait_until(lambda: tree_nodes_drawn(page) == len(nodes)), (tree_nodes_drawn(page), len(nodes))
     step = tl.steps[k]
     for text in (step.sentence, f"step {k + 1} of {len(tl)}"):
-        page.wait_for_function("(t) => document.body.innerText.includes(t)", arg=text, polling=100, timeout=15_000)
+        wait_for_text(page, text, 15.0)
     shown = tl.node_at(k, step.shown)
     assert shown is not None
     C = ws.scene.object_centres()
     for name, p in zip(s.solver.problem.names, shown.arrangement):
         at = C[p]
-        assert wait_until(lambda n=name, c=at: np.allclose(page.evaluate(WORLD_JS, f"/objects/{n}"), c, atol=1e-4)), \
+        assert wait_until(lambda n=name, c=at: np.allclose(node_world(page, f"/objects/{n}"), c, atol=1e-4)), \
             name
     q = tl.robot_at(k, ws.home)
     want = ws.robot.fk(q[None], [ws.robot.tool_link])[0, 0][:3, 3]
     node = tool_node(page, ws.robot.tool_link)
-    assert wait_until(lambda: np.allclose(page.evaluate(WORLD_JS, node), want, atol=1e-4)), \
-        (page.evaluate(WORLD_JS, node), want)
+    assert wait_until(lambda: np.allclose(node_world(page, node), want, atol=1e-4)), \
+        (node_world(page, node), want)
 
 
 def test_scrubbing_the_timeline_moves_tree_shelf_and_robot_together(
         page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> None:
     page = page_for(bench.server)
-    page.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/roadmap/edges'] != null",
-                           polling=100, timeout=60_000)
+    wait_for_nodes(page, ["/roadmap/edges"])
     hide_toasts(page)
     bench.solver_tab.algorithm.value = "lrs"  # a fresh LRS session (fast; the timeline is the same for sLRS)
     s = bench.session
@@ -73,8 +71,7 @@ def test_scrubbing_the_timeline_moves_tree_shelf_and_robot_together(
     tl = s.timeline
     assert tl is not None and len(tl) > 8
     validated = [st.index for st in tl.steps if str(st.kind) == "motion validated"]
-    page.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/tree/links'] != null",
-                           polling=100, timeout=60_000)
+    wait_for_nodes(page, ["/tree/links"])
     page.get_by_role("tab", name="Solver").click(timeout=60_000)
     back = page.get_by_role("button", name="\u25c0 back")
     forward = page.get_by_role("button", name="forward \u25b6")
