@@ -7,8 +7,8 @@ subprocesses to prove the exit status. Add a case here with every input fix.
 
 from __future__ import annotations
 
-import json
 import os
+import re
 import stat
 import subprocess
 import sys
@@ -367,6 +367,7 @@ def test_real_exit_status(argv: list[str], tmp_path: Path) -> None:
     env = {**os.environ, "SLRS_CACHE_DIR": str(tmp_path)}
     r = subprocess.run([sys.executable, "-m", "slrs.cli", *argv], capture_output=True, text=True, timeout=120, env=env)
     assert r.returncode == 2, r.stderr
-    _one_line(r.stderr, argv[1])
+    line = _one_line(r.stderr, argv[1])
+    option, value = argv[-2:]  # the message names the refused option and value
+    assert re.search(rf"argument {option}: .*, not '?{re.escape(value)}'?$", line), line
     assert not any(tmp_path.iterdir())
-    assert json.dumps(argv)  # the argv is what was refused
