@@ -28,6 +28,8 @@ from slrs import (
     Weighted,
     random_problem,
 )
+from slrs.rearrange.motion import MotionFailure, MotionStage, verify_actions
+from slrs.rearrange.problem import problem_from_names
 
 
 @pytest.fixture(scope="module")
@@ -210,3 +212,50 @@ def test_slrs_prunes_from_spite_knowledge_are_shown_as_such(front_ws) -> None:
     final = {n.id: n.status for n in tl.nodes_at(len(tl) - 1)}
     assert final == {n.id: n.status for n in solver.tree()}
     assert all(final[s.event.node.id] == SPITE_PRUNED for s in known)
+
+
+class _NamedBlocker:
+    """Stands in for BlockerFinder: names r0c5 as the transit's blocker."""
+
+    def __init__(self, placement: int) -> None:
+        self.placement, self.calls = placement, 0
+
+    def transit(self, arr, robot, o) -> int:
+        self.calls += 1
+        return 1 << self.placement
+
+    def transfer(self, arr, o, to) -> int:
+        return 0
+
+
+def test_solver_learns_a_named_blocker_and_never_retries_while_it_stays(ws) -> None:
+    """A's transit "fails" while anything stands on r0c5 (the motion layer is wrapped). The failure is
+    reported with its blocker, and A is not tried again from there until r0c5 is empty, although the
+    other objects' moves change the occupancy around it; the plan is still re-checked exactly. The
+    timeline's sentence for the failure names the blocker."""
+    # A deep in the shelf, C and D in the front row; every object moves one column.
+    problem = problem_from_names(ws, ["r2c1", "r0c5", "r0c0"], ["r2c2", "r0c4", "r0c1"], names=["A", "C", "D"])
+    a_at, c_at = ws.scene.placement("r2c1").index, ws.scene.placement("r0c5").index
+    solver = Solver(ws, problem, "lrs", strategy="staged")
+    finder = _NamedBlocker(c_at)
+    solver._blocker_finder = finder  # type: ignore[assignment]
+    real, blocked_tries = solver.motion.move, []
+
+    def move(arr, robot, o, to, deadline, prefer=None):
+        if o == 0 and arr[0] == a_at and c_at in arr:
+            blocked_tries.append(arr)
+            return MotionFailure(MotionStage.TRANSIT, "blocked by the test")
+        return real(arr, robot, o, to, deadline, prefer)
+
+    solver.motion.move = move  # type: ignore[method-assign]
+    events = list(solver.events())
+    end = events[-1]
+    assert isinstance(end, Solved), end
+    assert len(blocked_tries) == 1 and finder.calls == 1
+    fails = [e for e in events if isinstance(e, ActionFailed)]
+    assert len(fails) == 1 and fails[0].blockers == (1,)
+    assert end.stats.learned_blockers == 1 and end.stats.blocker_resets == 0
+    assert verify_actions(ws, problem, end.plan.actions) == []
+    ctx = ExplainContext.of(problem, "lrs", "staged")
+    text = explain(fails[0], ctx)
+    assert "in its way: C" in text and "blocked by the test" in text
