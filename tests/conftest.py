@@ -16,6 +16,14 @@ from slrs.spite.labels import Spite
 from tests.scenes import small_scene
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Groups for pytest-xdist's `--dist loadgroup` (tests/run): a module's tests stay on one worker, so its
+    module fixtures are built once, and all browser tests share one worker, so one Chromium renders at a time."""
+    for item in items:
+        group = "browser" if item.get_closest_marker("browser") else item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group(group))
+
+
 @pytest.fixture(scope="session")
 def ws() -> Workspace:
     """The default scene's workspace (built once, then loaded from the cache); tests only read it."""

@@ -5,6 +5,7 @@ sentence says what its event says, highlights fade, and the tree view's level of
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -36,7 +37,7 @@ from slrs.rearrange.problem import problem_from_names
 def run(ws):
     """LRS on 5 random objects (seed 0): every event kind but sLRS's weights; the tree after every step."""
     problem = random_problem(ws, 5, seed=0)
-    solver = Solver(ws, problem, "lrs", 60.0, 0)
+    solver = Solver(ws, problem, "lrs", math.inf, 0, max_expansions=80)  # a work bound, not seconds (needs 25)
     tl = SearchTimeline(ExplainContext.of(problem, "lrs"))
     trees = []
     for ev in solver.events():
@@ -130,7 +131,7 @@ def test_the_staged_strategy_reads_as_a_goal_by_goal_plan(ws) -> None:
     """The staged strategy's steps (its plan's moves, one node each, then the candidate) on the timeline:
     the tree rebuilt from the events is the solver's, and the sentences say what that strategy does."""
     problem = random_problem(ws, 6, seed=3)
-    solver = Solver(ws, problem, "lrs", 60.0, 0, strategy="staged")
+    solver = Solver(ws, problem, "lrs", math.inf, 0, strategy="staged", max_expansions=500)  # (needs 159)
     tl = SearchTimeline(ExplainContext.of(problem, "lrs", "staged"))
     for ev in solver.events():
         tl.append(ev)
@@ -199,7 +200,8 @@ def test_slrs_prunes_from_spite_knowledge_are_shown_as_such(front_ws) -> None:
 
     ws = front_ws
     problem = random_problem(ws, 3, seed=12)
-    solver = Solver(ws, problem, "slrs", 60.0, 12, spite=Spite.build(ws), reachability="grasp")
+    solver = Solver(ws, problem, "slrs", math.inf, 12, spite=Spite.build(ws), reachability="grasp",
+                    max_expansions=150)  # (needs 47)
     tl = SearchTimeline(ExplainContext.of(problem, "slrs"))
     for ev in solver.events():
         tl.append(ev)
@@ -236,7 +238,7 @@ def test_solver_learns_a_named_blocker_and_never_retries_while_it_stays(ws) -> N
     # A deep in the shelf, C and D in the front row; every object moves one column.
     problem = problem_from_names(ws, ["r2c1", "r0c5", "r0c0"], ["r2c2", "r0c4", "r0c1"], names=["A", "C", "D"])
     a_at, c_at = ws.scene.placement("r2c1").index, ws.scene.placement("r0c5").index
-    solver = Solver(ws, problem, "lrs", strategy="staged")
+    solver = Solver(ws, problem, "lrs", math.inf, strategy="staged", max_expansions=30)  # (needs 9)
     finder = _NamedBlocker(c_at)
     solver._blocker_finder = finder  # type: ignore[assignment]
     real, blocked_tries = solver.motion.move, []

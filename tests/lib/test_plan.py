@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 
 import numpy as np
 import pytest
@@ -26,7 +27,7 @@ from tests.independent import ReferenceArm, plan_replay
 @pytest.fixture(scope="module")
 def solved(ws, spite):
     problem = problem_from_names(ws, ["r1c2", "r0c2", "r1c4"], ["r0c2", "r2c2", "r0c0"])
-    end = Solver(ws, problem, "slrs", spite=spite, seed=1).run()
+    end = Solver(ws, problem, "slrs", math.inf, seed=1, spite=spite, max_expansions=30).run()  # (needs 5)
     assert isinstance(end, Solved), end
     return end
 

@@ -8,6 +8,8 @@ approach); benchmarks/replay.py replays 500 plans at 1/16 of the resolution.
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from slrs.rearrange.events import Solved
@@ -21,7 +23,8 @@ DEPTH = 1e-5  # m: the deepest contact allowed (0.01 mm)
 
 
 def _replay(ws, problem, algorithm: str, seed: int, spite=None, must_solve: bool = True) -> bool:
-    end = Solver(ws, problem, algorithm, 60.0, seed=seed, spite=spite).run()
+    # A work bound, not seconds, so the outcome does not depend on the load (the runs here need 3 to 51).
+    end = Solver(ws, problem, algorithm, math.inf, seed=seed, spite=spite, max_expansions=200).run()
     if not must_solve and not isinstance(end, Solved):
         return False
     assert isinstance(end, Solved), end

@@ -4,6 +4,7 @@ replay clean in check_plan and in an independent fcl replay, and version-1 plan 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -76,7 +77,7 @@ def test_mixed_objects_among_moveit_obstacles_plan_and_replay_clean_independentl
         from slrs.spite.labels import Spite
 
         spite = Spite.build(ws)
-    end = Solver(ws, problem, algorithm, budget_s=120.0, seed=0, spite=spite).run()
+    end = Solver(ws, problem, algorithm, math.inf, seed=0, spite=spite, max_expansions=120).run()  # (needs 35)
     assert isinstance(end, Solved), end
     data = json.loads(json.dumps(plan_to_dict(ws, end.plan, end.stats)))
     assert data["version"] == 3 and {o["shape"]["type"] for o in data["objects"]} == {"cylinder", "box"}

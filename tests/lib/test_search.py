@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from slrs.core.errors import SlrsError
@@ -22,7 +24,10 @@ from slrs.rearrange.solver import NO_PLAN, Solver
 
 
 def solve(ws, spite, problem, algorithm, **kw):
-    solver = Solver(ws, problem, algorithm, spite=spite if algorithm == "slrs" else None, **kw)
+    """Run a query to its end under a work bound, not seconds, so its outcome does not depend on the machine's
+    load (the queries here need at most 3 expansions)."""
+    solver = Solver(ws, problem, algorithm, math.inf, spite=spite if algorithm == "slrs" else None,
+                    max_expansions=30, **kw)
     events = list(solver.events())
     return solver, events
 
@@ -85,7 +90,8 @@ def test_a_tiny_budget_fails_cleanly_and_bad_arguments_are_refused(ws) -> None:
 @pytest.mark.parametrize("algorithm", ["lrs", "slrs"])
 def test_event_stream_describes_a_consistent_tree(ws, spite, algorithm) -> None:
     problem = random_problem(ws, 3, 5)
-    solver = Solver(ws, problem, algorithm, spite=spite if algorithm == "slrs" else None, seed=5)
+    solver = Solver(ws, problem, algorithm, math.inf, 5, spite=spite if algorithm == "slrs" else None,
+                    max_expansions=30)  # (needs 6)
     stream = solver.events()
     first = next(stream)  # can be driven one event at a time
     assert isinstance(first, Expanded) and first.node.id == 0 and first.node.parent is None
@@ -245,7 +251,7 @@ def test_slrs_weighs_with_transfer_estimate(ws, fresh_spite) -> None:
 
     problem = problem_from_names(ws, ["r1c2", "r0c2"], ["r0c0", "r0c5"], names=["A", "B"])
     est = transfer_estimate(ws, fresh_spite(), problem.names, problem.start, 1, problem.goal[1])
-    events = list(Solver(ws, problem, "slrs", spite=fresh_spite()).events())
+    events = list(Solver(ws, problem, "slrs", math.inf, spite=fresh_spite(), max_expansions=30).events())  # (needs 2)
     first = next(e for e in events if isinstance(e, Weighted) and e.node.moved == 1 and e.node.parent == 0)
     assert (first.weight, first.likelihood, first.path) == (est.weight, est.likelihood, est.nodes)
 
@@ -283,12 +289,12 @@ def test_a_motion_prune_from_lrs_search_limit_is_labelled_as_one(ws) -> None:
     from slrs.rearrange.problem import problem_from_scene
 
     problem = problem_from_scene(ws)
-    events = list(Solver(ws, problem, "lrs", budget_s=120, seed=0).events())
+    events = list(Solver(ws, problem, "lrs", math.inf, 0, max_expansions=30).events())  # (needs 5)
     end, fails = events[-1], [e for e in events if isinstance(e, ActionFailed)]
     assert isinstance(end, Solved), end
     assert fails and all("search limit" in e.reason for e in fails)
     assert end.stats.search_limit_prunes == end.stats.motion_prunes == len(fails)
-    solver = Solver(ws, problem, "lrs", budget_s=120, seed=0)
+    solver = Solver(ws, problem, "lrs", math.inf, 0, max_expansions=30)  # (needs 3)
     solver.motion.finder.max_searches = None  # type: ignore[attr-defined]
     end = solver.run()
     assert isinstance(end, Solved), end

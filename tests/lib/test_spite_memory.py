@@ -8,6 +8,8 @@ exact, uncapped roadmap search of the motion layer.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -84,7 +86,8 @@ def test_slrs_prunes_only_moves_the_exact_motion_search_cannot_do(front_ws):
     found is re-checked exactly."""
     front = front_ws
     problem = random_problem(front, 3, 12)
-    solver = Solver(front, problem, "slrs", 60, seed=12, spite=Spite.build(front), reachability="grasp")
+    solver = Solver(front, problem, "slrs", math.inf, seed=12, spite=Spite.build(front), reachability="grasp",
+                    max_expansions=150)  # a work bound, not seconds (needs 47)
     known: list[ActionFailed] = []
     end = None
     for ev in solver.events():

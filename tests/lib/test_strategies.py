@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import pytest
@@ -40,7 +41,9 @@ NON_MONOTONE = (["r1c2", "r0c2"], ["r0c2", "r2c2"])
                                                 ("slrs", "spite"), ("lrs", "staged"), ("slrs", "staged")])
 def test_informed_strategies_solve_a_non_monotone_instance(ws, fresh_spite, algorithm, strategy) -> None:
     problem = problem_from_names(ws, *NON_MONOTONE, names=["A", "B"])
-    solver = Solver(ws, problem, algorithm, spite=fresh_spite(), strategy=strategy, seed=1)
+    # Work bounds, not seconds, in this file's solver runs: outcomes do not depend on the machine's load.
+    solver = Solver(ws, problem, algorithm, math.inf, 1, fresh_spite(), strategy=strategy,
+                    max_expansions=30)  # (needs 6)
     events = list(solver.events())
     end = events[-1]
     assert isinstance(end, Solved), end
@@ -129,7 +132,7 @@ def test_lower_bound_matches_its_definition_on_dense_arrangements(ws, objects) -
 
 def test_buffer_search_plans_respect_the_bound_and_are_rechecked(ws) -> None:
     problem = random_problem(ws, 6, 7)
-    end = Solver(ws, problem, "lrs", strategy="buffers", budget_s=120).run()
+    end = Solver(ws, problem, "lrs", math.inf, strategy="buffers", max_expansions=150).run()  # (needs 45)
     assert isinstance(end, Solved), end
     assert end.stats.plan_length >= end.stats.lower_bound >= 6
     assert verify_actions(ws, problem, end.plan.actions) == []
@@ -143,7 +146,7 @@ def test_grasp_mode_lets_through_what_only_the_approach_blocks(ws, fresh_spite) 
     approach, grasp = Reachability(g, (0,), mode="approach"), Reachability(g, (0,), mode="grasp")
     assert gi not in approach.free_grasps(at, [p]) and gi in grasp.free_grasps(at, [p])
     problem = random_problem(ws, 3, 2)
-    end = Solver(ws, problem, "slrs", spite=fresh_spite(), reachability="grasp", seed=2).run()
+    end = Solver(ws, problem, "slrs", math.inf, 2, fresh_spite(), reachability="grasp", max_expansions=30).run()
     assert isinstance(end, Solved) and end.stats.reachability == "grasp"
     assert verify_actions(ws, problem, end.plan.actions) == []
     with pytest.raises(SlrsError, match="unknown reachability mode 'side'"):
@@ -161,11 +164,11 @@ def test_buffer_search_learns_a_failed_move_and_finds_another_way(ws, strategy) 
     from slrs.rearrange.motion import MotionFailure, MotionStage
 
     problem = problem_from_names(ws, *NON_MONOTONE, names=["A", "B"])
-    first = Solver(ws, problem, "lrs", strategy=strategy).run()
+    first = Solver(ws, problem, "lrs", math.inf, strategy=strategy, max_expansions=30).run()  # (needs 6)
     assert isinstance(first, Solved)
     a = first.plan.actions[0]
     banned = (a.obj, a.from_p, a.to_p)
-    solver = Solver(ws, problem, "lrs", strategy=strategy)
+    solver = Solver(ws, problem, "lrs", math.inf, strategy=strategy, max_expansions=30)  # (needs 9)
     real, tried = solver.motion.move, []
 
     def move(arr, robot, o, to, deadline, prefer=None):
@@ -277,7 +280,8 @@ def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, fresh_spite) -> 
     from slrs.rearrange.events import CandidatePlan, FailureKind
 
     problem = _suite_problem(ws, "shelf_3x6_09objects.json", 2)
-    events = list(Solver(ws, problem, "slrs", spite=fresh_spite(), strategy="staged", budget_s=300).events())
+    events = list(Solver(ws, problem, "slrs", math.inf, spite=fresh_spite(), strategy="staged",
+                         max_expansions=110_000).events())  # (needs 36,118)
     end = events[-1]
     assert isinstance(end, Solved), end
     s = end.stats
@@ -289,7 +293,7 @@ def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, fresh_spite) -> 
     assert all(len(e.nodes) - 1 < e.replaces for e in shorter)
     assert s.task_optimum == 0 or s.plan_length >= s.task_optimum  # 0: moves learned to fail, none proven
     frozen = _suite_problem(ws, "shelf_3x6_12objects.json", 13)
-    fail = Solver(ws, frozen, "lrs", strategy="staged").run()
+    fail = Solver(ws, frozen, "lrs", math.inf, strategy="staged", max_expansions=40).run()  # (gives up after 12)
     assert not isinstance(fail, Solved) and fail.kind == FailureKind.EXHAUSTED
     assert fail.reason.startswith("no plan exists") and "cannot be reached" in fail.reason
 
@@ -299,7 +303,7 @@ def test_staged_solver_ends_with_the_task_optimum_when_no_move_fails(ws) -> None
     13 (also found by a separate A* run in the session-4 notes); every move of it has motions, so the
     shortening pass ends with a 13-action plan and reports it as the proven optimum."""
     problem = _suite_problem(ws, "shelf_3x6_09objects.json", 3)
-    end = Solver(ws, problem, "lrs", strategy="staged", budget_s=300).run()
+    end = Solver(ws, problem, "lrs", math.inf, strategy="staged", max_expansions=1500).run()  # (needs 476)
     assert isinstance(end, Solved), end
     s = end.stats
     assert s.motion_prunes == 0 and s.first_plan_length > 13
