@@ -12,11 +12,10 @@ from slrs_app.record import MAX_BYTES, record
 
 from slrs import SlrsError, cli_main
 
-pytestmark = pytest.mark.browser
-
 CAPTION_JS = "() => window.__viserSceneTree?.getState()?.['/caption']?.message?.props?.text ?? null"
 
 
+@pytest.mark.browser
 def test_a_recording_opens_offline_and_scrubs_from_the_search_to_the_replay(tmp_path: Path, browser: Browser,
                                                                            capsys) -> None:
     out = tmp_path / "run.html"

@@ -25,10 +25,10 @@ def test_drm_blocks_everything_spite_blocks(ws, spite):
     for _ in range(30):
         c = base[rng.integers(len(base))] + [*rng.uniform(-0.02, 0.02, 2), 0.0]
         box = ws.scene.cylinder.aabb_at(c)
-        spite = spite.blocked_by_box(box).arm
+        exact = spite.blocked_by_box(box).arm
         drm = vm.elements_in(box)
-        assert np.all(np.isin(spite, drm)), "DRM missed an element SPITE's exact test blocks"
-        more += len(drm) - len(spite)
+        assert np.all(np.isin(exact, drm)), "DRM missed an element SPITE's exact test blocks"
+        more += len(drm) - len(exact)
     assert more > 0  # the voxels are coarser, so DRM blocks strictly more somewhere
 
 
