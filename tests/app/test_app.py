@@ -221,6 +221,7 @@ def test_clicking_a_tree_node_shows_its_arrangement(fresh_bench: Workbench) -> N
     assert not np.allclose(fresh_bench.scene_view.controls[moved].position, e.layout.centres[moved])
 
 
+@pytest.mark.slow
 def test_compare_plots_both_algorithms(fresh_bench: Workbench) -> None:
     click(fresh_bench.solver_tab.compare_btn)
     deadline = time.monotonic() + 120.0
@@ -232,6 +233,7 @@ def test_compare_plots_both_algorithms(fresh_bench: Workbench) -> None:
     assert "solved" in fig.layout.title.text
 
 
+@pytest.mark.slow
 def test_loading_a_scene_rebuilds_the_views_and_bad_files_are_refused(fresh_bench: Workbench, tmp_path) -> None:
     e = fresh_bench.editor
     drop(e, "red", [e.ws.scene.object_centres()[free_spot(e, "red")]])

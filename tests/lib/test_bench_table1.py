@@ -29,6 +29,7 @@ def local_run(tmp_path_factory):
     return out, json.loads((out / "table1_trials.json").read_text())
 
 
+@pytest.mark.slow
 def test_table1_writes_rows_table_and_plot_that_agree(local_run, capsys) -> None:
     out, data = local_run
     rows = data["rows"]
@@ -55,6 +56,7 @@ def test_table1_writes_rows_table_and_plot_that_agree(local_run, capsys) -> None
     assert (out / "table1.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_the_same_trials_on_a_local_dask_cluster_give_the_same_rows(local_run, tmp_path) -> None:
     from dask.distributed import LocalCluster
 
@@ -93,6 +95,7 @@ def _read_ompl_log(path) -> tuple[dict, dict[str, list[dict]]]:
     return head, planners
 
 
+@pytest.mark.slow
 def test_density_sweep_reports_ratios_per_object_count(tmp_path, capsys) -> None:
     args = _args(tmp_path, trials=2, objects=[2, 4], large_scene=None, planners=["lrs", "slrs", "lrs+buffers"])
     assert run_density(args) == 0

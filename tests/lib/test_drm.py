@@ -17,6 +17,7 @@ def _region(ws, pad=0.03):
     return np.stack([boxes[:, 0].min(0) - pad, boxes[:, 1].max(0) + pad])
 
 
+@pytest.mark.slow
 def test_drm_blocks_everything_spite_blocks(ws, spite):
     vm = build_voxel_map(spite.vol, _region(ws), 0.04)
     rng = np.random.default_rng(0)

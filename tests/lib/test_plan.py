@@ -85,6 +85,7 @@ def test_unreadable_plan_files_name_the_problem(tmp_path) -> None:
         load_plan(tmp_path / "missing.json")
 
 
+@pytest.mark.slow
 def test_cli_plan_writes_a_checked_plan_and_reports_bad_input(ws, tmp_path, capsys) -> None:
     out = tmp_path / "cli.json"
     rc = main(["plan", "--start", "r1c2", "r0c2", "--goal", "r0c0", "r0c5", "--algorithm", "lrs",

@@ -42,6 +42,7 @@ def test_default_shelf_plans_replay_free(ws, spite, seed) -> None:
     _replay(ws, problem, "slrs", seed, spite)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", ["shelf_mixed", "shelf_obstacle"])
 def test_plans_with_boxes_and_static_obstacles_replay_free(scene) -> None:
     ws = load_workspace(scene)

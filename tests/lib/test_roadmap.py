@@ -60,6 +60,7 @@ def _small_scene(samples: int = 600, rounds: int = 8, k: int = 8, small_grid: bo
     return scene_from_dict(data)
 
 
+@pytest.mark.slow
 def test_cache_hit_stale_and_corrupt(tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("SLRS_CACHE_DIR", str(tmp_path))
     sc = _small_scene()
@@ -91,6 +92,7 @@ def test_cache_hit_stale_and_corrupt(tmp_path, monkeypatch) -> None:
     assert load_workspace(other).key != cold.key
 
 
+@pytest.mark.slow
 def test_unconnectable_roadmap_names_the_placements(tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("SLRS_CACHE_DIR", str(tmp_path))
     with pytest.raises(RoadmapError, match=r"not connected .*placements: \[.*'r\dc\d'"):
@@ -101,6 +103,7 @@ def _cli(*args: str, env=None) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "slrs.cli", *args], capture_output=True, text=True, env=env)
 
 
+@pytest.mark.slow
 def test_cli_build_json_and_errors(ws) -> None:
     out = _cli("build", "--json")
     assert out.returncode == 0, out.stderr

@@ -65,6 +65,7 @@ def test_planning_scenes_that_repeat_parts_through_aliases_are_refused(tmp_path:
         load_planning_scene(path, "s.toml: field moveit.file")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["lrs", "slrs"])
 def test_mixed_objects_among_moveit_obstacles_plan_and_replay_clean_independently(small_ws, algorithm) -> None:
     ws = small_ws

@@ -111,6 +111,7 @@ poses = st.lists(st.tuples(st.integers(0, 15), st.floats(-0.04, 0.04), st.floats
                            st.floats(0.0, 0.05)), min_size=1, max_size=4)
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(poses=poses, held=st.booleans(), seed=st.integers(0, 2**31 - 1))
 def test_valid_edges_are_collision_free_under_a_dense_independent_check(ws, spite, ref, poses, held, seed):
@@ -350,6 +351,7 @@ def test_update_engines_agree_with_a_brute_force_box_scan(ws, spite):
             assert not mark.any()
 
 
+@pytest.mark.slow
 def test_compiled_and_numpy_moves_keep_the_same_counts_and_marks(ws, spite):
     """One move sequence (adds, jittered moves, a rotated pose, removals) through both engines' move_keys:
     the same blocked keys, blocker counts and cleared exact-check marks (three modes: empty arm, two holds)."""

@@ -276,6 +276,7 @@ def test_stage_search_fast_filters_agree_with_their_definitions(ws) -> None:
     assert masked.expansions == per_target.expansions > 0 and sum(refused) > 0
 
 
+@pytest.mark.slow
 def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, fresh_spite) -> None:
     from slrs.rearrange.events import CandidatePlan, FailureKind
 
@@ -298,6 +299,7 @@ def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, fresh_spite) -> 
     assert fail.reason.startswith("no plan exists") and "cannot be reached" in fail.reason
 
 
+@pytest.mark.slow
 def test_staged_solver_ends_with_the_task_optimum_when_no_move_fails(ws) -> None:
     """9-object suite instance 3: the goal-by-goal plan has 16 actions, the optimum under the tables is
     13 (also found by a separate A* run in the session-4 notes); every move of it has motions, so the
@@ -331,6 +333,7 @@ def test_improve_shortcuts_a_detour_down_to_the_breadth_first_optimum(ws) -> Non
     assert shortest_within(task, start, tuple(problem.goal), 3, 10_000)[0] is None  # nothing shorter than 3
 
 
+@pytest.mark.slow
 def test_optimum_matches_breadth_first_search_and_its_early_bound_is_a_bound(ws) -> None:
     """staged.optimum (A*) against an independent breadth-first search over the same moves, in both
     reachability modes; stopped early it proves only a bound, never above the optimum; a frozen shelf
