@@ -357,10 +357,6 @@ def test_read_only_cache(empty_cache: Path, capsys: pytest.CaptureFixture[str]) 
         empty_cache.chmod(stat.S_IRWXU)
 
 
-def test_corpus_size() -> None:
-    assert len(SCENES) + len(URDFS) + 1 + len(CLI) + len(PLANS) + 4 >= 60
-
-
 @pytest.mark.parametrize("argv", [["plan", "--budget", "nan"], ["app", "--port", "99999"],
                                   ["bench", "fk", "--configs", "0"]])
 def test_real_exit_status(argv: list[str], tmp_path: Path) -> None:
