@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import pytest
 from slrs_app.model.compare import PairedRun, first_divergence, first_weight_difference
 from slrs_app.model.timeline import ExplainContext, SearchTimeline
 from slrs_app.workbench import Workbench
@@ -67,6 +68,7 @@ def test_counters_follow_the_shared_step_and_a_short_run_stays_on_its_last_step(
     assert run.counters(0)["lrs"]["expand"] == 1 and run.counters(0)["lrs"]["weigh"] == 0
 
 
+@pytest.mark.slow
 def test_the_workbench_steps_both_trees_together_and_an_edit_drops_the_comparison(
         fresh_bench: Workbench) -> None:
     from slrs_app.model.compare import run_both

@@ -133,6 +133,7 @@ def test_density_sweep_reports_ratios_per_object_count(tmp_path, capsys) -> None
         assert [float(x["time"]) for x in runs] == pytest.approx([r["total_s"] for r in mine])
 
 
+@pytest.mark.slow
 def test_suite_runs_committed_instances_and_refuses_bad_files(tmp_path, capsys) -> None:
     from slrs.bench.suite import INSTANCES_DIR, load_instances, run
     from slrs.bench.table1 import BenchError

@@ -95,6 +95,7 @@ REAL_TRANSFERS = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("names, o, to, named", REAL_TRANSFERS)
 def test_a_real_blocked_transfer_names_its_blockers_and_clearing_them_frees_it(ws, names, o, to, named) -> None:
     """Real geometry, no stubs: an exact, uncapped motion search finds no transfer among all the objects; the

@@ -35,6 +35,7 @@ def _replay(ws, problem, algorithm: str, seed: int, spite=None, must_solve: bool
     return True
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [11, 12, 13, 14])
 def test_default_shelf_plans_replay_free(ws, spite, seed) -> None:
     problem = random_problem(ws, 3, seed)

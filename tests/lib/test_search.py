@@ -124,6 +124,7 @@ def test_event_stream_describes_a_consistent_tree(ws, spite, algorithm) -> None:
     assert stats.total_s == pytest.approx(stats.search_s + stats.motion_s, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_time_between_events_does_not_count_against_the_budget(ws) -> None:
     import time
 

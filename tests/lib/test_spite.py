@@ -174,6 +174,7 @@ def _points_outside(ws, vol, edges) -> int:
     return outside
 
 
+@pytest.mark.slow
 def test_swept_boxes_contain_every_mesh_vertex_between_samples(ws, spite):
     """The inflation bound itself: at 8 points per volume step, every (sub-sampled) vertex of every body
     lies in a box of its frame at the nearest volume sample. And the check can fail: with the stored
