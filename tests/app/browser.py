@@ -23,6 +23,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
 import viser
 from playwright.sync_api import Browser, Page, Playwright
 
@@ -202,6 +203,21 @@ def project_to_screen(page: Page, xyz: Sequence[float]) -> tuple[float, float]:
     px, py, ndc_z = page.evaluate(_PROJECT_JS, [float(c) for c in xyz])
     _check_depth(f"point {tuple(xyz)}", ndc_z)
     return float(px), float(py)
+
+
+_PROJECT_MANY_JS = """(pts) => { const m = window.__viserMutable; const cam = m.camera; cam.updateMatrixWorld();
+  const root = m.nodeRefFromName['']; root.updateWorldMatrix(true, false);
+  const r = m.canvas.getBoundingClientRect();
+  return pts.map(([x, y, z]) => { const v = cam.position.clone().set(x, y, z).applyMatrix4(root.matrixWorld);
+    v.project(cam); return [r.left + (v.x + 1) / 2 * r.width, r.top + (1 - v.y) / 2 * r.height, v.z]; }); }"""
+
+
+def project_many(page: Page, points: np.ndarray) -> np.ndarray:
+    """Project viser-world points (n, 3) to page pixels in one round trip (one per point waits for the page's
+    main thread each time, which software WebGL keeps busy): rows (x, y, ndc z); a row whose ndc z is outside
+    [-1, 1] lies outside the view's depth range."""
+    pts = np.asarray(points, float).reshape(-1, 3).tolist()
+    return np.asarray(page.evaluate(_PROJECT_MANY_JS, pts), float).reshape(-1, 3)
 
 
 def node_to_screen(page: Page, name: str) -> tuple[float, float]:

@@ -19,6 +19,7 @@ from tests.app.browser import (
     drag,
     hide_toasts,
     poll_until,
+    project_many,
     project_to_screen,
     screenshot,
     tree_nodes_drawn,
@@ -150,7 +151,9 @@ def test_the_initial_view_shows_arm_shelf_and_tree_beside_the_panel_at_both_wind
         page.wait_for_timeout(500)
         panel_left = page.get_by_role("tab", name="Scene").bounding_box()["x"]  # type: ignore[index]
         assert width - 450 < panel_left < width - 300, panel_left
-        xy = np.array([project_to_screen(page, p) for p in points])
+        xyz = project_many(page, points)
+        assert np.all(np.abs(xyz[:, 2]) <= 1.0), xyz[np.abs(xyz[:, 2]) > 1.0]  # all within the depth range
+        xy = xyz[:, :2]
         assert xy[:, 0].min() > 0 and xy[:, 0].max() < panel_left, (width, xy[:, 0].min(), xy[:, 0].max())
         assert xy[:, 1].min() > 0 and xy[:, 1].max() < height, (height, xy[:, 1].min(), xy[:, 1].max())
         screenshot(page, f"workbench_framed_{width}")

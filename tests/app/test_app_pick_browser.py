@@ -19,18 +19,12 @@ from playwright.sync_api import Page
 from slrs_app.workbench import Workbench
 
 from slrs import blocked_edges
-from tests.app.browser import hide_toasts, poll_until, screenshot, wait_for_nodes, wait_for_text
+from tests.app.browser import hide_toasts, poll_until, project_many, screenshot, wait_for_nodes, wait_for_text
 
 pytestmark = pytest.mark.browser
 
 SCENE_NODES = ("/shelf/board", "/robot", "/roadmap/edges", "/objects/red/body", "/placements")
 ISOLATION_PX = 14.0  # no other edge's drawn segment passes this close to the clicked pixel
-# viser world points (n, 3) -> page pixels (n, 3: x, y, ndc z), through the root node's up-direction rotation.
-PROJECT_MANY_JS = """(pts) => { const m = window.__viserMutable; const cam = m.camera; cam.updateMatrixWorld();
-  const root = m.nodeRefFromName['']; root.updateWorldMatrix(true, false);
-  const r = m.canvas.getBoundingClientRect();
-  return pts.map(([x, y, z]) => { const v = cam.position.clone().set(x, y, z).applyMatrix4(root.matrixWorld);
-    v.project(cam); return [r.left + (v.x + 1) / 2 * r.width, r.top + (1 - v.y) / 2 * r.height, v.z]; }); }"""
 CANVAS_OWNS_JS = """(xys) => xys.map(([x, y]) => document.elementFromPoint(x, y) === window.__viserMutable.canvas)"""
 
 
@@ -48,7 +42,7 @@ def point_segment_px(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def isolated_targets(page: Page, segs: np.ndarray, owner: np.ndarray) -> list[tuple[int, float, float]]:
     """(row, x, y) of drawn segments whose on-screen midpoint the canvas owns and no other edge's segment passes
     within ISOLATION_PX of, best isolated first."""
-    ends = np.asarray(page.evaluate(PROJECT_MANY_JS, segs.reshape(-1, 3).tolist()), float).reshape(-1, 2, 3)
+    ends = project_many(page, segs).reshape(-1, 2, 3)
     a, b = ends[:, 0, :2], ends[:, 1, :2]
     in_depth = np.all(np.abs(ends[:, :, 2]) < 1.0, axis=1)
     mid = (a + b) / 2.0
@@ -117,9 +111,8 @@ def test_clicking_a_drawn_edge_draws_its_swept_boxes_and_names_its_blocker(
     # A click far from every drawn edge reaches the server and picks nothing: the inspection stays as it was.
     empty = (200.0, 600.0)  # bottom left, clear of the edges, the objects and viser's axes widget
     assert page.evaluate(CANVAS_OWNS_JS, [list(empty)]) == [True]
-    assert point_segment_px(np.array(empty), *np.asarray(page.evaluate(
-        PROJECT_MANY_JS, rv.points[rows].reshape(-1, 3).tolist()))[:, :2].reshape(-1, 2, 2).transpose(1, 0, 2)
-    ).min() > 40.0
+    assert point_segment_px(np.array(empty), *project_many(page, rv.points[rows])[:, :2].reshape(-1, 2, 2)
+                            .transpose(1, 0, 2)).min() > 40.0
     page.mouse.click(*empty)
     assert wait_until(lambda: len(picks) == 2), picks
     assert picks[1] is None and bench.inspected == [edge]
