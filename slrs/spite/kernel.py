@@ -85,7 +85,7 @@ def apart(d0: float, d1: float, d2: float, r00: float, r01: float, r02: float, r
 def _unpack_sqrt(c0: int, c1: int, c2: int) -> tuple[float, float, float, float]:
     """slrs.geometry.obb.quat_unpack for compiled scalars, its square root spelt math.sqrt: numpy computes
     `m ** 0.5` on arrays as the (correctly rounded) square root, numba as a general power about 20 ns
-    slower per box. Same values (tests/test_spite.py compares them on every branch)."""
+    slower per box. Same values (tests/lib/test_spite.py compares them on every branch)."""
     idx = (c0 & 1) + 2 * (c1 & 1)
     a = (c0 >> 1) / QUAT_SCALE
     b = (c1 >> 1) / QUAT_SCALE
