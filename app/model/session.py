@@ -218,7 +218,7 @@ class SolverSession:
         names = self.editor.ws.scene.placement_names()
         objs = self.solver.problem.names if self.solver else ()
 
-        def move(n) -> str:
+        def move(n: TreeNode) -> str:
             if n.moved is None:
                 return f"#{n.id} root"
             return f"#{n.id} {objs[n.moved]} {names[n.from_p]}->{names[n.to_p]}"

@@ -19,11 +19,15 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from slrs.core.errors import SlrsError
 from slrs.core.extras import require
 from slrs.rearrange.registry import ALGORITHMS, DEFAULT_PLANNERS, STRATEGIES, needs_spite
+
+if TYPE_CHECKING:  # the planner loads in the worker processes that run trials, not when the CLI starts
+    from slrs.spite.labels import Spite
+    from slrs.workspace import Workspace
 
 # (metric key, label in the table); the first four are the paper's Table I rows.
 METRICS = [
@@ -106,10 +110,10 @@ def parse_planner(planner: str) -> tuple[str, str]:
     return alg, strategy
 
 
-_RESOURCES: dict = {}  # per process: scene -> (workspace, SPITE), loaded once
+_RESOURCES: dict[str | None, tuple[Workspace, Spite]] = {}  # per process: scene -> (workspace, SPITE), loaded once
 
 
-def _resources(scene: str | None):
+def _resources(scene: str | None) -> tuple[Workspace, Spite]:
     if scene not in _RESOURCES:
         from slrs.spite.labels import Spite
         from slrs.workspace import load_workspace
@@ -122,7 +126,7 @@ def _resources(scene: str | None):
     return _RESOURCES[scene]
 
 
-def _fresh(spite):
+def _fresh(spite: Spite) -> Spite:
     """A SPITE with no objects and no remembered exact checks, sharing the built volumes.
 
     Every trial starts from the same state, so results do not depend on which

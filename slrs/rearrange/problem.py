@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from slrs.core.errors import SlrsError
+from slrs.geometry.shapes import Placed
 from slrs.model.scene import Scene
 from slrs.workspace import Workspace
 
@@ -41,7 +42,7 @@ class Problem:
     def n(self) -> int:
         return len(self.names)
 
-    def placed(self, i: int, placement: int):
+    def placed(self, i: int, placement: int) -> Placed:
         """Object i standing on a placement, as a placed shape (for collision checks)."""
         return self.scene.placed(placement, self.shapes[i], self.names[i])
 
