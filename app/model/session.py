@@ -219,7 +219,7 @@ class SolverSession:
         objs = self.solver.problem.names if self.solver else ()
 
         def move(n: TreeNode) -> str:
-            if n.moved is None:
+            if n.moved is None or n.from_p is None or n.to_p is None:
                 return f"#{n.id} root"
             return f"#{n.id} {objs[n.moved]} {names[n.from_p]}->{names[n.to_p]}"
 

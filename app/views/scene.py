@@ -45,7 +45,7 @@ def _bind(on_drag: Callable[[str, viser.TransformControlsEvent], None],
     return cb
 
 
-def _pose(x: np.ndarray | list[float]) -> np.ndarray:
+def _pose(x: np.ndarray | tuple[float, float, float]) -> np.ndarray:
     """A 4x4 pose from a pose or a centre."""
     a = np.asarray(x, dtype=float)
     if a.shape == (4, 4):
