@@ -32,12 +32,16 @@ def count(lo: int, hi: int) -> Callable[[str], int]:
     return parse
 
 
+def _number(text: str, what: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of {what}: {text[:40]!r}") from None
+
+
 def seconds(text: str) -> float:
     """argparse type: a finite, positive time budget in seconds (`nan` used to remove the limit)."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text[:40]!r}") from None
+    v = _number(text, "seconds")
     if not math.isfinite(v) or v <= 0 or v > 1e6:
         raise argparse.ArgumentTypeError(f"must be a finite number of seconds in (0, 1e6], not {text[:40]!r}")
     return v
@@ -47,10 +51,8 @@ SEED = count(0, 2**32 - 1)
 
 
 def days(text: str) -> float:
-    try:
-        d = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of days, got {text!r}") from None
+    """argparse type: a finite number of days, >= 0."""
+    d = _number(text, "days")
     if not d >= 0 or d == float("inf"):
         raise argparse.ArgumentTypeError(f"expected a finite number of days >= 0, got {text!r}")
     return d
@@ -58,10 +60,7 @@ def days(text: str) -> float:
 
 def speed(text: str) -> float:
     """argparse type: a finite joint speed in rad/s, > 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text[:40]!r}") from None
+    v = _number(text, "rad/s")
     if not (0 < v <= 100):  # also refuses nan
         raise argparse.ArgumentTypeError(f"must be a speed in (0, 100] rad/s, not {text[:40]!r}")
     return v

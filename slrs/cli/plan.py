@@ -30,6 +30,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="reachability constraints: the whole approach (default of the scene files) or the "
                         "grasp configuration only (the paper's)")
     p.add_argument("--budget", type=seconds, default=60.0, help="time budget in seconds")
+    p.add_argument("--max-expansions", type=count(1, 10**9), default=None, metavar="N",
+                   help="also give up after N search expansions: a bound that, unlike the time budget, gives "
+                        "the same answer on any machine")
     p.add_argument("--out", default=None, help="write the plan file (JSON) here")
     p.add_argument("--trajectory", default=None,
                    help="write the plan as a JointTrajectory-shaped JSON file (joint_names, points) here")
@@ -98,7 +101,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
         spite = Spite.build(ws, progress=progress)
     solver = Solver(ws, problem, args.algorithm, args.budget, seed=args.seed or 0, spite=spite,
-                    strategy=strategy, reachability=getattr(args, "reachability", None))
+                    strategy=strategy, reachability=getattr(args, "reachability", None),
+                    max_expansions=getattr(args, "max_expansions", None))
     end = solver.run()
     out = None
     trajectory = None

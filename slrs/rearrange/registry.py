@@ -41,19 +41,25 @@ class StrategyInfo(NamedTuple):
     candidate_text: str = TREE_CANDIDATE
 
 
+def _member(cls: type[Any], info: AlgorithmInfo | StrategyInfo) -> Any:
+    """A registry member whose value is `info.value` and which keeps `info`.
+
+    The enums' `__new__` calls it once per member as the class is made, with the fields of the member's info
+    (the enum unpacks tuples); a later call with a value (`Strategy("staged")`) is the enum's look-up and never
+    gets there."""
+    member = str.__new__(cls, info.value)
+    member._value_ = info.value
+    member._info = info
+    return member
+
+
 class Algorithm(StrEnum):
     """The two solvers (the CLI's --algorithm values, and `algorithm` in plans and statistics)."""
 
     _info: AlgorithmInfo
 
     def __new__(cls, *fields: Any) -> Algorithm:
-        # Runs once per member as the class is made, with the fields of its AlgorithmInfo (the enum unpacks
-        # tuples); a later call with a value (`Algorithm("slrs")`) is the enum's look-up and never gets here.
-        info = AlgorithmInfo(*fields)
-        member = str.__new__(cls, info.value)
-        member._value_ = info.value
-        member._info = info
-        return member
+        return _member(cls, AlgorithmInfo(*fields))
 
     @property
     def info(self) -> AlgorithmInfo:
@@ -71,13 +77,7 @@ class Strategy(StrEnum):
     _info: StrategyInfo
 
     def __new__(cls, *fields: Any) -> Strategy:
-        # Runs once per member as the class is made, with the fields of its StrategyInfo (the enum unpacks
-        # tuples); a later call with a value (`Strategy("staged")`) is the enum's look-up and never gets here.
-        info = StrategyInfo(*fields)
-        member = str.__new__(cls, info.value)
-        member._value_ = info.value
-        member._info = info
-        return member
+        return _member(cls, StrategyInfo(*fields))
 
     @property
     def info(self) -> StrategyInfo:

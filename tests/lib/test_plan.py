@@ -84,7 +84,7 @@ def test_unreadable_plan_files_name_the_problem(tmp_path) -> None:
 def test_cli_plan_writes_a_checked_plan_and_reports_bad_input(ws, tmp_path, capsys) -> None:
     out = tmp_path / "cli.json"
     rc = main(["plan", "--start", "r1c2", "r0c2", "--goal", "r0c0", "r0c5", "--algorithm", "lrs",
-               "--out", str(out), "--json"])
+               "--out", str(out), "--json", "--budget", "1e6", "--max-expansions", "20"])  # needs 2
     rec = json.loads(capsys.readouterr().out)
     assert rc == 0 and rec["solved"] and rec["stats"]["plan_length"] == 2
     assert [a["object"] for a in rec["actions"]] == ["green", "red"]
@@ -96,6 +96,10 @@ def test_cli_plan_writes_a_checked_plan_and_reports_bad_input(ws, tmp_path, caps
     assert rc == 2 and "--start and --goal" in capsys.readouterr().err
     rc = main(["plan", "--seed", "3", "--algorithm", "lrs", "--budget", "0.0001"])
     assert rc == 1 and "no plan within budget" in capsys.readouterr().out
+    rc = main(["plan", "--seed", "3", "--algorithm", "lrs", "--budget", "1e6", "--max-expansions", "1", "--json"])
+    rec = json.loads(capsys.readouterr().out)
+    assert rc == 1 and not rec["solved"] and rec["reason"] == "no plan within budget"
+    assert rec["stats"]["expansions"] == 2  # the bound is checked before each expansion
 
 
 def test_version_3_carries_what_an_independent_checker_needs(ws, solved, tmp_path) -> None:
@@ -203,7 +207,7 @@ def test_joint_trajectory_export(ws, solved, tmp_path) -> None:
     assert traj["motions"][0]["kind"] == "transit" and traj["motions"][-1]["last_point"] == len(pts) - 1
     out = tmp_path / "traj.json"
     rc = main(["plan", "--start", "r1c2", "r0c2", "--goal", "r0c0", "r0c5", "--algorithm", "lrs",
-               "--trajectory", str(out), "--joint-speed", "1.5"])
+               "--trajectory", str(out), "--joint-speed", "1.5", "--budget", "1e6", "--max-expansions", "20"])
     assert rc == 0 and json.loads(out.read_text())["joint_names"] == list(ws.robot.joint_names)
     try:
         rc = main(["plan", "--trajectory", str(out), "--joint-speed", "nan"])
