@@ -99,7 +99,7 @@ def test_cli_plan_writes_a_checked_plan_and_reports_bad_input(ws, tmp_path, caps
     rc = main(["plan", "--seed", "3", "--algorithm", "lrs", "--budget", "1e6", "--max-expansions", "1", "--json"])
     rec = json.loads(capsys.readouterr().out)
     assert rc == 1 and not rec["solved"] and rec["reason"] == "no plan within budget"
-    assert rec["stats"]["expansions"] == 2  # the bound is checked before each expansion
+    assert rec["stats"]["expansions"] == 2  # the search stops once it has passed the bound
 
 
 def test_version_3_carries_what_an_independent_checker_needs(ws, solved, tmp_path) -> None:
