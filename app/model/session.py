@@ -223,31 +223,32 @@ class SolverSession:
                 return f"#{n.id} root"
             return f"#{n.id} {objs[n.moved]} {names[n.from_p]}->{names[n.to_p]}"
 
-        if isinstance(ev, Expanded):
-            return f"expand {move(ev.node)}"
-        if isinstance(ev, ReachabilityPruned):
-            return f"reach-prune {move(ev.node)}: {ev.reason}"
-        if isinstance(ev, Weighted):
-            lik = "" if ev.likelihood is None else f" (likelihood {ev.likelihood:.2f})"
-            return f"weigh {move(ev.node)}: {ev.weight:.2f}{lik}"
-        if isinstance(ev, CandidatePlan):
-            if ev.replaces is not None:
+        match ev:
+            case Expanded():
+                return f"expand {move(ev.node)}"
+            case ReachabilityPruned():
+                return f"reach-prune {move(ev.node)}: {ev.reason}"
+            case Weighted():
+                lik = "" if ev.likelihood is None else f" (likelihood {ev.likelihood:.2f})"
+                return f"weigh {move(ev.node)}: {ev.weight:.2f}{lik}"
+            case CandidatePlan(replaces=None):
+                return f"candidate plan through {len(ev.nodes) - 1} actions"
+            case CandidatePlan():
                 return f"shorter candidate plan through {len(ev.nodes) - 1} actions (was {ev.replaces})"
-            return f"candidate plan through {len(ev.nodes) - 1} actions"
-        if isinstance(ev, ActionValidated):
-            return f"validated {move(ev.node)}"
-        if isinstance(ev, ActionFailed):
-            if ev.known:
+            case ActionValidated():
+                return f"validated {move(ev.node)}"
+            case ActionFailed(known=True):
                 return f"SPITE-prune {move(ev.node)}: known to have no motion"
-            return f"motion-prune {move(ev.node)}: {ev.reason} ({len(ev.pruned)} nodes)"
-        if isinstance(ev, Perturbation):
-            if ev.node is None or ev.buffer is None:
+            case ActionFailed():
+                return f"motion-prune {move(ev.node)}: {ev.reason} ({len(ev.pruned)} nodes)"
+            case Perturbation(node=None) | Perturbation(buffer=None):
                 return f"perturb {objs[ev.obj]} from #{ev.source}: {ev.reason}"
-            return f"perturb {objs[ev.obj]} from #{ev.source} to buffer {names[ev.buffer]}"
-        if isinstance(ev, Solved):
-            return f"SOLVED: {len(ev.plan.actions)} actions in {ev.stats.total_s:.2f} s"
-        if isinstance(ev, Failed):
-            return f"FAILED: {ev.reason}"
+            case Perturbation():
+                return f"perturb {objs[ev.obj]} from #{ev.source} to buffer {names[ev.buffer]}"
+            case Solved():
+                return f"SOLVED: {len(ev.plan.actions)} actions in {ev.stats.total_s:.2f} s"
+            case Failed():
+                return f"FAILED: {ev.reason}"
         return type(ev).__name__
 
     def weighted_path(self, ev: Event | None) -> np.ndarray | None:
