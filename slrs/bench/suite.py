@@ -46,7 +46,7 @@ FORMAT, VERSION = "slrs-instances", 1
 INSTANCES_DIR = Path(__file__).resolve().parents[2] / "benchmarks" / "instances"
 SUITE = {"shelf_3x6": (3, 6, 9, 12), "shelf_wide": (8, 12, 16, 20)}  # the densities of the suite
 PER_FILE = 20
-BUDGETS = {"shelf_3x6": 30.0, "shelf_wide": 120.0}  # the budgets (LRS used 120 s / 240 s)
+BUDGETS = {"shelf_3x6": 30.0, "shelf_wide": 120.0}  # per query; LRS's own experiments used 120 s / 240 s
 # --generate proves instances impossible by searching at most IMPOSSIBLE_LIMIT occupancies, and only
 # where there are at most IMPOSSIBLE_SPACE of them (a roomy shelf's component is huge and always connected)
 IMPOSSIBLE_LIMIT, IMPOSSIBLE_SPACE = 2000, 20000

@@ -181,7 +181,7 @@ def test_suite_task_only_plans_or_proves_impossible(tmp_path, capsys) -> None:
 
 def test_suite_task_only_optimal_reports_optima_beside_the_staged_plans(tmp_path, capsys) -> None:
     """--task-only --optimal: 9-object instances 3 and 19 have optima 13 and 12 under the approach tables
-    (A* in the session-4/5 notes); never longer than the staged plan, never below the bound. Without
+    (A* over the same task model); never longer than the staged plan, never below the bound. Without
     --task-only the option is refused."""
     from slrs.bench.suite import INSTANCES_DIR, run
     from slrs.bench.table1 import BenchError

@@ -302,7 +302,7 @@ def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, fresh_spite) -> 
 @pytest.mark.slow
 def test_staged_solver_ends_with_the_task_optimum_when_no_move_fails(ws) -> None:
     """9-object suite instance 3: the goal-by-goal plan has 16 actions, the optimum under the tables is
-    13 (also found by a separate A* run in the session-4 notes); every move of it has motions, so the
+    13 (also found by a separate A* run over the same tables); every move of it has motions, so the
     shortening pass ends with a 13-action plan and reports it as the proven optimum."""
     problem = _suite_problem(ws, "shelf_3x6_09objects.json", 3)
     end = Solver(ws, problem, "lrs", math.inf, strategy="staged", max_expansions=1500).run()  # (needs 476)
@@ -359,7 +359,7 @@ def test_optimum_matches_breadth_first_search_and_its_early_bound_is_a_bound(ws)
 
 def test_improve_shortens_a_dense_shelf_plan_and_keeps_it_possible(ws) -> None:
     """9 objects on shelf_3x6 (suite instance 3): the goal-by-goal plan has 16 actions; shortcuts
-    bring it down (to 13, the optimum found by A* over the same model in the session-4 notes)."""
+    bring it down (to 13, the optimum found by A* over the same model)."""
     from slrs.rearrange.staged import StagedPlanner, improve
 
     problem = _suite_problem(ws, "shelf_3x6_09objects.json", 3)
