@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 STEP_S = 0.8  # seconds each search step shows in the recording
 REPLAY_FPS = 15.0  # plan replay frames per second of the recording (the plan's frames are subsampled to it)
 REPLAY_STRIDE = 3  # every how many plan frames one is recorded
-MAX_BYTES = 20_000_000  # a recording of the default problem stays well below this
+MAX_BYTES = 20_000_000  # bytes: what a recording of the default problem may weigh at most, to open quickly offline
 
 
 @dataclass
