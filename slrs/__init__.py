@@ -69,7 +69,7 @@ if TYPE_CHECKING:
     from slrs.validity.plan_check import check_plan
     from slrs.workspace import Workspace, load_workspace
 
-# Where each public name lives (the same imports as above; tests/test_api.py checks that they agree).
+# Where each public name lives (the same imports as above; tests/lib/test_api.py checks that they agree).
 # "name:attribute" when the public name differs from the module's.
 _EXPORTS: dict[str, tuple[str, ...]] = {
     # errors
