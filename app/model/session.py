@@ -241,9 +241,9 @@ class SolverSession:
                 return f"SPITE-prune {move(ev.node)}: known to have no motion"
             case ActionFailed():
                 return f"motion-prune {move(ev.node)}: {ev.reason} ({len(ev.pruned)} nodes)"
-            case Perturbation(node=None) | Perturbation(buffer=None):
-                return f"perturb {objs[ev.obj]} from #{ev.source}: {ev.reason}"
             case Perturbation():
+                if ev.node is None or ev.buffer is None:
+                    return f"perturb {objs[ev.obj]} from #{ev.source}: {ev.reason}"
                 return f"perturb {objs[ev.obj]} from #{ev.source} to buffer {names[ev.buffer]}"
             case Solved():
                 return f"SOLVED: {len(ev.plan.actions)} actions in {ev.stats.total_s:.2f} s"
