@@ -40,3 +40,16 @@ def drop(editor: Editor, name: str, points: list[np.ndarray], client: object | N
         editor.drag(name, p, "update", client)
     editor.drag(name, points[-1], "end", client)
     assert editor.drag_worker.wait_idle(10.0)
+
+
+IMPOSSIBLE_DROPS = ("wall", "other object", "off the shelf")
+
+
+def impossible_drop(editor: Editor, where: str) -> np.ndarray:
+    """Where blue lands when dropped inside the left wall, on red, or off the shelf (`where`, one of
+    IMPOSSIBLE_DROPS): every one a drop the editor must refuse."""
+    origin = editor.layout.centres["blue"]
+    wall = next(b for b in editor.ws.scene.shelf_boxes if b.name == "wall_left")
+    return {"wall": np.array([origin[0], wall.pose[1, 3], origin[2]]),
+            "other object": editor.layout.centres["red"] + [0.01, 0.0, 0.0],
+            "off the shelf": np.array([0.2, 0.0, origin[2]])}[where]

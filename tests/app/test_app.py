@@ -22,7 +22,7 @@ from slrs.model.scene import SCENES_DIR, load_scene
 from slrs.rearrange.events import Solved
 from slrs.spite.labels import VALID, Spite
 from slrs.workspace import Workspace
-from tests.app.editing import drop
+from tests.app.editing import IMPOSSIBLE_DROPS, drop, impossible_drop
 
 
 def click(button: viser.GuiButtonHandle) -> None:
@@ -92,15 +92,12 @@ def test_free_placement_keeps_the_release_pose(fresh_bench: Workbench) -> None:
     assert e.layout.placement_of["green"] is None
 
 
-@pytest.mark.parametrize("where", ["wall", "other object", "off the shelf"])
+@pytest.mark.parametrize("where", IMPOSSIBLE_DROPS)
 def test_impossible_drops_are_refused_and_the_object_returns(fresh_bench: Workbench, where: str) -> None:
     e = fresh_bench.editor
     origin = e.layout.centres["blue"].copy()
     labels = e.spite.edge_labels().copy()
-    wall = next(b for b in e.ws.scene.shelf_boxes if b.name == "wall_left")
-    pose = {"wall": np.array([origin[0], wall.pose[1, 3], origin[2]]),
-            "other object": e.layout.centres["red"] + [0.01, 0.0, 0.0],
-            "off the shelf": np.array([0.2, 0.0, origin[2]])}[where]
+    pose = impossible_drop(e, where)
     drop(e, "blue", [origin + 0.3 * (pose - origin), pose])
     np.testing.assert_allclose(e.layout.centres["blue"], origin)
     np.testing.assert_allclose(fresh_bench.scene_view.controls["blue"].position, origin)

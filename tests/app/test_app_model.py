@@ -18,7 +18,7 @@ from slrs_app.model.editor import Editor
 from slrs_app.model.latest import Latest
 from slrs_app.model.rules import PoseRefused
 
-from tests.app.editing import drop
+from tests.app.editing import IMPOSSIBLE_DROPS, drop, impossible_drop
 
 
 def at(editor: Editor, placement: str) -> np.ndarray:
@@ -40,14 +40,11 @@ def test_the_model_imports_without_viser() -> None:
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 
-@pytest.mark.parametrize("where", ["wall", "other object", "off the shelf"])
+@pytest.mark.parametrize("where", IMPOSSIBLE_DROPS)
 def test_impossible_drops_are_refused_to_the_dragging_client_and_change_nothing(editor: Editor, where: str) -> None:
     origin = editor.layout.centres["blue"].copy()
     labels = editor.spite.edge_labels().copy()
-    wall = next(b for b in editor.ws.scene.shelf_boxes if b.name == "wall_left")
-    pose = {"wall": np.array([origin[0], wall.pose[1, 3], origin[2]]),
-            "other object": editor.layout.centres["red"] + [0.01, 0.0, 0.0],
-            "off the shelf": np.array([0.2, 0.0, origin[2]])}[where]
+    pose = impossible_drop(editor, where)
     drop(editor, "blue", [pose], client="tab-1")
     np.testing.assert_allclose(editor.layout.centres["blue"], origin)
     assert editor.layout.placement_of["blue"] == index(editor, "r2c2")
