@@ -52,4 +52,4 @@ def spite(ws: Workspace) -> Spite:
 @pytest.fixture
 def fresh_spite(spite: Spite) -> Callable[[], Spite]:
     """Factory: a new SPITE on the module's volumes (no rebuild), with no objects placed and nothing remembered."""
-    return lambda: Spite(spite.ws, spite.vol, spite.build_s, spite.cached)
+    return spite.fresh

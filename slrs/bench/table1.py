@@ -139,15 +139,6 @@ def _resources(scene: str | None) -> tuple[Workspace, Spite]:
     return _RESOURCES[scene]
 
 
-def _fresh(spite: Spite) -> Spite:
-    """A SPITE with no objects and no remembered exact checks, sharing the built volumes.
-
-    Every trial starts from the same state, so results do not depend on which
-    worker ran which trials before.
-    """
-    return type(spite)(spite.ws, spite.vol, spite.build_s, spite.cached)
-
-
 def run_trial(trial: Trial) -> list[dict]:
     """Solve one trial's problem with each algorithm; one row per algorithm."""
     from slrs.rearrange.problem import problem_from_names, random_problem, usable_placements
@@ -163,7 +154,7 @@ def run_trial(trial: Trial) -> list[dict]:
     for planner in trial.algorithms:
         alg, strategy = parse_planner(planner)
         end = Solver(ws, problem, alg, trial.budget, seed=trial.seed,
-                     spite=_fresh(spite) if needs_spite(alg, strategy) else None,
+                     spite=spite.fresh() if needs_spite(alg, strategy) else None,  # every trial starts alike
                      strategy=strategy, reachability=trial.reachability, max_expansions=trial.max_expansions).run()
         s = end.stats.to_dict()
         rows.append({"scene": ws.scene.name, "placements": P, "objects": trial.objects,

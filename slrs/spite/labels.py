@@ -134,6 +134,11 @@ class Spite:
 
     # -- construction ---------------------------------------------------------------------------
 
+    def fresh(self) -> Spite:
+        """A SPITE on the same built volumes with no objects placed and no remembered exact checks: a query
+        that starts from it does not depend on what earlier queries did to this one."""
+        return type(self)(self.ws, self.vol, self.build_s, self.cached)
+
     @classmethod
     def build(cls, ws: Workspace, progress: ProgressFn = no_progress, use_cache: bool = True,
               chunk: int = CHUNK, substeps: int = SUBSTEPS) -> Spite:
