@@ -32,9 +32,9 @@ from slrs.rearrange.problem import problem_from_names
 
 @pytest.fixture(scope="module")
 def run(ws):
-    """LRS on 5 random objects (seed 0): every event kind but sLRS's weights; the tree after every step."""
-    problem = random_problem(ws, 5, seed=0)
-    solver = Solver(ws, problem, "lrs", math.inf, 0, max_expansions=80)  # a work bound, not seconds (needs 25)
+    """LRS on 5 random objects (seed 29): every event kind but sLRS's weights; the tree after every step."""
+    problem = random_problem(ws, 5, seed=29)
+    solver = Solver(ws, problem, "lrs", math.inf, 0, max_expansions=80)  # a work bound, not seconds (needs 17)
     tl = SearchTimeline(ExplainContext.of(problem, "lrs"))
     trees = []
     for ev in solver.events():

@@ -39,8 +39,9 @@ from slrs.rearrange.events import (
     Weighted,
 )
 from slrs.rearrange.motion import MotionFailure
-from slrs.rearrange.search import PRUNED, SearchNode, SearchStrategy
+from slrs.rearrange.search import PRUNED, SearchCore, SearchNode, SearchStrategy
 from slrs.rearrange.validation import validate
+from slrs.spite.labels import Spite
 
 KNOWN_TO_FAIL = ("SPITE already knows it has no motion: every roadmap way is cut by edges found colliding "
                  "with these objects standing where they are now (pruned without motion validation)")
@@ -48,6 +49,11 @@ KNOWN_TO_FAIL = ("SPITE already knows it has no motion: every roadmap way is cut
 
 class RandomPerturbations(SearchStrategy):
     """LRS's search: children move one object to its goal; perturbations when nothing is left open."""
+
+    def __init__(self, core: SearchCore, spite: Spite | None) -> None:
+        super().__init__(core, spite)
+        # arrangement -> objects a perturbation from it found no motion to a buffer for
+        self.failed_from: dict[Arrangement, set[int]] = {}
 
     def search(self, root: SearchNode) -> Generator[Event, None, Solved | Failed]:
         core = self.core
@@ -144,6 +150,7 @@ class RandomPerturbations(SearchStrategy):
             core.push(m)
             yield Perturbation(n.id, o, m.snapshot(), b, "", core.t())
             return
+        self.failed_from.setdefault(n.arr, set()).add(o)
         yield Perturbation(n.id, o, None, None, reason, core.t())
 
     def moves(self, arr: Arrangement) -> tuple[int, list[tuple[int, int]]]:
@@ -164,6 +171,11 @@ class RandomPerturbations(SearchStrategy):
             if v is not None and not v.rule.forward:
                 blocking.update(b for b in v.blockers if arr[b] != goal[b])
         pool = sorted(blocking) or movable
+        failed = self.failed_from.get(arr, set())
+        if failed & set(pool):
+            # A blocker whose own way out is blocked fails every time it is chosen (the grasp-only tables
+            # name it, but its approach is what collides): after such a failure here, try the others first.
+            pool = [o for o in pool if o not in failed] or [o for o in movable if o not in failed] or pool
         return int(pool[int(core.rng.integers(len(pool)))])
 
     def buffers(self, arr: Arrangement, o: int) -> list[int]:
