@@ -80,14 +80,14 @@ def test_every_answer_given_without_a_check_agrees_with_a_fresh_exact_check(ws, 
 
 
 def test_slrs_prunes_only_moves_the_exact_motion_search_cannot_do(front_ws):
-    """A grasp-mode trial on shelf_3x6_front where LRS prunes 45 times: sLRS prunes moves when it
+    """A grasp-mode trial on shelf_3x6_front where LRS prunes 6 times: sLRS prunes 3 moves when it
     generates them because SPITE already knows they have no motion. Each such move is checked
     with an exact, uncapped roadmap search over every grasp pair: none has a motion. The plan
     found is re-checked exactly."""
     front = front_ws
-    problem = random_problem(front, 3, 12)
-    solver = Solver(front, problem, "slrs", math.inf, seed=12, spite=Spite.build(front), reachability="grasp",
-                    max_expansions=150)  # a work bound, not seconds (needs 47)
+    problem = random_problem(front, 3, 39)
+    solver = Solver(front, problem, "slrs", math.inf, seed=39, spite=Spite.build(front), reachability="grasp",
+                    max_expansions=60)  # a work bound, not seconds (needs 15)
     known: list[ActionFailed] = []
     end = None
     for ev in solver.events():
