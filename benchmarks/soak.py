@@ -61,6 +61,8 @@ def main() -> int:
         print(f"every tab showed the server's state {r.converge_s:.2f} s after the server went quiet (target < 1 s)")
         print(f"tracebacks {len(r.tracebacks)}, overlaps {r.overlaps}, shared placements {r.shared_placements}, "
               f"off the grid {r.off_grid}, tab mismatches {len(r.mismatches)}: {'OK' if ok else 'FAILED'}")
+        for t in r.nudged:
+            print("   pose records right but not drawn until marked again:", t)
         for t in r.tracebacks[:3] + r.mismatches[:5]:
             print("  ", t.strip().splitlines()[-1])
     return 0 if ok else 1

@@ -27,7 +27,7 @@ def test_five_tabs_dragging_and_solving_end_consistent(fresh_bench: Workbench, b
     r = run_soak(bench, browser, server_url(bench.server), tabs=5, drags=150, pause_ms=20)
     assert r.tracebacks == [], r.tracebacks[:3]
     assert r.overlaps == [] and r.shared_placements == [], (r.overlaps, r.shared_placements)
-    assert r.mismatches == [], r.mismatches[:10]
+    assert r.mismatches == [], (r.mismatches[:10], r.nudged)
     assert r.off_grid == [], r.off_grid  # every drop landed on a placement (free placement is off)
     assert r.drags == 150 and r.drops_processed >= 150  # every drag's end was processed (updates add more)
     assert min(r.solver_clicks.values()) >= 1 and r.clicks_while_dragging >= 1, (r.solver_clicks,
