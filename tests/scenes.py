@@ -46,6 +46,7 @@ def small_scene(tmp: Path) -> Path:
         "robot": {"home": [0.0, -2.2, 2.4, -0.2, 1.5708, 0.0],
                   "sample_lower": [-2.0, -3.1416, -3.1416, -3.1416, -3.1416, -1.5708],
                   "sample_upper": [2.0, 0.0, 3.1416, 3.1416, 3.1416, 1.5708]},
+        "shelf": {},  # a scene with obstacles has a generated shelf only when it asks for one
         "grid": {"rows": 2, "cols": 3, "row_spacing": 0.10, "col_spacing": 0.12, "front_margin": 0.08},
         "objects": {"names": ["tall", "short", "crate"], "shapes": ["default", "short", "crate"],
                     "start": ["r0c0", "r1c1", "r0c2"], "goal": ["r1c1", "r0c2", "r0c0"]},

@@ -453,12 +453,18 @@ class Editor:
         colors = self.colors
         goals = [p.goals[n] for n in p.names]
         shape_names = [self.ws.scene.shape_names[p.shape_of(n)] for n in p.names]
-        objects = spec.objects.model_copy(update={
+        update = {
             "names": list(p.names), "colors": [list(colors[n]) for n in p.names],
             "shapes": None if spec.objects.shapes is None and set(shape_names) <= {"default"} else shape_names,
             "start": [pl[i].name for i in at.values() if i is not None],
-            "goal": None if any(g is None for g in goals) else [pl[g].name for g in goals if g is not None]})
-        return spec.model_copy(update={"objects": objects})
+            "goal": None if any(g is None for g in goals) else [pl[g].name for g in goals if g is not None]}
+        if spec.moveit is not None and spec.moveit.objects:
+            # The objects are the planning scene's: the file keeps naming them there, and says only where they are.
+            if list(p.names) != list(self.ws.scene.object_names):
+                raise PoseRefused("cannot save: this scene's objects come from its MoveIt planning scene "
+                                  f"({', '.join(self.ws.scene.object_names)}); put every one of them back")
+            del update["names"], update["shapes"]
+        return spec.model_copy(update={"objects": spec.objects.model_copy(update=update)})
 
     def scene_file(self) -> tuple[str, bytes]:
         """(file name, TOML bytes) of the edited scene, for a browser download (read back by slrs.load_scene);

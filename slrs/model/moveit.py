@@ -6,16 +6,20 @@ CYLINDER=3, or their names) with one `primitive_poses` entry each, and `meshes`
 (shape_msgs/Mesh: `vertices` as x/y/z, `triangles` as `vertex_indices`) with
 one `mesh_poses` entry each. Part poses are relative to the object pose (as
 in MoveIt since Noetic); a missing object pose, like an all-zero quaternion, is the identity. Every pose is
-in the planning scene's frame, which the scene file places in the world.
+in the planning scene's frame, which the scene file places in the world. A pose's position and
+orientation are mappings (`x`, `y`, `z`, `w`) or lists in that order (`[x, y, z]`, `[x, y, z, w]`),
+the two ways tools write them.
 
-Each primitive or mesh becomes one obstacle named after its object (`id`, or
-`id/k` for the k-th part of an object with several). Cones, planes and any
+Each primitive or mesh becomes one part named after its object (`id`, or
+`id/k` for the k-th part of an object with several); the scene file decides which
+objects are static obstacles and which are its movable objects (slrs.model.scene). Cones, planes and any
 other type are errors naming the object, as are missing or mismatched poses.
 Everything else in the message (robot state, octomap, colours) is ignored.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -33,14 +37,23 @@ MAX_PARTS = 5_000  # primitives and meshes in all: YAML aliases can repeat a lis
 ADD, APPEND = 0, 2  # CollisionObject.operation values that describe objects present in the scene
 
 
-def load_planning_scene(path: Path, where: str, world_T: np.ndarray | None = None, prefix: str = "") -> list[Placed]:
-    """Read a planning-scene YAML file; `where` names the scene file field that points to it, for errors."""
+@dataclass(frozen=True)
+class CollisionObject:
+    """One collision object of a planning scene: its id, where it was read (for errors) and its parts in the world."""
+
+    id: str
+    at: str  # "<file>: object '<id>' (world.collision_objects.<i>)"
+    parts: list[Placed]
+
+
+def read_planning_scene(path: Path, where: str) -> Any:
+    """The parsed YAML of a planning-scene file; `where` names the scene file field that points to it, for errors."""
     if not path.is_file():
         raise SceneError(f"{where}: file not found (value {str(path)!r})")
     if path.stat().st_size > MAX_FILE_BYTES:
         raise SceneError(f"{where}: {str(path)!r} is larger than {MAX_FILE_BYTES // 1_000_000} MB")
     try:
-        data = yaml.safe_load(path.read_text())
+        return yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""
@@ -49,17 +62,31 @@ def load_planning_scene(path: Path, where: str, world_T: np.ndarray | None = Non
         raise SceneError(f"{path}: not valid YAML (nested too deeply)") from None
     except (OSError, UnicodeDecodeError) as e:
         raise SceneError(f"{where}: cannot read {str(path)!r} ({e})") from None
+
+
+def load_planning_scene(path: Path, where: str, world_T: np.ndarray | None = None, prefix: str = "") -> list[Placed]:
+    """Read a planning-scene YAML file as static obstacles; `where` names the scene file field that points to it."""
+    data = read_planning_scene(path, where)
     return planning_scene_obstacles(data, str(path), np.eye(4) if world_T is None else world_T, prefix)
 
 
 def planning_scene_obstacles(data: Any, where: str, world_T: np.ndarray, prefix: str = "") -> list[Placed]:
     """The obstacles of a parsed planning scene, placed in the world by `world_T` (the scene frame's pose)."""
+    return [part for obj in planning_scene_objects(data, where, world_T, prefix) for part in obj.parts]
+
+
+def planning_scene_objects(data: Any, where: str, world_T: np.ndarray, prefix: str = "") -> list[CollisionObject]:
+    """The collision objects of a parsed planning scene, each with its parts placed in the world by `world_T`.
+
+    A part is named after its object (`prefix` + id, or `prefix` + id/k for the k-th part of several).
+    """
     world = data.get("world") if isinstance(data, dict) else None
     objects = world.get("collision_objects") if isinstance(world, dict) else None
     if not isinstance(objects, list):
         raise SceneError(f"{where}: field world.collision_objects: missing or not a list "
                          "(expected a moveit_msgs/PlanningScene in YAML)")
-    out: list[Placed] = []
+    out: list[CollisionObject] = []
+    n_parts = 0
     frame = None
     total_faces = 0
     if len(objects) > MAX_PARTS:
@@ -91,7 +118,7 @@ def planning_scene_obstacles(data: Any, where: str, world_T: np.ndarray, prefix:
         if not isinstance(prims, list) or not isinstance(poses, list) or len(prims) != len(poses):
             raise SceneError(f"{tag}: fields primitives and primitive_poses: {_len(prims)} primitives but "
                              f"{_len(poses)} poses")
-        if len(out) + len(prims) > MAX_PARTS:
+        if n_parts + len(prims) > MAX_PARTS:
             raise SceneError(f"{tag}: field primitives: more than {MAX_PARTS} primitives and meshes in all")
         for k, (prim, pose) in enumerate(zip(prims, poses)):
             shape = _primitive(prim, f"{tag}: field primitives.{k}")
@@ -100,7 +127,7 @@ def planning_scene_obstacles(data: Any, where: str, world_T: np.ndarray, prefix:
         mposes = obj.get("mesh_poses") or []
         if not isinstance(meshes, list) or not isinstance(mposes, list) or len(meshes) != len(mposes):
             raise SceneError(f"{tag}: fields meshes and mesh_poses: {_len(meshes)} meshes but {_len(mposes)} poses")
-        if len(out) + len(parts) + len(meshes) > MAX_PARTS:
+        if n_parts + len(parts) + len(meshes) > MAX_PARTS:
             raise SceneError(f"{tag}: field meshes: more than {MAX_PARTS} primitives and meshes in all")
         for k, (mesh, pose) in enumerate(zip(meshes, mposes)):
             from_mesh = _mesh(mesh, f"{tag}: field meshes.{k}")
@@ -111,9 +138,10 @@ def planning_scene_obstacles(data: Any, where: str, world_T: np.ndarray, prefix:
             parts.append((from_mesh, T_obj @ _pose(pose, f"{tag}: field mesh_poses.{k}")))
         if not parts:
             raise SceneError(f"{tag}: has no primitives and no meshes")
-        for k, (shape, T) in enumerate(parts):
-            name = f"{prefix}{oid}" if len(parts) == 1 else f"{prefix}{oid}/{k}"
-            out.append(Placed(shape, T, name))
+        n_parts += len(parts)
+        placed = [Placed(shape, T, f"{prefix}{oid}" if len(parts) == 1 else f"{prefix}{oid}/{k}")
+                  for k, (shape, T) in enumerate(parts)]
+        out.append(CollisionObject(oid, tag, placed))
     return out
 
 
@@ -173,23 +201,24 @@ def _mesh(mesh: Any, at: str) -> Mesh:
 
 
 def _pose(p: Any, at: str) -> np.ndarray:
-    """A geometry_msgs/Pose (position x/y/z, orientation quaternion x/y/z/w) as a 4x4; missing means identity."""
+    """A geometry_msgs/Pose as a 4x4; missing means identity.
+
+    `position` is a mapping with x, y, z or a list [x, y, z]; `orientation` a mapping with x, y, z, w
+    or a list [x, y, z, w] (the order of the message's fields, as `yaml` dumps of ROS messages write it).
+    Missing mapping keys are 0 (w too: an all-zero quaternion is the identity, as MoveIt reads it).
+    """
     T = np.eye(4)
     if p is None:
         return T
     if not isinstance(p, dict):
-        raise SceneError(f"{at}: not a pose (value {p!r})")
-    pos, rot = p.get("position") or {}, p.get("orientation")
-    try:
-        T[:3, 3] = [float(pos.get(c, 0.0)) for c in "xyz"]
-        if rot is not None:
-            q = np.array([float(rot.get(c, 0.0)) for c in "wxyz"])
-        else:
-            q = np.array([1.0, 0.0, 0.0, 0.0])
-    except (AttributeError, TypeError, ValueError):
-        raise SceneError(f"{at}: position and orientation must be numbers (value {p!r})") from None
-    if not np.all(np.isfinite(T[:3, 3])) or not np.all(np.isfinite(q)):
-        raise SceneError(f"{at}: not finite (value {p!r})")
+        raise SceneError(f"{at}: not a pose, expected position and orientation (value {_short(p)})")
+    unknown = sorted(str(k) for k in p if k not in ("position", "orientation"))
+    if unknown:
+        raise SceneError(f"{at}.{unknown[0]}: a pose has only position and orientation (value {_short(p)})")
+    pos = _components(p.get("position"), "xyz", f"{at}.position")
+    rot = p.get("orientation")
+    q = np.array([1.0, 0.0, 0.0, 0.0]) if rot is None else _components(rot, "xyzw", f"{at}.orientation")[[3, 0, 1, 2]]
+    T[:3, 3] = pos
     n = np.linalg.norm(q)
     if n < 1e-9:
         return T  # an all-zero quaternion is the neutral orientation, as MoveIt reads it
@@ -200,3 +229,31 @@ def _pose(p: Any, at: str) -> np.ndarray:
         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
     ]
     return T
+
+
+def _components(v: Any, keys: str, at: str) -> np.ndarray:
+    """A position (keys "xyz") or quaternion ("xyzw") from a mapping of those keys or a list in that order."""
+    n = len(keys)
+    form = f"a mapping of {', '.join(keys)} or a list [{', '.join(keys)}]"
+    if v is None:
+        return np.zeros(n)
+    if isinstance(v, dict):
+        extra = sorted(str(k) for k in v if k not in keys)
+        if extra:
+            raise SceneError(f"{at}.{extra[0]}: not one of {', '.join(keys)} (expected {form}; value {_short(v)})")
+        vals = [v.get(c, 0.0) for c in keys]
+    elif isinstance(v, list):
+        if len(v) != n:
+            raise SceneError(f"{at}: a list of {len(v)} numbers, expected {n} (expected {form}; value {_short(v)})")
+        vals = list(v)
+    else:
+        raise SceneError(f"{at}: expected {form} (value {_short(v)})")
+    for c, x in zip(keys, vals):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not np.isfinite(x):
+            raise SceneError(f"{at}.{c}: not a finite number (value {_short(x)})")
+    return np.array(vals, dtype=float)
+
+
+def _short(v: Any) -> str:
+    r = repr(v)
+    return r if len(r) <= 80 else r[:77] + "..."

@@ -3,15 +3,19 @@
 A scene is a TOML file validated by pydantic (slrs.model.scene_spec); every
 error names the file, the field and the offending value. `load_scene` returns a
 plain `Scene` with the derived geometry (shelf boxes, obstacles, placements and
-object shapes) computed once. Static obstacles may also come from a MoveIt
-planning-scene YAML file (slrs.model.moveit).
+object shapes) computed once. Static obstacles, and the movable objects with their
+start placements, may also come from a MoveIt planning-scene YAML file
+(slrs.model.moveit). The shelf is generated from [shelf]; a file with no [shelf]
+gets the default shelf only when it has no obstacles at all (see SceneSpec.shelf_used).
 """
 
 from __future__ import annotations
 
+import fnmatch
 import hashlib
 import importlib.resources
 import json
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,11 +34,12 @@ from slrs.geometry.shapes import (
     Placed,
     Shape,
     ShapeError,
+    pose_yaw,
     shape_from_dict,
     yaw_matrix,
 )
 from slrs.geometry.transforms import transform
-from slrs.model.moveit import load_planning_scene
+from slrs.model.moveit import CollisionObject, planning_scene_objects, read_planning_scene
 from slrs.model.robot import RobotError, resolve_uri
 from slrs.model.scene_spec import (
     DEFAULT_SHAPE,
@@ -75,6 +80,8 @@ def _bundled_scenes_dir() -> Path:
 
 SCENES_DIR = _bundled_scenes_dir()
 DEFAULT_SCENE = "shelf_3x6"
+NAME_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")  # as scene_spec.Name: names placements and objects can have
+MAX_TILT_DEG = 1.0  # how far from upright a planning scene's movable object may stand (float noise in quaternions)
 
 
 @dataclass(frozen=True)
@@ -82,8 +89,9 @@ class Placement:
     """A spot on a support surface where an object may stand.
 
     `base` is the centre of the footprint on the surface; `yaw` turns the standing object about
-    the vertical (grid placements follow the shelf). Grid placements have their row and column,
-    named ones -1.
+    the vertical (grid placements follow the shelf); `surface_yaw` is the turn of the surface's own
+    frame (the shelf's, or the box's it stands on), which grasp yaws are measured from. Grid
+    placements have their row and column, named ones -1.
     """
 
     index: int
@@ -94,6 +102,7 @@ class Placement:
     base: np.ndarray
     yaw: float = 0.0
     support: str = "shelf"  # the shelf, or the box obstacle it stands on
+    surface_yaw: float = 0.0  # world yaw (rad) of the support surface's x axis
 
     @property
     def pose(self) -> np.ndarray:
@@ -242,8 +251,18 @@ def _shelf_frame(s: ShelfSpec) -> np.ndarray:
     return transform(s.front_xyz, [0.0, 0.0, np.deg2rad(s.yaw_deg)])
 
 
-def _shelf_boxes(s: ShelfSpec) -> list[Placed]:
-    """Boards, side walls, back wall and top of the shelf, in the world frame."""
+def _need_shelf(spec: SceneSpec, where: str, fld: str) -> ShelfSpec:
+    """The generated shelf, for a field that refers to it; a scene without one says how to get it."""
+    if spec.shelf_used is None:
+        raise SceneError(f"{where}: field {fld}: refers to the shelf, but the scene has none (a scene with "
+                         "obstacles gets a generated shelf only from a [shelf] table)")
+    return spec.shelf_used
+
+
+def _shelf_boxes(s: ShelfSpec | None) -> list[Placed]:
+    """Boards, side walls, back wall and top of the shelf, in the world frame (none without a shelf)."""
+    if s is None:
+        return []
     base = _shelf_frame(s)
     t, w, d = s.board_thickness, s.wall_thickness, s.depth
     level_h = s.clearance + t
@@ -269,23 +288,37 @@ def _shelf_boxes(s: ShelfSpec) -> list[Placed]:
 # -- object shapes --------------------------------------------------------------------------------------
 
 
-def _object_shapes(spec: SceneSpec, where: str, base_dir: Path | None) -> tuple[list[Shape], list[str], list[int]]:
+def _object_shapes(spec: SceneSpec, where: str, base_dir: Path | None,
+                   movables: list[Movable]) -> tuple[list[Shape], list[str], list[int]]:
     """(distinct movable shapes, their names, shape index of each object).
 
-    The shapes objects use come first, then the rest of [shapes].
+    The shapes objects use come first, then the rest of [shapes]. The objects are the planning scene's
+    movable ones when [moveit] names them (a shape is named after the first object that has it), else
+    those of [objects].
     """
     o = spec.objects
     named: dict[str, Shape] = {DEFAULT_SHAPE: Cylinder(o.radius, o.height)}
+    own: dict[str, Shape] = {}  # the movable objects' shapes, by the first object's name
+    for m in movables:
+        if not any(m.shape == sh for sh in own.values()):
+            own[m.name] = m.shape
+    named.update(own)
     for name, ss in spec.shapes.items():
         if name == DEFAULT_SHAPE:
             raise SceneError(f"{where}: field shapes.{name}: the name {DEFAULT_SHAPE!r} is reserved for the "
                              "objects.radius/height cylinder")
+        if name in own:
+            raise SceneError(f"{where}: field shapes.{name}: the name is taken by the shape of the planning "
+                             f"scene's movable object {name!r}")
         try:
             named[name] = shape_from_dict(ss.model_dump(), where, f"shapes.{name}", base_dir, movable=True)
         except ShapeError as e:
             raise SceneError(str(e)) from None
-    per_object = [DEFAULT_SHAPE] * len(o.names) if o.shapes is None else list(o.shapes)
-    if len(per_object) != len(o.names):
+    if movables:
+        per_object = [next(n for n, sh in own.items() if sh == m.shape) for m in movables]
+    else:
+        per_object = [DEFAULT_SHAPE] * len(o.names) if o.shapes is None else list(o.shapes)
+    if not movables and len(per_object) != len(o.names):
         raise SceneError(f"{where}: field objects.shapes: {len(per_object)} shapes for {len(o.names)} objects")
     for n in per_object:
         if n not in named:
@@ -313,8 +346,22 @@ def _shape_field(name: str, fld: str) -> str:
 # -- static obstacles ---------------------------------------------------------------------------------
 
 
-def _obstacles(spec: SceneSpec, where: str, base_dir: Path | None) -> list[Placed]:
-    """The [[obstacles]] and the MoveIt planning scene's collision objects, in the world frame."""
+@dataclass(frozen=True)
+class Movable:
+    """A collision object of the planning scene that is one of the scene's movable objects."""
+
+    name: str  # the object's name (prefix + id), also its start placement's
+    shape: Shape  # upright, in its own frame (a box unturned: the pose carries the yaw)
+    pose: np.ndarray  # the shape frame in the world, as the planning scene has it
+    at: str  # where it was read, for errors
+
+
+MAX_SINK = 0.01  # m: how far an object's bottom may lie above or below the box top it is set down on
+
+
+def _obstacles(spec: SceneSpec, where: str, base_dir: Path | None) -> tuple[list[Placed], list[Movable]]:
+    """The [[obstacles]] and the MoveIt planning scene's static collision objects, in the world frame; and the
+    planning scene's collision objects that `moveit.objects` makes the movable objects, in its order."""
     out: list[Placed] = []
     for i, ob in enumerate(spec.obstacles):
         at = f"obstacles.{i}"
@@ -322,19 +369,60 @@ def _obstacles(spec: SceneSpec, where: str, base_dir: Path | None) -> list[Place
             shape = shape_from_dict(ob.shape_params(), where, at, base_dir)
         except ShapeError as e:
             raise SceneError(str(e)) from None
-        frame = _shelf_frame(spec.shelf) if ob.frame == "shelf" else np.eye(4)
+        frame = _shelf_frame(_need_shelf(spec, where, f"{at}.frame")) if ob.frame == "shelf" else np.eye(4)
         out.append(Placed(shape, frame @ transform(ob.xyz, ob.rpy), ob.name))
+    movables: list[Movable] = []
     if spec.moveit is not None:
         m = spec.moveit
         path = Path(m.file) if base_dir is None or Path(m.file).is_absolute() else base_dir / m.file
-        out += load_planning_scene(path, f"{where}: field moveit.file", transform(m.xyz, m.rpy), m.prefix)
-    taken = {b.name for b in _shelf_boxes(spec.shelf)}
+        data = read_planning_scene(path, f"{where}: field moveit.file")
+        objects = planning_scene_objects(data, str(path), transform(m.xyz, m.rpy), m.prefix)
+        chosen = _chosen(objects, m.objects, where)
+        movables = [_movable(obj, m.prefix) for obj in objects if obj.id in chosen]
+        out += [part for obj in objects if obj.id not in chosen for part in obj.parts]
+    taken = {b.name for b in _shelf_boxes(spec.shelf_used)}
     for placed in out:
         if placed.name in taken:
             raise SceneError(f"{where}: field obstacles: two static obstacles are named {placed.name!r} "
                              "(the shelf's boxes are board, top, board<k>, wall_left, wall_right, wall_back)")
         taken.add(placed.name)
-    return out
+    return out, movables
+
+
+def _chosen(objects: list[CollisionObject], patterns: list[str], where: str) -> set[str]:
+    """The ids `moveit.objects` names (ids or fnmatch patterns); a pattern that matches nothing is an error."""
+    ids = [o.id for o in objects]
+    chosen: set[str] = set()
+    for k, pat in enumerate(patterns):
+        hit = {i for i in ids if fnmatch.fnmatchcase(i, pat)}
+        if not hit:
+            some = ", ".join(ids[:12]) + (", ..." if len(ids) > 12 else "")
+            raise SceneError(f"{where}: field moveit.objects.{k}: {pat!r} matches no collision object of the "
+                             f"planning scene (ids: {some})")
+        chosen |= hit
+    return chosen
+
+
+def _movable(obj: CollisionObject, prefix: str) -> Movable:
+    """A collision object as a movable object: one upright box or cylinder primitive."""
+    if len(obj.parts) != 1:
+        raise SceneError(f"{obj.at}: a movable object must be one box or cylinder primitive (it has "
+                         f"{len(obj.parts)} parts)")
+    part = obj.parts[0]
+    if not isinstance(part.shape, (Box, Cylinder)):
+        raise SceneError(f"{obj.at}: a {part.shape.type} cannot be a movable object (only a box or a cylinder)")
+    tilt = float(np.degrees(np.arccos(np.clip(part.pose[2, 2], -1.0, 1.0))))
+    if tilt > MAX_TILT_DEG:
+        raise SceneError(f"{obj.at}: a movable object must stand upright (its z axis is {tilt:.1f} degrees from "
+                         "vertical)")
+    name = f"{prefix}{obj.id}"
+    if not NAME_RE.fullmatch(name) or len(name) > 64:
+        raise SceneError(f"{obj.at}: field id: {name!r} cannot name a movable object and its placement "
+                         "(letters, digits, _, ., - only, at most 64)")
+    T = np.eye(4)
+    T[:3, :3] = yaw_matrix(pose_yaw(part.pose))
+    T[:3, 3] = part.pose[:3, 3]
+    return Movable(name, part.shape, T, obj.at)
 
 
 # -- placements -----------------------------------------------------------------------------------------
@@ -342,7 +430,7 @@ def _obstacles(spec: SceneSpec, where: str, base_dir: Path | None) -> list[Place
 
 def _grid_placements(spec: SceneSpec, g: GridSpec, shapes: list[Shape], shape_names: list[str],
                      where: str) -> tuple[list[Placement], list[Placement]]:
-    s = spec.shelf
+    s = _need_shelf(spec, where, "grid")
     base = _shelf_frame(s)
     yaw = float(np.deg2rad(s.yaw_deg))
     level_h = s.clearance + s.board_thickness
@@ -372,7 +460,7 @@ def _grid_placements(spec: SceneSpec, g: GridSpec, shapes: list[Shape], shape_na
                 xyz = (base @ np.array([x, y, lv * level_h, 1.0]))[:3]
                 name = placement_name(lv, r, c)
                 lst = excluded if name in g.excluded else usable
-                lst.append(Placement(len(lst), name, lv, r, c, xyz, yaw))
+                lst.append(Placement(len(lst), name, lv, r, c, xyz, yaw, "shelf", yaw))
     for k, sh in enumerate(shapes):
         hx, hy = halves[k]
         if g.row_spacing < 2 * hx or g.col_spacing < 2 * hy:
@@ -386,45 +474,91 @@ def _grid_placements(spec: SceneSpec, g: GridSpec, shapes: list[Shape], shape_na
     return usable, excluded
 
 
+def _box_top(sup: Placed, at: str) -> tuple[np.ndarray, np.ndarray]:
+    """(frame at the centre of a box's top face, z up; half extents (3,)), for objects standing on it."""
+    assert isinstance(sup.shape, Box)
+    G = sup.shape.geometry_pose(sup.pose)
+    if G[2, 2] < 1.0 - 1e-6:
+        raise SceneError(f"{at}: the top of box {sup.name!r} is not level, so nothing can stand on it")
+    half = np.asarray(sup.shape.size) / 2.0
+    return G @ transform([0.0, 0.0, half[2]]), half
+
+
+def _check_fits(shapes: list[Shape], xy: np.ndarray, yaw: float, lo: np.ndarray, hi: np.ndarray, on: str,
+                at: str) -> None:
+    for sh in shapes:
+        fh = sh.footprint_half(yaw)
+        if np.any(xy - fh < lo - 1e-9) or np.any(xy + fh > hi + 1e-9):
+            raise SceneError(f"{at}: a {sh.describe()} at {[round(float(v), 4) for v in xy]} does not fit on {on} "
+                             f"(x in [{lo[0]:.3f}, {hi[0]:.3f}], y in [{lo[1]:.3f}, {hi[1]:.3f}] m)")
+
+
 def _named_placements(spec: SceneSpec, shapes: list[Shape], obstacles: list[Placed], where: str,
                       first: int) -> list[Placement]:
     """The [[placements]] list, each checked to hold every object shape on its support surface."""
-    s = spec.shelf
-    level_h = s.clearance + s.board_thickness
     by_name = {o.name: o for o in obstacles}
     out = []
     for i, ps in enumerate(spec.placements):
         at = f"{where}: field placements.{i} ({ps.name})"
         yaw = float(np.deg2rad(ps.yaw_deg))
-        x, y = ps.xy
+        xy = np.array(ps.xy, dtype=float)
         if ps.on == "shelf":
+            s = _need_shelf(spec, where, f"placements.{i}.on")
             if ps.level >= s.levels:
                 raise SceneError(f"{at}.level: level {ps.level} does not exist (the shelf has {s.levels})")
-            frame = _shelf_frame(s) @ transform([x, y, ps.level * level_h])
+            frame = _shelf_frame(s) @ transform([xy[0], xy[1], ps.level * (s.clearance + s.board_thickness)])
             lo, hi = np.array([0.0, -s.width / 2.0]), np.array([s.depth, s.width / 2.0])
-            level, xy = ps.level, np.array([x, y])
+            level = ps.level
+            _check_fits(shapes, xy, yaw, lo, hi, "the shelf board", f"{at}.xy")
+            for sh in shapes:
+                if sh.height > s.clearance:
+                    raise SceneError(f"{at}: a {sh.describe()} does not fit under the {s.clearance} m clearance")
         else:
             sup = by_name.get(ps.on)
             if sup is None or not isinstance(sup.shape, Box):
                 boxes = ", ".join(o.name for o in obstacles if isinstance(o.shape, Box)) or "none"
                 raise SceneError(f"{at}.on: {ps.on!r} is neither 'shelf' nor a box obstacle (box obstacles: {boxes})")
-            G = sup.shape.geometry_pose(sup.pose)
-            if G[2, 2] < 1.0 - 1e-6:
-                raise SceneError(f"{at}.on: the top of box {ps.on!r} is not level, so nothing can stand on it")
-            half = np.asarray(sup.shape.size) / 2.0
-            frame = G @ transform([x, y, half[2]])
-            lo, hi, level, xy = -half[:2], half[:2], -1, np.array([x, y])
-        for sh in shapes:
-            fh = sh.footprint_half(yaw)
-            if np.any(xy - fh < lo - 1e-9) or np.any(xy + fh > hi + 1e-9):
-                raise SceneError(f"{at}.xy: a {sh.describe()} at {list(ps.xy)} does not fit on "
-                                 f"{'the shelf board' if ps.on == 'shelf' else repr(ps.on)} "
-                                 f"(x in [{lo[0]:.3f}, {hi[0]:.3f}], y in [{lo[1]:.3f}, {hi[1]:.3f}] m)")
-            if ps.on == "shelf" and sh.height > s.clearance:
-                raise SceneError(f"{at}: a {sh.describe()} does not fit under the {s.clearance} m clearance")
+            top, half = _box_top(sup, f"{at}.on")
+            frame = top @ transform([xy[0], xy[1], 0.0])
+            level = -1
+            _check_fits(shapes, xy, yaw, -half[:2], half[:2], repr(ps.on), f"{at}.xy")
         pose = frame @ transform(rpy=[0.0, 0.0, yaw])
-        world_yaw = float(np.arctan2(pose[1, 0], pose[0, 0]))
-        out.append(Placement(first + i, ps.name, level, -1, -1, pose[:3, 3].copy(), world_yaw, ps.on))
+        out.append(Placement(first + i, ps.name, level, -1, -1, pose[:3, 3].copy(), pose_yaw(pose), ps.on,
+                             pose_yaw(frame)))
+    return out
+
+
+def _start_placements(movables: list[Movable], shapes: list[Shape], statics: list[Placed], where: str,
+                      first: int) -> list[Placement]:
+    """One placement per movable object where the planning scene has it, set down on the level box top under it.
+
+    The support is the static box whose top face is within MAX_SINK of the object's bottom and holds its centre
+    (the nearest such top); every object shape must fit on it there.
+    """
+    boxes = [b for b in statics if isinstance(b.shape, Box)]
+    out = []
+    for i, m in enumerate(movables):
+        bottom = m.pose[:3, 3] - np.array([0.0, 0.0, m.shape.resting_offset])
+        best: tuple[float, Placed, np.ndarray, np.ndarray, np.ndarray] | None = None
+        for b in boxes:
+            G = b.shape.geometry_pose(b.pose)
+            if G[2, 2] < 1.0 - 1e-6:
+                continue
+            top, half = _box_top(b, m.at)
+            local = np.linalg.inv(top) @ np.append(bottom, 1.0)
+            if abs(local[2]) <= MAX_SINK and np.all(np.abs(local[:2]) <= half[:2]):
+                if best is None or abs(local[2]) < best[0]:
+                    best = (abs(local[2]), b, top, half, local[:2])
+        if best is None:
+            x, y, z = (round(float(v), 4) for v in bottom)
+            raise SceneError(f"{m.at}: a movable object must stand on a static box, but no level box top lies "
+                             f"within {MAX_SINK * 1000:.0f} mm of its bottom at ({x}, {y}, {z}) under its centre")
+        _, sup, top, half, xy = best
+        yaw = pose_yaw(m.pose) - pose_yaw(top)
+        _check_fits(shapes, xy, yaw, -half[:2], half[:2], repr(sup.name), m.at)
+        pose = top @ transform([xy[0], xy[1], 0.0], [0.0, 0.0, yaw])
+        out.append(Placement(first + i, m.name, -1, -1, -1, pose[:3, 3].copy(), pose_yaw(pose), sup.name,
+                             pose_yaw(top)))
     return out
 
 
@@ -463,16 +597,17 @@ def _overlap_aabb(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def _placements(spec: SceneSpec, shapes: list[Shape], shape_names: list[str], obstacles: list[Placed],
-                where: str) -> tuple[list[Placement], list[Placement]]:
-    s = spec.shelf
+                movables: list[Movable], where: str) -> tuple[list[Placement], list[Placement]]:
+    s = spec.shelf_used
     for k, sh in enumerate(shapes):
-        if sh.height > s.clearance:
+        if s is not None and sh.height > s.clearance:
             fld = _shape_field(shape_names[k], "height")
             val = sh.height if shape_names[k] == DEFAULT_SHAPE else sh.describe()
             raise SceneError(f"{where}: field {fld}: {val} does not fit under the {s.clearance} m clearance")
     g = spec.grid_used
     usable, excluded = _grid_placements(spec, g, shapes, shape_names, where) if g is not None else ([], [])
-    named = _named_placements(spec, shapes, obstacles, where, len(usable))
+    starts = _start_placements(movables, shapes, _shelf_boxes(s) + obstacles, where, len(usable))
+    named = starts + _named_placements(spec, shapes, obstacles, where, len(usable) + len(starts))
     seen = {p.name for p in usable + excluded}
     for p in named:
         if p.name in seen:
@@ -483,22 +618,39 @@ def _placements(spec: SceneSpec, shapes: list[Shape], shape_names: list[str], ob
     return usable, excluded
 
 
-def _resolve_problem(spec: SceneSpec, usable: list[Placement], where: str) -> tuple[list[int] | None, list[int] | None]:
+def _object_names(spec: SceneSpec, movables: list[Movable], where: str) -> list[str]:
+    """The objects' names: the planning scene's movable objects when [moveit] names them, else objects.names."""
+    if not movables:
+        return list(spec.objects.names)
+    for fld, default in (("names", ObjectsSpec().names), ("shapes", None)):
+        if getattr(spec.objects, fld) != default:
+            raise SceneError(f"{where}: field objects.{fld}: the objects are the planning scene's moveit.objects, "
+                             f"so their {fld} come from it (leave objects.{fld} out; value "
+                             f"{getattr(spec.objects, fld)!r})")
+    return [m.name for m in movables]
+
+
+def _resolve_problem(spec: SceneSpec, names: list[str], usable: list[Placement], where: str,
+                     movables: list[Movable]) -> tuple[list[int] | None, list[int] | None]:
+    """(start, goal) placement indices of the scene's own problem, if it has one; a planning scene's movable
+    objects start where it has them unless objects.start says otherwise."""
     o = spec.objects
-    if len(o.names) > len(usable):
-        raise SceneError(f"{where}: field objects.names: {len(o.names)} objects but only {len(usable)} "
+    if len(names) > len(usable):
+        raise SceneError(f"{where}: field objects.names: {len(names)} objects but only {len(usable)} "
                          "usable placements")
-    if len(set(o.names)) != len(o.names):
-        raise SceneError(f"{where}: field objects.names: duplicate names in {o.names}")
+    if len(set(names)) != len(names):
+        raise SceneError(f"{where}: field objects.names: duplicate names in {names}")
     by_name = {p.name: p.index for p in usable}
     out: list[list[int] | None] = []
     for fld in ("start", "goal"):
         val = getattr(o, fld)
+        if val is None and fld == "start" and movables:
+            val = names
         if val is None:
             out.append(None)
             continue
-        if len(val) != len(o.names):
-            raise SceneError(f"{where}: field objects.{fld}: {len(val)} placements for {len(o.names)} objects")
+        if len(val) != len(names):
+            raise SceneError(f"{where}: field objects.{fld}: {len(val)} placements for {len(names)} objects")
         idx = []
         for name in val:
             if name not in by_name:
@@ -507,8 +659,8 @@ def _resolve_problem(spec: SceneSpec, usable: list[Placement], where: str) -> tu
         if len(set(idx)) != len(idx):
             raise SceneError(f"{where}: field objects.{fld}: objects overlap, two share a placement in {val}")
         out.append(idx)
-    if o.colors is not None and len(o.colors) != len(o.names):
-        raise SceneError(f"{where}: field objects.colors: {len(o.colors)} colours for {len(o.names)} objects")
+    if o.colors is not None and len(o.colors) != len(names):
+        raise SceneError(f"{where}: field objects.colors: {len(o.colors)} colours for {len(names)} objects")
     return out[0], out[1]
 
 
@@ -544,24 +696,28 @@ def scene_from_dict(data: dict[str, Any], path: Path | None = None) -> Scene:
         if bad:
             raise SceneError(f"{where}: field robot.sample_lower: above robot.sample_upper at joint {bad[0]} "
                              f"(value {lo[bad[0]]} > {hi[bad[0]]})")
-    shapes, shape_names, object_shapes = _object_shapes(spec, where, base_dir)
-    obstacles = _obstacles(spec, where, base_dir)
-    usable, excluded = _placements(spec, shapes, shape_names, obstacles, where)
+    obstacles, movables = _obstacles(spec, where, base_dir)
+    names = _object_names(spec, movables, where)
+    shapes, shape_names, object_shapes = _object_shapes(spec, where, base_dir, movables)
+    usable, excluded = _placements(spec, shapes, shape_names, obstacles, movables, where)
     if not usable:
-        raise SceneError(f"{where}: field grid.excluded: every placement is excluded")
-    start, goal = _resolve_problem(spec, usable, where)
+        if spec.grid_used is not None:
+            raise SceneError(f"{where}: field grid.excluded: every placement is excluded")
+        raise SceneError(f"{where}: field placements: the scene has no placements (no [shelf] to carry a grid, no "
+                         "[[placements]], no moveit.objects)")
+    start, goal = _resolve_problem(spec, names, usable, where, movables)
     return Scene(
         spec=spec,
         path=path,
         urdf_path=urdf,
         base_pose=transform(spec.robot.base_xyz, spec.robot.base_rpy),
-        shelf_boxes=_shelf_boxes(spec.shelf),
+        shelf_boxes=_shelf_boxes(spec.shelf_used),
         placements=usable,
         excluded=excluded,
         cylinder=Cylinder(spec.objects.radius, spec.objects.height),
         start=start,
         goal=goal,
-        object_names=list(spec.objects.names),
+        object_names=names,
         obstacles=obstacles,
         shapes=shapes,
         shape_names=shape_names,

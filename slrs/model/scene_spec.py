@@ -133,12 +133,15 @@ class ObstacleSpec(BaseModel):
 
 
 class MoveItSpec(_Strict):
-    """Static obstacles from a MoveIt planning-scene YAML file (see slrs.model.moveit)."""
+    """Obstacles, and optionally the movable objects, from a MoveIt planning-scene YAML file (see slrs.model.moveit)."""
 
     file: Annotated[str, Field(min_length=1, max_length=1000)]  # relative to the scene file
     xyz: Vec3 = [0.0, 0.0, 0.0]  # pose of the planning scene's frame in the world
     rpy: Vec3 = [0.0, 0.0, 0.0]
     prefix: Annotated[str, Field(max_length=64)] = ""  # prepended to every imported obstacle's name
+    # Collision object ids (or fnmatch patterns such as "can_*") that are the scene's movable objects: each one's
+    # shape becomes an object shape and its pose its start placement; every other collision object stays static.
+    objects: Annotated[list[Annotated[str, Field(min_length=1, max_length=64)]], Field(max_length=64)] = []
 
 
 class PlannerSpec(_Strict):
@@ -167,7 +170,7 @@ class SceneSpec(_Strict):
     name: Annotated[str, Field(min_length=1, max_length=200)]
     description: Annotated[str, Field(max_length=5000)] = ""
     robot: RobotSpec = RobotSpec()
-    shelf: ShelfSpec = ShelfSpec()
+    shelf: ShelfSpec | None = None  # see `shelf_used`
     grid: GridSpec | None = None  # used when given, or when there are no explicit placements
     placements: Annotated[list[PlacementSpec], Field(max_length=500)] = []
     objects: ObjectsSpec = ObjectsSpec()
@@ -177,8 +180,18 @@ class SceneSpec(_Strict):
     planner: PlannerSpec = PlannerSpec()
 
     @property
+    def shelf_used(self) -> ShelfSpec | None:
+        """The generated shelf: the given one; the default one when the file has no obstacles at all (no
+        [[obstacles]], no [moveit]), so files written before shelves became optional load as they did; else none."""
+        if self.shelf is not None:
+            return self.shelf
+        return ShelfSpec() if not self.obstacles and self.moveit is None else None
+
+    @property
     def grid_used(self) -> GridSpec | None:
-        """The grid the placements come from: the given one, the default if nothing else places objects, or None."""
+        """The grid the placements come from: the given one, the default if nothing else places objects and there
+        is a shelf to carry it, or None."""
         if self.grid is not None:
             return self.grid
-        return None if self.placements else GridSpec()
+        moveit_objects = self.moveit is not None and bool(self.moveit.objects)
+        return None if self.placements or moveit_objects or self.shelf_used is None else GridSpec()
