@@ -28,16 +28,28 @@ import numpy as np
 
 from slrs.core.errors import SlrsError
 from slrs.core.progress import ProgressFn, no_progress
-from slrs.geometry.shapes import SUPPORT_CLEARANCE
+from slrs.geometry.shapes import SUPPORT_CLEARANCE, Shape
 from slrs.geometry.transforms import translation
+from slrs.grasping.explain import (
+    APPROACH,
+    FINGERS,
+    HITS,
+    JOINT_BOX,
+    NO_IK,
+    PRE_FAR,
+    PRE_IK,
+    TOO_WIDE,
+    Miss,
+    explain_placement,
+)
 from slrs.grasping.ik import solve_ik
 from slrs.model.robot import Robot
-from slrs.model.scene import Scene
+from slrs.model.scene import Placement, Scene
 from slrs.validity.collision import CollisionChecker, Held
 from slrs.validity.continuous import MotionChecker
 
 _FIELDS = ("placement", "yaw", "q", "pre_q", "pick_blockers", "place_blockers", "shape", "held_yaw",
-           "pick_blockers_grasp", "place_blockers_grasp")
+           "pick_blockers_grasp", "place_blockers_grasp", "why_missing")
 
 
 @dataclass
@@ -56,6 +68,8 @@ class GraspSet:
     # Without them (a hand-made GraspSet) the approach tables stand in: never less conservative.
     pick_blockers_grasp: np.ndarray | None = None  # (G, P, S)
     place_blockers_grasp: np.ndarray | None = None  # (G, P, S)
+    # (P, S) str: why placement p has no grasp for objects of shape s ("" where it has one; None: not recorded)
+    why_missing: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         G = len(self.placement)
@@ -100,7 +114,7 @@ class GraspSet:
         return (self.shape == self.shape[g]) & (self.held_yaw == self.held_yaw[g])
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {f"grasp_{k}": getattr(self, k) for k in _FIELDS}
+        return {f"grasp_{k}": getattr(self, k) for k in _FIELDS if getattr(self, k) is not None}
 
     @classmethod
     def from_arrays(cls, d: dict[str, np.ndarray]) -> GraspSet:
@@ -155,58 +169,36 @@ def _best(candidates: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return candidates[np.argmin(np.linalg.norm(candidates - ref, axis=1))]
 
 
+def grip_width(shape: Shape, object_yaw: float, approach_yaw: float) -> float:
+    """The object's width across the fingers (horizontal, square to the approach) for a side grasp."""
+    return float(2.0 * shape.footprint_half(approach_yaw - object_yaw)[1])
+
+
+def approach_yaws(scene: Scene, placement: Placement) -> np.ndarray:
+    """The scene's grasp yaws at a placement as world angles (rad): measured from the x axis of the surface the
+    object stands on (planner.grasp_yaws_frame = "surface"), or from the world's x axis ("world")."""
+    yaws = np.deg2rad(np.asarray(scene.spec.planner.grasp_yaws_deg, dtype=float))
+    return yaws if scene.spec.planner.grasp_yaws_frame == "world" else yaws + placement.surface_yaw
+
+
 def compute_grasps(scene: Scene, robot: Robot, checker: CollisionChecker,
                    progress: ProgressFn = no_progress, motion: MotionChecker | None = None) -> GraspSet:
     """IK every (placement, shape, side grasp), keep those whose grasp and approach keep the safety margin
-    (the approach in continuous time, by `motion`), and label blockers."""
+    (the approach in continuous time, by `motion`), and label blockers.
+
+    Where a placement has no grasp for a shape, `why_missing` says why (slrs.grasping.explain); with no
+    grasp anywhere the error says it for the placements in turn.
+    """
     spec = scene.spec
     if motion is None:
         motion = MotionChecker(checker, spec.planner.safety_margin, scene.support_names(), spec.planner.resolution)
-    rng = np.random.default_rng(spec.planner.seed)
-    lo, hi = sampling_bounds(scene, robot)
-    home = home_config(scene, robot)
-    tool_offset = translation([0.0, 0.0, spec.robot.grasp_offset])
-    d = spec.planner.pregrasp_distance
-    rows = []
-    yaws = np.deg2rad(spec.planner.grasp_yaws_deg)
-    todo = [(p, s, point, yaw) for p in scene.placements for s, sh in enumerate(scene.shapes)
-            for point, yaw in sh.side_grasps(p.pose, yaws, scene.grasp_height_of(s))]
-    prev: np.ndarray | None = None
-    last: tuple[int, int] | None = None
-    for done, (p, s, point, yaw) in enumerate(todo, 1):
-        progress("grasps", done, len(todo))
-        if last != (p.index, s):  # IK seeds from the previous yaw's solution of the same placement and shape
-            prev, last = None, (p.index, s)
-        target = grasp_frame(point, yaw)
-        seeds = rng.uniform(lo, hi, (spec.planner.ik_seeds, robot.dof))
-        seeds[0] = home
-        if prev is not None:
-            seeds[1] = prev
-        sol = solve_ik(robot, target, seeds, tool_offset)
-        if len(sol.q) == 0:
-            continue
-        qs = sol.q[np.all((sol.q >= lo) & (sol.q <= hi), axis=1)]
-        qs = qs[motion.configs_clear(qs)] if len(qs) else qs
-        if len(qs) == 0:
-            continue
-        # Prefer solutions near home so the roadmap connects grasps through one family of arm poses.
-        order = np.argsort(np.linalg.norm(qs - home, axis=1))
-        for q in qs[order[:4]]:
-            pre_target = target @ translation([0.0, 0.0, -d])
-            pre = solve_ik(robot, pre_target, np.vstack([q, q + rng.normal(0, 0.05, (3, robot.dof))]), tool_offset)
-            if len(pre.q) == 0:
-                continue
-            pq = _best(pre.q, q)
-            if np.max(np.abs(pq - q)) > 0.6 or not motion.segments_free(pq, q)[0]:
-                continue
-            # The fingers must straddle the object itself, keeping the margin, not run into it.
-            if not motion.segments_free(pq, q, [scene.placed(p.index, s)], check_self=False, check_static=False)[0]:
-                continue
-            rows.append((p.index, yaw, q, pq, s, scene.shapes[s].held_yaw(p.yaw, yaw)))
-            prev = q
-            break
+    rows, misses = _search(scene, robot, motion, progress)
+    why = missing_reasons(scene, checker, rows, misses)
     if not rows:
-        raise SlrsError(f"scene {scene.name!r}: no placement can be grasped; check the shelf pose and the robot base")
+        lines = [f"{scene.placements[p].name} ({scene.shape_names[s]}): {text}" for (p, s), text in why.items()]
+        shown = "; ".join(lines[:3]) + (f"; and {len(lines) - 3} more" if len(lines) > 3 else "")
+        raise SlrsError(f"scene {scene.name!r}: no placement can be grasped: {shown} "
+                        "(`slrs build --explain` reports every placement)")
     placement = np.array([r[0] for r in rows])
     approach = np.array([r[1] for r in rows])
     Q = np.stack([r[2] for r in rows])
@@ -215,7 +207,117 @@ def compute_grasps(scene: Scene, robot: Robot, checker: CollisionChecker,
     held_yaw = np.array([r[5] for r in rows], dtype=float)
     pick, place, pick_g, place_g = blocker_tables(scene, checker, placement, Q, PQ, progress, shape, held_yaw,
                                                   motion)
-    return GraspSet(placement, approach, Q, PQ, pick, place, shape, held_yaw, pick_g, place_g)
+    longest = max([len(t) for t in why.values()] + [1])
+    missing = np.full((len(scene.placements), len(scene.shapes)), "", dtype=f"<U{min(longest, MAX_WHY)}")
+    for (p, s), text in why.items():
+        missing[p, s] = text[:MAX_WHY]
+    return GraspSet(placement, approach, Q, PQ, pick, place, shape, held_yaw, pick_g, place_g, missing)
+
+
+MAX_WHY = 1000  # characters kept of each placement's explanation
+
+
+def explain_grasps(scene: Scene, robot: Robot, checker: CollisionChecker, motion: MotionChecker | None = None,
+                   progress: ProgressFn = no_progress) -> list[dict]:
+    """The grasp search's account of every placement and shape (what `slrs build --explain` prints): per
+    (placement, shape), the grasps kept (their approach yaws, as the scene gives them) or why there is none.
+
+    The same search as `compute_grasps` (same seeds, same grasps), without the blocker tables."""
+    if motion is None:
+        motion = MotionChecker(checker, scene.planner.safety_margin, scene.support_names(), scene.planner.resolution)
+    rows, misses = _search(scene, robot, motion, progress)
+    why = missing_reasons(scene, checker, rows, misses)
+    out = []
+    for p in scene.placements:
+        for s in range(len(scene.shapes)):
+            yaws = [r[1] for r in rows if r[0] == p.index and r[4] == s]
+            if scene.planner.grasp_yaws_frame == "surface":
+                yaws = [y - p.surface_yaw for y in yaws]
+            out.append({"placement": p.name, "shape": scene.shape_names[s], "grasps": len(yaws),
+                        "yaws_deg": [round(float(np.rad2deg(y)), 3) for y in yaws], "why_none": why.get((p.index, s))})
+    return out
+
+
+def missing_reasons(scene: Scene, checker: CollisionChecker, rows: list[tuple],
+                    misses: list[Miss]) -> dict[tuple[int, int], str]:
+    """For every (placement, shape) without a grasp: why, from the candidates the search refused."""
+    have = {(r[0], r[4]) for r in rows}
+    by: dict[tuple[int, int], list[Miss]] = {(p.index, s): [] for p in scene.placements
+                                              for s in range(len(scene.shapes)) if (p.index, s) not in have}
+    for m in misses:
+        if (m.placement, m.shape) in by:
+            by[(m.placement, m.shape)].append(m)
+    return {key: explain_placement(ms, scene, checker) for key, ms in by.items()}
+
+
+def _search(scene: Scene, robot: Robot, motion: MotionChecker,
+            progress: ProgressFn) -> tuple[list[tuple], list[Miss]]:
+    """The grasp search: (kept grasps as rows, the refused candidates with why)."""
+    spec = scene.spec
+    rng = np.random.default_rng(spec.planner.seed)
+    lo, hi = sampling_bounds(scene, robot)
+    home = home_config(scene, robot)
+    tool_offset = translation([0.0, 0.0, spec.robot.grasp_offset])
+    d = spec.planner.pregrasp_distance
+    opening = spec.robot.finger_opening
+    rows: list[tuple] = []
+    misses: list[Miss] = []
+    todo = [(p, s, point, yaw) for p in scene.placements for s, sh in enumerate(scene.shapes)
+            for point, yaw in sh.side_grasps(p.pose, approach_yaws(scene, p), scene.grasp_height_of(s))]
+    prev: np.ndarray | None = None
+    last: tuple[int, int] | None = None
+    for done, (p, s, point, yaw) in enumerate(todo, 1):
+        progress("grasps", done, len(todo))
+        if last != (p.index, s):  # IK seeds from the previous yaw's solution of the same placement and shape
+            prev, last = None, (p.index, s)
+        width = grip_width(scene.shapes[s], p.yaw, yaw)
+        if width > opening:
+            misses.append(Miss(p.index, s, yaw, TOO_WIDE, width=width))
+            continue
+        target = grasp_frame(point, yaw)
+        seeds = rng.uniform(lo, hi, (spec.planner.ik_seeds, robot.dof))
+        seeds[0] = home
+        if prev is not None:
+            seeds[1] = prev
+        sol = solve_ik(robot, target, seeds, tool_offset)
+        if len(sol.q) == 0:
+            misses.append(Miss(p.index, s, yaw, NO_IK))
+            continue
+        inside = sol.q[np.all((sol.q >= lo) & (sol.q <= hi), axis=1)]
+        if len(inside) == 0:
+            misses.append(Miss(p.index, s, yaw, JOINT_BOX))
+            continue
+        qs = inside[motion.configs_clear(inside)]
+        if len(qs) == 0:
+            misses.append(Miss(p.index, s, yaw, HITS, q=inside[np.argmin(np.linalg.norm(inside - home, axis=1))]))
+            continue
+        # Prefer solutions near home so the roadmap connects grasps through one family of arm poses.
+        order = np.argsort(np.linalg.norm(qs - home, axis=1))
+        miss: Miss | None = None
+        for q in qs[order[:4]]:
+            pre_target = target @ translation([0.0, 0.0, -d])
+            pre = solve_ik(robot, pre_target, np.vstack([q, q + rng.normal(0, 0.05, (3, robot.dof))]), tool_offset)
+            if len(pre.q) == 0:
+                miss = miss or Miss(p.index, s, yaw, PRE_IK, q=q)
+                continue
+            pq = _best(pre.q, q)
+            if np.max(np.abs(pq - q)) > 0.6:
+                miss = miss or Miss(p.index, s, yaw, PRE_FAR, q=q)
+                continue
+            if not motion.segments_free(pq, q)[0]:
+                miss = miss or Miss(p.index, s, yaw, APPROACH, q=q, pre_q=pq)
+                continue
+            # The fingers must straddle the object itself, keeping the margin, not run into it.
+            if not motion.segments_free(pq, q, [scene.placed(p.index, s)], check_self=False, check_static=False)[0]:
+                miss = miss or Miss(p.index, s, yaw, FINGERS, q=q)
+                continue
+            rows.append((p.index, yaw, q, pq, s, scene.shapes[s].held_yaw(p.yaw, yaw)))
+            prev = q
+            miss = None
+            break
+        if miss is not None:
+            misses.append(miss)
+    return rows, misses
 
 
 def blocker_tables(scene: Scene, checker: CollisionChecker, placement: np.ndarray, Q: np.ndarray,

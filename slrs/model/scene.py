@@ -339,6 +339,30 @@ def _object_shapes(spec: SceneSpec, where: str, base_dir: Path | None,
     return shapes, names, [index[n] for n in per_object]
 
 
+def narrowest_width(shape: Shape) -> float:
+    """The shape's smallest horizontal width (m) across a side grasp, over every approach direction."""
+    _, R, _ = shape.local_box()
+    turn = float(np.arctan2(R[1, 0], R[0, 0]))
+    angles = np.concatenate([np.linspace(0.0, np.pi, 73), turn + np.arange(4) * np.pi / 2])
+    return float(min(2.0 * shape.footprint_half(float(a))[1] for a in angles))
+
+
+def _check_widths(spec: SceneSpec, shapes: list[Shape], shape_names: list[str], object_shapes: list[int],
+                  names: list[str], where: str, movables: list[Movable]) -> None:
+    """Every object shape must fit between the open fingers (robot.finger_opening) from some side."""
+    opening = spec.robot.finger_opening
+    for k, sh in enumerate(shapes):
+        w = narrowest_width(sh)
+        if w <= opening:
+            continue
+        users = [n for n, s in zip(names, object_shapes) if s == k]
+        who = f"object {users[0]!r}" if users else f"shape {shape_names[k]!r}"
+        fld = "moveit.objects" if movables and users else _shape_field(shape_names[k], "radius")
+        raise SceneError(f"{where}: field {fld}: {who} ({sh.describe()}) is {w * 1000:.1f} mm wide at its narrowest, "
+                         f"wider than the gripper opens ({opening * 1000:.1f} mm, robot.finger_opening), so it "
+                         "cannot be grasped")
+
+
 def _shape_field(name: str, fld: str) -> str:
     return f"objects.{fld}" if name == DEFAULT_SHAPE else f"shapes.{name}"
 
@@ -699,6 +723,7 @@ def scene_from_dict(data: dict[str, Any], path: Path | None = None) -> Scene:
     obstacles, movables = _obstacles(spec, where, base_dir)
     names = _object_names(spec, movables, where)
     shapes, shape_names, object_shapes = _object_shapes(spec, where, base_dir, movables)
+    _check_widths(spec, shapes, shape_names, object_shapes, names, where, movables)
     usable, excluded = _placements(spec, shapes, shape_names, obstacles, movables, where)
     if not usable:
         if spec.grid_used is not None:

@@ -45,6 +45,7 @@ class RobotSpec(_Strict):
     base_xyz: Vec3 = [0.0, 0.0, 0.0]
     base_rpy: Vec3 = [0.0, 0.0, 0.0]
     grasp_offset: Positive = 0.04  # grasp point along the tool z axis (between the fingers)
+    finger_opening: Positive = 0.055  # the gripper's widest opening: no wider object can be grasped
     home: Joints | None = None
     sample_lower: Joints | None = None
     sample_upper: Joints | None = None
@@ -151,6 +152,9 @@ class PlannerSpec(_Strict):
     seed: Seed = 0
     grasp_yaws_deg: Annotated[list[Annotated[float, Field(ge=-180.0, le=180.0)]],
                               Field(min_length=1, max_length=36)] = [-30.0, -15.0, 0.0, 15.0, 30.0]
+    # What grasp_yaws_deg are measured from: the x axis of the surface each object stands on (the shelf's, or
+    # the box's), so a turned shelf keeps its grasps; or the world's x axis.
+    grasp_yaws_frame: Literal["surface", "world"] = "surface"
     pregrasp_distance: Positive = 0.06
     max_rounds: Annotated[int, Field(ge=1, le=50)] = 8
     ik_seeds: Annotated[int, Field(ge=1, le=512)] = 48
