@@ -1,8 +1,10 @@
-"""Where the camera starts and where the search tree stands, so arm, shelf and tree share the initial view.
+"""Where the camera starts and where the search tree stands, so arm, placements and tree share the initial view.
 
-The view is solved for, not tuned: the nearest camera (from a fixed direction) that fits the shelf, the arm
-and the tree beside the panel at both window sizes the project checks (1280x720 and 1440x900). Plain numpy
-except `frame_view`, which points a server's initial camera.
+The view is solved for, not tuned: from the robot's side of the placements (a direction computed from the
+scene: from the placements towards the robot's base, turned a little to the robot's left, and from above),
+the nearest camera that fits the shelf or the placements' supports, the arm and the tree beside the panel
+at both window sizes the project checks (1280x720 and 1440x900). Plain numpy except `frame_view`, which
+points a server's initial camera.
 """
 
 from __future__ import annotations
@@ -12,10 +14,13 @@ from typing import Any
 import numpy as np
 import viser
 
-from slrs import Workspace
+from slrs import Scene, Workspace
 from slrs.drawing import obb_world
 
-CAMERA_DIRECTION = (-1.0, 0.6, 1.0)  # from the scene towards the camera: front (-x), left (+y), above
+# From the placements towards the camera, in the frame of the robot's side: towards the robot's base, to its left
+# (as the robot faces the placements), above. For the bundled shelves (robot at the origin, shelf along +x)
+# that is the world's (-1, 0.6, 1): the front-left view of the paper's Fig. 4.
+CAMERA_DIRECTION = (1.0, 0.6, 1.0)
 CAMERA_FOV_DEG = 50.0  # vertical, as viser's camera takes it
 FRAMED_VIEWPORTS = ((1280, 720), (1440, 900))  # window sizes (px) the initial view is made to fit
 FRAME_PANEL_PX = 400  # the control panel's share of the canvas' right edge, with its margin
@@ -28,15 +33,45 @@ TREE_LABEL = 0.10  # metres the labels beside the tree's rightmost nodes reach f
 
 
 def shelf_bounds(ws: Workspace) -> np.ndarray:
-    """The shelf's axis-aligned bounds (2, 3): min and max corners over its boards and walls."""
-    return np.array([np.min([b.aabb()[0] for b in ws.scene.shelf_boxes], axis=0),
-                     np.max([b.aabb()[1] for b in ws.scene.shelf_boxes], axis=0)])
+    """The bounds (2, 3) of what the objects stand in: min and max corners over the shelf's boards and walls, or,
+    in a scene without a generated shelf, over the boxes the placements stand on and every object shape standing
+    on every placement."""
+    return scene_bounds(ws.scene)
 
 
-def view_axes() -> tuple[np.ndarray, np.ndarray]:
+def scene_bounds(scene: Scene) -> np.ndarray:
+    """`shelf_bounds` of a scene."""
+    if scene.shelf_boxes:
+        boxes = [b.aabb() for b in scene.shelf_boxes]
+    else:
+        supports = set(scene.support_names())
+        boxes = [o.aabb() for o in scene.obstacles if o.name in supports]
+        boxes += [scene.placed(p.index, s).aabb() for p in scene.placements for s in range(len(scene.shapes))]
+    return np.array([np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)])
+
+
+def robot_side(scene: Scene) -> np.ndarray:
+    """Unit horizontal vector from the placements' centre towards the robot's base (-x if the base stands right
+    above or below it)."""
+    centre = np.mean([p.base for p in scene.placements], axis=0)
+    d = scene.base_pose[:3, 3] - centre
+    d[2] = 0.0
+    n = float(np.linalg.norm(d))
+    return d / n if n > 1e-9 else np.array([-1.0, 0.0, 0.0])
+
+
+def view_axes(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
     """Unit vectors of the initial view: towards the camera from what it looks at, and the screen's right
     (horizontal)."""
-    back = np.asarray(CAMERA_DIRECTION, dtype=float)
+    return scene_view_axes(ws.scene)
+
+
+def scene_view_axes(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """`view_axes` of a scene: CAMERA_DIRECTION in the frame of the robot's side of the placements."""
+    towards = robot_side(scene)
+    left = np.array([towards[1], -towards[0], 0.0])  # the robot's left as it faces the placements
+    a, b, c = CAMERA_DIRECTION
+    back = a * towards + b * left + np.array([0.0, 0.0, c])
     back = back / np.linalg.norm(back)
     right = np.cross(-back, [0.0, 0.0, 1.0])
     return back, right / np.linalg.norm(right)
@@ -48,7 +83,7 @@ def tree_frame(ws: Workspace) -> dict[str, Any]:
     canvas' right edge), from a little above the shelf's top down to below its bottom board."""
     lo, hi = shelf_bounds(ws)
     centre = (lo + hi) / 2.0
-    _, right = view_axes()
+    _, right = view_axes(ws)
     corners = np.array(np.meshgrid(*zip(lo, hi))).reshape(3, -1).T
     reach = float(np.max((corners - centre) @ -right))  # the shelf's extent to the left on screen
     origin = centre - right * (reach + TREE_GAP + TREE_WIDTH)
@@ -68,8 +103,8 @@ def arm_corners(ws: Workspace) -> np.ndarray:
 
 
 def framed_points(ws: Workspace) -> np.ndarray:
-    """The points (n, 3) the initial view must show: the shelf's corners, the arm at home and the search
-    tree's area (its top and bottom corners, with room for the labels beside its leaves)."""
+    """The points (n, 3) the initial view must show: the corners of the shelf's bounds (`shelf_bounds`), the arm
+    at home and the search tree's area (its top and bottom corners, with room for the labels beside its leaves)."""
     lo, hi = shelf_bounds(ws)
     tree = tree_frame(ws)
     corners = np.array(np.meshgrid(*zip(lo, hi))).reshape(3, -1).T
@@ -90,11 +125,12 @@ def _offsets(points: np.ndarray, back: np.ndarray, distance: float, axis: np.nda
 
 
 def camera_pose(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
-    """Initial camera (position, look_at): from the front-left and above the shelf (as in the paper's Fig. 4),
-    as near as lets the arm, shelf and tree fit the part of the canvas the panel leaves free in every
-    FRAMED_VIEWPORTS size (viser's field of view is vertical, so a taller window sees less to the sides), and
-    centred in it. Wider or taller shelves are seen from further away."""
-    back, right = view_axes()
+    """Initial camera (position, look_at): from the robot's side of the placements, to its left and above (for
+    the bundled shelves the front-left view of the paper's Fig. 4), as near as lets the arm, shelf and tree
+    fit the part of the canvas the panel leaves free in every FRAMED_VIEWPORTS size (viser's field of view is
+    vertical, so a taller window sees less to the sides), and centred in it. Wider or taller shelves are seen
+    from further away."""
+    back, right = view_axes(ws)
     up = np.cross(back, right)
     points = framed_points(ws)
     centre = (points.min(axis=0) + points.max(axis=0)) / 2.0
