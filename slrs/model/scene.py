@@ -723,8 +723,8 @@ def scene_from_dict(data: dict[str, Any], path: Path | None = None) -> Scene:
     obstacles, movables = _obstacles(spec, where, base_dir)
     names = _object_names(spec, movables, where)
     shapes, shape_names, object_shapes = _object_shapes(spec, where, base_dir, movables)
-    _check_widths(spec, shapes, shape_names, object_shapes, names, where, movables)
     usable, excluded = _placements(spec, shapes, shape_names, obstacles, movables, where)
+    _check_widths(spec, shapes, shape_names, object_shapes, names, where, movables)
     if not usable:
         if spec.grid_used is not None:
             raise SceneError(f"{where}: field grid.excluded: every placement is excluded")
