@@ -5,6 +5,7 @@ one-line error for every malformed input."""
 from __future__ import annotations
 
 import copy
+import json
 from pathlib import Path
 
 import numpy as np
@@ -164,3 +165,32 @@ def test_bundled_bookshelf_reads_its_cans_from_the_list_form_yaml() -> None:
     assert "vase" in [o.name for o in sc.obstacles] and not any(o.name.startswith("can") for o in sc.obstacles)
     assert len(sc.placements) == 10 and sc.support_names() == ["bookshelf/0", "bookshelf/1"]
     assert all(abs(np.rad2deg(p.surface_yaw) - 10.0) < 1e-4 for p in sc.placements)  # the bookshelf's turn
+
+
+@pytest.mark.slow
+def test_the_bookshelf_builds_from_its_yaml_and_its_cans_are_rearranged_with_clean_plans(tmp_path: Path) -> None:
+    """The bundled bookshelf, read from the planning-scene YAML as it is: random problems of its four cans solve
+    (bounded by expansions) and every plan passes check_plan."""
+    import math
+
+    from slrs.model.plan_format import parse_plan
+    from slrs.rearrange.events import Solved
+    from slrs.rearrange.plan_file import plan_to_dict
+    from slrs.rearrange.problem import random_problem
+    from slrs.rearrange.solver import Solver
+    from slrs.validity.plan_check import check_plan
+    from slrs.workspace import load_workspace
+
+    ws = load_workspace(load_scene(ROOT / "scenes" / "bookshelf_cans.toml"))
+    s = ws.summary()
+    assert s["connected"] and s["placements_grasped"] == 10
+    for seed in range(3):
+        problem = random_problem(ws, 4, seed)
+        assert list(problem.names) == ws.scene.object_names
+        end = Solver(ws, problem, "lrs", math.inf, seed=0, max_expansions=200).run()
+        assert isinstance(end, Solved), (seed, end)
+        plan = json.loads(json.dumps(plan_to_dict(ws, end.plan, end.stats)))
+        assert {o["name"] for o in plan["objects"]} == {"can_0", "can_1", "can_2", "can_3"}
+        statics = [b["name"] for b in plan.get("static_boxes", []) + plan.get("static_obstacles", [])]
+        assert "vase" in statics and not any(n.startswith("can") for n in statics)
+        assert check_plan(parse_plan(plan)) == [], seed
