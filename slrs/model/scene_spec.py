@@ -45,6 +45,7 @@ class RobotSpec(_Strict):
     base_xyz: Vec3 = [0.0, 0.0, 0.0]
     base_rpy: Vec3 = [0.0, 0.0, 0.0]
     grasp_offset: Positive = 0.04  # grasp point along the tool z axis (between the fingers)
+    finger_opening: Positive = 0.055  # the gripper's widest opening: no wider object can be grasped
     home: Joints | None = None
     sample_lower: Joints | None = None
     sample_upper: Joints | None = None
@@ -133,12 +134,15 @@ class ObstacleSpec(BaseModel):
 
 
 class MoveItSpec(_Strict):
-    """Static obstacles from a MoveIt planning-scene YAML file (see slrs.model.moveit)."""
+    """Obstacles, and optionally the movable objects, from a MoveIt planning-scene YAML file (see slrs.model.moveit)."""
 
     file: Annotated[str, Field(min_length=1, max_length=1000)]  # relative to the scene file
     xyz: Vec3 = [0.0, 0.0, 0.0]  # pose of the planning scene's frame in the world
     rpy: Vec3 = [0.0, 0.0, 0.0]
     prefix: Annotated[str, Field(max_length=64)] = ""  # prepended to every imported obstacle's name
+    # Collision object ids (or fnmatch patterns such as "can_*") that are the scene's movable objects: each one's
+    # shape becomes an object shape and its pose its start placement; every other collision object stays static.
+    objects: Annotated[list[Annotated[str, Field(min_length=1, max_length=64)]], Field(max_length=64)] = []
 
 
 class PlannerSpec(_Strict):
@@ -148,6 +152,9 @@ class PlannerSpec(_Strict):
     seed: Seed = 0
     grasp_yaws_deg: Annotated[list[Annotated[float, Field(ge=-180.0, le=180.0)]],
                               Field(min_length=1, max_length=36)] = [-30.0, -15.0, 0.0, 15.0, 30.0]
+    # What grasp_yaws_deg are measured from: the x axis of the surface each object stands on (the shelf's, or
+    # the box's), so a turned shelf keeps its grasps; or the world's x axis.
+    grasp_yaws_frame: Literal["surface", "world"] = "surface"
     pregrasp_distance: Positive = 0.06
     max_rounds: Annotated[int, Field(ge=1, le=50)] = 8
     ik_seeds: Annotated[int, Field(ge=1, le=512)] = 48
@@ -167,7 +174,7 @@ class SceneSpec(_Strict):
     name: Annotated[str, Field(min_length=1, max_length=200)]
     description: Annotated[str, Field(max_length=5000)] = ""
     robot: RobotSpec = RobotSpec()
-    shelf: ShelfSpec = ShelfSpec()
+    shelf: ShelfSpec | None = None  # see `shelf_used`
     grid: GridSpec | None = None  # used when given, or when there are no explicit placements
     placements: Annotated[list[PlacementSpec], Field(max_length=500)] = []
     objects: ObjectsSpec = ObjectsSpec()
@@ -177,8 +184,18 @@ class SceneSpec(_Strict):
     planner: PlannerSpec = PlannerSpec()
 
     @property
+    def shelf_used(self) -> ShelfSpec | None:
+        """The generated shelf: the given one; the default one when the file has no obstacles at all (no
+        [[obstacles]], no [moveit]), so files written before shelves became optional load as they did; else none."""
+        if self.shelf is not None:
+            return self.shelf
+        return ShelfSpec() if not self.obstacles and self.moveit is None else None
+
+    @property
     def grid_used(self) -> GridSpec | None:
-        """The grid the placements come from: the given one, the default if nothing else places objects, or None."""
+        """The grid the placements come from: the given one, the default if nothing else places objects and there
+        is a shelf to carry it, or None."""
         if self.grid is not None:
             return self.grid
-        return None if self.placements else GridSpec()
+        moveit_objects = self.moveit is not None and bool(self.moveit.objects)
+        return None if self.placements or moveit_objects or self.shelf_used is None else GridSpec()
