@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 from slrs_app.model.editor import Editor
-from slrs_app.model.timeline import ExplainContext, SearchTimeline, Step
+from slrs_app.model.timeline import ExplainContext, Landmark, SearchTimeline, Step
 
 from slrs import (
     ActionFailed,
@@ -37,6 +37,7 @@ from slrs import (
 )
 
 REFRESH_S = 0.25  # view refresh period while running in the background
+JUMP_EVENTS = 20_000  # events a forward jump may run the solver for, looking for the next landmark
 LOG_LINES = 200
 
 
@@ -126,6 +127,29 @@ class SolverSession:
                 break
         self._notify()
         return ev
+
+    def jump(self, kind: Landmark, forward: bool = True, max_events: int = JUMP_EVENTS) -> Step | None:
+        """Show the next (or previous) step of landmark `kind` from the step shown. Forward past the newest
+        recorded step, the solver runs on (at most `max_events` events, never while a background run owns it)
+        until one comes or the run ends. Returns the step shown, None (and nothing moves) if there is none."""
+        k = self.current_step()
+        tl = self.timeline
+        found = None if tl is None else tl.next_landmark(k, kind, forward)
+        if found is None and forward and not self.running:
+            gen = self._generation
+            for _ in range(max_events):
+                if self._advance(gen) is None:
+                    break
+                tl = self.timeline
+                if tl is not None and tl.steps[-1].landmark is kind:
+                    found = len(tl) - 1
+                    break
+        if found is None:
+            self._notify()
+            return None
+        shown = self.scrub(found)
+        self._notify()
+        return shown
 
     def run_in_background(self, on_done: Callable[[], None] | None = None) -> None:
         """Run to the end on a daemon thread (Reset or a new Run stops it)."""

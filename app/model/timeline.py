@@ -9,7 +9,8 @@ up a step cheap on runs of thousands of events.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from bisect import bisect_left, bisect_right
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
@@ -50,6 +51,34 @@ class StepKind(StrEnum):
     PERTURB = "perturbation"
     SOLVED = "solved"
     FAILED = "failed"
+
+
+class Landmark(StrEnum):
+    """The steps a lecture jumps between: where the search shows what the paper is about (the values are what the
+    panel shows)."""
+
+    CANDIDATE = "candidate plan"
+    FAILED = "failed validation"
+    SPITE_PRUNE = "SPITE prune"
+    PERTURB = "perturbation"
+    SOLUTION = "solution"
+
+
+LANDMARKS = tuple(Landmark)
+
+
+def landmark_of(event: Event) -> Landmark | None:
+    """Which landmark an event is, if any: a candidate plan, a motion validation that failed, a move sLRS prunes
+    because SPITE's remembered results already show it has no motion, a perturbation (tried or failed), a solution."""
+    if isinstance(event, CandidatePlan):
+        return Landmark.CANDIDATE
+    if isinstance(event, ActionFailed):
+        return Landmark.SPITE_PRUNE if event.known else Landmark.FAILED
+    if isinstance(event, Perturbation):
+        return Landmark.PERTURB
+    if isinstance(event, Solved):
+        return Landmark.SOLUTION
+    return None
 
 
 @dataclass(frozen=True)
@@ -161,6 +190,7 @@ class Step:
     focus: int | None  # the tree node the step is about
     shown: int | None  # the node whose arrangement the shelf shows (the situation the action is tried in)
     changed: tuple[int, ...]  # nodes that appeared or changed status in this step
+    landmark: Landmark | None = None  # what makes the step worth jumping to (None: an ordinary step)
 
 
 @dataclass
@@ -182,6 +212,7 @@ class SearchTimeline:
         self._q: list[tuple[int, np.ndarray] | None] = []
         self._state = _State()
         self._checkpoints: list[_State] = []  # state after steps CHECKPOINT-1, 2*CHECKPOINT-1, ...
+        self._landmarks: dict[Landmark, list[int]] = {m: [] for m in Landmark}  # step indices, ascending
 
     def __len__(self) -> int:
         return len(self.steps)
@@ -220,8 +251,11 @@ class SearchTimeline:
         shown = focus
         if isinstance(event, ReachabilityPruned | Weighted | ActionFailed) and event.node.parent is not None:
             shown = event.node.parent
+        mark = landmark_of(event)
         step = Step(len(self.steps), event, kind_of(event), explain(event, self.ctx), focus, shown,
-                    tuple(dict.fromkeys(n.id for n in changes)))
+                    tuple(dict.fromkeys(n.id for n in changes)), mark)
+        if mark is not None:
+            self._landmarks[mark].append(step.index)
         self.steps.append(step)
         self._changes.append(changes)
         self._q.append(q)
@@ -285,3 +319,23 @@ class SearchTimeline:
     def steps_about(self, node_id: int) -> list[Step]:
         """Every step whose focus is this node (for a node's details)."""
         return [s for s in self.steps if s.focus == node_id]
+
+    def landmarks(self, kinds: Iterable[Landmark] = LANDMARKS) -> list[Step]:
+        """The steps of these landmark kinds, in timeline order (the filtered list the panel shows)."""
+        idx = sorted(i for m in set(kinds) for i in self._landmarks[m])
+        return [self.steps[i] for i in idx]
+
+    def next_landmark(self, k: int, kind: Landmark, forward: bool = True) -> int | None:
+        """The first step of `kind` after step k (`forward`) or the last one before it; None if there is none.
+        k may be -1 (before the first step) or past the end."""
+        idx = self._landmarks[kind]
+        if forward:
+            i = bisect_right(idx, k)
+            return idx[i] if i < len(idx) else None
+        i = bisect_left(idx, k)
+        return idx[i - 1] if i > 0 else None
+
+    def landmark_rank(self, k: int, kind: Landmark) -> tuple[int, int]:
+        """(how many steps of `kind` are at or before step k, how many there are): 'candidate 2 of 5'."""
+        idx = self._landmarks[kind]
+        return bisect_right(idx, k), len(idx)
