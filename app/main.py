@@ -1,4 +1,4 @@
-"""`slrs app [SCENE] [--host H] [--port P]`: serve the workbench until Ctrl-C.
+"""`slrs app [SCENE] [--host H] [--port P] [--token T]`: serve the workbench until Ctrl-C.
 
 Imported by every `slrs` invocation (the CLI loads its plugins to build the
 parser), so viser and the workbench are imported only when `app` runs.
@@ -25,6 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("scene", nargs="?", default=None, help="scene file or bundled scene name (default shelf_3x6)")
     p.add_argument("--host", default="127.0.0.1", help="interface to serve on (default 127.0.0.1)")
     p.add_argument("--port", type=port_number, default=8080, help="port (default 8080; the next free one if busy)")
+    p.add_argument("--token", type=token_arg, default=None,
+                   help="the presenter's token (8-128 of A-Z a-z 0-9 - _); a --host other than loopback needs "
+                        "tokens and gets random ones without this; the viewer token is derived from it")
     p.set_defaults(func=cmd_app)
     from slrs_app.record import register as register_record
 
@@ -40,6 +43,30 @@ def port_number(text: str) -> int:
     if not 0 <= port <= 65535:
         raise argparse.ArgumentTypeError(f"--port must be 0..65535, not {port}")
     return port
+
+
+def token_arg(text: str) -> str:
+    """argparse type for --token: letters, digits, '-' and '_', 8 to 128 of them."""
+    from slrs_app.model.access import TOKEN_RE
+
+    if not TOKEN_RE.fullmatch(text):
+        raise argparse.ArgumentTypeError(f"--token must be 8 to 128 letters, digits, '-' or '_', not {text[:40]!r}")
+    return text
+
+
+def reachable_address(host: str) -> str:
+    """An address to print for `host`: itself, or for a wildcard (0.0.0.0, ::, '') this machine's address on the
+    network (the one a connection outwards would leave from; nothing is sent), else 127.0.0.1."""
+    import socket
+
+    if host not in ("0.0.0.0", "", "::"):
+        return f"[{host}]" if ":" in host else host
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.connect(("192.0.2.1", 9))  # TEST-NET-1: a UDP connect only picks the route
+            return str(s.getsockname()[0])
+    except OSError:
+        return "127.0.0.1"
 
 
 def check_host(host: str) -> None:
@@ -73,21 +100,28 @@ def page_progress(server: viser.ViserServer) -> tuple[ProgressFn, Callable[[], N
     return progress, remove
 
 
-def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080) -> tuple[viser.ViserServer, Workbench]:
+def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080,
+          token: str | None = None) -> tuple[viser.ViserServer, Workbench]:
     """Start the server, load (or build) the workspace with progress in the page and the terminal, then build the
-    workbench."""
+    workbench. Beyond loopback (or with `token`), print the presenter's and the viewer's URLs with their tokens."""
     from slrs import SlrsError, TqdmProgress, load_workspace, require
 
     require("app", "slrs app")
+    from slrs_app.model.access import Role, make_access
     from slrs_app.origin import origin_checked_server
     from slrs_app.workbench import Workbench
 
     check_host(host)
     if not 0 <= port <= 65535:
         raise SlrsError(f"port must be 0..65535, not {port}")
-    server = origin_checked_server(host=host, port=port, verbose=False)
-    shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
-    print(f"slrs workbench: http://{shown}:{server.get_port()}", flush=True)
+    access = make_access(host, token)
+    server = origin_checked_server(host=host, port=port, access=access, verbose=False)
+    base = f"http://{reachable_address(host)}:{server.get_port()}"
+    if access is None:
+        print(f"slrs workbench: {base}", flush=True)
+    else:
+        print(f"slrs workbench, presenter (edits and runs): {base}{access.url_path(Role.PRESENTER)}", flush=True)
+        print(f"slrs workbench, viewer (follows, view only): {base}{access.url_path(Role.VIEWER)}", flush=True)
     in_page, remove = page_progress(server)
     terminal = TqdmProgress()
 
@@ -97,7 +131,7 @@ def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080) -
 
     try:
         ws = load_workspace(scene, progress=progress)
-        bench = Workbench(server, ws, progress=progress)
+        bench = Workbench(server, ws, progress=progress, access=access)
     except BaseException:
         server.stop()
         raise
@@ -109,7 +143,7 @@ def serve(scene: str | None = None, host: str = "127.0.0.1", port: int = 8080) -
 
 def cmd_app(args: argparse.Namespace) -> int:
     """Serve the workbench on `args.scene` until interrupted."""
-    server, _ = serve(args.scene, args.host, args.port)
+    server, _ = serve(args.scene, args.host, args.port, args.token)
     print("serving; press Ctrl-C to stop", flush=True)
     try:
         while True:

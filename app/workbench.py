@@ -12,6 +12,8 @@ from typing import Literal
 
 import numpy as np
 import viser
+from slrs_app.follow import STEP, Followers
+from slrs_app.model.access import Access
 from slrs_app.model.compare import ALGORITHMS, PairedRun
 from slrs_app.model.debounce import Debounce
 from slrs_app.model.editor import Editor, EditorListener
@@ -47,8 +49,10 @@ class Workbench(EditorListener):
     """The editor, solver session and replay of one workspace, drawn and controlled on `server`."""
 
     def __init__(self, server: viser.ViserServer, ws: Workspace, spite: Spite | None = None,
-                 progress: ProgressFn = no_progress) -> None:
+                 progress: ProgressFn = no_progress, access: Access | None = None) -> None:
         self.server = server
+        # The pages by role; panels publish what viewers should follow (the step here, a lesson stop, ...).
+        self.followers = Followers(server, access)
         server.gui.set_panel_label("slrs workbench")
         self.messages: list[tuple[str, str]] = []  # recent notifications (title, body), newest last
         self.editor = Editor(ws, spite if spite is not None else Spite.build(ws, progress=progress))
@@ -234,6 +238,7 @@ class Workbench(EditorListener):
             tl = s.timeline
             k = s.current_step()
             self.shown_step = k
+            self.followers.publish(STEP, k)
             if self.solver_tab.timeline is not None:
                 follow_step(self.solver_tab.timeline, tl, k)
             if tl is None or k < 0 or s.solver is None:
