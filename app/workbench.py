@@ -20,6 +20,7 @@ from slrs_app.model.editor import Editor, EditorListener
 from slrs_app.model.picking import pick_segment
 from slrs_app.model.replay import Replay
 from slrs_app.model.session import SolverSession
+from slrs_app.panels.common import run_on_every_page
 from slrs_app.panels.compare import NAMES, follow_compare
 from slrs_app.panels.replay import build_replay_tab, follow_frame, refresh_replay_tab
 from slrs_app.panels.roadmap import (
@@ -42,6 +43,15 @@ from slrs import ProgressFn, Scene, Solved, Spite, TreeNode, Weighted, Workspace
 from slrs.drawing import blocked_edges, edge_sweep
 
 MESSAGES_KEPT = 50
+# viser's page opens with a "Software WebGL rendering detected" notice over the top left of the view, where the
+# search tree is, until it is closed by hand; the workbench is written for software rendering (fast lights,
+# collision meshes, a bounded roadmap), so the page closes the notice as soon as it shows.
+CLOSE_SOFTWARE_NOTICE_JS = """(() => { if (window.__slrsNotice) return; window.__slrsNotice = true;
+  const close = () => { for (const el of document.querySelectorAll('.mantine-Notification-root, [role=alert]')) {
+      if (el.textContent.includes('Software WebGL rendering detected')) {
+        const b = el.querySelector('button'); if (b) b.click(); else el.remove(); return true; } } return false; };
+  if (close()) return; const obs = new MutationObserver(() => { if (close()) obs.disconnect(); });
+  obs.observe(document.body, {childList: true, subtree: true}); setTimeout(() => obs.disconnect(), 120000); })();"""
 SETTLE_S = 0.3  # s after the last edit (and no drag in progress) that the objects' poses are sent again
 
 
@@ -49,10 +59,12 @@ class Workbench(EditorListener):
     """The editor, solver session and replay of one workspace, drawn and controlled on `server`."""
 
     def __init__(self, server: viser.ViserServer, ws: Workspace, spite: Spite | None = None,
-                 progress: ProgressFn = no_progress, access: Access | None = None) -> None:
+                 progress: ProgressFn = no_progress, access: Access | None = None, all_edges: bool = False) -> None:
         self.server = server
+        self.all_edges = all_edges  # the roadmap draws every edge, not only what the step is about (a toggle)
         # The pages by role; panels publish what viewers should follow (the step here, a lesson stop, ...).
         self.followers = Followers(server, access)
+        run_on_every_page(server, CLOSE_SOFTWARE_NOTICE_JS)
         server.gui.set_panel_label("slrs workbench")
         self.messages: list[tuple[str, str]] = []  # recent notifications (title, body), newest last
         self.editor = Editor(ws, spite if spite is not None else Spite.build(ws, progress=progress))
@@ -97,6 +109,8 @@ class Workbench(EditorListener):
         self.scene_view = SceneView(self.server, ws, self._on_marker_click)
         self.roadmap_view = RoadmapView(self.server, ws)
         rv = self.roadmap_view
+        tab = getattr(self, "roadmap_tab", None)  # the Roadmap tab's toggle, once it exists
+        rv.all_edges = bool(tab.all_edges.value) if tab is not None and tab.all_edges is not None else self.all_edges
         if fast or (rv.max_drawn is not None and rv.segment_count > rv.max_drawn):  # a dense roadmap: fast lights too
             self.scene_view.set_fast_rendering(True)
         self.tree_view = TreeView(self.server, on_click=self._on_tree_click, **tree_frame(ws))

@@ -1,4 +1,5 @@
-"""What every tab uses: colour swatches for legends, and turning refused actions into notifications."""
+"""What every tab uses: colour swatches for legends, turning refused actions into notifications, and scripts run
+in every page."""
 
 from __future__ import annotations
 
@@ -11,6 +12,15 @@ from slrs import SlrsError
 
 Notify = Callable[..., None]  # Workbench.notify(title, body, client, color=...)
 GuiCallback = Callable[[viser.GuiEvent], None]
+
+
+def run_on_every_page(server: viser.ViserServer, source: str) -> None:
+    """Run a script (JavaScript) in every page that connects, now or later."""
+    from viser._messages import RunJavascriptMessage  # viser 1.1.1 has no public call to run a page script
+
+    @server.on_client_connect
+    def _(client: viser.ClientHandle) -> None:
+        client.gui._websock_interface.queue_message(RunJavascriptMessage(source=source))
 
 
 def swatch(rgb: tuple[int, int, int], symbol: str = "&#9632;") -> str:

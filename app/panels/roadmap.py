@@ -31,6 +31,7 @@ class RoadmapTab:
     best_btn: viser.GuiButtonHandle | None = None
     clear_btn: viser.GuiButtonHandle | None = None
     sweep_md: viser.GuiMarkdownHandle | None = None
+    all_edges: viser.GuiCheckboxHandle | None = None  # every edge, not only what the step is about
 
 
 def legend_html(counts: dict[int, int] | None = None) -> str:
@@ -60,6 +61,16 @@ def build_roadmap_tab(gui: viser.GuiApi, bench: Workbench) -> RoadmapTab:
                for label in (VALID, UNKNOWN, INVALID)}
     for label, box in toggles.items():
         box.on_update(_toggle(bench, label, box))
+    all_edges = gui.add_checkbox("All edges", bench.roadmap_view.all_edges,
+                                 hint="draw every edge of the shown labels; off: only what the step is about (the "
+                                      "best or weighed path's edges and the edges the last move relabelled)")
+
+    @all_edges.on_update
+    def _(_: viser.GuiEvent) -> None:
+        with bench.editor.lock:
+            bench.roadmap_view.set_all_edges(bool(all_edges.value))
+        refresh_lod_note(bench.roadmap_tab, bench)
+
     show_best = gui.add_checkbox("Show best path", True)
 
     @show_best.on_update
@@ -70,7 +81,8 @@ def build_roadmap_tab(gui: viser.GuiApi, bench: Workbench) -> RoadmapTab:
     max_drawn = gui.add_number("Segments drawn at most", MAX_DRAWN_SEGMENTS, min=1000, step=1000,
                                hint="level of detail: more shows more edges of a dense roadmap, fewer keeps a page "
                                     "without a GPU fluid (the most relevant edges are drawn first)")
-    tab = RoadmapTab(legend, toggles, show_best, roadmap_info, lod_md=lod_md, max_drawn=max_drawn)
+    tab = RoadmapTab(legend, toggles, show_best, roadmap_info, lod_md=lod_md, max_drawn=max_drawn,
+                     all_edges=all_edges)
 
     @max_drawn.on_update
     def _(_: viser.GuiEvent) -> None:
@@ -151,3 +163,5 @@ def apply_toggles(tab: RoadmapTab, bench: Workbench) -> None:
             rv.set_shown(label, box.value)
     if rv.best_shown != tab.show_best.value:
         rv.set_best_shown(tab.show_best.value)
+    if tab.all_edges is not None and rv.all_edges != bool(tab.all_edges.value):
+        rv.set_all_edges(bool(tab.all_edges.value))

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 import viser
 from slrs_app.model.timeline import LANDMARKS, Landmark, SearchTimeline, Step
 from slrs_app.model.tree_layout import node_text
+from slrs_app.panels.common import run_on_every_page
 
 from slrs import TreeNode
 
@@ -60,11 +61,7 @@ def keys_script() -> str:
 
 def install_keys(server: viser.ViserServer) -> None:
     """Give every page that connects the timeline's keys."""
-    from viser._messages import RunJavascriptMessage  # viser 1.1.1 has no public call to run a page script
-
-    @server.on_client_connect
-    def _(client: viser.ClientHandle) -> None:
-        client.gui._websock_interface.queue_message(RunJavascriptMessage(source=keys_script()))
+    run_on_every_page(server, keys_script())
 
 
 def landmarks_html(timeline: SearchTimeline | None, k: int) -> str:

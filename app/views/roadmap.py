@@ -103,6 +103,12 @@ class RoadmapView:
         self._sent_key: tuple[object, ...] | None = None  # the drawing last sent (see _drawing_key)
         self.sends = 0  # how many times new edge colours went out (tests and the benchmark read it)
         self.only: np.ndarray | None = None  # edge rows to draw (an object's blocked edges); None: all shown labels
+        # What the step is about: without `all_edges`, only these edge rows are drawn (the highlighted path's, and
+        # the edges whose labels the last change of arrangement changed), so the first view is not a tangle.
+        self.all_edges = True
+        self.changed = np.zeros(0, np.int64)  # edge rows whose label the last relabelling that changed any changed
+        self.about = np.zeros(0, np.int64)
+        self._labelled = False
 
     @property
     def segment_count(self) -> int:
@@ -114,7 +120,23 @@ class RoadmapView:
 
     def set_labels(self, labels: np.ndarray) -> None:
         """Recolour the edges with new SPITE labels (E,); hidden labels drop out of the drawing."""
-        self.labels = np.asarray(labels, dtype=np.int8).copy()
+        new = np.asarray(labels, dtype=np.int8).copy()
+        if self._labelled and len(new) == len(self.labels):  # (the first labels change nothing: they are the start)
+            diff = np.flatnonzero(new != self.labels)
+            if len(diff):
+                self.changed = diff
+        self.labels = new
+        self._labelled = True
+        self._update_about()
+        self._send()
+
+    def _update_about(self) -> None:
+        path = np.zeros(0, np.int64) if self.path_edges is None else self.path_edges
+        self.about = np.union1d(self.changed, path).astype(np.int64)
+
+    def set_all_edges(self, on: bool) -> None:
+        """Draw every edge the shown labels select (on) or only what the step is about (off)."""
+        self.all_edges = bool(on)
         self._send()
 
     def set_shown(self, label: int, shown: bool) -> None:
@@ -133,6 +155,10 @@ class RoadmapView:
             only = np.zeros(len(keep), bool)
             only[self.only] = True
             keep &= only
+        if not self.all_edges:
+            about = np.zeros(len(keep), bool)
+            about[self.about] = True
+            keep &= about
         return keep
 
     def _focus_cell(self) -> tuple[int, ...] | None:
@@ -183,6 +209,9 @@ class RoadmapView:
     def lod_note(self) -> str:
         """'drawing 9,800 of 96,000 edges ...' when the level of detail leaves some out, else ''."""
         drawn, shown = self.lod_counts
+        if not self.all_edges:
+            return (f"drawing {drawn:,} edges: what the step is about (the path's edges and those the last move "
+                    f"relabelled); tick All edges for every one")
         if drawn >= shown:
             return ""
         near = "nearest the selected object" if self.focus is not None else "an even sample of the roadmap"
@@ -191,7 +220,7 @@ class RoadmapView:
 
     def drawn_rows(self) -> np.ndarray:
         """Rows into `points`/`owner` of the segments currently drawn, in the order sent."""
-        everything = all(self.shown.values()) and self.only is None
+        everything = all(self.shown.values()) and self.only is None and self.all_edges
         if everything and (self.max_drawn is None or len(self.points) <= self.max_drawn):
             self.lod_counts = (len(self.labels), len(self.labels))
             return np.arange(len(self.points))
@@ -203,7 +232,8 @@ class RoadmapView:
     def _drawing_key(self) -> tuple[object, ...]:
         """Everything the drawing depends on: a send with the same key would send the same arrays again."""
         return (self.labels.tobytes(), tuple(self.shown.items()), self.max_drawn, self._focus_cell(),
-                None if self.only is None else self.only.tobytes(),
+                None if self.only is None else self.only.tobytes(), self.all_edges,
+                None if self.all_edges else self.about.tobytes(),
                 None if self.first is None else np.asarray(self.first).tobytes())
 
     def _send(self) -> None:
@@ -213,7 +243,7 @@ class RoadmapView:
         if key == self._sent_key:
             return
         self._sent_key = key
-        if all(self.shown.values()) and self.only is None and (
+        if all(self.shown.values()) and self.only is None and self.all_edges and (
                 self.max_drawn is None or len(self.points) <= self.max_drawn):
             self.lod_counts = (len(self.labels), len(self.labels))
             if len(self.edges.points) != len(self.points):
@@ -243,6 +273,9 @@ class RoadmapView:
         """Highlight a roadmap path (edge rows), drawn through every intermediate; None hides it."""
         self.has_path = edges is not None and len(edges) > 0
         self.path_edges = np.asarray(edges, dtype=np.int64) if edges is not None and self.has_path else None
+        self._update_about()
+        if not self.all_edges:
+            self._send()
         if not self.has_path:
             self.best.visible = False
             return

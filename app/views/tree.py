@@ -42,7 +42,11 @@ SHAPE_OF: dict[str, str] = {REACH_PRUNED: "cube", MOTION_PRUNED: "diamond", SPIT
                             PERTURBATION: "cone"}  # else sphere
 SHAPE_TEXT = {"sphere": "sphere", "cube": "cube", "diamond": "diamond", "cross": "cross", "cone": "cone"}
 # A label's box in the tree's plane (m) at the default view (labels have a fixed screen size): across and up.
-LABEL_W, LABEL_H = 0.1, 0.025  # 0.1: one level_step, so a small tree keeps every label
+# viser draws a screen-size label 12 CSS px high per unit of font_screen_scale: 1.2 gives 14.4 px, which reads on
+# a projector at 1280x720.
+LABEL_SCALE = 1.2
+TITLE_SCALE = 1.4
+LABEL_W, LABEL_H = 0.1, 0.04  # 0.1: one level_step, so a small tree keeps every label; 0.04: a 14 px line
 
 
 def _octahedron() -> tuple[np.ndarray, np.ndarray]:
@@ -139,7 +143,7 @@ class TreeView:
         self.title = title
         if title is not None:
             top = self.origin + self.across * (width / 2.0) + [0.0, 0.0, 0.04]  # above the middle of the area
-            server.scene.add_label(f"{prefix}/title", title, position=tuple(top), font_screen_scale=1.0,
+            server.scene.add_label(f"{prefix}/title", title, position=tuple(top), font_screen_scale=TITLE_SCALE,
                                    anchor="bottom-center")
         # Batched meshes (clickable, one instance per node) in the live workbench; merged plain meshes per status
         # in recordings, whose offline player (viser 1.1.1) draws no batched mesh created after recording began.
@@ -315,7 +319,7 @@ class TreeView:
             h = self._label_handles.get(i)
             if h is None:
                 self._label_handles[i] = self.server.scene.add_label(
-                    f"{self.prefix}/labels/{i}", text, position=tuple(p), font_screen_scale=0.7,
+                    f"{self.prefix}/labels/{i}", text, position=tuple(p), font_screen_scale=LABEL_SCALE,
                     anchor="center-left" if leaf else "bottom-center")
                 self.labels[i] = text
             else:

@@ -107,8 +107,8 @@ def bench(ws: Workspace) -> Iterator[Workbench]:
     """The workbench on the default scene, on a viser server of its own, shared by the tests of one module (its
     own SPITE, so no other module's edits reach it)."""
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield Workbench(server, ws, Spite.build(ws))
+    try:  # every edge drawn: these tests are about the roadmap's drawing (level of detail, picking, drag colours)
+        yield Workbench(server, ws, Spite.build(ws), all_edges=True)
     finally:
         server.stop()
 
@@ -117,8 +117,8 @@ def bench(ws: Workspace) -> Iterator[Workbench]:
 def fresh_bench(ws: Workspace, spite: Spite) -> Iterator[Workbench]:
     """A workbench of the test's own on the module's workspace and SPITE (a module may override `ws`)."""
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield Workbench(server, ws, spite)
+    try:  # every edge drawn, as for `bench`
+        yield Workbench(server, ws, spite, all_edges=True)
     finally:
         server.stop()
 

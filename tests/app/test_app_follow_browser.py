@@ -189,25 +189,24 @@ def test_a_viewer_follows_the_presenters_step_and_camera_until_it_detaches(brows
         roles = {c.client_id: bench.followers.role(c) for c in clients.values()}
         assert sorted(roles.values()) == [Role.PRESENTER, Role.VIEWER]
         me = next(c for c in clients.values() if roles[c.client_id] is Role.PRESENTER)
-        them = next(c for c in clients.values() if roles[c.client_id] is Role.VIEWER)
 
-        def at(client: viser.ClientHandle, where: np.ndarray) -> bool:  # as the page reports its camera
-            return bool(np.allclose(client.camera.position, where, atol=1e-3))
+        def same(p: Page, q: Page) -> bool:  # the two pages' three.js cameras
+            return bool(np.allclose(_camera(p), _camera(q), atol=1e-3))
 
-        target, elsewhere = np.array([2.2, -1.7, 1.9]), np.array([-1.5, 2.5, 2.0])
-        me.camera.position = target
-        assert poll_until(lambda: at(them, target), 60.0), them.camera.position
+        start = _camera(presenter)
+        me.camera.position = np.array([2.2, -1.7, 1.9])
+        assert poll_until(lambda: not np.allclose(_camera(presenter), start, atol=1e-3), 60.0)
+        assert poll_until(lambda: same(viewer, presenter), 60.0), (_camera(viewer), _camera(presenter))
         followed = _camera(viewer)
         # Detached (its own, allowed control), the viewer keeps its camera when the presenter moves.
         viewer.get_by_role("checkbox", name="Follow the presenter").click()
         assert poll_until(lambda: not any(bench.followers.following.values()), 60.0)
-        me.camera.position = elsewhere
-        assert poll_until(lambda: at(me, elsewhere), 60.0)
-        assert at(them, target) and np.allclose(_camera(viewer), followed, atol=1e-3)
+        me.camera.position = np.array([-1.5, 2.5, 2.0])
+        assert poll_until(lambda: not np.allclose(_camera(presenter), followed, atol=1e-3), 60.0)
+        assert np.allclose(_camera(viewer), followed, atol=1e-3)
         # Attached again: it catches up with the presenter's camera.
         viewer.get_by_role("checkbox", name="Follow the presenter").click()
-        assert poll_until(lambda: at(them, elsewhere), 60.0), them.camera.position
-        assert not np.allclose(_camera(viewer), followed, atol=1e-3)
+        assert poll_until(lambda: same(viewer, presenter), 60.0), (_camera(viewer), _camera(presenter))
     finally:
         presenter.close()
         viewer.close()
