@@ -2,6 +2,12 @@
 
     python benchmarks/workbench.py [--scene shelf_3x6] [--moves 60] [--pages 3] [--screenshot static/workbench.png]
     python benchmarks/workbench.py --dense [--moves 40] [--pages 2] [--fps-seconds 6]
+    python benchmarks/workbench.py --projector [--moves 30] [--pages 1] [--fps-seconds 6]
+
+--projector: the default scene and shelf_wide with 16 objects, each after a full solver run (sLRS, its budget
+bounds it), with every edge drawn (the Roadmap tab's All edges: the view before the default changed) and with the
+default view (only what the step is about), in the same run: segments and scene nodes drawn, page-ready time,
+drag-to-colours latency and frames per second.
 
 --dense: the wide shelf (38 placements) with a 17,000-sample PRM (about 100k edges, built and cached on the first
 run, SPITE's volumes too) and 20 objects, measured with the edge level of detail on (at most
@@ -325,6 +331,74 @@ def run_dense(args: argparse.Namespace) -> int:
     return 0
 
 
+PROJECTOR_SCENES = (("shelf_3x6", None), ("shelf_wide", 16))
+SCENE_NODES_JS = "() => Object.keys(window.__viserMutable.nodeRefFromName).length"
+
+
+def run_projector(args: argparse.Namespace) -> int:
+    """All edges vs the step's subject on two scenes after a full run: the cost of drawing, measured in one run."""
+    from playwright.sync_api import sync_playwright
+
+    from tests.app.browser import launch_browser
+
+    rows = []
+    with sync_playwright() as pw:
+        browser = launch_browser(pw)
+        for scene, objects in PROJECTOR_SCENES:
+            ws = load_workspace(scene)
+            spite = Spite.build(ws)
+            server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+            try:
+                bench = Workbench(server, ws, spite)
+                if objects is not None:
+                    bench.editor.random_problem(0, objects)
+                s = bench.session
+                s.budget_s = args.budget
+                t0 = time.perf_counter()
+                s.run_in_background()
+                s.wait(args.budget + 600.0)
+                tl = s.timeline
+                print(f"{scene}, {len(bench.editor.layout.names)} objects: sLRS {len(tl or ())} steps, "
+                      f"{type(s.result).__name__} in {time.perf_counter() - t0:.0f} s", flush=True)
+                bench.show_step(None)
+                name = bench.editor.layout.names[0]
+                bench.editor.select(name)  # its best path is part of what the view draws
+                poses = drag_path(bench.editor, name, args.moves)
+                url = f"http://127.0.0.1:{server.get_port()}"
+                nodes = ("/shelf/board", "/robot", "/roadmap/edges", f"/objects/{name}/body", "/placements")
+                for label, every in (("all edges (before)", True), ("step's subject (default)", False)):
+                    tab = bench.roadmap_tab
+                    assert tab.all_edges is not None
+                    tab.all_edges.value = every
+                    with bench.editor.lock:
+                        bench.roadmap_view.set_all_edges(every)
+                    rv = bench.roadmap_view
+                    segs = len(rv.edges.points) if rv.edges.visible else 0
+                    ready, fps, scene_nodes = [], [], []
+                    for _ in range(max(args.pages, 1)):
+                        dt, page = page_ready_s(browser, url, nodes, keep=True)
+                        scene_nodes.append(int(page.evaluate(SCENE_NODES_JS)))
+                        fps.append(frames_per_second(page, args.fps_seconds))
+                        page.close()
+                        ready.append(dt)
+                    ms = time_drags(bench, poses, name)
+                    rows.append((scene, label, segs, statistics.median(scene_nodes), statistics.median(ready),
+                                 statistics.median(ms) if ms else float("nan"), statistics.median(fps)))
+                    print(f"  {label:26s} {segs:7,} segments  {rows[-1][3]:5.0f} scene nodes  ready "
+                          f"{rows[-1][4]:6.2f} s  drag {rows[-1][5]:7.2f} ms (n={len(ms)})  "
+                          f"{rows[-1][6]:5.2f} frames/s", flush=True)
+            finally:
+                server.stop()
+        browser.close()
+    load = os.getloadavg() if hasattr(os, "getloadavg") else "?"
+    print(f"load average while measuring: {load} on {os.cpu_count()} cores")
+    for i in range(0, len(rows), 2):
+        before, after = rows[i], rows[i + 1]
+        ratio = before[2] / after[2] if after[2] else float("inf")
+        print(f"{before[0]}: the default view draws {ratio:.1f}x fewer segments than all edges")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scene", default=None)
@@ -338,9 +412,15 @@ def main() -> int:
                          "level of detail on vs off")
     ap.add_argument("--samples", type=int, default=DENSE_SAMPLES, help="--dense: PRM samples")
     ap.add_argument("--objects", type=int, default=DENSE_OBJECTS, help="--dense: objects on the shelf")
+    ap.add_argument("--projector", action="store_true",
+                    help="all edges vs the default view (the step's subject) on shelf_3x6 and shelf_wide with 16 "
+                         "objects after a full run")
+    ap.add_argument("--budget", type=float, default=120.0, help="--projector: the solver's time budget (s)")
     args = ap.parse_args()
     if args.dense:
         return run_dense(args)
+    if args.projector:
+        return run_projector(args)
 
     ws = load_workspace(args.scene)
     spite = Spite.build(ws)
