@@ -37,18 +37,17 @@ def main(argv: list[str] | None = None) -> int:
     from slrs_app.workbench import Workbench
 
     ws = load_workspace()
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    bench = Workbench(server, ws, Spite.build(ws))
-    tab = getattr(bench.roadmap_tab, "all_edges", None)
-    if tab is not None:
-        tab.value = bool(args.all_edges)
-        bench.roadmap_view.set_all_edges(bool(args.all_edges))
     args.out.mkdir(parents=True, exist_ok=True)
-    url = f"http://127.0.0.1:{server.get_port()}"
     with sync_playwright() as pw:
         browser = launch_browser(pw)
-        for w, h in SIZES:
-            bench.session.reset()
+        for w, h in SIZES:  # a fresh workbench per size: each page opens as `slrs app` would
+            server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+            bench = Workbench(server, ws, Spite.build(ws))
+            tab = getattr(bench.roadmap_tab, "all_edges", None)
+            if tab is not None:
+                tab.value = bool(args.all_edges)
+                bench.roadmap_view.set_all_edges(bool(args.all_edges))
+            url = f"http://127.0.0.1:{server.get_port()}"
             page = browser.new_page(viewport={"width": w, "height": h})
             page.set_default_timeout(180_000)
             page.goto(url)
@@ -67,13 +66,13 @@ def main(argv: list[str] | None = None) -> int:
             j = max(0, k - 3)
             bench.show_step(j)
             page.get_by_role("tab", name="Solver").click()
-            poll_until(lambda j=j: bench.shown_step == j, 30.0)
+            poll_until(lambda j=j, b=bench: b.shown_step == j, 30.0)
             page.wait_for_timeout(3000)
             wait_stable(page, 20.0)
             page.screenshot(path=str(args.out / f"{args.label}_step_{w}x{h}.png"))
             page.close()
+            server.stop()
         browser.close()
-    server.stop()
     return 0
 
 

@@ -150,7 +150,8 @@ def build_timeline_section(gui: viser.GuiApi, bench: Workbench) -> TimelineSecti
     nav = gui.add_button_group("Timeline", ("\u25c0 back", "forward \u25b6", "newest"))
     explain_html = gui.add_html(explanation_html([], 0))
     with gui.add_folder("Jump to what matters"):
-        jumps = {kind: gui.add_button_group(str(kind).capitalize(), jump_labels(kind)) for kind in LANDMARKS}
+        jumps = {kind: gui.add_button_group(str(kind)[:1].upper() + str(kind)[1:], jump_labels(kind))
+                 for kind in LANDMARKS}
         jump_md = gui.add_html(jump_hint(None, -1))
         only_marks = gui.add_checkbox("List only these steps", False,
                                       hint="list only candidate plans, failed validations, SPITE prunes, "

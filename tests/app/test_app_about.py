@@ -45,7 +45,7 @@ def test_the_default_view_draws_what_the_step_is_about_and_all_edges_draws_every
     for _ in range(6):
         s.step()
     before = rv.labels.copy()
-    k = next(i for i in range(len(s.timeline)) if s.timeline.steps[i].shown not in (None, 0))  # type: ignore[union-attr]
+    k = next(i for i in range(len(s.timeline)) if s.timeline.steps[i].shown not in (None, 0))
     bench.show_step(k)
     changed = set(np.flatnonzero(rv.labels != before).tolist())
     if changed:

@@ -30,14 +30,14 @@ def test_only_loopback_hosts_go_without_tokens(host: str, loop: bool) -> None:
     assert (access is None) is loop
     if access is not None:
         assert access.presenter != access.viewer and token_of(access.url_path(Role.VIEWER)) == access.viewer
-        assert make_access(host, None).presenter != access.presenter  # type: ignore[union-attr]  # random each time
+        assert make_access(host, None).presenter != access.presenter  # random each time
 
 
 def test_a_given_token_is_the_presenters_and_the_viewer_token_is_derived_from_it() -> None:
     a = make_access("127.0.0.1", "lecture-2026")  # a token asks for tokens even on loopback
     assert a is not None and a.presenter == "lecture-2026"
     assert a.viewer == viewer_token_for("lecture-2026") != viewer_token_for("lecture-2027")
-    assert len(a.viewer) == 32 and a.viewer == make_access("0.0.0.0", "lecture-2026").viewer  # type: ignore[union-attr]
+    assert len(a.viewer) == 32 and a.viewer == make_access("0.0.0.0", "lecture-2026").viewer
     for bad in ("short", "has space in it", "x" * 129, "semi;colon!", ""):
         with pytest.raises(SlrsError, match="--token"):
             check_token(bad)
@@ -91,7 +91,7 @@ def test_requests_without_a_valid_token_are_refused_before_viser_sees_them() -> 
     for path in ("/", "/t/wrong-token-9/", "/index.html"):
         c = _Connection()
         status, body = check(c, Req(path, _Headers({"Host": "10.0.0.5:8080"})))
-        assert int(status) == 403 and body == f"refused: {NO_TOKEN}\n"  # type: ignore[call-overload]
+        assert int(status) == 403 and body == f"refused: {NO_TOKEN}\n"
     assert seen == []
     c = _Connection()
     check(c, Req("/t/viewer-token-1", _Headers({"Host": "10.0.0.5:8080", "Upgrade": "websocket",
@@ -100,5 +100,5 @@ def test_requests_without_a_valid_token_are_refused_before_viser_sees_them() -> 
     # The Origin check still comes first: a good token from another page's origin is refused.
     status, body = check(_Connection(), Req("/t/presenter-token", _Headers(
         {"Host": "10.0.0.5:8080", "Upgrade": "websocket", "Origin": "http://evil.example"})))
-    assert int(status) == 403 and "Origin" in body  # type: ignore[call-overload]
+    assert int(status) == 403 and "Origin" in body
     assert reachable_address("192.168.1.5") == "192.168.1.5" and reachable_address("::1") == "[::1]"

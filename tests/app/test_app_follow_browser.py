@@ -53,7 +53,7 @@ def _send_from_python(server: viser.ViserServer, url: str, wire: list[list[int]]
 
     known = set(server.get_clients())
     origin = url.replace("ws://", "http://").split("/t/")[0]
-    conn = connect(url, subprotocols=[f"viser-v{viser.__version__}"], origin=origin, max_size=None)  # type: ignore[list-item]
+    conn = connect(url, subprotocols=[f"viser-v{viser.__version__}"], origin=origin, max_size=None)  # type: ignore[list-item,arg-type]
 
     def drain() -> None:
         try:
