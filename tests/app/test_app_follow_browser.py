@@ -9,6 +9,7 @@ import threading
 import urllib.error
 import urllib.request
 from collections.abc import Iterator
+from typing import Any
 
 import msgspec
 import numpy as np
@@ -47,7 +48,7 @@ def _send_by_script(page: Page, server: viser.ViserServer, url: str, wire: list[
     page.evaluate(SEND, wire[1:])
 
 
-def _send_from_python(server: viser.ViserServer, url: str, wire: list[list[int]]) -> None:
+def _send_from_python(server: viser.ViserServer, url: str, wire: list[list[int]]) -> Any:
     """The same as _send_by_script from a websocket client in the test, reading what the server sends."""
     from websockets.sync.client import connect
 
@@ -67,6 +68,7 @@ def _send_from_python(server: viser.ViserServer, url: str, wire: list[list[int]]
     assert poll_until(lambda: bool(set(server.get_clients()) - known), 60.0)
     for m in wire[1:]:
         conn.send(bytes(m))
+    return conn
 
 
 def _wire(message: vm.Message) -> list[int]:
@@ -158,10 +160,16 @@ def test_a_viewer_that_sends_edits_by_script_changes_nothing(browser: Browser, t
         assert bench.session.timeline is None and not tl.collapse.value
         assert np.allclose(bench.editor.layout.centres[name], before)
         # Control: the same messages with the presenter's token do change the server.
-        _send_from_python(bench.server, f"ws://127.0.0.1:{port}{access.url_path(Role.PRESENTER)[:-1]}", wire)
-        assert poll_until(lambda: bench.session.timeline is not None and bool(tl.collapse.value), 60.0)
+        conn = _send_from_python(bench.server, f"ws://127.0.0.1:{port}{access.url_path(Role.PRESENTER)[:-1]}",
+                                 wire)
+        assert poll_until(lambda: bool(tl.collapse.value), 60.0)
         assert poll_until(lambda: np.allclose(bench.editor.layout.centres[name][:2], free[:2]), 60.0), \
             (bench.editor.layout.centres[name], free)
+        # The drop is an edit, which resets the search (a step taken before it is gone): step once more after it.
+        bench.editor.drag_worker.wait_idle()
+        assert poll_until(lambda: not bench.editor.dragging(), 60.0)
+        conn.send(bytes(wire[1]))
+        assert poll_until(lambda: bench.session.timeline is not None, 60.0)
     finally:
         viewer.close()
 
