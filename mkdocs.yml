@@ -46,6 +46,7 @@ nav:
   - Command line: cli.md
   - The workbench: workbench.md
   - Scene files: scene-files.md
+  - Your own robot: robots.md
   - Shapes: shapes.md
   - Plan files: plan-files.md
   - Algorithms: algorithms.md

@@ -27,6 +27,7 @@ from lxml import etree
 
 from slrs.core.errors import SlrsError
 from slrs.geometry.fcl_objects import collision_object, mesh_model
+from slrs.geometry.hulls import oriented_box
 from slrs.geometry.transforms import axis_angle_matrices
 
 
@@ -225,6 +226,7 @@ def _times(A: np.ndarray, M: np.ndarray) -> np.ndarray:
 
 # The attributes each collision shape needs (yourdfpy's parser raises a bare KeyError without them).
 _SHAPE_ATTRIBUTES = {"box": ("size",), "cylinder": ("radius", "length"), "sphere": ("radius",), "mesh": ("filename",)}
+XACRO_NS = "{http://www.ros.org/wiki/xacro}"
 _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 _ACTUATED = ("revolute", "continuous", "prismatic")
 
@@ -235,6 +237,11 @@ def _check_elements(urdf_path: Path, root: etree._Element) -> None:
         raise RobotError(f"{urdf_path}: the root element is <{root.tag}>, not <robot>")
     if not root.get("name"):
         raise RobotError(f"{urdf_path}: <robot> has no name attribute")
+    macro = next((el for el in root.iter() if isinstance(el.tag, str) and el.tag.startswith(XACRO_NS)), None)
+    if macro is not None:
+        raise RobotError(f"{urdf_path}: a xacro file (it has <xacro:{etree.QName(macro).localname}>), not a URDF; "
+                         f"expand it first (`xacro {urdf_path.name} > robot.urdf`, or the xacrodoc package) "
+                         f"and name the expanded file")
     declared = set()
     for i, link in enumerate(root.iterfind("link")):
         name = link.get("name")
@@ -290,16 +297,24 @@ def _origin(T: np.ndarray | None) -> np.ndarray:
     return np.eye(4) if T is None else np.asarray(T, dtype=float)
 
 
-def _geometry_mesh(geom: yourdfpy.Geometry, base_dir: Path) -> trimesh.Trimesh:
-    """A collision shape as a mesh in its link frame."""
+MAX_FACES = 2_000_000  # triangles in one link's collision geometry; more would take minutes to check
+
+
+def _geometry_mesh(geom: yourdfpy.Geometry, base_dir: Path, where: str) -> trimesh.Trimesh:
+    """A collision shape as a mesh in its link frame; `where` (file and link) starts every error."""
     if geom.mesh is not None:
         path = resolve_uri(geom.mesh.filename, base_dir)
+        todo = "give the link a collision mesh slrs can read (an .stl or .obj, or a box)"
         try:
             mesh = trimesh.load(path, force="mesh")
         except Exception as e:  # trimesh raises many kinds on garbage; all mean "not a mesh"  # noqa: BLE001
-            raise RobotError(f"{path}: not a readable mesh ({type(e).__name__}: {str(e)[:120]})") from None
+            raise RobotError(f"{where}: {path}: not a readable mesh ({type(e).__name__}: {str(e)[:120]}); "
+                             f"{todo}") from None
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0 or not np.isfinite(mesh.vertices).all():
-            raise RobotError(f"{path}: not a mesh (no faces, or non-finite vertices)")
+            raise RobotError(f"{where}: {path}: not a mesh (no faces, or non-finite vertices); {todo}")
+        if len(mesh.faces) > MAX_FACES:
+            raise RobotError(f"{where}: {path}: {len(mesh.faces)} triangles (at most {MAX_FACES}); give the link "
+                             f"a simplified collision mesh (its convex hull, or a decimated copy)")
         if geom.mesh.scale is not None:
             mesh.apply_scale(geom.mesh.scale)
         return mesh
@@ -308,14 +323,6 @@ def _geometry_mesh(geom: yourdfpy.Geometry, base_dir: Path) -> trimesh.Trimesh:
     if geom.cylinder is not None:
         return trimesh.creation.cylinder(radius=geom.cylinder.radius, height=geom.cylinder.length, sections=24)
     return trimesh.creation.icosphere(subdivisions=2, radius=geom.sphere.radius)
-
-
-def _oriented_box(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A tight oriented bounding box of a mesh: centre, rotation, half extents."""
-    to_origin, extents = trimesh.bounds.oriented_bounds(mesh)
-    T = np.linalg.inv(to_origin)
-    half = np.asarray(extents) / 2.0 + 1e-6
-    return T[:3, 3].copy(), T[:3, :3].copy(), half
 
 
 def _chain(urdf_path: Path, tool_link: str, parent_of: dict[str, yourdfpy.Joint]) -> list[str]:
@@ -408,14 +415,18 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
     bodies = []
     for lname in link_names:
         meshes = []
+        where = f"{urdf_path}: link {lname!r}"
         for col in links[lname].collisions:
-            m = _geometry_mesh(col.geometry, base_dir)
+            m = _geometry_mesh(col.geometry, base_dir, where)
             m.apply_transform(_origin(col.origin))
             meshes.append(m)
         if not meshes:
             continue
         mesh = cast(trimesh.Trimesh, trimesh.util.concatenate(meshes)) if len(meshes) > 1 else meshes[0]
-        centre, rot, half = _oriented_box(mesh)
+        if sum(len(m.faces) for m in meshes) > MAX_FACES:
+            raise RobotError(f"{where}: {len(mesh.faces)} collision triangles in all (at most {MAX_FACES}); "
+                             f"give the link simplified collision meshes")
+        centre, rot, half = oriented_box(mesh)
         bodies.append(Body(lname, frame_of[lname], offset_of[lname], mesh, centre, rot, half))
     digest = hashlib.sha256(raw)
     for b in bodies:
