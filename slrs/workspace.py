@@ -85,6 +85,7 @@ class Workspace:
             "load_s": round(self.load_s, 3),
             "cached": self.cached,
             "obstacles": len(self.scene.obstacles),
+            "held_joints": dict(self.robot.held_joints),
             "shapes": [{"name": n, **sh.to_dict(), "grasps": int(np.sum(self.grasps.shape == s)),
                         "placements_grasped": int(len(np.unique(self.grasps.placement[self.grasps.shape == s])))}
                        for s, (n, sh) in enumerate(zip(self.scene.shape_names, self.scene.shapes))],
@@ -102,10 +103,14 @@ def robot_for(scene: Scene) -> Robot:
     """The scene's robot, with the scene's joint-space fields checked against its joints."""
     where = str(scene.path) if scene.path else f"scene {scene.name!r}"
     try:
-        robot = load_robot(scene.urdf_path, scene.spec.robot.tool_link, scene.base_pose)
+        robot = load_robot(scene.urdf_path, scene.spec.robot.tool_link, scene.base_pose,
+                           scene.spec.robot.fixed_joints, scene.spec.robot.fixed_state)
     except RobotError as e:  # name the scene too: the URDF may be fine and the scene's tool_link wrong
         text = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise RobotError(f"{where}: field robot.urdf / robot.tool_link: {text[:400]}") from None
+        fields = "robot.urdf / robot.tool_link"
+        if "fixed_joints" in text or "fixed_state" in text:
+            fields = "robot.fixed_joints" if "fixed_joints" in text else "robot.fixed_state"
+        raise RobotError(f"{where}: field {fields}: {text[:400]}") from None
     rs = scene.spec.robot
     for fld in ("home", "sample_lower", "sample_upper"):
         val = getattr(rs, fld)

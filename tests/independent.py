@@ -30,12 +30,19 @@ def load_urdf(path: Path, collision: bool = False) -> yourdfpy.URDF:
 class ReferenceArm:
     """The arm's collision meshes as fcl objects, posed by yourdfpy's scene graph."""
 
-    def __init__(self, urdf_path: Path | str, base_pose: np.ndarray, joint_names: list[str]) -> None:
+    def __init__(self, urdf_path: Path | str, base_pose: np.ndarray, joint_names: list[str],
+                 held: dict[str, float] | None = None) -> None:
         if str(urdf_path).startswith("package://"):  # a plan file (version 3) names it by package URI
             urdf_path = resolve_uri(str(urdf_path))
         self.urdf = load_urdf(Path(urdf_path), collision=True)
         self.base_pose = base_pose
         self.joint_names = joint_names
+        self.held = dict(held or {})  # joints off the chain (a plan's robot.held_joints), mimic ones included
+
+    def cfg(self, q: np.ndarray) -> dict[str, float]:
+        """yourdfpy's configuration at q: the chain's joints, and the held ones it does not derive (mimic)."""
+        own = set(self.urdf.actuated_joint_names)
+        return {**{n: v for n, v in self.held.items() if n in own}, **dict(zip(self.joint_names, q))}
 
     @cached_property
     def _models(self) -> dict[str, fcl.CollisionObject]:
@@ -57,8 +64,8 @@ class ReferenceArm:
     def link_poses(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """Every link's pose (4, 4) in the URDF's root frame at q, by multiplying yourdfpy's parsed joints
         (origin, then a turn about or a slide along the axis) down the tree; ~10x faster than update_cfg's
-        scene graph, and checked against it (`_geometry`). Joints not in joint_names stay at 0."""
-        value = dict(zip(self.joint_names, np.asarray(q, float)))
+        scene graph, and checked against it (`_geometry`). Joints neither in joint_names nor held stay at 0."""
+        value = {**self.held, **dict(zip(self.joint_names, np.asarray(q, float)))}
         poses = {self.urdf.base_link: np.eye(4)}
         for j in self._joint_order:
             M = j.origin if j.origin is not None else np.eye(4)
@@ -90,7 +97,7 @@ class ReferenceArm:
         scene = self.urdf.collision_scene
 
         def read(q: np.ndarray) -> list[tuple[str, str, np.ndarray]]:
-            self.urdf.update_cfg(dict(zip(self.joint_names, q)))
+            self.urdf.update_cfg(self.cfg(q))
             links = self.link_poses(q)
             out = []
             for node in scene.graph.nodes_geometry:
@@ -189,7 +196,7 @@ def plan_replay(data: dict, first: bool = False) -> list[tuple]:
     """
     r = data["robot"]
     base = np.array(r["base_pose"])
-    arm = ReferenceArm(r["urdf"], base, r["joint_names"])
+    arm = ReferenceArm(r["urdf"], base, r["joint_names"], r.get("held_joints"))
     statics = [fcl_box(np.array(b["size"]), np.array(b["pose"])) for b in data["static_boxes"]]
     statics += [fcl_shape(b["shape"], np.array(b["pose"])) for b in data.get("static_obstacles", [])]
     v1 = data["version"] == 1
@@ -217,7 +224,7 @@ def plan_replay(data: dict, first: bool = False) -> list[tuple]:
                     continue
                 if held_shape is None:
                     continue
-                arm.urdf.update_cfg(dict(zip(r["joint_names"], q)))
+                arm.urdf.update_cfg(arm.cfg(q))
                 T = base @ arm.urdf.get_transform(r["tool_link"]) @ np.array(m["tool_T_object"])
                 held = fcl_shape(held_shape, T)
                 others = [o for link, o in links if link not in r["gripper_links"]]
@@ -291,7 +298,8 @@ class PlanReplay:
 
     def __init__(self, plan: dict, factor: int = 16, scan: int = 32, urdf: Path | None = None) -> None:
         r = plan["robot"]
-        self.arm = ReferenceArm(str(urdf or r["urdf"]), np.array(r["base_pose"]), r["joint_names"])
+        self.arm = ReferenceArm(str(urdf or r["urdf"]), np.array(r["base_pose"]), r["joint_names"],
+                                r.get("held_joints"))
         self.tool = r["tool_link"]
         self.gripper = set(r["gripper_links"])
         self.plan = plan

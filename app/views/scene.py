@@ -164,7 +164,8 @@ class SceneView:
         if not force and np.array_equal(np.asarray(q, dtype=float), self.robot_q):
             return
         names = urdf.get_actuated_joint_names()
-        by_name = dict(zip(self.ws.robot.joint_names, np.asarray(q, dtype=float)))
+        # The joints off the chain (a gripper's fingers) at the values the checks hold them at.
+        by_name = {**self.ws.robot.held_joints, **dict(zip(self.ws.robot.joint_names, np.asarray(q, dtype=float)))}
         with self.server.atomic():
             urdf.update_cfg(np.array([by_name[n] for n in names]))
         self.robot_q = np.asarray(q, dtype=float).copy()

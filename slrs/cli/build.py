@@ -22,6 +22,8 @@ def cmd_build(args: argparse.Namespace) -> int:
         print(f"scene {s['scene']}: roadmap {state} in {s['load_s']:.2f} s")
         print(f"  nodes {s['nodes']}, edges {s['edges']}, grasps {s['grasps']} "
               f"on {s['placements_grasped']}/{s['placements']} placements, connected: {s['connected']}")
+        if s["held_joints"]:
+            print("  held joints: " + ", ".join(f"{n} = {v:g}" for n, v in s["held_joints"].items()))
         g, sc = ws.grasps, ws.scene
         for k, name in enumerate(sc.shape_names):
             kind = "" if len(sc.shapes) == 1 else f" of shape {name} ({sc.shapes[k].describe()})"

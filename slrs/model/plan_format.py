@@ -55,6 +55,9 @@ class RobotEntry(_Strict):
     gripper_links: list[str]  # links allowed to touch the carried object
     home: list[float] | None = None  # version 3: where the arm starts and the plan's first motion begins
     exempt_pairs: list[Annotated[list[str], Field(min_length=2, max_length=2)]] | None = None  # version 3
+    # Every actuated joint off the chain to tool_link and the value it was held at (gripper fingers, mimic
+    # joints included): absent or {} when the URDF has none.
+    held_joints: dict[str, float] | None = None
 
 
 class BoxEntry(_Strict):

@@ -122,6 +122,9 @@ class Robot:
     bodies: list[Body]
     tool_link: str
     file_digest: str = field(default="")
+    # Every actuated joint off the chain (gripper fingers, mimic joints, ...) and the value it is held at,
+    # in URDF order: its links are posed (and collision-checked) there.
+    held_joints: dict[str, float] = field(default_factory=dict)
 
     @property
     def dof(self) -> int:
@@ -227,7 +230,7 @@ def _times(A: np.ndarray, M: np.ndarray) -> np.ndarray:
 # The attributes each collision shape needs (yourdfpy's parser raises a bare KeyError without them).
 _SHAPE_ATTRIBUTES = {"box": ("size",), "cylinder": ("radius", "length"), "sphere": ("radius",), "mesh": ("filename",)}
 XACRO_NS = "{http://www.ros.org/wiki/xacro}"
-_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
+_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "planar", "floating")
 _ACTUATED = ("revolute", "continuous", "prismatic")
 
 
@@ -325,6 +328,121 @@ def _geometry_mesh(geom: yourdfpy.Geometry, base_dir: Path, where: str) -> trime
     return trimesh.creation.icosphere(subdivisions=2, radius=geom.sphere.radius)
 
 
+def _limits(j: yourdfpy.Joint) -> tuple[float, float]:
+    """A joint's range: its URDF limits, or +-pi for a continuous joint or one without limits."""
+    lim = j.limit
+    if j.type == "continuous" or lim is None:
+        return -np.pi, np.pi
+    lo = -np.pi if lim.lower is None else float(lim.lower)
+    hi = np.pi if lim.upper is None else float(lim.upper)
+    return lo, hi
+
+
+def _axis(urdf_path: Path, j: yourdfpy.Joint) -> np.ndarray:
+    ax = np.asarray(j.axis, dtype=float)
+    if ax.shape != (3,) or not np.linalg.norm(ax) > 0:
+        raise RobotError(f"{urdf_path}: joint {j.name!r}: axis {ax.tolist()} is not a nonzero 3-vector")
+    return ax / np.linalg.norm(ax)
+
+
+def _motion(urdf_path: Path, j: yourdfpy.Joint, value: float) -> np.ndarray:
+    """The (4,4) motion of a joint at `value` (after its origin): a turn, a slide, or none."""
+    T = np.eye(4)
+    if j.type in ("revolute", "continuous"):
+        T[:3, :3] = axis_angle_matrices(_axis(urdf_path, j), np.array([value]))[0]
+    elif j.type == "prismatic":
+        T[:3, 3] = _axis(urdf_path, j) * value
+    return T
+
+
+def group_states(urdf_path: Path) -> dict[str, dict[str, float]]:
+    """The `<group_state>` entries of the SRDF beside a URDF: name -> {joint: value} (empty if no SRDF).
+
+    States of the same name in different groups (an "open" of each hand) are merged."""
+    srdf = Path(urdf_path).with_suffix(".srdf")
+    if not srdf.is_file():
+        return {}
+    root = _srdf_root(srdf)
+    out: dict[str, dict[str, float]] = {}
+    for st in root.iter("group_state"):
+        name = st.get("name") or ""
+        for jt in st.iter("joint"):
+            try:
+                val = float(str(jt.get("value")).split()[0])
+            except (ValueError, IndexError):
+                raise RobotError(f"{srdf}: group_state {name!r}: joint {jt.get('name')!r} has value "
+                                 f"{jt.get('value')!r}, not a number") from None
+            out.setdefault(name, {})[str(jt.get("name"))] = val
+    return out
+
+
+def _held_values(urdf_path: Path, joints: list[yourdfpy.Joint], chain_joints: set[str],
+                 fixed_joints: dict[str, float], fixed_state: str | None) -> dict[str, float]:
+    """The value every actuated joint off the chain is held at: `fixed_joints`, else the SRDF group state
+    `fixed_state`, else zero (or the limit nearest it); a mimic joint follows its leader."""
+    by_name = {j.name: j for j in joints}
+    off = [j for j in joints if j.type in _ACTUATED and j.name not in chain_joints]
+    for name, val in fixed_joints.items():
+        j = by_name.get(name)
+        if j is None:
+            raise RobotError(f"{urdf_path}: fixed_joints: {name!r} is not a joint of this URDF; joints off the "
+                             f"chain: {', '.join(x.name for x in off) or 'none'}")
+        if name in chain_joints:
+            raise RobotError(f"{urdf_path}: fixed_joints: {name!r} is on the chain to the tool link, which slrs "
+                             f"plans for; name a joint off it (value {val})")
+        if j.type not in _ACTUATED:
+            raise RobotError(f"{urdf_path}: fixed_joints: {name!r} is a {j.type} joint; only revolute, continuous "
+                             f"and prismatic joints take a value (value {val})")
+    state: dict[str, float] = {}
+    if fixed_state is not None:
+        states = group_states(urdf_path)
+        if fixed_state not in states:
+            raise RobotError(f"{urdf_path.with_suffix('.srdf')}: fixed_state: no group_state {fixed_state!r}; "
+                             f"states: {', '.join(states) or 'none (no SRDF beside the URDF)'}")
+        state = states[fixed_state]
+    for j in joints:
+        if j.mimic is not None and j.name in chain_joints:
+            raise RobotError(f"{urdf_path}: joint {j.name!r} on the chain to the tool link mimics "
+                             f"{j.mimic.joint!r}; slrs plans independent joints only")
+    held: dict[str, float] = {}
+    for j in off:
+        if j.mimic is not None:
+            continue
+        lo, hi = _limits(j)
+        if j.name in fixed_joints:
+            val, source = float(fixed_joints[j.name]), "fixed_joints"
+        elif j.name in state:
+            val, source = state[j.name], f"group_state {fixed_state!r}"
+        else:
+            val, source = float(np.clip(0.0, lo, hi)), ""
+        if source and not lo - 1e-9 <= val <= hi + 1e-9:
+            raise RobotError(f"{urdf_path}: {source}: joint {j.name!r} = {val} is outside its limits [{lo}, {hi}]")
+        held[j.name] = val
+
+    def follow(j: yourdfpy.Joint, depth: int = 0) -> float:
+        if j.mimic is None:
+            return held[j.name]
+        leader = by_name.get(j.mimic.joint)
+        if leader is None or depth > len(joints):
+            raise RobotError(f"{urdf_path}: joint {j.name!r} mimics {j.mimic.joint!r}, "
+                             f"{'not a joint of this URDF' if leader is None else 'a loop of mimic joints'}")
+        if leader.name in chain_joints:
+            raise RobotError(f"{urdf_path}: joint {j.name!r} off the chain mimics {leader.name!r}, a joint on the "
+                             f"chain to the tool link; slrs cannot hold a joint that moves with the arm")
+        mult = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
+        offset = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
+        return mult * follow(leader, depth + 1) + offset
+
+    for j in off:
+        if j.mimic is not None:
+            val = follow(j)
+            if j.name in fixed_joints and abs(fixed_joints[j.name] - val) > 1e-9:
+                raise RobotError(f"{urdf_path}: fixed_joints: {j.name!r} mimics {j.mimic.joint!r} and is at {val} "
+                                 f"with it; give the value of {j.mimic.joint!r} instead (value {fixed_joints[j.name]})")
+            held[j.name] = val
+    return {j.name: held[j.name] for j in off}
+
+
 def _chain(urdf_path: Path, tool_link: str, parent_of: dict[str, yourdfpy.Joint]) -> list[str]:
     """The links from the root down to `tool_link`; a kinematic loop is an error naming a joint on it."""
     chain = [tool_link]
@@ -339,8 +457,10 @@ def _chain(urdf_path: Path, tool_link: str, parent_of: dict[str, yourdfpy.Joint]
     return chain
 
 
-def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray | None = None) -> Robot:
-    """Read a URDF into a `Robot`, checking that it is a serial arm ending at `tool_link`."""
+def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray | None = None,
+               fixed_joints: dict[str, float] | None = None, fixed_state: str | None = None) -> Robot:
+    """Read a URDF into a `Robot`: the actuated joints from the root to `tool_link` are planned for, every other
+    actuated joint is held (see `_held_values`), planar and floating joints stay at their zero pose."""
     urdf_path = Path(urdf_path)
     if not urdf_path.is_file():
         raise RobotError(f"URDF not found: {urdf_path}")
@@ -363,11 +483,8 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
     roots = [name for name in links if name not in parent_of]
     if len(roots) != 1:
         raise RobotError(f"{urdf_path}: expected one root link, found {roots}")
-    on_chain = set(chain)
-    for j in joints:
-        if j.type in _ACTUATED and j.child not in on_chain:
-            raise RobotError(f"{urdf_path}: not a serial arm: actuated joint {j.name!r} "
-                             f"is off the chain to {tool_link!r}")
+    chain_joints = {parent_of[c].name for c in chain[1:]}
+    held = _held_values(urdf_path, joints, chain_joints, dict(fixed_joints or {}), fixed_state)
     # Walk the chain; frame index increments after each actuated joint.
     names, lower, upper, fixed, axes, prismatic = [], [], [], [], [], []
     frame_of: dict[str, int] = {chain[0]: 0}
@@ -378,19 +495,11 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
         T = _origin(j.origin)
         if j.type in _ACTUATED:
             names.append(j.name)
-            lim = j.limit
-            if j.type == "continuous" or lim is None:
-                lo, hi = -np.pi, np.pi
-            else:
-                lo = -np.pi if lim.lower is None else float(lim.lower)
-                hi = np.pi if lim.upper is None else float(lim.upper)
+            lo, hi = _limits(j)
             lower.append(lo)
             upper.append(hi)
             fixed.append(acc @ T)
-            ax = np.asarray(j.axis, dtype=float)
-            if ax.shape != (3,) or not np.linalg.norm(ax) > 0:
-                raise RobotError(f"{urdf_path}: joint {j.name!r}: axis {ax.tolist()} is not a nonzero 3-vector")
-            axes.append(ax / np.linalg.norm(ax))
+            axes.append(_axis(urdf_path, j))
             prismatic.append(j.type == "prismatic")
             acc = np.eye(4)
             frame_of[child] = len(names)
@@ -401,15 +510,16 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
             offset_of[child] = acc.copy()
     if len(names) == 0:
         raise RobotError(f"{urdf_path}: no actuated joints between {chain[0]!r} and {tool_link!r}")
-    # Links hanging off the chain through fixed joints move rigidly with it.
+    # Links hanging off the chain move rigidly with it, their joints at the values they are held at.
     stack = list(chain)
     while stack:
         parent = stack.pop()
         for c in children.get(parent, []):
             if c in frame_of:
                 continue
+            j = parent_of[c]
             frame_of[c] = frame_of[parent]
-            offset_of[c] = offset_of[parent] @ _origin(parent_of[c].origin)
+            offset_of[c] = offset_of[parent] @ _origin(j.origin) @ _motion(urdf_path, j, held.get(j.name, 0.0))
             stack.append(c)
     link_names = list(frame_of)
     bodies = []
@@ -431,6 +541,8 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
     digest = hashlib.sha256(raw)
     for b in bodies:
         digest.update(np.ascontiguousarray(b.mesh.vertices).tobytes())
+    if held:  # where the held links stand is part of the robot's geometry
+        digest.update(repr(sorted(held.items())).encode())
     return Robot(
         urdf_path=urdf_path,
         name=robot.name,
@@ -447,7 +559,18 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
         bodies=bodies,
         tool_link=tool_link,
         file_digest=digest.hexdigest(),
+        held_joints=held,
     )
+
+
+def _srdf_root(srdf: Path) -> ET.Element:
+    try:
+        root = ET.parse(srdf).getroot()
+    except ET.ParseError as e:
+        raise RobotError(f"{srdf}: not valid XML ({e})") from None
+    if root.tag != "robot":
+        raise RobotError(f"{srdf}: the root element is <{root.tag}>, not <robot>")
+    return root
 
 
 def srdf_disabled_pairs(urdf_path: Path) -> set[frozenset[str]]:
@@ -455,12 +578,7 @@ def srdf_disabled_pairs(urdf_path: Path) -> set[frozenset[str]]:
     srdf = Path(urdf_path).with_suffix(".srdf")
     if not srdf.is_file():
         return set()
-    try:
-        root = ET.parse(srdf).getroot()
-    except ET.ParseError as e:
-        raise RobotError(f"{srdf}: not valid XML ({e})") from None
-    if root.tag != "robot":
-        raise RobotError(f"{srdf}: the root element is <{root.tag}>, not <robot>")
+    root = _srdf_root(srdf)
     pairs = set()
     for d in root.findall("disable_collisions"):
         a, b = d.get("link1"), d.get("link2")

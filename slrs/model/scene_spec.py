@@ -49,6 +49,11 @@ class RobotSpec(_Strict):
     sample_lower: Joints | None = None
     sample_upper: Joints | None = None
     gripper_links: Annotated[list[Short], Field(max_length=64)] | None = None  # links allowed to touch a held object
+    # Joints off the chain to tool_link (fingers, ...) are held still: at these values (radians or metres),
+    # else at their value in the SRDF group state `fixed_state`, else at zero (or the limit nearest it).
+    fixed_joints: Annotated[dict[Short, Annotated[float, Field(ge=-100.0, le=100.0)]],
+                            Field(max_length=64)] | None = None
+    fixed_state: Short | None = None
 
 
 class ShelfSpec(_Strict):

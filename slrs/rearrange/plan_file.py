@@ -92,7 +92,8 @@ def plan_to_dict(ws: Workspace, plan: Plan, stats: Stats, base_dir: str | Path |
         "robot": {"urdf": _urdf_reference(ws, None if base_dir is None else Path(base_dir)),
                   "urdf_sha256": urdf_sha256(ws.robot.urdf_path), "base_pose": scene.base_pose.tolist(),
                   "joint_names": list(ws.robot.joint_names), "tool_link": scene.spec.robot.tool_link,
-                  "gripper_links": gripper, "home": ws.home.tolist(), "exempt_pairs": exempt_link_pairs(ws.checker)},
+                  "gripper_links": gripper, "home": ws.home.tolist(), "exempt_pairs": exempt_link_pairs(ws.checker),
+                  "held_joints": dict(ws.robot.held_joints)},
         "static_boxes": [{"name": b.name, "size": list(box.size), "pose": box.geometry_pose(b.pose).tolist()}
                          for b, box in boxes],
         "static_obstacles": [{"name": b.name, "shape": b.shape.to_dict(), "pose": b.pose.tolist()} for b in others],

@@ -72,8 +72,8 @@ def check_plan(plan: PlanFile, tolerance: float = 1e-6, base_dir: str | Path | N
     if urdf is None:
         return [problem or "robot.urdf: not found"]
     try:
-        robot = load_robot(urdf, r.tool_link, np.array(r.base_pose))
-    except RobotError as e:
+        robot = load_robot(urdf, r.tool_link, np.array(r.base_pose), fixed_joints=r.held_joints)
+    except RobotError as e:  # held_joints naming joints the URDF does not have, or values outside limits
         return [f"robot: {e}"]
     if list(robot.joint_names) != r.joint_names:
         return [f"robot: joint names {r.joint_names} do not match the URDF's {list(robot.joint_names)}"]

@@ -89,7 +89,7 @@ def test_bad_fields_are_named(tmp_path: Path, change, pattern: str) -> None:
         load_scene(path)
 
 
-def test_not_a_serial_arm_is_reported_when_the_robot_loads(tmp_path: Path) -> None:
+def test_a_branch_off_the_chain_is_held_and_the_scene_can_set_it(tmp_path: Path) -> None:
     from slrs.model.robot import RobotError
     from slrs.workspace import robot_for
 
@@ -101,9 +101,13 @@ def test_not_a_serial_arm_is_reported_when_the_robot_loads(tmp_path: Path) -> No
                     + joint.format("j1", "base", "tool0") + joint.format("jx", "base", "x") + "</robot>")
     data = _default()
     data["robot"]["urdf"] = str(urdf)
+    for fld in ("home", "sample_lower", "sample_upper"):
+        data["robot"].pop(fld, None)
     path = tmp_path / "s.toml"
-    path.write_text(_raw_toml(data))
-    with pytest.raises(RobotError, match="not a serial arm.*'jx'"):
+    path.write_text(_raw_toml(data).replace("[robot]\n", "[robot]\nfixed_joints = { jx = 0.5 }\n"))
+    assert robot_for(load_scene(path)).held_joints == {"jx": 0.5}
+    path.write_text(_raw_toml(data).replace("[robot]\n", "[robot]\nfixed_joints = { jx = 2.0 }\n"))
+    with pytest.raises(RobotError, match=r"s\.toml: field robot\.fixed_joints: .*'jx' = 2\.0 is outside its limits"):
         robot_for(load_scene(path))
 
 
