@@ -25,6 +25,7 @@ from slrs.roadmap.graph import Roadmap
 from slrs.roadmap.prm import build_roadmap, unconnected
 from slrs.validity.collision import CollisionChecker, Held
 from slrs.validity.continuous import MotionChecker
+from slrs.validity.srdf_check import PairContact, srdf_pairs_in_contact
 
 # The packages (walked, every module) whose code decides what the cached grasps and roadmap contain, and this
 # module: a shape, robot or checker module added to one of them is part of the key without being listed.
@@ -86,6 +87,8 @@ class Workspace:
             "cached": self.cached,
             "obstacles": len(self.scene.obstacles),
             "held_joints": dict(self.robot.held_joints),
+            "srdf_pairs_in_contact": [{"links": list(links), "edges": e, "nodes": n}
+                                      for links, e, n in self.srdf_contacts],
             "shapes": [{"name": n, **sh.to_dict(), "grasps": int(np.sum(self.grasps.shape == s)),
                         "placements_grasped": int(len(np.unique(self.grasps.placement[self.grasps.shape == s])))}
                        for s, (n, sh) in enumerate(zip(self.scene.shape_names, self.scene.shapes))],
@@ -93,6 +96,9 @@ class Workspace:
 
     grasps_build_s: float = 0.0
     motion: MotionChecker = None  # type: ignore[assignment]  # set in __post_init__ when not given
+    # SRDF-disabled link pairs the build found in contact on the roadmap, and checks since: (links, edges,
+    # nodes) per pair, edges and nodes counted on the roadmap where they were found.
+    srdf_contacts: list[tuple[tuple[str, str], int, int]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if self.motion is None:
@@ -166,14 +172,32 @@ def load_workspace(scene: Scene | str | Path | None = None, progress: ProgressFn
     cached = data is not None
     if data is None:
         tg = time.perf_counter()
-        grasps = compute_grasps(scene, robot, checker, progress, motion)
-        grasp_s = time.perf_counter() - tg
-        roadmap = build_roadmap(scene, robot, checker, grasps, progress, motion)
-        data = {**grasps.arrays(), **roadmap.arrays(), "grasp_build_s": np.array(grasp_s)}
+        found: list[PairContact] = []
+        # Build, verify the SRDF's disabled pairs on what was built, and build again checking the pairs found
+        # in contact, until none is: each round checks at least one more pair, so it ends.
+        while True:
+            grasps = compute_grasps(scene, robot, checker, progress, motion)
+            grasp_s = time.perf_counter() - tg
+            roadmap = build_roadmap(scene, robot, checker, grasps, progress, motion)
+            touching = srdf_pairs_in_contact(motion, roadmap.nodes, roadmap.edges)
+            if not touching:
+                break
+            found += touching
+            checker.check_pairs(np.array([c.pair for c in touching]))
+            motion = motion_checker(scene, checker)
+        data = {**grasps.arrays(), **roadmap.arrays(), "grasp_build_s": np.array(grasp_s),
+                "srdf_contact_pairs": np.array([c.pair for c in found], dtype=int).reshape(-1, 2),
+                "srdf_contact_counts": np.array([(c.edges, c.nodes) for c in found], dtype=int).reshape(-1, 2)}
         cache.save("workspace", key, data)
+    else:
+        checker.check_pairs(data["srdf_contact_pairs"])
     grasps = GraspSet.from_arrays(data)
     roadmap = Roadmap.from_arrays(data)
     ws = Workspace(scene, robot, checker, grasps, roadmap, held_object(scene), cached,
                    time.perf_counter() - t0, key, motion=motion)
     ws.grasps_build_s = float(data["grasp_build_s"])
+    names = checker.body_names
+    ws.srdf_contacts = [((names[i], names[j]), int(e), int(n))
+                        for (i, j), (e, n) in zip(data["srdf_contact_pairs"].tolist(),
+                                                  data["srdf_contact_counts"].tolist())]
     return ws

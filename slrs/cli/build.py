@@ -22,6 +22,10 @@ def cmd_build(args: argparse.Namespace) -> int:
         print(f"scene {s['scene']}: roadmap {state} in {s['load_s']:.2f} s")
         print(f"  nodes {s['nodes']}, edges {s['edges']}, grasps {s['grasps']} "
               f"on {s['placements_grasped']}/{s['placements']} placements, connected: {s['connected']}")
+        for c in s["srdf_pairs_in_contact"]:
+            a, b = c["links"]
+            print(f"  warning: the SRDF disables {a} vs {b}, but they touch on {c['edges']} roadmap edges and "
+                  f"{c['nodes']} nodes: checked for self-contact", file=sys.stderr)
         if s["held_joints"]:
             print("  held joints: " + ", ".join(f"{n} = {v:g}" for n, v in s["held_joints"].items()))
         g, sc = ws.grasps, ws.scene

@@ -87,23 +87,40 @@ class CollisionChecker:
 
     def _self_pairs(self, home: np.ndarray) -> np.ndarray:
         """Body pairs worth checking: not on the same or adjacent frames, not SRDF-disabled,
-        and not already touching in the home configuration (those touch by design)."""
+        and not already touching in the home configuration (those touch by design).
+
+        Sets `srdf_pairs`: the pairs left out only because the SRDF disables them. An SRDF's "never in
+        collision" comes from sampling and can be wrong; slrs.validity.srdf_check verifies them on a
+        roadmap, and `check_pairs` brings back those it finds in contact."""
         bodies = self.robot.bodies
         disabled = srdf_disabled_pairs(self.robot.urdf_path)
-        cand = []
+        cand: list[tuple[int, int]] = []
+        srdf: list[tuple[int, int]] = []
         for i in range(len(bodies)):
             for j in range(i + 1, len(bodies)):
                 if abs(bodies[i].frame - bodies[j].frame) <= 1:
                     continue
-                if frozenset((bodies[i].link, bodies[j].link)) in disabled:
-                    continue
-                cand.append((i, j))
-        pairs = np.array(cand, dtype=int).reshape(-1, 2)
-        if len(pairs):
-            T = self.robot.body_poses(home[None])[0]
-            touching = np.array([self._pair_hit(T, i, j) for i, j in pairs])
-            pairs = pairs[~touching]
-        return pairs
+                (srdf if frozenset((bodies[i].link, bodies[j].link)) in disabled else cand).append((i, j))
+        T = self.robot.body_poses(home[None])[0]
+
+        def apart(pairs: list[tuple[int, int]]) -> np.ndarray:
+            arr = np.array(pairs, dtype=int).reshape(-1, 2)
+            if len(arr):
+                arr = arr[~np.array([self._pair_hit(T, i, j) for i, j in arr])]
+            return arr
+
+        self.srdf_pairs = apart(srdf)
+        return apart(cand)
+
+    def check_pairs(self, pairs: np.ndarray) -> None:
+        """Check these body pairs (K, 2) for self-contact from now on (SRDF-disabled pairs found touching)."""
+        pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
+        have = {tuple(p) for p in self.self_pairs.tolist()}
+        new = [p for p in pairs.tolist() if tuple(p) not in have]
+        if new:
+            self.self_pairs = np.concatenate([self.self_pairs, np.array(new, dtype=int)])
+        keep = [p for p in self.srdf_pairs.tolist() if p not in pairs.tolist()]
+        self.srdf_pairs = np.array(keep, dtype=int).reshape(-1, 2)
 
     def _pair_hit(self, T: np.ndarray, i: int, j: int) -> bool:
         a, b = self.body_objects[i], self.body_objects[j]
