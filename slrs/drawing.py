@@ -10,7 +10,7 @@ from __future__ import annotations
 from slrs.geometry.obb import aabb_overlap, obb_world
 from slrs.geometry.shapes import overlap_depth, yaw_matrix
 from slrs.geometry.transforms import matrix_to_wxyz
-from slrs.model.robot import resolve_uri
+from slrs.model.robot import resolve_uri, urdf_bytes
 from slrs.rearrange.events import NodeStatus
 from slrs.spite.sweeps import EdgeSweep, blocked_edges, edge_sweep
 from slrs.validity.interpolation import interpolate_many
@@ -43,5 +43,6 @@ __all__ = [
     "obb_world",
     "overlap_depth",
     "resolve_uri",
+    "urdf_bytes",
     "yaw_matrix",
 ]

@@ -47,7 +47,8 @@ LOD_FOCUS_CELL = 0.02  # m: the nearest-first order is re-sorted when the focus 
 def tool_points(ws: Workspace, Q: np.ndarray) -> np.ndarray:
     """World positions (N, 3) of the grasp point between the fingers for configurations Q (N, dof)."""
     T = ws.robot.tool_pose(Q)
-    return T[:, :3, 3] + T[:, :3, 2] * ws.scene.spec.robot.grasp_offset
+    rs = ws.scene.spec.robot
+    return T[:, :3, 3] + T[:, :3, :3] @ (rs.tool_axes()[0] * rs.grasp_offset)
 
 
 def edge_polylines(ws: Workspace, edges: np.ndarray, max_segments: int) -> tuple[np.ndarray, np.ndarray]:

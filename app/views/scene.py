@@ -8,6 +8,7 @@ mesh (slrs `Shape.mesh()`), whatever the shape.
 
 from __future__ import annotations
 
+import io
 from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any
@@ -19,7 +20,7 @@ from slrs_app.views.colors import instance_rgb
 from viser.extras import ViserUrdf
 
 from slrs import Shape, Workspace
-from slrs.drawing import matrix_to_wxyz, resolve_uri
+from slrs.drawing import matrix_to_wxyz, resolve_uri, urdf_bytes
 
 SHELF_COLOR = (196, 170, 130)
 MARKER_COLOR = (150, 150, 160)
@@ -30,7 +31,9 @@ FAST_KEY_FROM = (-1.0, 0.8, 2.0)  # where the fast-rendering key light shines fr
 
 
 def _load_urdf(path: Path, collision: bool) -> yourdfpy.URDF:
-    return yourdfpy.URDF.load(str(path), filename_handler=lambda fname: str(resolve_uri(fname, path.parent)),
+    # urdf_bytes: a xacro description (the Franka FR3's) expanded as the planner read it.
+    return yourdfpy.URDF.load(io.BytesIO(urdf_bytes(path)),
+                              filename_handler=lambda fname: str(resolve_uri(fname, path.parent)),
                               load_meshes=not collision, build_scene_graph=not collision,
                               load_collision_meshes=collision, build_collision_scene_graph=collision)
 

@@ -33,6 +33,7 @@ from slrs.geometry.transforms import translation
 from slrs.grasping.ik import solve_ik
 from slrs.model.robot import Robot
 from slrs.model.scene import Scene
+from slrs.model.scene_spec import RobotSpec
 from slrs.validity.collision import CollisionChecker, Held
 from slrs.validity.continuous import MotionChecker
 
@@ -118,18 +119,31 @@ def grasp_frame(point: np.ndarray, yaw: float) -> np.ndarray:
     return T
 
 
+def grasp_point_offset(robot: RobotSpec) -> np.ndarray:
+    """The grasp frame (4,4) in the tool link's frame: at grasp_offset along the approach axis, its z the
+    approach, its x the closing direction, its y their cross product (up, in a side grasp).
+
+    `grasp_frame` poses this frame; with the default axes (approach z, closing x) it is the tool frame
+    moved along z."""
+    approach, closing = robot.tool_axes()
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2] = closing, np.cross(approach, closing), approach
+    T[:3, 3] = robot.grasp_offset * approach
+    return T
+
+
 def held_object(scene: Scene, shape: int = 0, held_yaw: float = 0.0) -> Held:
     """How a grasped object of shape `shape` sits in the tool frame, for grasps of that held yaw."""
     sh = scene.shapes[shape]
-    off = scene.spec.robot.grasp_offset
     dz = sh.resting_offset - scene.grasp_height_of(shape)
-    # Tool frame at yaw 0: x = world y, y = world z, z = world x.
+    # Grasp frame at yaw 0: x = world y, y = world z, z = world x.
     T = np.eye(4)
     T[:3, :3] = grasp_frame(np.zeros(3), 0.0)[:3, :3].T
     if held_yaw != 0.0:
         c, s = np.cos(held_yaw), np.sin(held_yaw)
         T[:3, :3] = T[:3, :3] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    T[:3, 3] = [0.0, dz, off]
+    T[:3, 3] = [0.0, dz, 0.0]
+    T = grasp_point_offset(scene.spec.robot) @ T
     # The carried object slides on the board it stands on: shrink its collision shape by
     # SUPPORT_CLEARANCE at each end so resting contact is not reported as a collision.
     return Held(sh.shrunk(SUPPORT_CLEARANCE), T)
@@ -165,7 +179,7 @@ def compute_grasps(scene: Scene, robot: Robot, checker: CollisionChecker,
     rng = np.random.default_rng(spec.planner.seed)
     lo, hi = sampling_bounds(scene, robot)
     home = home_config(scene, robot)
-    tool_offset = translation([0.0, 0.0, spec.robot.grasp_offset])
+    tool_offset = grasp_point_offset(spec.robot)
     d = spec.planner.pregrasp_distance
     rows = []
     yaws = np.deg2rad(spec.planner.grasp_yaws_deg)

@@ -240,11 +240,6 @@ def _check_elements(urdf_path: Path, root: etree._Element) -> None:
         raise RobotError(f"{urdf_path}: the root element is <{root.tag}>, not <robot>")
     if not root.get("name"):
         raise RobotError(f"{urdf_path}: <robot> has no name attribute")
-    macro = next((el for el in root.iter() if isinstance(el.tag, str) and el.tag.startswith(XACRO_NS)), None)
-    if macro is not None:
-        raise RobotError(f"{urdf_path}: a xacro file (it has <xacro:{etree.QName(macro).localname}>), not a URDF; "
-                         f"expand it first (`xacro {urdf_path.name} > robot.urdf`, or the xacrodoc package) "
-                         f"and name the expanded file")
     declared = set()
     for i, link in enumerate(root.iterfind("link")):
         name = link.get("name")
@@ -280,13 +275,45 @@ def _check_elements(urdf_path: Path, root: etree._Element) -> None:
                 raise RobotError(f"{urdf_path}: joint {name!r}: {end} link {link!r} is not declared")
 
 
-def _read_urdf(urdf_path: Path, raw: bytes) -> yourdfpy.Robot:
-    """The links and joints of a URDF file, as yourdfpy reads them (no meshes, no scene graph)."""
+def _xml(urdf_path: Path, raw: bytes) -> etree._Element:
     try:
         # Strict: yourdfpy alone would fall back to lxml's recovering parser and accept broken files.
-        root = etree.fromstring(raw, etree.XMLParser(resolve_entities=False, no_network=True))
+        return etree.fromstring(raw, etree.XMLParser(resolve_entities=False, no_network=True))
     except etree.XMLSyntaxError as e:
         raise RobotError(f"{urdf_path}: not valid XML ({e})") from None
+
+
+def _is_xacro(root: etree._Element) -> bool:
+    return any(isinstance(el.tag, str) and el.tag.startswith(XACRO_NS) for el in root.iter())
+
+
+def urdf_bytes(urdf_path: Path) -> bytes:
+    """A robot description file's URDF: the file itself, or, for a xacro file (one with <xacro:...> elements),
+    its expansion by xacrodoc, with includes relative to the file's folder and default arguments."""
+    urdf_path = Path(urdf_path)
+    raw = urdf_path.read_bytes()
+    root = _xml(urdf_path, raw)
+    if not _is_xacro(root):
+        return raw
+    from xacrodoc import XacroDoc  # a core dependency, imported only for xacro files (it loads xacro)
+
+    for inc in root.iter(XACRO_NS + "include"):
+        name = inc.get("filename") or ""
+        if name and not name.startswith(("/", "$(", "package://", "file://")):
+            inc.set("filename", str((urdf_path.parent / name).resolve()))
+    try:
+        text = XacroDoc.from_string(etree.tostring(root, encoding="unicode"), resolve_packages=False).to_urdf_string()
+    except Exception as e:  # noqa: BLE001  # xacro raises its own and Python's exceptions on bad macros
+        first = str(e).splitlines()[0][:200] if str(e) else ""
+        raise RobotError(f"{urdf_path}: a xacro file that xacro cannot expand ({type(e).__name__}: {first}); "
+                         f"expand it yourself (`xacro {urdf_path.name} > robot.urdf`) and name the URDF") from None
+    return text.encode()
+
+
+def _read_urdf(urdf_path: Path, raw: bytes) -> yourdfpy.Robot:
+    """The links and joints of a URDF (already expanded, if it was xacro), as yourdfpy reads them (no meshes,
+    no scene graph)."""
+    root = _xml(urdf_path, raw)
     _check_elements(urdf_path, root)
     try:
         urdf = yourdfpy.URDF.load(io.BytesIO(raw), build_scene_graph=False, build_collision_scene_graph=False,
@@ -464,7 +491,7 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
     urdf_path = Path(urdf_path)
     if not urdf_path.is_file():
         raise RobotError(f"URDF not found: {urdf_path}")
-    raw = urdf_path.read_bytes()
+    raw = urdf_bytes(urdf_path)
     robot = _read_urdf(urdf_path, raw)
     base_dir = urdf_path.parent
     links = {link.name: link for link in robot.links}

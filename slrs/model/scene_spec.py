@@ -11,7 +11,8 @@ from __future__ import annotations
 import re
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from slrs.core.errors import SlrsError
 
@@ -26,6 +27,15 @@ Joints = Annotated[list[Annotated[float, Field(ge=-100.0, le=100.0)]], Field(max
 Short = Annotated[str, Field(max_length=64)]
 Seed = Annotated[int, Field(ge=0, le=2**32 - 1)]
 Name = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
+
+ToolAxis = Literal["x", "y", "z", "-x", "-y", "-z"]
+
+
+def _axis_vector(name: str) -> np.ndarray:
+    v = np.zeros(3)
+    v["xyz".index(name[-1])] = -1.0 if name.startswith("-") else 1.0
+    return v
+
 
 PLACEMENT_RE = re.compile(r"(?:l(\d+))?r(\d+)c(\d+)")
 DEFAULT_SHAPE = "default"  # in objects.shapes: the cylinder of objects.radius and objects.height
@@ -45,6 +55,7 @@ class RobotSpec(_Strict):
     base_xyz: Vec3 = [0.0, 0.0, 0.0]
     base_rpy: Vec3 = [0.0, 0.0, 0.0]
     grasp_offset: Positive = 0.04  # grasp point along the tool z axis (between the fingers)
+    finger_opening: Positive = 0.055  # the gripper's widest opening: no wider object can be grasped
     home: Joints | None = None
     sample_lower: Joints | None = None
     sample_upper: Joints | None = None
@@ -54,6 +65,21 @@ class RobotSpec(_Strict):
     fixed_joints: Annotated[dict[Short, Annotated[float, Field(ge=-100.0, le=100.0)]],
                             Field(max_length=64)] | None = None
     fixed_state: Short | None = None
+    # The tool frame convention: the gripper approaches along approach_axis of tool_link (grasp_offset is
+    # measured along it) and its fingers close along closing_axis; the two must be perpendicular.
+    approach_axis: ToolAxis = "z"
+    closing_axis: ToolAxis = "x"
+
+    @model_validator(mode="after")
+    def _perpendicular(self) -> RobotSpec:
+        if self.approach_axis[-1] == self.closing_axis[-1]:
+            raise ValueError(f"approach_axis {self.approach_axis!r} and closing_axis {self.closing_axis!r} "
+                             f"must be two different axes of the tool frame")
+        return self
+
+    def tool_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The approach and closing directions as unit vectors in the tool link's frame."""
+        return _axis_vector(self.approach_axis), _axis_vector(self.closing_axis)
 
 
 class ShelfSpec(_Strict):

@@ -186,7 +186,7 @@ URDFS: dict[str, tuple[str, str]] = {
     "not_xml": ("<robot name='x'><link", "urdf"),
     "empty_urdf": ("", "urdf"),
     "xacro_file": ("<robot name='x' xmlns:xacro='http://www.ros.org/wiki/xacro'><xacro:include filename='a.xacro'/>"
-                   "</robot>", "expand it first"),
+                   "</robot>", "xacro cannot expand"),
     "garbage_mesh": (urdf(extra='<link name="m"><collision><geometry><mesh filename="garbage.stl"/></geometry>'
                           '</collision></link><joint name="jm" type="fixed"><parent link="base_link"/>'
                           '<child link="m"/></joint>'), "garbage.stl"),
