@@ -31,8 +31,9 @@ def arm(request: pytest.FixtureRequest) -> Workspace:
 @pytest.mark.slow
 def test_the_arm_builds_with_its_gripper_held_and_checked(arm: Workspace) -> None:
     s = arm.summary()
-    assert s["connected"] and s["placements_grasped"] == s["placements"] == 16
-    assert s["grasps"] >= 32  # at least two yaws per placement
+    assert s["connected"] and s["placements"] == 16
+    assert s["placements_grasped"] >= 15  # the FR3 finds no collision-free grasp at one of them
+    assert s["grasps"] >= 48  # three yaws per grasped placement
     assert ARMS[arm.scene.name] in arm.robot.held_joints
     fingers = [b.link for b in arm.robot.bodies if "finger" in b.link]
     assert len(fingers) >= 2  # the fingers are collision bodies, posed where they are held
