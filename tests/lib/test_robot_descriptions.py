@@ -143,7 +143,7 @@ def test_every_installed_urdf_builds_or_fails_in_one_line(urdf: Path, tmp_path: 
     scene = tmp_path / "scene.toml"
     scene.write_text(GENERIC.format(name=urdf.stem, urdf=urdf, tool=tool_link_of(urdf)))
     capsys.readouterr()
-    rc = main(["build", str(scene)])
+    rc = main(["build", "--json", str(scene)])  # --json: no progress bars on stderr, only an error
     err = capsys.readouterr().err
     assert "Traceback" not in err, err[:3000]
     if rc != 0:
