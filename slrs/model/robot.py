@@ -27,6 +27,7 @@ from lxml import etree
 
 from slrs.core.errors import SlrsError
 from slrs.geometry.fcl_objects import collision_object, mesh_model
+from slrs.geometry.hulls import oriented_box
 from slrs.geometry.transforms import axis_angle_matrices
 
 
@@ -121,6 +122,9 @@ class Robot:
     bodies: list[Body]
     tool_link: str
     file_digest: str = field(default="")
+    # Every actuated joint off the chain (gripper fingers, mimic joints, ...) and the value it is held at,
+    # in URDF order: its links are posed (and collision-checked) there.
+    held_joints: dict[str, float] = field(default_factory=dict)
 
     @property
     def dof(self) -> int:
@@ -225,7 +229,8 @@ def _times(A: np.ndarray, M: np.ndarray) -> np.ndarray:
 
 # The attributes each collision shape needs (yourdfpy's parser raises a bare KeyError without them).
 _SHAPE_ATTRIBUTES = {"box": ("size",), "cylinder": ("radius", "length"), "sphere": ("radius",), "mesh": ("filename",)}
-_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
+XACRO_NS = "{http://www.ros.org/wiki/xacro}"
+_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "planar", "floating")
 _ACTUATED = ("revolute", "continuous", "prismatic")
 
 
@@ -270,13 +275,45 @@ def _check_elements(urdf_path: Path, root: etree._Element) -> None:
                 raise RobotError(f"{urdf_path}: joint {name!r}: {end} link {link!r} is not declared")
 
 
-def _read_urdf(urdf_path: Path, raw: bytes) -> yourdfpy.Robot:
-    """The links and joints of a URDF file, as yourdfpy reads them (no meshes, no scene graph)."""
+def _xml(urdf_path: Path, raw: bytes) -> etree._Element:
     try:
         # Strict: yourdfpy alone would fall back to lxml's recovering parser and accept broken files.
-        root = etree.fromstring(raw, etree.XMLParser(resolve_entities=False, no_network=True))
+        return etree.fromstring(raw, etree.XMLParser(resolve_entities=False, no_network=True))
     except etree.XMLSyntaxError as e:
         raise RobotError(f"{urdf_path}: not valid XML ({e})") from None
+
+
+def _is_xacro(root: etree._Element) -> bool:
+    return any(isinstance(el.tag, str) and el.tag.startswith(XACRO_NS) for el in root.iter())
+
+
+def urdf_bytes(urdf_path: Path) -> bytes:
+    """A robot description file's URDF: the file itself, or, for a xacro file (one with <xacro:...> elements),
+    its expansion by xacrodoc, with includes relative to the file's folder and default arguments."""
+    urdf_path = Path(urdf_path)
+    raw = urdf_path.read_bytes()
+    root = _xml(urdf_path, raw)
+    if not _is_xacro(root):
+        return raw
+    from xacrodoc import XacroDoc  # a core dependency, imported only for xacro files (it loads xacro)
+
+    for inc in root.iter(XACRO_NS + "include"):
+        name = inc.get("filename") or ""
+        if name and not name.startswith(("/", "$(", "package://", "file://")):
+            inc.set("filename", str((urdf_path.parent / name).resolve()))
+    try:
+        text = XacroDoc.from_string(etree.tostring(root, encoding="unicode"), resolve_packages=False).to_urdf_string()
+    except Exception as e:  # noqa: BLE001  # xacro raises its own and Python's exceptions on bad macros
+        first = str(e).splitlines()[0][:200] if str(e) else ""
+        raise RobotError(f"{urdf_path}: a xacro file that xacro cannot expand ({type(e).__name__}: {first}); "
+                         f"expand it yourself (`xacro {urdf_path.name} > robot.urdf`) and name the URDF") from None
+    return text.encode()
+
+
+def _read_urdf(urdf_path: Path, raw: bytes) -> yourdfpy.Robot:
+    """The links and joints of a URDF (already expanded, if it was xacro), as yourdfpy reads them (no meshes,
+    no scene graph)."""
+    root = _xml(urdf_path, raw)
     _check_elements(urdf_path, root)
     try:
         urdf = yourdfpy.URDF.load(io.BytesIO(raw), build_scene_graph=False, build_collision_scene_graph=False,
@@ -290,16 +327,24 @@ def _origin(T: np.ndarray | None) -> np.ndarray:
     return np.eye(4) if T is None else np.asarray(T, dtype=float)
 
 
-def _geometry_mesh(geom: yourdfpy.Geometry, base_dir: Path) -> trimesh.Trimesh:
-    """A collision shape as a mesh in its link frame."""
+MAX_FACES = 2_000_000  # triangles in one link's collision geometry; more would take minutes to check
+
+
+def _geometry_mesh(geom: yourdfpy.Geometry, base_dir: Path, where: str) -> trimesh.Trimesh:
+    """A collision shape as a mesh in its link frame; `where` (file and link) starts every error."""
     if geom.mesh is not None:
         path = resolve_uri(geom.mesh.filename, base_dir)
+        todo = "give the link a collision mesh slrs can read (an .stl or .obj, or a box)"
         try:
             mesh = trimesh.load(path, force="mesh")
         except Exception as e:  # trimesh raises many kinds on garbage; all mean "not a mesh"  # noqa: BLE001
-            raise RobotError(f"{path}: not a readable mesh ({type(e).__name__}: {str(e)[:120]})") from None
+            raise RobotError(f"{where}: {path}: not a readable mesh ({type(e).__name__}: {str(e)[:120]}); "
+                             f"{todo}") from None
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0 or not np.isfinite(mesh.vertices).all():
-            raise RobotError(f"{path}: not a mesh (no faces, or non-finite vertices)")
+            raise RobotError(f"{where}: {path}: not a mesh (no faces, or non-finite vertices); {todo}")
+        if len(mesh.faces) > MAX_FACES:
+            raise RobotError(f"{where}: {path}: {len(mesh.faces)} triangles (at most {MAX_FACES}); give the link "
+                             f"a simplified collision mesh (its convex hull, or a decimated copy)")
         if geom.mesh.scale is not None:
             mesh.apply_scale(geom.mesh.scale)
         return mesh
@@ -310,12 +355,119 @@ def _geometry_mesh(geom: yourdfpy.Geometry, base_dir: Path) -> trimesh.Trimesh:
     return trimesh.creation.icosphere(subdivisions=2, radius=geom.sphere.radius)
 
 
-def _oriented_box(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A tight oriented bounding box of a mesh: centre, rotation, half extents."""
-    to_origin, extents = trimesh.bounds.oriented_bounds(mesh)
-    T = np.linalg.inv(to_origin)
-    half = np.asarray(extents) / 2.0 + 1e-6
-    return T[:3, 3].copy(), T[:3, :3].copy(), half
+def _limits(j: yourdfpy.Joint) -> tuple[float, float]:
+    """A joint's range: its URDF limits, or +-pi for a continuous joint or one without limits."""
+    lim = j.limit
+    if j.type == "continuous" or lim is None:
+        return -np.pi, np.pi
+    lo = -np.pi if lim.lower is None else float(lim.lower)
+    hi = np.pi if lim.upper is None else float(lim.upper)
+    return lo, hi
+
+
+def _axis(urdf_path: Path, j: yourdfpy.Joint) -> np.ndarray:
+    ax = np.asarray(j.axis, dtype=float)
+    if ax.shape != (3,) or not np.linalg.norm(ax) > 0:
+        raise RobotError(f"{urdf_path}: joint {j.name!r}: axis {ax.tolist()} is not a nonzero 3-vector")
+    return ax / np.linalg.norm(ax)
+
+
+def _motion(urdf_path: Path, j: yourdfpy.Joint, value: float) -> np.ndarray:
+    """The (4,4) motion of a joint at `value` (after its origin): a turn, a slide, or none."""
+    T = np.eye(4)
+    if j.type in ("revolute", "continuous"):
+        T[:3, :3] = axis_angle_matrices(_axis(urdf_path, j), np.array([value]))[0]
+    elif j.type == "prismatic":
+        T[:3, 3] = _axis(urdf_path, j) * value
+    return T
+
+
+def group_states(urdf_path: Path) -> dict[str, dict[str, float]]:
+    """The `<group_state>` entries of the SRDF beside a URDF: name -> {joint: value} (empty if no SRDF).
+
+    States of the same name in different groups (an "open" of each hand) are merged."""
+    srdf = Path(urdf_path).with_suffix(".srdf")
+    if not srdf.is_file():
+        return {}
+    root = _srdf_root(srdf)
+    out: dict[str, dict[str, float]] = {}
+    for st in root.iter("group_state"):
+        name = st.get("name") or ""
+        for jt in st.iter("joint"):
+            try:
+                val = float(str(jt.get("value")).split()[0])
+            except (ValueError, IndexError):
+                raise RobotError(f"{srdf}: group_state {name!r}: joint {jt.get('name')!r} has value "
+                                 f"{jt.get('value')!r}, not a number") from None
+            out.setdefault(name, {})[str(jt.get("name"))] = val
+    return out
+
+
+def _held_values(urdf_path: Path, joints: list[yourdfpy.Joint], chain_joints: set[str],
+                 fixed_joints: dict[str, float], fixed_state: str | None) -> dict[str, float]:
+    """The value every actuated joint off the chain is held at: `fixed_joints`, else the SRDF group state
+    `fixed_state`, else zero (or the limit nearest it); a mimic joint follows its leader."""
+    by_name = {j.name: j for j in joints}
+    off = [j for j in joints if j.type in _ACTUATED and j.name not in chain_joints]
+    for name, val in fixed_joints.items():
+        j = by_name.get(name)
+        if j is None:
+            raise RobotError(f"{urdf_path}: fixed_joints: {name!r} is not a joint of this URDF; joints off the "
+                             f"chain: {', '.join(x.name for x in off) or 'none'}")
+        if name in chain_joints:
+            raise RobotError(f"{urdf_path}: fixed_joints: {name!r} is on the chain to the tool link, which slrs "
+                             f"plans for; name a joint off it (value {val})")
+        if j.type not in _ACTUATED:
+            raise RobotError(f"{urdf_path}: fixed_joints: {name!r} is a {j.type} joint; only revolute, continuous "
+                             f"and prismatic joints take a value (value {val})")
+    state: dict[str, float] = {}
+    if fixed_state is not None:
+        states = group_states(urdf_path)
+        if fixed_state not in states:
+            raise RobotError(f"{urdf_path.with_suffix('.srdf')}: fixed_state: no group_state {fixed_state!r}; "
+                             f"states: {', '.join(states) or 'none (no SRDF beside the URDF)'}")
+        state = states[fixed_state]
+    for j in joints:
+        if j.mimic is not None and j.name in chain_joints:
+            raise RobotError(f"{urdf_path}: joint {j.name!r} on the chain to the tool link mimics "
+                             f"{j.mimic.joint!r}; slrs plans independent joints only")
+    held: dict[str, float] = {}
+    for j in off:
+        if j.mimic is not None:
+            continue
+        lo, hi = _limits(j)
+        if j.name in fixed_joints:
+            val, source = float(fixed_joints[j.name]), "fixed_joints"
+        elif j.name in state:
+            val, source = state[j.name], f"group_state {fixed_state!r}"
+        else:
+            val, source = float(np.clip(0.0, lo, hi)), ""
+        if source and not lo - 1e-9 <= val <= hi + 1e-9:
+            raise RobotError(f"{urdf_path}: {source}: joint {j.name!r} = {val} is outside its limits [{lo}, {hi}]")
+        held[j.name] = val
+
+    def follow(j: yourdfpy.Joint, depth: int = 0) -> float:
+        if j.mimic is None:
+            return held[j.name]
+        leader = by_name.get(j.mimic.joint)
+        if leader is None or depth > len(joints):
+            raise RobotError(f"{urdf_path}: joint {j.name!r} mimics {j.mimic.joint!r}, "
+                             f"{'not a joint of this URDF' if leader is None else 'a loop of mimic joints'}")
+        if leader.name in chain_joints:
+            raise RobotError(f"{urdf_path}: joint {j.name!r} off the chain mimics {leader.name!r}, a joint on the "
+                             f"chain to the tool link; slrs cannot hold a joint that moves with the arm")
+        mult = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
+        offset = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
+        return mult * follow(leader, depth + 1) + offset
+
+    for j in off:
+        if j.mimic is not None:
+            val = follow(j)
+            if j.name in fixed_joints and abs(fixed_joints[j.name] - val) > 1e-9:
+                raise RobotError(f"{urdf_path}: fixed_joints: {j.name!r} mimics {j.mimic.joint!r} and is at {val} "
+                                 f"with it; give the value of {j.mimic.joint!r} instead (value {fixed_joints[j.name]})")
+            held[j.name] = val
+    return {j.name: held[j.name] for j in off}
 
 
 def _chain(urdf_path: Path, tool_link: str, parent_of: dict[str, yourdfpy.Joint]) -> list[str]:
@@ -332,12 +484,14 @@ def _chain(urdf_path: Path, tool_link: str, parent_of: dict[str, yourdfpy.Joint]
     return chain
 
 
-def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray | None = None) -> Robot:
-    """Read a URDF into a `Robot`, checking that it is a serial arm ending at `tool_link`."""
+def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray | None = None,
+               fixed_joints: dict[str, float] | None = None, fixed_state: str | None = None) -> Robot:
+    """Read a URDF into a `Robot`: the actuated joints from the root to `tool_link` are planned for, every other
+    actuated joint is held (see `_held_values`), planar and floating joints stay at their zero pose."""
     urdf_path = Path(urdf_path)
     if not urdf_path.is_file():
         raise RobotError(f"URDF not found: {urdf_path}")
-    raw = urdf_path.read_bytes()
+    raw = urdf_bytes(urdf_path)
     robot = _read_urdf(urdf_path, raw)
     base_dir = urdf_path.parent
     links = {link.name: link for link in robot.links}
@@ -356,11 +510,8 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
     roots = [name for name in links if name not in parent_of]
     if len(roots) != 1:
         raise RobotError(f"{urdf_path}: expected one root link, found {roots}")
-    on_chain = set(chain)
-    for j in joints:
-        if j.type in _ACTUATED and j.child not in on_chain:
-            raise RobotError(f"{urdf_path}: not a serial arm: actuated joint {j.name!r} "
-                             f"is off the chain to {tool_link!r}")
+    chain_joints = {parent_of[c].name for c in chain[1:]}
+    held = _held_values(urdf_path, joints, chain_joints, dict(fixed_joints or {}), fixed_state)
     # Walk the chain; frame index increments after each actuated joint.
     names, lower, upper, fixed, axes, prismatic = [], [], [], [], [], []
     frame_of: dict[str, int] = {chain[0]: 0}
@@ -371,19 +522,11 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
         T = _origin(j.origin)
         if j.type in _ACTUATED:
             names.append(j.name)
-            lim = j.limit
-            if j.type == "continuous" or lim is None:
-                lo, hi = -np.pi, np.pi
-            else:
-                lo = -np.pi if lim.lower is None else float(lim.lower)
-                hi = np.pi if lim.upper is None else float(lim.upper)
+            lo, hi = _limits(j)
             lower.append(lo)
             upper.append(hi)
             fixed.append(acc @ T)
-            ax = np.asarray(j.axis, dtype=float)
-            if ax.shape != (3,) or not np.linalg.norm(ax) > 0:
-                raise RobotError(f"{urdf_path}: joint {j.name!r}: axis {ax.tolist()} is not a nonzero 3-vector")
-            axes.append(ax / np.linalg.norm(ax))
+            axes.append(_axis(urdf_path, j))
             prismatic.append(j.type == "prismatic")
             acc = np.eye(4)
             frame_of[child] = len(names)
@@ -394,32 +537,39 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
             offset_of[child] = acc.copy()
     if len(names) == 0:
         raise RobotError(f"{urdf_path}: no actuated joints between {chain[0]!r} and {tool_link!r}")
-    # Links hanging off the chain through fixed joints move rigidly with it.
+    # Links hanging off the chain move rigidly with it, their joints at the values they are held at.
     stack = list(chain)
     while stack:
         parent = stack.pop()
         for c in children.get(parent, []):
             if c in frame_of:
                 continue
+            j = parent_of[c]
             frame_of[c] = frame_of[parent]
-            offset_of[c] = offset_of[parent] @ _origin(parent_of[c].origin)
+            offset_of[c] = offset_of[parent] @ _origin(j.origin) @ _motion(urdf_path, j, held.get(j.name, 0.0))
             stack.append(c)
     link_names = list(frame_of)
     bodies = []
     for lname in link_names:
         meshes = []
+        where = f"{urdf_path}: link {lname!r}"
         for col in links[lname].collisions:
-            m = _geometry_mesh(col.geometry, base_dir)
+            m = _geometry_mesh(col.geometry, base_dir, where)
             m.apply_transform(_origin(col.origin))
             meshes.append(m)
         if not meshes:
             continue
         mesh = cast(trimesh.Trimesh, trimesh.util.concatenate(meshes)) if len(meshes) > 1 else meshes[0]
-        centre, rot, half = _oriented_box(mesh)
+        if sum(len(m.faces) for m in meshes) > MAX_FACES:
+            raise RobotError(f"{where}: {len(mesh.faces)} collision triangles in all (at most {MAX_FACES}); "
+                             f"give the link simplified collision meshes")
+        centre, rot, half = oriented_box(mesh)
         bodies.append(Body(lname, frame_of[lname], offset_of[lname], mesh, centre, rot, half))
     digest = hashlib.sha256(raw)
     for b in bodies:
         digest.update(np.ascontiguousarray(b.mesh.vertices).tobytes())
+    if held:  # where the held links stand is part of the robot's geometry
+        digest.update(repr(sorted(held.items())).encode())
     return Robot(
         urdf_path=urdf_path,
         name=robot.name,
@@ -436,7 +586,18 @@ def load_robot(urdf_path: Path, tool_link: str = "tool0", base_pose: np.ndarray 
         bodies=bodies,
         tool_link=tool_link,
         file_digest=digest.hexdigest(),
+        held_joints=held,
     )
+
+
+def _srdf_root(srdf: Path) -> ET.Element:
+    try:
+        root = ET.parse(srdf).getroot()
+    except ET.ParseError as e:
+        raise RobotError(f"{srdf}: not valid XML ({e})") from None
+    if root.tag != "robot":
+        raise RobotError(f"{srdf}: the root element is <{root.tag}>, not <robot>")
+    return root
 
 
 def srdf_disabled_pairs(urdf_path: Path) -> set[frozenset[str]]:
@@ -444,12 +605,7 @@ def srdf_disabled_pairs(urdf_path: Path) -> set[frozenset[str]]:
     srdf = Path(urdf_path).with_suffix(".srdf")
     if not srdf.is_file():
         return set()
-    try:
-        root = ET.parse(srdf).getroot()
-    except ET.ParseError as e:
-        raise RobotError(f"{srdf}: not valid XML ({e})") from None
-    if root.tag != "robot":
-        raise RobotError(f"{srdf}: the root element is <{root.tag}>, not <robot>")
+    root = _srdf_root(srdf)
     pairs = set()
     for d in root.findall("disable_collisions"):
         a, b = d.get("link1"), d.get("link2")
