@@ -15,10 +15,12 @@ import viser
 from slrs_app.model.compare import ALGORITHMS, PairedRun
 from slrs_app.model.debounce import Debounce
 from slrs_app.model.editor import Editor, EditorListener
+from slrs_app.model.lessons import StopState
 from slrs_app.model.picking import pick_segment
 from slrs_app.model.replay import Replay
 from slrs_app.model.session import SolverSession
 from slrs_app.panels.compare import NAMES, follow_compare
+from slrs_app.panels.lessons import build_lessons_tab
 from slrs_app.panels.replay import build_replay_tab, follow_frame, refresh_replay_tab
 from slrs_app.panels.roadmap import (
     apply_toggles,
@@ -47,8 +49,9 @@ class Workbench(EditorListener):
     """The editor, solver session and replay of one workspace, drawn and controlled on `server`."""
 
     def __init__(self, server: viser.ViserServer, ws: Workspace, spite: Spite | None = None,
-                 progress: ProgressFn = no_progress) -> None:
+                 progress: ProgressFn = no_progress, lesson_captions: bool = False) -> None:
         self.server = server
+        self.lesson_captions = lesson_captions  # a lesson's captions drawn in the scene too (recordings: no panel)
         server.gui.set_panel_label("slrs workbench")
         self.messages: list[tuple[str, str]] = []  # recent notifications (title, body), newest last
         self.editor = Editor(ws, spite if spite is not None else Spite.build(ws, progress=progress))
@@ -77,6 +80,8 @@ class Workbench(EditorListener):
             self.solver_tab = build_solver_tab(gui, self)
         with tabs.add_tab("Replay", icon=viser.Icon.PLAYER_PLAY):
             self.replay_tab = build_replay_tab(gui, self)
+        with tabs.add_tab("Lessons", icon=viser.Icon.SCHOOL):
+            self.lessons_tab = build_lessons_tab(gui, self)
         self.session.listeners.append(self._on_session)
         self.replay.on_frame.append(lambda k: follow_frame(self.replay_tab, k))
         self.editor.listener = self
@@ -128,6 +133,10 @@ class Workbench(EditorListener):
             for n in notes:
                 n.remove()
         self.edited()
+
+    def lesson_state(self) -> StopState | None:
+        """The lesson stop shown, as plain data (None: no lesson open), for whoever follows this workbench."""
+        return self.lessons_tab.state
 
     def preview_node(self, node: TreeNode) -> None:
         """Show a search-tree node's arrangement on the shelf, with SPITE's labels for it (the problem is kept)."""

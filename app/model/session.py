@@ -99,6 +99,22 @@ class SolverSession:
                             f"on {problem.describe()}")
         return self._events
 
+    def show_recorded(self, solver: Solver, events: list[Event], timeline: SearchTimeline) -> None:
+        """Show a run recorded elsewhere (a lesson's, which bounds its runs by expansions and starts each from a
+        fresh SPITE so it is the same on every machine) as this session's: its steps scrub and its tree, shelf
+        and statistics show as a run's own do. The run has ended, so stepping only walks its steps."""
+        with self.editor.lock:
+            self._generation += 1
+            self._thread = None
+            self.algorithm, self.strategy = str(solver.algorithm), str(solver.strategy)
+            self.seed = solver.seed
+            self.solver, self._events, self.timeline, self.cursor = solver, iter(()), timeline, None
+            end = events[-1] if events else None
+            self.result = end if isinstance(end, Solved | Failed) else None
+            self.last_event = end
+            self.log[:] = [self.describe(ev) for ev in events[-LOG_LINES:]]
+        self._notify()
+
     # -- stepping --------------------------------------------------------------------------
     def step(self) -> Event | None:
         """Advance one event (None when the run has already ended). Scrubbed back on the timeline, step

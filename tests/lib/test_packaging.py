@@ -91,6 +91,8 @@ def test_wheel_installs_and_builds_the_default_scene_outside_the_checkout(tmp_pa
     names = set(zipfile.ZipFile(wheel).namelist())
     for scene in (ROOT / "scenes").glob("*.toml"):
         assert f"slrs/scenes/{scene.name}" in names
+    lessons = list((ROOT / "app" / "lessons").glob("*.toml"))
+    assert lessons and all(f"slrs_app/lessons/{p.name}" in names for p in lessons)
 
     # The dependencies come from this environment (no downloads); slrs itself must be the wheel's.
     env_dir = tmp_path / "venv"

@@ -1,0 +1,107 @@
+"""What a lesson's stop draws besides the workbench's own views: the camera it asks for, a halo around the object
+it is about, and (in a recording, where the panel is not part of the page) its caption above the shelf.
+
+The named cameras are solved from the workspace like the initial view (slrs_app.views.camera), so they frame
+any shelf: `overview` is the initial view, `shelf` the shelf and the arm nearer, `above` a top view of the shelf
+as in the paper's Fig. 2 (seen a little from the front), `tree` the search tree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+import viser
+from slrs_app.views.camera import CAMERA_FOV_DEG, camera_pose, shelf_bounds, tree_frame, view_axes
+
+from slrs import Workspace
+
+HALO_COLOR = (230, 0, 160)  # magenta, as the mark where the compared searches part
+HALO_RADIUS = 0.045  # m around the object's axis
+CAPTION_SCALE = 1.0
+CAPTION_WIDTH = 90  # characters per caption line in a recording
+
+
+def _fit_distance(half_extent: float) -> float:
+    """How far a camera stands to see `half_extent` metres either side of what it looks at (vertically)."""
+    return half_extent / float(np.tan(np.deg2rad(CAMERA_FOV_DEG) / 2.0))
+
+
+def named_camera(ws: Workspace, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(position, look_at) of a named lesson camera on this workspace."""
+    if name == "overview":
+        return camera_pose(ws)
+    lo, hi = shelf_bounds(ws)
+    centre = (lo + hi) / 2.0
+    back, _ = view_axes()
+    if name == "shelf":
+        look = centre.copy()
+        look[2] = lo[2] + 0.35 * (hi[2] - lo[2])
+        reach = float(np.linalg.norm(hi - lo)) / 2.0 + 0.15  # the shelf and the arm reaching into it
+        return look + back * _fit_distance(reach) * 1.1, look
+    if name == "above":  # straight down over the shelf, its front at the bottom of the screen
+        look = centre.copy()
+        look[2] = lo[2]
+        size = float(max(hi[0] - lo[0], hi[1] - lo[1])) / 2.0 + 0.1
+        d = _fit_distance(size) * 1.2
+        return look + np.array([-0.35 * d, 0.0, d]), look  # tilted a little: the screen's up stays the shelf's back
+    tree = tree_frame(ws)
+    mid = tree["origin"] + tree["across"] * tree["width"] / 2.0 - np.array([0.0, 0.0, tree["height"] / 2.0])
+    return mid + back * _fit_distance(tree["height"] * 0.6), mid
+
+
+def wrap(text: str, width: int = CAPTION_WIDTH) -> str:
+    """A caption broken into lines of at most `width` characters (between words)."""
+    lines: list[str] = []
+    for word in text.split():
+        if lines and len(lines[-1]) + 1 + len(word) <= width:
+            lines[-1] += " " + word
+        else:
+            lines.append(word)
+    return "\n".join(lines)
+
+
+class LessonView:
+    """The lesson's own drawing on `server`: the halo, the camera and, with `captions`, the caption label."""
+
+    def __init__(self, server: viser.ViserServer, ws: Workspace, captions: bool = False) -> None:
+        self.server = server
+        self.ws = ws
+        self._halo: viser.MeshHandle | None = None
+        self._caption: viser.LabelHandle | None = None
+        if captions:
+            lo, hi = shelf_bounds(ws)
+            self._caption = server.scene.add_label("/lesson/caption", "", position=(hi[0], hi[1], hi[2] + 0.12),
+                                                   font_screen_scale=CAPTION_SCALE, anchor="bottom-left")
+        ring = trimesh.creation.torus(HALO_RADIUS, 0.004, major_sections=40, minor_sections=6)
+        self._ring = (np.asarray(ring.vertices, np.float32), np.asarray(ring.faces, np.uint32))
+
+    def set_caption(self, text: str) -> None:
+        if self._caption is not None:
+            self._caption.text = wrap(text)
+
+    def halo(self, obj: str | None) -> None:
+        """Ring object `obj` (it follows the object: the ring hangs below its drawn node); None: no ring."""
+        if self._halo is not None:
+            try:
+                self._halo.remove()
+            except Exception:  # the object (and its ring with it) was removed with a new problem
+                pass
+            self._halo = None
+        if obj is not None:
+            V, F = self._ring
+            self._halo = self.server.scene.add_mesh_simple(f"/objects/{obj}/lesson_halo", V, F, color=HALO_COLOR,
+                                                           cast_shadow=False, receive_shadow=False)
+
+    def point_camera(self, camera: str | dict[str, list[float]]) -> tuple[np.ndarray, np.ndarray]:
+        """Move every tab's camera (and the initial one, which new tabs and recordings take) to the stop's view."""
+        if isinstance(camera, str):
+            position, look_at = named_camera(self.ws, camera)
+        else:
+            position, look_at = np.asarray(camera["position"], float), np.asarray(camera["look_at"], float)
+        cam = self.server.initial_camera
+        cam.position, cam.look_at = position, look_at
+        for client in self.server.get_clients().values():
+            client.camera.look_at = look_at
+            client.camera.position = position
+            client.camera.up_direction = (0.0, 0.0, 1.0)
+        return position, look_at
