@@ -45,6 +45,7 @@ nav:
   - Home: index.md
   - Command line: cli.md
   - The workbench: workbench.md
+  - Lessons: lessons.md
   - Scene files: scene-files.md
   - Shapes: shapes.md
   - Plan files: plan-files.md

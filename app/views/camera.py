@@ -60,17 +60,19 @@ def robot_side(scene: Scene) -> np.ndarray:
     return d / n if n > 1e-9 else np.array([-1.0, 0.0, 0.0])
 
 
-def view_axes(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
-    """Unit vectors of the initial view: towards the camera from what it looks at, and the screen's right
-    (horizontal)."""
-    return scene_view_axes(ws.scene)
+def view_axes(ws: Workspace, direction: tuple[float, float, float] = CAMERA_DIRECTION) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors of the initial view (or of a view from `direction`, in the same frame as CAMERA_DIRECTION):
+    towards the camera from what it looks at, and the screen's right (horizontal)."""
+    return scene_view_axes(ws.scene, direction)
 
 
-def scene_view_axes(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-    """`view_axes` of a scene: CAMERA_DIRECTION in the frame of the robot's side of the placements."""
+def scene_view_axes(scene: Scene, direction: tuple[float, float, float] = CAMERA_DIRECTION
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """`view_axes` of a scene: `direction` (default CAMERA_DIRECTION) in the frame of the robot's side of the
+    placements."""
     towards = robot_side(scene)
     left = np.array([towards[1], -towards[0], 0.0])  # the robot's left as it faces the placements
-    a, b, c = CAMERA_DIRECTION
+    a, b, c = direction
     back = a * towards + b * left + np.array([0.0, 0.0, c])
     back = back / np.linalg.norm(back)
     right = np.cross(-back, [0.0, 0.0, 1.0])
@@ -124,15 +126,17 @@ def _offsets(points: np.ndarray, back: np.ndarray, distance: float, axis: np.nda
     return float(np.max(along - hi * depth)), float(np.min(along - lo * depth))
 
 
-def camera_pose(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
+def camera_pose(ws: Workspace, points: np.ndarray | None = None,
+                direction: tuple[float, float, float] = CAMERA_DIRECTION) -> tuple[np.ndarray, np.ndarray]:
     """Initial camera (position, look_at): from the robot's side of the placements, to its left and above (for
     the bundled shelves the front-left view of the paper's Fig. 4), as near as lets the arm, shelf and tree
     fit the part of the canvas the panel leaves free in every FRAMED_VIEWPORTS size (viser's field of view is
     vertical, so a taller window sees less to the sides), and centred in it. Wider or taller shelves are seen
-    from further away."""
-    back, right = view_axes(ws)
+    from further away. Other `points` (n, 3) seen from another `direction` make other views (a lesson's) framed
+    the same way."""
+    back, right = view_axes(ws, direction)
     up = np.cross(back, right)
-    points = framed_points(ws)
+    points = framed_points(ws) if points is None else np.asarray(points, dtype=float)
     centre = (points.min(axis=0) + points.max(axis=0)) / 2.0
     points = points - centre
     tan_v = float(np.tan(np.deg2rad(CAMERA_FOV_DEG) / 2.0))

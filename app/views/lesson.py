@@ -2,8 +2,9 @@
 it is about, and (in a recording, where the panel is not part of the page) its caption above the shelf.
 
 The named cameras are solved from the workspace like the initial view (slrs_app.views.camera), so they frame
-any shelf: `overview` is the initial view, `shelf` the shelf and the arm nearer, `above` a top view of the shelf
-as in the paper's Fig. 2 (seen a little from the front), `tree` the search tree.
+any shelf beside the panel: `overview` is the initial view, `shelf` the shelf nearer (from its left, so the arm
+does not stand in the way), `above` a top view of the shelf as in the paper's Fig. 2 (seen a little from the
+front), `tree` the search tree with the shelf beside it.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 import viser
-from slrs_app.views.camera import CAMERA_FOV_DEG, camera_pose, shelf_bounds, tree_frame, view_axes
+from slrs_app.views.camera import camera_pose, shelf_bounds, tree_frame
 
 from slrs import Workspace
 
@@ -21,32 +22,28 @@ CAPTION_SCALE = 1.0
 CAPTION_WIDTH = 90  # characters per caption line in a recording
 
 
-def _fit_distance(half_extent: float) -> float:
-    """How far a camera stands to see `half_extent` metres either side of what it looks at (vertically)."""
-    return half_extent / float(np.tan(np.deg2rad(CAMERA_FOV_DEG) / 2.0))
+# In the frame of camera.CAMERA_DIRECTION (towards the robot's base, to its left, up), so they suit any scene.
+SHELF_DIRECTION = (0.55, 1.0, 0.95)  # the shelf nearer, from its left and above, past the arm rather than through it
+ABOVE_DIRECTION = (0.45, 0.0, 1.0)  # nearly straight down, the robot's side at the bottom of the screen
+TREE_MARGIN = 0.05  # m around the tree's area
 
 
 def named_camera(ws: Workspace, name: str) -> tuple[np.ndarray, np.ndarray]:
-    """(position, look_at) of a named lesson camera on this workspace."""
+    """(position, look_at) of a named lesson camera on this workspace, framed as the initial view is (beside
+    the panel, at both window sizes)."""
     if name == "overview":
         return camera_pose(ws)
     lo, hi = shelf_bounds(ws)
-    centre = (lo + hi) / 2.0
-    back, _ = view_axes()
+    corners = np.array(np.meshgrid(*zip(lo, hi))).reshape(3, -1).T
     if name == "shelf":
-        look = centre.copy()
-        look[2] = lo[2] + 0.35 * (hi[2] - lo[2])
-        reach = float(np.linalg.norm(hi - lo)) / 2.0 + 0.15  # the shelf and the arm reaching into it
-        return look + back * _fit_distance(reach) * 1.1, look
-    if name == "above":  # straight down over the shelf, its front at the bottom of the screen
-        look = centre.copy()
-        look[2] = lo[2]
-        size = float(max(hi[0] - lo[0], hi[1] - lo[1])) / 2.0 + 0.1
-        d = _fit_distance(size) * 1.2
-        return look + np.array([-0.35 * d, 0.0, d]), look  # tilted a little: the screen's up stays the shelf's back
+        return camera_pose(ws, corners, SHELF_DIRECTION)
+    if name == "above":
+        return camera_pose(ws, corners, ABOVE_DIRECTION)
     tree = tree_frame(ws)
-    mid = tree["origin"] + tree["across"] * tree["width"] / 2.0 - np.array([0.0, 0.0, tree["height"] / 2.0])
-    return mid + back * _fit_distance(tree["height"] * 0.6), mid
+    top_left, across = tree["origin"], tree["across"] * (tree["width"] + TREE_MARGIN)
+    down = np.array([0.0, 0.0, tree["height"] + TREE_MARGIN])
+    area = np.vstack([top_left, top_left + across, top_left - down, top_left + across - down])
+    return camera_pose(ws, np.vstack([area, corners]))
 
 
 def wrap(text: str, width: int = CAPTION_WIDTH) -> str:

@@ -43,6 +43,47 @@ def test_a_recording_opens_offline_and_scrubs_from_the_search_to_the_replay(tmp_
         context.close()
 
 
+LESSON_CAPTION_JS = "() => window.__viserSceneTree?.getState()?.['/lesson/caption']?.message?.props?.text ?? null"
+
+
+@pytest.mark.browser
+def test_a_lesson_recording_opens_offline_with_its_captions_stop_by_stop(tmp_path: Path, browser: Browser,
+                                                                       capsys) -> None:
+    from slrs_app.model.lessons import load_lesson, one_line
+
+    out = tmp_path / "lesson.html"
+    assert cli_main(["record", "--lesson", "spite", "--out", str(out)]) == 0
+    assert "3 lesson stops" in capsys.readouterr().out
+    assert 0 < out.stat().st_size <= MAX_BYTES
+    text = out.read_text()
+    assert "__VISER_EMBED_DATA__" in text and "http://127.0.0.1" not in text
+    captions = [one_line(s.caption) for s in load_lesson("3-spite").spec.stops]
+    context = browser.new_context(offline=True, viewport={"width": 1280, "height": 720})
+    try:
+        page = context.new_page()
+        page.set_default_timeout(120_000)
+        page.goto(out.as_uri())
+        page.wait_for_function(f"() => ({LESSON_CAPTION_JS})()?.startsWith('stop 1 of 3')", polling=200)
+        first = " ".join(page.evaluate(LESSON_CAPTION_JS).split())
+        assert first == f"stop 1 of 3: {captions[0]}"
+        slider = page.locator("[role=slider]").first
+        slider.focus()
+        page.keyboard.press("End")
+        page.wait_for_function(f"() => ({LESSON_CAPTION_JS})()?.startsWith('stop 3 of 3')", polling=200)
+        last = " ".join(page.evaluate(LESSON_CAPTION_JS).split())
+        assert last == f"stop 3 of 3: {captions[2]}"
+    finally:
+        context.close()
+
+
+def test_record_refuses_a_lesson_it_does_not_have(tmp_path: Path) -> None:
+    from slrs_app.record import record_lesson
+
+    with pytest.raises(SlrsError, match="no lesson 'nonsense'"):
+        record_lesson("nonsense", tmp_path / "lesson.html")
+    assert cli_main(["record", "--lesson", "nonsense", "--out", str(tmp_path / "x.html")]) == 2
+
+
 def test_record_refuses_an_out_path_it_cannot_write(tmp_path: Path) -> None:
     with pytest.raises(SlrsError, match="is a folder"):
         record(None, tmp_path)
