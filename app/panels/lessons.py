@@ -100,16 +100,17 @@ def build_lessons_tab(gui: viser.GuiApi, bench: Workbench) -> LessonsTab:
 
     @nav.on_click
     def _(event: viser.GuiEvent) -> None:
-        if tab.player is None:
-            return
-        if str(nav.value) == BACK:
-            tab.player.back()
-        else:
-            tab.player.next()
-        try:
-            show_stop(bench, tab)
-        except SlrsError as e:
-            bench.notify("Lesson refused", str(e), event.client, color="red")
+        with tab.lock:  # one stop at a time (a lesson being opened finishes first)
+            if tab.player is None:
+                return
+            if str(nav.value) == BACK:
+                tab.player.back()
+            else:
+                tab.player.next()
+            try:
+                show_stop(bench, tab)
+            except SlrsError as e:
+                bench.notify("Lesson refused", str(e), event.client, color="red")
 
     @close_btn.on_click
     def _(_: viser.GuiEvent) -> None:
@@ -172,12 +173,12 @@ def _shown_problem(bench: Workbench, prep: PreparedLesson, edits: tuple[tuple[st
 def _solver_settings(bench: Workbench, algorithm: str, strategy: str, reachability: str | None, seed: int) -> None:
     """The Solver tab shows the run's settings (each change resets the session, as a user's would)."""
     st = bench.solver_tab
-    st.algorithm.value = algorithm
+    st.algorithm.value = algorithm  # type: ignore[misc]  # (viser 1.1.1: mypy misses the setters)
     if st.strategy is not None:
-        st.strategy.value = strategy
+        st.strategy.value = strategy  # type: ignore[misc]
     if st.reachability is not None:
-        st.reachability.value = reachability or SCENE_DEFAULT
-    st.solver_seed.value = seed
+        st.reachability.value = reachability or SCENE_DEFAULT  # type: ignore[misc]
+    st.solver_seed.value = seed  # type: ignore[misc]
 
 
 def show_stop(bench: Workbench, tab: LessonsTab) -> StopState:

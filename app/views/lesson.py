@@ -98,7 +98,6 @@ class LessonView:
         cam = self.server.initial_camera
         cam.position, cam.look_at = position, look_at
         for client in self.server.get_clients().values():
+            client.camera.position = position  # first: viser moves the look-at point along with the position
             client.camera.look_at = look_at
-            client.camera.position = position
-            client.camera.up_direction = (0.0, 0.0, 1.0)
         return position, look_at

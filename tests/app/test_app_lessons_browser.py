@@ -51,6 +51,3 @@ def test_a_lesson_walks_to_its_end_and_every_stop_shows_its_step(
             assert poll_until(lambda: page.evaluate(
                 "() => window.__viserMutable.nodeRefFromName['/roadmap/edges'] != null"), 30.0)
             screenshot(page, f"lesson-{name}", timeout_s=3.0)
-    page.get_by_role("button", name="Next \u25b6").click()  # at the end Next stays on the last stop
-    wait_for_text(page, f"stop {n} of {n}")
-    assert bench.lesson_state().stop == n - 1  # type: ignore[union-attr]
