@@ -139,3 +139,45 @@ def test_a_lesson_problem_or_drag_the_scene_does_not_have_is_refused_naming_the_
 
 def test_every_event_a_lesson_can_name_is_one_the_solver_makes() -> None:
     assert len(set(EVENTS)) == len(EVENTS) == 12
+
+
+def test_the_workbench_follows_a_lesson_stop_by_stop_and_gives_the_stop_as_plain_data(fresh_bench) -> None:
+    from slrs_app.panels.lessons import open_lesson, show_stop
+
+    bench, tab = fresh_bench, fresh_bench.lessons_tab
+    assert bench.lesson_state() is None
+    state = open_lesson(bench, tab, "1-reachability")
+    player = tab.player
+    assert player is not None and state.stop == 0 and bench.lesson_state() == state
+    rec = player.prepared.runs["main"]
+    while True:
+        state = bench.lesson_state()
+        assert state is not None and state.kind == "step"
+        # The timeline, the tree and the Solver tab show the run's step the stop names.
+        assert bench.session.timeline is rec.timeline and bench.shown_step == state.step
+        assert bench.session.result is rec.end
+        assert bench.solver_tab.algorithm.value == "slrs"
+        focus = rec.timeline.steps[state.step].focus  # type: ignore[index]
+        assert bench.tree_view.mark == (None if state.highlight != "node" or focus is None else (focus, "this stop"))
+        assert tab.caption_html.content and state.caption.split()[0] in tab.caption_html.content
+        if player.at_end:
+            break
+        player.next()
+        show_stop(bench, tab)
+    # A drag stop on another lesson: the problem with the object moved; an inspect stop: that edge's sweep.
+    open_lesson(bench, tab, "3-spite")
+    player = tab.player
+    assert player is not None
+    player.go(1)
+    state = show_stop(bench, tab)
+    assert state.kind == "drag" and state.edits == (("green", "r0c2"),)
+    index = {p.name: p.index for p in bench.editor.ws.scene.placements}
+    assert bench.editor.layout.placement_of["green"] == index["r0c2"]
+    player.go(2)
+    state = show_stop(bench, tab)
+    assert state.kind == "inspect" and bench.inspected == [state.edge]
+    assert "green" in tab.detail_md.content
+    player.go(0)
+    state = show_stop(bench, tab)  # back to a step: the lesson's own problem again, the inspection cleared
+    assert bench.inspected == [] and bench.editor.layout.placement_of["green"] == index["r1c3"]
+    assert state.to_dict()["kind"] == "step"

@@ -63,15 +63,13 @@ def test_a_lesson_recording_opens_offline_with_its_captions_stop_by_stop(tmp_pat
         page = context.new_page()
         page.set_default_timeout(120_000)
         page.goto(out.as_uri())
-        page.wait_for_function(f"() => ({LESSON_CAPTION_JS})()?.startsWith('stop 1 of 3')", polling=200)
-        first = " ".join(page.evaluate(LESSON_CAPTION_JS).split())
-        assert first == f"stop 1 of 3: {captions[0]}"
+        # The player loops, so each caption is compared while it is shown (line breaks folded to spaces).
+        shows = f"(want) => ({LESSON_CAPTION_JS})()?.split(/\\s+/).join(' ') === want"
+        page.wait_for_function(shows, arg=f"stop 1 of 3: {captions[0]}", polling=100)
         slider = page.locator("[role=slider]").first
         slider.focus()
         page.keyboard.press("End")
-        page.wait_for_function(f"() => ({LESSON_CAPTION_JS})()?.startsWith('stop 3 of 3')", polling=200)
-        last = " ".join(page.evaluate(LESSON_CAPTION_JS).split())
-        assert last == f"stop 3 of 3: {captions[2]}"
+        page.wait_for_function(shows, arg=f"stop 3 of 3: {captions[2]}", polling=100)
     finally:
         context.close()
 
