@@ -22,6 +22,7 @@ from slrs_app.origin import role_of_client
 
 CAMERA = "camera"  # published key: the presenter's camera (position, look_at, up_direction, fov)
 STEP = "step"  # published key: the timeline step the presenter shows (0-based, -1 for none)
+LESSON = "lesson"  # published key: the lesson stop the presenter shows (StopState.to_dict(), None when closed)
 VIEWER_NOTE = ("**Viewer**: you see what the presenter shows; this page cannot change the scene or run the "
                "solver. Untick *Follow the presenter* to move your own camera.")
 
@@ -61,6 +62,12 @@ class Followers:
             self.shared[key] = value
         for c in self.viewers():
             self._deliver(c, key, value)
+
+    def audience(self) -> list[viser.ClientHandle]:
+        """The pages that show what the presenter shows: the presenter's and the viewers that follow it."""
+        following = {c.client_id for c in self.viewers()}
+        return [c for c in self.server.get_clients().values()
+                if c.client_id in following or self.role(c) is Role.PRESENTER]
 
     def _deliver(self, client: viser.ClientHandle, key: str, value: Any) -> None:
         for fn in list(self.subscribers):

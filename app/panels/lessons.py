@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import viser
+from slrs_app.follow import LESSON
 from slrs_app.model.lessons import (
     LessonPlayer,
     PreparedLesson,
@@ -152,6 +153,7 @@ def close_lesson(bench: Workbench, tab: LessonsTab) -> None:
     tab.heading_md.content = NO_LESSON
     tab.caption_html.content = ""
     tab.detail_md.content = ""
+    bench.followers.publish(LESSON, None)
 
 
 def _shown_problem(bench: Workbench, prep: PreparedLesson, edits: tuple[tuple[str, int], ...]) -> None:
@@ -236,7 +238,8 @@ def show_stop(bench: Workbench, tab: LessonsTab) -> StopState:
         bench.tree_view.set_mark(mark)
     if state.highlight == "object" or stop.kind in ("drag", "inspect"):
         view.halo(stop.object)
-    view.point_camera(state.camera)
+    view.point_camera(state.camera, bench.followers.audience())  # a detached viewer keeps its own camera
+    bench.followers.publish(LESSON, state.to_dict())
     view.set_caption(f"{stop_heading(state)}: {one_line(state.caption)}")
     tab.state = state
     tab.heading_md.content = f"**{html.escape(state.title)}**, {stop_heading(state)}"

@@ -89,15 +89,17 @@ class LessonView:
             self._halo = self.server.scene.add_mesh_simple(f"/objects/{obj}/lesson_halo", V, F, color=HALO_COLOR,
                                                            cast_shadow=False, receive_shadow=False)
 
-    def point_camera(self, camera: str | dict[str, list[float]]) -> tuple[np.ndarray, np.ndarray]:
-        """Move every tab's camera (and the initial one, which new tabs and recordings take) to the stop's view."""
+    def point_camera(self, camera: str | dict[str, list[float]],
+                     clients: list[viser.ClientHandle] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Move the cameras of `clients` (default every tab) and the initial one, which new tabs and recordings
+        take, to the stop's view."""
         if isinstance(camera, str):
             position, look_at = named_camera(self.ws, camera)
         else:
             position, look_at = np.asarray(camera["position"], float), np.asarray(camera["look_at"], float)
         cam = self.server.initial_camera
         cam.position, cam.look_at = position, look_at
-        for client in self.server.get_clients().values():
+        for client in self.server.get_clients().values() if clients is None else clients:
             client.camera.position = position  # first: viser moves the look-at point along with the position
             client.camera.look_at = look_at
         return position, look_at
