@@ -19,9 +19,9 @@ from tests.app.editing import Recorder
 
 @pytest.fixture(scope="module")
 def lrs_run(ws) -> SearchTimeline:
-    """LRS on 5 random objects (seed 0): candidate plans, failed validations, perturbations and a solution."""
-    problem = random_problem(ws, 5, seed=0)
-    solver = Solver(ws, problem, "lrs", math.inf, 0, max_expansions=80)  # a work bound (needs 25)
+    """LRS on 5 random objects (seed 29): candidate plans, failed validations, perturbations and a solution."""
+    problem = random_problem(ws, 5, seed=29)
+    solver = Solver(ws, problem, "lrs", math.inf, 0, max_expansions=80)  # a work bound (needs 17)
     tl = SearchTimeline(ExplainContext.of(problem, "lrs"))
     for ev in solver.events():
         tl.append(ev)
@@ -30,10 +30,10 @@ def lrs_run(ws) -> SearchTimeline:
 
 @pytest.fixture(scope="module")
 def slrs_front_run(front_ws) -> SearchTimeline:
-    """sLRS in the paper's regime on shelf_3x6_front (seed 12): moves pruned from SPITE's remembered results."""
-    problem = random_problem(front_ws, 3, seed=12)
-    solver = Solver(front_ws, problem, "slrs", math.inf, 12, spite=Spite.build(front_ws), reachability="grasp",
-                    max_expansions=150)  # (needs 47)
+    """sLRS in the paper's regime on shelf_3x6_front (seed 39): moves pruned from SPITE's remembered results."""
+    problem = random_problem(front_ws, 3, seed=39)
+    solver = Solver(front_ws, problem, "slrs", math.inf, 39, spite=Spite.build(front_ws), reachability="grasp",
+                    max_expansions=60)  # (needs 15)
     tl = SearchTimeline(ExplainContext.of(problem, "slrs"))
     for ev in solver.events():
         tl.append(ev)
@@ -100,15 +100,17 @@ def test_session_jump_runs_the_solver_on_to_the_next_landmark_and_back(ws, spite
     editor.random_problem(0, 5)
     s = SolverSession(editor)
     s.algorithm, s.strategy, s.seed = "lrs", "random", 0
-    step = s.jump(Landmark.FAILED)  # from nothing recorded: the solver runs until a validation fails
-    assert step is not None and step.landmark is Landmark.FAILED
+    step = s.jump(Landmark.PERTURB)  # from nothing recorded: the solver runs until an object is perturbed
+    assert step is not None and step.landmark is Landmark.PERTURB
     tl = s.timeline
     assert tl is not None and s.current_step() == step.index == len(tl) - 1
-    assert not any(x.landmark is Landmark.FAILED for x in tl.steps[:-1])
-    first_candidate = s.jump(Landmark.CANDIDATE, forward=False)  # back through the recorded steps only
-    assert first_candidate is not None and first_candidate.index < step.index
-    assert s.current_step() == first_candidate.index and len(tl) == step.index + 1
-    assert s.jump(Landmark.CANDIDATE, forward=False) is None or s.current_step() < first_candidate.index
+    assert not any(x.landmark is Landmark.PERTURB for x in tl.steps[:-1])
+    second = s.jump(Landmark.PERTURB)  # the solver runs on to the next one
+    assert second is not None and second.index > step.index and second.index == len(tl) - 1
+    back = s.jump(Landmark.PERTURB, forward=False)  # back through the recorded steps only
+    assert back is not None and back.index == step.index
+    assert s.current_step() == step.index and len(tl) == second.index + 1
+    assert s.jump(Landmark.PERTURB, forward=False) is None and s.current_step() == step.index
     solution = s.jump(Landmark.SOLUTION)
     assert solution is not None and isinstance(solution.event, Solved) and s.finished
     assert s.jump(Landmark.SOLUTION) is None  # nothing after the end: the step shown stays
