@@ -85,7 +85,8 @@ ROW_FIELDS = ["scene", "placements", "objects", "density", "trial", "seed", "alg
               "expansions", "candidates", "nodes", "plan_length", "search_s", "motion_s", "total_s", "start", "goal",
               "planner", "strategy", "reachability", "objects_to_move", "lower_bound", "buffer_moves", "instance",
               "shortened", "first_plan_length", "first_plan_s", "search_limit_prunes", "task_optimum",
-              "learned_blockers", "blocker_resets", "spite_prunes"]
+              "learned_blockers", "blocker_resets", "spite_prunes", "postprocessed", "postprocess_s",
+              "postprocess_checks", "raw_motion_length", "motion_length"]
 
 
 class BenchError(SlrsError):
@@ -111,6 +112,7 @@ class Trial:
     goal: tuple[str, ...] | None = None
     instance: str = ""
     max_expansions: int | None = None  # a count bound on each query's search besides the time budget
+    postprocess: bool = False  # post-process the plans' motions (off: Table I measures the search, as the paper)
 
 
 def parse_planner(planner: str) -> tuple[str, str]:
@@ -155,7 +157,8 @@ def run_trial(trial: Trial) -> list[dict]:
         alg, strategy = parse_planner(planner)
         end = Solver(ws, problem, alg, trial.budget, seed=trial.seed,
                      spite=spite.fresh() if needs_spite(alg, strategy) else None,  # every trial starts alike
-                     strategy=strategy, reachability=trial.reachability, max_expansions=trial.max_expansions).run()
+                     strategy=strategy, reachability=trial.reachability, max_expansions=trial.max_expansions,
+                     postprocess=trial.postprocess).run()
         s = end.stats.to_dict()
         rows.append({"scene": ws.scene.name, "placements": P, "objects": trial.objects,
                      "density": round(trial.objects / P, 4), "trial": trial.trial, "seed": trial.seed,
@@ -223,7 +226,7 @@ def _prepare(scene: str | None, quiet: bool) -> str:
 
 def _tasks(scene: str | None, objects: int, trials: int, seed: int, budget: float,
            planners: tuple[str, ...] = ALGORITHMS, reachability: str | None = None,
-           max_expansions: int | None = None) -> list[Trial]:
+           max_expansions: int | None = None, postprocess: bool = False) -> list[Trial]:
     from slrs.rearrange.problem import random_problem
     from slrs.workspace import load_workspace
 
@@ -236,7 +239,7 @@ def _tasks(scene: str | None, objects: int, trials: int, seed: int, budget: floa
     for p in planners:
         parse_planner(p)
     return [Trial(scene, objects, t, trial_seed(seed, t), budget, tuple(planners), reachability,
-                  max_expansions=max_expansions) for t in range(trials)]
+                  max_expansions=max_expansions, postprocess=postprocess) for t in range(trials)]
 
 
 def trial_seed(seed: int, trial: int) -> int:
@@ -493,7 +496,8 @@ def run_table1(args: argparse.Namespace) -> int:
     planners = tuple(a if strategy == "random" else f"{a}+{strategy}" for a in ALGORITHMS)
     reach = getattr(args, "reachability", None)
     limit = getattr(args, "max_expansions", None)
-    tasks = [t for s in seeds for t in _tasks(scene, 3, args.trials, s, args.budget, planners, reach, limit)]
+    post = bool(getattr(args, "postprocess", False))
+    tasks = [t for s in seeds for t in _tasks(scene, 3, args.trials, s, args.budget, planners, reach, limit, post)]
     order = {trial_seed(s, t): (i, s) for i, s in enumerate(seeds) for t in range(args.trials)}
     rows = run_trials(tasks, args.workers, args.dask_scheduler, args.json)
     rows = sorted(({**r, "seed_set": order[r["seed"]][1]} for r in rows), key=lambda r: order[r["seed"]][0])

@@ -48,6 +48,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                 "every set's means and their mean and spread across sets (instead of --seed)")
             b.add_argument("--max-expansions", type=count(1, 1_000_000_000), default=None, metavar="N",
                            help="also bound each query's search by N expansions (a count, the same on any machine)")
+            b.add_argument("--postprocess", action="store_true",
+                           help="also shortcut and smooth the plans' motions (off by default: Table I measures the "
+                                "search; the pass's cost goes to the postprocess_* columns, not the times)")
         if name == "density":
             b.add_argument("--objects", type=count(1, 64), nargs="+", default=[3, 6, 9, 12])
             b.add_argument("--large-scene", default="shelf_wide")

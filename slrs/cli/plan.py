@@ -38,6 +38,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="write the plan as a JointTrajectory-shaped JSON file (joint_names, points) here")
     p.add_argument("--joint-speed", type=speed, default=0.5,
                    help="fastest joint speed (rad/s) that times the --trajectory points (default 0.5)")
+    p.add_argument("--raw-motions", action="store_true",
+                   help="report the roadmap's motions as found, without shortcutting and smoothing them")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_plan)
 
@@ -76,6 +78,10 @@ def _print_stats(s: Stats) -> None:
     print(f"  time {s.total_s:.2f} s (search {s.search_s:.2f} s, motion validation {s.motion_s:.2f} s)")
     print(f"  strategy {s.strategy}, reachability {s.reachability}; lower bound {s.lower_bound} actions "
           f"({s.objects_to_move} objects to move)")
+    if s.postprocessed:
+        print(f"  motions shortcut and smoothed: joint-space length {s.raw_motion_length:.2f} -> "
+              f"{s.motion_length:.2f} rad, {s.postprocess_checks} segments checked in continuous time, "
+              f"{s.postprocess_s:.2f} s (not in the time above)")
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -102,7 +108,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         spite = Spite.build(ws, progress=progress)
     solver = Solver(ws, problem, args.algorithm, args.budget, seed=args.seed or 0, spite=spite,
                     strategy=strategy, reachability=getattr(args, "reachability", None),
-                    max_expansions=getattr(args, "max_expansions", None))
+                    max_expansions=getattr(args, "max_expansions", None),
+                    postprocess=not getattr(args, "raw_motions", False))
     end = solver.run()
     out = None
     trajectory = None

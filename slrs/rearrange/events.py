@@ -92,6 +92,15 @@ class Stats:
     motion_s: float = 0.0
     total_s: float = 0.0
     reason: str = ""
+    # Motion post-processing (slrs.rearrange.postprocess), after the search and not in total_s: whether the
+    # reported motions are post-processed, its seconds and straight segments checked in continuous time, and the
+    # plan's joint-space motion length (rad) raw, after shortcutting and as reported.
+    postprocessed: bool = False
+    postprocess_s: float = 0.0
+    postprocess_checks: int = 0
+    raw_motion_length: float = 0.0
+    shortcut_motion_length: float = 0.0
+    motion_length: float = 0.0
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -71,6 +71,7 @@ class Motion:
     nodes: list[int]
     path: np.ndarray  # (W, dof), consecutive waypoints at most the roadmap resolution apart
     held: str | None  # name of the carried object, or None
+    raw_path: np.ndarray | None = None  # the roadmap's path, when `path` is its post-processed version
 
 
 @dataclass

@@ -34,6 +34,7 @@ from slrs.core.errors import SlrsError
 from slrs.rearrange.constraints import REACHABILITY_MODES
 from slrs.rearrange.events import NO_PLAN, Event, Failed, FailureKind, NodeStatus, Solved, Stats, TreeNode
 from slrs.rearrange.motion import BudgetExceeded
+from slrs.rearrange.postprocess import postprocess_solved
 from slrs.rearrange.problem import Problem
 from slrs.rearrange.registry import ALGORITHMS, STRATEGIES, Algorithm, Strategy
 from slrs.rearrange.search import SearchCore, SearchStrategy
@@ -61,6 +62,10 @@ def strategy_class(strategy: Strategy) -> type[SearchStrategy]:
 class Solver:
     """One LRS or sLRS query. Deterministic given the seed (unless the budget cuts it short).
 
+    With `postprocess` (the default) the reported plan's motions are shortcut and smoothed, each new piece
+    proven free in continuous time (slrs.rearrange.postprocess); its cost is in the statistics' postprocess_*
+    keys, apart from the search's times and counts. Each motion keeps its roadmap path as `raw_path`.
+
     sLRS needs `spite`, a SPITE of the same workspace (`Spite.build(ws)`); the solver moves its
     objects as it goes. LRS ignores it (unless the strategy needs one: "spite").
     """
@@ -68,7 +73,7 @@ class Solver:
     def __init__(self, ws: Workspace, problem: Problem, algorithm: str = "slrs", budget_s: float = 30.0,
                  seed: int = 0, spite: Spite | None = None, max_perturbations: int | None = None,
                  strategy: str = "random", reachability: str | None = None,
-                 max_expansions: int | None = None) -> None:
+                 max_expansions: int | None = None, postprocess: bool = True) -> None:
         if algorithm not in ALGORITHMS:
             raise SlrsError(f"unknown algorithm {algorithm!r} (choose one of {', '.join(ALGORITHMS)})")
         if strategy not in STRATEGIES:
@@ -96,6 +101,7 @@ class Solver:
         # time is (between steps, and every 256 A* expansions while the staged planner plans), so a query may
         # go a little past it, by the same amount on every run.
         self.max_expansions = max_expansions
+        self.postprocess = bool(postprocess)
         self.core = SearchCore(ws, problem, self.algorithm, self.strategy.value, strategy_class(self.strategy),
                                spite, mode, self.budget_s, self.seed, self.max_perturbations, max_expansions)
         core = self.core
@@ -153,5 +159,7 @@ class Solver:
         return self.core.snapshot_stats()
 
     def _end(self, final: Solved | Failed) -> Solved | Failed:
+        if isinstance(final, Solved) and self.postprocess:
+            final = postprocess_solved(self.ws, final, self.seed)
         self._final = final.stats
         return final

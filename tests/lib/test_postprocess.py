@@ -1,0 +1,110 @@
+"""Motion post-processing: shorter motions, every new piece proven free, the approaches kept, deterministic."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from slrs.model.plan_format import parse_plan
+from slrs.rearrange.events import Solved
+from slrs.rearrange.motion import RETREAT, TRANSFER, TRANSIT, dense_path, verify_actions
+from slrs.rearrange.plan_file import plan_to_dict
+from slrs.rearrange.postprocess import corners, path_length, reduce_vertices, smooth
+from slrs.rearrange.problem import random_problem
+from slrs.rearrange.solver import Solver
+from slrs.validity.plan_check import check_plan
+
+
+class _Always:
+    """A stand-in for the continuous-time check that answers `free` for every segment, counting them."""
+
+    def __init__(self, free: bool) -> None:
+        self.free, self.checks = free, 0
+
+    def __call__(self, Qa: np.ndarray, Qb: np.ndarray) -> np.ndarray:
+        self.checks += len(np.atleast_2d(Qa))
+        return np.full(len(np.atleast_2d(Qa)), self.free)
+
+
+ZIGZAG = np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 0.0], [3.0, 1.0], [4.0, 0.0]])
+
+
+def test_corners_drop_waypoints_on_straight_lines() -> None:
+    dense = dense_path(ZIGZAG, 0.1)
+    np.testing.assert_allclose(corners(dense), ZIGZAG)
+
+
+def test_nothing_replaces_a_piece_the_check_does_not_prove_free() -> None:
+    never = _Always(False)
+    np.testing.assert_array_equal(reduce_vertices(ZIGZAG, never), ZIGZAG)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(smooth(ZIGZAG, never), ZIGZAG)  # type: ignore[arg-type]
+    assert never.checks > 0
+
+
+def test_free_shortcuts_and_cuts_shorten_the_path() -> None:
+    always = _Always(True)
+    np.testing.assert_array_equal(reduce_vertices(ZIGZAG, always), ZIGZAG[[0, -1]])  # type: ignore[arg-type]
+    cut = smooth(ZIGZAG, always, rounds=2)  # type: ignore[arg-type]
+    assert path_length(cut) < path_length(ZIGZAG)
+    np.testing.assert_array_equal(cut[[0, -1]], ZIGZAG[[0, -1]])  # the ends stay
+
+
+@pytest.fixture(scope="module")
+def solved_pair(ws, spite):
+    """One problem solved with and without post-processing (the same search: the seed decides it)."""
+    problem = random_problem(ws, 3, 3)
+    ends = []
+    for post in (False, True):
+        end = Solver(ws, problem, "slrs", 600.0, seed=3, spite=spite.fresh(), max_expansions=2000,
+                     postprocess=post).run()
+        assert isinstance(end, Solved), end.reason
+        ends.append(end)
+    return problem, ends[0], ends[1]
+
+
+def test_post_processed_motions_are_shorter_and_re_check_free(ws, solved_pair) -> None:
+    problem, raw, post = solved_pair
+    s = post.stats
+    assert s.postprocessed and not raw.stats.postprocessed
+    assert s.postprocess_checks > 0 and s.postprocess_s > 0
+    raw_len = sum(path_length(m.path) for a in raw.plan.actions for m in a.motions)
+    assert s.raw_motion_length == pytest.approx(raw_len)
+    assert s.motion_length == pytest.approx(sum(path_length(m.path) for a in post.plan.actions for m in a.motions))
+    assert s.motion_length <= s.shortcut_motion_length + 1e-9 <= s.raw_motion_length + 2e-9
+    assert s.motion_length < 0.9 * raw_len
+    # The search is the same: its counts do not see the pass.
+    assert (s.plan_length, s.motion_validations, s.expansions) == (raw.stats.plan_length,
+                                                                   raw.stats.motion_validations,
+                                                                   raw.stats.expansions)
+    assert verify_actions(ws, problem, post.plan.actions) == []
+    assert check_plan(parse_plan(plan_to_dict(ws, post.plan, s))) == []
+
+
+def test_the_raw_path_stays_and_the_grasp_approaches_are_kept(ws, solved_pair) -> None:
+    _, raw, post = solved_pair
+    rm = ws.roadmap
+    for a, b in zip(raw.plan.actions, post.plan.actions):
+        for m, n in zip(a.motions, b.motions):
+            assert m.raw_path is None
+            np.testing.assert_array_equal(n.raw_path, m.path)
+            np.testing.assert_array_equal(m.path, dense_path(rm.nodes[m.nodes], rm.resolution))
+            np.testing.assert_array_equal(n.path[[0, -1]], m.path[[0, -1]])
+            if n.kind in (TRANSIT, TRANSFER):  # straight in to the grasp from its pre-grasp
+                pre = rm.nodes[m.nodes[-2]]
+                tail = n.path[-len(dense_path(rm.nodes[m.nodes[-2:]], rm.resolution)):]
+                np.testing.assert_allclose(tail[0], pre)
+            if n.kind == TRANSFER:  # straight out of the grasp to its pre-grasp
+                head = dense_path(rm.nodes[m.nodes[:2]], rm.resolution)
+                np.testing.assert_allclose(n.path[:len(head)], head)
+            if n.kind == RETREAT:
+                np.testing.assert_array_equal(n.path, m.path)
+
+
+def test_post_processing_is_deterministic(ws, spite, solved_pair) -> None:
+    problem, _, post = solved_pair
+    again = Solver(ws, problem, "slrs", 600.0, seed=3, spite=spite.fresh(), max_expansions=2000).run()
+    assert isinstance(again, Solved)
+    for a, b in zip(post.plan.actions, again.plan.actions):
+        for m, n in zip(a.motions, b.motions):
+            np.testing.assert_array_equal(m.path, n.path)
+    assert again.stats.postprocess_checks == post.stats.postprocess_checks
