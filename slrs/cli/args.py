@@ -64,3 +64,11 @@ def speed(text: str) -> float:
     if not (0 < v <= 100):  # also refuses nan
         raise argparse.ArgumentTypeError(f"must be a speed in (0, 100] rad/s, not {text[:40]!r}")
     return v
+
+
+def acceleration(text: str) -> float:
+    """argparse type: a finite joint acceleration in rad/s^2, > 0."""
+    v = _number(text, "rad/s^2")
+    if not (0 < v <= 1000):  # also refuses nan
+        raise argparse.ArgumentTypeError(f"must be an acceleration in (0, 1000] rad/s^2, not {text[:40]!r}")
+    return v

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from slrs.cli.args import REACHABILITY_CHOICES, SEED, count, seconds, speed
+from slrs.cli.args import REACHABILITY_CHOICES, SEED, acceleration, count, seconds, speed
 from slrs.rearrange.registry import ALGORITHMS, STRATEGIES, needs_spite, strategy_help
 
 if TYPE_CHECKING:  # the command imports the planner when it runs, so `slrs --help` stays fast
@@ -35,9 +35,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "the same answer on any machine")
     p.add_argument("--out", default=None, help="write the plan file (JSON) here")
     p.add_argument("--trajectory", default=None,
-                   help="write the plan as a JointTrajectory-shaped JSON file (joint_names, points) here")
-    p.add_argument("--joint-speed", type=speed, default=0.5,
-                   help="fastest joint speed (rad/s) that times the --trajectory points (default 0.5)")
+                   help="write the plan as a JointTrajectory-shaped JSON file (joint_names, points with positions, "
+                        "velocities, accelerations, time_from_start) here, timed within the joint limits")
+    p.add_argument("--joint-speed", type=speed, default=None,
+                   help="cap every joint's speed (rad/s) when timing --trajectory (default: the URDF's velocity "
+                        "limits)")
+    p.add_argument("--max-acceleration", type=acceleration, default=None, metavar="RAD_S2",
+                   help="every joint's acceleration limit (rad/s^2) when timing --trajectory (default 5; a URDF "
+                        "gives none)")
     p.add_argument("--raw-motions", action="store_true",
                    help="report the roadmap's motions as found, without shortcutting and smoothing them")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -94,6 +99,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from slrs.rearrange.events import Failed, Solved
     from slrs.rearrange.plan_file import plan_to_dict, save_plan, save_trajectory
     from slrs.rearrange.solver import Solver
+    from slrs.rearrange.timing import arm_limits, check_trajectory, timed_trajectory
     from slrs.validity.plan_check import check_plan
     from slrs.workspace import load_workspace
 
@@ -113,6 +119,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     end = solver.run()
     out = None
     trajectory = None
+    duration = None
     if isinstance(end, Solved):
         folder = Path(args.out).parent if args.out else None
         data = plan_to_dict(ws, end.plan, end.stats, folder)
@@ -123,14 +130,26 @@ def cmd_plan(args: argparse.Namespace) -> int:
             if args.out:
                 out = save_plan(args.out, ws, end.plan, end.stats)
             if getattr(args, "trajectory", None):
-                trajectory = save_trajectory(args.trajectory, data, getattr(args, "joint_speed", 0.5))
+                traj = timed_trajectory(data, *arm_limits(ws, getattr(args, "joint_speed", None),
+                                                          getattr(args, "max_acceleration", None)))
+                if check_trajectory(ws, end.plan, traj):  # blends a hair outside the margin: stop at every corner
+                    traj = timed_trajectory(data, traj["limits"]["velocity"], traj["limits"]["acceleration"],
+                                            stop_turn=0.0)
+                    traj_errors = check_trajectory(ws, end.plan, traj)
+                    if traj_errors:
+                        end = Failed("the timed trajectory failed its check: " + "; ".join(traj_errors[:3]),
+                                     end.stats, end.t)
+                if isinstance(end, Solved):
+                    trajectory = save_trajectory(args.trajectory, traj)
+                    duration = traj["duration"]
     solved = isinstance(end, Solved)
     if args.json:
         print(json.dumps({"solved": solved, "reason": "" if isinstance(end, Solved) else end.reason,
                           "problem": problem.to_dict(), "algorithm": args.algorithm, "stats": end.stats.to_dict(),
                           "actions": _summary(end.plan) if isinstance(end, Solved) else [],
                           "out": str(out) if out else None,
-                          "trajectory": str(trajectory) if trajectory else None}))
+                          "trajectory": str(trajectory) if trajectory else None,
+                          "trajectory_duration": duration}))
         return 0 if solved else 1
     print(f"{args.algorithm.upper()} ({strategy}) on {ws.scene.name}: {problem.describe()}")
     if isinstance(end, Solved):
@@ -144,5 +163,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if out:
         print(f"plan written to {out} (replayed free in continuous time, safety margin {ws.motion.margin} m)")
     if trajectory:
-        print(f"joint trajectory written to {trajectory}")
+        print(f"joint trajectory written to {trajectory}: executes in {duration:.2f} s within the joint velocity "
+              f"and acceleration limits (re-checked free in continuous time)")
     return 0 if solved else 1

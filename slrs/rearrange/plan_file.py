@@ -141,11 +141,14 @@ def plan_trajectory(data: dict[str, Any], joint_speed: float = 0.5) -> dict[str,
 
 
 def save_trajectory(path: str | Path, data: dict[str, Any], joint_speed: float = 0.5) -> Path:
-    """Write `plan_trajectory(data)` as JSON; returns the path."""
+    """Write a trajectory as JSON; returns the path. `data`: a plan file's JSON object (written as
+    `plan_trajectory(data, joint_speed)`) or a trajectory already made (one with `points`, such as
+    slrs.rearrange.timing.timed_trajectory's)."""
     path = Path(path)
+    traj = data if "points" in data else plan_trajectory(data, joint_speed)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(plan_trajectory(data, joint_speed)))
+        path.write_text(json.dumps(traj))
     except OSError as e:
         raise PlanFileError(f"{path}: cannot write the trajectory file ({e.strerror})") from None
     return path

@@ -108,3 +108,62 @@ def test_post_processing_is_deterministic(ws, spite, solved_pair) -> None:
         for m, n in zip(a.motions, b.motions):
             np.testing.assert_array_equal(m.path, n.path)
     assert again.stats.postprocess_checks == post.stats.postprocess_checks
+
+
+def _times(traj: dict) -> np.ndarray:
+    return np.array([p["time_from_start"]["sec"] + p["time_from_start"]["nanosec"] * 1e-9 for p in traj["points"]])
+
+
+def test_the_written_trajectory_stays_within_the_limits_by_finite_differences(ws, solved_pair, tmp_path) -> None:
+    """`slrs plan --trajectory`'s timing, written and read back: positions, velocities and accelerations at
+    every point, at rest at both ends of every motion, and by finite differences of the positions never faster
+    or harder than the limits (the limits chosen low, so that they bind)."""
+    import json
+
+    from slrs.rearrange.plan_file import save_trajectory
+    from slrs.rearrange.timing import arm_limits, check_trajectory, timed_trajectory
+
+    _, _, post = solved_pair
+    vmax, amax = arm_limits(ws, joint_speed=1.0, acceleration=2.0)
+    assert np.all(vmax == 1.0) and np.all(amax == 2.0)
+    data = plan_to_dict(ws, post.plan, post.stats)
+    made = timed_trajectory(data, vmax, amax)
+    assert check_trajectory(ws, post.plan, made) == []
+    traj = json.loads(save_trajectory(tmp_path / "traj.json", made).read_text())
+    t = _times(traj)
+    Q = np.array([p["positions"] for p in traj["points"]])
+    V = np.array([p["velocities"] for p in traj["points"]])
+    A = np.array([p["accelerations"] for p in traj["points"]])
+    assert Q.shape == V.shape == A.shape == (len(t), ws.robot.dof)
+    assert t[0] == 0.0 and np.all(np.diff(t) > 0)
+    assert traj["duration"] == pytest.approx(t[-1], abs=1e-6)
+    np.testing.assert_allclose(Q[0], data["robot"]["home"])
+    for m in traj["motions"]:
+        assert np.all(V[m["last_point"]] == 0.0)  # at rest where every motion ends (grasps, pre-grasps)
+    dt = np.diff(t)[:, None]
+    fd_v = np.diff(Q, axis=0) / dt
+    assert np.all(np.abs(fd_v) <= vmax * (1 + 1e-6) + 1e-9)
+    assert np.all(np.abs(V) <= vmax * (1 + 1e-6))
+    fd_a = np.diff(V, axis=0) / dt
+    assert np.all(np.abs(fd_a) <= amax * (1 + 1e-6) + 1e-9)
+    h1, h2 = dt[:-1], dt[1:]  # second differences of the positions (the steps may differ where pieces meet)
+    fd2 = 2 * ((Q[2:] - Q[1:-1]) / h2 - (Q[1:-1] - Q[:-2]) / h1) / (h1 + h2)
+    assert np.all(np.abs(fd2) <= amax * (1 + 1e-6) + 1e-9)
+    # The velocities written are the positions' derivative (their finite differences agree, to the step).
+    assert np.max(np.abs(fd_v - (V[1:] + V[:-1]) / 2)) < 0.05
+    # Against constant speed at the same velocity limit (no acceleration limit at all), time is added.
+    from slrs.rearrange.timing import constant_speed_duration
+
+    assert traj["duration"] > constant_speed_duration(data, vmax)
+
+
+def test_old_trajectory_readers_still_find_their_keys(ws, solved_pair) -> None:
+    from slrs.rearrange.plan_file import plan_trajectory
+    from slrs.rearrange.timing import arm_limits, timed_trajectory
+
+    _, _, post = solved_pair
+    data = plan_to_dict(ws, post.plan, post.stats)
+    old, new = plan_trajectory(data), timed_trajectory(data, *arm_limits(ws))
+    assert set(old) <= set(new) and set(old["points"][0]) <= set(new["points"][0])
+    assert set(old["motions"][0]) <= set(new["motions"][0])
+    assert new["points"][-1]["positions"] == old["points"][-1]["positions"]
