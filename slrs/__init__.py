@@ -60,6 +60,7 @@ if TYPE_CHECKING:
         Strategy,
         StrategyInfo,
         needs_spite,
+        resolve_strategy,
         strategy_help,
     )
     from slrs.rearrange.solver import Solver
@@ -101,7 +102,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
                               "ReachabilityPruned", "Solved", "Stats", "TreeNode", "Weighted"),
     # the algorithms and strategies, each described once (what the CLI, benchmarks and workbench list)
     "slrs.rearrange.registry": ("ALGORITHMS", "STRATEGIES", "Algorithm", "AlgorithmInfo", "Strategy", "StrategyInfo",
-                                "needs_spite", "strategy_help"),
+                                "needs_spite", "resolve_strategy", "strategy_help"),
     # plan files and their check
     "slrs.model.plan_format": ("PlanFile", "PlanFileError", "load_plan"),
     "slrs.rearrange.plan_file": ("plan_to_dict", "save_plan"),
@@ -172,6 +173,7 @@ __all__ = [
     "problem_from_scene",
     "random_problem",
     "require",
+    "resolve_strategy",
     "save_plan",
     "scene_from_bytes",
     "scene_to_toml",

@@ -120,7 +120,7 @@ class PairedRun:
         return out
 
 
-def run_both(ws: Workspace, problem: Problem, budget_s: float, seed: int, strategy: str = "random",
+def run_both(ws: Workspace, problem: Problem, budget_s: float, seed: int, strategy: str = "auto",
              reachability: str | None = None) -> PairedRun:
     """Run LRS and sLRS to the end on `problem` with `seed` (both with `strategy` and the `reachability`
     tables, None: the scene's), recording every event."""
@@ -143,7 +143,7 @@ def run_both(ws: Workspace, problem: Problem, budget_s: float, seed: int, strate
                      first_weight_difference(a, b))
 
 
-def compare(ws: Workspace, problem: Problem, budget_s: float, seed: int, strategy: str = "random",
+def compare(ws: Workspace, problem: Problem, budget_s: float, seed: int, strategy: str = "auto",
             reachability: str | None = None) -> dict[str, Stats]:
     """Final statistics of LRS and of sLRS on `problem`."""
     return run_both(ws, problem, budget_s, seed, strategy, reachability).stats

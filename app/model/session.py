@@ -46,7 +46,7 @@ class SolverSession:
     def __init__(self, editor: Editor) -> None:
         self.editor = editor
         self.algorithm = "slrs"
-        self.strategy = "random"  # how objects get out of each other's way (slrs.Strategy values)
+        self.strategy = "auto"  # how objects get out of each other's way (slrs.Strategy values; auto: the default)
         self.reachability: str | None = None  # the constraint tables; None: the scene's default
         self.budget_s = 120.0
         self.seed = 0

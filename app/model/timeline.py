@@ -31,6 +31,7 @@ from slrs import (
     StrategyInfo,
     TreeNode,
     Weighted,
+    resolve_strategy,
 )
 from slrs.drawing import CANDIDATE, MOTION_PRUNED, REACH_PRUNED, SPITE_PRUNED
 
@@ -76,7 +77,7 @@ class ExplainContext:
 
     def strategy_info(self) -> StrategyInfo:
         """What the registry says of the run's strategy (LRS's tree search for a name it does not list)."""
-        return Strategy(self.strategy).info if self.strategy in STRATEGIES else Strategy.RANDOM.info
+        return resolve_strategy(self.strategy).info if self.strategy in STRATEGIES else Strategy.RANDOM.info
 
     def off_goal(self, n: TreeNode) -> int:
         return sum(p != g for p, g in zip(n.arrangement, self.goal))

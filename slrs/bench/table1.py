@@ -523,6 +523,9 @@ def run_table1(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({**summary, "out": str(out), "rows": rows}))
     else:
+        if strategy == "random":
+            print("strategy random: LRS's random perturbations, the paper's experiment and Table I's default "
+                  "(slrs plan, the library's Solver and the workbench default to auto)")
         print(md)
         print(f"results in {out}/ (table1_trials.csv, table1_trials.json, table1.md, table1.png)")
     return 0

@@ -24,8 +24,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start", nargs="+", default=None, help="start placements, one per object (e.g. r0c1 r1c3)")
     p.add_argument("--goal", nargs="+", default=None, help="goal placements, one per object")
     p.add_argument("--algorithm", choices=list(ALGORITHMS), default="slrs")
-    p.add_argument("--strategy", choices=list(STRATEGIES), default="random",
-                   help=f"how objects get out of each other's way ({strategy_help()})")
+    p.add_argument("--strategy", choices=list(STRATEGIES), default="auto",
+                   help=f"how objects get out of each other's way ({strategy_help()}; default auto)")
     p.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None,
                    help="reachability constraints: the whole approach (default of the scene files) or the "
                         "grasp configuration only (the paper's)")
@@ -107,7 +107,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     ws = load_workspace(args.scene, progress=progress)
     problem = _problem(ws, args)
     spite = None
-    strategy = getattr(args, "strategy", "random")
+    strategy = getattr(args, "strategy", "auto")
     if needs_spite(args.algorithm, strategy):
         from slrs.spite.labels import Spite
 
@@ -151,7 +151,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
                           "trajectory": str(trajectory) if trajectory else None,
                           "trajectory_duration": duration}))
         return 0 if solved else 1
-    print(f"{args.algorithm.upper()} ({strategy}) on {ws.scene.name}: {problem.describe()}")
+    ran = solver.strategy.value if strategy == "auto" else strategy
+    print(f"{args.algorithm.upper()} ({ran}{', the auto default' if strategy == 'auto' else ''}) on "
+          f"{ws.scene.name}: {problem.describe()}")
     if isinstance(end, Solved):
         print(f"plan with {len(end.plan.actions)} actions:")
         for i, a in enumerate(_summary(end.plan), 1):

@@ -101,17 +101,31 @@ class Strategy(StrEnum):
         candidate_text=("candidate plan: the goal-by-goal planner's {actions} reach the goal arrangement; "
                         "validate their motions from the nearest validated node down (a failed move is learned "
                         "and planned around)"))
+    AUTO = StrategyInfo("auto", "", "the default: the strategy measured to solve every bundled scene, staged")
+
+
+# What "auto" runs. Measured with benchmarks/defaults.py (60 random problems of each bundled scene's own object
+# count): random perturbations exhaust their limit on a third of shelf_obstacle's problems, staged solves them,
+# and staged solves the sparse scenes too (results: benchmarks/RESULTS.md).
+AUTO_STRATEGY = Strategy.STAGED
+
+
+def resolve_strategy(strategy: str) -> Strategy:
+    """The strategy a query runs: `strategy` itself, or for "auto" the one it stands for (AUTO_STRATEGY)."""
+    s = Strategy(strategy)
+    return AUTO_STRATEGY if s == Strategy.AUTO else s
 
 
 ALGORITHMS = tuple(a.value for a in Algorithm)
 STRATEGIES = tuple(s.value for s in Strategy)
 # The benchmarks' default planners: both algorithms as published, then sLRS with every other strategy.
-DEFAULT_PLANNERS = (*ALGORITHMS, *(f"{Algorithm.SLRS}+{s}" for s in Strategy if s != Strategy.RANDOM))
+DEFAULT_PLANNERS = (*ALGORITHMS, *(f"{Algorithm.SLRS}+{s}" for s in Strategy
+                                   if s not in (Strategy.RANDOM, Strategy.AUTO)))
 
 
 def needs_spite(algorithm: str, strategy: str = Strategy.RANDOM) -> bool:
     """Does a query of this algorithm and strategy need a SPITE from its caller?"""
-    return Algorithm(algorithm).info.needs_spite or Strategy(strategy).info.needs_spite
+    return Algorithm(algorithm).info.needs_spite or resolve_strategy(strategy).info.needs_spite
 
 
 def strategy_help() -> str:

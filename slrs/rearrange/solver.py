@@ -36,7 +36,7 @@ from slrs.rearrange.events import NO_PLAN, Event, Failed, FailureKind, NodeStatu
 from slrs.rearrange.motion import BudgetExceeded
 from slrs.rearrange.postprocess import postprocess_solved
 from slrs.rearrange.problem import Problem
-from slrs.rearrange.registry import ALGORITHMS, STRATEGIES, Algorithm, Strategy
+from slrs.rearrange.registry import ALGORITHMS, STRATEGIES, Algorithm, Strategy, resolve_strategy
 from slrs.rearrange.search import SearchCore, SearchStrategy
 from slrs.workspace import Workspace
 
@@ -51,7 +51,9 @@ CANDIDATE, VALIDATED, PERTURBATION = NodeStatus.CANDIDATE, NodeStatus.VALIDATED,
 
 
 def strategy_class(strategy: Strategy) -> type[SearchStrategy]:
-    """The class the registry names for a strategy (its module is imported on first use)."""
+    """The class the registry names for a strategy ("auto": for the one it stands for; its module is imported on
+    first use)."""
+    strategy = resolve_strategy(strategy)
     module, _, name = strategy.info.target.partition(":")
     cls = getattr(import_module(module), name)
     if not (isinstance(cls, type) and issubclass(cls, SearchStrategy)):
@@ -67,12 +69,14 @@ class Solver:
     keys, apart from the search's times and counts. Each motion keeps its roadmap path as `raw_path`.
 
     sLRS needs `spite`, a SPITE of the same workspace (`Spite.build(ws)`); the solver moves its
-    objects as it goes. LRS ignores it (unless the strategy needs one: "spite").
+    objects as it goes. LRS ignores it (unless the strategy needs one: "spite"). The default strategy,
+    "auto", runs the one the registry names for it (`staged`; `Solver.strategy` and the statistics say which);
+    "random" is LRS's perturbations, the paper's baseline.
     """
 
     def __init__(self, ws: Workspace, problem: Problem, algorithm: str = "slrs", budget_s: float = 30.0,
                  seed: int = 0, spite: Spite | None = None, max_perturbations: int | None = None,
-                 strategy: str = "random", reachability: str | None = None,
+                 strategy: str = "auto", reachability: str | None = None,
                  max_expansions: int | None = None, postprocess: bool = True) -> None:
         if algorithm not in ALGORITHMS:
             raise SlrsError(f"unknown algorithm {algorithm!r} (choose one of {', '.join(ALGORITHMS)})")
@@ -85,7 +89,7 @@ class Solver:
             raise SlrsError(f"time budget must be positive, got {budget_s}")
         if max_expansions is not None and max_expansions <= 0:
             raise SlrsError(f"expansion budget must be positive, got {max_expansions}")
-        self.algorithm, self.strategy = Algorithm(algorithm), Strategy(strategy)
+        self.algorithm, self.strategy = Algorithm(algorithm), resolve_strategy(strategy)
         if self.algorithm.info.needs_spite and spite is None:
             raise SlrsError(f"{self.algorithm.info.label} needs a SPITE of the workspace: "
                             f"Solver(ws, problem, {self.algorithm.value!r}, spite=Spite.build(ws))")

@@ -56,7 +56,7 @@ def test_side_by_side_trees_step_together_and_the_divergence_is_marked_where_the
     ws = bench.editor.ws
     problem = bench.editor.solver_problem()
     seed, budget = int(bench.solver_tab.solver_seed.value), float(bench.solver_tab.budget.value)
-    events = {alg: list(Solver(ws, problem, alg, budget, seed, spite=Spite.build(ws)).events())
+    events = {alg: list(Solver(ws, problem, alg, budget, seed, spite=Spite.build(ws), strategy="random").events())
               for alg in ("lrs", "slrs")}
     a, b = events["lrs"], events["slrs"]
     d = next(i for i, (x, y) in enumerate(zip(a, b)) if what_it_did(x) != what_it_did(y))

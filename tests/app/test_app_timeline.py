@@ -34,7 +34,8 @@ from slrs.rearrange.problem import problem_from_names
 def run(ws):
     """LRS on 5 random objects (seed 0): every event kind but sLRS's weights; the tree after every step."""
     problem = random_problem(ws, 5, seed=0)
-    solver = Solver(ws, problem, "lrs", math.inf, 0, max_expansions=80)  # a work bound, not seconds (needs 25)
+    solver = Solver(ws, problem, "lrs", math.inf, 0, max_expansions=80,
+                    strategy="random")  # a work bound, not seconds (needs 25)
     tl = SearchTimeline(ExplainContext.of(problem, "lrs"))
     trees = []
     for ev in solver.events():
@@ -198,7 +199,7 @@ def test_slrs_prunes_from_spite_knowledge_are_shown_as_such(front_ws) -> None:
     ws = front_ws
     problem = random_problem(ws, 3, seed=12)
     solver = Solver(ws, problem, "slrs", math.inf, 12, spite=Spite.build(ws), reachability="grasp",
-                    max_expansions=150)  # (needs 47)
+                    max_expansions=150, strategy="random")  # (needs 47)
     tl = SearchTimeline(ExplainContext.of(problem, "slrs"))
     for ev in solver.events():
         tl.append(ev)

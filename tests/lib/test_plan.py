@@ -22,7 +22,8 @@ from tests.independent import ReferenceArm, plan_replay
 @pytest.fixture(scope="module")
 def solved(ws, spite):
     problem = problem_from_names(ws, ["r1c2", "r0c2", "r1c4"], ["r0c2", "r2c2", "r0c0"])
-    end = Solver(ws, problem, "slrs", math.inf, seed=1, spite=spite, max_expansions=30).run()  # (needs 5)
+    end = Solver(ws, problem, "slrs", math.inf, seed=1, spite=spite, max_expansions=30,
+                 strategy="random").run()  # (needs 5)
     assert isinstance(end, Solved), end
     return end
 
@@ -83,20 +84,22 @@ def test_unreadable_plan_files_name_the_problem(tmp_path) -> None:
 @pytest.mark.slow
 def test_cli_plan_writes_a_checked_plan_and_reports_bad_input(ws, tmp_path, capsys) -> None:
     out = tmp_path / "cli.json"
-    rc = main(["plan", "--start", "r1c2", "r0c2", "--goal", "r0c0", "r0c5", "--algorithm", "lrs",
+    rc = main(["plan", "--strategy", "random", "--start", "r1c2", "r0c2", "--goal", "r0c0", "r0c5",
+               "--algorithm", "lrs",
                "--out", str(out), "--json", "--budget", "1e6", "--max-expansions", "20"])  # needs 2
     rec = json.loads(capsys.readouterr().out)
     assert rc == 0 and rec["solved"] and rec["stats"]["plan_length"] == 2
     assert [a["object"] for a in rec["actions"]] == ["green", "red"]
     assert check_plan(load_plan(out)) == []
-    rc = main(["plan", "--start", "r0c1", "--goal", "r2c0"])
+    rc = main(["plan", "--strategy", "random", "--start", "r0c1", "--goal", "r2c0"])
     err = capsys.readouterr().err
     assert rc == 2 and "r2c0" in err and "excluded" in err and err.count("\n") == 1
     rc = main(["plan", "--start", "r0c1"])
     assert rc == 2 and "--start and --goal" in capsys.readouterr().err
-    rc = main(["plan", "--seed", "3", "--algorithm", "lrs", "--budget", "0.0001"])
+    rc = main(["plan", "--strategy", "random", "--seed", "3", "--algorithm", "lrs", "--budget", "0.0001"])
     assert rc == 1 and "no plan within budget" in capsys.readouterr().out
-    rc = main(["plan", "--seed", "3", "--algorithm", "lrs", "--budget", "1e6", "--max-expansions", "1", "--json"])
+    rc = main(["plan", "--strategy", "random", "--seed", "3", "--algorithm", "lrs", "--budget", "1e6",
+               "--max-expansions", "1", "--json"])
     rec = json.loads(capsys.readouterr().out)
     assert rc == 1 and not rec["solved"] and rec["reason"] == "no plan within budget"
     assert rec["stats"]["expansions"] == 2  # the search stops once it has passed the bound
@@ -206,7 +209,8 @@ def test_joint_trajectory_export(ws, solved, tmp_path) -> None:
     assert np.all(np.diff(t) >= steps / 0.5 - 1e-6) and t[0] == 0.0
     assert traj["motions"][0]["kind"] == "transit" and traj["motions"][-1]["last_point"] == len(pts) - 1
     out = tmp_path / "traj.json"
-    rc = main(["plan", "--start", "r1c2", "r0c2", "--goal", "r0c0", "r0c5", "--algorithm", "lrs",
+    rc = main(["plan", "--strategy", "random", "--start", "r1c2", "r0c2", "--goal", "r0c0", "r0c5",
+               "--algorithm", "lrs",
                "--trajectory", str(out), "--joint-speed", "1.5", "--budget", "1e6", "--max-expansions", "20"])
     assert rc == 0 and json.loads(out.read_text())["joint_names"] == list(ws.robot.joint_names)
     try:

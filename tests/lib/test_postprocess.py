@@ -56,7 +56,7 @@ def solved_pair(ws, spite):
     ends = []
     for post in (False, True):
         end = Solver(ws, problem, "slrs", 600.0, seed=3, spite=spite.fresh(), max_expansions=2000,
-                     postprocess=post).run()
+                     postprocess=post, strategy="random").run()
         assert isinstance(end, Solved), end.reason
         ends.append(end)
     return problem, ends[0], ends[1]
@@ -102,7 +102,8 @@ def test_the_raw_path_stays_and_the_grasp_approaches_are_kept(ws, solved_pair) -
 
 def test_post_processing_is_deterministic(ws, spite, solved_pair) -> None:
     problem, _, post = solved_pair
-    again = Solver(ws, problem, "slrs", 600.0, seed=3, spite=spite.fresh(), max_expansions=2000).run()
+    again = Solver(ws, problem, "slrs", 600.0, seed=3, spite=spite.fresh(), max_expansions=2000,
+                   strategy="random").run()
     assert isinstance(again, Solved)
     for a, b in zip(post.plan.actions, again.plan.actions):
         for m, n in zip(a.motions, b.motions):

@@ -26,7 +26,7 @@ DEPTH = 1e-5  # m: the deepest contact allowed (0.01 mm)
 
 def _replay(ws, problem, algorithm: str, seed: int, spite=None, must_solve: bool = True) -> bool:
     # A work bound, not seconds, so the outcome does not depend on the load (the runs here need 3 to 51).
-    end = Solver(ws, problem, algorithm, math.inf, seed=seed, spite=spite, max_expansions=200).run()
+    end = Solver(ws, problem, algorithm, math.inf, seed=seed, spite=spite, max_expansions=200, strategy="random").run()
     if not must_solve and not isinstance(end, Solved):
         return False
     assert isinstance(end, Solved), end

@@ -87,7 +87,8 @@ def test_mixed_objects_among_moveit_obstacles_plan_and_replay_clean_independentl
         from slrs.spite.labels import Spite
 
         spite = Spite.build(ws)
-    end = Solver(ws, problem, algorithm, math.inf, seed=0, spite=spite, max_expansions=120).run()  # (needs 35)
+    end = Solver(ws, problem, algorithm, math.inf, seed=0, spite=spite, max_expansions=120,
+                 strategy="random").run()  # (needs 35)
     assert isinstance(end, Solved), end
     data = json.loads(json.dumps(plan_to_dict(ws, end.plan, end.stats)))
     assert data["version"] == 3 and {o["shape"]["type"] for o in data["objects"]} == {"cylinder", "box"}

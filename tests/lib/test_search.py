@@ -28,7 +28,7 @@ def solve(ws, spite, problem, algorithm, **kw):
     """Run a query to its end under a work bound, not seconds, so its outcome does not depend on the machine's
     load (the queries here need at most 3 expansions)."""
     solver = Solver(ws, problem, algorithm, math.inf, spite=spite if algorithm == "slrs" else None,
-                    max_expansions=30, **kw)
+                    max_expansions=30, **{"strategy": "random", **kw})
     events = list(solver.events())
     return solver, events
 
@@ -71,7 +71,7 @@ def test_impossible_instance_ends_with_no_plan_within_budget(ws) -> None:
     # Every placement full and every goal taken by another object: no move is ever possible.
     names = [p.name for p in ws.scene.placements]
     problem = problem_from_names(ws, names, names[1:] + names[:1])
-    solver = Solver(ws, problem, "lrs", budget_s=1.5, max_perturbations=10**9)
+    solver = Solver(ws, problem, "lrs", budget_s=1.5, max_perturbations=10**9, strategy="random")
     end = solver.run()
     assert isinstance(end, Failed) and end.reason == NO_PLAN
     assert end.stats.perturbations > 0 and end.stats.reachability_prunes >= 16
@@ -80,19 +80,19 @@ def test_impossible_instance_ends_with_no_plan_within_budget(ws) -> None:
 
 def test_a_tiny_budget_fails_cleanly_and_bad_arguments_are_refused(ws) -> None:
     problem = random_problem(ws, 3, 3)
-    end = Solver(ws, problem, "lrs", budget_s=1e-4).run()
+    end = Solver(ws, problem, "lrs", budget_s=1e-4, strategy="random").run()
     assert isinstance(end, Failed) and end.reason == NO_PLAN and end.stats.algorithm == "lrs"
     with pytest.raises(SlrsError, match="unknown algorithm 'dfs'"):
-        Solver(ws, problem, "dfs")
+        Solver(ws, problem, "dfs", strategy="random")
     with pytest.raises(SlrsError, match="budget must be positive"):
-        Solver(ws, problem, "lrs", budget_s=0)
+        Solver(ws, problem, "lrs", budget_s=0, strategy="random")
 
 
 @pytest.mark.parametrize("algorithm", ["lrs", "slrs"])
 def test_event_stream_describes_a_consistent_tree(ws, spite, algorithm) -> None:
     problem = random_problem(ws, 3, 5)
     solver = Solver(ws, problem, algorithm, math.inf, 5, spite=spite if algorithm == "slrs" else None,
-                    max_expansions=30)  # (needs 6)
+                    max_expansions=30, strategy="random")  # (needs 6)
     stream = solver.events()
     first = next(stream)  # can be driven one event at a time
     assert isinstance(first, Expanded) and first.node.id == 0 and first.node.parent is None
@@ -131,7 +131,7 @@ def test_time_between_events_does_not_count_against_the_budget(ws) -> None:
 
     problem = problem_from_names(ws, ["r1c2", "r0c2"], ["r0c0", "r0c5"], names=["A", "B"])
     # A budget ample for this two-object problem even on a loaded machine; the pauses add up to more.
-    solver = Solver(ws, problem, "lrs", budget_s=4.0)
+    solver = Solver(ws, problem, "lrs", budget_s=4.0, strategy="random")
     events, slept = [], 0.0
     t0 = time.perf_counter()
     for e in solver.events():
@@ -178,7 +178,7 @@ def test_both_algorithms_validate_paths_with_the_one_lazy_loop(ws, fresh_spite, 
 def test_slrs_needs_an_explicit_spite(ws) -> None:
     problem = random_problem(ws, 2, 1)
     with pytest.raises(SlrsError, match="sLRS needs a SPITE"):
-        Solver(ws, problem, "slrs")
+        Solver(ws, problem, "slrs", strategy="random")
 
 
 
@@ -253,7 +253,8 @@ def test_slrs_weighs_with_transfer_estimate(ws, fresh_spite) -> None:
 
     problem = problem_from_names(ws, ["r1c2", "r0c2"], ["r0c0", "r0c5"], names=["A", "B"])
     est = transfer_estimate(ws, fresh_spite(), problem.names, problem.start, 1, problem.goal[1])
-    events = list(Solver(ws, problem, "slrs", math.inf, spite=fresh_spite(), max_expansions=30).events())  # (needs 2)
+    events = list(Solver(ws, problem, "slrs", math.inf, spite=fresh_spite(), max_expansions=30,
+                         strategy="random").events())  # (needs 2)
     first = next(e for e in events if isinstance(e, Weighted) and e.node.moved == 1 and e.node.parent == 0)
     assert (first.weight, first.likelihood, first.path) == (est.weight, est.likelihood, est.nodes)
 
@@ -291,12 +292,12 @@ def test_a_motion_prune_from_lrs_search_limit_is_labelled_as_one(ws) -> None:
     from slrs.rearrange.problem import problem_from_scene
 
     problem = problem_from_scene(ws)
-    events = list(Solver(ws, problem, "lrs", math.inf, 0, max_expansions=30).events())  # (needs 5)
+    events = list(Solver(ws, problem, "lrs", math.inf, 0, max_expansions=30, strategy="random").events())  # (needs 5)
     end, fails = events[-1], [e for e in events if isinstance(e, ActionFailed)]
     assert isinstance(end, Solved), end
     assert fails and all("search limit" in e.reason for e in fails)
     assert end.stats.search_limit_prunes == end.stats.motion_prunes == len(fails)
-    solver = Solver(ws, problem, "lrs", math.inf, 0, max_expansions=30)  # (needs 3)
+    solver = Solver(ws, problem, "lrs", math.inf, 0, max_expansions=30, strategy="random")  # (needs 3)
     solver.motion.finder.max_searches = None  # type: ignore[attr-defined]
     end = solver.run()
     assert isinstance(end, Solved), end

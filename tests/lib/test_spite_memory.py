@@ -87,7 +87,7 @@ def test_slrs_prunes_only_moves_the_exact_motion_search_cannot_do(front_ws):
     front = front_ws
     problem = random_problem(front, 3, 12)
     solver = Solver(front, problem, "slrs", math.inf, seed=12, spite=Spite.build(front), reachability="grasp",
-                    max_expansions=150)  # a work bound, not seconds (needs 47)
+                    max_expansions=150, strategy="random")  # a work bound, not seconds (needs 47)
     known: list[ActionFailed] = []
     end = None
     for ev in solver.events():

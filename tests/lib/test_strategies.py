@@ -146,11 +146,12 @@ def test_grasp_mode_lets_through_what_only_the_approach_blocks(ws, fresh_spite) 
     approach, grasp = Reachability(g, (0,), mode="approach"), Reachability(g, (0,), mode="grasp")
     assert gi not in approach.free_grasps(at, [p]) and gi in grasp.free_grasps(at, [p])
     problem = random_problem(ws, 3, 2)
-    end = Solver(ws, problem, "slrs", math.inf, 2, fresh_spite(), reachability="grasp", max_expansions=30).run()
+    end = Solver(ws, problem, "slrs", math.inf, 2, fresh_spite(), reachability="grasp", max_expansions=30,
+                 strategy="random").run()
     assert isinstance(end, Solved) and end.stats.reachability == "grasp"
     assert verify_actions(ws, problem, end.plan.actions) == []
     with pytest.raises(SlrsError, match="unknown reachability mode 'side'"):
-        Solver(ws, problem, "lrs", reachability="side")
+        Solver(ws, problem, "lrs", reachability="side", strategy="random")
     with pytest.raises(SlrsError, match="unknown strategy 'greedy'"):
         Solver(ws, problem, "lrs", strategy="greedy")
     with pytest.raises(SlrsError, match="'spite' strategy needs a SPITE"):
@@ -408,5 +409,5 @@ def test_grasp_mode_motion_validation_commits_to_the_pick_grasp_its_transit_reac
             assert isinstance(res, MotionFailure) and res.stage == MotionStage.TRANSFER
         else:
             assert not isinstance(res, MotionFailure) and res.pick_grasp != picks[0]
-    assert Solver(ws, problem, "lrs", reachability="grasp").motion.commit_pick
-    assert not Solver(ws, problem, "lrs").motion.commit_pick
+    assert Solver(ws, problem, "lrs", reachability="grasp", strategy="random").motion.commit_pick
+    assert not Solver(ws, problem, "lrs", strategy="random").motion.commit_pick
