@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from slrs.cli.args import REACHABILITY_CHOICES, SEED, count, lazy, seconds
+from slrs.cli.args import REACHABILITY_CHOICES, SEED, acceleration, count, lazy, seconds
 from slrs.rearrange.registry import DEFAULT_PLANNERS, STRATEGIES
 
 
@@ -61,6 +61,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             b.add_argument("--planners", nargs="+", default=None,
                            help=f"ALGORITHM[+STRATEGY] settings (default: {' '.join(DEFAULT_PLANNERS)})")
         b.set_defaults(func=lazy(f"slrs.bench.table1:run_{name}"))
+    b = bsub.add_parser("motions", help="raw vs shortcut vs smoothed motions of the same plans, and OMPL's simplifier")
+    b.add_argument("scene", nargs="?", default=None)
+    b.add_argument("--plans", type=count(1, 100_000), default=50)
+    b.add_argument("--seed", type=SEED, default=0, help="problem i is drawn with seed SEED + i")
+    b.add_argument("--objects", type=count(1, 64), default=None, help="objects per problem (default the scene's)")
+    b.add_argument("--budget", type=seconds, default=60.0, help="time budget per query (s)")
+    b.add_argument("--max-acceleration", type=acceleration, default=None, metavar="RAD_S2",
+                   help="joint acceleration limit for the timing (default 5 rad/s^2)")
+    b.add_argument("--ompl", action=argparse.BooleanOptionalAction, default=True,
+                   help="also simplify the same motions with OMPL's PathSimplifier (pip install ompl)")
+    b.add_argument("--out", default=None, help="write the rows and the summary (JSON) here")
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(func=lazy("slrs.bench.motions:run"))
     b = bsub.add_parser("suite", help="planner settings on the committed benchmark instances (benchmarks/instances)")
     b.add_argument("instances", nargs="*", help="instance files or folders (default benchmarks/instances)")
     b.add_argument("--planners", nargs="+", default=list(DEFAULT_PLANNERS),

@@ -194,8 +194,8 @@ def _segments(m: Motion, ws: Workspace) -> tuple[np.ndarray | None, np.ndarray, 
     return None, Q, None
 
 
-def improve_motion(ws: Workspace, m: Motion, objects: list, held: Held | None,
-                   rng: np.random.Generator) -> tuple[Motion, int, float]:
+def improve_motion(ws: Workspace, m: Motion, objects: list, held: Held | None, rng: np.random.Generator,
+                   smooth_rounds: int = SMOOTH_ROUNDS) -> tuple[Motion, int, float]:
     """One motion shortcut and smoothed (see the module); the motion, segments checked, shortcut length."""
     head, mid, tail = _segments(m, ws)
     free = _Free(ws, objects, held)
@@ -203,7 +203,7 @@ def improve_motion(ws: Workspace, m: Motion, objects: list, held: Held | None,
     if len(V) >= 3:
         V = random_shortcuts(reduce_vertices(V, free), free, rng)
     cut = path_length(V)
-    V = smooth(V, free)
+    V = smooth(V, free, smooth_rounds)
     pieces = ([head] if head is not None else []) + [V] + ([tail] if tail is not None else [])
     verts = _join([q for p in pieces for q in p])
     path = dense_path(verts, ws.roadmap.resolution)
@@ -211,11 +211,12 @@ def improve_motion(ws: Workspace, m: Motion, objects: list, held: Held | None,
     return replace(m, path=path, raw_path=m.path if m.raw_path is None else m.raw_path), free.checks, whole
 
 
-def postprocess_actions(ws: Workspace, problem: Problem, actions: list[ActionMotions],
-                        seed: int = 0) -> PostprocessResult:
+def postprocess_actions(ws: Workspace, problem: Problem, actions: list[ActionMotions], seed: int = 0,
+                        smooth_rounds: int = SMOOTH_ROUNDS) -> PostprocessResult:
     """Every motion of a validated plan shortcut and smoothed, then the whole plan re-checked (see the module).
 
-    If the final re-check finds anything (every new segment was already proven free, so it should not),
+    `smooth_rounds` = 0 gives the shortcut motions alone (the same ones the smoothing starts from). If the
+    final re-check finds anything (every new segment was already proven free, so it should not),
     `errors` says what and the raw actions are returned.
     """
     t0 = time.perf_counter()
@@ -230,7 +231,7 @@ def postprocess_actions(ws: Workspace, problem: Problem, actions: list[ActionMot
             objects = obstacles(ws, problem, tuple(arr), act.obj if carrying else None)
             held = ws.held_of(act.pick_grasp) if carrying else None
             rng = np.random.default_rng([int(seed), k, j])
-            new, _, cut = improve_motion(ws, m, objects, held, rng)
+            new, _, cut = improve_motion(ws, m, objects, held, rng, smooth_rounds)
             raw_len += path_length(m.path)
             short_len += cut
             motions.append(new)
