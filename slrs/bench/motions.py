@@ -44,6 +44,7 @@ def _ompl() -> tuple[Any, Any, Any] | str:
         from ompl import util as ou
     except ImportError as e:
         return f"OMPL's Python bindings are not importable here: {e} (pip install ompl)"
+    ou.RNG.setSeed(OMPL_SEED)  # once, before OMPL draws anything (it refuses a new seed later)
     return ob, og, ou
 
 
@@ -78,7 +79,6 @@ def _ompl_simplify(ws: Workspace, mods: tuple[Any, Any, Any], V: np.ndarray, obj
     si.setStateValidityChecker(valid)
     si.setMotionValidator(motion)
     si.setup()
-    ou.RNG.setSeed(OMPL_SEED)
     path = og.PathGeometric(si)
     for v in V:
         s = space.allocState()
@@ -121,10 +121,12 @@ def _length(actions: list[ActionMotions]) -> float:
 
 
 def measure(ws: Workspace, spite: Any, n_objects: int, seed: int, budget: float, vmax: np.ndarray,
-            amax: np.ndarray, mods: tuple[Any, Any, Any] | None) -> dict[str, Any] | None:
+            amax: np.ndarray, mods: tuple[Any, Any, Any] | None,
+            max_expansions: int | None = None) -> dict[str, Any] | None:
     """One problem's row (None if the solver found no plan)."""
     problem = random_problem(ws, n_objects, seed)
-    end = Solver(ws, problem, "slrs", budget, seed=seed, spite=spite.fresh(), postprocess=False).run()
+    end = Solver(ws, problem, "slrs", budget, seed=seed, spite=spite.fresh(), postprocess=False,
+                 max_expansions=max_expansions).run()
     if not isinstance(end, Solved):
         return None
     raw = end.plan.actions
