@@ -16,7 +16,7 @@ from slrs_app.model.compare import ALGORITHMS, PairedRun
 from slrs_app.model.debounce import Debounce
 from slrs_app.model.editor import Editor, EditorListener
 from slrs_app.model.picking import pick_segment
-from slrs_app.model.replay import Replay
+from slrs_app.model.replay import Replay, tool_segments
 from slrs_app.model.session import SolverSession
 from slrs_app.panels.compare import NAMES, follow_compare
 from slrs_app.panels.replay import build_replay_tab, follow_frame, refresh_replay_tab
@@ -220,6 +220,7 @@ class Workbench(EditorListener):
         new_plan = solved is not None and self.replay.plan is not solved
         if new_plan or (solved is None and self.replay.plan is not None):
             self.replay.load(solved)
+            self.show_plan_paths(self.plan_paths_shown)
         refresh_solver_tab(self.solver_tab, s)
         refresh_replay_tab(self.replay_tab, self.replay, new_plan)
 
@@ -394,6 +395,22 @@ class Workbench(EditorListener):
         with self.editor.lock:
             self._only_rows()
             self.roadmap_view.set_only(self.roadmap_view.only)
+
+    plan_paths_shown = False  # the replay's tool paths, raw and post-processed, are drawn
+
+    def show_plan_paths(self, show: bool) -> None:
+        """Draw (or hide) the tool's path along the replayed plan's raw roadmap motions (red) and along the
+        post-processed motions it runs (green)."""
+        self.plan_paths_shown = show
+        plan = self.replay.plan
+        for name, raw, rgb in (("raw_path", True, (220, 40, 40)), ("path", False, (30, 160, 60))):
+            segs = tool_segments(self.editor.ws, plan, raw) if show and plan is not None else np.zeros((0, 2, 3))
+            if len(segs):
+                colors = np.tile(np.array(rgb, np.uint8), (len(segs), 2, 1))
+                self.server.scene.add_line_segments(f"/replay/{name}", segs.astype(np.float32), colors,
+                                                    thickness=3.0, thickness_units="screen")
+            else:
+                self.server.scene.remove_by_name(f"/replay/{name}")
 
     def _show_frame(self, q: np.ndarray, poses: dict[str, np.ndarray]) -> None:
         with self.server.atomic():

@@ -64,6 +64,7 @@ if TYPE_CHECKING:
         strategy_help,
     )
     from slrs.rearrange.solver import Solver
+    from slrs.rearrange.timing import arm_limits, timed_trajectory
     from slrs.rearrange.weighting import transfer_estimate
     from slrs.roadmap.graph import RoadmapError
     from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite, SpiteError
@@ -106,6 +107,8 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     # plan files and their check
     "slrs.model.plan_format": ("PlanFile", "PlanFileError", "load_plan"),
     "slrs.rearrange.plan_file": ("plan_to_dict", "save_plan"),
+    # trajectories timed within the arm's limits
+    "slrs.rearrange.timing": ("arm_limits", "timed_trajectory"),
     "slrs.validity.plan_check": ("check_plan",),
     # the `slrs` command
     "slrs.cli": ("cli_main:main",),
@@ -160,6 +163,7 @@ __all__ = [
     "TreeNode",
     "Weighted",
     "Workspace",
+    "arm_limits",
     "bundled_scene_names",
     "check_plan",
     "cli_main",
@@ -178,6 +182,7 @@ __all__ = [
     "scene_from_bytes",
     "scene_to_toml",
     "strategy_help",
+    "timed_trajectory",
     "transfer_estimate",
 ]
 

@@ -26,6 +26,9 @@ class ReplayTab:
     scrub: viser.GuiSliderHandle
     speed: viser.GuiSliderHandle
     export_btn: viser.GuiButtonHandle
+    timed: viser.GuiCheckboxHandle | None = None
+    real_speed: viser.GuiSliderHandle | None = None
+    show_raw: viser.GuiCheckboxHandle | None = None
     following: bool = False  # the slider is being moved by playback, not by the user
 
 
@@ -37,9 +40,16 @@ def build_replay_tab(gui: viser.GuiApi, bench: Workbench) -> ReplayTab:
     pause_btn = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE, disabled=True)
     scrub = gui.add_slider("Frame", 0, 1, 1, 0, disabled=True)
     speed = gui.add_slider("Frames per second", 5, 120, 5, 30)
+    timed = gui.add_checkbox("Timed trajectory", r.timed,
+                             hint="play the plan as the arm runs it, timed within its velocity and acceleration "
+                                  "limits (off: one frame per waypoint)")
+    real_speed = gui.add_slider("Speed (x real time)", 0.25, 8.0, 0.25, r.speed)
+    show_raw = gui.add_checkbox("Show raw path", False,
+                                hint="draw the tool's path along the roadmap's raw motions (red) beside the "
+                                     "post-processed ones the plan runs (green)")
     with gui.add_folder("Export"):
         export_btn = gui.add_button("Export plan", icon=viser.Icon.DOWNLOAD, disabled=True)
-    tab = ReplayTab(replay_info, play_btn, pause_btn, scrub, speed, export_btn)
+    tab = ReplayTab(replay_info, play_btn, pause_btn, scrub, speed, export_btn, timed, real_speed, show_raw)
 
     @play_btn.on_click
     def _(_: viser.GuiEvent) -> None:
@@ -53,6 +63,21 @@ def build_replay_tab(gui: viser.GuiApi, bench: Workbench) -> ReplayTab:
     @speed.on_update
     def _(_: viser.GuiEvent) -> None:
         r.fps = float(speed.value)
+
+    @real_speed.on_update
+    def _(_: viser.GuiEvent) -> None:
+        r.speed = float(real_speed.value)
+
+    @timed.on_update
+    @g
+    def _(_: viser.GuiEvent) -> None:
+        r.timed = bool(timed.value)
+        r.load(r.plan)
+        refresh_replay_tab(tab, r, True)
+
+    @show_raw.on_update
+    def _(_: viser.GuiEvent) -> None:
+        bench.show_plan_paths(bool(show_raw.value))
 
     @scrub.on_update
     def _(_: viser.GuiEvent) -> None:
@@ -89,7 +114,9 @@ def refresh_replay_tab(tab: ReplayTab, replay: Replay, new_plan: bool) -> None:
     plan, tl = replay.plan, replay.timeline
     if new_plan and plan is not None and tl is not None:
         tab.scrub.max = max(len(tl) - 1, 1)
-        tab.replay_info.content = f"plan: {len(plan.actions)} actions, {len(tl)} frames  \n{plan.problem.describe()}"
+        timing = f", runs in {tl.t[-1]:.2f} s within the joint limits" if tl.t is not None and len(tl.t) else ""
+        tab.replay_info.content = (f"plan: {len(plan.actions)} actions, {len(tl)} frames{timing}  \n"
+                                   f"{plan.problem.describe()}")
     if plan is None:
         tab.replay_info.content = NO_PLAN
     for h in (tab.play_btn, tab.pause_btn, tab.scrub, tab.export_btn):

@@ -66,11 +66,11 @@ def _ompl_simplify(ws: Workspace, mods: tuple[Any, Any, Any], V: np.ndarray, obj
     def q(s: Any) -> np.ndarray:
         return np.array([s[j] for j in range(dof)])
 
-    class Valid(ob.StateValidityChecker):  # type: ignore[misc, name-defined]
+    class Valid(ob.StateValidityChecker):  # type: ignore[name-defined]
         def isValid(self, s: Any) -> bool:
             return bool(ws.motion.configs_clear(q(s)[None], objects, held)[0])
 
-    class Motion(ob.MotionValidator):  # type: ignore[misc, name-defined]
+    class Motion(ob.MotionValidator):  # type: ignore[name-defined]
         def checkMotion(self, s1: Any, s2: Any, *rest: Any) -> bool:
             asked[0] += 1
             return bool(ws.motion.segments_free(q(s1)[None], q(s2)[None], objects, held)[0])

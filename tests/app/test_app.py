@@ -132,6 +132,11 @@ def test_step_adds_tree_nodes_and_run_solves_and_replay_moves_the_robot(fresh_be
     tool = e.ws.robot.fk(tl.q[k][None], [e.ws.robot.tool_link])[0, 0]
     np.testing.assert_allclose(fresh_bench.scene_view.controls[held].position, (tool @ e.ws.held.tool_T_object)[:3, 3],
                                atol=1e-9)
+    # The replay is the trajectory timed within the arm's limits; the raw and post-processed paths can be drawn.
+    assert tl.t is not None and "within the joint limits" in fresh_bench.replay_tab.replay_info.content
+    fresh_bench.replay_tab.show_raw.value = True
+    assert fresh_bench.plan_paths_shown
+    fresh_bench.replay_tab.show_raw.value = False
     # The last frame puts every object on its goal.
     fresh_bench.replay_tab.scrub.value = len(tl) - 1
     C = e.ws.scene.object_centres()

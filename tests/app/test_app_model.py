@@ -308,3 +308,37 @@ def test_footprints_overlap_agrees_with_every_pair_checked_one_by_one(ws) -> Non
     want = np.array([[overlap_depth(x, y) > CONTACT_TOL for y in b] for x in a])
     assert want.any() and not want.all()  # both answers occur, so the comparison means something
     np.testing.assert_array_equal(got, want)
+
+
+def test_the_timed_replay_plays_at_real_speed_and_the_raw_path_can_be_drawn_beside(ws, spite, editor: Editor) -> None:
+    import math
+
+    from slrs_app.model.replay import Replay, plan_timeline, tool_segments
+
+    from slrs import Solved, Solver, random_problem
+
+    problem = random_problem(ws, 3, 3)
+    end = Solver(ws, problem, "slrs", math.inf, 3, spite=spite.fresh(), max_expansions=2000).run()
+    assert isinstance(end, Solved)
+    timed, plain = plan_timeline(ws, end.plan, timed=True), plan_timeline(ws, end.plan)
+    assert plain.t is None and timed.t is not None and len(timed.t) == len(timed)
+    assert timed.t[0] == 0.0 and np.all(np.diff(timed.t) >= 0) and timed.t[-1] > 1.0
+    np.testing.assert_allclose(timed.q[-1], plain.q[-1])
+    np.testing.assert_allclose(timed.poses[-1], plain.poses[-1])
+    assert set(timed.held) == set(plain.held) and set(timed.action) == set(plain.action)
+    r = Replay(editor, lambda q, poses: None, fps=20.0)
+    r.load(end.plan)  # timed by default
+    assert r.timeline is not None and r.timeline.t is not None
+    t = r.timeline.t
+    for speed in (1.0, 4.0):
+        r.speed = speed
+        k = r.next_frame(0)
+        assert t[k] >= speed / 20.0 - 1e-9 and t[k - 1] < speed / 20.0  # one tick of real time (times speed) on
+    r.speed = 0.0
+    assert r.speed == 0.1 and r.next_frame(0) >= 1  # kept in range, and always moving on
+    r.timed = False
+    r.load(end.plan)
+    assert r.timeline is not None and r.timeline.t is None and r.next_frame(0) == 1
+    raw, post = tool_segments(ws, end.plan, raw=True), tool_segments(ws, end.plan)
+    assert len(raw) == sum(len(m.raw_path) - 1 for a in end.plan.actions for m in a.motions)
+    assert len(post) == sum(len(m.path) - 1 for a in end.plan.actions for m in a.motions) != len(raw)
