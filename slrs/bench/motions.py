@@ -204,18 +204,23 @@ def run(args: argparse.Namespace) -> int:
     else:
         reason = "OMPL left out (--no-ompl)"
     rows, unsolved = [], 0
+
+    def summed() -> dict[str, Any]:
+        s = summary(rows, mods is not None)
+        s.update(scene=ws.scene.name, objects=n, unsolved=unsolved, velocity_limits=vmax.tolist(),
+                 acceleration_limits=amax.tolist(), ompl=reason or "OMPL's PathSimplifier.simplifyMax")
+        return s
+
     for i in range(args.plans):
         row = measure(ws, spite, n, args.seed + i, args.budget, vmax, amax, mods)
         if row is None:
             unsolved += 1
         else:
             rows.append(row)
-    s = summary(rows, mods is not None)
-    s.update(scene=ws.scene.name, objects=n, unsolved=unsolved, velocity_limits=vmax.tolist(),
-             acceleration_limits=amax.tolist(), ompl=reason or "OMPL's PathSimplifier.simplifyMax")
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump({"summary": s, "rows": rows}, f)
+        if args.out:  # after every plan, so a long run that is stopped keeps what it measured
+            with open(args.out, "w") as f:
+                json.dump({"summary": summed(), "rows": rows}, f)
+    s = summed()
     if args.json:
         print(json.dumps({"summary": s, "rows": rows}))
         return 0
