@@ -104,9 +104,9 @@ class Strategy(StrEnum):
     AUTO = StrategyInfo("auto", "", "the default: the strategy measured to solve every bundled scene, staged")
 
 
-# What "auto" runs. Measured with benchmarks/defaults.py (60 random problems of each bundled scene's own object
-# count): random perturbations exhaust their limit on a third of shelf_obstacle's problems, staged solves them,
-# and staged solves the sparse scenes too (results: benchmarks/RESULTS.md).
+# What "auto" runs: random perturbations often exhaust their limit on shelf_obstacle's random problems, and
+# staged solves them and the sparse scenes too, measured with benchmarks/defaults.py (60 random problems of each
+# bundled scene's own object count; results in benchmarks/RESULTS.md).
 AUTO_STRATEGY = Strategy.STAGED
 
 
