@@ -203,7 +203,8 @@ def run(args: argparse.Namespace) -> int:
             mods = got
     else:
         reason = "OMPL left out (--no-ompl)"
-    rows, unsolved = [], 0
+    rows: list[dict[str, Any]] = []
+    unsolved = 0
 
     def summed() -> dict[str, Any]:
         s = summary(rows, mods is not None)
