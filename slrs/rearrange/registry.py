@@ -101,7 +101,7 @@ class Strategy(StrEnum):
         candidate_text=("candidate plan: the goal-by-goal planner's {actions} reach the goal arrangement; "
                         "validate their motions from the nearest validated node down (a failed move is learned "
                         "and planned around)"))
-    AUTO = StrategyInfo("auto", "", "the default: the strategy measured to solve every bundled scene, staged")
+    AUTO = StrategyInfo("auto", "", "the default: staged, the strategy that solves the bundled scenes as measured")
 
 
 # What "auto" runs: random perturbations often exhaust their limit on shelf_obstacle's random problems, and
