@@ -60,9 +60,11 @@ if TYPE_CHECKING:
         Strategy,
         StrategyInfo,
         needs_spite,
+        resolve_strategy,
         strategy_help,
     )
     from slrs.rearrange.solver import Solver
+    from slrs.rearrange.timing import arm_limits, timed_trajectory
     from slrs.rearrange.weighting import transfer_estimate
     from slrs.roadmap.graph import RoadmapError
     from slrs.spite.labels import INVALID, UNKNOWN, VALID, Spite, SpiteError
@@ -101,10 +103,12 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
                               "ReachabilityPruned", "Solved", "Stats", "TreeNode", "Weighted"),
     # the algorithms and strategies, each described once (what the CLI, benchmarks and workbench list)
     "slrs.rearrange.registry": ("ALGORITHMS", "STRATEGIES", "Algorithm", "AlgorithmInfo", "Strategy", "StrategyInfo",
-                                "needs_spite", "strategy_help"),
+                                "needs_spite", "resolve_strategy", "strategy_help"),
     # plan files and their check
     "slrs.model.plan_format": ("PlanFile", "PlanFileError", "load_plan"),
     "slrs.rearrange.plan_file": ("plan_to_dict", "save_plan"),
+    # trajectories timed within the arm's limits
+    "slrs.rearrange.timing": ("arm_limits", "timed_trajectory"),
     "slrs.validity.plan_check": ("check_plan",),
     # the `slrs` command
     "slrs.cli": ("cli_main:main",),
@@ -159,6 +163,7 @@ __all__ = [
     "TreeNode",
     "Weighted",
     "Workspace",
+    "arm_limits",
     "bundled_scene_names",
     "check_plan",
     "cli_main",
@@ -172,10 +177,12 @@ __all__ = [
     "problem_from_scene",
     "random_problem",
     "require",
+    "resolve_strategy",
     "save_plan",
     "scene_from_bytes",
     "scene_to_toml",
     "strategy_help",
+    "timed_trajectory",
     "transfer_estimate",
 ]
 

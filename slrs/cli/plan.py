@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from slrs.cli.args import REACHABILITY_CHOICES, SEED, count, seconds, speed
+from slrs.cli.args import REACHABILITY_CHOICES, SEED, acceleration, count, seconds, speed
 from slrs.rearrange.registry import ALGORITHMS, STRATEGIES, needs_spite, strategy_help
 
 if TYPE_CHECKING:  # the command imports the planner when it runs, so `slrs --help` stays fast
@@ -24,8 +24,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start", nargs="+", default=None, help="start placements, one per object (e.g. r0c1 r1c3)")
     p.add_argument("--goal", nargs="+", default=None, help="goal placements, one per object")
     p.add_argument("--algorithm", choices=list(ALGORITHMS), default="slrs")
-    p.add_argument("--strategy", choices=list(STRATEGIES), default="random",
-                   help=f"how objects get out of each other's way ({strategy_help()})")
+    p.add_argument("--strategy", choices=list(STRATEGIES), default="auto",
+                   help=f"how objects get out of each other's way ({strategy_help()}; default auto)")
     p.add_argument("--reachability", choices=list(REACHABILITY_CHOICES), default=None,
                    help="reachability constraints: the whole approach (default of the scene files) or the "
                         "grasp configuration only (the paper's)")
@@ -35,9 +35,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "the same answer on any machine")
     p.add_argument("--out", default=None, help="write the plan file (JSON) here")
     p.add_argument("--trajectory", default=None,
-                   help="write the plan as a JointTrajectory-shaped JSON file (joint_names, points) here")
-    p.add_argument("--joint-speed", type=speed, default=0.5,
-                   help="fastest joint speed (rad/s) that times the --trajectory points (default 0.5)")
+                   help="write the plan as a JointTrajectory-shaped JSON file (joint_names, points with positions, "
+                        "velocities, accelerations, time_from_start) here, timed within the joint limits")
+    p.add_argument("--joint-speed", type=speed, default=None,
+                   help="cap every joint's speed (rad/s) when timing --trajectory (default: the URDF's velocity "
+                        "limits)")
+    p.add_argument("--max-acceleration", type=acceleration, default=None, metavar="RAD_S2",
+                   help="every joint's acceleration limit (rad/s^2) when timing --trajectory (default 5; a URDF "
+                        "gives none)")
+    p.add_argument("--raw-motions", action="store_true",
+                   help="report the roadmap's motions as found, without shortcutting and smoothing them")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_plan)
 
@@ -76,6 +83,10 @@ def _print_stats(s: Stats) -> None:
     print(f"  time {s.total_s:.2f} s (search {s.search_s:.2f} s, motion validation {s.motion_s:.2f} s)")
     print(f"  strategy {s.strategy}, reachability {s.reachability}; lower bound {s.lower_bound} actions "
           f"({s.objects_to_move} objects to move)")
+    if s.postprocessed:
+        print(f"  motions shortcut and smoothed: joint-space length {s.raw_motion_length:.2f} -> "
+              f"{s.motion_length:.2f} rad, {s.postprocess_checks} segments checked in continuous time, "
+              f"{s.postprocess_s:.2f} s (not in the time above)")
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -88,6 +99,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from slrs.rearrange.events import Failed, Solved
     from slrs.rearrange.plan_file import plan_to_dict, save_plan, save_trajectory
     from slrs.rearrange.solver import Solver
+    from slrs.rearrange.timing import arm_limits, check_trajectory, timed_trajectory
     from slrs.validity.plan_check import check_plan
     from slrs.workspace import load_workspace
 
@@ -95,17 +107,19 @@ def cmd_plan(args: argparse.Namespace) -> int:
     ws = load_workspace(args.scene, progress=progress)
     problem = _problem(ws, args)
     spite = None
-    strategy = getattr(args, "strategy", "random")
+    strategy = getattr(args, "strategy", "auto")
     if needs_spite(args.algorithm, strategy):
         from slrs.spite.labels import Spite
 
         spite = Spite.build(ws, progress=progress)
     solver = Solver(ws, problem, args.algorithm, args.budget, seed=args.seed or 0, spite=spite,
                     strategy=strategy, reachability=getattr(args, "reachability", None),
-                    max_expansions=getattr(args, "max_expansions", None))
+                    max_expansions=getattr(args, "max_expansions", None),
+                    postprocess=not getattr(args, "raw_motions", False))
     end = solver.run()
     out = None
     trajectory = None
+    duration = None
     if isinstance(end, Solved):
         folder = Path(args.out).parent if args.out else None
         data = plan_to_dict(ws, end.plan, end.stats, folder)
@@ -116,16 +130,30 @@ def cmd_plan(args: argparse.Namespace) -> int:
             if args.out:
                 out = save_plan(args.out, ws, end.plan, end.stats)
             if getattr(args, "trajectory", None):
-                trajectory = save_trajectory(args.trajectory, data, getattr(args, "joint_speed", 0.5))
+                traj = timed_trajectory(data, *arm_limits(ws, getattr(args, "joint_speed", None),
+                                                          getattr(args, "max_acceleration", None)))
+                if check_trajectory(ws, end.plan, traj):  # blends a hair outside the margin: stop at every corner
+                    traj = timed_trajectory(data, traj["limits"]["velocity"], traj["limits"]["acceleration"],
+                                            stop_turn=0.0)
+                    traj_errors = check_trajectory(ws, end.plan, traj)
+                    if traj_errors:
+                        end = Failed("the timed trajectory failed its check: " + "; ".join(traj_errors[:3]),
+                                     end.stats, end.t)
+                if isinstance(end, Solved):
+                    trajectory = save_trajectory(args.trajectory, traj)
+                    duration = traj["duration"]
     solved = isinstance(end, Solved)
     if args.json:
         print(json.dumps({"solved": solved, "reason": "" if isinstance(end, Solved) else end.reason,
                           "problem": problem.to_dict(), "algorithm": args.algorithm, "stats": end.stats.to_dict(),
                           "actions": _summary(end.plan) if isinstance(end, Solved) else [],
                           "out": str(out) if out else None,
-                          "trajectory": str(trajectory) if trajectory else None}))
+                          "trajectory": str(trajectory) if trajectory else None,
+                          "trajectory_duration": duration}))
         return 0 if solved else 1
-    print(f"{args.algorithm.upper()} ({strategy}) on {ws.scene.name}: {problem.describe()}")
+    ran = solver.strategy.value if strategy == "auto" else strategy
+    print(f"{args.algorithm.upper()} ({ran}{', the auto default' if strategy == 'auto' else ''}) on "
+          f"{ws.scene.name}: {problem.describe()}")
     if isinstance(end, Solved):
         print(f"plan with {len(end.plan.actions)} actions:")
         for i, a in enumerate(_summary(end.plan), 1):
@@ -137,5 +165,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if out:
         print(f"plan written to {out} (replayed free in continuous time, safety margin {ws.motion.margin} m)")
     if trajectory:
-        print(f"joint trajectory written to {trajectory}")
+        print(f"joint trajectory written to {trajectory}: executes in {duration:.2f} s within the joint velocity "
+              f"and acceleration limits (re-checked free in continuous time)")
     return 0 if solved else 1

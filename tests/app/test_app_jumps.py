@@ -21,7 +21,8 @@ from tests.app.editing import Recorder
 def lrs_run(ws) -> SearchTimeline:
     """LRS on 5 random objects (seed 29): candidate plans, failed validations, perturbations and a solution."""
     problem = random_problem(ws, 5, seed=29)
-    solver = Solver(ws, problem, "lrs", math.inf, 0, max_expansions=80)  # a work bound (needs 17)
+    solver = Solver(ws, problem, "lrs", math.inf, 0, max_expansions=80,
+                    strategy="random")  # a work bound (needs 17)
     tl = SearchTimeline(ExplainContext.of(problem, "lrs"))
     for ev in solver.events():
         tl.append(ev)
@@ -33,7 +34,7 @@ def slrs_front_run(front_ws) -> SearchTimeline:
     """sLRS in the paper's regime on shelf_3x6_front (seed 39): moves pruned from SPITE's remembered results."""
     problem = random_problem(front_ws, 3, seed=39)
     solver = Solver(front_ws, problem, "slrs", math.inf, 39, spite=Spite.build(front_ws), reachability="grasp",
-                    max_expansions=60)  # (needs 15)
+                    max_expansions=60, strategy="random")  # (needs 15)
     tl = SearchTimeline(ExplainContext.of(problem, "slrs"))
     for ev in solver.events():
         tl.append(ev)

@@ -87,7 +87,7 @@ def test_slrs_prunes_only_moves_the_exact_motion_search_cannot_do(front_ws):
     front = front_ws
     problem = random_problem(front, 3, 39)
     solver = Solver(front, problem, "slrs", math.inf, seed=39, spite=Spite.build(front), reachability="grasp",
-                    max_expansions=60)  # a work bound, not seconds (needs 15)
+                    max_expansions=60, strategy="random")  # a work bound, not seconds (needs 15)
     known: list[ActionFailed] = []
     end = None
     for ev in solver.events():
