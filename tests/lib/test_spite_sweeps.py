@@ -24,7 +24,7 @@ def red_and_green(ws, spite: Spite) -> None:
     spite.set_arrangement({"red": C[3], "green": C[10]})
 
 
-def test_an_unknown_edge_names_its_blockers_and_their_boxes_meet_them_by_fcl(spite: Spite) -> None:
+def test_an_unknown_edge_names_its_blockers_and_their_boxes_meet_them_by_fcl(ws, spite: Spite) -> None:
     labels = spite.edge_labels()
     unknown = np.flatnonzero(labels == UNKNOWN)
     red, green = set(blocked_edges(spite, "red")), set(blocked_edges(spite, "green"))
@@ -34,7 +34,8 @@ def test_an_unknown_edge_names_its_blockers_and_their_boxes_meet_them_by_fcl(spi
         sw = edge_sweep(spite, int(e))
         assert set(sw.blockers) == {n for n, s in (("red", red), ("green", green)) if e in s}
         assert sw.hit.any() and sw.part_names[-1] == "held object" and not (sw.hit & sw.held).any()
-        boxes = {n: spite.placed[n].aabb() for n in sw.blockers}
+        m = ws.motion.margin  # SPITE grows every object box by the safety margin: so does the check
+        boxes = {n: (spite.placed[n].aabb()[0] - m, spite.placed[n].aabb()[1] + m) for n in sw.blockers}
         for i in np.flatnonzero(sw.hit):  # every red box meets a blocker (fcl agrees)
             assert any(fcl_box_meets(sw.centres[i], sw.rotations[i], sw.halves[i], *boxes[n]) for n in boxes)
         for n in sw.blockers:  # and every blocker meets some box of the arm
