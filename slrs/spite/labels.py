@@ -223,6 +223,11 @@ class Spite:
             b = self._upright[shape] = shape.aabb(np.eye(4)) + self._grow
         return b + c
 
+    def query_box(self, name: str) -> np.ndarray:
+        """The axis-aligned box (2, 3) placed object `name` is queried with: its bounds grown by the safety
+        margin, so what it blocks can be shown box by box."""
+        return self._object_box(self.placed[name])
+
     def _object_box(self, c: Placed) -> np.ndarray:
         """The axis-aligned box (2, 3) an object is queried with: its shape's bounds at its pose, grown by the
         safety margin (an element clear of the grown box keeps the margin from the object)."""

@@ -32,7 +32,7 @@ class EdgeSweep:
     part_names: tuple[str, ...]
     blockers: tuple[str, ...]  # objects whose box meets an arm box of the edge
     held_blockers: tuple[str, ...]  # objects whose box meets a held-object box of the edge
-    hit: np.ndarray  # (n,) bool: the box meets some blocker's box (of the kind that counts for it)
+    hit: np.ndarray  # (n,) bool: the box meets some blocker's box grown by the margin (of the kind that counts)
 
     @property
     def held(self) -> np.ndarray:
@@ -72,9 +72,9 @@ def edge_sweep(spite: Spite, edge: int, carrying: bool = False) -> EdgeSweep:
     arm_of, held_of = [], []
     hit = np.zeros(len(rows), bool)
     is_held = parts == vol.parts - 1
-    for name, placed in spite.placed.items():
+    for name in spite.placed:
         arm, held = spite.blocked(name)
-        meets = obbs_meet_box(boxes, placed.aabb())
+        meets = obbs_meet_box(boxes, spite.query_box(name))  # grown by the margin, as SPITE labels
         if edge in arm:
             arm_of.append(name)
             hit |= meets & ~is_held
