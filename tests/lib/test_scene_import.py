@@ -74,6 +74,24 @@ def small_ws(tmp_path_factory):
     return load_workspace(load_scene(small_scene(tmp_path_factory.mktemp("moveit"))))
 
 
+def crate_in_the_way(data: dict) -> dict:
+    """The plan cut to its first move of another object, from the arrangement just before it, with the crate
+    standing where that move puts its object: a plan whose only fault is the crate in the way."""
+    bad = json.loads(json.dumps(data))
+    poses = {o["name"]: o["start_pose"] for o in bad["objects"]}
+    for a in bad["actions"]:
+        if a["object"] != "crate":
+            break
+        poses["crate"] = a["to_pose"]
+    for o in bad["objects"]:
+        o["start_pose"] = o["goal_pose"] = poses[o["name"]]
+    next(o for o in bad["objects"] if o["name"] == a["object"])["goal_pose"] = a["to_pose"]
+    next(o for o in bad["objects"] if o["name"] == "crate")["start_pose"] = a["to_pose"]
+    next(o for o in bad["objects"] if o["name"] == "crate")["goal_pose"] = a["to_pose"]
+    bad["actions"] = [a]
+    return bad
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["lrs", "slrs"])
 def test_mixed_objects_among_moveit_obstacles_plan_and_replay_clean_independently(small_ws, algorithm) -> None:
@@ -98,10 +116,7 @@ def test_mixed_objects_among_moveit_obstacles_plan_and_replay_clean_independentl
     assert check_plan(parse_plan(data)) == []
     assert plan_replay(data) == []
     # The replay sees each object's own shape: the crate standing in the tall cylinder's way collides.
-    bad = json.loads(json.dumps(data))
-    crate = next(o for o in bad["objects"] if o["name"] == "crate")
-    first = bad["actions"][0]
-    crate["start_pose"] = first["to_pose"] if first["object"] != "crate" else bad["actions"][1]["to_pose"]
+    bad = crate_in_the_way(data)
     assert any("is not free" in e for e in check_plan(parse_plan(bad)))
     assert plan_replay(bad, first=True)
 
