@@ -96,6 +96,10 @@ def test_mouse_drag_of_a_cylinder_recolours_edges_and_other_tabs_see_it(
 
 
 def test_step_button_grows_the_tree(page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> None:
+    """LRS's search (random perturbations): every step expands a node or adds a child. (The staged planner's
+    steps also validate motions of nodes already drawn.)"""
+    assert bench.solver_tab.strategy is not None
+    bench.solver_tab.strategy.value = "random"
     page = open_workbench(page_for, bench)
     page.get_by_role("tab", name="Solver").click()
     step = page.get_by_role("button", name="Step", exact=True)

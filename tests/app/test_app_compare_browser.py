@@ -55,6 +55,8 @@ def test_side_by_side_trees_step_together_and_the_divergence_is_marked_where_the
         page_for: Callable[[viser.ViserServer], Page], bench: Workbench) -> None:
     ws = bench.editor.ws
     problem = bench.editor.solver_problem()
+    assert bench.solver_tab.strategy is not None
+    bench.solver_tab.strategy.value = "random"  # the algorithms as published: LRS's perturbations in both
     seed, budget = int(bench.solver_tab.solver_seed.value), float(bench.solver_tab.budget.value)
     events = {alg: list(Solver(ws, problem, alg, budget, seed, spite=Spite.build(ws), strategy="random").events())
               for alg in ("lrs", "slrs")}
