@@ -14,7 +14,7 @@ from slrs.core import cache
 from slrs.model.scene import SCENES_DIR, scene_from_dict
 from slrs.roadmap.graph import RoadmapError
 from slrs.roadmap.prm import GRASP, PREGRASP
-from slrs.workspace import load_workspace
+from slrs.workspace import load_workspace, robot_for, workspace_key
 from tests.independent import ReferenceArm, fcl_box
 
 
@@ -87,9 +87,9 @@ def test_cache_hit_stale_and_corrupt(tmp_path, monkeypatch) -> None:
     data["__key__"] = np.array("stale")
     np.savez(path, **data)
     assert cache.load("workspace", cold.key) is None
-    # Changing the planner settings changes the key.
+    # Changing the planner settings changes the key (the key alone: no need to build that roadmap).
     other = _small_scene(samples=601)
-    assert load_workspace(other).key != cold.key
+    assert workspace_key(other, robot_for(other)) != cold.key == workspace_key(sc, robot_for(sc))
 
 
 @pytest.mark.slow
