@@ -5,7 +5,7 @@ saved as a 1280x720 screenshot (test-artifacts/lesson-NAME.png; the documentatio
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import pytest
 import viser
@@ -13,12 +13,24 @@ from playwright.sync_api import Page
 from slrs_app.model.lessons import lesson_names, load_lesson, one_line
 from slrs_app.workbench import Workbench
 
+from slrs.spite.labels import Spite
+from slrs.workspace import Workspace
 from tests.app.browser import hide_toasts, poll_until, screenshot, wait_for_nodes, wait_for_text
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 SHOT = {"1-reachability": 2, "2-lazy-validation": 2, "3-spite": 2, "4-fig2-lrs-vs-slrs": 0,
         "5-non-monotone-dense": 4}  # the stop of each lesson the documentation shows
+
+
+@pytest.fixture(scope="module")
+def bench(ws: Workspace) -> Iterator[Workbench]:
+    """The workbench as a class sees it: the default view, the roadmap drawing what each step is about."""
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        yield Workbench(server, ws, Spite.build(ws))
+    finally:
+        server.stop()
 
 
 @pytest.mark.parametrize("name", lesson_names())
