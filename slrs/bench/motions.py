@@ -6,7 +6,10 @@ it measures, per plan:
 - joint-space length (rad) of the raw roadmap motions, of the shortcut ones and of the smoothed ones
   (slrs.rearrange.postprocess), and of OMPL's `PathSimplifier.simplifyMax` given the same raw motions and
   the same continuous-time checker as its motion validator (the grasp approaches kept, as ours keeps them);
-- whether every variant re-checks free (verify_actions: continuous time, with the safety margin);
+  and the straight-line bound no variant can beat (`straight_bound`: the grasp approaches plus the straight
+  segment between the ends of each motion's changeable part, free or not);
+- whether every variant re-checks free (verify_actions: continuous time, with the safety margin), and
+  whether its timed trajectory does (`checked_trajectory`, which re-times a motion that does not);
 - executed duration under the same limits: each variant timed by slrs.rearrange.timing (toppra, the URDF's
   velocity limits and the acceleration limit), against constant-speed timing of the raw paths (at the
   velocity limits with no acceleration limit, and at the old default of 0.5 rad/s);
@@ -27,10 +30,10 @@ import numpy as np
 from slrs.rearrange.events import Solved
 from slrs.rearrange.motion import TRANSFER, ActionMotions, dense_path, obstacles, verify_actions
 from slrs.rearrange.plan_file import plan_to_dict
-from slrs.rearrange.postprocess import _segments, corners, path_length, postprocess_actions
+from slrs.rearrange.postprocess import _segments, corners, path_length, postprocess_actions, straight_bound
 from slrs.rearrange.problem import Problem, random_problem
 from slrs.rearrange.solver import Solver
-from slrs.rearrange.timing import arm_limits, constant_speed_duration, timed_trajectory
+from slrs.rearrange.timing import arm_limits, checked_trajectory, constant_speed_duration
 from slrs.workspace import Workspace
 
 OMPL_SEED = 1
@@ -130,15 +133,14 @@ def measure(ws: Workspace, spite: Any, n_objects: int, seed: int, budget: float,
     if not isinstance(end, Solved):
         return None
     raw = end.plan.actions
-    t0 = time.perf_counter()
-    cut = postprocess_actions(ws, problem, raw, seed, smooth_rounds=0)
-    t1 = time.perf_counter()
+    # One pass: its shortcut motions (before smoothing) are the shortcut variant, and the time it spent before
+    # smoothing that variant's time (the checks are the whole pass's).
     smooth = postprocess_actions(ws, problem, raw, seed)
-    t2 = time.perf_counter()
-    variants = {"raw": raw, "shortcut": cut.actions, "smoothed": smooth.actions}
+    variants = {"raw": raw, "shortcut": smooth.shortcut_actions, "smoothed": smooth.actions}
     row: dict[str, Any] = {"seed": seed, "plan_length": len(raw), "search_s": end.stats.total_s,
-                           "shortcut_s": t1 - t0, "smoothed_s": t2 - t1, "shortcut_checks": cut.checks,
-                           "smoothed_checks": smooth.checks, "errors": len(cut.errors) + len(smooth.errors)}
+                           "shortcut_s": smooth.seconds - smooth.smooth_seconds, "smoothed_s": smooth.seconds,
+                           "smoothed_checks": smooth.checks, "errors": len(smooth.errors),
+                           "bound_length": sum(straight_bound(ws, m) for a in raw for m in a.motions)}
     if mods is not None:
         t3 = time.perf_counter()
         variants["ompl"], row["ompl_checks"] = _ompl_actions(ws, problem, raw, mods)
@@ -146,9 +148,12 @@ def measure(ws: Workspace, spite: Any, n_objects: int, seed: int, budget: float,
     for name, acts in variants.items():
         row[f"{name}_length"] = _length(acts)
         row[f"{name}_free"] = not verify_actions(ws, problem, acts)
-        data = plan_to_dict(ws, replace(end.plan, actions=acts), end.stats)
-        tr = timed_trajectory(data, vmax, amax)
+        plan = replace(end.plan, actions=acts)
+        data = plan_to_dict(ws, plan, end.stats)
+        tr, bad = checked_trajectory(ws, plan, data, vmax, amax)
         row[f"{name}_duration"] = tr["duration"]
+        row[f"{name}_timed_free"] = not bad
+        row[f"{name}_retimed"] = tr["retimed"]
         if name == "raw":
             row["raw_constant_vlim_duration"] = constant_speed_duration(data, vmax)
             row["raw_constant_05_duration"] = constant_speed_duration(data, np.full(len(vmax), 0.5))
@@ -164,6 +169,7 @@ def summary(rows: list[dict[str, Any]], ompl: bool) -> dict[str, Any]:
         "plans": len(rows),
         "shortcut_over_raw_length": med(lambda r: r["shortcut_length"] / r["raw_length"]),
         "smoothed_over_raw_length": med(lambda r: r["smoothed_length"] / r["raw_length"]),
+        "bound_over_raw_length": med(lambda r: r["bound_length"] / r["raw_length"]),
         "smoothed_duration_over_raw_timed": med(lambda r: r["smoothed_duration"] / r["raw_duration"]),
         "smoothed_duration_over_raw_constant_vlim": med(lambda r: r["smoothed_duration"]
                                                         / r["raw_constant_vlim_duration"]),
@@ -176,6 +182,10 @@ def summary(rows: list[dict[str, Any]], ompl: bool) -> dict[str, Any]:
                                "shortcut_duration", "smoothed_duration") + (("ompl_duration",) if ompl else ())},
         "free": {k: sum(r[f"{k}_free"] for r in rows) for k in ("raw", "shortcut", "smoothed")
                  + (("ompl",) if ompl else ())},
+        "timed_free": {k: sum(r[f"{k}_timed_free"] for r in rows) for k in ("raw", "shortcut", "smoothed")
+                       + (("ompl",) if ompl else ())},
+        "retimed_motions": {k: sum(r[f"{k}_retimed"] for r in rows) for k in ("raw", "shortcut", "smoothed")
+                            + (("ompl",) if ompl else ())},
     }
     if ompl:
         out["ompl_over_raw_length"] = med(lambda r: r["ompl_length"] / r["raw_length"])
@@ -227,7 +237,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"motions of {len(rows)} plans on {ws.scene.name} ({n} objects; {unsolved} problems unsolved)")
     print(f"  joint-space length, median over plans: shortcut {s['shortcut_over_raw_length']:.3f}x raw, "
-          f"smoothed {s['smoothed_over_raw_length']:.3f}x raw")
+          f"smoothed {s['smoothed_over_raw_length']:.3f}x raw; no path can be shorter than the straight-line bound "
+          f"{s['bound_over_raw_length']:.3f}x raw (the grasp approaches, and straight between their pre-grasps)")
     if mods is not None:
         print(f"  OMPL simplifyMax {s['ompl_over_raw_length']:.3f}x raw; smoothed / OMPL "
               f"{s['smoothed_over_ompl_length']:.3f}, shortcut / OMPL {s['shortcut_over_ompl_length']:.3f}")
@@ -244,4 +255,7 @@ def run(args: argparse.Namespace) -> int:
     print("  planning time (median s): " + ", ".join(f"{k[:-2]} {v:.2f}" for k, v in t.items()))
     print(f"  re-checked free (continuous time, margin {ws.motion.margin} m): "
           + ", ".join(f"{k} {v}/{len(rows)}" for k, v in s["free"].items()))
+    timed = ", ".join(f"{k} {v}/{len(rows)}" for k, v in s["timed_free"].items())
+    retimed = ", ".join(f"{k} {v}" for k, v in s["retimed_motions"].items())
+    print(f"  timed trajectories re-checked free: {timed} (motions re-timed to stop at every corner: {retimed})")
     return 0

@@ -68,7 +68,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--objects", type=count(1, 64), default=None, help="objects per problem (default the scene's)")
     b.add_argument("--budget", type=seconds, default=60.0, help="time budget per query (s)")
     b.add_argument("--max-acceleration", type=acceleration, default=None, metavar="RAD_S2",
-                   help="joint acceleration limit for the timing (default 5 rad/s^2)")
+                   help="cap every joint's acceleration for the timing, replacing the scene's "
+                        "robot.max_acceleration (default 5 rad/s^2)")
     b.add_argument("--ompl", action=argparse.BooleanOptionalAction, default=True,
                    help="also simplify the same motions with OMPL's PathSimplifier (pip install ompl)")
     b.add_argument("--out", default=None, help="write the rows and the summary (JSON) here")

@@ -41,8 +41,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="cap every joint's speed (rad/s) when timing --trajectory (default: the URDF's velocity "
                         "limits)")
     p.add_argument("--max-acceleration", type=acceleration, default=None, metavar="RAD_S2",
-                   help="every joint's acceleration limit (rad/s^2) when timing --trajectory (default 5; a URDF "
-                        "gives none)")
+                   help="cap every joint's acceleration (rad/s^2) when timing --trajectory, replacing the scene's "
+                        "robot.max_acceleration (default 5) for joints whose URDF gives none")
     p.add_argument("--raw-motions", action="store_true",
                    help="report the roadmap's motions as found, without shortcutting and smoothing them")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -99,7 +99,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from slrs.rearrange.events import Failed, Solved
     from slrs.rearrange.plan_file import plan_to_dict, save_plan, save_trajectory
     from slrs.rearrange.solver import Solver
-    from slrs.rearrange.timing import arm_limits, check_trajectory, timed_trajectory
+    from slrs.rearrange.timing import arm_limits, checked_trajectory
     from slrs.validity.plan_check import check_plan
     from slrs.workspace import load_workspace
 
@@ -130,15 +130,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
             if args.out:
                 out = save_plan(args.out, ws, end.plan, end.stats)
             if getattr(args, "trajectory", None):
-                traj = timed_trajectory(data, *arm_limits(ws, getattr(args, "joint_speed", None),
-                                                          getattr(args, "max_acceleration", None)))
-                if check_trajectory(ws, end.plan, traj):  # blends a hair outside the margin: stop at every corner
-                    traj = timed_trajectory(data, traj["limits"]["velocity"], traj["limits"]["acceleration"],
-                                            stop_turn=0.0)
-                    traj_errors = check_trajectory(ws, end.plan, traj)
-                    if traj_errors:
-                        end = Failed("the timed trajectory failed its check: " + "; ".join(traj_errors[:3]),
-                                     end.stats, end.t)
+                # Re-checked; a motion whose blends pass a hair outside the margin stops at every corner.
+                traj, traj_errors = checked_trajectory(ws, end.plan, data,
+                                                       *arm_limits(ws, getattr(args, "joint_speed", None),
+                                                                   getattr(args, "max_acceleration", None)))
+                if traj_errors:
+                    end = Failed("the timed trajectory failed its check: " + "; ".join(traj_errors[:3]),
+                                 end.stats, end.t)
                 if isinstance(end, Solved):
                     trajectory = save_trajectory(args.trajectory, traj)
                     duration = traj["duration"]

@@ -12,7 +12,15 @@ import re
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 
 from slrs.core.errors import SlrsError
 
@@ -29,6 +37,9 @@ Seed = Annotated[int, Field(ge=0, le=2**32 - 1)]
 Name = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
 
 ToolAxis = Literal["x", "y", "z", "-x", "-y", "-z"]
+# rad/s^2 (m/s^2 for a slide) for timing trajectories, per joint whose URDF gives no acceleration limit (a URDF
+# seldom does): of the order MoveIt configurations of UR arms use.
+DEFAULT_MAX_ACCELERATION = 5.0
 
 
 def _axis_vector(name: str) -> np.ndarray:
@@ -69,6 +80,17 @@ class RobotSpec(_Strict):
     # measured along it) and its fingers close along closing_axis; the two must be perpendicular.
     approach_axis: ToolAxis = "z"
     closing_axis: ToolAxis = "x"
+    # Acceleration limit for timed trajectories, for every joint whose URDF <limit> has no acceleration.
+    max_acceleration: Annotated[float, Field(gt=0, le=1e4)] = DEFAULT_MAX_ACCELERATION
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        # Left out at its default: the acceleration limit only times trajectories, so a scene that does not set
+        # it keeps the digest of what is built from it (and files saved from it do not grow the key).
+        d = handler(self)
+        if d.get("max_acceleration") == DEFAULT_MAX_ACCELERATION:
+            d.pop("max_acceleration")
+        return dict(d)
 
     @model_validator(mode="after")
     def _perpendicular(self) -> RobotSpec:

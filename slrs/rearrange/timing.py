@@ -1,13 +1,23 @@
 """Timed trajectories: a plan file's motions timed within the arm's joint velocity and acceleration limits.
 
 Each motion is cut into pieces at its rest points: its ends (the arm is at rest at every grasp and
-pre-grasp), the ends of its grasp approaches (its first straight run for a transfer or a retreat, its last
-for a transit or a transfer) and every corner turning more than STOP_TURN radians, where no velocity-smooth
-motion can follow the straight segments without stopping. Each piece is a cubic spline through its
+pre-grasp), the ends of its grasp approaches (its first straight run for a transfer, its last for a
+transit or a transfer) and every corner turning more than STOP_TURN radians, where no velocity-smooth
+motion can follow the straight segments without stopping (post-processing cuts the corners of a motion
+until they turn less than that, where it can prove the cuts free). Each piece is a cubic spline through its
 waypoints (a straight piece stays straight), timed by toppra's time-optimal parameterisation (TOPP-RA) from
 rest to rest under the velocity and acceleration limits, so the velocity is continuous everywhere. toppra
-meets the limits at its grid points; the pass samples every piece four times as finely as it writes it, and
-re-times a piece with proportionally lower limits until the samples stay within the limits.
+meets the limits at its grid points, which are spaced GRID apart and put at every waypoint and half-way
+between waypoints (where the spline bends); the pass samples every piece four times as finely as it writes
+it, and re-times a piece with proportionally lower limits until the samples stay within the limits.
+
+The spline blends the small corners, so it leaves the checked segments by up to `max_deviation` (a few
+1e-4 rad). `checked_trajectory` re-checks the timed points of every motion in continuous time, and re-times a
+motion that fails so that the arm stops at every corner of it, its points then on the checked segments.
+
+Limits: the URDF's velocity limits; its acceleration limits where a joint's <limit> has an `acceleration`
+attribute, else the scene's `robot.max_acceleration` (default 5 rad/s^2); a caller's `joint_speed` and
+`acceleration` (`--joint-speed`, `--max-acceleration`) cap every joint.
 """
 
 from __future__ import annotations
@@ -20,8 +30,9 @@ from typing import Any
 import numpy as np
 
 from slrs.core.errors import SlrsError
+from slrs.model.scene_spec import DEFAULT_MAX_ACCELERATION
 from slrs.rearrange.events import Plan
-from slrs.rearrange.motion import TRANSFER, dense_path, obstacles
+from slrs.rearrange.motion import TRANSFER, TRANSIT, dense_path, obstacles
 from slrs.workspace import Workspace
 
 STOP_TURN = 0.1  # rad: the arm stops at corners turning more than this
@@ -30,10 +41,10 @@ CHECK_FACTOR = 4  # samples per written interval the limits are checked on
 GRID = 0.01  # rad of path length between toppra's grid points (at least MIN_GRID of them per piece)
 MIN_GRID = 20
 MAX_RETIMES = 8
-SAFETY = 0.98  # a re-timed piece's limits: this share of what keeps the samples within the limits
-# rad/s^2 per joint when the caller gives none (a URDF has no acceleration limits): of the order MoveIt
-# configurations of UR arms use; set the arm's own with --max-acceleration.
-DEFAULT_ACCELERATION = 5.0
+RETIME_ROUNDS = 4  # times a motion whose timed points are not free is re-timed stopping near where it fails
+STOP_NEAR = 0.1  # rad of path length: it stops at the corners this close to a failing point
+SAFETY = 0.995  # a re-timed piece's limits: this share of what keeps the samples within the limits
+DEFAULT_ACCELERATION = DEFAULT_MAX_ACCELERATION  # rad/s^2: the scene's robot.max_acceleration when it sets none
 
 
 class TimingError(SlrsError):
@@ -63,13 +74,18 @@ def _runs(path: np.ndarray, tol: float = 1e-9) -> list[int]:
     return cut
 
 
-def stops(path: np.ndarray, stop_turn: float = STOP_TURN) -> list[int]:
-    """Waypoint indices where the arm is at rest along a motion of this kind (see the module)."""
+def stops(path: np.ndarray, stop_turn: float = STOP_TURN, kind: str | None = None) -> list[int]:
+    """Waypoint indices where the arm is at rest along a motion of this kind (see the module; None: only its
+    ends and corners)."""
     path = np.asarray(path, dtype=float)
     if len(path) < 2:
         return [0]
     corners = _runs(path)
     out = {0, len(path) - 1}
+    if kind in (TRANSIT, TRANSFER) and len(corners) > 2:  # the pre-grasp before the approach
+        out.add(corners[-2])
+    if kind == TRANSFER and len(corners) > 2:  # the pick pre-grasp after it leaves the grasp
+        out.add(corners[1])
     for k in range(1, len(corners) - 1):
         i = corners[k]
         u, w = path[i] - path[corners[k - 1]], path[corners[k + 1]] - path[i]
@@ -96,6 +112,7 @@ def time_piece(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray, dt: float =
     if spline is None:  # a straight piece: the line itself
         spline = ta.SplineInterpolator(ss, path, bc_type="natural")
     grid = np.linspace(0.0, ss[-1], max(MIN_GRID, int(np.ceil(ss[-1] / GRID)) + 1))
+    grid = np.unique(np.concatenate([grid, ss, (ss[1:] + ss[:-1]) / 2]))  # where the spline bends, too
     scale = 1.0
     for _ in range(MAX_RETIMES):
         lims = [constraint.JointVelocityConstraint(np.stack([-vmax * scale, vmax * scale], axis=1)),
@@ -132,9 +149,9 @@ def _deviation(q: np.ndarray, path: np.ndarray) -> float:
     return float(best.max())
 
 
-def urdf_velocity_limits(urdf: str | Path, joint_names: list[str]) -> np.ndarray:
-    """The joints' velocity limits (rad/s, or m/s for slides) from a URDF's <limit velocity=...>; inf where
-    a joint gives none (or zero)."""
+def urdf_limits(urdf: str | Path, joint_names: list[str], attribute: str = "velocity") -> np.ndarray:
+    """One limit of the joints from a URDF's <limit> elements (`velocity`: rad/s, or m/s for slides;
+    `acceleration`, which some URDFs add: rad/s^2); inf where a joint gives none (or zero)."""
     try:
         root = ET.parse(urdf).getroot()
     except (OSError, ET.ParseError) as e:
@@ -142,28 +159,39 @@ def urdf_velocity_limits(urdf: str | Path, joint_names: list[str]) -> np.ndarray
     found: dict[str, float] = {}
     for j in root.iter("joint"):
         lim = j.find("limit")
-        if lim is not None and lim.get("velocity") is not None:
+        if lim is not None and lim.get(attribute) is not None:
             try:
-                found[str(j.get("name"))] = float(lim.get("velocity", "inf"))
+                found[str(j.get("name"))] = float(lim.get(attribute, "inf"))
             except ValueError:
-                raise TimingError(f"{urdf}: joint {j.get('name')!r}: velocity limit "
-                                  f"{lim.get('velocity')!r} is not a number") from None
+                raise TimingError(f"{urdf}: joint {j.get('name')!r}: {attribute} limit "
+                                  f"{lim.get(attribute)!r} is not a number") from None
     out = np.array([found.get(n, np.inf) for n in joint_names], dtype=float)
-    out[~(out > 0)] = np.inf
+    out[~(out > 0) | ~np.isfinite(out)] = np.inf
     return out
+
+
+def urdf_velocity_limits(urdf: str | Path, joint_names: list[str]) -> np.ndarray:
+    """The joints' velocity limits from a URDF (see urdf_limits)."""
+    return urdf_limits(urdf, joint_names, "velocity")
 
 
 def arm_limits(ws: Workspace, joint_speed: float | None = None,
                acceleration: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Velocity and acceleration limits (dof,) for timing: the URDF's velocity limits, capped at `joint_speed`
-    if given, and `acceleration` (default DEFAULT_ACCELERATION) for every joint."""
-    v = urdf_velocity_limits(ws.robot.urdf_path, list(ws.robot.joint_names))
+    if given; the URDF's acceleration limits where it gives them, else the scene's robot.max_acceleration,
+    every joint capped at `acceleration` if given (which then replaces the scene's value)."""
+    names = list(ws.robot.joint_names)
+    v = urdf_limits(ws.robot.urdf_path, names, "velocity")
     if joint_speed is not None:
         v = np.minimum(v, float(joint_speed))
     if not np.all(np.isfinite(v)):
-        names = [n for n, x in zip(ws.robot.joint_names, v) if not np.isfinite(x)]
-        raise TimingError(f"{ws.robot.urdf_path}: no velocity limit for {', '.join(names)}; give --joint-speed")
-    a = np.full(len(v), DEFAULT_ACCELERATION if acceleration is None else float(acceleration))
+        missing = [n for n, x in zip(names, v) if not np.isfinite(x)]
+        raise TimingError(f"{ws.robot.urdf_path}: no velocity limit for {', '.join(missing)}; give --joint-speed")
+    a = urdf_limits(ws.robot.urdf_path, names, "acceleration")
+    fallback = float(ws.scene.spec.robot.max_acceleration if acceleration is None else acceleration)
+    a[~np.isfinite(a)] = fallback
+    if acceleration is not None:
+        a = np.minimum(a, float(acceleration))
     return v, a
 
 
@@ -171,35 +199,90 @@ def check_trajectory(ws: Workspace, plan: Plan, traj: dict[str, Any]) -> list[st
     """Re-check a timed trajectory of `plan` in continuous time: the straight segments between its points (at
     the roadmap's resolution), motion by motion, against the objects as they stand then (holding the carried
     one), with the safety margin. An empty list: free."""
+    return [e for _, e, _ in _motion_errors(ws, plan, traj)]
+
+
+def _motion_errors(ws: Workspace, plan: Plan, traj: dict[str, Any],
+                   only: set[int] | None = None) -> list[tuple[int, str, np.ndarray]]:
+    """check_trajectory's findings: per motion that is not free (only the motions `only` if given), its index
+    (in plan order), a sentence, and the configurations where its failing segments start."""
     problem = plan.problem
     arr = list(problem.start)
     Q = np.array([p["positions"] for p in traj["points"]], dtype=float)
     errors = []
-    motions = iter(traj["motions"])
+    motions = iter(enumerate(traj["motions"]))
     for k, act in enumerate(plan.actions):
         for m in act.motions:
-            entry = next(motions)
+            i, entry = next(motions)
             carrying = m.kind == TRANSFER
-            objects = obstacles(ws, problem, tuple(arr), act.obj if carrying else None)
-            held = ws.held_of(act.pick_grasp) if carrying else None
-            lo = max(entry["first_point"] - 1, 0)  # from where the previous motion ended
-            P = dense_path(Q[lo:entry["last_point"] + 1], ws.roadmap.resolution)
-            if not ws.motion.path_free(P, objects, held):
-                errors.append(f"action {k + 1} ({problem.names[act.obj]}): the timed {m.kind} is not free "
-                              f"(continuous-time, safety margin {ws.motion.margin} m)")
+            if only is None or i in only:
+                objects = obstacles(ws, problem, tuple(arr), act.obj if carrying else None)
+                held = ws.held_of(act.pick_grasp) if carrying else None
+                lo = max(entry["first_point"] - 1, 0)  # from where the previous motion ended
+                P = dense_path(Q[lo:entry["last_point"] + 1], ws.roadmap.resolution)
+                free = ws.motion.path_segments_free(P, objects, held)
+                if not free.all():
+                    errors.append((i, f"action {k + 1} ({problem.names[act.obj]}): the timed {m.kind} is not "
+                                      f"free (continuous-time, safety margin {ws.motion.margin} m)",
+                                   P[:len(free)][~free]))
             if carrying:
                 arr[act.obj] = act.to_p
     return errors
 
 
+def _stops_near(path: np.ndarray, where: np.ndarray, radius: float = STOP_NEAR) -> set[int]:
+    """The corners of a motion's path within `radius` (rad of path length) of the waypoints nearest to the
+    configurations `where` (and at least the corner nearest to each)."""
+    path = np.asarray(path, dtype=float)
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    corners = np.array(_runs(path))
+    out: set[int] = set()
+    for q in where:
+        s = cum[int(np.argmin(np.linalg.norm(path - q, axis=1)))]
+        d = np.abs(cum[corners] - s)
+        out.update(int(c) for c in corners[d <= radius])
+        out.add(int(corners[np.argmin(d)]))
+    return out
+
+
+def checked_trajectory(ws: Workspace, plan: Plan, data: dict[str, Any], velocity: np.ndarray,
+                       acceleration: np.ndarray, dt: float = DT) -> tuple[dict[str, Any], list[str]]:
+    """`timed_trajectory` of a plan file's object, re-checked (check_trajectory). Where a motion's timed
+    points are not free, the arm stops at the corners of its path near there (within STOP_NEAR of path
+    length) and the motion is timed and checked again, at most RETIME_ROUNDS times; one still not free then
+    stops at every corner (its points then on its checked segments). The trajectory (its `retimed`: how many
+    motions were timed again) and the final check's findings (empty: free)."""
+    traj = timed_trajectory(data, velocity, acceleration, dt)
+    bad = _motion_errors(ws, plan, traj)
+    paths = [np.asarray(m["path"], dtype=float) for a in data["actions"] for m in a["motions"]]
+    turns = [STOP_TURN] * len(paths)
+    extra: list[set[int]] = [set() for _ in paths]
+    retimed = {i for i, _, _ in bad}
+    for r in range(RETIME_ROUNDS + 1):
+        if not bad:
+            break
+        for i, _, where in bad:
+            if r < RETIME_ROUNDS:
+                extra[i] |= _stops_near(paths[i], where)
+            else:
+                turns[i] = 0.0
+        traj = timed_trajectory(data, velocity, acceleration, dt, stop_turns=turns, extra_stops=extra)
+        bad = _motion_errors(ws, plan, traj, {i for i, _, _ in bad})
+    traj["retimed"] = len(retimed)
+    return traj, [e for _, e, _ in bad]
+
+
 def timed_trajectory(data: dict[str, Any], velocity: np.ndarray, acceleration: np.ndarray,
-                     dt: float = DT, stop_turn: float = STOP_TURN) -> dict[str, Any]:
+                     dt: float = DT, stop_turn: float = STOP_TURN,
+                     stop_turns: list[float] | None = None,
+                     extra_stops: list[set[int]] | None = None) -> dict[str, Any]:
     """A plan file's JSON object as a ROS JointTrajectory-shaped object timed within the limits (dof,) rad/s
     and rad/s^2: `joint_names`, `points` with `positions`, `velocities`, `accelerations` and
     `time_from_start` ({"sec", "nanosec"}) every `dt` seconds (and at every rest point), `motions` (which
     points belong to which motion, and its `duration`), the `duration` of the whole plan, the `limits` used
     and `max_deviation` (rad, see Piece). The arm stops at corners turning more than `stop_turn` (0: at every
-    waypoint where the path turns, so the points lie on the path's straight segments)."""
+    waypoint where the path turns, so the points lie on the path's straight segments); `stop_turns` gives it
+    per motion instead (in plan order), and `extra_stops` more waypoint indices per motion where it stops."""
     vmax, amax = np.asarray(velocity, dtype=float), np.asarray(acceleration, dtype=float)
     names = list(data["robot"]["joint_names"])
     for label, x in (("velocity", vmax), ("acceleration", amax)):
@@ -211,12 +294,16 @@ def timed_trajectory(data: dict[str, Any], velocity: np.ndarray, acceleration: n
     Q: list[np.ndarray] = []
     V: list[np.ndarray] = []
     A: list[np.ndarray] = []
-    motions, t0, dev = [], 0.0, 0.0
+    motions: list[dict[str, Any]] = []
+    t0 = dev = 0.0
     for k, act in enumerate(data["actions"]):
         for m in act["motions"]:
             path = np.asarray(m["path"], dtype=float)
             first, start = len(T), t0
-            at = stops(path, stop_turn)
+            turn = stop_turn if stop_turns is None else stop_turns[len(motions)]
+            at = stops(path, turn, m["kind"])
+            if extra_stops is not None and extra_stops[len(motions)]:
+                at = sorted(set(at) | extra_stops[len(motions)])
             for i, j in zip(at[:-1], at[1:]) if len(at) > 1 else [(0, 0)]:
                 piece = time_piece(path[i:j + 1], vmax, amax, dt)
                 dev = max(dev, piece.deviation)
