@@ -9,7 +9,16 @@ from slrs.model.plan_format import parse_plan
 from slrs.rearrange.events import Solved
 from slrs.rearrange.motion import RETREAT, TRANSFER, TRANSIT, dense_path, verify_actions
 from slrs.rearrange.plan_file import plan_to_dict
-from slrs.rearrange.postprocess import corners, path_length, reduce_vertices, smooth
+from slrs.rearrange.postprocess import (
+    SMOOTH_TURN,
+    _turns,
+    corners,
+    partial_shortcuts,
+    path_length,
+    reduce_vertices,
+    smooth,
+    straight_bound,
+)
 from slrs.rearrange.problem import random_problem
 from slrs.rearrange.solver import Solver
 from slrs.validity.plan_check import check_plan
@@ -39,6 +48,32 @@ def test_nothing_replaces_a_piece_the_check_does_not_prove_free() -> None:
     np.testing.assert_array_equal(reduce_vertices(ZIGZAG, never), ZIGZAG)  # type: ignore[arg-type]
     np.testing.assert_array_equal(smooth(ZIGZAG, never), ZIGZAG)  # type: ignore[arg-type]
     assert never.checks > 0
+
+
+def test_partial_shortcuts_straighten_some_joints_only_where_free() -> None:
+    # A path that wraps in joint 1 only: straightening joint 1 between two points shortens it.
+    t = np.linspace(0.0, 1.0, 9)
+    wrap = np.stack([t, np.sin(np.pi * t) * 0.5, np.zeros_like(t)], axis=1)
+    never = _Always(False)
+    np.testing.assert_array_equal(partial_shortcuts(wrap, never, np.random.default_rng(0)), wrap)  # type: ignore[arg-type]
+    assert never.checks > 0
+    always = _Always(True)
+    out = partial_shortcuts(wrap, always, np.random.default_rng(0), batches=10)  # type: ignore[arg-type]
+    assert path_length(out) < path_length(wrap) - 0.05
+    np.testing.assert_array_equal(out[[0, -1]], wrap[[0, -1]])
+    np.testing.assert_array_equal(out[:, 2], 0.0)  # no joint leaves the course both ends share
+
+
+def test_smoothing_cuts_every_corner_it_may_until_it_turns_less_than_the_stop_threshold() -> None:
+    always = _Always(True)
+    cut = smooth(ZIGZAG, always)  # type: ignore[arg-type]
+    assert np.all(_turns(cut) <= SMOOTH_TURN)  # 90-degree corners, halved at every round
+    assert path_length(cut) < path_length(ZIGZAG)
+    # Where only small cuts are free (a check that refuses chords farther than 0.2 from the corner), they are used.
+    def near(Qa: np.ndarray, Qb: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(np.atleast_2d(Qa) - np.atleast_2d(Qb), axis=1) < 0.2
+    small = smooth(ZIGZAG, near, rounds=1)  # type: ignore[arg-type]
+    assert len(small) == len(ZIGZAG) + 3 and path_length(small) < path_length(ZIGZAG)
 
 
 def test_free_shortcuts_and_cuts_shorten_the_path() -> None:
@@ -72,6 +107,10 @@ def test_post_processed_motions_are_shorter_and_re_check_free(ws, solved_pair) -
     assert s.motion_length == pytest.approx(sum(path_length(m.path) for a in post.plan.actions for m in a.motions))
     assert s.motion_length <= s.shortcut_motion_length + 1e-9 <= s.raw_motion_length + 2e-9
     assert s.motion_length < 0.9 * raw_len
+    # No motion beats its straight-line bound (grasp approaches, and straight between the pre-grasps).
+    for a, b in zip(raw.plan.actions, post.plan.actions):
+        for m, n in zip(a.motions, b.motions):
+            assert straight_bound(ws, m) <= path_length(n.path) + 1e-9 <= path_length(m.path) + 2e-9
     # The search is the same: its counts do not see the pass.
     assert (s.plan_length, s.motion_validations, s.expansions) == (raw.stats.plan_length,
                                                                    raw.stats.motion_validations,
@@ -122,14 +161,14 @@ def test_the_written_trajectory_stays_within_the_limits_by_finite_differences(ws
     import json
 
     from slrs.rearrange.plan_file import save_trajectory
-    from slrs.rearrange.timing import arm_limits, check_trajectory, timed_trajectory
+    from slrs.rearrange.timing import arm_limits, check_trajectory, checked_trajectory
 
     _, _, post = solved_pair
     vmax, amax = arm_limits(ws, joint_speed=1.0, acceleration=2.0)
     assert np.all(vmax == 1.0) and np.all(amax == 2.0)
     data = plan_to_dict(ws, post.plan, post.stats)
-    made = timed_trajectory(data, vmax, amax)
-    assert check_trajectory(ws, post.plan, made) == []
+    made, errors = checked_trajectory(ws, post.plan, data, vmax, amax)
+    assert errors == [] and check_trajectory(ws, post.plan, made) == []
     traj = json.loads(save_trajectory(tmp_path / "traj.json", made).read_text())
     t = _times(traj)
     Q = np.array([p["positions"] for p in traj["points"]])
