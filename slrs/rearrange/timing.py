@@ -12,8 +12,9 @@ between waypoints (where the spline bends); the pass samples every piece four ti
 it, and re-times a piece with proportionally lower limits until the samples stay within the limits.
 
 The spline blends the small corners, so it leaves the checked segments by up to `max_deviation` (a few
-1e-4 rad). `checked_trajectory` re-checks the timed points of every motion in continuous time, and re-times a
-motion that fails so that the arm stops at every corner of it, its points then on the checked segments.
+1e-4 rad). `checked_trajectory` re-checks the timed points of every motion in continuous time; where a motion
+fails, the arm also stops at the corners near there and the motion is re-timed and re-checked, a few times,
+and a motion that still fails stops at every corner, its points then on the checked segments.
 
 Limits: the URDF's velocity limits; its acceleration limits where a joint's <limit> has an `acceleration`
 attribute, else the scene's `robot.max_acceleration` (default 5 rad/s^2); a caller's `joint_speed` and
