@@ -21,11 +21,14 @@ def _row(ws, spite, mods=None):
 def test_a_plan_s_motions_get_shorter_and_faster_and_stay_free(ws, spite) -> None:
     row = _row(ws, spite)
     assert row["shortcut_free"] and row["smoothed_free"] and row["raw_free"] and row["errors"] == 0
-    assert row["smoothed_length"] <= row["shortcut_length"] + 1e-9 < row["raw_length"]
+    assert row["bound_length"] <= row["smoothed_length"] <= row["shortcut_length"] + 1e-9 < row["raw_length"]
+    assert row["smoothed_timed_free"] and row["shortcut_timed_free"] and row["raw_timed_free"]
     assert row["smoothed_duration"] < row["raw_duration"]
     assert row["raw_constant_vlim_duration"] < row["raw_duration"]  # no acceleration limit: the fastest, unrealisable
     s = summary([row], ompl=False)
     assert s["plans"] == 1 and s["free"] == {"raw": 1, "shortcut": 1, "smoothed": 1}
+    assert s["timed_free"] == {"raw": 1, "shortcut": 1, "smoothed": 1}
+    assert s["bound_over_raw_length"] == pytest.approx(row["bound_length"] / row["raw_length"])
     assert s["smoothed_over_raw_length"] == pytest.approx(row["smoothed_length"] / row["raw_length"])
 
 
