@@ -257,5 +257,5 @@ def run(args: argparse.Namespace) -> int:
           + ", ".join(f"{k} {v}/{len(rows)}" for k, v in s["free"].items()))
     timed = ", ".join(f"{k} {v}/{len(rows)}" for k, v in s["timed_free"].items())
     retimed = ", ".join(f"{k} {v}" for k, v in s["retimed_motions"].items())
-    print(f"  timed trajectories re-checked free: {timed} (motions re-timed to stop at every corner: {retimed})")
+    print(f"  timed trajectories re-checked free: {timed} (motions re-timed with stops added: {retimed})")
     return 0
