@@ -239,6 +239,7 @@ class Scene:
         d.pop("name", None)
         d["planner"].pop("reachability", None)  # chooses between tables that are always built
         d["planner"].pop("max_perturbations", None)  # a limit of the solver's, not of what is built
+        d["robot"].pop("max_acceleration", None)  # times trajectories; nothing built depends on it
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 

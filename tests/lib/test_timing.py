@@ -38,6 +38,9 @@ def test_max_acceleration_parses_defaults_and_leaves_the_build_digest_alone(tmp_
     # Unset (or at its default) it is not part of what the roadmap's cache key hashes; set, it is kept on save.
     assert "max_acceleration" not in default.spec.model_dump()["robot"]
     assert RobotSpec(max_acceleration=2.0).model_dump()["max_acceleration"] == 2.0
+    # Set, it still leaves the roadmap's cache key alone: it only times trajectories.
+    assert load_scene(_scene_file(tmp_path, "2.5")).geometry_digest() == load_scene(
+        _scene_file(tmp_path, "5.0")).geometry_digest()
 
 
 URDF = """<robot name="r">
