@@ -46,8 +46,8 @@ from slrs.rearrange.motion import (
 )
 from slrs.rearrange.problem import Problem
 from slrs.rearrange.registry import Algorithm
-from slrs.rearrange.staged import apply
 from slrs.rearrange.taskmodel import TaskModel
+from slrs.rearrange.taskplans import apply
 from slrs.rearrange.weighting import (
     MAX_PAIRS,
     FixedPathEstimator,

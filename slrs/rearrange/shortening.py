@@ -15,8 +15,9 @@ from collections.abc import Generator
 from slrs.rearrange.constraints import Arrangement
 from slrs.rearrange.events import Event, Failed, Solved
 from slrs.rearrange.motion import BudgetExceeded
+from slrs.rearrange.optimal import improve, optimum
 from slrs.rearrange.search import SearchCore, SearchNode
-from slrs.rearrange.staged import improve, optimum, rebuffer
+from slrs.rearrange.taskplans import rebuffer
 from slrs.rearrange.validation import validate
 
 SHORTEN_ROUNDS = 4  # the plan-shortening pass on a validated plan: at most this many shorter candidates

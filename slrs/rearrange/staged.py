@@ -38,26 +38,32 @@ the start's at all, no plan exists under these constraints.
 
 from __future__ import annotations
 
-import copy
 import heapq
-from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from slrs.rearrange.constraints import Arrangement
+from slrs.rearrange.optimal import Optimum, improve, optimum, shortest_within
 from slrs.rearrange.taskmodel import TaskModel
+from slrs.rearrange.taskplans import (
+    Allowed,
+    Clear,
+    Forbidden,
+    Move,
+    apply,
+    occupancy_reachable,
+    possible,
+    rebuffer,
+    retargeted,
+    shorten,
+)
 
-Move = tuple[int, int]  # (object, target placement)
-# allowed(object, from, to, occupancy of the others): False for moves known to fail their motions
-Allowed = Callable[[int, int, int, int], bool]
-# clear(object, from, to): placements that must be empty before the object may leave `from` for `to`
-# (to -1: for any target); learned from the blockers of failed motions (slrs.rearrange.blockers)
-Clear = Callable[[int, int, int], int]
-# forbidden(object, from, occupancy of the others, targets): the targets (bitmask) `allowed` would refuse
-Forbidden = Callable[[int, int, int, int], int]
+# (the plan helpers and the optimum, from their modules, are also importable from here)
+__all__ = ["HARM_GOAL", "STAGE_LIMIT", "Allowed", "Clear", "Forbidden", "Move", "Optimum", "StagedPlanner", "apply",
+           "depths", "improve", "occupancy_reachable", "optimum", "possible", "rebuffer", "retargeted", "shorten",
+           "shortest_within"]
+
+HARM_GOAL = 50  # the stage search's tie-break: what leaving an object on a goal still to fill counts
 STAGE_LIMIT = 3000  # A* expansions per stage attempt
-# improve: stretches of at most WINDOW moves, WINDOW_LIMIT A* expansions each, IMPROVE_BUDGET in all
-WINDOW, WINDOW_LIMIT, IMPROVE_BUDGET = 12, 400, 20000
 
 
 def depths(task: TaskModel) -> list[int]:
@@ -81,242 +87,6 @@ def depths(task: TaskModel) -> list[int]:
                         d[p], changed = v, True
     return [99 if x is None else x for x in d]
 
-
-def apply(arr: Arrangement, moves: list[Move]) -> Arrangement:
-    """The arrangement after the moves."""
-    out = list(arr)
-    for o, to in moves:
-        out[o] = to
-    return tuple(out)
-
-
-def possible(task: TaskModel, start: Arrangement, moves: list[Move], allowed: Allowed | None = None) -> bool:
-    """Every move is possible where it is made (reachability, learned failures) and the plan ends at the goal."""
-    arr = list(start)
-    occ = task.occupancy(start)
-    for o, to in moves:
-        others = occ & ~(1 << arr[o])
-        if not (task.can_pick(arr[o], others) and task.can_place(to, others)):
-            return False
-        if allowed is not None and not allowed(o, arr[o], to, others):
-            return False
-        arr[o], occ = to, others | (1 << to)
-    return tuple(arr) == tuple(task.goal)
-
-
-def shorten(task: TaskModel, start: Arrangement, moves: list[Move], allowed: Allowed | None = None) -> list[Move]:
-    """Merge an object's move into its previous move while the plan stays possible (see the module doc)."""
-    moves = list(moves)
-    changed = True
-    while changed:
-        changed = False
-        for k in range(len(moves) - 1, 0, -1):
-            o, u = moves[k]
-            i = next((i for i in range(k - 1, -1, -1) if moves[i][0] == o), None)
-            if i is None:
-                continue
-            src = apply(start, moves[:i])[o]
-            cand = moves[:i] + ([] if u == src else [(o, u)]) + moves[i + 1:k] + moves[k + 1:]
-            if possible(task, start, cand, allowed):
-                moves, changed = cand, True
-                break
-    return moves
-
-
-def retargeted(task: TaskModel, goal: Arrangement) -> TaskModel:
-    """The same reachability model with another goal (its lower bound then bounds the moves to `goal`)."""
-    t = copy.copy(task)
-    t.goal = tuple(goal)
-    return t
-
-
-def shortest_within(task: TaskModel, a: Arrangement, b: Arrangement, fewer_than: int, limit: int,
-                    allowed: Allowed | None = None) -> tuple[list[Move] | None, int]:
-    """A plan from a to b with fewer than `fewer_than` moves (the shortest such), or None; and the
-    expansions spent. A* with the admissible bound towards b; it gives up after `limit` expansions."""
-    moves, _, exp, _ = _astar(task, a, b, fewer_than, limit, allowed, deeper_first=False)
-    return moves, exp
-
-
-@dataclass(frozen=True)
-class Optimum:
-    """What an optimal task search established: a shortest plan (if it finished) and a proven bound.
-
-    `bound` is a length no plan under the reachability tables can beat: the optimum's length when
-    `moves` is set, else the least estimate left on A*'s frontier when it stopped (at least the
-    instance's lower bound). `impossible`: the search ran out of arrangements, so no plan exists.
-    `work`: the successor arrangements it generated (its time is about proportional to them)."""
-
-    moves: list[Move] | None
-    bound: int
-    expansions: int
-    impossible: bool = False
-    work: int = 0
-
-    @property
-    def proven(self) -> bool:
-        return self.moves is not None
-
-
-def optimum(task: TaskModel, start: Arrangement, limit: int, allowed: Allowed | None = None,
-            check: Callable[[], None] | None = None, max_work: int | None = None) -> Optimum:
-    """The shortest plan from `start` to the task's goal under the reachability tables (A* with the
-    admissible bound, deeper nodes first among equal estimates), or, after `limit` expansions (or
-    `max_work` generated successors), the bound it proved. Deterministic; no motions. What any
-    planner's plan length is measured against."""
-    if start == task.goal:
-        return Optimum([], 0, 0)
-    none = 1 << 30
-    moves, bound, exp, work = _astar(task, start, task.goal, none, limit, allowed, deeper_first=True, check=check,
-                                     max_work=max_work)
-    if moves is None and bound >= none:
-        return Optimum(None, task.lower_bound(start), exp, impossible=True, work=work)
-    return Optimum(moves, len(moves) if moves is not None else bound, exp, work=work)
-
-
-def _astar(task: TaskModel, a: Arrangement, b: Arrangement, fewer_than: int, limit: int,
-           allowed: Allowed | None, deeper_first: bool, check: Callable[[], None] | None = None,
-           max_work: int | None = None) -> tuple[list[Move] | None, int, int, int]:
-    """A* from a to b over plans shorter than `fewer_than`: (the shortest plan or None, a proven lower
-    bound on its length, expansions, successors generated). Without a plan the bound is the least f
-    left when it stopped (`fewer_than` once nothing is left)."""
-    t = retargeted(task, b)
-    h0 = t.lower_bound(a)
-    if h0 >= fewer_than:
-        return None, fewer_than, 0, 0
-    work_cap = max_work if max_work is not None else 1 << 62
-    tie = -1 if deeper_first else 1
-    heap: list[tuple[int, int, Arrangement]] = [(h0, 0, a)]
-    best = {a: 0}
-    parents: dict[Arrangement, tuple[Arrangement, int, int] | None] = {a: None}
-    exp = work = 0
-    while heap:
-        f, dt, cur = heapq.heappop(heap)
-        d = dt * tie
-        if f >= fewer_than or exp >= limit or work >= work_cap:
-            return None, min(f, fewer_than), exp, work
-        if best[cur] < d:
-            continue
-        if cur == b:
-            moves: list[Move] = []
-            node = parents[cur]
-            while node is not None:
-                prev, o, to = node
-                moves.append((o, to))
-                node = parents[prev]
-            return moves[::-1], d, exp, work
-        exp += 1
-        if check is not None and exp % 256 == 0:
-            check()
-        occ_all = task.occupancy(cur)
-        for o, to in task.moves(cur):
-            work += 1
-            nxt = tuple(to if j == o else p for j, p in enumerate(cur))
-            # objects off b need a move each: a cheap bound before the full one
-            if d + 1 + sum(x != y for x, y in zip(nxt, b)) >= fewer_than or best.get(nxt, 1 << 30) <= d + 1:
-                continue
-            if allowed is not None and not allowed(o, cur[o], to, occ_all & ~(1 << cur[o])):
-                continue
-            h = t.lower_bound(nxt)
-            if d + 1 + h >= fewer_than:
-                continue
-            best[nxt], parents[nxt] = d + 1, (cur, o, to)
-            heapq.heappush(heap, (d + 1 + h, (d + 1) * tie, nxt))
-    return None, fewer_than, exp, work
-
-
-def improve(task: TaskModel, start: Arrangement, moves: list[Move], allowed: Allowed | None = None,
-            window: int = WINDOW, limit: int = WINDOW_LIMIT, budget: int = IMPROVE_BUDGET,
-            check: Callable[[], None] | None = None) -> tuple[list[Move], int]:
-    """Shortcut the plan: replace stretches of at most `window` moves (longest first) by a shorter
-    way between the same two arrangements, found by `shortest_within` (at most `limit` expansions
-    each, `budget` in all, so the result is deterministic); then `shorten`. Returns the plan (still
-    possible, never longer) and the expansions spent."""
-    moves = shorten(task, start, moves, allowed)
-    spent = 0
-    changed = True
-    while changed and spent < budget:
-        changed = False
-        arrs = [start]
-        for m in moves:
-            arrs.append(apply(arrs[-1], [m]))
-        for w in range(min(window, len(moves)), 1, -1):
-            for i in range(len(moves) - w + 1):
-                if spent >= budget:
-                    break
-                if check is not None:
-                    check()
-                sub, exp = shortest_within(task, arrs[i], arrs[i + w], w, min(limit, budget - spent), allowed)
-                spent += exp
-                if sub is not None:
-                    moves = moves[:i] + sub + moves[i + w:]
-                    changed = True
-                    break
-            if changed:
-                break
-    return shorten(task, start, moves, allowed), spent
-
-
-def rebuffer(task: TaskModel, start: Arrangement, moves: list[Move], score: Callable[[Arrangement, int, int], float],
-             allowed: Allowed | None = None, tries: int = 6) -> list[Move]:
-    """For every move to a buffer (not the object's goal), the free placement with the best
-    score(arrangement, object, buffer) x score of the object's next move out of it, among the
-    `tries` best that keep the plan possible; the planner's own choice if none scores better."""
-    moves = list(moves)
-    goal = task.goal
-    for k, (o, to) in enumerate(moves):
-        if to == goal[o]:
-            continue
-        before = apply(start, moves[:k])
-        nxt = next((i for i in range(k + 1, len(moves)) if moves[i][0] == o), None)
-
-        def value(b: int, plan: list[Move] = moves, before: Arrangement = before, o: int = o, k: int = k,
-                  nxt: int | None = nxt) -> float:
-            s = score(before, o, b)
-            if nxt is not None:
-                trial = plan[:k] + [(o, b)] + plan[k + 1:]
-                s *= score(apply(start, trial[:nxt]), o, trial[nxt][1])
-            return s
-
-        occ = task.occupancy(before)
-        free = [b for b in range(task.P) if task.of[b] and not (occ >> b) & 1 and b != goal[o]]
-        scored = sorted(((value(b), -b) for b in free), reverse=True)[:tries]
-        mine = value(to)
-        for s, nb in scored:
-            b = -nb
-            if s <= mine:
-                break
-            trial = moves[:k] + [(o, b)] + moves[k + 1:]
-            if possible(task, start, trial, allowed):
-                moves = trial
-                break
-    return moves
-
-
-def occupancy_reachable(task: TaskModel, start: Arrangement, goal: Arrangement, limit: int = 5000) -> bool | None:
-    """Can the goal's set of occupied placements be reached from the start's at all? False proves
-    the instance impossible under these constraints; None if more than `limit` occupancies were seen."""
-    s, g = task.occupancy(start), task.occupancy(goal)
-    seen, queue = {s}, deque([s])
-    while queue:
-        if s == g or g in seen:
-            return True
-        if len(seen) > limit:
-            return None
-        occ = queue.popleft()
-        for p in range(task.P):
-            if not (occ >> p) & 1:
-                continue
-            others = occ & ~(1 << p)
-            if not task.can_pick(p, others):
-                continue
-            for t in range(task.P):
-                if t != p and task.can_place(t, others):
-                    n = others | (1 << t)
-                    if n not in seen:
-                        seen.add(n)
-                        queue.append(n)
-    return g in seen
 
 
 class StagedPlanner:
@@ -417,10 +187,12 @@ class StagedPlanner:
         at0 = sum(arr[j] == goal[j] for j in range(self.n))
         forbidden = self.forbidden
         allowed = self.allowed if forbidden is None else None  # (forbidden answers for every target at once)
-        heap: list[tuple] = [(h0, h0, -at0, 0, tuple(arr), occ0, None)]
+        harm = self._harm(arr, a, locked | (1 << g))
+        hs0 = sum(harm[p] for p in arr)
+        heap: list[tuple] = [(h0, hs0, h0, -at0, 0, tuple(arr), occ0, None)]
         exp = 0
         while heap and exp < self.stage_limit:
-            _, h, neg_at, d, cur, occ, came = heapq.heappop(heap)
+            _, hs, h, neg_at, d, cur, occ, came = heapq.heappop(heap)
             if cur in parents:
                 continue
             parents[cur] = came
@@ -465,9 +237,46 @@ class StagedPlanner:
                         continue
                     best[key] = d + 1
                     nxt = cur[:o] + (to,) + cur[o + 1:]
-                    heapq.heappush(heap, (d + 1 + hh, hh, at_o - (to == goal[o]), d + 1, nxt, nocc, (cur, o, to)))
+                    heapq.heappush(heap, (d + 1 + hh, hs - harm[s] + harm[to], hh, at_o - (to == goal[o]), d + 1, nxt,
+                                          nocc, (cur, o, to)))
         self.expansions += exp
         return None
+
+    def _harm(self, arr: Arrangement, a: int, locked: int) -> list[int]:
+        """Per placement, how much an object left there is in the way of the moves still to come after
+        a's stage (a's goal and `locked` filled): per goal still to fill, the share of its usable place
+        grasps the placement blocks, and per object not at its goal (other than a) the same for its pick
+        grasps where it stands (in hundredths); HARM_GOAL more if it is a goal still to fill, and the
+        share of its own pick grasps crossing such goals. The stage search's tie-break among equally
+        short stages: buffers out of the way of the rest of the plan."""
+        t, goal = self.task, self.goal
+        out = [0] * t.P
+        open_goals = 0
+        needs: list[tuple[int, list[int]]] = []
+        for j in range(self.n):
+            q = goal[j]
+            if (locked >> q) & 1 or j == a:
+                continue
+            open_goals |= 1 << q
+            needs.append((q, t.place))
+            if arr[j] != q:
+                needs.append((arr[j], t.pick))
+        for q, masks in needs:
+            usable = [m for m in (masks[x] for x in t.of[q]) if not m & locked]
+            if not usable:
+                continue
+            k = len(usable)
+            for p in range(t.P):
+                c = sum((m >> p) & 1 for m in usable)
+                if c:
+                    out[p] += (100 * c) // k
+        for p in range(t.P):
+            if (open_goals >> p) & 1:
+                out[p] += HARM_GOAL
+            usable = [m for m in (t.pick[x] for x in t.of[p]) if not m & locked]
+            if usable:
+                out[p] += (100 * sum(1 for m in usable if m & open_goals)) // len(usable)
+        return out
 
     def _placeable(self, occ: int) -> tuple[int, dict[int, int]]:
         """Where an object can be put down among `occ` less the lifted one: the placements with a place grasp

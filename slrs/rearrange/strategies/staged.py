@@ -12,10 +12,11 @@ from __future__ import annotations
 from collections.abc import Generator
 from typing import TYPE_CHECKING
 
+from slrs.rearrange.direct import DirectPlanner
 from slrs.rearrange.events import NO_PLAN, Event, Failed, FailureKind, Solved
 from slrs.rearrange.search import SearchCore, SearchNode, SearchStrategy
 from slrs.rearrange.shortening import shorten_validated
-from slrs.rearrange.staged import StagedPlanner, occupancy_reachable, rebuffer
+from slrs.rearrange.taskplans import occupancy_reachable, rebuffer
 from slrs.rearrange.validation import validate
 
 if TYPE_CHECKING:
@@ -38,7 +39,7 @@ class StagedSearch(SearchStrategy):
 
     def search(self, root: SearchNode) -> Generator[Event, None, Solved | Failed]:
         core, memory = self.core, self.core.memory
-        planner = StagedPlanner(core.task, allowed=memory.allowed, check=lambda: core.check_time(planner.expansions),
+        planner = DirectPlanner(core.task, allowed=memory.allowed, check=lambda: core.check_time(planner.expansions),
                                 clear=memory.clear_first, forbidden=memory.forbidden)
         goal = tuple(core.problem.goal)
         n = root
@@ -62,7 +63,7 @@ class StagedSearch(SearchStrategy):
                 return (yield from shorten_validated(core, leaf))
             n = next(a for a in reversed(core.branch(leaf)) if a.actual)
 
-    def plan(self, planner: StagedPlanner, n: SearchNode) -> tuple[list[tuple[int, int]] | None, SearchNode, bool]:
+    def plan(self, planner: DirectPlanner, n: SearchNode) -> tuple[list[tuple[int, int]] | None, SearchNode, bool]:
         """A task plan from n's deepest validated ancestor: (moves, the node they start from, whether
         the learned blockers were kept). With learned blockers, first a plan that clears them, from the
         deepest validated node and within a bounded effort (they are a generalisation and may leave no
@@ -71,7 +72,7 @@ class StagedSearch(SearchStrategy):
         actual = [a for a in reversed(core.branch(n)) if a.actual]
         if memory.must_clear:
             limit = max(BLOCKER_PLAN_MIN, BLOCKER_PLAN_FACTOR * self.plan_cost)
-            moves = planner.plan(actual[0].arr, max_expansions=limit)
+            moves = planner.solve(actual[0].arr, max_expansions=limit)
             core.stats.expansions = planner.expansions
             if moves is not None:
                 return moves, actual[0], True
@@ -80,7 +81,7 @@ class StagedSearch(SearchStrategy):
         try:
             for a in actual:
                 before = planner.expansions
-                moves = planner.plan(a.arr)
+                moves = planner.solve(a.arr)
                 core.stats.expansions = planner.expansions
                 if not self.plan_cost:
                     self.plan_cost = planner.expansions - before
