@@ -189,13 +189,17 @@ def run(args: argparse.Namespace) -> int:
 
 
 def task_only(doc: dict, mode: str, limit: int | None = None, optimal: int = 0) -> list[dict]:
-    """The staged task planner alone on one instance file (no motions, no time budget): per instance,
-    whether it found a plan (checked move by move) or proved the instance impossible, its length, the bound
-    and the seconds it took. With `optimal` expansions, also the shortest plan under the same tables
-    (staged.optimum): `optimum` (None unless proven), `optimum_bound` (what no plan can beat) and its seconds."""
+    """The staged strategy's task planner alone on one instance file (no motions, no time budget): per
+    instance, whether it found a plan (checked move by move) or proved the instance impossible, its length,
+    the bound and the seconds it took (slrs.rearrange.direct.DirectPlanner.solve: the straight-to-goal
+    planner's best plan, else the goal-by-goal planner's), and the goal-by-goal planner's plan alone
+    (`goal_by_goal_length`, `goal_by_goal_seconds`: slrs.rearrange.staged.StagedPlanner). With `optimal`
+    expansions, also the shortest plan under the same tables (staged.optimum): `optimum` (None unless
+    proven), `optimum_bound` (what no plan can beat) and its seconds."""
     import time
 
     from slrs.rearrange.constraints import Reachability
+    from slrs.rearrange.direct import DirectPlanner
     from slrs.rearrange.problem import problem_from_names
     from slrs.rearrange.staged import StagedPlanner, occupancy_reachable, optimum, possible
     from slrs.rearrange.taskmodel import TaskModel
@@ -206,17 +210,23 @@ def task_only(doc: dict, mode: str, limit: int | None = None, optimal: int = 0) 
     for inst in doc["instances"][:limit] if limit else doc["instances"]:
         pr = problem_from_names(ws, inst["start"], inst["goal"])
         task = TaskModel(Reachability(ws.grasps, pr.goal, pr.shapes, mode=mode))
-        start, planner = tuple(pr.start), StagedPlanner(task)
+        start, planner, staged = tuple(pr.start), DirectPlanner(task), StagedPlanner(task)
         t0 = time.perf_counter()
-        moves = planner.plan(start)
+        moves = planner.solve(start)
         seconds = time.perf_counter() - t0
-        if moves is not None and not possible(task, start, moves):
-            raise BenchError(f"{inst['id']}: the staged plan is not possible under the tables (a planner bug)")
+        t0 = time.perf_counter()
+        alone = staged.plan(start)
+        staged_s = time.perf_counter() - t0
+        for what, plan in (("staged", moves), ("goal-by-goal", alone)):
+            if plan is not None and not possible(task, start, plan):
+                raise BenchError(f"{inst['id']}: the {what} plan is not possible under the tables (a planner bug)")
         impossible = moves is None and occupancy_reachable(task, start, tuple(pr.goal)) is False
         row = {"id": str(inst["id"]), "scene": ws.scene.name, "objects": doc["objects"], "reachability": mode,
                "solved": moves is not None, "impossible": impossible,
                "plan_length": None if moves is None else len(moves),
-               "lower_bound": task.lower_bound(start), "seconds": seconds, "expansions": planner.expansions}
+               "lower_bound": task.lower_bound(start), "seconds": seconds, "expansions": planner.expansions,
+               "plans": planner.plans, "goal_by_goal_length": None if alone is None else len(alone),
+               "goal_by_goal_seconds": staged_s}
         if optimal and not impossible:
             t0 = time.perf_counter()
             opt = optimum(task, start, optimal)
@@ -235,8 +245,8 @@ def _mean(xs: list) -> float:
 def task_markdown(rows: list[dict]) -> str:
     optimal = any("optimum_bound" in r for r in rows)
     head = ("| Scene | Objects | Reachability | Solved | Proved impossible | Plan length (mean) | Bound (mean) | "
-            "Seconds (mean) | Seconds (max) |")
-    rule = "|---|---|---|---|---|---|---|---|---|"
+            "Seconds (mean) | Seconds (max) | Goal-by-goal alone: solved, plan length (mean, same instances) |")
+    rule = "|---|---|---|---|---|---|---|---|---|---|"
     if optimal:
         head += " Optimum proven | Optimum (mean, proven) | Bound (mean, same instances) | Optimum seconds (max) |"
         rule += "---|---|---|---|"
@@ -246,7 +256,9 @@ def task_markdown(rows: list[dict]) -> str:
         ok = [r for r in mine if r["solved"]]
         line = (f"| {key[0]} | {key[1]} | {key[2]} | {len(ok)}/{len(mine)} | {sum(r['impossible'] for r in mine)} | "
                 f"{_mean([r['plan_length'] for r in ok]):.1f} | {_mean([r['lower_bound'] for r in ok]):.1f} | "
-                f"{_mean([r['seconds'] for r in mine]):.2f} | {max(r['seconds'] for r in mine):.2f} |")
+                f"{_mean([r['seconds'] for r in mine]):.2f} | {max(r['seconds'] for r in mine):.2f} | "
+                f"{sum(r.get('goal_by_goal_length') is not None for r in mine)}/{len(mine)}, "
+                f"{_mean([r['goal_by_goal_length'] for r in ok if r.get('goal_by_goal_length') is not None]):.1f} |")
         if optimal:
             tried = [r for r in mine if "optimum_bound" in r]
             proven = [r for r in tried if r["optimum"] is not None]

@@ -87,8 +87,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--out", default=None, help="folder for the results (default benchmarks/results/suite)")
     b.add_argument("--generate", action="store_true", help="(re)write the instance files instead of running")
     b.add_argument("--task-only", action="store_true",
-                   help="only the staged task planner under the reachability tables (no motions): per instance "
-                        "solved or proved impossible, plan length, bound, seconds")
+                   help="only the staged strategy's task planner under the reachability tables (no motions): per "
+                        "instance solved or proved impossible, plan length, bound, seconds; the goal-by-goal planner "
+                        "alone beside it")
     b.add_argument("--optimal", type=count(0, 100_000_000), default=0, metavar="EXPANSIONS",
                    help="with --task-only: also the shortest plan under the tables (A*, at most EXPANSIONS "
                         "expansions per instance; a bound it proved when it stops early)")

@@ -226,26 +226,21 @@ class DirectPlanner:
         best = self._run(start, {}, None, trail=trail)
         if best.moves is None:
             return None
-        left = rollouts
-        step = 0
-        while step < len(best.choices) and left > 0:
+        left, step = rollouts, 0
+        while left > 0 and step < len(best.choices):  # (more passes found no shorter plans on the suite)
             if self._cap is not None and self.expansions > self._cap:
                 break
-            better = None
             for r in range(1, ranks + 1):
                 if left <= 0 or r >= best.options[step]:
                     break
                 left -= 1
-                forced = {step: r}
                 new_trail: list[_State] = []
-                cand = self._run(start, forced, None,
+                cand = self._run(start, {step: r}, None,
                                  resume=(step, trail[step], best.choices[:step], best.options[:step]),
                                  trail=new_trail)
                 if cand.moves is not None and best.moves is not None and len(cand.moves) < len(best.moves):
-                    better = (cand, trail[:step] + new_trail)
+                    best, trail = cand, trail[:step] + new_trail
                     break
-            if better is not None:
-                best, trail = better
             step += 1
         return best.moves
 

@@ -71,6 +71,7 @@ class Stats:
     spite_prunes: int = 0  # sLRS: moves (tree children, perturbation tries) SPITE knows have no motion, not validated
     learned_blockers: int = 0  # failed motions whose blockers were named (a move waits until they are all gone)
     blocker_resets: int = 0  # "staged": re-plans that found no plan clearing them and planned without them
+    plan_repairs: int = 0  # "staged": plans mended around a failed move (slrs.rearrange.repair) instead of re-planned
     perturbations: int = 0
     motion_validations: int = 0  # exact edge checks
     action_validations: int = 0  # actions (pick-and-place moves) sent to the motion layer

@@ -1,10 +1,12 @@
 """Plan shortening: a validated plan made shorter at the task level, and the probe for the task optimum.
 
-The searches that plan with buffers ("buffers", "staged") often validate a plan longer than needed.
-The pass re-checks it exactly first (so a verified plan is in hand), then looks for a shorter plan
-avoiding the moves learned to fail: shortcuts by staged.improve, then the optimum under the
-reachability tables by staged.optimum where it is within reach. A shorter plan becomes a branch from
-the last validated node it shares and is validated like any candidate plan.
+The searches that plan with buffers ("buffers", "staged") often validate a plan longer than needed
+(a move whose motions fail is planned around from where the plan had got to). The pass re-checks it
+exactly first (so a verified plan is in hand), then looks for a shorter plan avoiding the moves
+learned to fail: a new straight-to-goal plan from the start (slrs.rearrange.direct), shortcuts by
+optimal.improve, then the optimum under the reachability tables by optimal.optimum where it is
+within reach. A shorter plan becomes a branch from the last validated node it shares and is
+validated like any candidate plan.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import time
 from collections.abc import Generator
 
 from slrs.rearrange.constraints import Arrangement
+from slrs.rearrange.direct import DirectPlanner
 from slrs.rearrange.events import Event, Failed, Solved
 from slrs.rearrange.motion import BudgetExceeded
 from slrs.rearrange.optimal import improve, optimum
@@ -73,7 +76,9 @@ def shorten_validated(core: SearchCore, leaf: SearchNode) -> Generator[Event, No
 def shorter(core: SearchCore, start: Arrangement, moves: list[tuple[int, int]], left: int, reserve: float
             ) -> tuple[list[tuple[int, int]], int]:
     """A plan shorter than `moves` at the task level, or `moves` if none is found; and the optimum
-    search's work left (of OPTIMUM_WORK). First staged.improve's shortcuts, then the optimum (which
+    search's work left (of OPTIMUM_WORK). First the straight-to-goal planner's best plan from the start
+    under the moves learned to fail (direct.DirectPlanner.improve) if it is shorter, then
+    optimal.improve's shortcuts of the shorter of the two, then the optimum (which
     also proves a plan shortest: `Stats.task_optimum`, if no move has been learned to fail). The
     shortcuts and the optimum stop (BudgetExceeded) once less than `reserve` seconds are left, the time a
     shorter plan's exact re-check would need."""
@@ -83,6 +88,11 @@ def shorter(core: SearchCore, start: Arrangement, moves: list[tuple[int, int]], 
             raise BudgetExceeded("no time left to re-check a shorter plan")
 
     allowed, stats = core.memory.allowed, core.stats
+    planner = DirectPlanner(core.task, allowed=allowed, check=check)
+    fresh = planner.improve(start)  # straight-to-goal plans under the moves learned to fail so far
+    stats.expansions += planner.expansions
+    if fresh is not None and len(fresh) < len(moves):
+        moves = fresh
     new, spent = improve(core.task, start, moves, allowed, check=check)
     stats.expansions += spent
     if left <= 0:

@@ -302,11 +302,11 @@ def test_staged_solver_plans_are_rechecked_on_a_dense_shelf(ws, fresh_spite) -> 
 
 @pytest.mark.slow
 def test_staged_solver_ends_with_the_task_optimum_when_no_move_fails(ws) -> None:
-    """9-object suite instance 3: the goal-by-goal plan has 16 actions, the optimum under the tables is
-    13 (also found by a separate A* run over the same tables); every move of it has motions, so the
-    shortening pass ends with a 13-action plan and reports it as the proven optimum."""
-    problem = _suite_problem(ws, "shelf_3x6_09objects.json", 3)
-    end = Solver(ws, problem, "lrs", math.inf, strategy="staged", max_expansions=1500).run()  # (needs 476)
+    """9-object suite instance 6: the first plan has 15 actions, the optimum under the tables is 13 (also
+    found by a separate A* run over the same tables); every move of it has motions, so the shortening
+    pass ends with a 13-action plan and reports it as the proven optimum."""
+    problem = _suite_problem(ws, "shelf_3x6_09objects.json", 6)
+    end = Solver(ws, problem, "lrs", math.inf, strategy="staged", max_expansions=4000).run()  # (needs 1,289)
     assert isinstance(end, Solved), end
     s = end.stats
     assert s.motion_prunes == 0 and s.first_plan_length > 13

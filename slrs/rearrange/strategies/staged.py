@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 from slrs.rearrange.direct import DirectPlanner
 from slrs.rearrange.events import NO_PLAN, Event, Failed, FailureKind, Solved
+from slrs.rearrange.repair import repair
 from slrs.rearrange.search import SearchCore, SearchNode, SearchStrategy
 from slrs.rearrange.shortening import shorten_validated
 from slrs.rearrange.taskplans import occupancy_reachable, rebuffer
@@ -42,10 +43,13 @@ class StagedSearch(SearchStrategy):
         planner = DirectPlanner(core.task, allowed=memory.allowed, check=lambda: core.check_time(planner.expansions),
                                 clear=memory.clear_first, forbidden=memory.forbidden)
         goal = tuple(core.problem.goal)
-        n = root
+        n, mended = root, None
         while True:
             core.check_time()
             moves, start, named = self.plan(planner, n)
+            if mended is not None and (moves is None or n.depth + len(mended) <= start.depth + len(moves)):
+                moves, start, named = mended, n, True  # the repaired plan: no longer than planning again
+                core.stats.plan_repairs += 1
             if moves is None:
                 if occupancy_reachable(core.task, tuple(core.problem.start), goal) is False:
                     return core.failed("no plan exists: the goal's occupied placements cannot be reached from the "
@@ -62,6 +66,8 @@ class StagedSearch(SearchStrategy):
             if (yield from validate(core, leaf, candidate=True)):
                 return (yield from shorten_validated(core, leaf))
             n = next(a for a in reversed(core.branch(leaf)) if a.actual)
+            score = core.buffer_score if core.spite is not None else None
+            mended = repair(core.task, n.arr, moves[n.depth - start.depth:], memory.allowed, score)
 
     def plan(self, planner: DirectPlanner, n: SearchNode) -> tuple[list[tuple[int, int]] | None, SearchNode, bool]:
         """A task plan from n's deepest validated ancestor: (moves, the node they start from, whether
