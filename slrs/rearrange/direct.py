@@ -19,9 +19,9 @@ of *settled* objects (at their goal, never moved again) and at every step takes 
 `plan` takes the first option at every step (a greedy plan); `plan` with `choices` takes the given
 rank at the given steps. `improve` is a local search over those choices: it tries the next-ranked
 options step by step, keeping a plan only when it is shorter, within a number of plans (so it is
-deterministic and bounded by counts). Moves known to fail their motions (`allowed`) are never made;
-a plan gives up (None) after a number of steps or when no option is left, and callers then use the
-goal-by-goal planner.
+deterministic and bounded by counts); its best plan is then tidied (slrs.rearrange.planedits).
+Moves known to fail their motions (`allowed`) are never made; a plan gives up (None) after a number
+of steps or when no option is left, and callers then use the goal-by-goal planner.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from slrs.rearrange.constraints import Arrangement
+from slrs.rearrange.planedits import tidy
 from slrs.rearrange.staged import STAGE_LIMIT, StagedPlanner
 from slrs.rearrange.taskmodel import TaskModel
 from slrs.rearrange.taskplans import Allowed, Clear, Forbidden, Move, shorten
@@ -242,7 +243,9 @@ class DirectPlanner:
                     best, trail = cand, trail[:step] + new_trail
                     break
             step += 1
-        return best.moves
+        if best.moves is None:
+            return None
+        return tidy(self.task, start, best.moves, self.allowed)[0]
 
     def solve(self, arr: Arrangement, max_expansions: int | None = None) -> list[Move] | None:
         """`improve`'s plan, else the goal-by-goal planner's (StagedPlanner.plan; both within about

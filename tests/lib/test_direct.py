@@ -1,15 +1,22 @@
-"""Straight-to-goal task plans, their local search and plan repair, on instances whose answers are known."""
+"""Straight-to-goal task plans, their local search, plan edits and plan repair, on instances whose answers
+are known; the shortening pass on a solver's plan."""
 
 from __future__ import annotations
 
+import json
+import math
 from collections import deque
+
+import pytest
 
 from slrs.rearrange.constraints import Reachability
 from slrs.rearrange.direct import DirectPlanner
+from slrs.rearrange.events import Solved
+from slrs.rearrange.planedits import tidy
 from slrs.rearrange.problem import problem_from_names
 from slrs.rearrange.repair import repair
 from slrs.rearrange.taskmodel import TaskModel
-from slrs.rearrange.taskplans import apply, possible
+from slrs.rearrange.taskplans import apply, possible, shorten
 
 
 def _optimum(task: TaskModel, start: tuple[int, ...]) -> int:
@@ -131,3 +138,40 @@ def test_repair_makes_a_blocked_move_later(ws) -> None:
     mended = repair(task, start, plan, after_c)
     assert mended == [plan[1], plan[0]]
     assert apply(start, mended) == tuple(task.goal) and _replay(reach, start, mended) == tuple(task.goal)
+
+
+def test_tidy_makes_a_needless_buffer_visit_a_later_move(ws) -> None:
+    """A (r0c0 -> r0c2) was parked at r0c5 while C left r0c2 for r0c4: merging A's two moves into the
+    first (taskplans.shorten) is not possible, r0c2 is still taken then; making A wait is, and the plan
+    is then the optimum, 2 actions. Tidying never lengthens a plan and leaves a tidy one alone."""
+    names = [p.name for p in ws.scene.placements]
+    reach, task, start = _task(ws, ["r0c0", "r0c2"], ["r0c2", "r0c4"])
+    plan = [(0, names.index("r0c5")), (1, task.goal[1]), (0, task.goal[0])]
+    assert possible(task, start, plan) and shorten(task, start, plan) == plan
+    tidied, checks = tidy(task, start, plan)
+    assert tidied == [(1, task.goal[1]), (0, task.goal[0])] and len(tidied) == _optimum(task, start) and checks >= 1
+    assert _replay(reach, start, tidied) == tuple(task.goal)
+    assert tidy(task, start, tidied)[0] == tidied
+
+
+@pytest.mark.slow
+def test_the_shortening_pass_never_lengthens_a_plan_and_every_move_passes_the_plan_checker(ws) -> None:
+    """9-object suite instance 1 (LRS, counted work): the first validated plan is shortened by the pass;
+    the plan it returns is shorter, every action's motions pass the exact re-check and the plan file
+    passes check_plan (the checker `slrs check` runs)."""
+    from slrs.bench.suite import INSTANCES_DIR, load_instances
+    from slrs.model.plan_format import parse_plan
+    from slrs.rearrange.motion import verify_actions
+    from slrs.rearrange.plan_file import plan_to_dict
+    from slrs.rearrange.solver import Solver
+    from slrs.validity.plan_check import check_plan
+
+    inst = load_instances(INSTANCES_DIR / "shelf_3x6_09objects.json")["instances"][1]
+    problem = problem_from_names(ws, inst["start"], inst["goal"])
+    end = Solver(ws, problem, "lrs", math.inf, strategy="staged", max_expansions=20_000,
+                 postprocess=False).run()  # (needs 7,986)
+    assert isinstance(end, Solved), end
+    s = end.stats
+    assert s.lower_bound <= s.plan_length < s.first_plan_length and s.shortened == s.first_plan_length - s.plan_length
+    assert verify_actions(ws, problem, end.plan.actions) == []
+    assert check_plan(parse_plan(json.loads(json.dumps(plan_to_dict(ws, end.plan, end.stats))))) == []
