@@ -36,6 +36,7 @@ from slrs.rearrange.taskmodel import TaskModel
 from slrs.rearrange.taskplans import Allowed, Clear, Forbidden, Move, shorten
 
 ROLLOUTS = 60  # improve: plans tried (each a greedy completion after one changed choice)
+REPLAN_ROLLOUTS = 20  # ... when a plan is made again after a failed move (the shortening pass tries ROLLOUTS)
 RANKS = 2  # improve: the options tried at a step besides the one taken
 
 
@@ -247,11 +248,12 @@ class DirectPlanner:
             return None
         return tidy(self.task, start, best.moves, self.allowed)[0]
 
-    def solve(self, arr: Arrangement, max_expansions: int | None = None) -> list[Move] | None:
+    def solve(self, arr: Arrangement, max_expansions: int | None = None, rollouts: int = ROLLOUTS
+              ) -> list[Move] | None:
         """`improve`'s plan, else the goal-by-goal planner's (StagedPlanner.plan; both within about
         `max_expansions` stage A* expansions, if given); None if neither found one."""
         start = self.expansions
-        moves = self.improve(arr, max_expansions=max_expansions)
+        moves = self.improve(arr, rollouts=rollouts, max_expansions=max_expansions)
         if moves is not None:
             return moves
         left = None if max_expansions is None else max(1, max_expansions - (self.expansions - start))

@@ -95,7 +95,8 @@ class Strategy(StrEnum):
                      "reachability allows ({off} still off goal)"))
     STAGED = StrategyInfo(
         "staged", "slrs.rearrange.strategies.staged:StagedSearch",
-        "goal-by-goal task plans, deepest goals first, validated lazily (for dense shelves)",
+        "task plans for dense shelves: objects straight to their goals where that blocks no move to come, else "
+        "goal by goal, deepest goals first; validated lazily",
         expand_text=("the goal-by-goal plan goes on from {where}: its next move brings an object to its goal "
                      "(deepest goals first) or clears one out of the way ({off} still off goal)"),
         candidate_text=("candidate plan: the goal-by-goal planner's {actions} reach the goal arrangement; "

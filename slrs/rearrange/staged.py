@@ -1,4 +1,5 @@
-"""Goal-by-goal task planning for dense shelves (the planner of the "staged" strategy, rearrange.strategies.staged).
+"""Goal-by-goal task planning for dense shelves (the "staged" strategy's planner where the straight-to-goal
+one, slrs.rearrange.direct, gives up; its stages are that planner's too).
 
 At 12 objects among 16 placements a best-first search over whole arrangements
 finds no plan in seconds: its estimates are flat over thousands of arrangements
@@ -14,7 +15,9 @@ taken first, free, then the cheapest stage by its estimate). A stage brings one 
 
 - an A* over (occupancy, where a stands): the other objects are only
   obstacles, so arrangements that differ only in who stands where are one state
-  (among equal estimates, arrangements with more objects at their goal first);
+  (among equal estimates, the arrangement whose moved objects are least in the way
+  of the goals still to fill and the picks still to come, `_harm`; then those with
+  more objects at their goal);
 - filled goals are locked: nothing moves off or onto them;
 - its estimate is admissible for the stage: every object in the way of a's
   least-blocked (pick, place) grasp pair must move once, and so must every object
@@ -27,13 +30,8 @@ taken first, free, then the cheapest stage by its estimate). A stage brings one 
 Stages are chosen depth-first: a stage that leaves no way on is undone and the
 next candidate tried. The plan is then shortened: an object's move is merged into
 its previous move (s -> t, ..., t -> u becomes s -> u) while every move of the
-plan stays possible. `rebuffer` lets a caller (sLRS) choose, for every move to a
-buffer, the buffer its SPITE likelihood prefers among those keeping the plan
-possible.
-
-`occupancy_reachable` proves some instances impossible: moves depend only on
-which placements are occupied, so if the goal's occupancy is not reachable from
-the start's at all, no plan exists under these constraints.
+plan stays possible (taskplans.shorten). The plan helpers (slrs.rearrange.taskplans)
+and the optimum (slrs.rearrange.optimal) can also be imported from here.
 """
 
 from __future__ import annotations

@@ -3,5 +3,6 @@
 - `random`: LRS's depth-first tree search with random perturbations (the baseline);
 - `spite`: the same search, its perturbations' object and buffer chosen with SPITE;
 - `buffers`: a best-first search in which a buffer move is an action like moving to a goal;
-- `staged`: goal-by-goal task plans (slrs.rearrange.staged) made into branches and validated lazily.
+- `staged`: task plans for dense shelves (slrs.rearrange.direct, slrs.rearrange.staged) made into branches and
+  validated lazily.
 """

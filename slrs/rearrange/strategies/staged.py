@@ -1,9 +1,11 @@
-"""The "staged" strategy: goal-by-goal task plans (slrs.rearrange.staged), made into branches and validated lazily.
+"""The "staged" strategy: task plans for dense shelves, made into branches and validated lazily.
 
-A task plan from the deepest validated node becomes a branch of the tree and is validated as a
-candidate plan; a move whose motions fail is learned (never planned again among a superset of the
-objects it failed among; with a SPITE, the objects found in its way must be cleared first) and the
-rest planned again, from the nearest validated ancestor that has a plan. sLRS re-chooses the plan's
+A task plan (slrs.rearrange.direct: straight to the goals where it can, else goal by goal,
+slrs.rearrange.staged) from the deepest validated node becomes a branch of the tree and is validated
+as a candidate plan; a move whose motions fail is learned (never planned again among a superset of
+the objects it failed among; with a SPITE, the objects found in its way must be cleared first). The
+rest of the plan is then repaired around the failed move (slrs.rearrange.repair) if that is no longer
+than planning again, from the nearest validated ancestor that has a plan. sLRS re-chooses the plan's
 buffers by SPITE's likelihood. A validated plan is shortened (slrs.rearrange.shortening).
 """
 
@@ -12,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Generator
 from typing import TYPE_CHECKING
 
-from slrs.rearrange.direct import DirectPlanner
+from slrs.rearrange.direct import REPLAN_ROLLOUTS, ROLLOUTS, DirectPlanner
 from slrs.rearrange.events import NO_PLAN, Event, Failed, FailureKind, Solved
 from slrs.rearrange.repair import repair
 from slrs.rearrange.search import SearchCore, SearchNode, SearchStrategy
@@ -76,9 +78,10 @@ class StagedSearch(SearchStrategy):
         plan); then, and without them, from the deepest validated ancestor that has a plan."""
         core, memory = self.core, self.core.memory
         actual = [a for a in reversed(core.branch(n)) if a.actual]
+        rollouts = ROLLOUTS if self.plan_cost == 0 else REPLAN_ROLLOUTS  # the first plan, or a re-plan
         if memory.must_clear:
             limit = max(BLOCKER_PLAN_MIN, BLOCKER_PLAN_FACTOR * self.plan_cost)
-            moves = planner.solve(actual[0].arr, max_expansions=limit)
+            moves = planner.solve(actual[0].arr, max_expansions=limit, rollouts=rollouts)
             core.stats.expansions = planner.expansions
             if moves is not None:
                 return moves, actual[0], True
@@ -87,7 +90,7 @@ class StagedSearch(SearchStrategy):
         try:
             for a in actual:
                 before = planner.expansions
-                moves = planner.solve(a.arr)
+                moves = planner.solve(a.arr, rollouts=rollouts)
                 core.stats.expansions = planner.expansions
                 if not self.plan_cost:
                     self.plan_cost = planner.expansions - before
