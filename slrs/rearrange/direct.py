@@ -9,9 +9,10 @@ of *settled* objects (at their goal, never moved again) and at every step takes 
 
 - a *direct* move: an object that can go to its goal now (or already stands there) is settled, if
   every move still to come keeps a usable grasp (one whose way crosses no settled placement): every
-  unsettled object's pick where it stands and place at its goal. Ranked by how much its goal is in
-  the way of those grasps (the share of each move's usable grasps it blocks, summed), then deepest
-  goal first;
+  unsettled object's pick where it stands and place at its goal. Ranked first by how many of those
+  moves are to or from a placement behind its goal (in its `cone`: their motions pass near it, where
+  the tables do not look), then by how much its goal is in the way of those grasps (the share of
+  each move's usable grasps it blocks, summed), then deepest goal first;
 - else a *stage* (staged.StagedPlanner.stage, the settled placements locked) that brings an object to
   its goal, up to the first move that puts an object at its goal. Ranked goals safe to settle first,
   then by the stage estimate (the fewest objects in the way), then deepest goal first.
@@ -69,6 +70,7 @@ class DirectPlanner:
         self.goal = tuple(task.goal)
         self.n = len(self.goal)
         self.depth = self.stages.depth
+        self.cone = self.stages.cone
         self.plans = 0  # plans made (greedy or with choices), for the statistics
         self._memo: dict[tuple[Arrangement, int, int], list[Move] | None] = {}
         self._cap: int | None = None  # stop once the stage searches' expansions pass it
@@ -121,8 +123,14 @@ class DirectPlanner:
                 if allowed is not None and not allowed(a, at, g, others):
                     continue
             way = self._in_way(a, needs)
-            if way is not None:
-                ranked.append((way, at != g, -self.depth[g], a))
+            if way is None:
+                continue
+            # the moves still to come to or from placements behind g (their motions pass in front of them, near g)
+            bit, behind = 1 << g, 0
+            for k in rest:
+                if k != a and (self.cone[goal[k]] & bit or (s.cur[k] != goal[k] and self.cone[s.cur[k]] & bit)):
+                    behind += 1
+            ranked.append((behind, way, at != g, -self.depth[g], a))
         return [k[-1] for k in sorted(ranked)]
 
     def _targets(self, s: _State, rest: list[int], needs: dict[int, list[list[int]]]) -> list[int]:

@@ -57,7 +57,7 @@ from slrs.rearrange.taskplans import (
 
 # (the plan helpers and the optimum, from their modules, are also importable from here)
 __all__ = ["HARM_GOAL", "STAGE_LIMIT", "Allowed", "Clear", "Forbidden", "Move", "Optimum", "StagedPlanner", "apply",
-           "depths", "improve", "occupancy_reachable", "optimum", "possible", "rebuffer", "retargeted", "shorten",
+           "cones", "depths", "improve", "occupancy_reachable", "optimum", "possible", "rebuffer", "retargeted", "shorten",
            "shortest_within"]
 
 HARM_GOAL = 50  # the stage search's tie-break: what leaving an object on a goal still to fill counts
@@ -87,6 +87,29 @@ def depths(task: TaskModel) -> list[int]:
 
 
 
+def cones(task: TaskModel) -> list[int]:
+    """Per placement q, the placements in front of it (a bitmask): those in the way of any of its grasps,
+    and, recursively, of theirs. A motion to or from q passes near them."""
+    direct = [0] * task.P
+    for q in range(task.P):
+        for g in task.of[q]:
+            direct[q] |= task.pick[g] | task.place[g]
+    out = []
+    for q in range(task.P):
+        seen, frontier = 0, direct[q]
+        while frontier:
+            seen |= frontier
+            nxt = 0
+            x = frontier
+            while x:
+                low = x & -x
+                nxt |= direct[low.bit_length() - 1]
+                x ^= low
+            frontier = nxt & ~seen
+        out.append(seen & ~(1 << q))
+    return out
+
+
 class StagedPlanner:
     """Plans under one problem's reachability model, goal by goal (see the module doc)."""
 
@@ -99,6 +122,7 @@ class StagedPlanner:
         self.goal = tuple(task.goal)
         self.n = len(self.goal)
         self.depth = depths(task)
+        self.cone = cones(task)  # per placement, those in front of it
         self.expansions = 0  # A* expansions over all stages, for the statistics
         self.stages = 0  # stage attempts
         self._dead: dict[int, int] = {}
