@@ -175,8 +175,9 @@ def test_suite_task_only_plans_or_proves_impossible(tmp_path, capsys) -> None:
     rows = json.loads(capsys.readouterr().out)["rows"]
     assert [(r["solved"], r["impossible"]) for r in rows] == [(True, False), (False, True)]
     assert rows[0]["plan_length"] >= rows[0]["lower_bound"] >= 12
+    assert rows[0]["goal_by_goal_length"] >= rows[0]["lower_bound"] and rows[1]["goal_by_goal_length"] is None
     md = (tmp_path / "out" / "task_only.md").read_text()
-    assert "| shelf_3x6 | 12 | approach | 1/2 | 1 |" in md
+    assert "| shelf_3x6 | 12 | approach | 1/2 | 1 |" in md and "Goal-by-goal alone" in md
 
 
 def test_suite_task_only_optimal_reports_optima_beside_the_staged_plans(tmp_path, capsys) -> None:
