@@ -57,8 +57,8 @@ from slrs.rearrange.taskplans import (
 
 # (the plan helpers and the optimum, from their modules, are also importable from here)
 __all__ = ["HARM_GOAL", "STAGE_LIMIT", "Allowed", "Clear", "Forbidden", "Move", "Optimum", "StagedPlanner", "apply",
-           "cones", "depths", "improve", "occupancy_reachable", "optimum", "possible", "rebuffer", "retargeted", "shorten",
-           "shortest_within"]
+           "cones", "depths", "improve", "occupancy_reachable", "optimum", "possible", "rebuffer", "retargeted",
+           "shorten", "shortest_within"]
 
 HARM_GOAL = 50  # the stage search's tie-break: what leaving an object on a goal still to fill counts
 STAGE_LIMIT = 3000  # A* expansions per stage attempt
