@@ -26,6 +26,8 @@ def test_jump_buttons_keys_and_the_filtered_list(page_for: Callable[[viser.Viser
     hide_toasts(page)
     bench.editor.random_problem(0, 5)
     bench.solver_tab.algorithm.value = "lrs"
+    assert bench.solver_tab.strategy is not None
+    bench.solver_tab.strategy.value = "buffers"  # a run with several candidate plans and a failed motion
     s = bench.session
     while not s.finished:
         s.step()
