@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-from collections import deque
 
 import pytest
 
@@ -17,31 +16,7 @@ from slrs.rearrange.problem import problem_from_names
 from slrs.rearrange.repair import repair
 from slrs.rearrange.taskmodel import TaskModel
 from slrs.rearrange.taskplans import apply, possible, shorten
-
-
-def _optimum(task: TaskModel, start: tuple[int, ...]) -> int:
-    """Fewest actions to the goal under the reachability constraints, by breadth-first search."""
-    goal = tuple(task.goal)
-    seen, queue = {start: 0}, deque([start])
-    while queue:
-        arr = queue.popleft()
-        if arr == goal:
-            return seen[arr]
-        for o, to in task.moves(arr):
-            nxt = tuple(to if j == o else p for j, p in enumerate(arr))
-            if nxt not in seen:
-                seen[nxt] = seen[arr] + 1
-                queue.append(nxt)
-    raise AssertionError("unsolvable")
-
-
-def _replay(reach: Reachability, start: tuple[int, ...], moves: list[tuple[int, int]]) -> tuple[int, ...]:
-    """Play moves with the table-based checks (not the bitmask model the planners use); fail on a blocked one."""
-    arr = tuple(start)
-    for o, to in moves:
-        assert to not in arr and reach.movable(o, arr, to), (o, arr[o], to)
-        arr = tuple(to if j == o else p for j, p in enumerate(arr))
-    return arr
+from tests.tasks import optimum, replay
 
 
 def _task(ws, start: list[str], goal: list[str]) -> tuple[Reachability, TaskModel, tuple[int, ...]]:
@@ -59,12 +34,12 @@ def test_a_swap_needs_exactly_one_buffer_move(ws) -> None:
     best plan has 3 actions (breadth-first search agrees) and the planner finds it, greedy or improved.
     A third object already at its goal stays where it is."""
     reach, task, start = _task(ws, ["r0c1", "r0c3", "r0c5"], ["r0c3", "r0c1", "r0c5"])
-    assert _optimum(task, start) == 3
+    assert optimum(task, start) == 3
     planner = DirectPlanner(task)
     for moves in (planner.plan(start), planner.improve(start)):
         assert moves is not None and len(moves) == 3 and _buffer_moves(task, moves) == 1
         assert all(o != 2 for o, _ in moves)
-        assert _replay(reach, start, moves) == tuple(task.goal)
+        assert replay(reach, start, moves) == tuple(task.goal)
 
 
 def test_a_deep_goal_behind_a_filled_one_is_taken_first(ws) -> None:
@@ -73,8 +48,8 @@ def test_a_deep_goal_behind_a_filled_one_is_taken_first(ws) -> None:
     is the optimum, 3 actions with one buffer move."""
     reach, task, start = _task(ws, ["r1c2", "r0c2"], ["r0c2", "r2c2"])
     moves = DirectPlanner(task).plan(start)
-    assert moves is not None and len(moves) == _optimum(task, start) == 3 and _buffer_moves(task, moves) == 1
-    assert _replay(reach, start, moves) == tuple(task.goal)
+    assert moves is not None and len(moves) == optimum(task, start) == 3 and _buffer_moves(task, moves) == 1
+    assert replay(reach, start, moves) == tuple(task.goal)
 
 
 def test_the_local_search_never_lengthens_a_plan_and_is_bounded_by_counts(ws) -> None:
@@ -94,7 +69,7 @@ def test_the_local_search_never_lengthens_a_plan_and_is_bounded_by_counts(ws) ->
         better = planner.improve(start, rollouts=20)
         assert better is not None and task.lower_bound(start) <= len(better) <= len(greedy)
         assert planner.plans - before <= 21
-        assert _replay(reach, start, better) == tuple(task.goal)
+        assert replay(reach, start, better) == tuple(task.goal)
         shorter += len(better) < len(greedy)
     assert shorter > 0
 
@@ -115,7 +90,7 @@ def test_repair_moves_a_failed_buffer_move_elsewhere(ws) -> None:
     assert mended is not None and len(mended) == 3 and mended[1:] == plan[1:]
     assert mended[0][0] == 1 and mended[0][1] not in (x, task.goal[1])
     assert possible(task, start, mended, not_there)
-    assert _replay(reach, start, mended) == tuple(task.goal)
+    assert replay(reach, start, mended) == tuple(task.goal)
 
     def no_buffer(o: int, frm: int, to: int, occ: int) -> bool:
         return o != 1 or to == task.goal[1]
@@ -137,7 +112,7 @@ def test_repair_makes_a_blocked_move_later(ws) -> None:
     assert not possible(task, start, plan, after_c)
     mended = repair(task, start, plan, after_c)
     assert mended == [plan[1], plan[0]]
-    assert apply(start, mended) == tuple(task.goal) and _replay(reach, start, mended) == tuple(task.goal)
+    assert apply(start, mended) == tuple(task.goal) and replay(reach, start, mended) == tuple(task.goal)
 
 
 def test_tidy_makes_a_needless_buffer_visit_a_later_move(ws) -> None:
@@ -149,8 +124,8 @@ def test_tidy_makes_a_needless_buffer_visit_a_later_move(ws) -> None:
     plan = [(0, names.index("r0c5")), (1, task.goal[1]), (0, task.goal[0])]
     assert possible(task, start, plan) and shorten(task, start, plan) == plan
     tidied, checks = tidy(task, start, plan)
-    assert tidied == [(1, task.goal[1]), (0, task.goal[0])] and len(tidied) == _optimum(task, start) and checks >= 1
-    assert _replay(reach, start, tidied) == tuple(task.goal)
+    assert tidied == [(1, task.goal[1]), (0, task.goal[0])] and len(tidied) == optimum(task, start) and checks >= 1
+    assert replay(reach, start, tidied) == tuple(task.goal)
     assert tidy(task, start, tidied)[0] == tidied
 
 

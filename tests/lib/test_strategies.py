@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import pytest
 
@@ -14,23 +13,7 @@ from slrs.rearrange.motion import verify_actions
 from slrs.rearrange.problem import problem_from_names, random_problem
 from slrs.rearrange.solver import Solver
 from slrs.rearrange.taskmodel import TaskModel
-
-
-def _optimum(task: TaskModel, start: tuple[int, ...]) -> int:
-    """Fewest actions to the goal under the reachability constraints, by breadth-first search."""
-    goal = tuple(task.goal)
-    seen, queue = {start: 0}, deque([start])
-    while queue:
-        arr = queue.popleft()
-        if arr == goal:
-            return seen[arr]
-        for o, to in task.moves(arr):
-            nxt = tuple(to if j == o else p for j, p in enumerate(arr))
-            if nxt not in seen:
-                seen[nxt] = seen[arr] + 1
-                queue.append(nxt)
-    raise AssertionError("unsolvable")
-
+from tests.tasks import optimum, replay
 
 # A (r1c2 -> r0c2) waits for B to leave r0c2; B (r0c2 -> r2c2) cannot be placed behind A: one object
 # has to visit a buffer, so the best plan has exactly 3 actions.
@@ -58,13 +41,13 @@ def test_informed_strategies_solve_a_non_monotone_instance(ws, fresh_spite, algo
     assert verify_actions(ws, problem, end.plan.actions) == []
 
 
-def test_lower_bound_never_exceeds_the_optimum(ws) -> None:
+def test_lower_bound_never_exceeds_theoptimum(ws) -> None:
     for seed in range(6):
         problem = random_problem(ws, 3, 40 + seed)
         for mode in ("approach", "grasp"):
             task = TaskModel(Reachability(ws.grasps, problem.goal, problem.shapes, mode=mode))
             start = tuple(problem.start)
-            assert 3 <= task.lower_bound(start) <= _optimum(task, start)
+            assert 3 <= task.lower_bound(start) <= optimum(task, start)
 
 
 def _reference_bound(task: TaskModel, arr: tuple[int, ...]) -> int:
@@ -194,14 +177,6 @@ def _suite_problem(ws, name: str, index: int):
     return problem_from_names(ws, inst["start"], inst["goal"])
 
 
-def _replay(reach: Reachability, start: tuple[int, ...], moves: list[tuple[int, int]]) -> tuple[int, ...]:
-    """Play moves with the table-based checks (not the bitmask model the planner uses); fail on a blocked one."""
-    arr = tuple(start)
-    for o, to in moves:
-        assert to not in arr and reach.movable(o, arr, to), (o, arr[o], to)
-        arr = tuple(to if j == o else p for j, p in enumerate(arr))
-    return arr
-
 
 def test_staged_planner_solves_a_dense_shelf_and_proves_a_frozen_one_impossible(ws) -> None:
     """12 objects among 16 placements: the best-first search finds nothing here in seconds; the
@@ -214,7 +189,7 @@ def test_staged_planner_solves_a_dense_shelf_and_proves_a_frozen_one_impossible(
     task = TaskModel(reach)
     moves = StagedPlanner(task).plan(tuple(problem.start))
     assert moves is not None
-    assert _replay(reach, tuple(problem.start), moves) == tuple(problem.goal)
+    assert replay(reach, tuple(problem.start), moves) == tuple(problem.goal)
     assert len(moves) >= task.lower_bound(tuple(problem.start))
     assert occupancy_reachable(task, tuple(problem.start), tuple(problem.goal)) is True
 
@@ -314,7 +289,7 @@ def test_staged_solver_ends_with_the_task_optimum_when_no_move_fails(ws) -> None
     assert verify_actions(ws, problem, end.plan.actions) == []
 
 
-def test_improve_shortcuts_a_detour_down_to_the_breadth_first_optimum(ws) -> None:
+def test_improve_shortcuts_a_detour_down_to_the_breadth_firstoptimum(ws) -> None:
     """A plan that parks B twice and moves A away and back is shortcut to the optimum (3 actions,
     found independently by breadth-first search); every move still replays under the tables."""
     from slrs.rearrange.staged import improve, possible, shortest_within
@@ -327,8 +302,8 @@ def test_improve_shortcuts_a_detour_down_to_the_breadth_first_optimum(ws) -> Non
     detour = [(1, x), (1, y), (0, z), (0, problem.goal[0]), (1, problem.goal[1])]
     assert possible(task, start, detour)
     better, _ = improve(task, start, detour)
-    assert len(better) == _optimum(task, start) == 3
-    assert _replay(reach, start, better) == tuple(problem.goal)
+    assert len(better) == optimum(task, start) == 3
+    assert replay(reach, start, better) == tuple(problem.goal)
     direct, _ = shortest_within(task, start, tuple(problem.goal), 10, 10_000)
     assert direct is not None and len(direct) == 3
     assert shortest_within(task, start, tuple(problem.goal), 3, 10_000)[0] is None  # nothing shorter than 3
@@ -346,10 +321,10 @@ def test_optimum_matches_breadth_first_search_and_its_early_bound_is_a_bound(ws)
         for mode in ("approach", "grasp"):
             reach = Reachability(ws.grasps, problem.goal, problem.shapes, mode=mode)
             task, start = TaskModel(reach), tuple(problem.start)
-            best = _optimum(task, start)
+            best = optimum(task, start)
             opt = optimum(task, start, 100_000)
             assert opt.proven and len(opt.moves) == opt.bound == best, (seed, mode)
-            assert _replay(reach, start, opt.moves) == tuple(problem.goal)
+            assert replay(reach, start, opt.moves) == tuple(problem.goal)
             early = optimum(task, start, 1)
             assert task.lower_bound(start) <= early.bound <= best
     frozen = _suite_problem(ws, "shelf_3x6_12objects.json", 13)
@@ -370,7 +345,7 @@ def test_improve_shortens_a_dense_shelf_plan_and_keeps_it_possible(ws) -> None:
     assert plan is not None
     better, spent = improve(task, start, plan)
     assert spent > 0 and task.lower_bound(start) <= len(better) < len(plan)
-    assert _replay(reach, start, better) == tuple(problem.goal)
+    assert replay(reach, start, better) == tuple(problem.goal)
 
 
 def test_grasp_mode_motion_validation_commits_to_the_pick_grasp_its_transit_reached(ws) -> None:
