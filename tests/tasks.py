@@ -9,7 +9,7 @@ from slrs.rearrange.constraints import Reachability
 from slrs.rearrange.taskmodel import TaskModel
 
 
-def optimum(task: TaskModel, start: tuple[int, ...]) -> int:
+def bfs_optimum(task: TaskModel, start: tuple[int, ...]) -> int:
     """Fewest actions to the goal under the reachability constraints, by breadth-first search."""
     goal = tuple(task.goal)
     seen, queue = {start: 0}, deque([start])

@@ -16,7 +16,7 @@ from slrs.rearrange.problem import problem_from_names
 from slrs.rearrange.repair import repair
 from slrs.rearrange.taskmodel import TaskModel
 from slrs.rearrange.taskplans import apply, possible, shorten
-from tests.tasks import optimum, replay
+from tests.tasks import bfs_optimum, replay
 
 
 def _task(ws, start: list[str], goal: list[str]) -> tuple[Reachability, TaskModel, tuple[int, ...]]:
@@ -34,7 +34,7 @@ def test_a_swap_needs_exactly_one_buffer_move(ws) -> None:
     best plan has 3 actions (breadth-first search agrees) and the planner finds it, greedy or improved.
     A third object already at its goal stays where it is."""
     reach, task, start = _task(ws, ["r0c1", "r0c3", "r0c5"], ["r0c3", "r0c1", "r0c5"])
-    assert optimum(task, start) == 3
+    assert bfs_optimum(task, start) == 3
     planner = DirectPlanner(task)
     for moves in (planner.plan(start), planner.improve(start)):
         assert moves is not None and len(moves) == 3 and _buffer_moves(task, moves) == 1
@@ -48,7 +48,7 @@ def test_a_deep_goal_behind_a_filled_one_is_taken_first(ws) -> None:
     is the optimum, 3 actions with one buffer move."""
     reach, task, start = _task(ws, ["r1c2", "r0c2"], ["r0c2", "r2c2"])
     moves = DirectPlanner(task).plan(start)
-    assert moves is not None and len(moves) == optimum(task, start) == 3 and _buffer_moves(task, moves) == 1
+    assert moves is not None and len(moves) == bfs_optimum(task, start) == 3 and _buffer_moves(task, moves) == 1
     assert replay(reach, start, moves) == tuple(task.goal)
 
 
@@ -124,7 +124,7 @@ def test_tidy_makes_a_needless_buffer_visit_a_later_move(ws) -> None:
     plan = [(0, names.index("r0c5")), (1, task.goal[1]), (0, task.goal[0])]
     assert possible(task, start, plan) and shorten(task, start, plan) == plan
     tidied, checks = tidy(task, start, plan)
-    assert tidied == [(1, task.goal[1]), (0, task.goal[0])] and len(tidied) == optimum(task, start) and checks >= 1
+    assert tidied == [(1, task.goal[1]), (0, task.goal[0])] and len(tidied) == bfs_optimum(task, start) and checks >= 1
     assert replay(reach, start, tidied) == tuple(task.goal)
     assert tidy(task, start, tidied)[0] == tidied
 

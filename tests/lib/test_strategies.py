@@ -13,7 +13,7 @@ from slrs.rearrange.motion import verify_actions
 from slrs.rearrange.problem import problem_from_names, random_problem
 from slrs.rearrange.solver import Solver
 from slrs.rearrange.taskmodel import TaskModel
-from tests.tasks import optimum, replay
+from tests.tasks import bfs_optimum, replay
 
 # A (r1c2 -> r0c2) waits for B to leave r0c2; B (r0c2 -> r2c2) cannot be placed behind A: one object
 # has to visit a buffer, so the best plan has exactly 3 actions.
@@ -41,13 +41,13 @@ def test_informed_strategies_solve_a_non_monotone_instance(ws, fresh_spite, algo
     assert verify_actions(ws, problem, end.plan.actions) == []
 
 
-def test_lower_bound_never_exceeds_theoptimum(ws) -> None:
+def test_lower_bound_never_exceeds_thebfs_optimum(ws) -> None:
     for seed in range(6):
         problem = random_problem(ws, 3, 40 + seed)
         for mode in ("approach", "grasp"):
             task = TaskModel(Reachability(ws.grasps, problem.goal, problem.shapes, mode=mode))
             start = tuple(problem.start)
-            assert 3 <= task.lower_bound(start) <= optimum(task, start)
+            assert 3 <= task.lower_bound(start) <= bfs_optimum(task, start)
 
 
 def _reference_bound(task: TaskModel, arr: tuple[int, ...]) -> int:
@@ -289,7 +289,7 @@ def test_staged_solver_ends_with_the_task_optimum_when_no_move_fails(ws) -> None
     assert verify_actions(ws, problem, end.plan.actions) == []
 
 
-def test_improve_shortcuts_a_detour_down_to_the_breadth_firstoptimum(ws) -> None:
+def test_improve_shortcuts_a_detour_down_to_the_breadth_firstbfs_optimum(ws) -> None:
     """A plan that parks B twice and moves A away and back is shortcut to the optimum (3 actions,
     found independently by breadth-first search); every move still replays under the tables."""
     from slrs.rearrange.staged import improve, possible, shortest_within
@@ -302,7 +302,7 @@ def test_improve_shortcuts_a_detour_down_to_the_breadth_firstoptimum(ws) -> None
     detour = [(1, x), (1, y), (0, z), (0, problem.goal[0]), (1, problem.goal[1])]
     assert possible(task, start, detour)
     better, _ = improve(task, start, detour)
-    assert len(better) == optimum(task, start) == 3
+    assert len(better) == bfs_optimum(task, start) == 3
     assert replay(reach, start, better) == tuple(problem.goal)
     direct, _ = shortest_within(task, start, tuple(problem.goal), 10, 10_000)
     assert direct is not None and len(direct) == 3
@@ -321,7 +321,7 @@ def test_optimum_matches_breadth_first_search_and_its_early_bound_is_a_bound(ws)
         for mode in ("approach", "grasp"):
             reach = Reachability(ws.grasps, problem.goal, problem.shapes, mode=mode)
             task, start = TaskModel(reach), tuple(problem.start)
-            best = optimum(task, start)
+            best = bfs_optimum(task, start)
             opt = optimum(task, start, 100_000)
             assert opt.proven and len(opt.moves) == opt.bound == best, (seed, mode)
             assert replay(reach, start, opt.moves) == tuple(problem.goal)
