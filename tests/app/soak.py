@@ -242,6 +242,29 @@ def overlaps(bench: Workbench) -> tuple[list[tuple[str, str]], list[int]]:
     return pairs, shared
 
 
+def converge(bench: Workbench, pages: list[Page], names: list[str], timeout_s: float) -> tuple[list[str], list[str]]:
+    """Waits up to `timeout_s` for every page to show the server's state; a page whose pose records are right but
+    whose drawing lags gets its poses marked for viser's frame loop once more and as long again. Returns what
+    still differs and the pages nudged."""
+    deadline = time.monotonic() + timeout_s
+    wrong = mismatches(bench, pages)
+    while wrong and time.monotonic() < deadline:
+        time.sleep(0.02)
+        wrong = mismatches(bench, pages)
+    nudged = []
+    for i, page in enumerate(pages):
+        if any(w.startswith(f"tab {i} drawn") for w in wrong) and not any(w.startswith(f"tab {i} pose")
+                                                                         for w in wrong):
+            nudged.append(f"tab {i}: {[w for w in wrong if w.startswith(f'tab {i} ')][-1]}")
+            page.evaluate(NUDGE_JS, names)
+    if nudged:
+        deadline = time.monotonic() + timeout_s
+        while wrong and time.monotonic() < deadline:
+            time.sleep(0.02)
+            wrong = mismatches(bench, pages)
+    return wrong, nudged
+
+
 MAX_ROUNDS_AFTER = 4  # rounds of the click cycle after the drags, at most, for every button to be clicked
 
 
@@ -320,28 +343,17 @@ def run_soak(bench: Workbench, browser: Browser, url: str, tabs: int = 5, drags:
         assert e.drag_worker.wait_idle(converge_timeout_s)
         quiet = time.monotonic()
         drain = quiet - (t0 + seconds)
-        deadline = quiet + converge_timeout_s
-        wrong = mismatches(bench, pages)
-        while wrong and time.monotonic() < deadline:
-            time.sleep(0.02)
-            wrong = mismatches(bench, pages)
-        converge = time.monotonic() - quiet
-        nudged = []
-        for i, page in enumerate(pages):
-            if any(w.startswith(f"tab {i} drawn") for w in wrong) and not any(w.startswith(f"tab {i} pose")
-                                                                             for w in wrong):
-                nudged.append(f"tab {i}: {[w for w in wrong if w.startswith(f'tab {i} ')][-1]}")
-                page.evaluate(NUDGE_JS, names)
-        if nudged:
-            deadline = time.monotonic() + converge_timeout_s
-            while wrong and time.monotonic() < deadline:
-                time.sleep(0.02)
-                wrong = mismatches(bench, pages)
-        late = open_tab(browser, url)  # a tab opened now gets the state from viser's replay of the scene
-        wrong += mismatches(bench, [late])
+        wrong, nudged = converge(bench, pages, names, converge_timeout_s)
+        converge_s = time.monotonic() - quiet
+        # A tab opened now gets the state from viser's replay of the scene; its frame loop applies the poses
+        # over its first frames, so it gets the same time to show them as the others.
+        late = open_tab(browser, url)
+        late_wrong, late_nudged = converge(bench, [late], names, converge_timeout_s)
+        wrong += [w.replace("tab 0", "late tab", 1) for w in late_wrong]
+        nudged += [w.replace("tab 0", "late tab", 1) for w in late_nudged]
         pairs, shared = overlaps(bench)
         off = [n for n, p in e.layout.placement_of.items() if p is None]
     for p in pages + [late]:
         close_tab(p)
-    return SoakResult(sum(per_tab), tabs, clicks, seconds, converge, tap.tracebacks, pairs, shared, wrong, off,
+    return SoakResult(sum(per_tab), tabs, clicks, seconds, converge_s, tap.tracebacks, pairs, shared, wrong, off,
                       e.drag_worker.processed, during, drain, nudged)
