@@ -157,6 +157,29 @@ def workspace_key(scene: Scene, robot: Robot) -> str:
     return cache.make_key(scene.geometry_digest(), robot.file_digest, VERSION, code)
 
 
+def _build(scene: Scene, robot: Robot, checker: CollisionChecker, motion: MotionChecker,
+           progress: ProgressFn) -> tuple[dict[str, np.ndarray], MotionChecker]:
+    """Grasps and roadmap, built; then the SRDF's disabled pairs verified on what was built, and both built
+    again checking the pairs found in contact, until none is (each round checks at least one more pair, so
+    it ends). Returns the arrays to cache and the motion checker that checks those pairs."""
+    tg = time.perf_counter()
+    found: list[PairContact] = []
+    while True:
+        grasps = compute_grasps(scene, robot, checker, progress, motion)
+        grasp_s = time.perf_counter() - tg
+        roadmap = build_roadmap(scene, robot, checker, grasps, progress, motion)
+        touching = srdf_pairs_in_contact(motion, roadmap.nodes, roadmap.edges)
+        if not touching:
+            break
+        found += touching
+        checker.check_pairs(np.array([c.pair for c in touching]))
+        motion = motion_checker(scene, checker)
+    data = {**grasps.arrays(), **roadmap.arrays(), "grasp_build_s": np.array(grasp_s),
+            "srdf_contact_pairs": np.array([c.pair for c in found], dtype=int).reshape(-1, 2),
+            "srdf_contact_counts": np.array([(c.edges, c.nodes) for c in found], dtype=int).reshape(-1, 2)}
+    return data, motion
+
+
 def load_workspace(scene: Scene | str | Path | None = None, progress: ProgressFn = no_progress,
                    use_cache: bool = True) -> Workspace:
     """Load the roadmap and grasps from the cache, or build (and cache) them."""
@@ -168,29 +191,14 @@ def load_workspace(scene: Scene | str | Path | None = None, progress: ProgressFn
                                home=home_config(scene, robot))
     motion = motion_checker(scene, checker)
     key = workspace_key(scene, robot)
-    data = cache.load("workspace", key) if use_cache else None
-    cached = data is not None
-    if data is None:
-        tg = time.perf_counter()
-        found: list[PairContact] = []
-        # Build, verify the SRDF's disabled pairs on what was built, and build again checking the pairs found
-        # in contact, until none is: each round checks at least one more pair, so it ends.
-        while True:
-            grasps = compute_grasps(scene, robot, checker, progress, motion)
-            grasp_s = time.perf_counter() - tg
-            roadmap = build_roadmap(scene, robot, checker, grasps, progress, motion)
-            touching = srdf_pairs_in_contact(motion, roadmap.nodes, roadmap.edges)
-            if not touching:
-                break
-            found += touching
-            checker.check_pairs(np.array([c.pair for c in touching]))
-            motion = motion_checker(scene, checker)
-        data = {**grasps.arrays(), **roadmap.arrays(), "grasp_build_s": np.array(grasp_s),
-                "srdf_contact_pairs": np.array([c.pair for c in found], dtype=int).reshape(-1, 2),
-                "srdf_contact_counts": np.array([(c.edges, c.nodes) for c in found], dtype=int).reshape(-1, 2)}
-        cache.save("workspace", key, data)
-    else:
-        checker.check_pairs(data["srdf_contact_pairs"])
+    with cache.building("workspace", key):  # a process building the same entry finishes first
+        data = cache.load("workspace", key) if use_cache else None
+        cached = data is not None
+        if data is None:
+            data, motion = _build(scene, robot, checker, motion, progress)
+            cache.save("workspace", key, data)
+        else:
+            checker.check_pairs(data["srdf_contact_pairs"])
     grasps = GraspSet.from_arrays(data)
     roadmap = Roadmap.from_arrays(data)
     ws = Workspace(scene, robot, checker, grasps, roadmap, held_object(scene), cached,

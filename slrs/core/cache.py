@@ -10,17 +10,21 @@ walks the package folders, so a module added to one is covered without being
 listed anywhere). The folder is capped (SLRS_CACHE_MAX_GB, default 10):
 after each save the least recently used files go until the rest fit. A hit
 refreshes a file's modification time, which is what "recently used" means here
-(access times are often not kept by the file system).
+(access times are often not kept by the file system). Processes that need the
+same missing entry at once (pytest-xdist workers, parallel benchmark runs) build
+it once: `building` holds a lock per entry while one of them loads or builds it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import sys
 import tempfile
 import time
 import zipfile
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -127,6 +131,36 @@ def save(name: str, key: str, arrays: dict[str, np.ndarray]) -> Path:
         if tmp is not None:
             Path(tmp).unlink(missing_ok=True)
     return path
+
+
+@contextlib.contextmanager
+def building(name: str, key: str) -> Iterator[None]:
+    """Hold the entry's lock while loading it or, on a miss, building and saving it: another process
+    that needs the same entry waits, then loads what this one saved instead of building it again.
+
+    An advisory lock (flock) on an empty file under the cache folder's `.locks/`, released when the
+    process ends however it ends; where it cannot be taken (no flock on this platform, a cache folder
+    that cannot be written) the caller goes on without it, as without a cache."""
+    try:
+        import fcntl
+    except ImportError:  # not on POSIX: no lock, at worst the entry is built twice
+        yield
+        return
+    f = None
+    try:
+        d = cache_dir() / ".locks"
+        d.mkdir(parents=True, exist_ok=True)
+        f = open(d / f"{name}-{key[:20]}.lock", "a")  # noqa: SIM115  # held across the yield
+        fcntl.flock(f, fcntl.LOCK_EX)
+    except OSError:
+        if f is not None:
+            f.close()
+        f = None
+    try:
+        yield
+    finally:
+        if f is not None:
+            f.close()  # releases the lock
 
 
 def load(name: str, key: str) -> dict[str, np.ndarray] | None:

@@ -6,6 +6,15 @@ superset of them (more objects only take grasps and roadmap edges away), so the 
 failed transit (no pick grasp of the object reachable) fails whatever the target: it is remembered for
 every target (-1). With a SPITE, a strategy that asks for it also names the objects in the way of the
 failed motion (slrs.rearrange.blockers): the move then waits until their placements are all empty.
+
+Two generalisations keep one blocked motion from failing again and again (on shelf_wide at 16 objects a
+pick failed over 500 times in one query, each time after an unrelated object had moved):
+
+- a transfer that fails into the same target from a second placement with blockers in common is a
+  blocked *place*: placing the object there waits for those blockers, wherever it comes from (`ANY`);
+- a move that fails `HARD_REPEATS` times with blockers in common is learned to fail whenever those
+  placements are all occupied, like an exact failure: a re-plan that drops the named blockers (they may
+  leave no plan) no longer tries it again after moving some object out of the way that was not in it.
 """
 
 from __future__ import annotations
@@ -23,6 +32,9 @@ from slrs.workspace import Workspace
 
 if TYPE_CHECKING:
     from slrs.spite.labels import Spite
+
+ANY = -2  # a learned key's `from` for a place that fails from wherever the object comes
+HARD_REPEATS = 3  # failures of one move, blockers in common, after which those blockers count as a proof
 
 
 class FailureMemory:
@@ -43,6 +55,10 @@ class FailureMemory:
         self.must_clear: dict[tuple[int, int, int], int] = {}
         # (object, from) -> the targets (>= 0) with entries in move_fails (and so maybe in must_clear)
         self.learned_to: dict[tuple[int, int], set[int]] = {}
+        # per learned key: how often it failed with blockers named, and the placements named every time
+        self.repeats: dict[tuple[int, int, int], tuple[int, int]] = {}
+        # per (object, target): the placements it left when a transfer there failed, and the blockers in common
+        self.place_fails: dict[tuple[int, int], tuple[set[int], int]] = {}
         self.blocker_finder: BlockerFinder | None = None
         self.blockers_on = True
 
@@ -51,10 +67,11 @@ class FailureMemory:
         of the placements in `occ`? (More objects only remove free grasps and roadmap edges, so it would
         fail again.) Or is one of the placements found in the way of such a failure still occupied?"""
         clear = self.must_clear
-        if clear and self.blockers_on and (clear.get((o, frm, to), 0) | clear.get((o, frm, -1), 0)) & occ:
+        keys = ((o, frm, to), (o, frm, -1), (o, ANY, to))
+        if clear and self.blockers_on and any(clear.get(k, 0) & occ for k in keys):
             return True
         fails = self.move_fails
-        return any(m & occ == m for key in ((o, frm, to), (o, frm, -1)) for m in fails.get(key, ()))
+        return any(m & occ == m for key in keys for m in fails.get(key, ()))
 
     def allowed(self, o: int, frm: int, to: int, occ: int) -> bool:
         """Not a move known to fail its motions among these objects (the staged planner's filter)."""
@@ -70,7 +87,7 @@ class FailureMemory:
             out = targets
         else:
             out = 0
-            for to in self.learned_to.get((o, frm), ()):
+            for to in self.learned_to.get((o, frm), set()) | self.learned_to.get((o, ANY), set()):
                 if (targets >> to) & 1 and self.known_to_fail(o, frm, to, occ):
                     out |= 1 << to
         self.stats.learned_prunes += out.bit_count()
@@ -81,7 +98,7 @@ class FailureMemory:
         clear = self.must_clear
         if not clear or not self.blockers_on:
             return 0
-        return clear.get((o, frm, -1), 0) | (clear.get((o, frm, to), 0) if to >= 0 else 0)
+        return clear.get((o, frm, -1), 0) | (clear.get((o, frm, to), 0) | clear.get((o, ANY, to), 0) if to >= 0 else 0)
 
     def learn(self, arr: Arrangement, robot: int, o: int, to_p: int, stage: MotionStage,
               name_blockers: bool) -> tuple[int, ...]:
@@ -107,4 +124,27 @@ class FailureMemory:
             return ()
         self.stats.learned_blockers += 1
         self.must_clear[(o, frm, to)] = self.must_clear.get((o, frm, to), 0) | found
+        self._generalise((o, frm, to), found)
         return tuple(j for j, q in enumerate(arr) if j != o and (found >> q) & 1)
+
+    def _generalise(self, key: tuple[int, int, int], found: int) -> None:
+        """The module doc's two generalisations of a failure whose blockers (placements `found`) were named."""
+        o, frm, to = key
+        if to >= 0:
+            left, common = self.place_fails.get((o, to), (set(), -1))
+            common &= found
+            left.add(frm)
+            self.place_fails[(o, to)] = (left, common)
+            if len(left) >= 2 and common:
+                self.must_clear[(o, ANY, to)] = self.must_clear.get((o, ANY, to), 0) | common
+                self.learned_to.setdefault((o, ANY), set()).add(to)
+                self._repeat((o, ANY, to), common)
+        self._repeat(key, found)
+
+    def _repeat(self, key: tuple[int, int, int], found: int) -> None:
+        times, common = self.repeats.get(key, (0, -1))
+        times, common = times + 1, common & found
+        self.repeats[key] = (times, common)
+        if times >= HARD_REPEATS and common and common not in self.move_fails.get(key, ()):
+            self.move_fails.setdefault(key, []).append(common)
+            self.stats.learned_hard += 1

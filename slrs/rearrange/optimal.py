@@ -16,8 +16,11 @@ from slrs.rearrange.constraints import Arrangement
 from slrs.rearrange.taskmodel import TaskModel
 from slrs.rearrange.taskplans import Allowed, Move, apply, retargeted, shorten
 
-# improve: stretches of at most WINDOW moves, WINDOW_LIMIT A* expansions each, IMPROVE_BUDGET in all
-WINDOW, WINDOW_LIMIT, IMPROVE_BUDGET = 12, 400, 20000
+# improve: stretches of at most WINDOW moves, WINDOW_LIMIT A* expansions each, IMPROVE_BUDGET in all, and at most
+# IMPROVE_WORK successors generated in all (an expansion at 16 objects on shelf_wide generates ~350 successors, ~60
+# at 9 on shelf_3x6: the expansion budget alone let one pass take a minute there; at 9 objects a pass generates at
+# most ~110,000)
+WINDOW, WINDOW_LIMIT, IMPROVE_BUDGET, IMPROVE_WORK = 12, 400, 20000, 400_000
 
 
 def shortest_within(task: TaskModel, a: Arrangement, b: Arrangement, fewer_than: int, limit: int,
@@ -117,27 +120,28 @@ def _astar(task: TaskModel, a: Arrangement, b: Arrangement, fewer_than: int, lim
 
 def improve(task: TaskModel, start: Arrangement, moves: list[Move], allowed: Allowed | None = None,
             window: int = WINDOW, limit: int = WINDOW_LIMIT, budget: int = IMPROVE_BUDGET,
-            check: Callable[[], None] | None = None) -> tuple[list[Move], int]:
+            check: Callable[[], None] | None = None, max_work: int = IMPROVE_WORK) -> tuple[list[Move], int]:
     """Shortcut the plan: replace stretches of at most `window` moves (longest first) by a shorter
     way between the same two arrangements, found by `shortest_within` (at most `limit` expansions
-    each, `budget` in all, so the result is deterministic); then `shorten`. Returns the plan (still
-    possible, never longer) and the expansions spent."""
+    each, `budget` expansions and `max_work` successors in all, so the result is deterministic); then
+    `shorten`. Returns the plan (still possible, never longer) and the expansions spent."""
     moves = shorten(task, start, moves, allowed)
-    spent = 0
+    spent = work = 0
     changed = True
-    while changed and spent < budget:
+    while changed and spent < budget and work < max_work:
         changed = False
         arrs = [start]
         for m in moves:
             arrs.append(apply(arrs[-1], [m]))
         for w in range(min(window, len(moves)), 1, -1):
             for i in range(len(moves) - w + 1):
-                if spent >= budget:
+                if spent >= budget or work >= max_work:
                     break
                 if check is not None:
                     check()
-                sub, exp = shortest_within(task, arrs[i], arrs[i + w], w, min(limit, budget - spent), allowed)
-                spent += exp
+                sub, _, exp, did = _astar(task, arrs[i], arrs[i + w], w, min(limit, budget - spent), allowed,
+                                          deeper_first=False, max_work=max_work - work)
+                spent, work = spent + exp, work + did
                 if sub is not None:
                     moves = moves[:i] + sub + moves[i + w:]
                     changed = True

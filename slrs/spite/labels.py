@@ -148,12 +148,13 @@ class Spite:
         """
         t0 = time.perf_counter()
         key = volumes_key(ws, chunk, substeps)
-        data = cache.load("spite", key) if use_cache else None
-        if data is not None:
-            return cls(ws, Volumes.from_arrays(data), float(data["build_s"]), True)
-        vol = build_volumes(ws, chunk, progress, substeps)
-        build_s = time.perf_counter() - t0
-        cache.save("spite", key, {**vol.arrays(), "build_s": np.array(build_s)})
+        with cache.building("spite", key):  # a process building the same entry finishes first
+            data = cache.load("spite", key) if use_cache else None
+            if data is not None:
+                return cls(ws, Volumes.from_arrays(data), float(data["build_s"]), True)
+            vol = build_volumes(ws, chunk, progress, substeps)
+            build_s = time.perf_counter() - t0
+            cache.save("spite", key, {**vol.arrays(), "build_s": np.array(build_s)})
         return cls(ws, vol, build_s, False)
 
     # -- objects --------------------------------------------------------------------------------

@@ -117,3 +117,42 @@ def test_the_build_keys_cover_every_build_module_and_nothing_else(tmp_path):
     assert edited("app/panels/solver.py") == (False, False)
     assert edited("slrs/rearrange/solver.py") == (False, False)
     assert keys() == key
+
+
+def test_a_process_needing_an_entry_being_built_waits_and_loads_it(cache_dir):
+    """`building` holds the entry's lock: a second holder (another open file, as in another process) gets in
+    only after the first has saved, and then loads what it saved instead of building it again."""
+    import threading
+
+    key = cache.make_key("shared")
+    inside, release, got = threading.Event(), threading.Event(), {}
+
+    def first() -> None:
+        with cache.building("thing", key):
+            inside.set()
+            release.wait(10)
+            cache.save("thing", key, {"a": np.arange(3)})
+
+    def second() -> None:
+        with cache.building("thing", key):
+            got["data"] = cache.load("thing", key)
+
+    a = threading.Thread(target=first)
+    a.start()
+    assert inside.wait(10)
+    b = threading.Thread(target=second)
+    b.start()
+    b.join(0.3)
+    assert b.is_alive() and "data" not in got  # waits while the first builds
+    release.set()
+    a.join(10)
+    b.join(10)
+    assert got["data"] is not None and got["data"]["a"].tolist() == [0, 1, 2]
+
+
+def test_a_cache_folder_that_cannot_hold_locks_still_builds(tmp_path, monkeypatch):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("SLRS_CACHE_DIR", str(blocker))
+    with cache.building("thing", cache.make_key("x")):
+        assert cache.load("thing", cache.make_key("x")) is None
