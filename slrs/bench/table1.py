@@ -85,8 +85,8 @@ ROW_FIELDS = ["scene", "placements", "objects", "density", "trial", "seed", "alg
               "expansions", "candidates", "nodes", "plan_length", "search_s", "motion_s", "total_s", "start", "goal",
               "planner", "strategy", "reachability", "objects_to_move", "lower_bound", "buffer_moves", "instance",
               "shortened", "first_plan_length", "first_plan_s", "search_limit_prunes", "task_optimum",
-              "learned_blockers", "learned_hard", "blocker_resets", "plan_repairs", "spite_prunes", "postprocessed", "postprocess_s",
-              "postprocess_checks", "raw_motion_length", "motion_length"]
+              "learned_blockers", "learned_hard", "blocker_resets", "plan_repairs", "spite_prunes", "postprocessed",
+              "postprocess_s", "postprocess_checks", "raw_motion_length", "motion_length"]
 
 
 class BenchError(SlrsError):
