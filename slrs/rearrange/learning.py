@@ -12,9 +12,9 @@ pick failed over 500 times in one query, each time after an unrelated object had
 
 - a transfer that fails into the same target from a second placement with blockers in common is a
   blocked *place*: placing the object there waits for those blockers, wherever it comes from (`ANY`);
-- a move that fails `HARD_REPEATS` times with blockers in common is learned to fail whenever those
-  placements are all occupied, like an exact failure: a re-plan that drops the named blockers (they may
-  leave no plan) no longer tries it again after moving some object out of the way that was not in it.
+- a placement named as a blocker of one move's failures `HARD_REPEATS` times is learned as a proof: the
+  move fails while it is occupied, like an exact failure. A re-plan that drops the named blockers (they
+  may leave no plan) no longer tries it again after moving some object that was not in its way.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ if TYPE_CHECKING:
     from slrs.spite.labels import Spite
 
 ANY = -2  # a learned key's `from` for a place that fails from wherever the object comes
-HARD_REPEATS = 3  # failures of one move, blockers in common, after which those blockers count as a proof
+HARD_REPEATS = 3  # times a placement is named in the way of one move before it counts as a proof
 
 
 class FailureMemory:
@@ -55,8 +55,8 @@ class FailureMemory:
         self.must_clear: dict[tuple[int, int, int], int] = {}
         # (object, from) -> the targets (>= 0) with entries in move_fails (and so maybe in must_clear)
         self.learned_to: dict[tuple[int, int], set[int]] = {}
-        # per learned key: how often it failed with blockers named, and the placements named every time
-        self.repeats: dict[tuple[int, int, int], tuple[int, int]] = {}
+        # per learned key: how often each placement was named as a blocker of its failures
+        self.repeats: dict[tuple[int, int, int], dict[int, int]] = {}
         # per (object, target): the placements it left when a transfer there failed, and the blockers in common
         self.place_fails: dict[tuple[int, int], tuple[set[int], int]] = {}
         self.blocker_finder: BlockerFinder | None = None
@@ -142,9 +142,16 @@ class FailureMemory:
         self._repeat(key, found)
 
     def _repeat(self, key: tuple[int, int, int], found: int) -> None:
-        times, common = self.repeats.get(key, (0, -1))
-        times, common = times + 1, common & found
-        self.repeats[key] = (times, common)
-        if times >= HARD_REPEATS and common and common not in self.move_fails.get(key, ()):
-            self.move_fails.setdefault(key, []).append(common)
-            self.stats.learned_hard += 1
+        """Count, per placement, the failures of `key` that named it; one named `HARD_REPEATS` times becomes a
+        hard rule on its own (the blockers named vary with where the arm comes from: the intersection of all
+        the sets named soon empties, while the placement in the way stays among them)."""
+        counts = self.repeats.setdefault(key, {})
+        x = found
+        while x:
+            low = x & -x
+            q = low.bit_length() - 1
+            counts[q] = counts.get(q, 0) + 1
+            if counts[q] == HARD_REPEATS:
+                self.move_fails.setdefault(key, []).append(low)
+                self.stats.learned_hard += 1
+            x ^= low

@@ -1,5 +1,5 @@
 """Failure learning: the exact rule (a move fails among any superset of the objects it failed among) and the
-two generalisations of failures whose blockers were named (a blocked place, a repeated failure)."""
+two generalisations of failures whose blockers were named (a blocked place, a placement named again and again)."""
 
 from __future__ import annotations
 
@@ -59,15 +59,18 @@ def test_a_place_that_fails_from_two_placements_waits_for_its_blockers_from_anyw
     assert not m.known_to_fail(0, 2, 9, occ(5, 6))
 
 
-def test_a_move_that_keeps_failing_with_the_same_blockers_fails_while_they_stand() -> None:
-    m = memory(occ(6))
-    for k in range(HARD_REPEATS):
-        arr = (0, 5 + 2 * k, 6)  # each time another object has moved, one that is not in the way
+def test_a_placement_named_in_the_way_of_one_move_again_and_again_fails_it_while_occupied() -> None:
+    m = memory(0)
+    named = [occ(6, 7), occ(6, 8), occ(6)]  # the sets vary with where the arm comes from; 6 is in all of them
+    assert len(named) == HARD_REPEATS
+    for k, found in enumerate(named):
+        m.blocker_finder.placements = found  # type: ignore[union-attr]
+        arr = (0, 10 + 2 * k, 6)  # each time another object has moved, one that is not in the way
         m.learn(arr, 0, 0, 9, MotionStage.TRANSIT, True)
         m.blockers_on = False
         hard = m.known_to_fail(0, 0, 3, occ(20, 6))  # an occupancy it never failed among, 6 still there
         m.blockers_on = True
         assert hard == (k == HARD_REPEATS - 1), k
-    assert m.stats.learned_hard == 1
+    assert m.stats.learned_hard == 1  # 6 only: 7 and 8 were named once each
     m.blockers_on = False
-    assert not m.known_to_fail(0, 0, 3, occ(20))  # with 6 gone it may be tried again
+    assert not m.known_to_fail(0, 0, 3, occ(20, 7, 8))  # with 6 empty it may be tried again
