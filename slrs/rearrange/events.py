@@ -70,7 +70,7 @@ class Stats:
     learned_prunes: int = 0  # "buffers": moves skipped because the same move failed among fewer objects
     spite_prunes: int = 0  # sLRS: moves (tree children, perturbation tries) SPITE knows have no motion, not validated
     learned_blockers: int = 0  # failed motions whose blockers were named (a move waits until they are all gone)
-    learned_hard: int = 0  # moves that failed repeatedly with blockers in common: they fail while those are there
+    learned_hard: int = 0  # placements named 3 times in the way of one move: it fails while they are occupied
     blocker_resets: int = 0  # "staged": re-plans that found no plan clearing them and planned without them
     plan_repairs: int = 0  # "staged": plans mended around a failed move (slrs.rearrange.repair) instead of re-planned
     perturbations: int = 0
