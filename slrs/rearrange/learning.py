@@ -66,12 +66,18 @@ class FailureMemory:
         """Did moving o from `frm` to `to` (or picking o at `frm` at all) fail its motions among a subset
         of the placements in `occ`? (More objects only remove free grasps and roadmap edges, so it would
         fail again.) Or is one of the placements found in the way of such a failure still occupied?"""
-        clear = self.must_clear
-        keys = ((o, frm, to), (o, frm, -1), (o, ANY, to))
-        if clear and self.blockers_on and any(clear.get(k, 0) & occ for k in keys):
+        clear = self.must_clear  # (a hot path of the task planners: plain lookups, no generators)
+        if clear and self.blockers_on and (clear.get((o, frm, to), 0) | clear.get((o, frm, -1), 0)
+                                           | clear.get((o, ANY, to), 0)) & occ:
             return True
         fails = self.move_fails
-        return any(m & occ == m for key in keys for m in fails.get(key, ()))
+        if not fails:
+            return False
+        for key in ((o, frm, to), (o, frm, -1), (o, ANY, to)):
+            for m in fails.get(key, ()):
+                if m & occ == m:
+                    return True
+        return False
 
     def allowed(self, o: int, frm: int, to: int, occ: int) -> bool:
         """Not a move known to fail its motions among these objects (the staged planner's filter)."""
