@@ -151,7 +151,13 @@ def building(name: str, key: str) -> Iterator[None]:
         d = cache_dir() / ".locks"
         d.mkdir(parents=True, exist_ok=True)
         f = open(d / f"{name}-{key[:20]}.lock", "a")  # noqa: SIM115  # held across the yield
-        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            if sys.stderr.isatty():  # a person at a terminal: say why nothing seems to happen
+                print(f"slrs: another process is building the cache entry {name}-{key[:20]}; waiting for it",
+                      file=sys.stderr)
+            fcntl.flock(f, fcntl.LOCK_EX)
     except OSError:
         if f is not None:
             f.close()
