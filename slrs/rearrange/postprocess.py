@@ -28,6 +28,7 @@ pre-grasps is shorter than the straight segment between them (`straight_bound`),
 from __future__ import annotations
 
 import time
+import weakref
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -36,6 +37,7 @@ from slrs.rearrange.events import Plan, Solved
 from slrs.rearrange.motion import TRANSFER, TRANSIT, ActionMotions, Motion, dense_path, obstacles, verify_actions
 from slrs.rearrange.problem import Problem
 from slrs.validity.collision import Held
+from slrs.validity.continuous import MotionChecker
 from slrs.workspace import Workspace
 
 SHORTCUT_BATCHES = 12  # batches of random shortcuts per motion
@@ -47,6 +49,11 @@ CUT = 0.25  # Chaikin: each corner cut a quarter of the way along its two segmen
 CUTS = (CUT, 0.1, 0.03)  # a corner whose cut is not free tries these shares of its segments in turn
 SMOOTH_TURN = 0.05  # rad: corners turning less than this are left alone (a timed trajectory blends them)
 SAME = 1e-9  # rad: points this close are one waypoint
+# m: a new segment must keep the safety margin plus this. Shortcuts and cuts end where they stop being free, so
+# without it a segment could pass the margin by micrometres, and a re-check that samples it differently (the plan
+# file's own checker, check_plan) could not certify it; the plan is still re-checked at the margin itself.
+SLACK = 0.001
+_SLACKED: weakref.WeakKeyDictionary[MotionChecker, MotionChecker] = weakref.WeakKeyDictionary()
 
 
 @dataclass
@@ -90,17 +97,26 @@ def corners(path: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
+def slacked(motion: MotionChecker) -> MotionChecker:
+    """The same checker keeping the margin plus SLACK (one per checker, kept while it lives)."""
+    if motion not in _SLACKED:
+        _SLACKED[motion] = MotionChecker(motion.checker, motion.margin + SLACK, tuple(motion.supports),
+                                         motion.resolution)
+    return _SLACKED[motion]
+
+
 class _Free:
-    """Straight segments checked in continuous time among one motion's obstacles (counting them)."""
+    """Straight segments checked in continuous time among one motion's obstacles (counting them), keeping the
+    margin plus SLACK."""
 
     def __init__(self, ws: Workspace, objects: list, held: Held | None) -> None:
-        self.ws, self.objects, self.held = ws, objects, held
+        self.motion, self.objects, self.held = slacked(ws.motion), objects, held
         self.checks = 0
 
     def __call__(self, Qa: np.ndarray, Qb: np.ndarray) -> np.ndarray:
         Qa, Qb = np.atleast_2d(Qa), np.atleast_2d(Qb)
         self.checks += len(Qa)
-        return self.ws.motion.segments_free(Qa, Qb, self.objects, self.held)
+        return self.motion.segments_free(Qa, Qb, self.objects, self.held)
 
 
 def reduce_vertices(V: np.ndarray, free: _Free) -> np.ndarray:
