@@ -26,7 +26,7 @@ from slrs.rearrange.constraints import Arrangement, Reachability
 from slrs.rearrange.events import Stats
 from slrs.rearrange.motion import MotionStage
 from slrs.rearrange.problem import Problem
-from slrs.rearrange.taskmodel import TaskModel
+from slrs.rearrange.taskmodel import TaskModel, bits
 from slrs.roadmap.lazy import EdgeValidator
 from slrs.workspace import Workspace
 
@@ -152,12 +152,8 @@ class FailureMemory:
         hard rule on its own (the blockers named vary with where the arm comes from: the intersection of all
         the sets named soon empties, while the placement in the way stays among them)."""
         counts = self.repeats.setdefault(key, {})
-        x = found
-        while x:
-            low = x & -x
-            q = low.bit_length() - 1
+        for q in bits(found):
             counts[q] = counts.get(q, 0) + 1
             if counts[q] == HARD_REPEATS:
-                self.move_fails.setdefault(key, []).append(low)
+                self.move_fails.setdefault(key, []).append(1 << q)
                 self.stats.learned_hard += 1
-            x ^= low

@@ -41,7 +41,7 @@ from collections.abc import Callable
 
 from slrs.rearrange.constraints import Arrangement
 from slrs.rearrange.optimal import Optimum, improve, optimum, shortest_within
-from slrs.rearrange.taskmodel import TaskModel
+from slrs.rearrange.taskmodel import TaskModel, bits
 from slrs.rearrange.taskplans import (
     Allowed,
     Clear,
@@ -100,11 +100,8 @@ def cones(task: TaskModel) -> list[int]:
         while frontier:
             seen |= frontier
             nxt = 0
-            x = frontier
-            while x:
-                low = x & -x
-                nxt |= direct[low.bit_length() - 1]
-                x ^= low
+            for q in bits(frontier):
+                nxt |= direct[q]
             frontier = nxt & ~seen
         out.append(seen & ~(1 << q))
     return out

@@ -162,7 +162,8 @@ class TaskModel:
         return len(mis) + disjoint_cycles(succ) + extra
 
 
-def _bits(x: int) -> list[int]:
+def bits(x: int) -> list[int]:
+    """The indices of the set bits of x (a placement or object bitmask), lowest first."""
     out = []
     while x:
         low = x & -x
@@ -239,7 +240,7 @@ def disjoint_cycles(succ: list[int]) -> int:
         x ^= low
     alive = _peel(_peel(alive, pred), succ)
     done = 0
-    for v in _bits(alive):
+    for v in bits(alive):
         if (done >> v) & 1:
             continue
         ahead = _closure(1 << v, succ, alive)
