@@ -171,17 +171,25 @@ def random_shortcuts(V: np.ndarray, free: _Free, rng: np.random.Generator,
             j, q = _at(V, cum, float(y))
             gain = (y - x) - float(np.linalg.norm(q - p))
             if j > i and gain > 1e-6:
-                cands.append((float(x), float(y), i, j, p, q, gain))
+                cands.append((float(x), float(y), i, j, np.array([p, q]), gain))
         if not cands:
             continue
-        ok = free(np.array([c[4] for c in cands]), np.array([c[5] for c in cands]))
-        chosen: list[tuple] = []
-        for c in sorted((c for c, f in zip(cands, ok) if f), key=lambda c: -c[6]):
-            if all(c[1] < d[0] or c[0] > d[1] for d in chosen):
-                chosen.append(c)
-        # Right to left, so the arc lengths of the shortcuts still to apply stay those of the old path.
-        for _x, _y, i, j, p, q, _gain in sorted(chosen, key=lambda c: -c[0]):
-            V = _join([*V[:i + 1], p, q, *V[j + 1:]])
+        ok = free(np.array([c[4][0] for c in cands]), np.array([c[4][1] for c in cands]))
+        V = _apply_best(V, [c for c, f in zip(cands, ok) if f])
+    return V
+
+
+def _apply_best(V: np.ndarray, cands: list[tuple]) -> np.ndarray:
+    """Free shortcuts (x, y, i, j, points, gain): the stretch of V between arc lengths x and y (segments i to
+    j) replaced by `points` (from the point at x to the point at y), best gain first while they do not
+    overlap."""
+    chosen: list[tuple] = []
+    for c in sorted(cands, key=lambda c: -c[5]):
+        if all(c[1] < d[0] or c[0] > d[1] for d in chosen):
+            chosen.append(c)
+    # Right to left, so the arc lengths of the shortcuts still to apply stay those of the old path.
+    for _x, _y, i, j, points, _gain in sorted(chosen, key=lambda c: -c[0]):
+        V = _join([*V[:i + 1], *points, *V[j + 1:]])
     return V
 
 
@@ -218,12 +226,7 @@ def partial_shortcuts(V: np.ndarray, free: _Free, rng: np.random.Generator,
         ok = free(np.concatenate([c[4][:-1] for c in cands]), np.concatenate([c[4][1:] for c in cands]))
         ends = np.cumsum([len(c[4]) - 1 for c in cands])
         fine = [bool(ok[e - len(c[4]) + 1:e].all()) for c, e in zip(cands, ends)]
-        chosen: list[tuple] = []
-        for c in sorted((c for c, f in zip(cands, fine) if f), key=lambda c: -c[5]):
-            if all(c[1] < d[0] or c[0] > d[1] for d in chosen):
-                chosen.append(c)
-        for _x, _y, i, j, new, _gain in sorted(chosen, key=lambda c: -c[0]):  # right to left, as above
-            V = _join([*V[:i + 1], *new, *V[j + 1:]])
+        V = _apply_best(V, [c for c, f in zip(cands, fine) if f])
     return V
 
 
