@@ -105,6 +105,11 @@ def slacked(motion: MotionChecker) -> MotionChecker:
     return _SLACKED[motion]
 
 
+def _checks(ws: Workspace) -> int:
+    """Segments checked so far by the workspace's checker and by its slacked twin (the new segments')."""
+    return ws.motion.checks + slacked(ws.motion).checks
+
+
 class _Free:
     """Straight segments checked in continuous time among one motion's obstacles (counting them), keeping the
     margin plus SLACK."""
@@ -325,7 +330,7 @@ def postprocess_actions(ws: Workspace, problem: Problem, actions: list[ActionMot
     segment was already proven free, so it should not), `errors` says what and the raw actions are returned.
     """
     t0 = time.perf_counter()
-    before = ws.motion.checks
+    before = _checks(ws)
     arr = list(problem.start)
     out: list[ActionMotions] = []
     cuts: list[ActionMotions] = []
@@ -351,7 +356,7 @@ def postprocess_actions(ws: Workspace, problem: Problem, actions: list[ActionMot
     length = sum(path_length(m.path) for a in out for m in a.motions)
     if errors:
         out, length, short_len = actions, raw_len, raw_len
-    return PostprocessResult(out, time.perf_counter() - t0, ws.motion.checks - before, raw_len, short_len, length,
+    return PostprocessResult(out, time.perf_counter() - t0, _checks(ws) - before, raw_len, short_len, length,
                              errors, cuts, smooth_s)
 
 

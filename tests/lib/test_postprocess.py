@@ -103,6 +103,10 @@ def test_post_processed_motions_are_shorter_and_re_check_free(ws, solved_pair) -
     assert s.postprocessed and not raw.stats.postprocessed
     # its cost is reported apart: segments checked by the pass (a count), none when the pass is off
     assert s.postprocess_checks > 0 and raw.stats.postprocess_checks == 0 and raw.stats.postprocess_s == 0.0
+    # ... and they include the new segments' checks, not only the final re-check's
+    before = ws.motion.checks
+    assert not verify_actions(ws, problem, post.plan.actions)
+    assert s.postprocess_checks > 2 * (ws.motion.checks - before)
     raw_len = sum(path_length(m.path) for a in raw.plan.actions for m in a.motions)
     assert s.raw_motion_length == pytest.approx(raw_len)
     assert s.motion_length == pytest.approx(sum(path_length(m.path) for a in post.plan.actions for m in a.motions))
