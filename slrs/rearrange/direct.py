@@ -12,7 +12,8 @@ of *settled* objects (at their goal, never moved again) and at every step takes 
   unsettled object's pick where it stands and place at its goal. Ranked first by how many of those
   moves are to or from a placement behind its goal (in its `cone`: their motions pass near it, where
   the tables do not look), then by how much its goal is in the way of those grasps (the share of
-  each move's usable grasps it blocks, summed), then deepest goal first;
+  each move's usable grasps it blocks, summed), then deepest goal first. A placement that a move still
+  to come was learned to need empty (`clear`: the blockers named for a failed motion) is never settled;
 - else a *stage* (staged.StagedPlanner.stage, the settled placements locked) that brings an object to
   its goal, up to the first move that puts an object at its goal. Ranked goals safe to settle first,
   then by the stage estimate (the fewest objects in the way), then deepest goal first.
@@ -31,6 +32,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from slrs.rearrange.constraints import Arrangement
+from slrs.rearrange.learning import ANY
 from slrs.rearrange.planedits import tidy
 from slrs.rearrange.staged import STAGE_LIMIT, StagedPlanner
 from slrs.rearrange.taskmodel import TaskModel
@@ -67,6 +69,7 @@ class DirectPlanner:
                  forbidden: Forbidden | None = None) -> None:
         self.task, self.allowed, self.check = task, allowed, check
         self.stages = StagedPlanner(task, allowed, check, stage_limit, clear, forbidden)
+        self.clear = clear
         self.goal = tuple(task.goal)
         self.n = len(self.goal)
         self.depth = self.stages.depth
@@ -109,13 +112,34 @@ class DirectPlanner:
                     way += (100 * c) // len(usable)
         return way
 
+    def _waits(self, cur: list[int], rest: list[int]) -> dict[int, int]:
+        """Per unsettled object, the placements its moves still to come must find empty, learned from failed
+        motions (`clear`): its pick where it stands, from anywhere, and its place at its goal, from anywhere.
+        A placement one of them needs empty is no place to settle another object."""
+        if self.clear is None:
+            return {}
+        out = {}
+        for k in rest:
+            w = self.clear(k, ANY, self.goal[k]) | (self.clear(k, cur[k], -1) if cur[k] != self.goal[k] else 0)
+            if w:
+                out[k] = w
+        return out
+
+    @staticmethod
+    def _awaited(a: int, g: int, waits: dict[int, int]) -> bool:
+        """Must another object's move still to come find g empty?"""
+        return any(k != a and (w >> g) & 1 for k, w in waits.items())
+
     def _direct(self, s: _State, rest: list[int], needs: dict[int, list[list[int]]]) -> list[int]:
         """The objects that can be settled now, best first."""
         t, goal, allowed = self.task, self.goal, self.allowed
         occ = t.occupancy(tuple(s.cur))
+        waits = self._waits(s.cur, rest)
         ranked = []
         for a in rest:
             g, at = goal[a], s.cur[a]
+            if self._awaited(a, g, waits):
+                continue
             if at != g:
                 others = occ & ~(1 << at)
                 if (occ >> g) & 1 or not (t.can_pick(at, others) and t.can_place(g, others)):
@@ -137,13 +161,15 @@ class DirectPlanner:
         """The objects a stage could bring to their goal, best first (see the module doc)."""
         st, goal, cur = self.stages, self.goal, s.cur
         occ = self.task.occupancy(tuple(cur))
+        waits = self._waits(cur, rest)
         ranked = []
         for a in rest:
             if cur[a] == goal[a]:
                 continue
             h = st._h(occ, cur[a], goal[a], s.settled, a)
             if h is not None:
-                ranked.append((self._in_way(a, needs) is None, h, -self.depth[goal[a]], a))
+                unsafe = self._in_way(a, needs) is None or self._awaited(a, goal[a], waits)
+                ranked.append((unsafe, h, -self.depth[goal[a]], a))
         return [k[-1] for k in sorted(ranked)]
 
     def _stage(self, cur: Arrangement, a: int, settled: int) -> list[Move] | None:

@@ -19,6 +19,8 @@ pick failed over 500 times in one query, each time after an unrelated object had
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import TYPE_CHECKING
 
 from slrs.rearrange.blockers import BlockerFinder
@@ -61,6 +63,16 @@ class FailureMemory:
         self.place_fails: dict[tuple[int, int], tuple[set[int], int]] = {}
         self.blocker_finder: BlockerFinder | None = None
         self.blockers_on = True
+
+    @contextmanager
+    def without_blockers(self) -> Iterator[None]:
+        """Plan under the failures alone (and the hard rules learned from them) for a while, the named blockers
+        switched off."""
+        was, self.blockers_on = self.blockers_on, False
+        try:
+            yield
+        finally:
+            self.blockers_on = was
 
     def known_to_fail(self, o: int, frm: int, to: int, occ: int) -> bool:
         """Did moving o from `frm` to `to` (or picking o at `frm` at all) fail its motions among a subset

@@ -20,10 +20,13 @@ from slrs.rearrange.events import Event, Failed, Solved
 from slrs.rearrange.motion import BudgetExceeded
 from slrs.rearrange.optimal import improve, optimum
 from slrs.rearrange.search import SearchCore, SearchNode
-from slrs.rearrange.taskplans import rebuffer
+from slrs.rearrange.taskplans import Move, rebuffer
 from slrs.rearrange.validation import validate
 
-SHORTEN_ROUNDS = 4  # the plan-shortening pass on a validated plan: at most this many shorter candidates
+# The plan-shortening pass on a validated plan: at most this many shorter plans kept, and this many shorter
+# candidates that failed their validation (each failure is learned, so the next candidate avoids it; on
+# shelf_wide at 16 objects a 38-action plan's first shorter candidates, 24-26 actions, failed one after another)
+SHORTEN_ROUNDS, SHORTEN_FAILS = 4, 12
 # The shortening pass's search for the task-level optimum, in successors its A* generates over all rounds
 # (about 15 us each in Python at 9 objects on shelf_3x6, idle; more with more objects): first a probe, then the rest
 # only if the bound the probe proved is within OPTIMUM_GAP actions of the shortcut plan (on 12-object or wide
@@ -35,17 +38,17 @@ def shorten_validated(core: SearchCore, leaf: SearchNode) -> Generator[Event, No
     """The plan-shortening pass on the validated plan ending at leaf; the query's final event.
 
     A shorter candidate is kept only if every action has motions and the whole plan passes the same
-    exact re-check. Repeated while that gives shorter plans, at most SHORTEN_ROUNDS candidates, and
-    only while the budget leaves time for the re-check (estimated from the first one's). A plan the
-    optimum matches ends it."""
+    exact re-check. Repeated while that gives shorter plans, at most SHORTEN_ROUNDS kept and
+    SHORTEN_FAILS failed candidates, and only while the budget leaves time for the re-check (estimated
+    from the first one's). A plan the optimum matches ends it."""
     t0 = time.perf_counter()
     best, result = leaf, core.solved(leaf)
     if isinstance(result, Failed):
         return result
     check_s = (time.perf_counter() - t0) / max(1, leaf.depth)  # the exact re-check's seconds per action
     core.stats.first_plan_s, core.stats.first_plan_length = core.t(), leaf.depth
-    left = OPTIMUM_WORK
-    for _ in range(SHORTEN_ROUNDS):
+    left, kept, failed = OPTIMUM_WORK, 0, 0
+    while kept < SHORTEN_ROUNDS and failed <= SHORTEN_FAILS:
         branch = core.branch(best)
         moves = [(c.moved, c.to_p) for c in branch[1:]]
         try:
@@ -64,7 +67,9 @@ def shorten_validated(core: SearchCore, leaf: SearchNode) -> Generator[Event, No
         except BudgetExceeded:
             break
         if not ok:
+            failed += 1
             continue
+        kept += 1
         if core.deadline - time.perf_counter() < 2.0 * check_s * len(new):
             break  # no time left to re-check it: keep the verified plan
         if isinstance(core.solved(cand), Solved):
@@ -73,22 +78,22 @@ def shorten_validated(core: SearchCore, leaf: SearchNode) -> Generator[Event, No
     return core.solved(best, verified=True)
 
 
-def shorter(core: SearchCore, start: Arrangement, moves: list[tuple[int, int]], left: int, reserve: float
-            ) -> tuple[list[tuple[int, int]], int]:
+def shorter(core: SearchCore, start: Arrangement, moves: list[Move], left: int, reserve: float
+            ) -> tuple[list[Move], int]:
     """A plan shorter than `moves` at the task level, or `moves` if none is found; and the optimum
     search's work left (of OPTIMUM_WORK). First the straight-to-goal planner's best plan from the start
-    under the moves learned to fail (direct.DirectPlanner.improve) if it is shorter, then
-    optimal.improve's shortcuts of the shorter of the two, then the optimum (which
-    also proves a plan shortest: `Stats.task_optimum`, if no move has been learned to fail). The
-    shortcuts and the optimum stop (BudgetExceeded) once less than `reserve` seconds are left, the time a
-    shorter plan's exact re-check would need."""
+    under the moves learned to fail and the blockers named for them (direct.DirectPlanner.improve) if it is
+    shorter, then optimal.improve's shortcuts of the shorter of the two, then the optimum (which also
+    proves a plan shortest: `Stats.task_optimum`, if no move has been learned to fail). The planning stops
+    (BudgetExceeded) once less than `reserve` seconds are left, the time a shorter plan's exact re-check
+    would need."""
 
     def check() -> None:
         if time.perf_counter() > core.deadline - reserve:
             raise BudgetExceeded("no time left to re-check a shorter plan")
 
     allowed, stats = core.memory.allowed, core.stats
-    planner = DirectPlanner(core.task, allowed=allowed, check=check)
+    planner = DirectPlanner(core.task, allowed=allowed, check=check, clear=core.memory.clear_first)
     fresh = planner.improve(start)  # straight-to-goal plans under the moves learned to fail so far
     stats.expansions += planner.expansions
     if fresh is not None and len(fresh) < len(moves):

@@ -52,6 +52,25 @@ def test_a_deep_goal_behind_a_filled_one_is_taken_first(ws) -> None:
     assert replay(reach, start, moves) == tuple(task.goal)
 
 
+def test_a_placement_a_later_move_needs_empty_is_not_settled_first(ws) -> None:
+    """A (r0c1 -> r0c3) and B (r0c5 -> r0c0) are free to go in either order, and the planner moves A first.
+    Once B's pick has been learned to need r0c3 empty (a failed motion named what stood there), settling A at
+    r0c3 first would leave B unpickable for good: the planner moves B first, greedy or improved, and at B's
+    move r0c3 is empty."""
+    reach, task, start = _task(ws, ["r0c1", "r0c5"], ["r0c3", "r0c0"])
+    assert DirectPlanner(task).plan(start) == [(0, task.goal[0]), (1, task.goal[1])]
+    g_a = task.goal[0]
+
+    def clear(o: int, frm: int, to: int) -> int:
+        return 1 << g_a if o == 1 and frm >= 0 and to == -1 else 0  # B's pick, from where it stands
+
+    planner = DirectPlanner(task, clear=clear)
+    for moves in (planner.plan(start), planner.improve(start)):
+        assert moves is not None and len(moves) == 2 and replay(reach, start, moves) == tuple(task.goal)
+        k = next(i for i, (o, _) in enumerate(moves) if o == 1)
+        assert g_a not in apply(start, moves[:k])
+
+
 def test_the_local_search_never_lengthens_a_plan_and_is_bounded_by_counts(ws) -> None:
     """Dense 9-object shelf instances: the improved plan is never longer than the greedy one, replays
     under the tables and is at least the lower bound; the search makes at most 1 + `rollouts` plans, and

@@ -86,8 +86,7 @@ class StagedSearch(SearchStrategy):
             if moves is not None:
                 return moves, actual[0], True
             core.stats.blocker_resets += 1
-        memory.blockers_on = False
-        try:
+        with memory.without_blockers():
             for a in actual:
                 before = planner.expansions
                 moves = planner.solve(a.arr, rollouts=rollouts)
@@ -96,6 +95,4 @@ class StagedSearch(SearchStrategy):
                     self.plan_cost = planner.expansions - before
                 if moves is not None:
                     return moves, a, False
-        finally:
-            memory.blockers_on = True
         return None, n, False
