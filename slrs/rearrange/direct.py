@@ -130,11 +130,11 @@ class DirectPlanner:
         """Must another object's move still to come find g empty?"""
         return any(k != a and (w >> g) & 1 for k, w in waits.items())
 
-    def _direct(self, s: _State, rest: list[int], needs: dict[int, list[list[int]]]) -> list[int]:
+    def _direct(self, s: _State, rest: list[int], needs: dict[int, list[list[int]]], waits: dict[int, int]
+                ) -> list[int]:
         """The objects that can be settled now, best first."""
         t, goal, allowed = self.task, self.goal, self.allowed
         occ = t.occupancy(tuple(s.cur))
-        waits = self._waits(s.cur, rest)
         ranked = []
         for a in rest:
             g, at = goal[a], s.cur[a]
@@ -157,11 +157,11 @@ class DirectPlanner:
             ranked.append((behind, way, at != g, -self.depth[g], a))
         return [k[-1] for k in sorted(ranked)]
 
-    def _targets(self, s: _State, rest: list[int], needs: dict[int, list[list[int]]]) -> list[int]:
+    def _targets(self, s: _State, rest: list[int], needs: dict[int, list[list[int]]], waits: dict[int, int]
+                 ) -> list[int]:
         """The objects a stage could bring to their goal, best first (see the module doc)."""
         st, goal, cur = self.stages, self.goal, s.cur
         occ = self.task.occupancy(tuple(cur))
-        waits = self._waits(cur, rest)
         ranked = []
         for a in rest:
             if cur[a] == goal[a]:
@@ -216,7 +216,8 @@ class DirectPlanner:
                 trail.append(_State(list(s.cur), list(s.moves), s.settled, s.kept))
             rest = [k for k in range(n) if k not in s.kept]
             needs = self._needs(s.cur, rest, s.settled)
-            direct = self._direct(s, rest, needs)
+            waits = self._waits(s.cur, rest)
+            direct = self._direct(s, rest, needs, waits)
             rank = choices.get(step, 0)
             done = False
             if direct and rank < len(direct):
@@ -229,7 +230,7 @@ class DirectPlanner:
                 counts.append(len(direct) + 1)  # (a stage instead is an option too)
                 done = True
             else:
-                targets = self._targets(s, rest, needs)
+                targets = self._targets(s, rest, needs, waits)
                 skip = rank - len(direct)
                 found = 0
                 for a in targets:
