@@ -1,4 +1,4 @@
-"""Static obstacles from a MoveIt planning scene written as YAML (a moveit_msgs/PlanningScene message).
+"""Obstacles and movable objects from a MoveIt planning scene written as YAML (a moveit_msgs/PlanningScene).
 
 What is read: `world.collision_objects`, each with an `id`, an optional object
 `pose`, `primitives` (shape_msgs/SolidPrimitive: type BOX=1, SPHERE=2,
@@ -19,6 +19,8 @@ Everything else in the message (robot state, octomap, colours) is ignored.
 
 from __future__ import annotations
 
+import fnmatch
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,7 +28,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from slrs.geometry.shapes import Box, Cylinder, Placed, Shape, ShapeError, Sphere
+from slrs.geometry.shapes import Box, Cylinder, Placed, Shape, ShapeError, Sphere, pose_yaw, yaw_matrix
 from slrs.geometry.shapes.mesh import MAX_FACES, Mesh, mesh_from_arrays
 from slrs.model.scene_spec import SceneError
 
@@ -34,6 +36,8 @@ BOX, SPHERE, CYLINDER, CONE = 1, 2, 3, 4
 PRIMITIVE_NAMES = {"box": BOX, "sphere": SPHERE, "cylinder": CYLINDER, "cone": CONE}
 MAX_FILE_BYTES = 50_000_000
 MAX_PARTS = 5_000  # primitives and meshes in all: YAML aliases can repeat a list without making the file bigger
+NAME_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")  # as scene_spec.Name: names placements and objects can have
+MAX_TILT_DEG = 1.0  # how far from upright a planning scene's movable object may stand (float noise in quaternions)
 ADD, APPEND = 0, 2  # CollisionObject.operation values that describe objects present in the scene
 
 
@@ -257,3 +261,49 @@ def _components(v: Any, keys: str, at: str) -> np.ndarray:
 def _short(v: Any) -> str:
     r = repr(v)
     return r if len(r) <= 80 else r[:77] + "..."
+
+
+@dataclass(frozen=True)
+class Movable:
+    """A collision object of the planning scene that is one of the scene's movable objects."""
+
+    name: str  # the object's name (prefix + id), also its start placement's
+    shape: Shape  # upright, in its own frame (a box unturned: the pose carries the yaw)
+    pose: np.ndarray  # the shape frame in the world, as the planning scene has it
+    at: str  # where it was read, for errors
+
+
+def chosen_ids(objects: list[CollisionObject], patterns: list[str], where: str) -> set[str]:
+    """The ids `moveit.objects` names (ids or fnmatch patterns); a pattern that matches nothing is an error."""
+    ids = [o.id for o in objects]
+    chosen: set[str] = set()
+    for k, pat in enumerate(patterns):
+        hit = {i for i in ids if fnmatch.fnmatchcase(i, pat)}
+        if not hit:
+            some = ", ".join(ids[:12]) + (", ..." if len(ids) > 12 else "")
+            raise SceneError(f"{where}: field moveit.objects.{k}: {pat!r} matches no collision object of the "
+                             f"planning scene (ids: {some})")
+        chosen |= hit
+    return chosen
+
+
+def as_movable(obj: CollisionObject, prefix: str) -> Movable:
+    """A collision object as a movable object: one upright box or cylinder primitive."""
+    if len(obj.parts) != 1:
+        raise SceneError(f"{obj.at}: a movable object must be one box or cylinder primitive (it has "
+                         f"{len(obj.parts)} parts)")
+    part = obj.parts[0]
+    if not isinstance(part.shape, (Box, Cylinder)):
+        raise SceneError(f"{obj.at}: a {part.shape.type} cannot be a movable object (only a box or a cylinder)")
+    tilt = float(np.degrees(np.arccos(np.clip(part.pose[2, 2], -1.0, 1.0))))
+    if tilt > MAX_TILT_DEG:
+        raise SceneError(f"{obj.at}: a movable object must stand upright (its z axis is {tilt:.1f} degrees from "
+                         "vertical)")
+    name = f"{prefix}{obj.id}"
+    if not NAME_RE.fullmatch(name) or len(name) > 64:
+        raise SceneError(f"{obj.at}: field id: {name!r} cannot name a movable object and its placement "
+                         "(letters, digits, _, ., - only, at most 64)")
+    T = np.eye(4)
+    T[:3, :3] = yaw_matrix(pose_yaw(part.pose))
+    T[:3, 3] = part.pose[:3, 3]
+    return Movable(name, part.shape, T, obj.at)
