@@ -15,7 +15,7 @@ import trimesh
 from slrs.cli import main
 from slrs.geometry.fcl_objects import collision_object
 from slrs.geometry.hulls import PAD, points_hull, robust_hull
-from slrs.validity.continuous import MAX_PIECES, convex_pieces
+from slrs.validity.pieces import MAX_PIECES, convex_pieces
 
 
 def _covered(mesh: trimesh.Trimesh, pieces: list) -> np.ndarray:
