@@ -26,19 +26,15 @@ import json
 import math
 from pathlib import Path
 
-from slrs.bench.table1 import (
+from slrs.bench.density import density_markdown, density_summary, planner_summary, plot_density, write_ompl_logs
+from slrs.bench.trials import (
     BenchError,
     Trial,
-    _prepare,
-    _require_extras,
-    density_markdown,
-    density_summary,
     parse_planner,
     plan_summary_dir,
-    planner_summary,
-    plot_density,
+    prepare_scene,
+    require_extras,
     run_trials,
-    write_ompl_logs,
     write_rows,
 )
 
@@ -136,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     """`slrs bench suite`: run planner settings on the committed instances (or write them with --generate)."""
     import time
 
-    _require_extras(args, "suite")
+    require_extras(args, "suite")
     if args.generate:
         for p in generate(Path(args.instances[0]) if args.instances else INSTANCES_DIR):
             print(p)
@@ -154,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
     budgets: dict[str, float] = {}
     for f in _files(args):
         doc = load_instances(f)
-        name = _prepare(doc["scene"], args.json)
+        name = prepare_scene(doc["scene"], args.json)
         budget = args.budget or BUDGETS.get(name, 30.0)
         budgets[name] = budget
         chosen = doc["instances"][: args.limit] if args.limit else doc["instances"]

@@ -60,7 +60,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                            help="time budget per query on the large scene (s)")
             b.add_argument("--planners", nargs="+", default=None,
                            help=f"ALGORITHM[+STRATEGY] settings (default: {' '.join(DEFAULT_PLANNERS)})")
-        b.set_defaults(func=lazy(f"slrs.bench.table1:run_{name}"))
+        b.set_defaults(func=lazy(f"slrs.bench.{name}:run_{name}"))
     b = bsub.add_parser("motions", help="raw vs shortcut vs smoothed motions of the same plans, and OMPL's simplifier")
     b.add_argument("scene", nargs="?", default=None)
     b.add_argument("--plans", type=count(1, 100_000), default=50)

@@ -9,7 +9,8 @@ import statistics
 
 import pytest
 
-from slrs.bench.table1 import aggregate, run_density, run_table1
+from slrs.bench.density import run_density
+from slrs.bench.table1 import aggregate, run_table1
 
 DETERMINISTIC = ("trial", "seed", "algorithm", "solved", "reachability_prunes", "motion_prunes", "perturbations",
                  "motion_validations", "roadmap_queries", "plan_length", "start", "goal")
