@@ -18,14 +18,15 @@ import numpy as np
 from slrs.core import cache
 from slrs.core.progress import ProgressFn, no_progress
 from slrs.core.version import VERSION
-from slrs.grasping.grasps import GraspSet, compute_grasps, held_object, home_config
+from slrs.grasping.grasps import GraspSet, compute_grasps, held_object, home_config, sampling_bounds
 from slrs.model.robot import Robot, RobotError, load_robot
 from slrs.model.scene import Scene, SceneError, load_scene
+from slrs.model.urdf import srdf_digest
 from slrs.roadmap.graph import Roadmap
 from slrs.roadmap.prm import build_roadmap, unconnected
 from slrs.validity.collision import CollisionChecker, Held
 from slrs.validity.continuous import MotionChecker
-from slrs.validity.srdf_check import PairContact, srdf_pairs_in_contact
+from slrs.validity.srdf_check import PairContact, srdf_pairs_in_contact, srdf_pairs_in_contact_sampled
 
 # The packages (walked, every module) whose code decides what the cached grasps and roadmap contain, and this
 # module: a shape, robot or checker module added to one of them is part of the key without being listed.
@@ -87,8 +88,8 @@ class Workspace:
             "cached": self.cached,
             "obstacles": len(self.scene.obstacles),
             "held_joints": dict(self.robot.held_joints),
-            "srdf_pairs_in_contact": [{"links": list(links), "edges": e, "nodes": n}
-                                      for links, e, n in self.srdf_contacts],
+            "srdf_pairs_in_contact": [{"links": list(links), "edges": e, "nodes": n, "found_on": where}
+                                      for (links, e, n), where in zip(self.srdf_contacts, self._found_on())],
             "shapes": [{"name": n, **sh.to_dict(), "grasps": int(np.sum(self.grasps.shape == s)),
                         "placements_grasped": int(len(np.unique(self.grasps.placement[self.grasps.shape == s])))}
                        for s, (n, sh) in enumerate(zip(self.scene.shape_names, self.scene.shapes))],
@@ -99,6 +100,14 @@ class Workspace:
     # SRDF-disabled link pairs the build found in contact on the roadmap, and checks since: (links, edges,
     # nodes) per pair, edges and nodes counted on the roadmap where they were found.
     srdf_contacts: list[tuple[tuple[str, str], int, int]] = field(default_factory=list)
+    # Per pair of srdf_contacts: found on random motions before the build (edges and nodes count those), not on
+    # the roadmap.
+    srdf_contacts_sampled: list[bool] = field(default_factory=list)
+
+    def _found_on(self) -> list[str]:
+        """Where each pair of srdf_contacts was found: "sample" (random motions) or "roadmap"."""
+        flags = self.srdf_contacts_sampled + [False] * (len(self.srdf_contacts) - len(self.srdf_contacts_sampled))
+        return ["sample" if f else "roadmap" for f in flags]
 
     def __post_init__(self) -> None:
         if self.motion is None:
@@ -154,7 +163,7 @@ def workspace_key(scene: Scene, robot: Robot) -> str:
     """Cache key of a scene's grasps and roadmap: its geometry and settings, the robot's files, the library
     version and the source of every module that builds them."""
     code = build_digest()
-    return cache.make_key(scene.geometry_digest(), robot.file_digest, VERSION, code)
+    return cache.make_key(scene.geometry_digest(), robot.file_digest, srdf_digest(robot.urdf_path), VERSION, code)
 
 
 def _build(scene: Scene, robot: Robot, checker: CollisionChecker, motion: MotionChecker,
@@ -163,7 +172,10 @@ def _build(scene: Scene, robot: Robot, checker: CollisionChecker, motion: Motion
     again checking the pairs found in contact, until none is (each round checks at least one more pair, so
     it ends). Returns the arrays to cache and the motion checker that checks those pairs."""
     tg = time.perf_counter()
-    found: list[PairContact] = []
+    found = sampled_srdf_contacts(scene, robot, checker, motion)
+    if found:
+        checker.check_pairs(np.array([c.pair for c in found]))
+        motion = motion_checker(scene, checker)
     while True:
         grasps = compute_grasps(scene, robot, checker, progress, motion)
         grasp_s = time.perf_counter() - tg
@@ -176,8 +188,35 @@ def _build(scene: Scene, robot: Robot, checker: CollisionChecker, motion: Motion
         motion = motion_checker(scene, checker)
     data = {**grasps.arrays(), **roadmap.arrays(), "grasp_build_s": np.array(grasp_s),
             "srdf_contact_pairs": np.array([c.pair for c in found], dtype=int).reshape(-1, 2),
-            "srdf_contact_counts": np.array([(c.edges, c.nodes) for c in found], dtype=int).reshape(-1, 2)}
+            "srdf_contact_counts": np.array([(c.edges, c.nodes) for c in found], dtype=int).reshape(-1, 2),
+            "srdf_contact_sampled": np.array([c.sampled for c in found], dtype=bool)}
     return data, motion
+
+
+def sampled_srdf_contacts(scene: Scene, robot: Robot, checker: CollisionChecker,
+                          motion: MotionChecker) -> list[PairContact]:
+    """The SRDF-disabled pairs touching on random motions in the roadmap's joint box (slrs.validity.srdf_check),
+    cached per robot, SRDF, box and disabled pairs: every scene of one arm with one box shares the entry."""
+    names = checker.body_names
+    cand = [(names[i], names[j]) for i, j in checker.srdf_pairs.tolist()]
+    if not cand:
+        return []
+    lo, hi = sampling_bounds(scene, robot)
+    key = cache.make_key(robot.file_digest, srdf_digest(robot.urdf_path), repr(cand), lo.tobytes().hex(),
+                         hi.tobytes().hex(), VERSION, build_digest())
+    with cache.building("srdf", key):
+        data = cache.load("srdf", key)
+        pairs = data.get("pairs") if data is not None else None
+        counts = data.get("counts") if data is not None else None
+        known = {tuple(p) for p in checker.srdf_pairs.tolist()}
+        if (pairs is None or counts is None or pairs.shape != counts.shape or pairs.ndim != 2
+                or not {tuple(p) for p in pairs.tolist()} <= known):  # a foreign file: sample again
+            found = srdf_pairs_in_contact_sampled(motion, lo, hi)
+            pairs = np.array([c.pair for c in found], dtype=int).reshape(-1, 2)
+            counts = np.array([(c.edges, c.nodes) for c in found], dtype=int).reshape(-1, 2)
+            cache.save("srdf", key, {"pairs": pairs, "counts": counts})
+    return [PairContact((int(i), int(j)), (names[i], names[j]), int(e), int(n), sampled=True)
+            for (i, j), (e, n) in zip(pairs.tolist(), counts.tolist())]
 
 
 def load_workspace(scene: Scene | str | Path | None = None, progress: ProgressFn = no_progress,
@@ -208,4 +247,6 @@ def load_workspace(scene: Scene | str | Path | None = None, progress: ProgressFn
     ws.srdf_contacts = [((names[i], names[j]), int(e), int(n))
                         for (i, j), (e, n) in zip(data["srdf_contact_pairs"].tolist(),
                                                   data["srdf_contact_counts"].tolist())]
+    sampled = data.get("srdf_contact_sampled", np.zeros(len(ws.srdf_contacts), dtype=bool))
+    ws.srdf_contacts_sampled = [bool(x) for x in sampled.tolist()][:len(ws.srdf_contacts)]
     return ws

@@ -24,7 +24,6 @@ from slrs.bench.trials import (
 )
 from slrs.rearrange.registry import ALGORITHMS, DEFAULT_PLANNERS
 
-
 PLANNER_METRICS = [  # the density table's columns: (key, label, statistic)
     ("total_s", "Time mean (s)", "mean"), ("total_s", "Time median (s)", "median"),
     ("plan_length", "Plan length", "mean"), ("excess_over_objects", "Plan - objects", "mean"),

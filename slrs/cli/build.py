@@ -10,6 +10,7 @@ from slrs.core.progress import TqdmProgress
 
 
 def cmd_build(args: argparse.Namespace) -> int:
+    from slrs.validity.srdf_check import SAMPLED_MOTIONS
     from slrs.workspace import load_workspace
 
     progress = TqdmProgress(disable=args.json)
@@ -26,8 +27,10 @@ def cmd_build(args: argparse.Namespace) -> int:
               f"on {s['placements_grasped']}/{s['placements']} placements, connected: {s['connected']}")
         for c in s["srdf_pairs_in_contact"]:
             a, b = c["links"]
-            print(f"  warning: the SRDF disables {a} vs {b}, but they touch on {c['edges']} roadmap edges and "
-                  f"{c['nodes']} nodes: checked for self-contact", file=sys.stderr)
+            where = (f"{c['edges']} of {SAMPLED_MOTIONS} random motions in the roadmap's joint box"
+                     if c.get("found_on") == "sample" else f"{c['edges']} roadmap edges and {c['nodes']} nodes")
+            print(f"  warning: the SRDF disables {a} vs {b}, but they touch on {where}: checked for self-contact",
+                  file=sys.stderr)
         if s["held_joints"]:
             print("  held joints: " + ", ".join(f"{n} = {v:g}" for n, v in s["held_joints"].items()))
         g, sc = ws.grasps, ws.scene

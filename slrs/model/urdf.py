@@ -9,6 +9,7 @@ read here; slrs.model.robot turns them into a `Robot`.
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import io
 import site
@@ -359,3 +360,9 @@ def srdf_disabled_pairs(urdf_path: Path) -> set[frozenset[str]]:
             raise RobotError(f"{srdf}: <disable_collisions> needs link1 and link2 (got {a!r} and {b!r})")
         pairs.add(frozenset((a, b)))
     return pairs
+
+
+def srdf_digest(urdf_path: Path) -> str:
+    """Hash of the `.srdf` file beside a URDF ("" without one): what the build trusts it to say is part of keys."""
+    srdf = Path(urdf_path).with_suffix(".srdf")
+    return hashlib.sha256(srdf.read_bytes()).hexdigest() if srdf.is_file() else ""

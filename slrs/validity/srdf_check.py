@@ -6,6 +6,12 @@ wrists 2 and 3, which a folded wrist drives into each other. Every disabled pair
 adjacent frames, not touching at home) is checked on every node and along every edge of a roadmap with
 the continuous-time checker (slrs.validity.continuous: a proof of non-contact along the whole edge, not
 samples), and the pairs found in contact are reported, for the build to check from then on.
+
+Finding a pair on the roadmap means building the grasps and the roadmap again with it checked. So before the
+build, `srdf_pairs_in_contact_sampled` tries the pairs along random short motions in the roadmap's joint box (a
+sample: what it finds touches; what it misses, the roadmap check still finds), and the build checks those from
+the start. A pair that never touches on the roadmap changes nothing the build decides, so the grasps and the
+roadmap come out the same either way, built once instead of twice.
 """
 
 from __future__ import annotations
@@ -17,6 +23,9 @@ import numpy as np
 
 from slrs.validity.continuous import MotionChecker
 
+SAMPLED_MOTIONS = 2000  # random motions tried before the build
+SAMPLED_STEP = 0.5  # rad: each one's length, about a roadmap edge's
+
 
 @dataclass(frozen=True)
 class PairContact:
@@ -26,6 +35,8 @@ class PairContact:
     links: tuple[str, str]
     edges: int  # roadmap edges along which the pair touches
     nodes: int  # roadmap nodes at which it touches
+    sampled: bool = False  # found on the joint-box sample before the build: edges and nodes count its motions
+
 
 
 def srdf_pairs_in_contact(motion: MotionChecker, nodes: np.ndarray, edges: np.ndarray) -> list[PairContact]:
@@ -53,3 +64,19 @@ def srdf_pairs_in_contact(motion: MotionChecker, nodes: np.ndarray, edges: np.nd
         if e or n:
             out.append(PairContact((i, j), (names[i], names[j]), e, n))
     return out
+
+
+def srdf_pairs_in_contact_sampled(motion: MotionChecker, lo: np.ndarray, hi: np.ndarray, seed: int = 0,
+                                  motions: int = SAMPLED_MOTIONS, step: float = SAMPLED_STEP) -> list[PairContact]:
+    """The checker's SRDF-disabled pairs that touch along `motions` random straight motions of length `step` in
+    the joint box [lo, hi] (the roadmap's), or at their ends; seeded, so the same robot and box give the same
+    pairs. Each motion checked in continuous time, as on the roadmap."""
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    rng = np.random.default_rng(seed)
+    Qa = rng.uniform(lo, hi, (motions, len(lo)))
+    d = rng.normal(size=Qa.shape)
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    Qb = np.clip(Qa + step * d, lo, hi)
+    edges = np.stack([np.arange(motions), np.arange(motions) + motions], axis=1)
+    found = srdf_pairs_in_contact(motion, np.vstack([Qa, Qb]), edges)
+    return [PairContact(c.pair, c.links, c.edges, c.nodes, sampled=True) for c in found]
