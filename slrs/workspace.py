@@ -97,8 +97,8 @@ class Workspace:
 
     grasps_build_s: float = 0.0
     motion: MotionChecker = None  # type: ignore[assignment]  # set in __post_init__ when not given
-    # SRDF-disabled link pairs the build found in contact on the roadmap, and checks since: (links, edges,
-    # nodes) per pair, edges and nodes counted on the roadmap where they were found.
+    # SRDF-disabled link pairs the build found in contact, and checks since: (links, edges, nodes) per pair,
+    # edges and nodes counted where they were found (on the roadmap, or on the sample before the build).
     srdf_contacts: list[tuple[tuple[str, str], int, int]] = field(default_factory=list)
     # Per pair of srdf_contacts: found on random motions before the build (edges and nodes count those), not on
     # the roadmap.
@@ -168,8 +168,9 @@ def workspace_key(scene: Scene, robot: Robot) -> str:
 
 def _build(scene: Scene, robot: Robot, checker: CollisionChecker, motion: MotionChecker,
            progress: ProgressFn) -> tuple[dict[str, np.ndarray], MotionChecker]:
-    """Grasps and roadmap, built; then the SRDF's disabled pairs verified on what was built, and both built
-    again checking the pairs found in contact, until none is (each round checks at least one more pair, so
+    """Grasps and roadmap, built checking the SRDF pairs the sample before the build found touching; then the
+    remaining disabled pairs verified on what was built, and both built again checking the pairs found in
+    contact, until none is (each round checks at least one more pair, so
     it ends). Returns the arrays to cache and the motion checker that checks those pairs."""
     tg = time.perf_counter()
     found = sampled_srdf_contacts(scene, robot, checker, motion)

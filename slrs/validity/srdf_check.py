@@ -38,7 +38,6 @@ class PairContact:
     sampled: bool = False  # found on the joint-box sample before the build: edges and nodes count its motions
 
 
-
 def srdf_pairs_in_contact(motion: MotionChecker, nodes: np.ndarray, edges: np.ndarray) -> list[PairContact]:
     """The checker's SRDF-disabled pairs (`CollisionChecker.srdf_pairs`) that touch at a node (N, dof) or along
     an edge (E, 2) of a roadmap; the arm alone (no obstacles, no margin: contact only)."""
