@@ -26,7 +26,7 @@ from slrs.rearrange.validation import validate
 # The plan-shortening pass on a validated plan: at most this many shorter plans kept, and this many shorter
 # candidates that failed their validation (each failure is learned, so the next candidate avoids it; on
 # shelf_wide at 16 objects a 38-action plan's first shorter candidates, 24-26 actions, failed one after another)
-SHORTEN_ROUNDS, SHORTEN_FAILS = 4, 12
+SHORTEN_ROUNDS, SHORTEN_FAILS = 4, 13
 # The shortening pass's search for the task-level optimum, in successors its A* generates over all rounds
 # (about 15 us each in Python at 9 objects on shelf_3x6, idle; more with more objects): first a probe, then the rest
 # only if the bound the probe proved is within OPTIMUM_GAP actions of the shortcut plan (on 12-object or wide
@@ -48,7 +48,7 @@ def shorten_validated(core: SearchCore, leaf: SearchNode) -> Generator[Event, No
     check_s = (time.perf_counter() - t0) / max(1, leaf.depth)  # the exact re-check's seconds per action
     core.stats.first_plan_s, core.stats.first_plan_length = core.t(), leaf.depth
     left, kept, failed = OPTIMUM_WORK, 0, 0
-    while kept < SHORTEN_ROUNDS and failed <= SHORTEN_FAILS:
+    while kept < SHORTEN_ROUNDS and failed < SHORTEN_FAILS:
         branch = core.branch(best)
         moves = [(c.moved, c.to_p) for c in branch[1:]]
         try:

@@ -289,6 +289,33 @@ def test_staged_solver_ends_with_the_task_optimum_when_no_move_fails(ws) -> None
     assert verify_actions(ws, problem, end.plan.actions) == []
 
 
+@pytest.mark.slow
+def test_the_shortening_pass_stops_after_its_limit_of_failed_candidates(ws, monkeypatch) -> None:
+    """9-object suite instance 6 (first plan 15 actions, a 13-action one shorter): with every shorter candidate
+    made to fail its validation (and nothing learned from it, so the same one comes back), the pass tries
+    exactly SHORTEN_FAILS of them and keeps the validated plan."""
+    import slrs.rearrange.shortening as shortening
+
+    real = shortening.validate
+    tried: list[int] = []
+
+    def failing(core, cand, candidate, replaces=None):
+        if replaces is None:
+            return (yield from real(core, cand, candidate))
+        tried.append(replaces)
+        return False
+
+    monkeypatch.setattr(shortening, "SHORTEN_FAILS", 3)
+    monkeypatch.setattr(shortening, "validate", failing)
+    problem = _suite_problem(ws, "shelf_3x6_09objects.json", 6)
+    events = list(Solver(ws, problem, "lrs", math.inf, strategy="staged", max_expansions=4000).events())
+    end = events[-1]
+    assert isinstance(end, Solved), end
+    assert tried == [15, 15, 15]
+    assert end.stats.plan_length == end.stats.first_plan_length == 15 and end.stats.shortened == 0
+    # (left alone, the same query keeps its first shorter candidate: the test above)
+
+
 def test_improve_shortcuts_a_detour_down_to_the_breadth_firstbfs_optimum(ws) -> None:
     """A plan that parks B twice and moves A away and back is shortcut to the optimum (3 actions,
     found independently by breadth-first search); every move still replays under the tables."""
