@@ -1,10 +1,11 @@
-"""`slrs bench table1` and `slrs bench density`: the paper's experiment (Sec. III, Table I) and a density sweep.
+"""`slrs bench table1`: the paper's experiment (Sec. III, Table I), LRS against sLRS.
 
 Each trial draws a random problem (distinct random starts and goals among the
 graspable placements) and runs LRS and then sLRS on it in the same process, so
-both see the same problem and the same machine load. Trials run in parallel
-processes, or on an existing Dask cluster. Results: per-trial rows (CSV and
-JSON), the table (Markdown) and a plot (PNG) in the output folder.
+both see the same problem and the same machine load (slrs.bench.trials runs them, in parallel
+processes or on an existing Dask cluster). Results: per-trial rows (CSV and
+JSON), the table (Markdown) and a plot (PNG) in the output folder. `run_density` (slrs.bench.density)
+is exported here too, where scripts found it before.
 """
 
 from __future__ import annotations
