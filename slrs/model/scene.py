@@ -6,7 +6,8 @@ plain `Scene` with the derived geometry (shelf boxes, obstacles, placements and
 object shapes) computed once. Static obstacles, and the movable objects with their
 start placements, may also come from a MoveIt planning-scene YAML file
 (slrs.model.moveit). The shelf is generated from [shelf]; a file with no [shelf]
-gets the default shelf only when it has no obstacles at all (see SceneSpec.shelf_used).
+gets the default shelf only when it has no obstacles at all (see SceneSpec.shelf_used). The shelf's boxes
+come from slrs.model.shelf, the placements from slrs.model.placements.
 """
 
 from __future__ import annotations
