@@ -71,6 +71,7 @@ def density_summary(rows: list[dict]) -> list[dict]:
 
 
 def planners_markdown(summary: list[dict]) -> str:
+    """The per-planner table (planner_summary's records) as Markdown."""
     labels = " | ".join(label for _, label, _ in PLANNER_METRICS)
     lines = ["| Scene | Objects | Density | Planner | Solved | " + labels + " |",
              "|---|---|---|---|---|" + "---|" * len(PLANNER_METRICS)]
@@ -82,6 +83,7 @@ def planners_markdown(summary: list[dict]) -> str:
 
 
 def density_markdown(summary: list[dict], title: str, planners: list[dict] | None = None) -> str:
+    """The density sweep's report: the per-planner table, then sLRS against LRS per object count."""
     lines = [f"# {title}", ""]
     if planners:
         lines += ["Plan lengths over solved trials; the bound is the admissible lower bound of "
@@ -103,6 +105,8 @@ def density_markdown(summary: list[dict], title: str, planners: list[dict] | Non
 
 
 def plot_density(summary: list[dict], path: Path, planners: list[dict] | None = None) -> None:
+    """A PNG: per scene, success, plan length over the bound, prunes and time against the object count, and
+    the sLRS / LRS ratios against density."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -200,6 +200,7 @@ def table1_markdown(agg: dict[str, dict], title: str, sets: list[dict] | None = 
 
 
 def plot_table1(rows: list[dict], path: Path) -> None:
+    """A PNG of LRS against sLRS: one box plot per metric over the trials, and the share solved."""
     import matplotlib
 
     matplotlib.use("Agg")

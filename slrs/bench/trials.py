@@ -207,8 +207,10 @@ def prepare_scene(scene: str | None, quiet: bool) -> str:
 
 
 def trial_tasks(scene: str | None, objects: int, trials: int, seed: int, budget: float,
-           planners: tuple[str, ...] = ALGORITHMS, reachability: str | None = None,
-           max_expansions: int | None = None, postprocess: bool = False) -> list[Trial]:
+                planners: tuple[str, ...] = ALGORITHMS, reachability: str | None = None,
+                max_expansions: int | None = None, postprocess: bool = False) -> list[Trial]:
+    """`trials` random problems of `objects` objects drawn from `seed` (trial_seed), each for every planner;
+    the options checked, and one problem drawn here, so an impossible request fails before any trial runs."""
     from slrs.rearrange.problem import random_problem
     from slrs.workspace import load_workspace
 
@@ -265,6 +267,7 @@ def ratios(agg: dict[str, dict]) -> dict[str, float | None]:
 
 
 def fmt(x: float | None) -> str:
+    """A table cell: "-" for no value, whole numbers as such, else two decimals."""
     if x is None:
         return "-"
     return f"{x:.0f}" if float(x).is_integer() and abs(x) >= 1 else f"{x:.2f}"
@@ -291,6 +294,7 @@ def require_extras(args: argparse.Namespace, name: str) -> None:
 
 
 def out_dir(args: argparse.Namespace, name: str) -> Path:
+    """Where a benchmark writes its results: --out, else benchmarks/results/NAME."""
     return Path(args.out) if args.out else Path("benchmarks") / "results" / name
 
 

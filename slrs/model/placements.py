@@ -56,6 +56,7 @@ class Placement:
 
 
 def placement_name(level: int, row: int, col: int) -> str:
+    """A grid placement's name: r<row>c<col> on the lowest level, l<level>r<row>c<col> above it."""
     return f"r{row}c{col}" if level == 0 else f"l{level}r{row}c{col}"
 
 
@@ -233,7 +234,9 @@ def _overlap_aabb(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def scene_placements(spec: SceneSpec, shapes: list[Shape], shape_names: list[str], obstacles: list[Placed],
-                movables: list[Movable], where: str) -> tuple[list[Placement], list[Placement]]:
+                     movables: list[Movable], where: str) -> tuple[list[Placement], list[Placement]]:
+    """(usable, excluded) placements of a scene: the grid's, the MoveIt objects' start placements, then the
+    named ones, every one checked to hold every object shape clear of the obstacles (see the module)."""
     s = spec.shelf_used
     for k, sh in enumerate(shapes):
         if s is not None and sh.height > s.clearance:

@@ -177,6 +177,7 @@ def read_urdf(urdf_path: Path, raw: bytes) -> yourdfpy.Robot:
 
 
 def origin_matrix(T: np.ndarray | None) -> np.ndarray:
+    """A URDF origin as a 4x4 transform (identity when the element has none)."""
     return np.eye(4) if T is None else np.asarray(T, dtype=float)
 
 
@@ -219,6 +220,7 @@ def joint_limits(j: yourdfpy.Joint) -> tuple[float, float]:
 
 
 def joint_axis(urdf_path: Path, j: yourdfpy.Joint) -> np.ndarray:
+    """A joint's unit axis; a zero or malformed axis is an error naming the file and the joint."""
     ax = np.asarray(j.axis, dtype=float)
     if ax.shape != (3,) or not np.linalg.norm(ax) > 0:
         raise RobotError(f"{urdf_path}: joint {j.name!r}: axis {ax.tolist()} is not a nonzero 3-vector")
