@@ -30,8 +30,8 @@ from slrs.bench.density import density_markdown, density_summary, planner_summar
 from slrs.bench.trials import (
     BenchError,
     Trial,
+    out_dir,
     parse_planner,
-    plan_summary_dir,
     prepare_scene,
     require_extras,
     run_trials,
@@ -163,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
     rows = run_trials(tasks, args.workers, args.dask_scheduler, args.json)
     total = time.perf_counter() - t0
     summary, per_planner = density_summary(rows), planner_summary(rows)
-    out = plan_summary_dir(args, "suite")
+    out = out_dir(args, "suite")
     write_rows(out, "suite", rows, {"configs": summary, "planners": per_planner, "budgets_s": budgets,
                                     "wall_s": total, "provably_impossible": impossible})
     logs = write_ompl_logs(out, rows, budgets, 0, total)
@@ -274,7 +274,7 @@ def run_task_only(args: argparse.Namespace) -> int:
     for f in tqdm(_files(args), desc="instance files", disable=args.json):
         rows += task_only(load_instances(f), mode, args.limit, getattr(args, "optimal", 0))
     md = "# Staged task planner alone (no motions)\n\n" + task_markdown(rows)
-    out = plan_summary_dir(args, "suite")
+    out = out_dir(args, "suite")
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "task_only.json").write_text(json.dumps(rows, indent=1))

@@ -297,5 +297,3 @@ def out_dir(args: argparse.Namespace, name: str) -> Path:
     """Where a benchmark writes its results: --out, else benchmarks/results/NAME."""
     return Path(args.out) if args.out else Path("benchmarks") / "results" / name
 
-
-plan_summary_dir = out_dir  # for the suite
