@@ -17,7 +17,7 @@ roadmap come out the same either way, built once instead of twice.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -78,4 +78,4 @@ def srdf_pairs_in_contact_sampled(motion: MotionChecker, lo: np.ndarray, hi: np.
     Qb = np.clip(Qa + step * d, lo, hi)
     edges = np.stack([np.arange(motions), np.arange(motions) + motions], axis=1)
     found = srdf_pairs_in_contact(motion, np.vstack([Qa, Qb]), edges)
-    return [PairContact(c.pair, c.links, c.edges, c.nodes, sampled=True) for c in found]
+    return [replace(c, sampled=True) for c in found]
