@@ -30,13 +30,13 @@ import yaml
 
 from slrs.geometry.shapes import Box, Cylinder, Placed, Shape, ShapeError, Sphere, pose_yaw, yaw_matrix
 from slrs.geometry.shapes.mesh import MAX_FACES, Mesh, mesh_from_arrays
-from slrs.model.scene_spec import SceneError
+from slrs.model.scene_spec import NAME_MAX, NAME_PATTERN, SceneError
 
 BOX, SPHERE, CYLINDER, CONE = 1, 2, 3, 4
 PRIMITIVE_NAMES = {"box": BOX, "sphere": SPHERE, "cylinder": CYLINDER, "cone": CONE}
 MAX_FILE_BYTES = 50_000_000
 MAX_PARTS = 5_000  # primitives and meshes in all: YAML aliases can repeat a list without making the file bigger
-NAME_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")  # as scene_spec.Name: names placements and objects can have
+NAME_RE = re.compile(NAME_PATTERN)  # scene_spec.Name's: names placements and objects can have
 MAX_TILT_DEG = 1.0  # how far from upright a planning scene's movable object may stand (float noise in quaternions)
 ADD, APPEND = 0, 2  # CollisionObject.operation values that describe objects present in the scene
 
@@ -300,9 +300,9 @@ def as_movable(obj: CollisionObject, prefix: str) -> Movable:
         raise SceneError(f"{obj.at}: a movable object must stand upright (its z axis is {tilt:.1f} degrees from "
                          "vertical)")
     name = f"{prefix}{obj.id}"
-    if not NAME_RE.fullmatch(name) or len(name) > 64:
+    if not NAME_RE.fullmatch(name) or len(name) > NAME_MAX:
         raise SceneError(f"{obj.at}: field id: {name!r} cannot name a movable object and its placement "
-                         "(letters, digits, _, ., - only, at most 64)")
+                         f"(letters, digits, _, ., - only, at most {NAME_MAX})")
     T = np.eye(4)
     T[:3, :3] = yaw_matrix(pose_yaw(part.pose))
     T[:3, 3] = part.pose[:3, 3]

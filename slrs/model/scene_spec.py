@@ -34,7 +34,8 @@ Positive = Annotated[float, Field(gt=0, le=MAX_LENGTH_M)]  # a length in metres
 Joints = Annotated[list[Annotated[float, Field(ge=-100.0, le=100.0)]], Field(max_length=32)]
 Short = Annotated[str, Field(max_length=64)]
 Seed = Annotated[int, Field(ge=0, le=2**32 - 1)]
-Name = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
+NAME_PATTERN, NAME_MAX = r"^[A-Za-z0-9_.\-]+$", 64  # what names placements and objects can have
+Name = Annotated[str, Field(min_length=1, max_length=NAME_MAX, pattern=NAME_PATTERN)]
 
 ToolAxis = Literal["x", "y", "z", "-x", "-y", "-z"]
 # rad/s^2 (m/s^2 for a slide) for timing trajectories, per joint whose URDF gives no acceleration limit (a URDF
